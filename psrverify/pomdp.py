@@ -1,0 +1,391 @@
+"""Exact POMDPs: the model, the belief filter, P(test | history), a float mirror, a simulator.
+
+Conventions (DESIGN.md): ``T[a][s][s']`` is P(s' | s, a); ``O[a][s'][o]`` is
+P(o | a, s'), the observation depending on the action and the *next* state.
+The optional ``observation_overrides`` hold the non-standard ``OO:`` rule of
+some ``.POMDP`` files: for a listed ``(a, s, s')`` the observation row is
+given for that transition alone.  Everything is an exact :class:`Fraction`;
+the float mirror (:class:`FloatPOMDP`) is derived, never the other way round.
+
+The one object the rest of the toolkit uses is the *step matrix*
+``M_ao[s][s'] = P(s', o | s, a)``: an unnormalised belief (a row vector)
+after history ``h = a1 o1 ... ak ok`` is ``b0 M_{a1o1} ... M_{akok}``, its sum
+is ``P(h)``, and ``P(t | h) = P(ht) / P(h)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from functools import cached_property
+
+import numpy as np
+
+from psrverify.errors import ModelError, did_you_mean
+from psrverify.notation import (
+    Steps,
+    format_pairs,
+    format_paper,
+    is_paper_label,
+    split_observation_label,
+)
+
+__all__ = [
+    "POMDP",
+    "FloatPOMDP",
+    "Encoded",
+    "Trajectory",
+    "simulate",
+]
+
+Vector = tuple[Fraction, ...]
+Matrix = tuple[Vector, ...]
+#: A test or history as (action index, observation index) pairs of one model.
+Encoded = tuple[tuple[int, int], ...]
+
+
+def _check_distribution(row: Sequence[Fraction], what: str) -> None:
+    for value in row:
+        if value < 0:
+            raise ModelError(f"{what} has a negative probability {value}")
+    total = sum(row, Fraction(0))
+    if total != 1:
+        raise ModelError(f"{what} sums to {total} ({float(total):.9g}), not exactly 1")
+
+
+def _unique(names: Sequence[str], what: str, task: str) -> None:
+    if not names:
+        raise ModelError(f"task {task!r} has no {what}")
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise ModelError(f"task {task!r}: {what[:-1]} name {name!r} is used twice")
+        seen.add(name)
+
+
+@dataclass(frozen=True, eq=False)
+class POMDP:
+    """An exact POMDP, validated when it is built (every row sums to exactly 1)."""
+
+    name: str
+    states: tuple[str, ...]
+    actions: tuple[str, ...]
+    observations: tuple[str, ...]
+    transition: tuple[Matrix, ...]
+    observation: tuple[Matrix, ...]
+    start: Vector
+    observation_overrides: tuple[tuple[tuple[int, int, int], Vector], ...] = ()
+    #: Sparse ``R(a, s, s', o)`` entries kept for export; Pocman rewards live in
+    #: the observation names instead.
+    rewards: tuple[tuple[tuple[int, int, int, int], Fraction], ...] = ()
+    discount: Fraction | None = None
+    values: str = "reward"
+    #: Free text saying where the model came from (a spec key, a file).
+    origin: str = ""
+    #: State coordinates or other labels a report may show (Pocman cells).
+    state_labels: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        task = self.name
+        _unique(self.states, "states", task)
+        _unique(self.actions, "actions", task)
+        _unique(self.observations, "observations", task)
+        n_s, n_a, n_o = len(self.states), len(self.actions), len(self.observations)
+        if len(self.transition) != n_a or len(self.observation) != n_a:
+            raise ModelError(f"task {task!r}: need one T and one O matrix per action ({n_a})")
+        for a, name in enumerate(self.actions):
+            t, o = self.transition[a], self.observation[a]
+            if len(t) != n_s or any(len(row) != n_s for row in t):
+                raise ModelError(f"task {task!r}: T[{name}] is not {n_s}x{n_s}")
+            if len(o) != n_s or any(len(row) != n_o for row in o):
+                raise ModelError(f"task {task!r}: O[{name}] is not {n_s}x{n_o}")
+            for s in range(n_s):
+                _check_distribution(t[s], f"task {task!r}: T[{name}] row {self.states[s]!r}")
+                _check_distribution(o[s], f"task {task!r}: O[{name}] row {self.states[s]!r}")
+        for (a, s, s2), row in self.observation_overrides:
+            if not (0 <= a < n_a and 0 <= s < n_s and 0 <= s2 < n_s) or len(row) != n_o:
+                raise ModelError(f"task {task!r}: observation override {(a, s, s2)} is out of range")
+            _check_distribution(
+                row,
+                f"task {task!r}: OO[{self.actions[a]}][{self.states[s]}][{self.states[s2]}]",
+            )
+        if len(self.start) != n_s:
+            raise ModelError(f"task {task!r}: start belief has {len(self.start)} entries, not {n_s}")
+        _check_distribution(self.start, f"task {task!r}: start belief")
+        if self.state_labels and len(self.state_labels) != n_s:
+            raise ModelError(f"task {task!r}: {len(self.state_labels)} state labels for {n_s} states")
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.actions)
+
+    @property
+    def n_observations(self) -> int:
+        return len(self.observations)
+
+    # ---------------------------------------------------------- step matrices
+    def observation_row(self, a: int, s: int, s2: int) -> Vector:
+        """P(. | a, s, s'): the O row of s', or the ``OO:`` override for this transition."""
+        return self._overrides.get((a, s, s2), self.observation[a][s2])
+
+    @cached_property
+    def _overrides(self) -> dict[tuple[int, int, int], Vector]:
+        return dict(self.observation_overrides)
+
+    @cached_property
+    def step_matrices(self) -> tuple[tuple[Matrix, ...], ...]:
+        """``step_matrices[a][o][s][s'] = P(s', o | s, a)``, exact."""
+        n_s = self.n_states
+        out = []
+        for a in range(self.n_actions):
+            t = self.transition[a]
+            per_o = []
+            for o in range(self.n_observations):
+                per_o.append(
+                    tuple(
+                        tuple(
+                            t[s][s2] * self.observation_row(a, s, s2)[o] if t[s][s2] else Fraction(0)
+                            for s2 in range(n_s)
+                        )
+                        for s in range(n_s)
+                    )
+                )
+            out.append(tuple(per_o))
+        return tuple(out)
+
+    @cached_property
+    def _sparse_steps(self) -> tuple[tuple[tuple[tuple[tuple[int, Fraction], ...], ...], ...], ...]:
+        return tuple(
+            tuple(
+                tuple(tuple((j, v) for j, v in enumerate(row) if v) for row in matrix)
+                for matrix in per_o
+            )
+            for per_o in self.step_matrices
+        )
+
+    # --------------------------------------------------------- exact filtering
+    def advance(self, belief: Sequence[Fraction], steps: Encoded) -> Vector:
+        """The unnormalised belief ``b M_{a1o1} ... M_{akok}`` (its sum is P(steps | b))."""
+        vector = list(belief)
+        n_s = self.n_states
+        for a, o in steps:
+            rows = self._sparse_steps[a][o]
+            nxt = [Fraction(0)] * n_s
+            for s, weight in enumerate(vector):
+                if weight:
+                    for s2, p in rows[s]:
+                        nxt[s2] += weight * p
+            vector = nxt
+        return tuple(vector)
+
+    def belief_after(self, history: Encoded, belief: Sequence[Fraction] | None = None) -> Vector:
+        """The normalised belief after ``history``; a zero-probability history is an error."""
+        unnorm = self.advance(self.start if belief is None else belief, history)
+        total = sum(unnorm, Fraction(0))
+        if total == 0:
+            raise ModelError(
+                f"history {self.describe(history)} has probability 0 in task {self.name!r}"
+            )
+        return tuple(v / total for v in unnorm)
+
+    def belief_update(self, belief: Sequence[Fraction], action: int, observation: int) -> Vector:
+        """Bayes' rule for one step: b'(s') ∝ Σ_s b(s) P(s', o | s, a)."""
+        return self.belief_after(((action, observation),), belief)
+
+    def history_probability(self, history: Encoded) -> Fraction:
+        """P(h) from the start belief (actions taken as given)."""
+        return sum(self.advance(self.start, history), Fraction(0))
+
+    def probability(self, test: Encoded, history: Encoded = ()) -> Fraction:
+        """P(test | history) = P(history test) / P(history), exactly."""
+        after = self.belief_after(history)
+        return sum(self.advance(after, test), Fraction(0))
+
+    def outcome_vector(self, test: Encoded) -> Vector:
+        """u_t = M_{a1o1} ... M_{akok} 1, so that P(t | b) = b · u_t."""
+        vector = [Fraction(1)] * self.n_states
+        for a, o in reversed(test):
+            matrix = self.step_matrices[a][o]
+            vector = [sum((p * vector[j] for j, p in enumerate(row) if p), Fraction(0)) for row in matrix]
+        return tuple(vector)
+
+    # --------------------------------------------------------------- names
+    def encode(self, steps: Steps, *, where: str | None = None) -> Encoded:
+        """Map (action, observation) names, or their indices, to this model's indices."""
+        out = []
+        for action, obs in steps:
+            out.append(
+                (
+                    self._index(action, self.actions, "action", where),
+                    self._index(obs, self.observations, "observation", where),
+                )
+            )
+        return tuple(out)
+
+    def _index(self, name: str, names: tuple[str, ...], what: str, where: str | None) -> int:
+        if name in names:
+            return names.index(name)
+        if name.isdigit() and int(name) < len(names):
+            return int(name)
+        raise ModelError(
+            f"unknown {what} {name!r} in task {self.name!r} "
+            f"(it has {len(names)}: {', '.join(names[:12])}{', ...' if len(names) > 12 else ''})"
+            + did_you_mean(name, names),
+            where=where,
+        )
+
+    @cached_property
+    def uses_paper_notation(self) -> bool:
+        """Whether names fit the paper's notation (``(S2-1)``): actions are letters,
+        observations ``<sensor><signed reward>``."""
+        return all(a.isalpha() for a in self.actions) and all(
+            is_paper_label(o) for o in self.observations
+        )
+
+    def names(self, steps: Encoded) -> Steps:
+        return tuple((self.actions[a], self.observations[o]) for a, o in steps)
+
+    def describe(self, steps: Encoded) -> str:
+        """A test or history in the paper's notation where the names allow, else ``a:o`` pairs."""
+        named = self.names(steps)
+        return format_paper(named) if self.uses_paper_notation else format_pairs(named)
+
+    def observation_reward(self, o: int) -> int | None:
+        """The reward folded into observation ``o`` (Pocman), or None for plain names."""
+        label = self.observations[o]
+        return split_observation_label(label)[1] if is_paper_label(label) else None
+
+    # ----------------------------------------------------------- float mirror
+    @cached_property
+    def to_float(self) -> FloatPOMDP:
+        """The float64 mirror: rounding each exact entry once, nothing else."""
+        steps = np.array(
+            [[[[float(v) for v in row] for row in m] for m in per_o] for per_o in self.step_matrices],
+            dtype=np.float64,
+        )
+        return FloatPOMDP(
+            steps=steps,
+            start=np.array([float(v) for v in self.start], dtype=np.float64),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class FloatPOMDP:
+    """float64 mirror of a :class:`POMDP`: ``steps[a, o, s, s'] = P(s', o | s, a)``."""
+
+    steps: np.ndarray
+    start: np.ndarray
+
+    @property
+    def n_states(self) -> int:
+        return self.start.shape[0]
+
+    @property
+    def n_actions(self) -> int:
+        return self.steps.shape[0]
+
+    @property
+    def n_observations(self) -> int:
+        return self.steps.shape[1]
+
+    def advance(self, belief: np.ndarray, steps: Encoded) -> np.ndarray:
+        vector = np.asarray(belief, dtype=np.float64)
+        for a, o in steps:
+            vector = vector @ self.steps[a, o]
+        return vector
+
+    def probability(self, test: Encoded, history: Encoded = ()) -> float:
+        after = self.advance(self.start, history)
+        total = after.sum()
+        if total <= 0:
+            raise ModelError("history has probability 0 (float mirror)")
+        return float(self.advance(after / total, test).sum())
+
+    @cached_property
+    def joint_cdf(self) -> np.ndarray:
+        """Cumulative P(s', o | s, a) over the flattened (s', o) axis, per (a, s)."""
+        joint = np.transpose(self.steps, (0, 2, 3, 1)).reshape(self.n_actions, self.n_states, -1)
+        cdf = np.cumsum(joint, axis=2)
+        cdf[:, :, -1] = 1.0  # guard against rounding: the last bin closes the row
+        return cdf
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A sampled run: states ``s_0..s_k`` and the steps ``(a_i, o_i)`` between them."""
+
+    states: tuple[int, ...]
+    steps: Encoded
+
+
+def simulate(
+    model: POMDP | FloatPOMDP,
+    length: int,
+    rng: np.random.Generator,
+    *,
+    policy: Callable[[Encoded, np.random.Generator], int] | None = None,
+    initial_state: int | None = None,
+) -> Trajectory:
+    """Sample a trajectory of ``length`` steps; actions uniform unless ``policy`` is given.
+
+    ``policy(history, rng)`` returns an action index.  All randomness comes
+    from ``rng``.
+    """
+    fm = model.to_float if isinstance(model, POMDP) else model
+    cdf = fm.joint_cdf
+    n_o = fm.n_observations
+    if initial_state is None:
+        start_cdf = np.cumsum(fm.start)
+        state = int(np.searchsorted(start_cdf, rng.random() * start_cdf[-1], side="right"))
+        state = min(state, fm.n_states - 1)
+    else:
+        state = initial_state
+    states = [state]
+    steps: list[tuple[int, int]] = []
+    for _ in range(length):
+        history = tuple(steps)
+        action = int(rng.integers(fm.n_actions)) if policy is None else int(policy(history, rng))
+        flat = int(np.searchsorted(cdf[action, state], rng.random(), side="right"))
+        state, obs = divmod(flat, n_o)
+        states.append(state)
+        steps.append((action, obs))
+    return Trajectory(states=tuple(states), steps=tuple(steps))
+
+
+def from_arrays(
+    name: str,
+    transition: Iterable[Iterable[Iterable[Fraction]]],
+    observation: Iterable[Iterable[Iterable[Fraction]]],
+    start: Iterable[Fraction],
+    *,
+    states: Sequence[str] | None = None,
+    actions: Sequence[str] | None = None,
+    observations: Sequence[str] | None = None,
+    **extra: object,
+) -> POMDP:
+    """Build a :class:`POMDP` from nested sequences, naming things by index when unnamed."""
+    t = tuple(tuple(tuple(Fraction(v) for v in row) for row in m) for m in transition)
+    o = tuple(tuple(tuple(Fraction(v) for v in row) for row in m) for m in observation)
+    b = tuple(Fraction(v) for v in start)
+    n_s = len(b)
+    n_a = len(t)
+    n_o = len(o[0][0]) if o and o[0] else 0
+    return POMDP(
+        name=name,
+        states=tuple(states) if states else tuple(f"s{i}" for i in range(n_s)),
+        actions=tuple(actions) if actions else tuple(f"a{i}" for i in range(n_a)),
+        observations=tuple(observations) if observations else tuple(f"o{i}" for i in range(n_o)),
+        transition=t,
+        observation=o,
+        start=b,
+        **extra,  # type: ignore[arg-type]
+    )
+
+
+__all__.append("from_arrays")
