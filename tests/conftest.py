@@ -20,12 +20,12 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
 ROOT = Path(__file__).resolve().parent.parent
-POMDP_FILES = ROOT.parent / "shared" / "pomdp-files"
+POMDP_FILES = ROOT / "data" / "pomdp-files"
 
 
 @pytest.fixture(scope="session")
 def pomdp_files() -> Path:
-    """The third-party ``.POMDP`` files shipped beside the project (../shared/pomdp-files)."""
+    """The third-party ``.POMDP`` files shipped beside the project (copied from ../shared/pomdp-files, MIT licence)."""
     if not POMDP_FILES.is_dir():
         pytest.fail(f"{POMDP_FILES} is missing: the tests read the shared .POMDP files")
     return POMDP_FILES
