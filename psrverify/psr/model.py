@@ -15,10 +15,11 @@ from functools import cached_property
 
 import numpy as np
 
+from psrverify import linalg
 from psrverify.errors import ModelError
-from psrverify.pomdp import Encoded
+from psrverify.pomdp import POMDP, Encoded
 
-__all__ = ["LinearPSR", "FloatPSR"]
+__all__ = ["LinearPSR", "FloatPSR", "build_psr"]
 
 Vector = tuple[Fraction, ...]
 Matrix = tuple[Vector, ...]
@@ -171,3 +172,51 @@ class FloatPSR:
 
     def predict(self, test: Encoded, history: Encoded = ()) -> float:
         return float(self.prediction_after(history) @ self.m_test(test))
+
+
+def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
+    """The exact linear PSR of ``model`` from its certified complete discovery
+    (``discovery="complete"``, the default) or from the paper's ADL (``"adl"``).
+
+    With X = P(Q|H) (core histories x core tests, rows unnormalised),
+    m_t = X^{-1} P(t|H) (paper sec. 4.1); so ``M_ao = X^{-1} B_H M_ao U_Q`` and
+    ``m_ao = X^{-1} B_H M_ao 1`` where B_H are the core histories' beliefs and
+    U_Q the core tests' outcome vectors.
+    """
+    from psrverify.psr.adl import adl_basis
+    from psrverify.psr.closure import exact_basis
+
+    if discovery == "complete":
+        basis = exact_basis(model)
+    elif discovery == "adl":
+        basis = adl_basis(model)
+    else:
+        raise ValueError(f"discovery must be 'complete' or 'adl', got {discovery!r}")
+    found = basis.discovery
+    r, n = found.rank, model.n_states
+    if r == 0:
+        raise ModelError(f"task {model.name!r} has a system-dynamics matrix of rank 0")
+    beliefs, outcomes = basis.core_beliefs, basis.core_outcomes
+    ones = linalg.fmpq_matrix([[1]] * n)
+    extended = linalg.hstack([outcomes, ones])  # n x (r + 1)
+    x_inv = (beliefs * outcomes).inv()
+    pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
+    M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
+    m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
+    for a, o in pairs:
+        step = linalg.fmpq_matrix(model.step_matrices[a][o])
+        solved = linalg.fractions_of(x_inv * (beliefs * step * extended))
+        M[a][o] = tuple(row[:r] for row in solved)
+        m[a][o] = tuple(row[r] for row in solved)
+    initial = linalg.fractions_of(linalg.fmpq_matrix([model.start]) * outcomes)[0]
+    return LinearPSR(
+        name=model.name,
+        actions=model.actions,
+        observations=model.observations,
+        core_tests=found.core_tests,
+        core_histories=found.core_histories,
+        M=tuple(tuple(per_o) for per_o in M),
+        m=tuple(tuple(per_o) for per_o in m),
+        initial=initial,
+        discovery=discovery,
+    )

@@ -1,0 +1,189 @@
+"""Linear algebra over the rationals, modulo a prime, and in float64 — the one module
+that knows the exact backend.
+
+Exact work uses python-flint (``fmpq_mat``/``fmpz_mat``/``nmod_mat``): on this
+problem's matrices it is 10-100x faster than sympy's ``DomainMatrix`` and
+than ``fractions.Fraction`` elimination (``benchmarks/bench_linalg.py``).  Those two
+stay selectable in :func:`rank` only so the benchmark and the backend-parametrised
+tests can compare them.
+
+Modular arithmetic (:data:`PRIME`, a 62-bit prime) is used to *choose* bases
+fast; every choice that matters is then *certified* exactly: a matrix with
+full rank modulo p has full rank over Q (a nonzero minor mod p is nonzero),
+and dependence is always proven with exact integer products.  Backend quirks
+seen: transposing an ``fmpq_mat`` with huge common denominators is very slow,
+so rows are cleared to integers (:func:`integer_rows`) before any transpose.
+
+Float helpers state their tolerance: the default rank tolerance is numpy's,
+``σ_max · max(m, n) · ε``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from fractions import Fraction
+from math import gcd, lcm
+
+import flint
+import numpy as np
+
+__all__ = [
+    "PRIME",
+    "BACKENDS",
+    "fmpq_matrix",
+    "fractions_of",
+    "hstack",
+    "integer_rows",
+    "integer_columns",
+    "mod_p",
+    "mod_p_vector",
+    "pivots_mod_p",
+    "rank",
+    "solve",
+    "float_rank",
+    "float_tolerance",
+]
+
+#: The modulus used to choose bases: the largest prime below 2**62.
+PRIME = (1 << 62) - 57
+
+#: Exact backends :func:`rank` accepts; ``flint`` is the default.
+BACKENDS = ("flint", "sympy", "fraction")
+
+
+def fmpq_matrix(rows: Sequence[Sequence[Fraction]], ncols: int | None = None) -> flint.fmpq_mat:
+    """An ``fmpq_mat`` from rows of Fractions (or ints)."""
+    n = len(rows)
+    m = len(rows[0]) if n else (ncols or 0)
+    flat = [flint.fmpq(x.numerator, x.denominator) if isinstance(x, Fraction) else flint.fmpq(x) for row in rows for x in row]
+    return flint.fmpq_mat(n, m, flat)
+
+
+def hstack(blocks: Sequence[flint.fmpq_mat]) -> flint.fmpq_mat:
+    """Blocks with the same number of rows, side by side."""
+    rows = blocks[0].nrows()
+    table = [[x for block in blocks for x in block.table()[i]] for i in range(rows)]
+    return flint.fmpq_mat(rows, sum(b.ncols() for b in blocks), [x for row in table for x in row])
+
+
+def fractions_of(matrix: flint.fmpq_mat) -> tuple[tuple[Fraction, ...], ...]:
+    """Rows of Fractions from an ``fmpq_mat``."""
+    return tuple(tuple(Fraction(int(x.p), int(x.q)) for x in row) for row in matrix.tolist())
+
+
+def _primitive(values: Sequence[Fraction]) -> list[int]:
+    denominator = lcm(*(v.denominator for v in values)) if values else 1
+    ints = [int(v * denominator) for v in values]
+    g = 0
+    for x in ints:
+        g = gcd(g, x)
+    return [x // g for x in ints] if g > 1 else ints
+
+
+def integer_rows(rows: Sequence[Sequence[Fraction]]) -> flint.fmpz_mat:
+    """Each row scaled by a positive rational to a primitive integer row (same row space)."""
+    ints = [_primitive(list(row)) for row in rows]
+    ncols = len(rows[0]) if rows else 0
+    return flint.fmpz_mat(len(ints), ncols, [x for row in ints for x in row])
+
+
+def integer_columns(columns: Sequence[Sequence[Fraction]]) -> flint.fmpz_mat:
+    """The given vectors, each scaled to a primitive integer vector, as the *columns* of a matrix."""
+    ints = [_primitive(list(col)) for col in columns]
+    nrows = len(columns[0]) if columns else 0
+    return flint.fmpz_mat(nrows, len(ints), [ints[j][i] for i in range(nrows) for j in range(len(ints))])
+
+
+def mod_p_vector(values: Sequence[Fraction], p: int = PRIME) -> list[int]:
+    """Residues of Fractions modulo ``p`` (denominators must be prime to ``p``)."""
+    return [(v.numerator % p) * pow(v.denominator, -1, p) % p for v in values]
+
+
+def mod_p(rows: Sequence[Sequence[Fraction]] | flint.fmpz_mat, p: int = PRIME) -> flint.nmod_mat:
+    """An ``nmod_mat`` of the residues of a rational (or integer) matrix."""
+    if isinstance(rows, flint.fmpz_mat):
+        return flint.nmod_mat(rows.nrows(), rows.ncols(), [int(x) % p for x in rows.entries()], p)
+    n = len(rows)
+    m = len(rows[0]) if n else 0
+    return flint.nmod_mat(n, m, [r for row in rows for r in mod_p_vector(row, p)], p)
+
+
+def pivots_mod_p(matrix: flint.nmod_mat) -> list[int]:
+    """Indices of the earliest linearly independent *columns* modulo p (the rref pivots).
+
+    For rows, pass the transpose.  Greedy earliest-first: column j is a pivot
+    iff it is independent of columns 0..j-1.
+    """
+    reduced, rank_ = matrix.rref()
+    if rank_ == 0:
+        return []
+    ncols = matrix.ncols()
+    entries = reduced.entries()
+    pivots = []
+    col = 0
+    for i in range(rank_):
+        row = i * ncols
+        while int(entries[row + col]) == 0:
+            col += 1
+        pivots.append(col)
+        col += 1
+    return pivots
+
+
+def rank(rows: Sequence[Sequence[Fraction]], *, backend: str = "flint") -> int:
+    """Exact rank of a rational matrix, by the chosen backend (all agree; flint is fastest)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if not rows or not rows[0]:
+        return 0
+    if backend == "flint":
+        return integer_rows(rows).rank()
+    if backend == "sympy":
+        from sympy.polys.domains import QQ
+        from sympy.polys.matrices import DomainMatrix
+
+        dm = DomainMatrix([[QQ(x.numerator, x.denominator) for x in row] for row in rows], (len(rows), len(rows[0])), QQ)
+        return len(dm.rref()[1])
+    return _fraction_rank(rows)
+
+
+def _fraction_rank(rows: Sequence[Sequence[Fraction]]) -> int:
+    work = [list(map(Fraction, row)) for row in rows]
+    ncols = len(work[0])
+    r = 0
+    for c in range(ncols):
+        pivot = next((i for i in range(r, len(work)) if work[i][c] != 0), None)
+        if pivot is None:
+            continue
+        work[r], work[pivot] = work[pivot], work[r]
+        inv = 1 / work[r][c]
+        for i in range(r + 1, len(work)):
+            if work[i][c]:
+                f = work[i][c] * inv
+                work[i] = [x - f * y for x, y in zip(work[i], work[r])]
+        r += 1
+        if r == len(work):
+            break
+    return r
+
+
+def solve(a: flint.fmpq_mat, b: flint.fmpq_mat) -> flint.fmpq_mat:
+    """X with A X = B exactly (A square, invertible), by Dixon's p-adic lifting."""
+    return a.solve(b, algorithm="dixon")
+
+
+def float_tolerance(singular_values: np.ndarray, shape: tuple[int, int]) -> float:
+    """numpy's default rank tolerance: σ_max · max(m, n) · ε(float64)."""
+    if singular_values.size == 0:
+        return 0.0
+    return float(singular_values.max() * max(shape) * np.finfo(np.float64).eps)
+
+
+def float_rank(matrix: np.ndarray, *, tol: float | None = None) -> int:
+    """Rank by SVD: singular values above ``tol`` (default :func:`float_tolerance`)."""
+    matrix = np.asarray(matrix, dtype=np.float64)
+    if matrix.size == 0:
+        return 0
+    sv = np.linalg.svd(matrix, compute_uv=False)
+    threshold = float_tolerance(sv, matrix.shape) if tol is None else tol
+    return int((sv > threshold).sum())
