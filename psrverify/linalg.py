@@ -35,6 +35,7 @@ __all__ = [
     "hstack",
     "integer_rows",
     "integer_columns",
+    "stack_integer_rows",
     "mod_p",
     "mod_p_vector",
     "pivots_mod_p",
@@ -85,6 +86,13 @@ def integer_rows(rows: Sequence[Sequence[Fraction]]) -> flint.fmpz_mat:
     ints = [_primitive(list(row)) for row in rows]
     ncols = len(rows[0]) if rows else 0
     return flint.fmpz_mat(len(ints), ncols, [x for row in ints for x in row])
+
+
+def stack_integer_rows(vectors: Sequence[flint.fmpq_mat], ncols: int) -> flint.fmpz_mat:
+    """Stack 1 x n rational row vectors, each scaled by its common denominator
+    to an integer row (same row space), without leaving flint."""
+    entries = [x for v in vectors for x in v.numer_denom()[0].entries()]
+    return flint.fmpz_mat(len(vectors), ncols, entries)
 
 
 def integer_columns(columns: Sequence[Sequence[Fraction]]) -> flint.fmpz_mat:

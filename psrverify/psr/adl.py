@@ -19,12 +19,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from fractions import Fraction
 
 import flint
 import numpy as np
 
-from psrverify.linalg import PRIME, float_rank, fmpq_matrix, integer_rows, pivots_mod_p
+from psrverify.linalg import PRIME, float_rank, fmpq_matrix, pivots_mod_p, stack_integer_rows
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.closure import Discovery, ExactBasis, fmpq_rows
 
@@ -80,24 +79,35 @@ def _independent(matrix: flint.fmpz_mat, p: int = PRIME) -> list[int]:
 
 
 def _round_exact(vectors: _Vectors, histories: Sequence[Encoded], tests: Sequence[Encoded], n: int):
-    b = integer_rows([[_frac(x) for x in vectors.belief(h).entries()] for h in histories])
-    u = integer_rows([[_frac(x) for x in vectors.outcome(t).entries()] for t in tests])  # rows
-    b_rows = _independent(b.transpose())  # a row basis of B
-    u_rows = _independent(u.transpose())  # a basis of the outcome vectors
-    b_basis = flint.fmpz_mat([b.table()[i] for i in b_rows]) if b_rows else flint.fmpz_mat(0, n)
-    u_basis = flint.fmpz_mat([u.table()[j] for j in u_rows]) if u_rows else flint.fmpz_mat(0, n)
-    # Exact rank: B and U have exactly the ranks chosen, and rank(D) = rank(B_basis U_basis^T).
-    exact_b, exact_u = b.rank(), u.rank()
-    if exact_b != len(b_rows) or exact_u != len(u_rows):  # pragma: no cover - unlucky prime
-        raise ArithmeticError("modular basis selection disagrees with exact rank")
-    core_cols = _independent(b_basis * u.transpose()) if b_rows else []
-    core_rows = _independent((b * u_basis.transpose()).transpose()) if u_rows else []
-    rank = (b_basis * u_basis.transpose()).rank() if b_rows and u_rows else 0
+    b = stack_integer_rows([vectors.belief(h) for h in histories], n)
+    u = stack_integer_rows([vectors.outcome(t) for t in tests], n)  # outcome vectors as rows
+    b_rows = _certified_basis(b)
+    u_rows = _certified_basis(u)
+    b_table, u_table = b.table(), u.table()
+    b_basis = flint.fmpz_mat([b_table[i] for i in b_rows])
+    u_basis = flint.fmpz_mat([u_table[j] for j in u_rows])
+    # rank(D) = rank(B U^T) = rank(B_basis U_basis^T), exactly; pivots chosen mod p.
+    core_cols = _independent(b_basis * u.transpose())
+    core_rows = _independent((b * u_basis.transpose()).transpose())
+    rank = (b_basis * u_basis.transpose()).rank()
+    if len(core_cols) != rank or len(core_rows) != rank:  # pragma: no cover - unlucky prime
+        raise ArithmeticError("modular pivot selection disagrees with the exact rank")
     return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
 
 
-def _frac(x: flint.fmpq) -> Fraction:
-    return Fraction(int(x.p), int(x.q))
+def _certified_basis(rows: flint.fmpz_mat, p: int = PRIME) -> list[int]:
+    """Earliest independent rows (mod p) and an exact proof that they span all rows:
+    their exact integer kernel annihilates every row."""
+    chosen = _independent(rows.transpose(), p)
+    n = rows.ncols()
+    if len(chosen) < n:
+        table = rows.table()
+        basis = flint.fmpz_mat([table[i] for i in chosen])
+        kernel, nullity = basis.nullspace()
+        kernel = flint.fmpz_mat([row[:nullity] for row in kernel.tolist()])
+        if nullity != n - len(chosen) or not (rows * kernel).is_zero():  # pragma: no cover
+            raise ArithmeticError("modular basis selection could not be certified")
+    return chosen
 
 
 def _extend(core_h: Sequence[Encoded], core_t: Sequence[Encoded], pairs, possible) -> tuple[list[Encoded], list[Encoded]]:

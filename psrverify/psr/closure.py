@@ -32,7 +32,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from fractions import Fraction
 from functools import cache
 
 import flint
@@ -43,8 +42,8 @@ from psrverify.linalg import (
     PRIME,
     fmpq_matrix,
     float_rank,
-    integer_rows,
     pivots_mod_p,
+    stack_integer_rows,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -185,10 +184,6 @@ def _exact_vectors(
     return vectors
 
 
-def _row_fractions(vector: flint.fmpq_mat) -> list[Fraction]:
-    return [Fraction(int(x.p), int(x.q)) for x in vector.entries()]
-
-
 def _certify_closed(basis: flint.fmpz_mat, steps_int: Sequence[flint.fmpz_mat], p: int) -> bool:
     """Exact proof that the row space of ``basis`` (full row rank) is closed under every step."""
     k, n = basis.nrows(), basis.ncols()
@@ -246,8 +241,8 @@ def _discover_exact(model: POMDP) -> ExactBasis:
             [seed_of[label[0]] for label, parent in zip(tests.labels, tests.parents) if parent is None],
             steps_t,
         )
-        b_int = integer_rows([_row_fractions(v) for v in belief_vectors])
-        u_int = integer_rows([_row_fractions(v) for v in test_vectors])  # tests as rows
+        b_int = stack_integer_rows(belief_vectors, n)
+        u_int = stack_integer_rows(test_vectors, n)  # tests as rows
         if not (_certify_closed(b_int, steps_int, p) and _certify_closed(u_int, steps_int_t, p)):
             continue
         dynamics = b_int * u_int.transpose()  # D on the two bases, up to row/column scaling

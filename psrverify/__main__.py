@@ -1,0 +1,7 @@
+"""``python -m psrverify`` (see :mod:`psrverify.cli`)."""
+
+import sys
+
+from psrverify.cli import main
+
+sys.exit(main())

@@ -1,0 +1,104 @@
+"""Exact discovery: hand-derived dimensions, every shared .POMDP file, ADL's early stop."""
+
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from psrverify import cassandra
+from psrverify.checks import check_adl_complete
+from psrverify.pipeline import verify_task
+from psrverify.pomdp import from_arrays
+from psrverify.psr.adl import adl, adl_float
+from psrverify.psr.closure import discover, discover_float
+from psrverify.psr.model import build_psr
+
+# (file, |S|, |A|, |O|, dimension) from data/pomdp-files/SOURCES.md
+DIMENSIONS = [
+    ("tiger.aaai.POMDP", 2, 3, 2, 2),
+    ("paint.95.POMDP", 4, 4, 2, 2),
+    ("floatreset.pomdp", 5, 2, 2, 5),
+    ("network.POMDP", 7, 4, 2, 7),
+    ("shuttle.95.POMDP", 8, 3, 5, 7),
+    ("4x3.95.POMDP", 11, 4, 6, 10),
+    ("cheese.95.POMDP", 11, 4, 7, 11),
+    ("bridge-repair.POMDP", 5, 12, 5, 5),
+    ("1d.POMDP", 4, 2, 2, 4),
+    ("4x4.95.POMDP", 16, 4, 2, 16),
+    ("hallway.POMDP", 60, 5, 21, 57),
+]
+
+
+def counter(n: int):
+    """A deterministic counter: observation 1 only on reaching state n-1.
+
+    For n >= 5 the paper's ADL sees rank 1 in its first two rounds and stops.
+    """
+    transition = [[[1 if j == (i + 1) % n else 0 for j in range(n)] for i in range(n)]]
+    observation = [[[1, 0] if i != n - 1 else [0, 1] for i in range(n)]]
+    return from_arrays(f"counter{n}", transition, observation, [1] + [0] * (n - 1))
+
+
+@pytest.mark.parametrize(("name", "states", "actions", "observations", "dimension"), DIMENSIONS)
+def test_dimension_of_every_shared_file(pomdp_files, name, states, actions, observations, dimension):
+    model = cassandra.load(pomdp_files / name, renormalise=name in ("1d.POMDP", "4x4.95.POMDP"))
+    assert (model.n_states, model.n_actions, model.n_observations) == (states, actions, observations)
+    found = discover(model)
+    assert found.rank == dimension
+    assert found.method == "exact"
+    assert len(found.core_tests) == len(found.core_histories) == dimension
+    assert found.rank <= min(found.belief_dimension, found.test_dimension)
+
+
+def test_floatreset_longest_core_test_has_length_4(pomdp_files):
+    found = discover(cassandra.load(pomdp_files / "floatreset.pomdp"))
+    assert found.longest_core_test == 4
+
+
+def test_hallway_float_rank_is_wrong(pomdp_files):
+    model = cassandra.load(pomdp_files / "hallway.POMDP")
+    assert discover(model).rank == 57
+    assert discover_float(model).rank < 57  # numpy's default tolerance loses dimensions
+
+
+def test_tiger_core_tests_are_the_two_listen_outcomes(pomdp_files):
+    model = cassandra.load(pomdp_files / "tiger.aaai.POMDP")
+    found = discover(model)
+    assert [model.describe(t) for t in found.core_tests] == ["listen:tiger-left", "listen:tiger-right"]
+    assert found.core_histories[0] == ()
+
+
+@pytest.mark.parametrize("n", [5, 6, 8])
+def test_adl_stops_early_on_a_counter(n):
+    model = counter(n)
+    assert discover(model).rank == n
+    result = adl(model)
+    assert result.discovery.rank == 1
+    assert [r.rank for r in result.rounds] == [1, 1]
+    assert adl_float(model).discovery.rank == 1
+    check = check_adl_complete(n, result.discovery.rank, len(result.rounds))
+    assert not check.passed and f"true dimension is {n}" in check.detail
+
+
+def test_check_reports_the_early_stop_and_adl_psr_is_wrong():
+    model = counter(6)
+    verification = verify_task(model, role=None, rng=np.random.default_rng(0))
+    by_name = {c.name: c for c in verification.checks}
+    assert by_name["psr_equals_pomdp"].passed  # the complete PSR is right...
+    assert not by_name["adl_complete"].passed  # ...the paper's ADL is not
+    wrong = build_psr(model, discovery="adl")
+    test = ((0, 0),) * 4 + ((0, 1),)
+    assert model.probability(test) == 1
+    assert wrong.predict(test) != 1
+
+
+def test_duplicate_state_does_not_change_rank():
+    half = F(1, 2)
+    base = from_arrays("two", [[[half, half], [0, 1]]], [[[1, 0], [0, 1]]], [1, 0])
+    dup = from_arrays(
+        "three",
+        [[[half, F(1, 4), F(1, 4)], [0, 1, 0], [0, 1, 0]]],
+        [[[1, 0], [0, 1], [0, 1]]],
+        [1, 0, 0],
+    )
+    assert discover(base).rank == discover(dup).rank == 2
