@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 #: Upper bound on (histories x tests) in the exhaustive table when no length is given.
-DEFAULT_BUDGET = 150_000
+DEFAULT_BUDGET = 400_000
 
 
 @dataclass(frozen=True)

@@ -168,9 +168,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args, console, err)
     except PsrVerifyError as exc:
-        err.print(f"psrverify: error: {exc}", markup=False, highlight=False)
+        # One plain line (no rich wrapping), so scripts and people read the same thing.
+        print(f"psrverify: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        err.print("psrverify: interrupted", markup=False)
+        print("psrverify: interrupted", file=sys.stderr)
         return 130
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -20,12 +21,21 @@ from psrverify.checks import (
     check_rank_at_most_states,
     prediction_table,
 )
+from psrverify.planning.qlearning import QLearningParams
 from psrverify.pomdp import POMDP
 from psrverify.psr.adl import adl
 from psrverify.psr.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
 from psrverify.psr.model import LinearPSR, build_psr
 
-__all__ = ["TaskVerification", "verify_task", "Progress"]
+__all__ = [
+    "TaskVerification",
+    "verify_task",
+    "PlanningResult",
+    "plan_task",
+    "CheckRun",
+    "run_check",
+    "Progress",
+]
 
 #: ``progress(description, done, total)``; the CLI draws it with rich.
 Progress = Callable[[str, int, int], None]
@@ -98,4 +108,167 @@ def verify_task(
         psr=psr,
         checks=checks,
         seconds=seconds,
+    )
+
+
+# ------------------------------------------------------------------ planning
+@dataclass(frozen=True, eq=False)
+class PlanningResult:
+    """Returns of CMAC Q-learning beside its floor and ceiling, for one task.
+
+    ``returns`` maps policy name (random, cmac_q, qmdp, pbvi, mdp) to a
+    :class:`~psrverify.planning.evaluation.Return`; ``mdp_expected`` is the MDP
+    bound's exact expected return and ``pbvi_bound`` PBVI's value at the start.
+    """
+
+    returns: dict[str, Any]
+    mdp_expected: float
+    pbvi_bound: float
+    training_seconds: float
+    updates: int
+    episodes: int
+    max_steps: int
+
+
+def plan_task(
+    task: Any,
+    psr: LinearPSR,
+    params: QLearningParams,
+    rng: np.random.Generator,
+    *,
+    episodes: int | None = None,
+    progress: Progress | None = None,
+) -> tuple[PlanningResult, Any]:
+    """Train CMAC Q-learning on the task (paper sec. 5) and evaluate it beside the reference policies.
+
+    Returns the result and the trained Q-function (transfer reuses a source's).
+    """
+    from psrverify.planning.bounds import MDPController, PBVIController, QMDPController, mdp_bound, pbvi
+    from psrverify.planning.evaluation import PSRGreedyController, RandomController, run_episodes
+    from psrverify.planning.qlearning import train_q
+
+    rewards = np.asarray(task.rewards, dtype=np.float64)
+    terminal = np.asarray(task.terminal, dtype=bool)
+    fpsr = psr.to_float
+    n_episodes = params.episodes if episodes is None else episodes
+
+    def bar(label: str):
+        return None if progress is None else (lambda done, total: progress(f"{task.name}: {label}", done, total))
+
+    t0 = time.perf_counter()
+    q = train_q(fpsr, task.pomdp, rewards, terminal, params, rng, progress=bar("Q-learning"))
+    training = time.perf_counter() - t0
+    bound = mdp_bound(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps)
+    belief_policy = pbvi(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps, rng=rng)
+    controllers = {
+        "random": RandomController(task.pomdp.n_actions),
+        "cmac_q": PSRGreedyController(fpsr, q),
+        "qmdp": QMDPController(task.pomdp, bound),
+        "pbvi": PBVIController(task.pomdp, belief_policy),
+        "mdp": MDPController(bound),
+    }
+    returns = {
+        name: run_episodes(
+            task.pomdp,
+            controller,
+            rewards=rewards,
+            terminal=terminal,
+            episodes=n_episodes,
+            max_steps=params.episode_steps,
+            rng=rng,
+            progress=bar(f"evaluating {name}"),
+        )
+        for name, controller in controllers.items()
+    }
+    stats = getattr(q, "training", None)
+    return (
+        PlanningResult(
+            returns=returns,
+            mdp_expected=bound.expected_return,
+            pbvi_bound=belief_policy.lower_bound,
+            training_seconds=training,
+            updates=int(getattr(stats, "updates", params.trajectories * params.trajectory_length * params.epochs)),
+            episodes=n_episodes,
+            max_steps=params.episode_steps,
+        ),
+        q,
+    )
+
+
+# --------------------------------------------------------------------- check
+@dataclass(frozen=True, eq=False)
+class CheckRun:
+    """The whole ``check`` of a spec: every task verified, planned and the transfer compared."""
+
+    source: str
+    spec: Any
+    seed: int
+    tasks: tuple[TaskVerification, ...]
+    planning: dict[str, PlanningResult]
+    transfer: Any | None
+
+    @property
+    def passed(self) -> bool:
+        return all(t.passed for t in self.tasks)
+
+
+def run_check(
+    spec: Any,
+    *,
+    seed: int | None = None,
+    quick: bool = False,
+    length: int | None = None,
+    planning: bool = True,
+    progress: Progress | None = None,
+) -> CheckRun:
+    """Verify every task of ``spec``; where it has Pocman tasks, plan; where it has sources
+    and a target, run both transfer algorithms.  Same seed, same results."""
+    seed = spec.experiment.seed if seed is None else seed
+    task_seeds = np.random.SeedSequence(seed).spawn(len(spec.tasks) + 1)
+    verified = []
+    plans: dict[str, PlanningResult] = {}
+    q_functions: dict[str, Any] = {}
+    for i, task in enumerate(spec.tasks):
+        if progress is not None:
+            progress("verifying PSRs", i, len(spec.tasks))
+        rng = np.random.default_rng(task_seeds[i])
+        result = verify_task(
+            task.pomdp,
+            role=task.role,
+            rng=rng,
+            history_length=length,
+            test_length=length,
+            samples=10 if quick else 30,
+        )
+        verified.append(result)
+        if planning and task.rewards is not None:
+            plans[task.name], q_functions[task.name] = plan_task(
+                task,
+                result.psr,
+                spec.planning,
+                rng,
+                episodes=30 if quick else None,
+                progress=progress,
+            )
+    if progress is not None:
+        progress("verifying PSRs", len(spec.tasks), len(spec.tasks))
+    transfer = None
+    if planning and spec.target is not None and spec.sources and spec.target.rewards is not None:
+        from psrverify.experiments import run_check_transfer
+
+        transfer = run_check_transfer(
+            spec,
+            psrs={t.name: t.psr for t in verified},
+            q_functions=q_functions,
+            rng=np.random.default_rng(task_seeds[-1]),
+            quick=quick,
+            progress=progress,
+        )
+    return CheckRun(
+        source=str(spec.path),
+        spec=spec,
+        seed=seed,
+        tasks=tuple(verified),
+        planning=plans,
+        transfer=transfer,
     )

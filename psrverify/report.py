@@ -188,3 +188,133 @@ def task_json(r: Any) -> dict[str, Any]:
         "checks": [c.to_dict() for c in r.checks],
         "seconds": dict(r.seconds),
     }
+
+
+POLICIES = ("random", "cmac_q", "qmdp", "pbvi", "mdp")
+POLICY_TITLES = {
+    "random": "random (floor)",
+    "cmac_q": "CMAC Q-learning",
+    "qmdp": "QMDP",
+    "pbvi": "PBVI",
+    "mdp": "MDP (ceiling)",
+}
+
+
+def render_planning(console: Console, run: Any) -> None:
+    """Per task: return of random / CMAC Q-learning / QMDP / PBVI / MDP bound with 95% CIs."""
+    if not run.planning:
+        return
+    table = Table(title="Planning: mean return per episode [95% CI]")
+    table.add_column("task")
+    for name in POLICIES:
+        table.add_column(POLICY_TITLES[name], overflow="fold")
+    table.add_column("MDP exact")
+    table.add_column("episodes")
+    table.add_column("training")
+    for name, plan in run.planning.items():
+        table.add_row(
+            name,
+            *(format_return(plan.returns[p].to_dict()) for p in POLICIES),
+            f"{plan.mdp_expected:.2f}",
+            f"{plan.episodes} x <= {plan.max_steps} steps",
+            f"{plan.updates} updates, {plan.training_seconds:.2f} s",
+        )
+    console.print(table)
+
+
+def planning_json(plan: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {name: plan.returns[name].to_dict() for name in POLICIES}
+    out.update(
+        mdp_expected=plan.mdp_expected,
+        pbvi_bound=plan.pbvi_bound,
+        training_seconds=plan.training_seconds,
+        updates=plan.updates,
+        max_steps=plan.max_steps,
+    )
+    return out
+
+
+def render_check_run(console: Console, run: Any) -> None:
+    """Everything ``check`` prints after the task table."""
+    render_tasks(console, run.tasks)
+    render_checks(console, run.tasks)
+    render_planning(console, run)
+    if run.transfer is not None:
+        render_transfer(console, run.transfer)
+    verdict = "[green]all checks passed[/]" if run.passed else "[bold red]a check failed[/]"
+    console.print(f"{run.source}: {verdict}")
+
+
+def check_json(run: Any) -> dict[str, Any]:
+    """The ``check --json`` document (DESIGN.md's contract, plus figures)."""
+    tasks = []
+    for result in run.tasks:
+        entry = task_json(result)
+        if result.name in run.planning:
+            entry["planning"] = planning_json(run.planning[result.name])
+        tasks.append(entry)
+    data: dict[str, Any] = {
+        "source": run.source,
+        "passed": run.passed,
+        "seed": run.seed,
+        "tasks": tasks,
+    }
+    if run.transfer is not None:
+        data["transfer"] = transfer_json(run.transfer)
+    return data
+
+
+def write_check_folder(folder: Path, run: Any, data: Mapping[str, Any]) -> None:
+    """``check --out DIR``: results.json and a Markdown summary, each written atomically."""
+    write_json_atomic(folder / "results.json", data)
+    write_text_atomic(folder / "report.md", check_markdown(run))
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def check_markdown(run: Any) -> str:
+    parts = [f"# psrverify check: {run.source}", "", f"Seed {run.seed}. Verdict: {'PASS' if run.passed else 'FAIL'}.", ""]
+    parts.append(
+        _md_table(
+            ["task", "role", "|S|", "|A|", "|O|", "rank", "ADL rank", "float rank", "core tests"],
+            [
+                [r.name, r.role or "-", r.pomdp.n_states, r.pomdp.n_actions, r.pomdp.n_observations,
+                 r.discovery.rank, r.adl_rank, r.float_rank, ", ".join(r.core_tests)]
+                for r in run.tasks
+            ],
+        )
+    )
+    parts += ["", "## Checks", ""]
+    parts.append(
+        _md_table(
+            ["task", "check", "result", "detail"],
+            [[r.name, c.name, "PASS" if c.passed else "FAIL", c.detail] for r in run.tasks for c in r.checks],
+        )
+    )
+    if run.planning:
+        parts += ["", "## Planning (mean return [95% CI])", ""]
+        parts.append(
+            _md_table(
+                ["task", *(POLICY_TITLES[p] for p in POLICIES), "MDP exact"],
+                [
+                    [name, *(format_return(plan.returns[p].to_dict()) for p in POLICIES), f"{plan.mdp_expected:.2f}"]
+                    for name, plan in run.planning.items()
+                ],
+            )
+        )
+    if run.transfer is not None:
+        parts += ["", "## Transfer (mean return [95% CI])", ""]
+        parts.append(_md_table(["method", "return"], [[k, format_return(v)] for k, v in transfer_json(run.transfer).items() if isinstance(v, Mapping) and "mean" in v]))
+    return "\n".join(parts) + "\n"
+
+
+def render_transfer(console: Console, transfer: Any) -> None:
+    raise NotImplementedError
+
+
+def transfer_json(transfer: Any) -> dict[str, Any]:
+    raise NotImplementedError
