@@ -163,7 +163,8 @@ COMMANDS = {"check": _cmd_check, "predict": _cmd_predict, "reproduce": _cmd_repr
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    console = Console()
+    # Tables fit a terminal; piped output (CI logs, files) gets room for the wide ones.
+    console = Console(width=None if sys.stdout.isatty() else 160)
     err = Console(stderr=True)
     try:
         return COMMANDS[args.command](args, console, err)

@@ -6,6 +6,7 @@ call an optional ``progress(description, done, total)`` callback.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -196,6 +197,19 @@ def plan_task(
 
 
 # --------------------------------------------------------------------- check
+#: ``--quick``: evaluation episodes for planning and for the slow validating-test transfer.
+QUICK_EPISODES, QUICK_TRANSFER_EPISODES = 30, 10
+
+
+def quick_spec(spec: Any) -> Any:
+    """The spec with fewer evaluation episodes (``--quick``); training is unchanged."""
+    planning = dataclasses.replace(spec.planning, episodes=min(spec.planning.episodes, QUICK_EPISODES))
+    experiment = dataclasses.replace(
+        spec.experiment, check_episodes=min(spec.experiment.check_episodes, QUICK_TRANSFER_EPISODES)
+    )
+    return dataclasses.replace(spec, planning=planning, experiment=experiment)
+
+
 @dataclass(frozen=True, eq=False)
 class CheckRun:
     """The whole ``check`` of a spec: every task verified, planned and the transfer compared."""
@@ -224,6 +238,8 @@ def run_check(
     """Verify every task of ``spec``; where it has Pocman tasks, plan; where it has sources
     and a target, run both transfer algorithms.  Same seed, same results."""
     seed = spec.experiment.seed if seed is None else seed
+    if quick:
+        spec = quick_spec(spec)
     task_seeds = np.random.SeedSequence(seed).spawn(len(spec.tasks) + 1)
     verified = []
     plans: dict[str, PlanningResult] = {}
@@ -247,22 +263,20 @@ def run_check(
                 result.psr,
                 spec.planning,
                 rng,
-                episodes=30 if quick else None,
                 progress=progress,
             )
     if progress is not None:
         progress("verifying PSRs", len(spec.tasks), len(spec.tasks))
     transfer = None
     if planning and spec.target is not None and spec.sources and spec.target.rewards is not None:
-        from psrverify.experiments import run_check_transfer
+        from psrverify.experiments import prepare, run_check_transfer
 
         transfer = run_check_transfer(
             spec,
-            psrs={t.name: t.psr for t in verified},
-            q_functions=q_functions,
-            rng=np.random.default_rng(task_seeds[-1]),
-            quick=quick,
-            progress=progress,
+            np.random.default_rng(task_seeds[-1]),
+            setup=prepare(spec, {t.name: t.psr for t in verified}),
+            q=q_functions,
+            progress=None if progress is None else (lambda d, t: progress("transfer in the target", d, t)),
         )
     return CheckRun(
         source=str(spec.path),

@@ -165,8 +165,15 @@ def render_prediction(console: Console, rows: Sequence[tuple[str, str, str]]) ->
 
 # ---------------------------------------------------------------------- JSON
 def format_return(value: Mapping[str, Any]) -> str:
+    """``mean [lo, hi] (n=episodes)``, for Markdown and wide output."""
     lo, hi = value["ci95"]
     return f"{value['mean']:.2f} [{lo:.2f}, {hi:.2f}] (n={value['episodes']})"
+
+
+def format_return_short(value: Mapping[str, Any]) -> str:
+    """``mean ± half-width`` of the 95% CI, for console tables."""
+    lo, hi = value["ci95"]
+    return f"{value['mean']:.2f} ± {(hi - lo) / 2:.2f}"
 
 
 def task_json(r: Any) -> dict[str, Any]:
@@ -192,11 +199,11 @@ def task_json(r: Any) -> dict[str, Any]:
 
 POLICIES = ("random", "cmac_q", "qmdp", "pbvi", "mdp")
 POLICY_TITLES = {
-    "random": "random (floor)",
-    "cmac_q": "CMAC Q-learning",
+    "random": "random",
+    "cmac_q": "CMAC-Q",
     "qmdp": "QMDP",
     "pbvi": "PBVI",
-    "mdp": "MDP (ceiling)",
+    "mdp": "MDP",
 }
 
 
@@ -204,20 +211,22 @@ def render_planning(console: Console, run: Any) -> None:
     """Per task: return of random / CMAC Q-learning / QMDP / PBVI / MDP bound with 95% CIs."""
     if not run.planning:
         return
-    table = Table(title="Planning: mean return per episode [95% CI]")
+    table = Table(
+        title="Planning: mean return ± 95% CI (random = floor, MDP with the state visible = ceiling)"
+    )
     table.add_column("task")
     for name in POLICIES:
-        table.add_column(POLICY_TITLES[name], overflow="fold")
+        table.add_column(POLICY_TITLES[name])
     table.add_column("MDP exact")
     table.add_column("episodes")
-    table.add_column("training")
+    table.add_column("train s")
     for name, plan in run.planning.items():
         table.add_row(
             name,
-            *(format_return(plan.returns[p].to_dict()) for p in POLICIES),
+            *(format_return_short(plan.returns[p].to_dict()) for p in POLICIES),
             f"{plan.mdp_expected:.2f}",
-            f"{plan.episodes} x <= {plan.max_steps} steps",
-            f"{plan.updates} updates, {plan.training_seconds:.2f} s",
+            str(plan.episodes),
+            f"{plan.training_seconds:.2f}",
         )
     console.print(table)
 
@@ -312,9 +321,26 @@ def check_markdown(run: Any) -> str:
     return "\n".join(parts) + "\n"
 
 
-def render_transfer(console: Console, transfer: Any) -> None:
-    raise NotImplementedError
+TRANSFER_TITLES = {
+    "target_q_learning": "target CMAC Q-learning",
+    "core_test_projection": "core-test projection (Alg. 2)",
+    "validating_test_projection": "validating-test projection (Alg. 3)",
+    "random": "random",
+}
 
 
 def transfer_json(transfer: Any) -> dict[str, Any]:
-    raise NotImplementedError
+    return transfer.to_dict()
+
+
+def render_transfer(console: Console, transfer: Any) -> None:
+    """Transfer returns in the target beside the target's own Q-learning."""
+    data = transfer.to_dict()
+    table = Table(title=f"Transfer in the target (fitness: {data['fitness']})")
+    table.add_column("method")
+    table.add_column("mean return ± 95% CI")
+    table.add_column("episodes")
+    for key, title in TRANSFER_TITLES.items():
+        table.add_row(title, format_return_short(data[key]), str(data[key]["episodes"]))
+    console.print(table)
+    console.print(f"median decision latency of Algorithm 3: {data['decision_ms']:.1f} ms")
