@@ -1,16 +1,20 @@
 """Tile coding and CMAC training speed, as ratios measured in one run.
 
 1. The vectorised :class:`~psrverify.planning.tiles.TileCoder` against a
-   straightforward per-tile Python loop (the ``tiles3`` algorithm, with the
-   paper's diagonal offsets and an insertion-ordered dict as its index table),
-   on 10,000 queries of 8-dimensional states with 4 actions: once on fresh
-   states (every tile is new: inserts) and once again on the same states (every
-   tile is found).  Both must give identical slots.  Goal: >= 20x.
+   straightforward per-tile Python loop: Sutton's ``tiles3`` algorithm (its
+   ``tiles()`` and ``IHT`` index table, with the paper's diagonal offsets),
+   and a leaner variant of the same loop with the table inlined as
+   ``dict.setdefault``; on 10,000 queries of 8-dimensional states with 4
+   actions, once on a fresh table (every tile is new: inserts) and once again
+   on the same states (every tile is found).  All must give identical slots.
+   Goal: >= 20x.
 2. :func:`~psrverify.planning.qlearning.train_q` at the paper's settings
    (100 trajectories x 50 steps = 5,000 updates, 8 tilings) on the SET-2 target
    maze (8 cells, sensors N, W, PSR dimension 8).  Goal: well under a second.
 
-Run: ``python benchmarks/bench_tiles.py [--repeat N]``; the median of N runs is printed.
+Run: ``python benchmarks/bench_tiles.py [--repeat N]``.  Best and median of N
+interleaved runs are printed (on a shared 2-core machine the best is the
+figure least disturbed by other load).
 """
 
 from __future__ import annotations
@@ -36,27 +40,69 @@ QUERIES, DIMS, ACTIONS = 10_000, 8, 4
 SET2_TARGET = "S..#\n.###\n...P"
 
 
-class ReferenceTiles:
-    """tiles3-style per-tile loop: one Python tuple and one dict lookup per tile."""
+class IHT:
+    """tiles3's index hash table: a dict from coordinate tuples to indices, in insertion order."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.overfull_count = 0
+        self.dictionary: dict[tuple[int, ...], int] = {}
+
+    def count(self) -> int:
+        return len(self.dictionary)
+
+    def getindex(self, obj: tuple[int, ...]) -> int:
+        d = self.dictionary
+        if obj in d:
+            return d[obj]
+        count = self.count()
+        if count >= self.size:
+            # tiles3 falls back to hash(obj) here; a fixed stand-in keeps runs comparable
+            self.overfull_count += 1
+            return sum(obj) % self.size
+        d[obj] = count
+        return count
+
+
+class Tiles3Reference:
+    """tiles3's ``tiles()``, one tile at a time, with the paper's diagonal offsets
+    (displacement ``k`` in every component rather than tiles3's ``1, 3, 5, ...``)."""
 
     def __init__(self, coder: TileCoder) -> None:
-        self.tilings, self.levels, self.offset = coder.tilings, coder.levels, coder.offset
-        self.table: dict[tuple[int, ...], int] = {}
+        self.tilings, self.levels = coder.tilings, coder.levels
+        self.per_step = round(coder.step / coder.offset)
+        self.iht = IHT(coder.memory)
 
-    def tiles(self, state: list[float], action: int) -> list[int]:
-        out = []
-        for k in range(self.tilings):
-            shift = k * self.offset
-            coords = [k, action]
-            for x in state:
-                coords.append(math.floor((min(max(x, 0.0), 1.0) + shift) * self.levels))
-            out.append(self.table.setdefault(tuple(coords), len(self.table)))
-        return out
+    def tiles(self, floats: list[float], ints: list[int]) -> list[int]:
+        scale = self.levels * self.per_step
+        qfloats = [math.floor(min(max(f, 0.0), 1.0) * scale) for f in floats]
+        tiles = []
+        for tiling in range(self.tilings):
+            coords = [tiling]
+            for q in qfloats:
+                coords.append((q + tiling) // self.per_step)
+            coords.extend(ints)
+            tiles.append(self.iht.getindex(tuple(coords)))
+        return tiles
 
     def indices(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         return np.array(
-            [self.tiles(s, a) for s, a in zip(states.tolist(), actions.tolist())], dtype=np.int64
+            [self.tiles(s, [a]) for s, a in zip(states.tolist(), actions.tolist())], dtype=np.int64
         )
+
+
+class LeanReference(Tiles3Reference):
+    """The same loop with the table inlined as ``dict.setdefault`` (a faster baseline)."""
+
+    def tiles(self, floats: list[float], ints: list[int]) -> list[int]:
+        scale = self.levels * self.per_step
+        qfloats = [math.floor(min(max(f, 0.0), 1.0) * scale) for f in floats]
+        table = self.iht.dictionary
+        per_step = self.per_step
+        return [
+            table.setdefault((k, *[(q + k) // per_step for q in qfloats], *ints), len(table))
+            for k in range(self.tilings)
+        ]
 
 
 def timed(fn: Callable[[], object]) -> tuple[float, object]:
@@ -68,22 +114,37 @@ def timed(fn: Callable[[], object]) -> tuple[float, object]:
 def bench_coder(repeat: int) -> None:
     rng = np.random.default_rng(0)
     states, actions = rng.random((QUERIES, DIMS)), rng.integers(ACTIONS, size=QUERIES)
-    rows = {"cold (all tiles new)": ([], []), "warm (all tiles stored)": ([], [])}
+    labels = ("fresh table (every tile new)", "warm table (every tile stored)")
+    baselines = {"tiles3 loop": Tiles3Reference, "lean loop": LeanReference}
+    times = {(label, name): [] for label in labels for name in ("vectorised", *baselines)}
     for _ in range(repeat):
-        fast = TileCoder(DIMS, ACTIONS)
-        slow = ReferenceTiles(fast)
-        for label in rows:
-            t_fast, got = timed(lambda: fast.indices(states, actions))
-            t_slow, want = timed(lambda: slow.indices(states, actions))
-            if not np.array_equal(got, want):
-                raise SystemExit(f"{label}: vectorised and reference slots differ")
-            rows[label][0].append(t_fast)
-            rows[label][1].append(t_slow)
-    print(f"tile coder: {QUERIES} queries, {DIMS}-dim states, {ACTIONS} actions, 8 tilings "
-          f"(median of {repeat}; slots identical)")
-    for label, (fast_t, slow_t) in rows.items():
-        f, s = statistics.median(fast_t), statistics.median(slow_t)
-        print(f"  {label:24s} vectorised {f * 1e3:8.2f} ms   per-tile loop {s * 1e3:8.2f} ms   ratio {s / f:6.1f}x")
+        coders = {"vectorised": TileCoder(DIMS, ACTIONS)}
+        coders.update({name: cls(coders["vectorised"]) for name, cls in baselines.items()})
+        results = {}
+        for name, coder in coders.items():  # interleaved, so all see the same machine load
+            for label in labels:  # fresh then warm, back to back for each implementation
+                elapsed, results[label, name] = timed(lambda: coder.indices(states, actions))
+                times[label, name].append(elapsed)
+        for label in labels:
+            for name in baselines:
+                if not np.array_equal(results[label, "vectorised"], results[label, name]):
+                    raise SystemExit(f"{label}: vectorised and {name} slots differ")
+    print(
+        f"tile coder: {QUERIES} queries of {DIMS}-dim states, {ACTIONS} actions, 8 tilings, "
+        f"{repeat} interleaved runs; slots identical to both references"
+    )
+    for label in labels:
+        fast = times[label, "vectorised"]
+        line = f"  {label:31s} vectorised {min(fast) * 1e3:6.2f} ms (median {statistics.median(fast) * 1e3:6.2f})"
+        for name in baselines:
+            slow = times[label, name]
+            ratios = [s / f for f, s in zip(fast, slow)]
+            line += (
+                f" | {name} {min(slow) * 1e3:6.1f} ms: ratio {min(slow) / min(fast):5.1f}x"
+                f" (median {statistics.median(ratios):4.1f}x)"
+            )
+        print(line)
+    print("  (ms figures are the best of the runs; ratio = best/best, median = median of per-run ratios)")
 
 
 def bench_training(repeat: int) -> None:
@@ -105,7 +166,7 @@ def bench_training(repeat: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=9)
     args = parser.parse_args()
     bench_coder(args.repeat)
     bench_training(args.repeat)

@@ -1,10 +1,37 @@
-"""CMAC Q-learning over PSR prediction vectors (paper sec. 4.2, after James & Singh 2004)."""
+"""CMAC Q-learning over PSR prediction vectors (paper sec. 4.2, after James & Singh 2004).
+
+``Q(p, a)`` is the sum of the weights of the ``r`` tiles that ``(p, a)``
+activates (:class:`~psrverify.planning.tiles.TileCoder`).  One online
+Q-learning step moves each active weight by ``alpha / r * delta`` with
+
+    delta = reward + gamma * max_a' Q(p', a') - Q(p, a)
+
+and no bootstrap term when the observation is terminal (the pellet).
+:func:`train_q` follows sec. 5: ``trajectories`` trajectories of
+``trajectory_length`` steps under the uniformly random policy in the task
+itself, the PSR state carried along each by Eq. (1), ``epochs`` passes.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["QLearningParams"]
+import numpy as np
+
+from psrverify.errors import SpecError
+from psrverify.planning.tiles import TileCoder
+from psrverify.pomdp import POMDP, Encoded, FloatPOMDP, simulate
+from psrverify.psr.model import FloatPSR
+
+__all__ = [
+    "QLearningParams",
+    "CMACQ",
+    "TrainingStats",
+    "psr_states",
+    "task_arrays",
+    "train_q",
+]
 
 
 @dataclass(frozen=True)
@@ -40,3 +67,206 @@ class QLearningParams:
     memory: int = 1 << 20
     episodes: int = 200
     episode_steps: int = 100
+
+
+@dataclass(frozen=True)
+class TrainingStats:
+    """What one :func:`train_q` run did.
+
+    Attributes:
+        updates: online Q-learning updates made (epochs x trajectories x length).
+        terminal_updates: of those, updates on a terminal observation (no bootstrap).
+        mean_abs_delta: mean |delta| of each epoch, in order.
+        tiles: tiles stored in the coder at the end.
+        collisions: tile lookups folded into a full table (0 unless memory ran out).
+    """
+
+    updates: int
+    terminal_updates: int
+    mean_abs_delta: tuple[float, ...]
+    tiles: int
+    collisions: int
+
+
+class CMACQ:
+    """A CMAC Q-function over prediction vectors: weights in a sparse tile table.
+
+    Initial weights are drawn once, uniform in ``[-init_scale, init_scale]``,
+    from ``rng`` (one per table slot, so the i-th tile ever seen gets the i-th draw).
+    """
+
+    def __init__(
+        self,
+        coder: TileCoder,
+        *,
+        alpha: float,
+        gamma: float,
+        init_scale: float,
+        rng: np.random.Generator,
+    ) -> None:
+        if not 0.0 < alpha:
+            raise SpecError(f"alpha must be positive, got {alpha!r}")
+        if not 0.0 <= gamma <= 1.0:
+            raise SpecError(f"gamma must lie in [0, 1], got {gamma!r}")
+        if not 0.0 <= init_scale:
+            raise SpecError(f"init_scale must be >= 0, got {init_scale!r}")
+        self.coder = coder
+        self.alpha = float(alpha)
+        self.gamma = float(gamma)
+        self.init_scale = float(init_scale)
+        self.weights = rng.uniform(-init_scale, init_scale, size=coder.memory)
+        #: Set by :func:`train_q`.
+        self.training: TrainingStats | None = None
+
+    @classmethod
+    def from_params(
+        cls, dims: int, n_actions: int, params: QLearningParams, rng: np.random.Generator
+    ) -> CMACQ:
+        return cls(
+            TileCoder.from_params(dims, n_actions, params),
+            alpha=params.alpha,
+            gamma=params.gamma,
+            init_scale=params.init_scale,
+            rng=rng,
+        )
+
+    @property
+    def n_actions(self) -> int:
+        return self.coder.n_actions
+
+    def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Q(states[i], actions[i]) for each i: shape [N]."""
+        return self.weights[self.coder.indices(states, actions)].sum(axis=1)
+
+    def _all_indices(self, states: np.ndarray) -> np.ndarray:
+        states = np.atleast_2d(np.asarray(states, dtype=np.float64))
+        n, a = states.shape[0], self.n_actions
+        idx = self.coder.indices(np.repeat(states, a, axis=0), np.tile(np.arange(a), n))
+        return idx.reshape(n, a, self.coder.tilings)
+
+    def q_all(self, states: np.ndarray) -> np.ndarray:
+        """Q of every action in every state: shape [N, |A|]."""
+        return self.weights[self._all_indices(states)].sum(axis=2)
+
+    def greedy(self, state: np.ndarray) -> int:
+        """argmax_a Q(state, a); ties go to the lowest action index."""
+        return int(np.argmax(self.q_all(state)[0]))
+
+    def update(
+        self,
+        state: np.ndarray,
+        action: int,
+        reward: float,
+        next_state: np.ndarray,
+        terminal: bool,
+    ) -> float:
+        """One online Q-learning step; returns delta (before the update)."""
+        active = self.coder.indices(np.atleast_2d(state), np.array([action]))[0]
+        nxt = None if terminal else self._all_indices(next_state)[0]
+        return self._step(active, float(reward), nxt)
+
+    def _step(self, active: np.ndarray, reward: float, next_indices: np.ndarray | None) -> float:
+        w = self.weights
+        target = float(reward)
+        if next_indices is not None:
+            target += self.gamma * float(w[next_indices].sum(axis=1).max())
+        delta = float(target - w[active].sum())
+        # Slots within one query are distinct unless the table is full and folded.
+        if self.coder.collisions:
+            np.add.at(w, active, self.alpha / active.shape[0] * delta)
+        else:
+            w[active] += self.alpha / active.shape[0] * delta
+        return delta
+
+
+def task_arrays(
+    n_observations: int, rewards: np.ndarray, terminal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Check and convert a task's per-observation ``rewards`` and ``terminal`` flags."""
+    r = np.asarray(rewards, dtype=np.float64)
+    t = np.asarray(terminal)
+    if r.shape != (n_observations,):
+        raise SpecError(f"rewards must have one entry per observation ({n_observations}), got shape {r.shape}")
+    if t.shape != (n_observations,) or t.dtype != np.bool_:
+        raise SpecError(
+            f"terminal must be a bool array with one entry per observation ({n_observations}), "
+            f"got shape {t.shape} dtype {t.dtype}"
+        )
+    if not np.all(np.isfinite(r)):
+        raise SpecError("rewards must be finite")
+    return r, t
+
+
+def psr_states(psr: FloatPSR, steps: Encoded) -> np.ndarray:
+    """Prediction vectors ``[len(steps) + 1, |Q|]`` along a history: P(Q|ε), then Eq. (1)."""
+    out = np.empty((len(steps) + 1, psr.rank), dtype=np.float64)
+    p = np.asarray(psr.initial, dtype=np.float64)
+    out[0] = p
+    for i, (a, o) in enumerate(steps):
+        p = psr.update(p, a, o)
+        out[i + 1] = p
+    return out
+
+
+def train_q(
+    psr: FloatPSR,
+    pomdp: POMDP | FloatPOMDP,
+    rewards: np.ndarray,
+    terminal: np.ndarray,
+    params: QLearningParams,
+    rng: np.random.Generator,
+    progress: Callable[[int, int], None] | None = None,
+) -> CMACQ:
+    """CMAC Q-learning as in paper sec. 5; the result's ``training`` holds :class:`TrainingStats`.
+
+    The trajectories are sampled once (each from the start distribution, actions
+    uniform), then replayed ``epochs`` times with online updates.  Tile slots
+    are looked up once per trajectory, for all actions at every step.
+    ``progress(done, total)`` is called after each trajectory of each epoch.
+    """
+    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+    if (psr.n_actions, psr.n_observations) != (fm.n_actions, fm.n_observations):
+        raise SpecError(
+            f"PSR {psr.name!r} has {psr.n_actions} actions and {psr.n_observations} observations, "
+            f"the POMDP {fm.n_actions} and {fm.n_observations}"
+        )
+    rew, term = task_arrays(fm.n_observations, rewards, terminal)
+    for name in ("trajectories", "trajectory_length", "epochs"):
+        value = getattr(params, name)
+        if not isinstance(value, int) or value < 1:
+            raise SpecError(f"QLearningParams.{name} must be a positive integer, got {value!r}")
+    # Weights are drawn before any simulation so they do not depend on the trajectories.
+    q = CMACQ.from_params(psr.rank, fm.n_actions, params, rng)
+    samples = []
+    for _ in range(params.trajectories):
+        trajectory = simulate(fm, params.trajectory_length, rng)
+        states = psr_states(psr, trajectory.steps)
+        samples.append((trajectory.steps, q._all_indices(states)))
+
+    total = params.epochs * params.trajectories
+    done = 0
+    updates = terminal_updates = 0
+    mean_abs: list[float] = []
+    for _ in range(params.epochs):
+        abs_sum = 0.0
+        for steps, idx in samples:
+            for t, (a, o) in enumerate(steps):
+                if term[o]:
+                    delta = q._step(idx[t, a], rew[o], None)
+                    terminal_updates += 1
+                else:
+                    delta = q._step(idx[t, a], rew[o], idx[t + 1])
+                abs_sum += abs(delta)
+                updates += 1
+            done += 1
+            if progress is not None:
+                progress(done, total)
+        mean_abs.append(float(abs_sum) / (params.trajectories * params.trajectory_length))
+    q.training = TrainingStats(
+        updates=updates,
+        terminal_updates=terminal_updates,
+        mean_abs_delta=tuple(mean_abs),
+        tiles=q.coder.size,
+        collisions=q.coder.collisions,
+    )
+    return q
