@@ -1,0 +1,329 @@
+"""Validating-test projection transfer (paper sec. 4.3.2, Algorithm 3).
+
+At every step in the target, with its prediction vector ``b^T(h)``:
+
+1. ``chi^T(V, h) = b^T(h) @ M^T_V``, the target's projection onto the validating tests;
+2. for every source S_i, the history offset ``H^i_o`` maximising the fitness of
+   Eq. (s1)/(s2) against ``chi^T`` (:func:`~psrverify.transfer.genetic.search_offset`,
+   or the exhaustive optimum when ``exhaustive_length`` is given);
+3. ``S* = argmax_i`` fitness of ``H^i_o`` (Eq. (s2) is the similarity);
+4. the action ``argmax_a Q^{S*}(b^{S*}(H^{S*}_o), a)``;
+
+then the target's PSR is updated with the real observation (Eq. (1)).
+
+:class:`ValidatingTestProjectionController` is the algorithm as a
+:class:`~psrverify.planning.evaluation.Controller` (one decision at a time);
+:func:`run_validating_episodes` runs many episodes in lockstep so that, at each
+step, the searches of all running episodes are one vectorised computation: the
+same algorithm and episode rules as :func:`~psrverify.planning.evaluation.run_episodes`,
+an order of magnitude faster for the sweeps.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from psrverify.errors import ModelError, SpecError
+from psrverify.notation import Steps
+from psrverify.planning.evaluation import Return
+from psrverify.planning.qlearning import CMACQ, task_arrays
+from psrverify.pomdp import POMDP, FloatPOMDP
+from psrverify.psr.model import FloatPSR, LinearPSR
+from psrverify.transfer.genetic import (
+    GeneticParams,
+    Offset,
+    OffsetGroup,
+    OffsetProblem,
+    exhaustive_offset,
+    search_offsets,
+)
+from psrverify.transfer.projection import action_map, validating_matrix
+
+__all__ = [
+    "ValidatingSource",
+    "ValidatingDecision",
+    "validating_sources",
+    "ValidatingTestProjectionController",
+    "BatchedRun",
+    "run_validating_episodes",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class ValidatingSource:
+    """A source as Algorithm 3 uses it.
+
+    Attributes:
+        name: the source task's name.
+        problem: its float PSR, M^S_V and the offset length bound.
+        q: its CMAC Q-function over its own prediction vectors.
+        action_map: the target's index of each source action (same names), or None when the
+            indices agree.
+    """
+
+    name: str
+    problem: OffsetProblem
+    q: CMACQ
+    action_map: tuple[int, ...] | None = None
+
+    def target_action(self, action: int) -> int:
+        return action if self.action_map is None else self.action_map[action]
+
+
+@dataclass(frozen=True, eq=False)
+class ValidatingDecision:
+    """One step of Algorithm 3: the target's projection, every source's offset, the choice."""
+
+    chi_target: np.ndarray
+    offsets: tuple[Offset, ...]
+    source: int
+    action: int
+
+    @property
+    def similarities(self) -> tuple[float, ...]:
+        return tuple(o.fitness for o in self.offsets)
+
+
+def validating_sources(
+    tests: Sequence[Steps],
+    sources: Sequence[tuple[POMDP, LinearPSR, CMACQ]],
+    params: GeneticParams,
+    target: POMDP | None = None,
+) -> tuple[ValidatingSource, ...]:
+    """Build each source's :class:`ValidatingSource` (M^S_V exact, rounded once); with the
+    ``target`` given, actions are mapped to its indices by name."""
+    out = []
+    for pomdp, psr, q in sources:
+        if q.coder.dims != psr.rank:
+            raise SpecError(
+                f"the Q-function of source {pomdp.name!r} is for {q.coder.dims} core tests, its PSR has {psr.rank}"
+            )
+        matrix = validating_matrix(pomdp, psr, tests)
+        out.append(
+            ValidatingSource(
+                pomdp.name,
+                OffsetProblem.create(psr.to_float, matrix, params),
+                q,
+                None if target is None else action_map(pomdp, target),
+            )
+        )
+    return tuple(out)
+
+
+class ValidatingTestProjectionController:
+    """Algorithm 3 as a :class:`~psrverify.planning.evaluation.Controller` in the target.
+
+    Args:
+        target_psr: the target's float PSR.
+        target_validating: M^T_V, ``[r_T, |V|]``.
+        sources: from :func:`validating_sources`.
+        params: the genetic search's parameters (its ``fitness`` variant is the similarity).
+        exhaustive_length: if given, offsets are the exact optimum over all possible
+            histories up to this length instead of the genetic search's result.
+
+    ``last`` holds the :class:`ValidatingDecision` of the latest :meth:`act`.
+    """
+
+    def __init__(
+        self,
+        target_psr: FloatPSR,
+        target_validating: np.ndarray,
+        sources: Sequence[ValidatingSource],
+        params: GeneticParams,
+        *,
+        exhaustive_length: int | None = None,
+    ) -> None:
+        if not sources:
+            raise SpecError("validating-test projection needs at least one source")
+        target_validating = np.asarray(target_validating, dtype=np.float64)
+        if target_validating.shape[0] != target_psr.rank:
+            raise SpecError(
+                f"M^T_V has {target_validating.shape[0]} rows, the target PSR rank is {target_psr.rank}"
+            )
+        for s in sources:
+            if s.problem.validating.shape[1] != target_validating.shape[1]:
+                raise SpecError(
+                    f"source {s.name!r} projects onto {s.problem.validating.shape[1]} validating tests, "
+                    f"the target onto {target_validating.shape[1]}"
+                )
+            if s.q.n_actions != target_psr.n_actions:
+                raise SpecError(f"source {s.name!r} has {s.q.n_actions} actions, the target {target_psr.n_actions}")
+        self.target = target_psr
+        self.validating = target_validating
+        self.sources = tuple(sources)
+        # The sources' searches are independent but run as one vectorised computation
+        # (one stream of random numbers, half the numpy calls of two searches).
+        self.group = OffsetGroup.create(tuple(s.problem for s in self.sources))
+        self.params = params
+        self.exhaustive_length = exhaustive_length
+        self.prediction = np.asarray(target_psr.initial, dtype=np.float64)
+        self.last: ValidatingDecision | None = None
+
+    def reset(self) -> None:
+        self.prediction = np.asarray(self.target.initial, dtype=np.float64)
+        self.last = None
+
+    def decide_projection(self, chi_target: np.ndarray, rng: np.random.Generator) -> ValidatingDecision:
+        """Steps 2-4 for a given target projection chi^T(V, h)."""
+        chi_target = np.asarray(chi_target, dtype=np.float64)
+        if self.exhaustive_length is None:
+            offsets = list(search_offsets(self.group, chi_target, self.params, rng))
+        else:
+            offsets = []
+            for s in self.sources:
+                offsets.append(
+                    exhaustive_offset(
+                        s.problem,
+                        chi_target,
+                        length=min(self.exhaustive_length, s.problem.max_length),
+                        variant=self.params.fitness,
+                        min_probability=self.params.min_probability,
+                    ).best
+                )
+        best = int(np.argmax([o.fitness for o in offsets]))
+        action = self.sources[best].target_action(self.sources[best].q.greedy(offsets[best].prediction))
+        return ValidatingDecision(chi_target=chi_target, offsets=tuple(offsets), source=best, action=action)
+
+    def decide(self, prediction: np.ndarray, rng: np.random.Generator) -> ValidatingDecision:
+        """Algorithm 3's choice at target prediction vector ``prediction``."""
+        return self.decide_projection(np.asarray(prediction, dtype=np.float64) @ self.validating, rng)
+
+    def act(self, rng: np.random.Generator) -> int:
+        self.last = self.decide(self.prediction, rng)
+        return self.last.action
+
+    def observe(self, action: int, observation: int) -> None:
+        self.prediction = self.target.update(self.prediction, action, observation)
+
+
+@dataclass(frozen=True)
+class BatchedRun:
+    """What :func:`run_validating_episodes` measured.
+
+    Attributes:
+        result: the episodes' returns.
+        decisions: Algorithm 3 decisions taken.
+        seconds: wall time of the decisions (searches and greedy actions).
+        sources_chosen: how often each source was chosen, in source order.
+    """
+
+    result: Return
+    decisions: int
+    seconds: float
+    sources_chosen: tuple[int, ...]
+
+    @property
+    def decision_ms(self) -> float:
+        """Amortised milliseconds per decision."""
+        return 1e3 * self.seconds / self.decisions if self.decisions else float("nan")
+
+
+def run_validating_episodes(
+    controller: ValidatingTestProjectionController,
+    pomdp: POMDP | FloatPOMDP,
+    *,
+    rewards: np.ndarray,
+    terminal: np.ndarray,
+    episodes: int,
+    max_steps: int,
+    rng: np.random.Generator,
+    batch: int = 50,
+    progress: Callable[[int, int], None] | None = None,
+) -> BatchedRun:
+    """Algorithm 3 in ``episodes`` target episodes, ``batch`` at a time in lockstep.
+
+    Episode rules as in :func:`~psrverify.planning.evaluation.run_episodes`:
+    start from the start distribution, end at a terminal observation or after
+    ``max_steps`` steps, return = the sum of the rewards.  At every step each
+    running episode gets its own independent genetic search per source (or the
+    exhaustive optimum, if the controller has ``exhaustive_length``).
+    ``progress(done, total)`` is called after each batch of episodes.
+    """
+    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+    rew, term = task_arrays(fm.n_observations, rewards, terminal)
+    if not isinstance(episodes, int) or episodes < 2:
+        raise SpecError(f"episodes must be an integer >= 2, got {episodes!r}")
+    if not isinstance(max_steps, int) or max_steps < 1:
+        raise SpecError(f"max_steps must be a positive integer, got {max_steps!r}")
+    if not isinstance(batch, int) or batch < 1:
+        raise SpecError(f"batch must be a positive integer, got {batch!r}")
+    psr = controller.target
+    cdf = fm.joint_cdf
+    n_o = fm.n_observations
+    start_cdf = np.cumsum(fm.start)
+    returns: list[float] = []
+    decisions = 0
+    seconds = 0.0
+    chosen = np.zeros(len(controller.sources), dtype=np.int64)
+    done = 0
+    while done < episodes:
+        b = min(batch, episodes - done)
+        states = np.minimum(
+            np.searchsorted(start_cdf, rng.random(b) * start_cdf[-1], side="right"), fm.n_states - 1
+        )
+        prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (b, 1))
+        totals = np.zeros(b)
+        alive = np.ones(b, dtype=bool)
+        for _ in range(max_steps):
+            live = np.flatnonzero(alive)
+            if not live.size:
+                break
+            t0 = time.perf_counter()
+            actions = _decide_batch(controller, prediction[live], rng, chosen)
+            seconds += time.perf_counter() - t0
+            decisions += live.size
+            u = rng.random(live.size)
+            flat = (cdf[actions, states[live]] <= u[:, None]).sum(axis=1)
+            flat = np.minimum(flat, cdf.shape[2] - 1)
+            nxt, obs = np.divmod(flat, n_o)
+            states[live] = nxt
+            totals[live] += rew[obs]
+            step_p = np.einsum("nr,nr->n", prediction[live], psr.m[actions, obs])
+            if np.any(step_p <= 0.0):
+                bad = int(np.flatnonzero(step_p <= 0.0)[0])
+                raise ModelError(
+                    f"step ({actions[bad]}, {obs[bad]}) has probability {step_p[bad]:.3g} "
+                    f"in the float PSR of {psr.name!r}"
+                )
+            prediction[live] = np.einsum("nr,nrs->ns", prediction[live], psr.M[actions, obs]) / step_p[:, None]
+            alive[live[term[obs]]] = False
+        returns.extend(totals.tolist())
+        done += b
+        if progress is not None:
+            progress(done, episodes)
+    return BatchedRun(
+        result=Return.from_returns(returns),
+        decisions=decisions,
+        seconds=seconds,
+        sources_chosen=tuple(int(c) for c in chosen),
+    )
+
+
+def _decide_batch(
+    controller: ValidatingTestProjectionController,
+    predictions: np.ndarray,
+    rng: np.random.Generator,
+    chosen: np.ndarray,
+) -> np.ndarray:
+    """Algorithm 3's actions for a batch of target prediction vectors."""
+    chis = predictions @ controller.validating
+    if controller.exhaustive_length is None:
+        offsets = search_offsets(controller.group, chis, controller.params, rng)
+    else:
+        offsets = [controller.decide_projection(chi, rng).offsets for chi in chis]
+    best = np.array([int(np.argmax([o.fitness for o in per])) for per in offsets], dtype=np.int64)
+    actions = np.empty(len(offsets), dtype=np.int64)
+    for s, source in enumerate(controller.sources):
+        rows = np.flatnonzero(best == s)
+        if rows.size:
+            states = np.stack([offsets[i][s].prediction for i in rows])
+            chosen_actions = np.argmax(source.q.q_all(states), axis=1)
+            if source.action_map is not None:
+                chosen_actions = np.asarray(source.action_map)[chosen_actions]
+            actions[rows] = chosen_actions
+            chosen[s] += rows.size
+    return actions

@@ -1,0 +1,235 @@
+"""The experiments of sec. 5 on small specs: setup, Fig. 3 rows, sweeps, claims, the check run."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from psrverify.errors import SpecError
+from psrverify.experiments import (
+    ExperimentParams,
+    TrialSummary,
+    paper_claims,
+    prepare,
+    run_check_transfer,
+    run_sweeps,
+    similarity_at,
+    similarity_by_state,
+    train_all,
+    validating_probabilities,
+)
+from psrverify.spec import load_spec
+
+L_MAZE = ("S.", "#.", "#P")
+
+
+def _spec_text(name: str, sources: int, tests: tuple[str, ...], **extra: str) -> str:
+    maze = "\n".join("      " + row for row in L_MAZE)
+    tasks = "".join(
+        f"  - name: source-{i + 1}\n    role: source\n    maze: |\n{maze}\n" for i in range(sources)
+    )
+    lines = [
+        f"name: {name}",
+        "pocman:",
+        "  sensors: [W, E]",
+        "tasks:",
+        tasks.rstrip("\n"),
+        "  - name: target",
+        "    role: target",
+        "    maze: |",
+        maze,
+        "validating_tests:",
+        *(f"  - {t}" for t in tests),
+        "probe_state: r2c2",
+        "planning:",
+        "  episode_steps: 30",
+        "  episodes: 40",
+        "genetic:",
+        "  population: 20",
+        "  generations: 6",
+        "experiment:",
+        "  trials: 2",
+        "  episodes: 4",
+        "  reference_episodes: 6",
+        "  generations_sweep: [1, 3]",
+        "  population_sweep: [4]",
+        "  exhaustive_length: 2",
+        "  check_episodes: 40",
+        "  batch: 5",
+    ]
+    for key, value in extra.items():
+        lines.append(f"{key}: {value}")
+    return "\n".join(lines) + "\n"
+
+
+TESTS = ("(E2-1)", "(S0-1)", "(S0+10)", "(W1-1)")
+
+
+@pytest.fixture(scope="module")
+def specs(tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("specs")
+    out = {}
+    for name, sources in (("copy", 1), ("set2", 2)):
+        path = root / f"{name}.yaml"
+        path.write_text(_spec_text(name, sources, TESTS))
+        out[name] = path
+    bare = root / "bare.yaml"
+    bare.write_text(_spec_text("bare", 1, TESTS).replace("validating_tests:\n", "").replace(
+        "".join(f"  - {t}\n" for t in TESTS), ""))
+    out["bare"] = bare
+    return out
+
+
+@pytest.fixture(scope="module")
+def copy(specs):
+    setup = prepare(load_spec(specs["copy"]))
+    return setup, train_all(setup, np.random.default_rng(0))
+
+
+def test_prepare_builds_every_matrix(copy):
+    setup, _ = copy
+    r = setup.target.psr.rank
+    assert setup.target_validating.shape == (r, len(TESTS))
+    assert [m.shape for m in setup.source_validating] == [(r, len(TESTS))]
+    np.testing.assert_allclose(setup.core_projections[0], np.eye(r), atol=1e-12)
+    assert setup.validating_texts == TESTS
+
+
+def test_prepare_needs_validating_tests(specs):
+    with pytest.raises(SpecError, match="validating_tests"):
+        prepare(load_spec(specs["bare"]))
+
+
+def test_validating_probabilities_are_exact(copy):
+    setup, _ = copy
+    probs = {(p.task, p.test): p.probability for p in validating_probabilities(setup)}
+    # From r1c1, East: 9/10 to r1c2 (reading W open, E wall = 2, right w.p. (19/20)^2),
+    # 1/10 a slip into the north or south wall (stay at r1c1, true reading 1: 2 needs both wrong).
+    expected = Fraction(9, 10) * Fraction(19, 20) ** 2 + Fraction(1, 10) * Fraction(1, 20) ** 2
+    assert probs[("target", "(E2-1)")] == expected == probs[("source-1", "(E2-1)")]
+    # The pellet is two cells away: one step cannot reach it.
+    assert probs[("target", "(S0+10)")] == 0
+
+
+def test_similarity_by_state_rows(copy):
+    setup, q = copy
+    result = similarity_by_state(setup, q, np.random.default_rng(1))
+    pomdp = setup.target.pomdp
+    assert [row.state for row in result.states] == list(pomdp.states)
+    assert [row.label for row in result.states] == list(pomdp.state_labels)
+    for row in result.states:
+        assert row.psr_consistent  # corner beliefs lie in the reachable span here (rank = states)
+        (match,) = row.matches
+        assert match.gap <= 1e-12 or len(match.history) > match.exhaustive_length
+        assert row.action == match.action and row.chosen == "source-1"
+        s = pomdp.states.index(row.state)
+        exact = [pomdp.outcome_vector(pomdp.encode(t))[s] for t in setup.validating_tests]
+        np.testing.assert_allclose(row.chi_target, [float(x) for x in exact])
+
+
+def test_similarity_at_the_start_of_a_copy_is_the_empty_offset(copy):
+    setup, q = copy
+    row = similarity_at(
+        setup, q, setup.target.pomdp.start, np.random.default_rng(0),
+        state="start", label="start", params=replace(setup.genetic, fitness="cosine"),
+    )
+    (match,) = row.matches
+    assert match.offset == "ε" and match.similarity == pytest.approx(1.0)
+    assert match.correlation == pytest.approx(1.0) and match.cosine == pytest.approx(1.0)
+    assert row.action == "E"  # the source's Q at its own start
+
+
+def test_trial_summary_by_hand():
+    s = TrialSummary.from_trials([1.0, 2.0, 6.0], episodes=5)
+    half = stats.t.ppf(0.975, 2) * np.std([1.0, 2.0, 6.0], ddof=1) / np.sqrt(3)
+    assert s.mean == 3.0 and s.ci95 == pytest.approx((3.0 - half, 3.0 + half))
+    assert s.to_dict()["episodes"] == 15 and s.to_dict()["trials"] == 3
+    one = TrialSummary.from_trials([2.0], episodes=2, returns=[1.0, 3.0])
+    assert one.ci95[0] < 2.0 < one.ci95[1]
+
+
+def test_sweeps_do_not_depend_on_the_number_of_workers(specs):
+    setup = prepare(load_spec(specs["copy"]))
+    serial = run_sweeps(setup, seed=3, workers=1)
+    parallel = run_sweeps(setup, seed=3, workers=2)
+    for a, b in zip((*serial.generations, *serial.population), (*parallel.generations, *parallel.population)):
+        assert (a.population, a.generations) == (b.population, b.generations)
+        assert a.result.trial_means == b.result.trial_means
+    assert serial.target_q_learning.trial_means == parallel.target_q_learning.trial_means
+    assert serial.pbvi.trial_means == parallel.pbvi.trial_means
+    assert [p.generations for p in serial.generations] == [1, 3]
+    assert [p.population for p in serial.population] == [4]
+    assert {v for v, _ in serial.variants} == {"paper", "product", "cosine"}
+    # The fixed setting (population 20, 6 generations) is in neither sweep, but in the variants.
+    assert serial.at(20, 6) is dict(serial.variants)["product"]
+    assert serial.at(20, 3) is serial.generations[1].result and serial.at(7, 7) is None
+    # Three moves to the pellet at best: the MDP bound cannot beat 10 - 2.
+    assert serial.mdp_expected_return <= 8.0
+    other = run_sweeps(setup, seed=4, workers=1)
+    assert other.target_q_learning.trial_means != serial.target_q_learning.trial_means
+
+
+def test_check_run_on_a_copy(specs):
+    spec = load_spec(specs["copy"])
+    result = run_check_transfer(spec, np.random.default_rng(0))
+    shape = result.to_dict()
+    for key in ("target_q_learning", "core_test_projection", "validating_test_projection"):
+        assert set(shape[key]) == {"mean", "ci95", "episodes"}
+    assert shape["validating_test_projection"]["episodes"] == spec.experiment.check_episodes
+    # On a copy both transfer algorithms act on the source's Q at (nearly) the target's own state.
+    q = result.target_q_learning
+    assert result.core_test_projection.mean > result.random.ci95[1]
+    assert result.validating_test_projection.mean > result.random.ci95[1]
+    assert result.decision_ms > 0 and sum(result.sources_chosen.values()) > 0
+    assert q.episodes == spec.planning.episodes
+
+
+def test_claims_for_a_set2_named_spec(specs):
+    setup = prepare(load_spec(specs["set2"]))
+    q = train_all(setup, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    pomdp = setup.target.pomdp
+    start = similarity_at(setup, q, pomdp.start, rng, state="start", label="start")
+    corner = tuple(Fraction(int(s == "r2c2")) for s in pomdp.states)
+    probe = similarity_at(setup, q, corner, rng, state="r2c2", label="3")
+    claims = {c.name: c for c in paper_claims(
+        setup, start=start, probe=probe, probabilities=validating_probabilities(setup))}
+    counts = claims["SET-2 core tests (sources, target)"]
+    assert counts.measured == "4, 4 and 4" and counts.holds is False  # 4-cell mazes, not 4 and 8
+    action = claims["action at the start"]
+    assert action.holds == (start.action == "S" and start.chosen == "source-1")
+    assert start.action in action.measured
+    bounds = claims["return bounds (best / worst)"]
+    assert bounds.measured.startswith("+8 (3 moves) / -30") and bounds.holds is False
+    assert claims["validating tests' probabilities from the target's start"].holds is None
+    assert "history offsets at the red dot (source-1 / source-2)" in claims
+
+
+def test_experiment_params_defaults_are_stated():
+    params = ExperimentParams()
+    assert params.trials == 10 and params.episodes == 20 and params.check_episodes == 50
+
+
+def test_reproduce_on_a_small_spec_is_json_ready(specs):
+    import json
+
+    from psrverify.experiments import run_reproduce
+
+    spec = load_spec(specs["set2"])
+    seen = []
+    result = run_reproduce(spec, 5, 1, lambda done, total: seen.append((done, total)))
+    assert seen[-1][0] == seen[-1][1] == len(seen)
+    assert [s.fitness for s in result.similarity] == ["product", "paper", "cosine"]  # spec's first
+    assert [v for v, _, _ in result.by_variant] == ["product", "paper", "cosine"]
+    assert result.probe is not None and result.probe.state == "r2c2"
+    data = json.loads(json.dumps(result.to_dict()))
+    assert data["sweeps"]["target_q_learning"]["trials"] == 2
+    probs = {(p["task"], p["test"]): p["probability"] for p in data["probabilities"]}
+    assert Fraction(probs[("target", "(E2-1)")]) == Fraction(9, 10) * Fraction(19, 20) ** 2 + Fraction(1, 10) * Fraction(1, 20) ** 2
+    assert {c["name"] for c in data["claims"]} >= {"return bounds (best / worst)", "action at the start"}
+    assert all("gap" in m for row in data["similarity"][0]["states"] for m in row["matches"])
