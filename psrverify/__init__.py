@@ -1,33 +1,44 @@
 """psrverify: exact, verified linear PSRs built from POMDPs, and the transfer
-algorithms of "Transfer from Multiple Linear PSRs"."""
+algorithms of "Transfer from Multiple Linear PSRs".
 
-from psrverify.errors import (
-    CassandraError,
-    DiscoveryError,
-    ModelError,
-    NotationError,
-    PsrVerifyError,
-    SpecError,
-)
-from psrverify.pomdp import POMDP, FloatPOMDP
-from psrverify.psr.closure import Discovery, discover, discover_float
-from psrverify.psr.model import FloatPSR, LinearPSR, build_psr
+The names below are re-exported lazily (PEP 562), so that ``python -m
+psrverify`` can set up the process (BLAS threads) before numpy is imported.
+"""
 
-__all__ = [
-    "POMDP",
-    "FloatPOMDP",
-    "LinearPSR",
-    "FloatPSR",
-    "Discovery",
-    "discover",
-    "discover_float",
-    "build_psr",
-    "PsrVerifyError",
-    "SpecError",
-    "ModelError",
-    "NotationError",
-    "CassandraError",
-    "DiscoveryError",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "POMDP": "psrverify.pomdp",
+    "FloatPOMDP": "psrverify.pomdp",
+    "LinearPSR": "psrverify.psr.model",
+    "FloatPSR": "psrverify.psr.model",
+    "build_psr": "psrverify.psr.model",
+    "Discovery": "psrverify.psr.closure",
+    "discover": "psrverify.psr.closure",
+    "discover_float": "psrverify.psr.closure",
+    "load_spec": "psrverify.spec",
+    "load_model": "psrverify.spec",
+    "PsrVerifyError": "psrverify.errors",
+    "SpecError": "psrverify.errors",
+    "ModelError": "psrverify.errors",
+    "NotationError": "psrverify.errors",
+    "CassandraError": "psrverify.errors",
+    "DiscoveryError": "psrverify.errors",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'psrverify' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -7,6 +7,7 @@ stderr saying what and where, no traceback).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,6 +20,16 @@ from psrverify.errors import PsrVerifyError
 __all__ = ["main", "build_parser"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--out", metavar="DIR", help="also write results.json and report.md here")
     check.add_argument("--seed", type=int, default=None, help="seed of every random choice (default: the spec's)")
     check.add_argument("--quick", action="store_true", help="fewer episodes and samples (for smoke tests)")
-    check.add_argument("--length", type=int, default=None, help="check all tests and histories up to this length")
+    check.add_argument("--length", type=_positive, default=None, help="check all tests and histories up to this length")
     check.add_argument("--no-planning", action="store_true", help="skip Q-learning, bounds and transfer")
     model_options(check)
 
@@ -57,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("spec")
     reproduce.add_argument("--out", metavar="DIR", help="report folder (default: reports/<spec name>)")
     reproduce.add_argument("--seed", type=int, default=None)
-    reproduce.add_argument("--workers", type=int, default=None, help="processes for the trials (default: cores)")
+    reproduce.add_argument("--workers", type=_positive, default=None, help="processes for the trials (default: cores)")
     reproduce.add_argument("--quick", action="store_true", help="tiny sweeps (for smoke tests)")
 
     export = sub.add_parser("export", help="write a task as a Cassandra .POMDP file")
@@ -135,13 +146,22 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
 
 
 def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> int:
-    from psrverify.pipeline import run_reproduce
+    from psrverify.experiments import run_reproduce
+    from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
 
     spec = load_spec(args.spec)
+    if args.quick:
+        spec = quick_reproduce_spec(spec)
     out = Path(args.out) if args.out else Path("reports") / spec.name
+    workers = args.workers or os.cpu_count() or 1
     with report.progress_bar(err, enabled=err.is_terminal) as progress:
-        result = run_reproduce(spec, seed=args.seed, workers=args.workers, quick=args.quick, progress=progress)
+        result = run_reproduce(
+            spec,
+            seed=args.seed,
+            workers=workers,
+            progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
+        )
     report.write_reproduce_folder(out, result)
     report.render_reproduce(console, result, out)
     return EXIT_OK
@@ -162,6 +182,10 @@ COMMANDS = {"check": _cmd_check, "predict": _cmd_predict, "reproduce": _cmd_repr
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # One BLAS thread per process (set before numpy is first imported, which the
+    # commands do lazily): the sweeps run a process per core, and a multithreaded
+    # OpenBLAS on a busy 2-core machine was measured 70x slower.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     # Tables fit a terminal; piped output (CI logs, files) gets room for the wide ones.
     console = Console(width=None if sys.stdout.isatty() else 160)

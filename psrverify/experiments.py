@@ -124,7 +124,9 @@ class ExperimentParams:
         population_sweep: population sizes for Fig. 5 (generations fixed).
         exhaustive_length: histories up to this length are enumerated to find
             the true optimum of the offset search.
-        check_length: PSR == POMDP is checked on all tests and histories up to this length.
+        check_length: PSR == POMDP is checked on all tests and histories up to this
+            length; ``None`` (the default) picks the longest lengths whose table has at
+            most :data:`psrverify.checks.DEFAULT_BUDGET` predictions.
         seed: the default seed of every random choice.
         check_episodes: validating-test transfer episodes in ``check``.
         reference_episodes: episodes per trial of each reference policy in the sweeps
@@ -139,7 +141,7 @@ class ExperimentParams:
     generations_sweep: tuple[int, ...] = (1, 5, 10, 20, 30, 50)
     population_sweep: tuple[int, ...] = (5, 10, 20, 30, 50, 80)
     exhaustive_length: int = 3
-    check_length: int = 3
+    check_length: int | None = None
     seed: int = 0
     check_episodes: int = 50
     reference_episodes: int = 100

@@ -35,6 +35,8 @@ __all__ = [
     "plan_task",
     "CheckRun",
     "run_check",
+    "quick_spec",
+    "quick_reproduce_spec",
     "Progress",
 ]
 
@@ -210,6 +212,21 @@ def quick_spec(spec: Any) -> Any:
     return dataclasses.replace(spec, planning=planning, experiment=experiment)
 
 
+def quick_reproduce_spec(spec: Any) -> Any:
+    """``reproduce --quick``: two trials of tiny sweeps, for smoke tests (not for conclusions)."""
+    experiment = dataclasses.replace(
+        spec.experiment,
+        trials=2,
+        episodes=min(spec.experiment.episodes, 4),
+        reference_episodes=min(spec.experiment.reference_episodes, 10),
+        generations_sweep=tuple(sorted({1, min(5, spec.genetic.generations)})),
+        population_sweep=tuple(sorted({5, min(10, spec.genetic.population)})),
+        pbvi_points=min(spec.experiment.pbvi_points, 20),
+    )
+    genetic = dataclasses.replace(spec.genetic, population=min(spec.genetic.population, 10), generations=min(spec.genetic.generations, 5))
+    return dataclasses.replace(spec, experiment=experiment, genetic=genetic)
+
+
 @dataclass(frozen=True, eq=False)
 class CheckRun:
     """The whole ``check`` of a spec: every task verified, planned and the transfer compared."""
@@ -252,8 +269,8 @@ def run_check(
             task.pomdp,
             role=task.role,
             rng=rng,
-            history_length=length,
-            test_length=length,
+            history_length=length if length is not None else spec.experiment.check_length,
+            test_length=length if length is not None else spec.experiment.check_length,
             samples=10 if quick else 30,
         )
         verified.append(result)

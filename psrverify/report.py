@@ -41,6 +41,10 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     try:
+        # mkstemp creates 0600; give the file the mode a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
@@ -344,3 +348,225 @@ def render_transfer(console: Console, transfer: Any) -> None:
         table.add_row(title, format_return_short(data[key]), str(data[key]["episodes"]))
     console.print(table)
     console.print(f"median decision latency of Algorithm 3: {data['decision_ms']:.1f} ms")
+
+
+# ------------------------------------------------------------------ reproduce
+_COLUMN_NAMES = "ABCDEFGHIJ"
+
+
+def _dat(header: Sequence[str], rows: Sequence[Sequence[float | int]]) -> str:
+    lines = [" ".join(header)]
+    lines += [" ".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def reproduce_dat_files(result: Any) -> dict[str, str]:
+    """The pgfplots tables the paper's figures read: ``simi.dat`` (``S $A$ $B$``),
+    ``popcons.dat`` (``I $A$``: return against generations) and ``itercons.dat``
+    (``P $A$``: return against population)."""
+    fig3 = result.similarity[0]
+    columns = [f"${_COLUMN_NAMES[i]}$" for i in range(len(fig3.sources))]
+    simi_rows = []
+    for state in fig3.states:
+        by_source = {m.source: m.similarity for m in state.matches}
+        simi_rows.append([state.label, *(float(by_source[s]) for s in fig3.sources)])
+    sweeps = result.sweeps
+    return {
+        "simi.dat": _dat(["S", *columns], simi_rows),
+        "popcons.dat": _dat(["I", "$A$"], [[p.generations, float(p.result.mean)] for p in sweeps.generations]),
+        "itercons.dat": _dat(["P", "$A$"], [[p.population, float(p.result.mean)] for p in sweeps.population]),
+    }
+
+
+def _png(figure: Any) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    return buffer.getvalue()
+
+
+def reproduce_figures(result: Any) -> dict[str, bytes]:
+    """PNG versions of the paper's Figs. 3-5 (matplotlib, Agg backend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figures: dict[str, bytes] = {}
+    fig3 = result.similarity[0]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    labels = [s.label for s in fig3.states]
+    for source in fig3.sources:
+        values = [next(m.similarity for m in s.matches if m.source == source) for s in fig3.states]
+        ax.plot(labels, values, marker="o", label=source)
+    ax.set_xlabel("State")
+    ax.set_ylabel(f"similarity Υ_i(b^T) ({fig3.fitness} fitness)")
+    ax.set_title(f"{result.spec_name}: similarity of each source to each target state (Fig. 3)")
+    ax.legend()
+    figures["fig3_similarity.png"] = _png(fig)
+    plt.close(fig)
+
+    sweeps = result.sweeps
+    for name, points, axis, title in (
+        ("fig4_generations.png", sweeps.generations, "generations", f"population {sweeps.fixed_population} (Fig. 4)"),
+        ("fig5_population.png", sweeps.population, "population", f"{sweeps.fixed_generations} generations (Fig. 5)"),
+    ):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        xs = [getattr(p, axis) for p in points]
+        means = [p.result.mean for p in points]
+        lo = [p.result.ci95[0] for p in points]
+        hi = [p.result.ci95[1] for p in points]
+        ax.plot(xs, means, marker="^", color="darkgreen", label="validating-test transfer")
+        ax.fill_between(xs, lo, hi, color="darkgreen", alpha=0.2)
+        for ref, style, label in (
+            (sweeps.target_q_learning, "k-", "target CMAC Q-learning"),
+            (sweeps.core_test_projection, "r--", "core-test projection"),
+            (sweeps.pbvi, "b:", "PBVI"),
+            (sweeps.random, "m-.", "random"),
+        ):
+            ax.axhline(ref.mean, linestyle=style[1:], color=style[0], label=f"{label} ({ref.mean:.2f})")
+        ax.axhline(1.9, color="grey", linewidth=0.8, label="paper's Q-learning return (1.9)")
+        ax.set_xlabel(f"No. of {axis}")
+        ax.set_ylabel("cumulative reward")
+        ax.set_title(f"{result.spec_name}: return of transfer, {title}")
+        ax.legend(fontsize=7, loc="lower right")
+        figures[name] = _png(fig)
+        plt.close(fig)
+    return figures
+
+
+def _summary(value: Any) -> str:
+    lo, hi = value.ci95
+    return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def _decision_rows(decision: Any) -> list[list[str]]:
+    return [
+        [
+            decision.label,
+            m.source,
+            m.offset,
+            f"{m.similarity:.4g}",
+            f"{m.probability:.4g}",
+            f"{m.dot:.4g}",
+            f"{m.correlation:.3f}",
+            f"{m.cosine:.3f}",
+            m.action,
+            f"{m.exhaustive_offset} ({m.exhaustive_similarity:.4g})",
+            "*" if m.source == decision.chosen else "",
+        ]
+        for m in decision.matches
+    ]
+
+
+DECISION_HEADER = [
+    "state", "source", "history offset", "similarity", "P(offset)", "dot", "correlation", "cosine",
+    "action", "exhaustive optimum (similarity)", "chosen",
+]
+
+
+def reproduce_markdown(result: Any) -> str:
+    """``report.md`` of ``reproduce``: the claims table first, then every figure's numbers."""
+    sweeps = result.sweeps
+    parts = [
+        f"# psrverify reproduce: {result.spec_name}",
+        "",
+        f"Seed {result.seed}; {sweeps.trials} trials x {sweeps.episodes} episodes per setting; "
+        f"{sweeps.workers} worker(s); {result.seconds:.0f} s. Fitness variant of the sweeps: "
+        f"`{sweeps.fitness}`. Regenerate with `python -m psrverify reproduce specs/{result.spec_name}.yaml`.",
+        "",
+        "## Claims of the paper against this run",
+        "",
+        _md_table(
+            ["claim", "paper", "measured", "holds", "note"],
+            [
+                [c.name, c.paper_value, c.measured, {True: "yes", False: "**no**", None: "-"}[c.holds], c.note]
+                for c in result.claims
+            ],
+        ),
+        "",
+        "## Returns in the target (mean of trial means [95% CI across trials])",
+        "",
+        _md_table(
+            ["method", "return"],
+            [
+                ["target CMAC Q-learning", _summary(sweeps.target_q_learning)],
+                ["core-test projection (Alg. 2)", _summary(sweeps.core_test_projection)],
+                *[
+                    [f"validating-test projection (Alg. 3), {v} fitness, P={sweeps.fixed_population}, "
+                     f"G={sweeps.fixed_generations}", _summary(s)]
+                    for v, s in sweeps.variants
+                ],
+                ["PBVI", _summary(sweeps.pbvi)],
+                ["random", _summary(sweeps.random)],
+                ["MDP bound (exact expected return)", f"{sweeps.mdp_expected_return:.2f}"],
+            ],
+        ),
+        "",
+        f"Algorithm 3 decision time: {sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep).",
+        "",
+        f"## Fig. 4: return against generations (population {sweeps.fixed_population})",
+        "",
+        _md_table(["generations", "return"], [[p.generations, _summary(p.result)] for p in sweeps.generations]),
+        "",
+        f"## Fig. 5: return against population ({sweeps.fixed_generations} generations)",
+        "",
+        _md_table(["population", "return"], [[p.population, _summary(p.result)] for p in sweeps.population]),
+        "",
+        "## Decisions at the start and at the probe state (the paper's red dot)",
+    ]
+    for variant, start, probe in result.by_variant:
+        parts += ["", f"Fitness `{variant}`:", ""]
+        rows = _decision_rows(start) + (_decision_rows(probe) if probe is not None else [])
+        parts.append(_md_table(DECISION_HEADER, rows))
+    for fig3 in result.similarity:
+        parts += ["", f"## Fig. 3: similarity by target state (`{fig3.fitness}` fitness)", ""]
+        parts.append(
+            _md_table(
+                ["state", "cell", *fig3.sources, "chosen", "action"],
+                [
+                    [s.label, s.state, *(f"{m.similarity:.4g}" for m in s.matches), s.chosen, s.action]
+                    for s in fig3.states
+                ],
+            )
+        )
+    parts += ["", "## Validating tests: exact probability from each task's start", ""]
+    parts.append(
+        _md_table(
+            ["test", "task", "probability", "≈"],
+            [[p.test, p.task, str(p.probability), f"{p.value:.4g}"] for p in result.probabilities],
+        )
+    )
+    return "\n".join(parts) + "\n"
+
+
+def write_reproduce_folder(folder: Path, result: Any) -> list[Path]:
+    """Write ``report.md``, ``results.json``, the ``.dat`` tables and the PNG figures.
+
+    Everything is rendered in memory first, then each file is written atomically,
+    so a failure leaves no half-written file.
+    """
+    texts = {"report.md": reproduce_markdown(result), **reproduce_dat_files(result)}
+    results = json.dumps(_jsonable(result.to_dict()), indent=2) + "\n"
+    pictures = reproduce_figures(result)
+    written = []
+    for name, text in {**texts, "results.json": results}.items():
+        write_text_atomic(folder / name, text)
+        written.append(folder / name)
+    for name, data in pictures.items():
+        write_bytes_atomic(folder / name, data)
+        written.append(folder / name)
+    return written
+
+
+def render_reproduce(console: Console, result: Any, folder: Path) -> None:
+    """The claims table and where the report went."""
+    table = Table(title=f"{result.spec_name}: claims of the paper against this run")
+    for column in ("claim", "paper", "measured", "holds"):
+        table.add_column(column, overflow="fold")
+    for c in result.claims:
+        verdict = {True: "[green]yes[/]", False: "[bold red]no[/]", None: "-"}[c.holds]
+        table.add_row(c.name, c.paper_value, c.measured, verdict)
+    console.print(table)
+    console.print(f"wrote {folder}/ (report.md, results.json, simi.dat, popcons.dat, itercons.dat, PNG figures)")
