@@ -40,6 +40,10 @@ __all__ = [
     "mod_p_vector",
     "pivots_mod_p",
     "rank",
+    "SMALL_PRIMES",
+    "EchelonMod",
+    "sparse_fmpq_matrix",
+    "sparse_residues",
     "solve",
     "float_rank",
     "float_tolerance",
@@ -47,6 +51,10 @@ __all__ = [
 
 #: The modulus used to choose bases: the largest prime below 2**62.
 PRIME = (1 << 62) - 57
+
+#: Primes below 2**26 for :class:`EchelonMod`: int64 products of two residues stay
+#: below 2**52, so sums of up to 2048 of them cannot overflow.
+SMALL_PRIMES = (67108859, 67108837, 67108819)
 
 #: Exact backends :func:`rank` accepts; ``flint`` is the default.
 BACKENDS = ("flint", "sympy", "fraction")
@@ -136,6 +144,69 @@ def pivots_mod_p(matrix: flint.nmod_mat) -> list[int]:
         pivots.append(col)
         col += 1
     return pivots
+
+
+def sparse_fmpq_matrix(n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, Fraction]]) -> flint.fmpq_mat:
+    """An ``fmpq_mat`` from its nonzero ``(row, col, value)`` entries (fast for sparse models)."""
+    denominator = lcm(*(v.denominator for _, _, v in entries)) if entries else 1
+    numerators = flint.fmpz_mat(n_rows, n_cols)
+    for i, j, v in entries:
+        numerators[i, j] = v.numerator * (denominator // v.denominator)
+    return flint.fmpq_mat(numerators) / denominator
+
+
+def sparse_residues(n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, Fraction]], p: int) -> np.ndarray:
+    """The residues modulo ``p`` (< 2**31) of a sparse rational matrix, as int64."""
+    out = np.zeros((n_rows, n_cols), dtype=np.int64)
+    for i, j, v in entries:
+        out[i, j] = (v.numerator % p) * pow(v.denominator, -1, p) % p
+    return out
+
+
+class EchelonMod:
+    """A growing basis of row vectors modulo a prime ``p`` < 2**26, in reduced echelon form.
+
+    :meth:`absorb` adds, in order, every row of a block that is independent of
+    the basis and of the rows before it (greedy earliest-first), with numpy
+    int64 arithmetic.  It only *chooses*; exactness is certified elsewhere.
+    """
+
+    def __init__(self, n: int, p: int) -> None:
+        if not 2 < p < 1 << 26:
+            raise ValueError(f"p must be a prime below 2**26, got {p}")
+        self.p = p
+        self.rows = np.zeros((0, n), dtype=np.int64)
+        self.pivots: list[int] = []
+
+    @property
+    def size(self) -> int:
+        return len(self.pivots)
+
+    def absorb(self, block: np.ndarray) -> list[int]:
+        """Indices of the rows of ``block`` (residues, int64) that extend the basis."""
+        p = self.p
+        work = block % p
+        if self.pivots:
+            work = (work - (work[:, self.pivots] @ self.rows) % p) % p
+        chosen: list[int] = []
+        n = work.shape[1]
+        offset = 0  # rows before it are all dependent: drop them as we go
+        while len(self.pivots) < n and work.shape[0]:
+            nonzero = np.flatnonzero(work.any(axis=1))
+            if nonzero.size == 0:
+                break
+            i = int(nonzero[0])
+            j = int(np.flatnonzero(work[i])[0])
+            row = work[i] * pow(int(work[i, j]), -1, p) % p
+            rest = work[i + 1 :]
+            work = (rest - np.outer(rest[:, j], row) % p) % p
+            if self.pivots:
+                self.rows = (self.rows - np.outer(self.rows[:, j], row) % p) % p
+            self.rows = np.vstack([self.rows, row])
+            self.pivots.append(j)
+            chosen.append(offset + i)
+            offset += i + 1
+        return chosen
 
 
 def rank(rows: Sequence[Sequence[Fraction]], *, backend: str = "flint") -> int:

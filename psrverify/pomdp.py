@@ -169,6 +169,12 @@ class POMDP:
             for per_o in self.step_matrices
         )
 
+    def step_entries(self, action: int, observation: int) -> tuple[tuple[int, int, Fraction], ...]:
+        """The nonzero entries ``(s, s', P(s', o | s, a))`` of one step matrix."""
+        return tuple(
+            (s, s2, v) for s, row in enumerate(self._sparse_steps[action][observation]) for s2, v in row
+        )
+
     # --------------------------------------------------------- exact filtering
     def advance(self, belief: Sequence[Fraction], steps: Encoded) -> Vector:
         """The unnormalised belief ``b M_{a1o1} ... M_{akok}`` (its sum is P(steps | b))."""

@@ -134,6 +134,23 @@ def _run_adl(model: POMDP, rank_round, possible, *, max_rounds: int | None = Non
     return rank, core_h, core_t, tuple(rounds)
 
 
+def _result(rank, core_h, core_t, rounds, *, method: str, tolerance: float | None = None) -> ADLResult:
+    # ADL does not compute the spans' dimensions (-1): only complete discovery does.
+    discovery = Discovery(
+        rank=rank,
+        core_tests=tuple(core_t),
+        core_histories=tuple(core_h),
+        belief_dimension=-1,
+        test_dimension=-1,
+        belief_histories=tuple(core_h),
+        test_basis=tuple(core_t),
+        rounds=len(rounds),
+        method=method,
+        tolerance=tolerance,
+    )
+    return ADLResult(discovery=discovery, rounds=rounds)
+
+
 def adl(model: POMDP) -> ADLResult:
     """Run Algorithm 1 exactly; its ``discovery.rank`` may be below the true rank."""
     vectors = _Vectors(model)
@@ -145,18 +162,7 @@ def adl(model: POMDP) -> ADLResult:
     rank, core_h, core_t, rounds = _run_adl(
         model, lambda hs, ts: _round_exact(vectors, hs, ts, n), possible
     )
-    discovery = Discovery(
-        rank=rank,
-        core_tests=tuple(core_t),
-        core_histories=tuple(core_h),
-        belief_dimension=-1,
-        test_dimension=-1,
-        belief_histories=tuple(core_h),
-        test_basis=tuple(core_t),
-        rounds=len(rounds),
-        method="adl",
-    )
-    return ADLResult(discovery=discovery, rounds=rounds)
+    return _result(rank, core_h, core_t, rounds, method="adl")
 
 
 def adl_basis(model: POMDP) -> ExactBasis:
@@ -199,19 +205,7 @@ def adl_float(model: POMDP, *, tol: float | None = None) -> ADLResult:
         return r, [histories[i] for i in rows], [tests[j] for j in cols]
 
     rank, core_h, core_t, rounds = _run_adl(model, rank_round, possible)
-    discovery = Discovery(
-        rank=rank,
-        core_tests=tuple(core_t),
-        core_histories=tuple(core_h),
-        belief_dimension=-1,
-        test_dimension=-1,
-        belief_histories=tuple(core_h),
-        test_basis=tuple(core_t),
-        rounds=len(rounds),
-        method="adl-float",
-        tolerance=tol,
-    )
-    return ADLResult(discovery=discovery, rounds=rounds)
+    return _result(rank, core_h, core_t, rounds, method="adl-float", tolerance=tol)
 
 
 def _greedy(rows: np.ndarray, count: int) -> list[int]:

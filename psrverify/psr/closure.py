@@ -40,9 +40,12 @@ import numpy as np
 from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     PRIME,
-    fmpq_matrix,
+    SMALL_PRIMES,
+    EchelonMod,
     float_rank,
-    pivots_mod_p,
+    fmpq_matrix,
+    sparse_fmpq_matrix,
+    sparse_residues,
     stack_integer_rows,
 )
 from psrverify.pomdp import POMDP, Encoded
@@ -51,8 +54,6 @@ __all__ = ["Discovery", "ExactBasis", "discover", "discover_float", "exact_basis
 
 #: Relative residual below which the float search calls a vector dependent.
 DEFAULT_FLOAT_TOLERANCE = 1e-10
-
-_PRIMES = (PRIME, (1 << 61) - 1, (1 << 62) - 87)
 
 
 @dataclass(frozen=True)
@@ -118,13 +119,12 @@ def _denominators_ok(model: POMDP, p: int) -> bool:
 class _Closure:
     labels: list[Encoded]
     parents: list[tuple[int, int] | None]  # (parent basis index, ao index) or None for a seed
-    rows: list[list[int]]
     rounds: int
 
 
 def _closure_mod_p(
-    seeds: Sequence[tuple[Encoded, list[int], tuple[int, int] | None]],
-    steps: Sequence[flint.nmod_mat],
+    seeds: Sequence[tuple[Encoded, np.ndarray]],
+    steps: Sequence[np.ndarray],
     pairs: Sequence[tuple[int, int]],
     n: int,
     p: int,
@@ -133,58 +133,64 @@ def _closure_mod_p(
 ) -> _Closure:
     """Breadth-first closure of row vectors under ``v -> v steps[i]`` modulo p.
 
-    Candidates of a round are ordered by (frontier position, ao), after the
-    current basis; an rref of the transpose keeps the earliest independent ones.
+    Candidates of a round are ordered by (frontier position, ao); the earliest
+    ones independent of the basis (and of each other) join it, and only they
+    are extended in the next round.
     """
-    closure = _Closure(labels=[], parents=[], rows=[], rounds=0)
-    candidates = list(seeds)
-    while candidates:
+    closure = _Closure(labels=[], parents=[], rounds=0)
+    basis = EchelonMod(n, p)
+    labels: list[Encoded] = [label for label, _ in seeds]
+    parents: list[tuple[int, int] | None] = [None] * len(seeds)
+    block = np.array([row for _, row in seeds], dtype=np.int64)
+    while len(labels):
         closure.rounds += 1
-        k = len(closure.rows)
-        stacked = closure.rows + [row for _, row, _ in candidates]
-        transposed = flint.nmod_mat(len(stacked), n, [x for row in stacked for x in row], p).transpose()
-        new = [j - k for j in pivots_mod_p(transposed) if j >= k]
+        new = basis.absorb(block)
         frontier = []
         for j in new:
-            label, row, parent = candidates[j]
-            frontier.append(len(closure.rows))
-            closure.labels.append(label)
-            closure.parents.append(parent)
-            closure.rows.append(row)
-        if not frontier or len(closure.rows) == n:
-            # A full-dimensional span is closed; an empty round means closed too.
-            break
-        block = flint.nmod_mat(len(frontier), n, [x for i in frontier for x in closure.rows[i]], p)
-        products = [block * step for step in steps]
-        entries = [prod.entries() for prod in products]
-        candidates = []
-        for f_pos, parent_index in enumerate(frontier):
-            label = closure.labels[parent_index]
+            frontier.append(len(closure.labels))
+            closure.labels.append(labels[j])
+            closure.parents.append(parents[j])
+        if not new or basis.size == n:
+            break  # an empty round, or a full-dimensional span: closed
+        rows = block[new]
+        block = np.stack([rows @ step % p for step in steps], axis=1).reshape(-1, n)
+        labels, parents = [], []
+        for f_pos, index in enumerate(frontier):
+            label = closure.labels[index]
             for i, pair in enumerate(pairs):
-                row = [int(x) for x in entries[i][f_pos * n : (f_pos + 1) * n]]
-                new_label = ((pair,) + label) if prepend else (label + (pair,))
-                candidates.append((new_label, row, (parent_index, i)))
+                labels.append(((pair,) + label) if prepend else (label + (pair,)))
+                parents.append((index, i))
     return closure
 
 
 def _exact_vectors(
     closure: _Closure,
-    seed_vectors: Sequence[flint.fmpq_mat],
-    steps: Sequence[flint.fmpq_mat],
-) -> list[flint.fmpq_mat]:
-    """Recompute each basis vector exactly (1 x n) along the closure's parent links."""
-    vectors: list[flint.fmpq_mat] = []
-    seed_iter = iter(seed_vectors)
+    seeds: Sequence[flint.fmpz_mat],
+    steps_int: Sequence[flint.fmpz_mat],
+    denominators: Sequence[int],
+) -> tuple[list[flint.fmpz_mat], list[int]]:
+    """Each basis vector exactly, along the closure's parent links, as an integer row
+    and its denominator (vector = row / denominator): integer products only."""
+    rows: list[flint.fmpz_mat] = []
+    dens: list[int] = []
+    seed_iter = iter(seeds)
     for parent in closure.parents:
         if parent is None:
-            vectors.append(next(seed_iter))
+            rows.append(next(seed_iter))
+            dens.append(1)
         else:
             index, i = parent
-            vectors.append(vectors[index] * steps[i])
-    return vectors
+            rows.append(rows[index] * steps_int[i])
+            dens.append(dens[index] * denominators[i])
+    return rows, dens
 
 
-def _certify_closed(basis: flint.fmpz_mat, steps_int: Sequence[flint.fmpz_mat], p: int) -> bool:
+def _integer_row(vector: flint.fmpq_mat) -> tuple[flint.fmpz_mat, int]:
+    numerators, denominator = vector.numer_denom()
+    return numerators, int(denominator)
+
+
+def _certify_closed(basis: flint.fmpz_mat, steps_int: Sequence[flint.fmpz_mat], p: int = PRIME) -> bool:
     """Exact proof that the row space of ``basis`` (full row rank) is closed under every step."""
     k, n = basis.nrows(), basis.ncols()
     if flint.nmod_mat(basis, p).rank() != k:
@@ -200,61 +206,63 @@ def _certify_closed(basis: flint.fmpz_mat, steps_int: Sequence[flint.fmpz_mat], 
     return all((basis * (step * kernel)).is_zero() for step in steps_int)
 
 
-def _residues(matrix: flint.fmpq_mat, p: int) -> flint.nmod_mat:
-    """The residues of a rational matrix modulo p (its common denominator inverted)."""
-    numer, denom = matrix.numer_denom()
-    return flint.nmod_mat(numer, p) * pow(int(denom), -1, p)
-
-
-def _row_residues(matrix: flint.fmpq_mat, p: int) -> list[int]:
-    return [int(x) for x in _residues(matrix, p).entries()]
+def _earliest(matrix: np.ndarray, p: int) -> list[int]:
+    return EchelonMod(matrix.shape[1], p).absorb(matrix)
 
 
 @cache
 def _discover_exact(model: POMDP) -> ExactBasis:
     pairs = _ao_pairs(model)
     n = model.n_states
-    steps = [fmpq_matrix(model.step_matrices[a][o]) for a, o in pairs]
-    steps_t = [m.transpose() for m in steps]
-    steps_int = [m.numer_denom()[0] for m in steps]
+    entries = [model.step_entries(a, o) for a, o in pairs]
+    steps = [sparse_fmpq_matrix(n, n, e) for e in entries]
+    split = [m.numer_denom() for m in steps]
+    steps_int = [numer for numer, _ in split]
     steps_int_t = [m.transpose() for m in steps_int]
-    start = fmpq_matrix([model.start])
-    ones = flint.fmpq_mat(n, 1, [1] * n)
-    one_step = [(m * ones).transpose() for m in steps]  # u of each one-step test, as a row
-    for p in _PRIMES:
+    step_dens = [int(den) for _, den in split]
+    start_int, start_den = _integer_row(fmpq_matrix([model.start]))
+    ones = flint.fmpz_mat(n, 1, [1] * n)
+    one_step = [(m * ones).transpose() for m in steps_int]  # d_ao u of each one-step test, as a row
+    for p in SMALL_PRIMES:
         if not _denominators_ok(model, p):
             continue
+        residues = [sparse_residues(n, n, e, p) for e in entries]
         beliefs = _closure_mod_p(
-            [((), _row_residues(start, p), None)],
-            [_residues(m, p) for m in steps],
-            pairs, n, p, prepend=False,
+            [((), sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0])],
+            residues, pairs, n, p, prepend=False,
         )
+        ones_p = np.ones(n, dtype=np.int64)
         tests = _closure_mod_p(
-            [((pair,), _row_residues(u, p), None) for pair, u in zip(pairs, one_step)],
-            [_residues(m, p) for m in steps_t],
+            [((pair,), r @ ones_p % p) for pair, r in zip(pairs, residues)],
+            [r.T.copy() for r in residues],
             pairs, n, p, prepend=True,
         )
-        seed_of = dict(zip(pairs, one_step))
-        belief_vectors = _exact_vectors(beliefs, [start], steps)
-        test_vectors = _exact_vectors(
-            tests,
-            [seed_of[label[0]] for label, parent in zip(tests.labels, tests.parents) if parent is None],
-            steps_t,
+        seed_of = dict(zip(pairs, range(len(pairs))))
+        belief_rows, belief_dens = _exact_vectors(beliefs, [start_int], steps_int, step_dens)
+        test_seed_index = [seed_of[label[0]] for label, parent in zip(tests.labels, tests.parents) if parent is None]
+        test_rows, test_dens = _exact_vectors(
+            tests, [one_step[i] for i in test_seed_index], steps_int_t, step_dens
         )
-        b_int = stack_integer_rows(belief_vectors, n)
-        u_int = stack_integer_rows(test_vectors, n)  # tests as rows
-        if not (_certify_closed(b_int, steps_int, p) and _certify_closed(u_int, steps_int_t, p)):
+        # The seeds' own denominators: a one-step test's row is d_ao u, the start's is d b0.
+        seed_dens = iter(step_dens[i] for i in test_seed_index)
+        test_dens = _with_seed_denominators(tests, test_dens, seed_dens)
+        belief_dens = [d * start_den for d in belief_dens]
+        b_int = _stack(belief_rows, n)
+        u_int = _stack(test_rows, n)  # tests as rows
+        if not (_certify_closed(b_int, steps_int) and _certify_closed(u_int, steps_int_t)):
             continue
         dynamics = b_int * u_int.transpose()  # D on the two bases, up to row/column scaling
         rank = dynamics.rank()
-        d_p = flint.nmod_mat(dynamics, p)
-        test_cols = pivots_mod_p(d_p)
-        hist_rows = pivots_mod_p(d_p.transpose())
+        d_p = np.array(
+            [int(x) for x in flint.nmod_mat(dynamics, p).entries()], dtype=np.int64
+        ).reshape(dynamics.nrows(), dynamics.ncols())
+        test_cols = _earliest(d_p.T.copy(), p)
+        hist_rows = _earliest(d_p, p)
         if len(test_cols) != rank or len(hist_rows) != rank:
             continue
         if rank:
-            core = flint.nmod_mat(rank, rank, [d_p[i, j] for i in hist_rows for j in test_cols], p)
-            if core.rank() != rank:
+            core = flint.fmpz_mat([[dynamics[i, j] for j in test_cols] for i in hist_rows])
+            if flint.nmod_mat(core, PRIME).rank() != rank:
                 continue
         discovery = Discovery(
             rank=rank,
@@ -269,10 +277,29 @@ def _discover_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            core_beliefs=fmpq_rows([belief_vectors[i] for i in hist_rows], n),
-            core_outcomes=fmpq_rows([test_vectors[j] for j in test_cols], n).transpose(),
+            core_beliefs=_rational_rows([belief_rows[i] for i in hist_rows], [belief_dens[i] for i in hist_rows], n),
+            core_outcomes=_rational_rows([test_rows[j] for j in test_cols], [test_dens[j] for j in test_cols], n).transpose(),
         )
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
+
+
+def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens) -> list[int]:
+    """Multiply every vector's denominator by the denominator of the seed it grew from."""
+    root: list[int] = []
+    for index, parent in enumerate(closure.parents):
+        root.append(next(seed_dens) if parent is None else root[parent[0]])
+    return [d * r for d, r in zip(dens, root)]
+
+
+def _stack(rows: Sequence[flint.fmpz_mat], n: int) -> flint.fmpz_mat:
+    return flint.fmpz_mat(len(rows), n, [x for row in rows for x in row.entries()])
+
+
+def _rational_rows(rows: Sequence[flint.fmpz_mat], dens: Sequence[int], n: int) -> flint.fmpq_mat:
+    """Rows ``row / den`` as one exact rational matrix."""
+    if not rows:
+        return flint.fmpq_mat(0, n)
+    return flint.fmpq_mat(len(rows), n, [flint.fmpq(x, d) for row, d in zip(rows, dens) for x in row.entries()])
 
 
 def fmpq_rows(vectors: Sequence[flint.fmpq_mat], n: int) -> flint.fmpq_mat:
@@ -294,32 +321,22 @@ def discover(model: POMDP) -> Discovery:
 
 def _float_closure(seeds, steps, pairs, tol, *, prepend):
     labels: list[Encoded] = []
-    basis: list[np.ndarray] = []  # orthonormal
+    n = steps[0].shape[0]
+    basis = _OrthonormalBasis(n, tol)
     vectors: list[np.ndarray] = []
     candidates = list(seeds)
     rounds = 0
-    n = steps[0].shape[0]
     while candidates:
         rounds += 1
         frontier = []
         for label, vector in candidates:
-            norm = np.linalg.norm(vector)
-            if norm == 0.0:
-                continue
-            residual = vector.copy()
-            for q in basis:  # modified Gram-Schmidt, twice for stability
-                residual -= (q @ residual) * q
-            for q in basis:
-                residual -= (q @ residual) * q
-            rnorm = np.linalg.norm(residual)
-            if rnorm > tol * norm:
-                basis.append(residual / rnorm)
+            if basis.extend(vector):
                 vectors.append(vector)
                 labels.append(label)
                 frontier.append(len(vectors) - 1)
-                if len(basis) == n:
+                if basis.size == n:
                     break
-        if not frontier or len(basis) == n:
+        if not frontier or basis.size == n:
             break
         candidates = []
         for index in frontier:
@@ -364,18 +381,30 @@ def discover_float(model: POMDP, *, tol: float = DEFAULT_FLOAT_TOLERANCE) -> Dis
 
 
 def _greedy_independent(rows: np.ndarray, tol: float) -> list[int]:
-    basis: list[np.ndarray] = []
-    chosen = []
-    for i, vector in enumerate(rows):
+    """Indices of the earliest rows that are independent of the rows before them."""
+    basis = _OrthonormalBasis(rows.shape[1], tol)
+    return [i for i, vector in enumerate(rows) if basis.extend(vector)]
+
+
+class _OrthonormalBasis:
+    """Gram-Schmidt with re-orthogonalisation: a vector is new when its residual
+    exceeds ``tol`` times its norm."""
+
+    def __init__(self, n: int, tol: float) -> None:
+        self._q = np.empty((n, n))
+        self.size = 0
+        self._tol = tol
+
+    def extend(self, vector: np.ndarray) -> bool:
         norm = np.linalg.norm(vector)
-        if norm == 0.0:
-            continue
-        residual = vector.copy()
-        for _ in range(2):
-            for q in basis:
-                residual -= (q @ residual) * q
+        if norm == 0.0 or self.size == self._q.shape[0]:
+            return False
+        q = self._q[: self.size]
+        residual = vector - q.T @ (q @ vector)
+        residual -= q.T @ (q @ residual)
         rnorm = np.linalg.norm(residual)
-        if rnorm > tol * norm:
-            basis.append(residual / rnorm)
-            chosen.append(i)
-    return chosen
+        if rnorm <= self._tol * norm:
+            return False
+        self._q[self.size] = residual / rnorm
+        self.size += 1
+        return True
