@@ -430,7 +430,7 @@ def reproduce_figures(result: Any) -> dict[str, bytes]:
         ax.set_xlabel(f"No. of {axis}")
         ax.set_ylabel("cumulative reward")
         ax.set_title(f"{result.spec_name}: return of transfer, {title}")
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="best")
         figures[name] = _png(fig)
         plt.close(fig)
     return figures
