@@ -347,7 +347,10 @@ def render_transfer(console: Console, transfer: Any) -> None:
     for key, title in TRANSFER_TITLES.items():
         table.add_row(title, format_return_short(data[key]), str(data[key]["episodes"]))
     console.print(table)
-    console.print(f"median decision latency of Algorithm 3: {data['decision_ms']:.1f} ms")
+    console.print(
+        f"Algorithm 3: {data['decision_ms']:.1f} ms per decision, amortised over the episodes run in "
+        "lockstep (one decision alone: benchmarks/bench_transfer.py)"
+    )
 
 
 # ------------------------------------------------------------------ reproduce
