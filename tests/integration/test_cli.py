@@ -130,3 +130,28 @@ def test_export_round_trips(tmp_path):
     assert result.returncode == 0, result.stderr
     check = run("check", str(out), "--no-planning")
     assert check.returncode == 0, check.stderr
+
+
+def _without_timings(data):
+    if isinstance(data, dict):
+        return {
+            k: _without_timings(v)
+            for k, v in data.items()
+            if k not in ("seconds", "training_seconds", "decision_ms")
+        }
+    if isinstance(data, list):
+        return [_without_timings(v) for v in data]
+    return data
+
+
+def test_same_seed_same_results(tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        out = tmp_path / f"{name}.json"
+        result = run("check", "specs/examples/tiny-maze.yaml", "--seed", "11", "--json", str(out))
+        assert result.returncode == 0, result.stderr
+        runs.append(_without_timings(json.loads(out.read_text())))
+    assert runs[0] == runs[1]
+    other = tmp_path / "c.json"
+    run("check", "specs/examples/tiny-maze.yaml", "--seed", "12", "--json", str(other))
+    assert _without_timings(json.loads(other.read_text())) != runs[0]
