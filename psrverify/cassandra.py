@@ -595,44 +595,73 @@ class _Reader:
             raise self.error(self._not_a_statement(tok, f"{key} (line {line})"), tok.line)
 
     def parse_T(self, head: _Tok) -> None:
-        n_s = self.n["states"]
-        (acts, *rest), key, complete = self.refs(head, ("actions", "states", "states"))
-        if complete:  # T: a : s : s' p
-            (tok,) = self.expect_values(key, 1, "one probability", head.line)
-            p = self.value(tok, key, probability=True)
+        # T: a : s : s' p | T: a : s + row, uniform or reset | T: a + matrix, uniform or identity
+        self._parse_table(head, self.T, self.T_line, "states", ("uniform", "reset"), "next state")
+
+    def parse_O(self, head: _Tok) -> None:
+        # O: a : s' : o p | O: a : s' + row or uniform | O: a + matrix, uniform or identity
+        self._parse_table(head, self.O, self.O_line, "observations", ("uniform",), "observation")
+
+    def _parse_table(
+        self,
+        head: _Tok,
+        table: list[list[list[Fraction]]],
+        table_line: list[list[int]],
+        columns: str,
+        row_keywords: tuple[str, ...],
+        column: str,
+    ) -> None:
+        """One ``T:`` or ``O:`` line.  ``table[a][s]`` is a row over ``columns`` (each
+        ``column``), set by one entry, one row (which may be one of ``row_keywords``)
+        or a whole matrix; ``table_line`` keeps the line that last set each row."""
+        n_s, n_c = self.n["states"], self.n[columns]
+        (acts, *rest), key, complete = self.refs(head, ("actions", "states", columns))
+        if complete:  # x: a : s : c p
+            p, line = self._one_probability(key, head.line)
             for a in acts:
                 for s in rest[0]:
-                    row = self.T[a][s]
-                    for s2 in rest[1]:
-                        row[s2] = p
-                    self.T_line[a][s] = tok.line
-        elif rest:  # T: a : s  + row | uniform | reset
-            here = self.peek()
-            word = self.keyword()
-            if word == "identity":
-                raise self._bad_keyword(key, word, ("uniform", "reset"), here.line if here else head.line)
-            if word == "uniform":
-                row, line = [Fraction(1, n_s)] * n_s, here.line  # type: ignore[union-attr]
-            elif word == "reset":
-                row, line = list(self.start or ()), here.line  # type: ignore[union-attr]
-            else:
-                toks = self.expect_values(key, n_s, f"{n_s} probabilities (one per next state)", head.line)
-                row, line = [self.value(t, key, probability=True) for t in toks], toks[0].line
+                    row = table[a][s]
+                    for c in rest[1]:
+                        row[c] = p
+                    table_line[a][s] = line
+        elif rest:  # x: a : s  + row
+            row, line = self._row(key, head.line, n_c, row_keywords, column)
             for a in acts:
                 for s in rest[0]:
-                    self.T[a][s] = list(row)
-                    self.T_line[a][s] = line
-        else:  # T: a  + matrix | uniform | identity
+                    table[a][s] = list(row)
+                    table_line[a][s] = line
+        else:  # x: a  + matrix | uniform | identity
             here = self.peek()
             word = self.keyword()
             if word == "reset":
                 raise self._bad_keyword(key, word, ("uniform", "identity"), here.line if here else head.line)
-            rows = self._square_rows(key, word, n_s, n_s, head.line, here)
+            rows = self._square_rows(key, word, n_s, n_c, head.line, here)
             for a in acts:
                 for s, (row, line) in enumerate(rows):
-                    self.T[a][s] = list(row)
-                    self.T_line[a][s] = line
+                    table[a][s] = list(row)
+                    table_line[a][s] = line
         self._check_end(key, head.line)
+
+    def _one_probability(self, key: str, line: int) -> tuple[Fraction, int]:
+        """The probability ending an entry line (``T: a : s : s' p``), and its line."""
+        (tok,) = self.expect_values(key, 1, "one probability", line)
+        return self.value(tok, key, probability=True), tok.line
+
+    def _row(
+        self, key: str, line: int, n: int, allowed: tuple[str, ...], column: str
+    ) -> tuple[list[Fraction], int]:
+        """The row after ``T: a : s``, ``O: a : s'`` or ``OO: a : s : s'``: ``n``
+        probabilities (one per ``column``) or one of the ``allowed`` keywords; and its line."""
+        here = self.peek()
+        word = self.keyword()
+        if word is not None and word not in allowed:
+            raise self._bad_keyword(key, word, allowed, here.line if here else line)
+        if word == "uniform":
+            return [Fraction(1, n)] * n, here.line  # type: ignore[union-attr]
+        if word == "reset":  # pomdp-solve: the row becomes the start belief
+            return list(self.start or ()), here.line  # type: ignore[union-attr]
+        toks = self.expect_values(key, n, f"{n} probabilities (one per {column})", line)
+        return [self.value(t, key, probability=True) for t in toks], toks[0].line
 
     def _square_rows(
         self, key: str, word: str | None, n_rows: int, n_cols: int, line: int, here: _Tok | None
@@ -662,44 +691,6 @@ class _Reader:
         value = self.decl[word][0]
         return str(i) if isinstance(value, int) else value[i]
 
-    def parse_O(self, head: _Tok) -> None:
-        n_s, n_o = self.n["states"], self.n["observations"]
-        (acts, *rest), key, complete = self.refs(head, ("actions", "states", "observations"))
-        if complete:  # O: a : s' : o p
-            (tok,) = self.expect_values(key, 1, "one probability", head.line)
-            p = self.value(tok, key, probability=True)
-            for a in acts:
-                for s2 in rest[0]:
-                    row = self.O[a][s2]
-                    for o in rest[1]:
-                        row[o] = p
-                    self.O_line[a][s2] = tok.line
-        elif rest:  # O: a : s'  + row | uniform
-            here = self.peek()
-            word = self.keyword()
-            if word is not None and word != "uniform":
-                raise self._bad_keyword(key, word, ("uniform",), here.line if here else head.line)
-            if word == "uniform":
-                row, line = [Fraction(1, n_o)] * n_o, here.line  # type: ignore[union-attr]
-            else:
-                toks = self.expect_values(key, n_o, f"{n_o} probabilities (one per observation)", head.line)
-                row, line = [self.value(t, key, probability=True) for t in toks], toks[0].line
-            for a in acts:
-                for s2 in rest[0]:
-                    self.O[a][s2] = list(row)
-                    self.O_line[a][s2] = line
-        else:  # O: a  + matrix | uniform | identity
-            here = self.peek()
-            word = self.keyword()
-            if word == "reset":
-                raise self._bad_keyword(key, word, ("uniform", "identity"), here.line if here else head.line)
-            rows = self._square_rows(key, word, n_s, n_o, head.line, here)
-            for a in acts:
-                for s2, (row, line) in enumerate(rows):
-                    self.O[a][s2] = list(row)
-                    self.O_line[a][s2] = line
-        self._check_end(key, head.line)
-
     def parse_OO(self, head: _Tok) -> None:
         n_o = self.n["observations"]
         got, key, complete = self.refs(head, ("actions", "states", "states", "observations"))
@@ -711,25 +702,16 @@ class _Reader:
             )
         acts, states, nexts = got[0], got[1], got[2]
         if complete:  # OO: a : s : s' : o p
-            (tok,) = self.expect_values(key, 1, "one probability", head.line)
-            p = self.value(tok, key, probability=True)
+            p, line = self._one_probability(key, head.line)
             for a in acts:
                 for s in states:
                     for s2 in nexts:
                         row = self.OO.get((a, s, s2), ([_ZERO] * n_o, 0))[0]
                         for o in got[3]:
                             row[o] = p
-                        self.OO[(a, s, s2)] = (row, tok.line)
+                        self.OO[(a, s, s2)] = (row, line)
         else:  # OO: a : s : s'  + row | uniform
-            here = self.peek()
-            word = self.keyword()
-            if word is not None and word != "uniform":
-                raise self._bad_keyword(key, word, ("uniform",), here.line if here else head.line)
-            if word == "uniform":
-                row, line = [Fraction(1, n_o)] * n_o, here.line  # type: ignore[union-attr]
-            else:
-                toks = self.expect_values(key, n_o, f"{n_o} probabilities (one per observation)", head.line)
-                row, line = [self.value(t, key, probability=True) for t in toks], toks[0].line
+            row, line = self._row(key, head.line, n_o, ("uniform",), "observation")
             for a in acts:
                 for s in states:
                     for s2 in nexts:

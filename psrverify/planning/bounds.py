@@ -156,12 +156,12 @@ class MDPController:
         self.elapsed += 1
 
 
-class QMDPController:
-    """QMDP: argmax_a b · Q_h(·, a) on the exact-model belief (float filter)."""
+class _BeliefFilter:
+    """What the belief controllers share: the exact-model belief (float filter) and the
+    steps taken, from the start belief; a subclass adds ``act``."""
 
-    def __init__(self, pomdp: POMDP | FloatPOMDP, bound: MDPBound) -> None:
+    def __init__(self, pomdp: POMDP | FloatPOMDP) -> None:
         self.model = _float(pomdp)
-        self.bound = bound
         self.belief = self.model.start
         self.elapsed = 0
 
@@ -169,13 +169,21 @@ class QMDPController:
         self.belief = self.model.start
         self.elapsed = 0
 
-    def act(self, rng: np.random.Generator) -> int:
-        h = _steps_to_go(self.bound.horizon, self.elapsed)
-        return int(np.argmax(self.belief @ self.bound.q[h]))
-
     def observe(self, action: int, observation: int) -> None:
         self.belief = _belief_step(self.model, self.belief, action, observation)
         self.elapsed += 1
+
+
+class QMDPController(_BeliefFilter):
+    """QMDP: argmax_a b · Q_h(·, a) on the exact-model belief (float filter)."""
+
+    def __init__(self, pomdp: POMDP | FloatPOMDP, bound: MDPBound) -> None:
+        super().__init__(pomdp)
+        self.bound = bound
+
+    def act(self, rng: np.random.Generator) -> int:
+        h = _steps_to_go(self.bound.horizon, self.elapsed)
+        return int(np.argmax(self.belief @ self.bound.q[h]))
 
 
 def belief_points(
@@ -319,24 +327,14 @@ def pbvi(
     )
 
 
-class PBVIController:
+class PBVIController(_BeliefFilter):
     """Filters the belief and takes the action of its best alpha-vector for the steps to go."""
 
     def __init__(self, pomdp: POMDP | FloatPOMDP, policy: PBVIPolicy) -> None:
-        self.model = _float(pomdp)
+        super().__init__(pomdp)
         self.policy = policy
-        self.belief = self.model.start
-        self.elapsed = 0
-
-    def reset(self) -> None:
-        self.belief = self.model.start
-        self.elapsed = 0
 
     def act(self, rng: np.random.Generator) -> int:
         h = _steps_to_go(self.policy.horizon, self.elapsed)
         j = int(np.argmax(self.policy.alphas[h] @ self.belief))
         return int(self.policy.actions[h][j])
-
-    def observe(self, action: int, observation: int) -> None:
-        self.belief = _belief_step(self.model, self.belief, action, observation)
-        self.elapsed += 1
