@@ -12,14 +12,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-import flint
 import numpy as np
 
-from psrverify.linalg import fmpq_matrix
+from psrverify.linalg import Rational, RationalMatrix, column_stack, fmpq_matrix, fraction_of, rational, rows_of
 from psrverify.pomdp import POMDP, Encoded, simulate
 from psrverify.psr.model import LinearPSR
 
@@ -87,14 +85,9 @@ class PredictionTable:
     tests: tuple[Encoded, ...]
     history_length: int
     test_length: int
-    exact: flint.fmpq_mat
-    psr: flint.fmpq_mat
+    exact: RationalMatrix
+    psr: RationalMatrix
     float_psr: np.ndarray
-
-
-def _divide_rows(matrix: flint.fmpq_mat, denominators: Sequence) -> list[list]:
-    table = matrix.table()
-    return [[x / d for x in row] for row, d in zip(table, denominators)]
 
 
 def prediction_table(
@@ -119,26 +112,26 @@ def prediction_table(
 
     # Histories, breadth first: exact unnormalised beliefs and PSR prediction vectors.
     histories: list[Encoded] = [()]
-    beliefs: list[list] = [[flint.fmpq(x.numerator, x.denominator) for x in model.start]]
-    predictions: list[list] = [[flint.fmpq(x.numerator, x.denominator) for x in psr.initial]]
+    beliefs: list[list[Rational]] = [[rational(x) for x in model.start]]
+    predictions: list[list[Rational]] = [[rational(x) for x in psr.initial]]
     float_pred: list[np.ndarray] = [fpsr.initial]
     frontier = [0]
     for _ in range(k_h):
         new_frontier = []
         if not frontier:
             break
-        parents_b = flint.fmpq_mat(len(frontier), n, [x for i in frontier for x in beliefs[i]])
-        parents_p = flint.fmpq_mat(len(frontier), r, [x for i in frontier for x in predictions[i]])
+        parents_b = fmpq_matrix([beliefs[i] for i in frontier], n)
+        parents_p = fmpq_matrix([predictions[i] for i in frontier], r)
         for pr in pairs:
-            child_b = (parents_b * steps[pr]).table()
-            child_p = (parents_p * psr_step[pr]).table()
+            child_b = rows_of(parents_b * steps[pr])
+            child_p = rows_of(parents_p * psr_step[pr])
             for j, parent in enumerate(frontier):
                 if not any(x != 0 for x in child_b[j]):
                     continue  # zero probability: P(t|h) is undefined
                 denominator = child_p[j][r]
                 histories.append(histories[parent] + (pr,))
                 beliefs.append(child_b[j])
-                predictions.append([x / denominator for x in child_p[j][:r]] if denominator != 0 else [flint.fmpq(0)] * r)
+                predictions.append([x / denominator for x in child_p[j][:r]] if denominator != 0 else [rational(0)] * r)
                 fp = float_pred[parent]
                 fden = float(fp @ fpsr.m[pr])
                 float_pred.append((fp @ fpsr.M[pr]) / fden if fden > 0 else np.full(r, np.nan))
@@ -147,30 +140,30 @@ def prediction_table(
 
     # Tests, breadth first by prepending: exact outcome vectors u_t and PSR m_t (Eq. 2).
     tests: list[Encoded] = [(pr,) for pr in pairs]
-    ones = flint.fmpq_mat(n, 1, [1] * n)
+    ones = fmpq_matrix([[1]] * n)
     outcome_cols = {(pr,): steps[pr] * ones for pr in pairs}
     m_cols = {(pr,): fmpq_matrix([[x] for x in psr.m[pr[0]][pr[1]]]) for pr in pairs}
     layer = list(tests)
     psr_M = {pr: fmpq_matrix(psr.M[pr[0]][pr[1]]) for pr in pairs}
     for _ in range(k_t - 1):
-        u_block = _hstack_cols([outcome_cols[t] for t in layer], n)
-        m_block = _hstack_cols([m_cols[t] for t in layer], r)
+        u_block = column_stack([outcome_cols[t] for t in layer], n)
+        m_block = column_stack([m_cols[t] for t in layer], r)
         new_layer = []
         for pr in pairs:
-            u_new = (steps[pr] * u_block).table()
-            m_new = (psr_M[pr] * m_block).table()
+            u_new = rows_of(steps[pr] * u_block)
+            m_new = rows_of(psr_M[pr] * m_block)
             for j, t in enumerate(layer):
                 test = (pr,) + t
-                outcome_cols[test] = flint.fmpq_mat(n, 1, [row[j] for row in u_new])
-                m_cols[test] = flint.fmpq_mat(r, 1, [row[j] for row in m_new])
+                outcome_cols[test] = fmpq_matrix([[row[j]] for row in u_new], 1)
+                m_cols[test] = fmpq_matrix([[row[j]] for row in m_new], 1)
                 new_layer.append(test)
         tests.extend(new_layer)
         layer = new_layer
-    totals = [sum(row, flint.fmpq(0)) for row in beliefs]
-    normalised = flint.fmpq_mat(len(histories), n, [x / t for row, t in zip(beliefs, totals) for x in row])
-    u_all = _hstack_cols([outcome_cols[t] for t in tests], n)
-    m_all = _hstack_cols([m_cols[t] for t in tests], r)
-    pred_mat = flint.fmpq_mat(len(histories), r, [x for row in predictions for x in row])
+    totals = [sum(row, rational(0)) for row in beliefs]
+    normalised = fmpq_matrix([[x / t for x in row] for row, t in zip(beliefs, totals)], n)
+    u_all = column_stack([outcome_cols[t] for t in tests], n)
+    m_all = column_stack([m_cols[t] for t in tests], r)
+    pred_mat = fmpq_matrix(predictions, r)
     float_m = np.array([fpsr.m_test(t) for t in tests]).T
     return PredictionTable(
         histories=tuple(histories),
@@ -181,11 +174,6 @@ def prediction_table(
         psr=pred_mat * m_all,
         float_psr=np.array(float_pred) @ float_m,
     )
-
-
-def _hstack_cols(columns: Sequence[flint.fmpq_mat], rows: int) -> flint.fmpq_mat:
-    tables = [c.entries() for c in columns]
-    return flint.fmpq_mat(rows, len(columns), [tables[j][i] for i in range(rows) for j in range(len(columns))])
 
 
 def _sampled_pairs(model: POMDP, rng: np.random.Generator, samples: int, max_history: int, max_test: int):
@@ -212,7 +200,7 @@ def check_psr_equals_pomdp(
     mismatches = 0
     first = ""
     if table.exact != table.psr:
-        exact, ours = table.exact.table(), table.psr.table()
+        exact, ours = rows_of(table.exact), rows_of(table.psr)
         for i, (row_e, row_p) in enumerate(zip(exact, ours)):
             for j, (x, y) in enumerate(zip(row_e, row_p)):
                 if x != y:
@@ -275,7 +263,7 @@ def check_float_matches_exact(
     model: POMDP, psr: LinearPSR, table: PredictionTable, float_rank: int, float_tolerance: float
 ) -> CheckResult:
     """Float rank equals exact rank; float prediction errors by test length; cond P(Q|H)."""
-    exact = np.array([[float(x) for x in row] for row in table.exact.table()])
+    exact = np.array([[float(x) for x in row] for row in rows_of(table.exact)])
     error = np.abs(table.float_psr - exact)
     lengths = np.array([len(t) for t in table.tests])
     by_length = {
@@ -316,5 +304,5 @@ def check_rank_at_most_states(rank: int, states: int) -> CheckResult:
     )
 
 
-def exact_fraction(x: flint.fmpq) -> Fraction:
-    return Fraction(int(x.p), int(x.q))
+def exact_fraction(x: Rational) -> Fraction:
+    return fraction_of(x)

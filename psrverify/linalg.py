@@ -14,6 +14,12 @@ and dependence is always proven with exact integer products.  Backend quirks
 seen: transposing an ``fmpq_mat`` with huge common denominators is very slow,
 so rows are cleared to integers (:func:`integer_rows`) before any transpose.
 
+Elsewhere exact matrices are opaque values of the types :data:`RationalMatrix`,
+:data:`IntegerMatrix` (and scalars :data:`Rational`): other modules use only
+their arithmetic operators, ``==``, ``.transpose()``, ``.rank()``, ``.inv()``,
+``.nrows()`` and ``.ncols()``; building, converting, stacking, slicing,
+reducing modulo p and kernels go through the functions here.
+
 Float helpers state their tolerance: the default rank tolerance is numpy's,
 ``σ_max · max(m, n) · ε``.
 """
@@ -23,6 +29,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from fractions import Fraction
 from math import gcd, lcm
+from typing import NamedTuple, TypeAlias
 
 import flint
 import numpy as np
@@ -30,14 +37,33 @@ import numpy as np
 __all__ = [
     "PRIME",
     "BACKENDS",
+    "Rational",
+    "RationalMatrix",
+    "IntegerMatrix",
+    "ModularMatrix",
+    "Kernel",
+    "rational",
+    "fraction_of",
     "fmpq_matrix",
+    "integer_matrix",
     "fractions_of",
+    "rows_of",
     "hstack",
+    "column_stack",
+    "vstack_integer",
+    "vstack_rational",
+    "rational_rows",
+    "submatrix",
+    "clear_denominators",
+    "is_zero",
+    "integer_kernel",
     "integer_rows",
     "integer_columns",
     "stack_integer_rows",
     "mod_p",
     "mod_p_vector",
+    "residues_mod_p",
+    "rank_mod_p",
     "pivots_mod_p",
     "rank",
     "SMALL_PRIMES",
@@ -59,25 +85,131 @@ SMALL_PRIMES = (67108859, 67108837, 67108819)
 #: Exact backends :func:`rank` accepts; ``flint`` is the default.
 BACKENDS = ("flint", "sympy", "fraction")
 
+#: The exact backend's types, for annotations outside this module.
+Rational: TypeAlias = flint.fmpq
+RationalMatrix: TypeAlias = flint.fmpq_mat
+IntegerMatrix: TypeAlias = flint.fmpz_mat
+ModularMatrix: TypeAlias = flint.nmod_mat
 
-def fmpq_matrix(rows: Sequence[Sequence[Fraction]], ncols: int | None = None) -> flint.fmpq_mat:
-    """An ``fmpq_mat`` from rows of Fractions (or ints)."""
+
+class Kernel(NamedTuple):
+    """An exact right kernel: ``basis`` (n x nullity) spans every x with A x = 0."""
+
+    basis: IntegerMatrix
+    nullity: int
+
+
+def rational(x: Fraction | int) -> Rational:
+    """The backend's exact rational equal to ``x``."""
+    if isinstance(x, Fraction):
+        return flint.fmpq(x.numerator, x.denominator)
+    return flint.fmpq(x)
+
+
+def fraction_of(x: Rational) -> Fraction:
+    """A backend rational as a ``Fraction``."""
+    return Fraction(int(x.p), int(x.q))
+
+
+def fmpq_matrix(rows: Sequence[Sequence[Fraction | int | Rational]], ncols: int | None = None) -> RationalMatrix:
+    """An exact rational matrix from rows of Fractions, ints or backend rationals.
+
+    ``ncols`` gives the width when there are no rows.  Backend rationals (as
+    :func:`rows_of` returns them) are taken as they are, without conversion.
+    """
     n = len(rows)
     m = len(rows[0]) if n else (ncols or 0)
-    flat = [flint.fmpq(x.numerator, x.denominator) if isinstance(x, Fraction) else flint.fmpq(x) for row in rows for x in row]
+    flat = [flint.fmpq(x.numerator, x.denominator) if isinstance(x, Fraction) else x for row in rows for x in row]
     return flint.fmpq_mat(n, m, flat)
 
 
-def hstack(blocks: Sequence[flint.fmpq_mat]) -> flint.fmpq_mat:
+def integer_matrix(rows: Sequence[Sequence[int]], ncols: int | None = None) -> IntegerMatrix:
+    """An exact integer matrix from rows of ints (``ncols`` gives the width when there are no rows)."""
+    n = len(rows)
+    m = len(rows[0]) if n else (ncols or 0)
+    return flint.fmpz_mat(n, m, [x for row in rows for x in row])
+
+
+def fractions_of(matrix: RationalMatrix) -> tuple[tuple[Fraction, ...], ...]:
+    """Rows of Fractions from an exact rational matrix."""
+    return tuple(tuple(Fraction(int(x.p), int(x.q)) for x in row) for row in matrix.tolist())
+
+
+def rows_of(matrix: RationalMatrix | IntegerMatrix) -> list[list[Rational]]:
+    """The entries of an exact matrix, row by row, as backend scalars (no conversion)."""
+    return matrix.table()
+
+
+def hstack(blocks: Sequence[RationalMatrix]) -> RationalMatrix:
     """Blocks with the same number of rows, side by side."""
     rows = blocks[0].nrows()
     table = [[x for block in blocks for x in block.table()[i]] for i in range(rows)]
     return flint.fmpq_mat(rows, sum(b.ncols() for b in blocks), [x for row in table for x in row])
 
 
-def fractions_of(matrix: flint.fmpq_mat) -> tuple[tuple[Fraction, ...], ...]:
-    """Rows of Fractions from an ``fmpq_mat``."""
-    return tuple(tuple(Fraction(int(x.p), int(x.q)) for x in row) for row in matrix.tolist())
+def column_stack(columns: Sequence[RationalMatrix], nrows: int) -> RationalMatrix:
+    """``nrows`` x 1 column vectors side by side, as one ``nrows`` x len(columns) matrix."""
+    tables = [c.entries() for c in columns]
+    k = len(columns)
+    return flint.fmpq_mat(nrows, k, [tables[j][i] for i in range(nrows) for j in range(k)])
+
+
+def vstack_integer(rows: Sequence[IntegerMatrix], ncols: int) -> IntegerMatrix:
+    """1 x ``ncols`` integer row vectors stacked into one matrix."""
+    return flint.fmpz_mat(len(rows), ncols, [x for row in rows for x in row.entries()])
+
+
+def vstack_rational(rows: Sequence[RationalMatrix], ncols: int) -> RationalMatrix:
+    """1 x ``ncols`` rational row vectors stacked into one matrix."""
+    if not rows:
+        return flint.fmpq_mat(0, ncols)
+    return flint.fmpq_mat(len(rows), ncols, [x for v in rows for x in v.entries()])
+
+
+def rational_rows(numerators: Sequence[IntegerMatrix], denominators: Sequence[int], ncols: int) -> RationalMatrix:
+    """Integer row vectors, each divided by its own denominator, as one rational matrix."""
+    if not numerators:
+        return flint.fmpq_mat(0, ncols)
+    return flint.fmpq_mat(
+        len(numerators), ncols, [flint.fmpq(x, d) for row, d in zip(numerators, denominators) for x in row.entries()]
+    )
+
+
+def submatrix(matrix: IntegerMatrix, rows: Sequence[int], cols: Sequence[int] | None = None) -> IntegerMatrix:
+    """The given rows (and columns, default all) of an integer matrix, in the given order."""
+    if cols is None:
+        table = matrix.table()
+        return flint.fmpz_mat(len(rows), matrix.ncols(), [x for i in rows for x in table[i]])
+    return flint.fmpz_mat(len(rows), len(cols), [matrix[i, j] for i in rows for j in cols])
+
+
+def clear_denominators(matrix: RationalMatrix) -> tuple[IntegerMatrix, int]:
+    """``(N, d)`` with ``matrix == N / d``: integer numerators over the least common denominator."""
+    numerators, denominator = matrix.numer_denom()
+    return numerators, int(denominator)
+
+
+def is_zero(matrix: RationalMatrix | IntegerMatrix) -> bool:
+    """Whether every entry is exactly zero."""
+    if isinstance(matrix, flint.fmpz_mat):
+        return matrix.is_zero()
+    return not any(x != 0 for x in matrix.entries())  # fmpq_mat has no is_zero()
+
+
+def integer_kernel(matrix: IntegerMatrix) -> Kernel:
+    """The exact right kernel of an integer matrix, by fraction-free elimination.
+
+    Its columns are independent by construction; a caller that needs a proof
+    checks ``rank_mod_p(kernel.basis) == kernel.nullity`` and ``matrix * basis == 0``.
+
+    >>> a = integer_matrix([[1, 2, 3]])
+    >>> kernel = integer_kernel(a)
+    >>> kernel.nullity, kernel.basis.nrows(), kernel.basis.ncols(), is_zero(a * kernel.basis)
+    (2, 3, 2, True)
+    """
+    padded, nullity = matrix.nullspace()  # n x n, the kernel in its first `nullity` columns
+    flat = [x for row in padded.tolist() for x in row[:nullity]]
+    return Kernel(flint.fmpz_mat(padded.nrows(), nullity, flat), nullity)
 
 
 def _primitive(values: Sequence[Fraction]) -> list[int]:
@@ -89,21 +221,21 @@ def _primitive(values: Sequence[Fraction]) -> list[int]:
     return [x // g for x in ints] if g > 1 else ints
 
 
-def integer_rows(rows: Sequence[Sequence[Fraction]]) -> flint.fmpz_mat:
+def integer_rows(rows: Sequence[Sequence[Fraction]]) -> IntegerMatrix:
     """Each row scaled by a positive rational to a primitive integer row (same row space)."""
     ints = [_primitive(list(row)) for row in rows]
     ncols = len(rows[0]) if rows else 0
     return flint.fmpz_mat(len(ints), ncols, [x for row in ints for x in row])
 
 
-def stack_integer_rows(vectors: Sequence[flint.fmpq_mat], ncols: int) -> flint.fmpz_mat:
+def stack_integer_rows(vectors: Sequence[RationalMatrix], ncols: int) -> IntegerMatrix:
     """Stack 1 x n rational row vectors, each scaled by its common denominator
     to an integer row (same row space), without leaving flint."""
     entries = [x for v in vectors for x in v.numer_denom()[0].entries()]
     return flint.fmpz_mat(len(vectors), ncols, entries)
 
 
-def integer_columns(columns: Sequence[Sequence[Fraction]]) -> flint.fmpz_mat:
+def integer_columns(columns: Sequence[Sequence[Fraction]]) -> IntegerMatrix:
     """The given vectors, each scaled to a primitive integer vector, as the *columns* of a matrix."""
     ints = [_primitive(list(col)) for col in columns]
     nrows = len(columns[0]) if columns else 0
@@ -115,16 +247,29 @@ def mod_p_vector(values: Sequence[Fraction], p: int = PRIME) -> list[int]:
     return [(v.numerator % p) * pow(v.denominator, -1, p) % p for v in values]
 
 
-def mod_p(rows: Sequence[Sequence[Fraction]] | flint.fmpz_mat, p: int = PRIME) -> flint.nmod_mat:
+def mod_p(rows: Sequence[Sequence[Fraction]] | IntegerMatrix, p: int = PRIME) -> ModularMatrix:
     """An ``nmod_mat`` of the residues of a rational (or integer) matrix."""
     if isinstance(rows, flint.fmpz_mat):
-        return flint.nmod_mat(rows.nrows(), rows.ncols(), [int(x) % p for x in rows.entries()], p)
+        return flint.nmod_mat(rows, p)
     n = len(rows)
     m = len(rows[0]) if n else 0
     return flint.nmod_mat(n, m, [r for row in rows for r in mod_p_vector(row, p)], p)
 
 
-def pivots_mod_p(matrix: flint.nmod_mat) -> list[int]:
+def residues_mod_p(matrix: IntegerMatrix, p: int) -> np.ndarray:
+    """The residues in [0, p) of an integer matrix, as an int64 array of its shape."""
+    if not 1 < p < 1 << 63:
+        raise ValueError(f"p must be a prime below 2**63 for int64 residues, got {p}")
+    flat = np.array([int(x) for x in flint.nmod_mat(matrix, p).entries()], dtype=np.int64)
+    return flat.reshape(matrix.nrows(), matrix.ncols())
+
+
+def rank_mod_p(matrix: IntegerMatrix, p: int = PRIME) -> int:
+    """The rank of an integer matrix modulo ``p``: a lower bound on its rank over Q."""
+    return flint.nmod_mat(matrix, p).rank()
+
+
+def pivots_mod_p(matrix: ModularMatrix) -> list[int]:
     """Indices of the earliest linearly independent *columns* modulo p (the rref pivots).
 
     For rows, pass the transpose.  Greedy earliest-first: column j is a pivot
@@ -146,7 +291,7 @@ def pivots_mod_p(matrix: flint.nmod_mat) -> list[int]:
     return pivots
 
 
-def sparse_fmpq_matrix(n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, Fraction]]) -> flint.fmpq_mat:
+def sparse_fmpq_matrix(n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, Fraction]]) -> RationalMatrix:
     """An ``fmpq_mat`` from its nonzero ``(row, col, value)`` entries (fast for sparse models)."""
     denominator = lcm(*(v.denominator for _, _, v in entries)) if entries else 1
     numerators = flint.fmpz_mat(n_rows, n_cols)
@@ -182,30 +327,56 @@ class EchelonMod:
     def size(self) -> int:
         return len(self.pivots)
 
+    #: Rows eliminated one pivot at a time before the rest of the block is reduced
+    #: by one matrix product against the new pivots (blocked elimination).
+    CHUNK = 32
+
     def absorb(self, block: np.ndarray) -> list[int]:
-        """Indices of the rows of ``block`` (residues, int64) that extend the basis."""
+        """Indices of the rows of ``block`` (residues, int64) that extend the basis.
+
+        Greedy earliest-first: a row is chosen iff it is independent of the basis
+        and of the rows before it.  The block is processed in chunks; each chunk's
+        new pivots reduce the remaining rows in one int64 product (residues < 2**26,
+        so sums of up to 2048 products cannot overflow).
+        """
         p = self.p
         work = block % p
         if self.pivots:
             work = (work - (work[:, self.pivots] @ self.rows) % p) % p
+        index = np.arange(work.shape[0])
         chosen: list[int] = []
         n = work.shape[1]
-        offset = 0  # rows before it are all dependent: drop them as we go
         while len(self.pivots) < n and work.shape[0]:
-            nonzero = np.flatnonzero(work.any(axis=1))
-            if nonzero.size == 0:
+            alive = work.any(axis=1)
+            work, index = work[alive], index[alive]
+            if not work.shape[0]:
                 break
-            i = int(nonzero[0])
-            j = int(np.flatnonzero(work[i])[0])
-            row = work[i] * pow(int(work[i, j]), -1, p) % p
-            rest = work[i + 1 :]
-            work = (rest - np.outer(rest[:, j], row) % p) % p
+            chunk, work, chunk_index, index = work[: self.CHUNK], work[self.CHUNK :], index[: self.CHUNK], index[self.CHUNK :]
+            new_rows, new_pivots = [], []
+            for r in range(chunk.shape[0]):
+                row = chunk[r]
+                for pivot_row, j in zip(new_rows, new_pivots):  # reduce by this chunk's pivots
+                    if row[j]:
+                        row = (row - row[j] * pivot_row) % p
+                nonzero = np.flatnonzero(row)
+                if nonzero.size == 0 or len(self.pivots) + len(new_pivots) == n:
+                    continue
+                j = int(nonzero[0])
+                row = row * pow(int(row[j]), -1, p) % p
+                # keep the chunk's pivot rows reduced against each other
+                new_rows = [(q - q[j] * row) % p if q[j] else q for q in new_rows]
+                new_rows.append(row)
+                new_pivots.append(j)
+                chosen.append(int(chunk_index[r]))
+            if not new_pivots:
+                continue
+            pivots_block = np.array(new_rows, dtype=np.int64)
             if self.pivots:
-                self.rows = (self.rows - np.outer(self.rows[:, j], row) % p) % p
-            self.rows = np.vstack([self.rows, row])
-            self.pivots.append(j)
-            chosen.append(offset + i)
-            offset += i + 1
+                self.rows = (self.rows - (self.rows[:, new_pivots] @ pivots_block) % p) % p
+            self.rows = np.vstack([self.rows, pivots_block])
+            self.pivots.extend(new_pivots)
+            if work.shape[0]:
+                work = (work - (work[:, new_pivots] @ pivots_block) % p) % p
         return chosen
 
 
@@ -246,7 +417,7 @@ def _fraction_rank(rows: Sequence[Sequence[Fraction]]) -> int:
     return r
 
 
-def solve(a: flint.fmpq_mat, b: flint.fmpq_mat) -> flint.fmpq_mat:
+def solve(a: RationalMatrix, b: RationalMatrix) -> RationalMatrix:
     """X with A X = B exactly (A square, invertible), by Dixon's p-adic lifting."""
     return a.solve(b, algorithm="dixon")
 

@@ -20,12 +20,24 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import flint
 import numpy as np
 
-from psrverify.linalg import PRIME, float_rank, fmpq_matrix, pivots_mod_p, stack_integer_rows
+from psrverify.linalg import (
+    PRIME,
+    IntegerMatrix,
+    RationalMatrix,
+    float_rank,
+    fmpq_matrix,
+    integer_kernel,
+    is_zero,
+    mod_p,
+    pivots_mod_p,
+    stack_integer_rows,
+    submatrix,
+    vstack_rational,
+)
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.psr.closure import Discovery, ExactBasis, fmpq_rows
+from psrverify.psr.closure import Discovery, ExactBasis
 
 __all__ = ["ADLRound", "ADLResult", "adl", "adl_basis", "adl_float"]
 
@@ -58,24 +70,24 @@ class _Vectors:
         n = model.n_states
         self.steps = {pair: fmpq_matrix(model.step_matrices[pair[0]][pair[1]]) for pair in _pairs(model)}
         self.steps_t = {pair: m.transpose() for pair, m in self.steps.items()}
-        self._beliefs: dict[Encoded, flint.fmpq_mat] = {(): fmpq_matrix([model.start])}
-        ones = flint.fmpq_mat(1, n, [1] * n)
-        self._outcomes: dict[Encoded, flint.fmpq_mat] = {(): ones}
+        self._beliefs: dict[Encoded, RationalMatrix] = {(): fmpq_matrix([model.start])}
+        ones = fmpq_matrix([[1] * n])
+        self._outcomes: dict[Encoded, RationalMatrix] = {(): ones}
 
-    def belief(self, history: Encoded) -> flint.fmpq_mat:
+    def belief(self, history: Encoded) -> RationalMatrix:
         if history not in self._beliefs:
             self._beliefs[history] = self.belief(history[:-1]) * self.steps[history[-1]]
         return self._beliefs[history]
 
-    def outcome(self, test: Encoded) -> flint.fmpq_mat:
+    def outcome(self, test: Encoded) -> RationalMatrix:
         """u_t as a row: u_{ao t'} = M_ao u_{t'}, so the row is u_{t'}^T M_ao^T."""
         if test not in self._outcomes:
             self._outcomes[test] = self.outcome(test[1:]) * self.steps_t[test[0]]
         return self._outcomes[test]
 
 
-def _independent(matrix: flint.fmpz_mat, p: int = PRIME) -> list[int]:
-    return pivots_mod_p(flint.nmod_mat(matrix, p))
+def _independent(matrix: IntegerMatrix, p: int = PRIME) -> list[int]:
+    return pivots_mod_p(mod_p(matrix, p))
 
 
 def _round_exact(vectors: _Vectors, histories: Sequence[Encoded], tests: Sequence[Encoded], n: int):
@@ -83,9 +95,8 @@ def _round_exact(vectors: _Vectors, histories: Sequence[Encoded], tests: Sequenc
     u = stack_integer_rows([vectors.outcome(t) for t in tests], n)  # outcome vectors as rows
     b_rows = _certified_basis(b)
     u_rows = _certified_basis(u)
-    b_table, u_table = b.table(), u.table()
-    b_basis = flint.fmpz_mat([b_table[i] for i in b_rows])
-    u_basis = flint.fmpz_mat([u_table[j] for j in u_rows])
+    b_basis = submatrix(b, b_rows)
+    u_basis = submatrix(u, u_rows)
     # rank(D) = rank(B U^T) = rank(B_basis U_basis^T), exactly; pivots chosen mod p.
     core_cols = _independent(b_basis * u.transpose())
     core_rows = _independent((b * u_basis.transpose()).transpose())
@@ -95,17 +106,14 @@ def _round_exact(vectors: _Vectors, histories: Sequence[Encoded], tests: Sequenc
     return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
 
 
-def _certified_basis(rows: flint.fmpz_mat, p: int = PRIME) -> list[int]:
+def _certified_basis(rows: IntegerMatrix, p: int = PRIME) -> list[int]:
     """Earliest independent rows (mod p) and an exact proof that they span all rows:
     their exact integer kernel annihilates every row."""
     chosen = _independent(rows.transpose(), p)
     n = rows.ncols()
     if len(chosen) < n:
-        table = rows.table()
-        basis = flint.fmpz_mat([table[i] for i in chosen])
-        kernel, nullity = basis.nullspace()
-        kernel = flint.fmpz_mat([row[:nullity] for row in kernel.tolist()])
-        if nullity != n - len(chosen) or not (rows * kernel).is_zero():  # pragma: no cover
+        kernel, nullity = integer_kernel(submatrix(rows, chosen))
+        if nullity != n - len(chosen) or not is_zero(rows * kernel):  # pragma: no cover
             raise ArithmeticError("modular basis selection could not be certified")
     return chosen
 
@@ -157,7 +165,7 @@ def adl(model: POMDP) -> ADLResult:
     n = model.n_states
 
     def possible(h: Encoded) -> bool:
-        return any(x != 0 for x in vectors.belief(h).entries())
+        return not is_zero(vectors.belief(h))
 
     rank, core_h, core_t, rounds = _run_adl(
         model, lambda hs, ts: _round_exact(vectors, hs, ts, n), possible
@@ -173,8 +181,8 @@ def adl_basis(model: POMDP) -> ExactBasis:
     found = result.discovery
     return ExactBasis(
         discovery=found,
-        core_beliefs=fmpq_rows([vectors.belief(h) for h in found.core_histories], n),
-        core_outcomes=fmpq_rows([vectors.outcome(t) for t in found.core_tests], n).transpose(),
+        core_beliefs=vstack_rational([vectors.belief(h) for h in found.core_histories], n),
+        core_outcomes=vstack_rational([vectors.outcome(t) for t in found.core_tests], n).transpose(),
     )
 
 

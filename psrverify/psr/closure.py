@@ -11,7 +11,7 @@ How it is computed, and why it is exact:
 
 1. Both closures run breadth first (shortest histories/tests first) modulo a
    62-bit prime to *choose* bases quickly; only basis vectors are extended.
-2. The chosen vectors are then recomputed exactly (python-flint) and the
+2. The chosen vectors are then recomputed exactly (:mod:`psrverify.linalg`) and the
    result is *certified* with exact integer arithmetic only:
    the basis rows have full rank (their rank modulo p is full, and a nonzero
    minor mod p is nonzero over Z); an exact integer kernel ``N`` with
@@ -34,19 +34,30 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 
-import flint
 import numpy as np
+from scipy import sparse
 
 from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
     EchelonMod,
+    IntegerMatrix,
+    RationalMatrix,
+    clear_denominators,
     float_rank,
     fmpq_matrix,
+    integer_kernel,
+    integer_matrix,
+    is_zero,
+    rank_mod_p,
+    rational_rows,
+    residues_mod_p,
     sparse_fmpq_matrix,
     sparse_residues,
-    stack_integer_rows,
+    submatrix,
+    vstack_integer,
+    vstack_rational,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -99,20 +110,21 @@ class ExactBasis:
     """
 
     discovery: Discovery
-    core_beliefs: flint.fmpq_mat
-    core_outcomes: flint.fmpq_mat
+    core_beliefs: RationalMatrix
+    core_outcomes: RationalMatrix
 
 
 def _ao_pairs(model: POMDP) -> list[tuple[int, int]]:
     return [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
 
 
-def _denominators_ok(model: POMDP, p: int) -> bool:
-    return all(
-        x.denominator % p for m in model.transition + model.observation for row in m for x in row
-    ) and all(x.denominator % p for x in model.start) and all(
-        x.denominator % p for _, row in model.observation_overrides for x in row
-    )
+def _denominators(model: POMDP) -> set[int]:
+    """Every denominator of the model's step matrices and start belief."""
+    dens = {x.denominator for x in model.start}
+    for a in range(model.n_actions):
+        for o in range(model.n_observations):
+            dens.update(v.denominator for _, _, v in model.step_entries(a, o))
+    return dens
 
 
 @dataclass
@@ -139,39 +151,42 @@ def _closure_mod_p(
     """
     closure = _Closure(labels=[], parents=[], rounds=0)
     basis = EchelonMod(n, p)
-    labels: list[Encoded] = [label for label, _ in seeds]
-    parents: list[tuple[int, int] | None] = [None] * len(seeds)
     block = np.array([row for _, row in seeds], dtype=np.int64)
-    while len(labels):
+    frontier: list[int] = []  # basis indices extended in the current round; [] = the seeds
+    width = len(pairs)
+    while block.shape[0]:
         closure.rounds += 1
         new = basis.absorb(block)
-        frontier = []
+        chosen = []
         for j in new:
-            frontier.append(len(closure.labels))
-            closure.labels.append(labels[j])
-            closure.parents.append(parents[j])
+            chosen.append(len(closure.labels))
+            if not frontier:
+                closure.labels.append(seeds[j][0])
+                closure.parents.append(None)
+            else:
+                # candidate j is frontier[j // width] extended by pairs[j % width]
+                parent, i = frontier[j // width], j % width
+                label = closure.labels[parent]
+                closure.labels.append(((pairs[i],) + label) if prepend else (label + (pairs[i],)))
+                closure.parents.append((parent, i))
         if not new or basis.size == n:
             break  # an empty round, or a full-dimensional span: closed
+        frontier = chosen
         rows = block[new]
-        block = np.stack([rows @ step % p for step in steps], axis=1).reshape(-1, n)
-        labels, parents = [], []
-        for f_pos, index in enumerate(frontier):
-            label = closure.labels[index]
-            for i, pair in enumerate(pairs):
-                labels.append(((pair,) + label) if prepend else (label + (pair,)))
-                parents.append((index, i))
+        # steps are scipy.sparse residue matrices: exact int64 sums of few products.
+        block = np.stack([np.asarray(step.T @ rows.T).T % p for step in steps], axis=1).reshape(-1, n)
     return closure
 
 
 def _exact_vectors(
     closure: _Closure,
-    seeds: Sequence[flint.fmpz_mat],
-    steps_int: Sequence[flint.fmpz_mat],
+    seeds: Sequence[IntegerMatrix],
+    steps_int: Sequence[IntegerMatrix],
     denominators: Sequence[int],
-) -> tuple[list[flint.fmpz_mat], list[int]]:
+) -> tuple[list[IntegerMatrix], list[int]]:
     """Each basis vector exactly, along the closure's parent links, as an integer row
     and its denominator (vector = row / denominator): integer products only."""
-    rows: list[flint.fmpz_mat] = []
+    rows: list[IntegerMatrix] = []
     dens: list[int] = []
     seed_iter = iter(seeds)
     for parent in closure.parents:
@@ -185,25 +200,19 @@ def _exact_vectors(
     return rows, dens
 
 
-def _integer_row(vector: flint.fmpq_mat) -> tuple[flint.fmpz_mat, int]:
-    numerators, denominator = vector.numer_denom()
-    return numerators, int(denominator)
-
-
-def _certify_closed(basis: flint.fmpz_mat, steps_int: Sequence[flint.fmpz_mat], p: int = PRIME) -> bool:
+def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[IntegerMatrix], p: int = PRIME) -> bool:
     """Exact proof that the row space of ``basis`` (full row rank) is closed under every step."""
     k, n = basis.nrows(), basis.ncols()
-    if flint.nmod_mat(basis, p).rank() != k:
+    if rank_mod_p(basis, p) != k:
         return False
     if k == n:
         return True
-    kernel, nullity = basis.nullspace()
+    kernel, nullity = integer_kernel(basis)
     if nullity != n - k:
         return False
-    kernel = flint.fmpz_mat([row[:nullity] for row in kernel.tolist()])
-    if flint.nmod_mat(kernel, p).rank() != nullity or not (basis * kernel).is_zero():
+    if rank_mod_p(kernel, p) != nullity or not is_zero(basis * kernel):
         return False
-    return all((basis * (step * kernel)).is_zero() for step in steps_int)
+    return all(is_zero(basis * (step * kernel)) for step in steps_int)
 
 
 def _earliest(matrix: np.ndarray, p: int) -> list[int]:
@@ -216,25 +225,26 @@ def _discover_exact(model: POMDP) -> ExactBasis:
     n = model.n_states
     entries = [model.step_entries(a, o) for a, o in pairs]
     steps = [sparse_fmpq_matrix(n, n, e) for e in entries]
-    split = [m.numer_denom() for m in steps]
+    split = [clear_denominators(m) for m in steps]
     steps_int = [numer for numer, _ in split]
     steps_int_t = [m.transpose() for m in steps_int]
-    step_dens = [int(den) for _, den in split]
-    start_int, start_den = _integer_row(fmpq_matrix([model.start]))
-    ones = flint.fmpz_mat(n, 1, [1] * n)
+    step_dens = [den for _, den in split]
+    start_int, start_den = clear_denominators(fmpq_matrix([model.start]))
+    ones = integer_matrix([[1]] * n)
     one_step = [(m * ones).transpose() for m in steps_int]  # d_ao u of each one-step test, as a row
+    denominators = _denominators(model)
     for p in SMALL_PRIMES:
-        if not _denominators_ok(model, p):
-            continue
+        if any(d % p == 0 for d in denominators):
+            continue  # this prime cannot invert the model's numbers
         residues = [sparse_residues(n, n, e, p) for e in entries]
         beliefs = _closure_mod_p(
             [((), sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0])],
-            residues, pairs, n, p, prepend=False,
+            [sparse.csr_matrix(r) for r in residues], pairs, n, p, prepend=False,
         )
         ones_p = np.ones(n, dtype=np.int64)
         tests = _closure_mod_p(
             [((pair,), r @ ones_p % p) for pair, r in zip(pairs, residues)],
-            [r.T.copy() for r in residues],
+            [sparse.csr_matrix(r.T) for r in residues],
             pairs, n, p, prepend=True,
         )
         seed_of = dict(zip(pairs, range(len(pairs))))
@@ -247,22 +257,19 @@ def _discover_exact(model: POMDP) -> ExactBasis:
         seed_dens = iter(step_dens[i] for i in test_seed_index)
         test_dens = _with_seed_denominators(tests, test_dens, seed_dens)
         belief_dens = [d * start_den for d in belief_dens]
-        b_int = _stack(belief_rows, n)
-        u_int = _stack(test_rows, n)  # tests as rows
+        b_int = vstack_integer(belief_rows, n)
+        u_int = vstack_integer(test_rows, n)  # tests as rows
         if not (_certify_closed(b_int, steps_int) and _certify_closed(u_int, steps_int_t)):
             continue
         dynamics = b_int * u_int.transpose()  # D on the two bases, up to row/column scaling
         rank = dynamics.rank()
-        d_p = np.array(
-            [int(x) for x in flint.nmod_mat(dynamics, p).entries()], dtype=np.int64
-        ).reshape(dynamics.nrows(), dynamics.ncols())
+        d_p = residues_mod_p(dynamics, p)
         test_cols = _earliest(d_p.T.copy(), p)
         hist_rows = _earliest(d_p, p)
         if len(test_cols) != rank or len(hist_rows) != rank:
             continue
         if rank:
-            core = flint.fmpz_mat([[dynamics[i, j] for j in test_cols] for i in hist_rows])
-            if flint.nmod_mat(core, PRIME).rank() != rank:
+            if rank_mod_p(submatrix(dynamics, hist_rows, test_cols), PRIME) != rank:
                 continue
         discovery = Discovery(
             rank=rank,
@@ -277,8 +284,8 @@ def _discover_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            core_beliefs=_rational_rows([belief_rows[i] for i in hist_rows], [belief_dens[i] for i in hist_rows], n),
-            core_outcomes=_rational_rows([test_rows[j] for j in test_cols], [test_dens[j] for j in test_cols], n).transpose(),
+            core_beliefs=rational_rows([belief_rows[i] for i in hist_rows], [belief_dens[i] for i in hist_rows], n),
+            core_outcomes=rational_rows([test_rows[j] for j in test_cols], [test_dens[j] for j in test_cols], n).transpose(),
         )
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
 
@@ -289,24 +296,6 @@ def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens) -> li
     for index, parent in enumerate(closure.parents):
         root.append(next(seed_dens) if parent is None else root[parent[0]])
     return [d * r for d, r in zip(dens, root)]
-
-
-def _stack(rows: Sequence[flint.fmpz_mat], n: int) -> flint.fmpz_mat:
-    return flint.fmpz_mat(len(rows), n, [x for row in rows for x in row.entries()])
-
-
-def _rational_rows(rows: Sequence[flint.fmpz_mat], dens: Sequence[int], n: int) -> flint.fmpq_mat:
-    """Rows ``row / den`` as one exact rational matrix."""
-    if not rows:
-        return flint.fmpq_mat(0, n)
-    return flint.fmpq_mat(len(rows), n, [flint.fmpq(x, d) for row, d in zip(rows, dens) for x in row.entries()])
-
-
-def fmpq_rows(vectors: Sequence[flint.fmpq_mat], n: int) -> flint.fmpq_mat:
-    """Stack 1 x n ``fmpq_mat`` rows into one matrix."""
-    if not vectors:
-        return flint.fmpq_mat(0, n)
-    return flint.fmpq_mat(len(vectors), n, [x for v in vectors for x in v.entries()])
 
 
 def exact_basis(model: POMDP) -> ExactBasis:
