@@ -155,3 +155,13 @@ def test_same_seed_same_results(tmp_path):
     other = tmp_path / "c.json"
     run("check", "specs/examples/tiny-maze.yaml", "--seed", "12", "--json", str(other))
     assert _without_timings(json.loads(other.read_text())) != runs[0]
+
+
+def test_check_out_writes_results_and_markdown(tmp_path):
+    out = tmp_path / "out"
+    result = run("check", "specs/examples/tiny-maze.yaml", "--quick", "--out", str(out), "--json", str(tmp_path / "r.json"))
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["report.md", "results.json"]
+    assert json.loads((out / "results.json").read_text()) == json.loads((tmp_path / "r.json").read_text())
+    markdown = (out / "report.md").read_text()
+    assert "| task | role | \\|S\\| |" in markdown and "## Transfer" in markdown
