@@ -79,27 +79,28 @@ def verify_task(
 ) -> TaskVerification:
     """Discover the task's PSR three ways (complete exact, the paper's ADL, float) and check it."""
     seconds: dict[str, float] = {}
-    t0 = time.perf_counter()
-    found = discover(pomdp)
-    seconds["complete_discovery"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    paper = adl(pomdp)
-    seconds["adl"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    floating = discover_float(pomdp)
-    seconds["float_discovery"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    psr = build_psr(pomdp)
-    seconds["build_psr"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    table = prediction_table(pomdp, psr, history_length=history_length, test_length=test_length)
-    checks = (
-        check_psr_equals_pomdp(pomdp, psr, table, rng=rng, samples=samples),
-        check_adl_complete(found.rank, paper.discovery.rank, len(paper.rounds)),
-        check_float_matches_exact(pomdp, psr, table, floating.rank, DEFAULT_FLOAT_TOLERANCE),
-        check_rank_at_most_states(found.rank, pomdp.n_states),
-    )
-    seconds["checks"] = time.perf_counter() - t0
+
+    def timed(name: str, fn: Callable[[], Any]) -> Any:
+        t0 = time.perf_counter()
+        value = fn()
+        seconds[name] = time.perf_counter() - t0
+        return value
+
+    found = timed("complete_discovery", lambda: discover(pomdp))
+    paper = timed("adl", lambda: adl(pomdp))
+    floating = timed("float_discovery", lambda: discover_float(pomdp))
+    psr = timed("build_psr", lambda: build_psr(pomdp))
+
+    def run_checks() -> tuple[CheckResult, ...]:
+        table = prediction_table(pomdp, psr, history_length=history_length, test_length=test_length)
+        return (
+            check_psr_equals_pomdp(pomdp, psr, table, rng=rng, samples=samples),
+            check_adl_complete(found.rank, paper.discovery.rank, len(paper.rounds)),
+            check_float_matches_exact(pomdp, psr, table, floating.rank, DEFAULT_FLOAT_TOLERANCE),
+            check_rank_at_most_states(found.rank, pomdp.n_states),
+        )
+
+    checks = timed("checks", run_checks)
     return TaskVerification(
         name=pomdp.name,
         role=role,
