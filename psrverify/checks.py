@@ -13,11 +13,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from fractions import Fraction
-
 import numpy as np
 
-from psrverify.linalg import Rational, RationalMatrix, column_stack, fmpq_matrix, fraction_of, rational, rows_of
+from psrverify.linalg import Rational, RationalMatrix, column_stack, fmpq_matrix, rational, rows_of
 from psrverify.pomdp import POMDP, Encoded, simulate
 from psrverify.psr.model import LinearPSR
 
@@ -302,7 +300,3 @@ def check_rank_at_most_states(rank: int, states: int) -> CheckResult:
         detail=f"rank {rank} {'<=' if passed else '>'} |S| = {states}",
         figures={"rank": rank, "states": states},
     )
-
-
-def exact_fraction(x: Rational) -> Fraction:
-    return fraction_of(x)

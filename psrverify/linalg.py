@@ -58,7 +58,6 @@ __all__ = [
     "is_zero",
     "integer_kernel",
     "integer_rows",
-    "integer_columns",
     "stack_integer_rows",
     "mod_p",
     "mod_p_vector",
@@ -233,13 +232,6 @@ def stack_integer_rows(vectors: Sequence[RationalMatrix], ncols: int) -> Integer
     to an integer row (same row space), without leaving flint."""
     entries = [x for v in vectors for x in v.numer_denom()[0].entries()]
     return flint.fmpz_mat(len(vectors), ncols, entries)
-
-
-def integer_columns(columns: Sequence[Sequence[Fraction]]) -> IntegerMatrix:
-    """The given vectors, each scaled to a primitive integer vector, as the *columns* of a matrix."""
-    ints = [_primitive(list(col)) for col in columns]
-    nrows = len(columns[0]) if columns else 0
-    return flint.fmpz_mat(nrows, len(ints), [ints[j][i] for i in range(nrows) for j in range(len(ints))])
 
 
 def mod_p_vector(values: Sequence[Fraction], p: int = PRIME) -> list[int]:

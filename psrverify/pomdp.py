@@ -37,6 +37,7 @@ __all__ = [
     "Encoded",
     "Trajectory",
     "simulate",
+    "from_arrays",
 ]
 
 Vector = tuple[Fraction, ...]
@@ -393,5 +394,3 @@ def from_arrays(
         **extra,  # type: ignore[arg-type]
     )
 
-
-__all__.append("from_arrays")

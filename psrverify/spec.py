@@ -213,7 +213,7 @@ _CHECKS: dict[type, dict[str, Callable[[object], str | None]]] = {
         "trajectory_length": _at_least(1),
         "epochs": _at_least(1),
         "memory": _at_least(1),
-        "episodes": _at_least(1),
+        "episodes": _at_least(2),  # a confidence interval needs two episodes
         "episode_steps": _at_least(1),
     },
     GeneticParams: {
@@ -232,7 +232,11 @@ _CHECKS: dict[type, dict[str, Callable[[object], str | None]]] = {
     },
     ExperimentParams: {
         "trials": _at_least(1),
-        "episodes": _at_least(1),
+        "episodes": _at_least(2),
+        "check_episodes": _at_least(2),
+        "reference_episodes": _at_least(2),
+        "pbvi_points": _at_least(1),
+        "batch": _at_least(1),
         "generations_sweep": _each(_at_least(1)),
         "population_sweep": _each(_at_least(2)),
         "exhaustive_length": _at_least(0),

@@ -29,6 +29,7 @@ __all__ = [
     "RandomController",
     "PSRGreedyController",
     "run_episodes",
+    "episode_arguments",
 ]
 
 
@@ -133,6 +134,19 @@ def _sample_start(fm: FloatPOMDP, rng: np.random.Generator) -> int:
     return min(state, fm.n_states - 1)
 
 
+def episode_arguments(
+    pomdp: POMDP | FloatPOMDP, rewards: np.ndarray, terminal: np.ndarray, episodes: int, max_steps: int
+) -> tuple[FloatPOMDP, np.ndarray, np.ndarray]:
+    """Check the arguments every episode runner shares; the float model and the reward arrays."""
+    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+    rew, term = task_arrays(fm.n_observations, rewards, terminal)
+    if not isinstance(episodes, int) or episodes < 2:
+        raise SpecError(f"episodes must be an integer >= 2, got {episodes!r}")
+    if not isinstance(max_steps, int) or max_steps < 1:
+        raise SpecError(f"max_steps must be a positive integer, got {max_steps!r}")
+    return fm, rew, term
+
+
 def run_episodes(
     pomdp: POMDP | FloatPOMDP,
     controller: Controller,
@@ -145,12 +159,7 @@ def run_episodes(
     progress: Callable[[int, int], None] | None = None,
 ) -> Return:
     """Run ``episodes`` episodes of at most ``max_steps`` steps; ``progress(done, total)`` after each."""
-    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
-    rew, term = task_arrays(fm.n_observations, rewards, terminal)
-    if not isinstance(episodes, int) or episodes < 2:
-        raise SpecError(f"episodes must be an integer >= 2, got {episodes!r}")
-    if not isinstance(max_steps, int) or max_steps < 1:
-        raise SpecError(f"max_steps must be a positive integer, got {max_steps!r}")
+    fm, rew, term = episode_arguments(pomdp, rewards, terminal, episodes, max_steps)
     cdf = fm.joint_cdf
     n_o = fm.n_observations
     sees_state = isinstance(controller, StateObserver)

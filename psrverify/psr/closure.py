@@ -57,7 +57,6 @@ from psrverify.linalg import (
     sparse_residues,
     submatrix,
     vstack_integer,
-    vstack_rational,
 )
 from psrverify.pomdp import POMDP, Encoded
 

@@ -24,14 +24,11 @@ import numpy as np
 
 from psrverify.errors import SpecError
 from psrverify.planning.qlearning import CMACQ
-from psrverify.pomdp import POMDP
-from psrverify.psr.model import FloatPSR, LinearPSR
-from psrverify.transfer.projection import action_map, core_test_projection_matrix
+from psrverify.psr.model import FloatPSR
 
 __all__ = [
     "ProjectedSource",
     "CoreTestDecision",
-    "project_sources",
     "CoreTestProjectionController",
 ]
 
@@ -65,30 +62,6 @@ class CoreTestDecision:
     similarities: tuple[float, ...]
     source: int
     action: int
-
-
-def project_sources(
-    target: POMDP,
-    target_psr: LinearPSR,
-    sources: Sequence[tuple[POMDP, LinearPSR, CMACQ]],
-) -> tuple[ProjectedSource, ...]:
-    """``calculateModelMatrix`` of Algorithm 2 for each ``(pomdp, psr, q)`` source
-    (exact Eq. (2) in the target, rounded once)."""
-    out = []
-    for pomdp, psr, q in sources:
-        if q.coder.dims != psr.rank:
-            raise SpecError(
-                f"the Q-function of source {pomdp.name!r} is for {q.coder.dims} core tests, its PSR has {psr.rank}"
-            )
-        out.append(
-            ProjectedSource(
-                name=pomdp.name,
-                matrix=core_test_projection_matrix(pomdp, psr, target, target_psr),
-                q=q,
-                action_map=action_map(pomdp, target),
-            )
-        )
-    return tuple(out)
 
 
 class CoreTestProjectionController:

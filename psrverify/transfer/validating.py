@@ -29,8 +29,8 @@ import numpy as np
 
 from psrverify.errors import ModelError, SpecError
 from psrverify.notation import Steps
-from psrverify.planning.evaluation import Return
-from psrverify.planning.qlearning import CMACQ, task_arrays
+from psrverify.planning.evaluation import Return, episode_arguments
+from psrverify.planning.qlearning import CMACQ
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import FloatPSR, LinearPSR
 from psrverify.transfer.genetic import (
@@ -243,12 +243,7 @@ def run_validating_episodes(
     exhaustive optimum, if the controller has ``exhaustive_length``).
     ``progress(done, total)`` is called after each batch of episodes.
     """
-    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
-    rew, term = task_arrays(fm.n_observations, rewards, terminal)
-    if not isinstance(episodes, int) or episodes < 2:
-        raise SpecError(f"episodes must be an integer >= 2, got {episodes!r}")
-    if not isinstance(max_steps, int) or max_steps < 1:
-        raise SpecError(f"max_steps must be a positive integer, got {max_steps!r}")
+    fm, rew, term = episode_arguments(pomdp, rewards, terminal, episodes, max_steps)
     if not isinstance(batch, int) or batch < 1:
         raise SpecError(f"batch must be a positive integer, got {batch!r}")
     psr = controller.target

@@ -264,6 +264,8 @@ def test_parameters_field_by_field(tmp_path):
         ("[1, 30]", "[1, x]", "expected an integer"),
         ("[1, 30]", "7", "expected a list"),
         ("alpha: 0.5", "alpha: 1e999", "too large"),
+        ("trials: 10", "trials: 10, check_episodes: 1", "at least 2"),
+        ("trajectories: 100", "trajectories: 100, episodes: 1", "at least 2"),
     ],
 )
 def test_invalid_parameters(tmp_path, old, new, message):

@@ -205,16 +205,20 @@ def test_best_offset_is_maximal_at_the_start_of_a_copy(copy_setup):
 def test_lockstep_runner_follows_the_episode_rules(copy_setup):
     setup, q = copy_setup
     target = setup.target
-    run = run_validating_episodes(
-        setup.validating_controller(q, replace(setup.genetic, population=8, generations=2)),
-        target.pomdp,
-        rewards=target.rewards,
-        terminal=target.terminal,
-        episodes=30,
-        max_steps=5,
-        rng=np.random.default_rng(3),
-        batch=7,
-    )
+
+    def run_once():
+        return run_validating_episodes(
+            setup.validating_controller(q, replace(setup.genetic, population=8, generations=2)),
+            target.pomdp,
+            rewards=target.rewards,
+            terminal=target.terminal,
+            episodes=30,
+            max_steps=5,
+            rng=np.random.default_rng(3),
+            batch=7,
+        )
+
+    run = run_once()
     returns = np.array(run.result.returns)
     assert run.result.episodes == 30
     # Returns are -k for k <= 5 steps without the pellet, or 10 - (k - 1) with it at step k.
@@ -222,16 +226,7 @@ def test_lockstep_runner_follows_the_episode_rules(copy_setup):
     assert set(returns.tolist()) <= allowed
     assert run.decisions == sum(5 if r == -5 else int(11 - r) for r in returns)
     assert sum(run.sources_chosen) == run.decisions
-    again = run_validating_episodes(
-        setup.validating_controller(q, replace(setup.genetic, population=8, generations=2)),
-        target.pomdp,
-        rewards=target.rewards,
-        terminal=target.terminal,
-        episodes=30,
-        max_steps=5,
-        rng=np.random.default_rng(3),
-        batch=7,
-    )
+    again = run_once()
     assert again.result.returns == run.result.returns  # same seed, same episodes
 
 
