@@ -17,6 +17,9 @@ __all__ = [
     "ModelError",
     "CassandraError",
     "DiscoveryError",
+    "InvalidArgument",
+    "NumericalError",
+    "LimitExceeded",
     "did_you_mean",
 ]
 
@@ -58,3 +61,15 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     """Return ``"; did you mean 'x'?"`` for the closest choice, or ``""``."""
     close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
+
+
+class InvalidArgument(PsrVerifyError):
+    """An API function was called with an invalid argument (a bug in the caller)."""
+
+
+class NumericalError(PsrVerifyError):
+    """A float computation cannot represent a valid exact model (overflow, probability <= 0)."""
+
+
+class LimitExceeded(PsrVerifyError):
+    """A valid request is larger than a configured limit; the message names the flag that raises it."""
