@@ -50,6 +50,7 @@ from scipy import stats
 
 from psrverify.errors import SpecError
 from psrverify.notation import Steps, format_paper
+from psrverify.params import ExperimentParams  # re-exported: the class lives in psrverify.params
 from psrverify.planning.bounds import PBVIController, mdp_bound, pbvi
 from psrverify.planning.evaluation import (
     Controller,
@@ -110,43 +111,6 @@ __all__ = [
 ]
 
 Progress = Callable[[int, int], None]
-
-
-@dataclass(frozen=True)
-class ExperimentParams:
-    """Settings of the transfer experiments.
-
-    Attributes:
-        trials: independent repetitions averaged in the sweeps (paper: 10).
-        episodes: validating-test transfer episodes per trial and setting in the sweeps
-            (20: see the module docstring for the time budget).
-        generations_sweep: generation counts for Fig. 4 (population fixed).
-        population_sweep: population sizes for Fig. 5 (generations fixed).
-        exhaustive_length: histories up to this length are enumerated to find
-            the true optimum of the offset search.
-        check_length: PSR == POMDP is checked on all tests and histories up to this
-            length; ``None`` (the default) picks the longest lengths whose table has at
-            most :data:`psrverify.checks.DEFAULT_BUDGET` predictions.
-        seed: the default seed of every random choice.
-        check_episodes: validating-test transfer episodes in ``check``.
-        reference_episodes: episodes per trial of each reference policy in the sweeps
-            (target Q-learning, core-test projection, random, PBVI: they are cheap).
-        pbvi_points: belief points of the PBVI reference policy.
-        batch: validating-test transfer episodes run in lockstep (one vectorised search
-            for all of them at every step).
-    """
-
-    trials: int = 10
-    episodes: int = 20
-    generations_sweep: tuple[int, ...] = (1, 5, 10, 20, 30, 50)
-    population_sweep: tuple[int, ...] = (5, 10, 20, 30, 50, 80)
-    exhaustive_length: int = 3
-    check_length: int | None = None
-    seed: int = 0
-    check_episodes: int = 50
-    reference_episodes: int = 100
-    pbvi_points: int = 100
-    batch: int = 50
 
 
 def to_jsonable(value: object) -> object:

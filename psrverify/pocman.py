@@ -2,8 +2,8 @@
 
 A maze is written in ASCII, one line per row::
 
-    S..
-    .##
+    S..#
+    .##.
     ...P
 
 ``#`` is a wall, ``.`` a free cell, ``S`` a start cell (the start belief is
@@ -39,6 +39,9 @@ Observations are every reading with the step reward, then every reading
 with the pellet reward, readings ascending: for two sensors
 ``0-1 1-1 2-1 3-1 0+10 1+10 2+10 3+10``.
 
+>>> picture = Maze.parse("S..#\\n.##.\\n...P")     # the maze above: 9 free cells
+>>> picture.height, picture.width, len(picture.cells), picture.starts, picture.pellet
+(3, 4, 9, ((1, 1),), (3, 4))
 >>> maze = Maze.parse("S.P")
 >>> model = build_pomdp(maze, PocmanParams(sensors=("W", "E")), name="corridor")
 >>> model.states, model.observations[:4]
@@ -55,8 +58,10 @@ from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
 
+from psrverify import limits
 from psrverify.errors import SpecError, did_you_mean
 from psrverify.notation import observation_label
+from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP
 
 __all__ = [
@@ -70,7 +75,7 @@ __all__ = [
     "PocmanParams",
     "build_pomdp",
     "render",
-    "RESET_NOTE",
+    "observation_rewards",
 ]
 
 #: The actions, in the order every Pocman POMDP lists them.
@@ -227,13 +232,6 @@ class Maze:
         """The numbers 1..n of the free cells in reading order, for figures."""
         return tuple(str(i) for i in range(1, len(self.cells) + 1))
 
-    def cell_of(self, state: str) -> Cell:
-        """The cell of a state name such as ``'r2c3'``."""
-        names = self.state_names
-        if state not in names:
-            raise SpecError(f"no free cell {state!r} in the maze" + did_you_mean(state, names))
-        return self.cells[names.index(state)]
-
     def neighbour(self, cell: Cell, direction: str) -> Cell:
         """Where a move from ``cell`` towards ``direction`` ends: the next cell, or ``cell`` at a wall."""
         dr, dc = _DELTA[direction]
@@ -341,8 +339,14 @@ class PocmanParams:
 def build_pomdp(maze: Maze, params: PocmanParams, *, name: str, origin: str = "") -> POMDP:
     """The exact POMDP of a Pocman maze (module docstring: dynamics and observation order)."""
     cells = maze.cells
-    index = {cell: i for i, cell in enumerate(cells)}
     n = len(cells)
+    n_a, n_o = len(DIRECTIONS), len(params.observations)
+    limits.require(
+        "max_entries",
+        n_a * n * n + n_a * n * n_o,
+        f"the POMDP of the maze {name!r} ({n} free cells: {n_a * n * n + n_a * n * n_o} exact entries)",
+    )
+    index = {cell: i for i, cell in enumerate(cells)}
     pellet = index[maze.pellet]
     start = [Fraction(0)] * n
     for cell in maze.starts:
@@ -415,8 +419,18 @@ def render(maze: Maze, labels: Mapping[str, str] | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: The reset rule in one sentence, for reports and the README.
-RESET_NOTE = (
-    "from the pellet cell every action resets the agent to the start belief "
-    "(the step shows the new cell's reading and the step reward)"
-)
+
+def observation_rewards(params: PocmanParams) -> tuple[tuple[float, ...], tuple[bool, ...]]:
+    """The reward folded into each observation of a Pocman POMDP, and whether it ends an episode.
+
+    In :attr:`PocmanParams.observations` order: every reading with ``step_reward``
+    (not terminal), then every reading with ``pellet_reward`` (terminal: the pellet).
+    Rewards too large for a float raise :class:`~psrverify.errors.NumericalError`.
+
+    >>> observation_rewards(PocmanParams(sensors=("N",)))
+    ((-1.0, -1.0, 10.0, 10.0), (False, False, True, True))
+    """
+    k = params.n_readings
+    step = to_float(params.step_reward, what="step_reward")
+    pellet = to_float(params.pellet_reward, what="pellet_reward")
+    return (step,) * k + (pellet,) * k, (False,) * k + (True,) * k

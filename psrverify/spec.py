@@ -1,17 +1,19 @@
 """YAML specs -> frozen dataclasses, every number exact, every error at ``file:line: key.path``.
 
-The YAML is read with PyYAML's node API (``yaml.compose``), never through
-``yaml.safe_load``: every scalar is taken from its *text*, so ``0.95`` is
-``Fraction("0.95")`` and ``19/20`` works too, and every error names the
-line of the offending node and its key path, e.g.
-``specs/bad.yaml:14: tasks[1].maze: row 2, column 4: unknown character 'x'``.
-Unknown keys are rejected with a "did you mean".
+The node-by-node reading (exact numbers from their text, ``file:line: key.path``
+errors, "did you mean" on unknown keys) is :mod:`psrverify.yamlnodes`; this
+module knows what a spec contains.
 
 Format::
 
-    name: set2                    # optional, default: the file name without suffix
+    name: set2                    # optional, default: the file name without suffix; a plain
+                                  # name (letters, digits, - _ .; not starting with '.')
     description: free text        # optional
-    facts: [...]                  # paper facts this spec reproduces (strings)
+    facts:                        # optional; each entry a string (a prose note) or a
+      - "a note in prose"         # one-key mapping {kind: arguments}, checked by
+      - {free_cells: 8}           # psrverify.facts (see FactSpec)
+    paper:                        # optional: the paper's figures, read as plain values
+      fig4: {mean: 5.2, trials: 10}   # (numbers exact); claims read them, see Spec.where
     pocman:                       # defaults for every maze task, each overridable per task
       sensors: [N, W]             #   directions sensed; first = most significant bit
       sensor_accuracy: 0.95       #   exact numbers: 0.95 or 19/20
@@ -22,7 +24,7 @@ Format::
       - name: target              # unique
         role: target              # source | target | null (default); at most one target,
                                   # and sources need a target with the same actions and observations
-        facts: [...]
+        facts: [...]              # as at the top level
         pocman: {sensors: [N, W]} # key-by-key override (maze tasks only)
         maze: |                   # exactly one of maze / pomdp / pomdp_file
           S..#                    #   a literal block (or a list of row strings):
@@ -40,15 +42,19 @@ Format::
           O:                      # O rows are indexed by the *next* state
             listen: [[0.85, 0.15], [0.15, 0.85]]
             "*": uniform
-      - name: tiger-file
+          discount: 0.95          # optional, exact, 0 < discount <= 1
+          R:                      # optional reward rules R(action, state, next_state, observation):
+            - {action: listen, value: -1}             # an omitted key (or "*") matches every name;
+            - {action: open-left, state: left, value: -100}   # a later rule overrides an earlier
+      - name: tiger-file                              # one where both match; unmatched = 0
         pomdp_file: ../data/pomdp-files/tiger.aaai.POMDP   # relative to this spec file
-        renormalise: false        # passed to psrverify.cassandra.load
+        renormalise: false        # passed to psrverify.cassandra.load (default: load_spec's)
     validating_tests:             # in the paper's notation (or a:o pairs), target's names only
       - (S2-1)^2(E1-1)^2
     probe_state: r3c1             # the paper's "red dot": a state of the target
-    planning:   {tilings: 8, ...}       # fields of psrverify.planning.qlearning.QLearningParams
-    genetic:    {population: 50, ...}   # fields of psrverify.transfer.genetic.GeneticParams
-    experiment: {trials: 10, ...}       # fields of psrverify.experiments.ExperimentParams
+    planning:   {tilings: 8, ...}       # fields of psrverify.params.QLearningParams
+    genetic:    {population: 50, ...}   # fields of psrverify.params.GeneticParams
+    experiment: {trials: 10, ...}       # fields of psrverify.params.ExperimentParams
 
 Every row of an explicit POMDP must sum to exactly 1.  A ``.POMDP`` file can
 stand in for a whole spec: :func:`load_model` chooses by suffix.
@@ -60,35 +66,77 @@ import dataclasses
 import os
 import re
 import types
-import typing
-from collections.abc import Callable
+from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 
-import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from psrverify.errors import PsrVerifyError, SpecError, did_you_mean
-from psrverify.experiments import ExperimentParams
+from psrverify import limits, numeric
+from psrverify.errors import NumericalError, PsrVerifyError, SpecError, did_you_mean
 from psrverify.notation import Steps, parse_sequence
-from psrverify.planning.qlearning import QLearningParams
-from psrverify.pocman import DIRECTIONS, Maze, PocmanParams, build_pomdp
+from psrverify.params import ExperimentParams, GeneticParams, QLearningParams
+from psrverify.pocman import DIRECTIONS, Maze, PocmanParams, build_pomdp, observation_rewards
 from psrverify.pomdp import POMDP
-from psrverify.transfer.genetic import FITNESS_VARIANTS, GeneticParams
+from psrverify.yamlnodes import NodeReader, compose, is_null, key_path, kind, nearest_line, read_text
 
-__all__ = ["ROLES", "Spec", "Task", "load_spec", "load_model"]
+__all__ = ["ROLES", "FactSpec", "Spec", "Task", "load_spec", "load_model", "check_spec_name"]
 
 #: The roles a task can have (``None``: neither, e.g. a lone model to check).
 ROLES = ("source", "target", None)
 
-_NULL_TAG = "tag:yaml.org,2002:null"
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]{1,3})?\Z")
-_RATIO = re.compile(r"[+-]?[0-9]+/[0-9]+\Z")
-_INTEGER = re.compile(r"[+-]?[0-9]+\Z")
-_PLAIN_KEY = re.compile(r"[A-Za-z0-9_*+-]+\Z")
-_TRUE = ("true", "yes", "on")
-_FALSE = ("false", "no", "off")
+_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}\Z")
+_REWARD_KEYS = ("action", "state", "next_state", "observation", "value")
+_EMPTY: Mapping[str, object] = types.MappingProxyType({})
+
+
+def check_spec_name(name: str, *, where: str | None = None) -> str:
+    """``name`` if it is a plain name, safe as one folder name (``reproduce`` writes there).
+
+    Letters, digits, ``-``, ``_`` and ``.``, at most 100 characters, not starting
+    with ``.``: so never absolute, never ``..``, never a path with ``/``.
+    """
+    if not _NAME.match(name):
+        raise SpecError(
+            f"the spec name {name[:60]!r} is not a plain name: use letters, digits, '-', '_' and '.' "
+            "(at most 100, not starting with '.'; it becomes a folder name, so no '/' or '..')",
+            where=where,
+        )
+    return name
+
+
+def _plain_stem(stem: str) -> str:
+    """A file stem made into a plain name (for specs without ``name:``)."""
+    cleaned = re.sub(r"[^A-Za-z0-9._-]", "_", stem).lstrip(".")[:100]
+    return cleaned or "spec"
+
+
+@dataclass(frozen=True)
+class FactSpec:
+    """One entry of a ``facts:`` list, as written; :mod:`psrverify.facts` checks the kinds.
+
+    Attributes:
+        kind: the key of a one-key mapping ``{kind: arguments}``, or ``"note"`` for prose.
+        args: the arguments as plain values (:meth:`psrverify.yamlnodes.NodeReader.plain`):
+            a mapping stays a mapping; a scalar or a list ``x`` becomes ``{"value": x}``;
+            nothing becomes ``{}``; prose is ``{"text": ...}``.
+        where: ``file:line: facts[i]`` (or ``tasks[j].facts[i]``), for error messages.
+        task: the name of the task whose facts list holds it; ``None`` at spec level.
+    """
+
+    kind: str
+    args: Mapping[str, object]
+    where: str
+    task: str | None = None
+
+    @property
+    def is_note(self) -> bool:
+        return self.kind == "note"
+
+
+def _notes(facts: tuple[FactSpec, ...]) -> tuple[str, ...]:
+    return tuple(str(f.args["text"]) for f in facts if f.is_note and "text" in f.args)
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,7 +149,7 @@ class Task:
         pomdp: the exact model.
         maze: the Pocman maze it was built from, or ``None``.
         pocman: the maze's sensor/slip/reward parameters, or ``None``.
-        facts: the paper facts this task reproduces.
+        facts: the facts listed in the task (prose notes and structured facts).
         rewards: for Pocman tasks, the reward folded into each observation (by index).
         terminal: for Pocman tasks, whether each observation carries the pellet reward.
         line: the spec line where the task starts (0 for a ``.POMDP`` file).
@@ -112,10 +160,15 @@ class Task:
     pomdp: POMDP
     maze: Maze | None = None
     pocman: PocmanParams | None = None
-    facts: tuple[str, ...] = ()
+    facts: tuple[FactSpec, ...] = ()
     rewards: tuple[float, ...] | None = None
     terminal: tuple[bool, ...] | None = None
     line: int = 0
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """The prose facts of the task (what ``facts`` held before structured facts)."""
+        return _notes(self.facts)
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,13 +177,14 @@ class Spec:
 
     ``validating_tests`` are the parsed tests (name pairs, for
     :meth:`~psrverify.pomdp.POMDP.encode`); ``validating_test_texts`` the same
-    tests as written in the spec.
+    tests as written in the spec.  ``paper`` is the optional ``paper:`` block as
+    plain read-only values; :meth:`where` locates any key path of the file.
     """
 
     name: str
     path: Path
     description: str
-    facts: tuple[str, ...]
+    facts: tuple[FactSpec, ...]
     tasks: tuple[Task, ...]
     validating_tests: tuple[Steps, ...] = ()
     validating_test_texts: tuple[str, ...] = ()
@@ -138,6 +192,9 @@ class Spec:
     planning: QLearningParams = dataclasses.field(default_factory=QLearningParams)
     genetic: GeneticParams = dataclasses.field(default_factory=GeneticParams)
     experiment: ExperimentParams = dataclasses.field(default_factory=ExperimentParams)
+    paper: Mapping[str, object] = dataclasses.field(default_factory=lambda: _EMPTY)
+    #: The line of every key path read from the file (``"paper.fig4.mean"`` -> 12).
+    lines: Mapping[str, int] = dataclasses.field(default_factory=lambda: types.MappingProxyType({}), repr=False)
 
     @property
     def target(self) -> Task | None:
@@ -147,304 +204,50 @@ class Spec:
     def sources(self) -> tuple[Task, ...]:
         return tuple(t for t in self.tasks if t.role == "source")
 
-    def task(self, name: str) -> Task:
-        for t in self.tasks:
-            if t.name == name:
-                return t
-        names = [t.name for t in self.tasks]
-        raise SpecError(f"spec {self.name!r} has no task {name!r}" + did_you_mean(name, names))
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """The spec-level prose facts."""
+        return _notes(self.facts)
 
+    def where(self, key_path: str) -> str:
+        """``"file:line: key.path"`` for a key path such as ``"paper.fig4.mean"`` or ``"tasks[1].maze"``.
 
-# --------------------------------------------------------------------- checks
-def _at_least(low: int) -> Callable[[object], str | None]:
-    def check(value: object) -> str | None:
-        return None if value >= low else f"must be at least {low}, got {value}"  # type: ignore[operator]
-
-    return check
-
-
-def _probability(value: object) -> str | None:
-    return None if 0 <= value <= 1 else f"must be a probability in [0, 1], got {value}"  # type: ignore[operator]
-
-
-def _positive_probability(value: object) -> str | None:
-    return None if 0 < value <= 1 else f"must be in (0, 1], got {value}"  # type: ignore[operator]
-
-
-def _positive(value: object) -> str | None:
-    return None if value > 0 else f"must be positive, got {value}"  # type: ignore[operator]
-
-
-def _below_one(value: object) -> str | None:
-    return None if 0 <= value < 1 else f"must lie in [0, 1), got {value}"  # type: ignore[operator]
-
-
-def _one_of(choices: tuple[str, ...]) -> Callable[[object], str | None]:
-    def check(value: object) -> str | None:
-        if value in choices:
-            return None
-        return f"must be one of {', '.join(choices)}, got {value!r}" + did_you_mean(str(value), choices)
-
-    return check
-
-
-def _each(check: Callable[[object], str | None]) -> Callable[[object], str | None]:
-    def each(values: object) -> str | None:
-        if not values:
-            return "must list at least one value"
-        for v in values:  # type: ignore[attr-defined]
-            problem = check(v)
-            if problem:
-                return f"every entry {problem}"
-        return None
-
-    return each
-
-
-_CHECKS: dict[type, dict[str, Callable[[object], str | None]]] = {
-    QLearningParams: {
-        "tilings": _at_least(1),
-        "levels": _at_least(1),
-        "offset": _at_least(0),
-        "alpha": _positive_probability,
-        "gamma": _probability,
-        "init_scale": _at_least(0),
-        "trajectories": _at_least(1),
-        "trajectory_length": _at_least(1),
-        "epochs": _at_least(1),
-        "memory": _at_least(1),
-        "episodes": _at_least(2),  # a confidence interval needs two episodes
-        "episode_steps": _at_least(1),
-    },
-    GeneticParams: {
-        "population": _at_least(2),
-        "generations": _at_least(0),
-        "max_length": _at_least(0),
-        "crossover": _probability,
-        "mutation": _probability,
-        "indel": _probability,
-        "append": _probability,
-        "rejection": _probability,
-        "reinit": _probability,
-        "fitness": _one_of(FITNESS_VARIANTS),
-        "short_cut_weight": _positive,
-        "min_probability": _below_one,
-    },
-    ExperimentParams: {
-        "trials": _at_least(1),
-        "episodes": _at_least(2),
-        "check_episodes": _at_least(2),
-        "reference_episodes": _at_least(2),
-        "pbvi_points": _at_least(1),
-        "batch": _at_least(1),
-        "generations_sweep": _each(_at_least(1)),
-        "population_sweep": _each(_at_least(2)),
-        "exhaustive_length": _at_least(0),
-        "check_length": _at_least(1),
-        "seed": _at_least(0),
-    },
-}
-
-
-def _kind(node: Node) -> str:
-    if isinstance(node, MappingNode):
-        return "a mapping"
-    if isinstance(node, SequenceNode):
-        return "a list"
-    if node.tag == _NULL_TAG:
-        return "nothing (null)"
-    return f"{node.value!r}"
-
-
-def _key_path(path: str, key: str | int) -> str:
-    if isinstance(key, int):
-        return f"{path}[{key}]"
-    part = key if _PLAIN_KEY.match(key) else repr(key)
-    return f"{path}.{part}" if path else part
+        A path that was not in the file gets the line of its nearest part that was
+        (``paper.fig4.missing`` -> the line of ``paper.fig4``), or no line at all.
+        """
+        line = nearest_line(self.lines, key_path)
+        return f"{self.path}:{line}: {key_path}" if line is not None else f"{self.path}: {key_path}"
 
 
 # --------------------------------------------------------------------- reader
-class _Reader:
-    """Turns nodes of one YAML file into values; every failure knows file, line and key path."""
+class _SpecReader(NodeReader):
+    """The spec-specific parts: Pocman parameters, explicit POMDPs, files, mazes, facts."""
 
     def __init__(self, label: str, directory: Path) -> None:
-        self.label = label
+        super().__init__(label)
         self.directory = directory
-
-    def where(self, node: Node, path: str, line: int | None = None) -> str:
-        number = line if line is not None else node.start_mark.line + 1
-        return f"{self.label}:{number}: {path}" if path else f"{self.label}:{number}"
-
-    def fail(self, node: Node, path: str, what: str, *, line: int | None = None) -> SpecError:
-        return SpecError(what, where=self.where(node, path, line))
-
-    # -- shapes
-    def mapping(
-        self, node: Node, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()
-    ) -> dict[str, tuple[Node, Node]]:
-        """The entries of a mapping node by key; ``allowed=()`` accepts any key."""
-        if not isinstance(node, MappingNode):
-            raise self.fail(node, path, f"expected a mapping (key: value), found {_kind(node)}")
-        out: dict[str, tuple[Node, Node]] = {}
-        for key_node, value_node in node.value:
-            if not isinstance(key_node, ScalarNode) or key_node.tag == _NULL_TAG:
-                raise self.fail(key_node, path, f"keys must be plain names, found {_kind(key_node)}")
-            key = key_node.value
-            if key in out:
-                first = out[key][0].start_mark.line + 1
-                raise self.fail(key_node, _key_path(path, key), f"duplicate key {key!r} (first given on line {first})")
-            if allowed and key not in allowed:
-                raise self.fail(
-                    key_node,
-                    _key_path(path, key),
-                    f"unknown key {key!r}" + did_you_mean(key, allowed) + f" (allowed here: {', '.join(allowed)})",
-                )
-            out[key] = (key_node, value_node)
-        for key in required:
-            if key not in out:
-                raise self.fail(node, path, f"missing key {key!r}")
-        return out
-
-    def free_mapping(self, node: Node, path: str) -> dict[str, tuple[Node, Node]]:
-        return self.mapping(node, path, ())
-
-    def sequence(self, node: Node, path: str, what: str = "a list") -> list[Node]:
-        if not isinstance(node, SequenceNode):
-            raise self.fail(node, path, f"expected {what}, found {_kind(node)}")
-        return list(node.value)
-
-    def scalar(self, node: Node, path: str, what: str) -> str:
-        if not isinstance(node, ScalarNode) or node.tag == _NULL_TAG:
-            raise self.fail(node, path, f"expected {what}, found {_kind(node)}")
-        return node.value
-
-    def text(self, node: Node, path: str, what: str = "a string") -> str:
-        value = self.scalar(node, path, what).strip()
-        if not value:
-            raise self.fail(node, path, f"expected {what}, found an empty string")
-        return value
-
-    def texts(self, node: Node, path: str, what: str = "a string") -> tuple[str, ...]:
-        return tuple(self.text(item, _key_path(path, i), what) for i, item in enumerate(self.sequence(node, path)))
-
-    def names(self, node: Node, path: str, what: str) -> tuple[str, ...]:
-        items = self.sequence(node, path, f"a list of {what} names")
-        if not items:
-            raise self.fail(node, path, f"needs at least one {what[:-1] if what.endswith('s') else what}")
-        out: list[str] = []
-        for i, item in enumerate(items):
-            name = self.text(item, _key_path(path, i), "a name")
-            if name in out:
-                raise self.fail(item, _key_path(path, i), f"{name!r} is listed twice")
-            out.append(name)
-        return tuple(out)
-
-    # -- numbers
-    def fraction(self, node: Node, path: str) -> Fraction:
-        value = self.scalar(node, path, "an exact number such as 0.95 or 19/20").strip()
-        if not (_NUMBER.match(value) or _RATIO.match(value)):
-            raise self.fail(node, path, f"expected an exact number such as 0.95 or 19/20, found {value!r}")
-        try:
-            return Fraction(value)
-        except (ValueError, ZeroDivisionError) as err:
-            raise self.fail(node, path, f"{value!r} is not a usable number ({err})") from None
-
-    def integer(self, node: Node, path: str) -> int:
-        value = self.scalar(node, path, "an integer").strip()
-        if not _INTEGER.match(value):
-            raise self.fail(node, path, f"expected an integer, found {value!r}")
-        try:
-            return int(value)
-        except ValueError as err:
-            raise self.fail(node, path, f"{value[:20]!r}... is not a usable integer ({err})") from None
-
-    def real(self, node: Node, path: str) -> float:
-        exact = self.fraction(node, path)
-        try:
-            return float(exact)
-        except OverflowError:
-            raise self.fail(node, path, f"{node.value!r} is too large for a float") from None
-
-    def boolean(self, node: Node, path: str) -> bool:
-        value = self.scalar(node, path, "true or false").strip().lower()
-        if value in _TRUE:
-            return True
-        if value in _FALSE:
-            return False
-        raise self.fail(node, path, f"expected true or false, found {node.value!r}")
-
-    def probability(self, node: Node, path: str) -> Fraction:
-        value = self.fraction(node, path)
-        if not 0 <= value <= 1:
-            raise self.fail(node, path, f"must be a probability in [0, 1], got {value}")
-        return value
-
-    # -- typed dataclass fields
-    def typed(self, node: Node, hint: object, path: str) -> object:
-        origin = typing.get_origin(hint)
-        if origin in (typing.Union, types.UnionType):
-            options = [a for a in typing.get_args(hint) if a is not type(None)]
-            if isinstance(node, ScalarNode) and node.tag == _NULL_TAG and len(options) < len(typing.get_args(hint)):
-                return None
-            if len(options) == 1:
-                return self.typed(node, options[0], path)
-        if origin is tuple:
-            args = typing.get_args(hint)
-            if len(args) == 2 and args[1] is Ellipsis:
-                return tuple(
-                    self.typed(item, args[0], _key_path(path, i)) for i, item in enumerate(self.sequence(node, path))
-                )
-        if hint is bool:
-            return self.boolean(node, path)
-        if hint is int:
-            return self.integer(node, path)
-        if hint is float:
-            return self.real(node, path)
-        if hint is Fraction:
-            return self.fraction(node, path)
-        if hint is str:
-            return self.text(node, path)
-        raise self.fail(node, path, f"this field has type {hint}, which a spec cannot give")
-
-    def params(self, node: Node, cls: type, path: str) -> object:
-        hints = typing.get_type_hints(cls)
-        fields = tuple(f.name for f in dataclasses.fields(cls))
-        checks = _CHECKS.get(cls, {})
-        kwargs: dict[str, object] = {}
-        for key, (_, value_node) in self.mapping(node, path, fields).items():
-            field_path = _key_path(path, key)
-            value = self.typed(value_node, hints[key], field_path)
-            check = checks.get(key)
-            problem = check(value) if check is not None and value is not None else None
-            if problem:
-                raise self.fail(value_node, field_path, problem)
-            kwargs[key] = value
-        try:
-            return cls(**kwargs)
-        except (PsrVerifyError, TypeError, ValueError) as err:
-            raise self.fail(node, path, str(err)) from None
 
     # -- Pocman parameters
     def pocman(self, node: Node, path: str) -> dict[str, tuple[object, Node]]:
         allowed = tuple(f.name for f in dataclasses.fields(PocmanParams))
         out: dict[str, tuple[object, Node]] = {}
         for key, (_, value_node) in self.mapping(node, path, allowed).items():
-            field_path = _key_path(path, key)
+            field_path = key_path(path, key)
             value: object
             if key == "sensors":
                 items = self.sequence(value_node, field_path, "a list of directions such as [N, W]")
                 sensors = []
                 for i, item in enumerate(items):
-                    direction = self.text(item, _key_path(field_path, i), "a direction N, E, S or W")
+                    direction = self.text(item, key_path(field_path, i), "a direction N, E, S or W")
                     if direction not in DIRECTIONS:
                         raise self.fail(
                             item,
-                            _key_path(field_path, i),
+                            key_path(field_path, i),
                             f"unknown sensor direction {direction!r} (use N, E, S or W)"
                             + did_you_mean(direction, DIRECTIONS),
                         )
                     if direction in sensors:
-                        raise self.fail(item, _key_path(field_path, i), f"sensor {direction} is listed twice")
+                        raise self.fail(item, key_path(field_path, i), f"sensor {direction} is listed twice")
                     sensors.append(direction)
                 if not sensors:
                     raise self.fail(value_node, field_path, "needs at least one sensor direction")
@@ -459,34 +262,34 @@ class _Reader:
     # -- explicit POMDPs
     def row(self, node: Node, columns: tuple[str, ...], path: str) -> tuple[Fraction, ...]:
         n = len(columns)
-        if isinstance(node, ScalarNode) and node.tag != _NULL_TAG and node.value.strip() == "uniform":
+        if isinstance(node, ScalarNode) and not is_null(node) and node.value.strip() == "uniform":
             return tuple(Fraction(1, n) for _ in columns)
         if isinstance(node, SequenceNode):
             items = node.value
             if len(items) != n:
                 shown = ", ".join(columns[:8]) + (", ..." if n > 8 else "")
                 raise self.fail(node, path, f"row has {len(items)} entries, expected {n} ({shown})")
-            values = [self.fraction(item, _key_path(path, j)) for j, item in enumerate(items)]
+            values = [self.fraction(item, key_path(path, j)) for j, item in enumerate(items)]
         elif isinstance(node, MappingNode):
             values = [Fraction(0)] * n
             for key, (key_node, value_node) in self.free_mapping(node, path).items():
                 if key not in columns:
-                    raise self.fail(key_node, _key_path(path, key), f"unknown name {key!r}" + did_you_mean(key, columns))
-                values[columns.index(key)] = self.fraction(value_node, _key_path(path, key))
+                    raise self.fail(key_node, key_path(path, key), f"unknown name {key!r}" + did_you_mean(key, columns))
+                values[columns.index(key)] = self.fraction(value_node, key_path(path, key))
         else:
-            raise self.fail(node, path, f"expected a row (a list, a mapping name: p, or uniform), found {_kind(node)}")
+            raise self.fail(node, path, f"expected a row (a list, a mapping name: p, or uniform), found {kind(node)}")
         for value in values:
             if value < 0:
-                raise self.fail(node, path, f"row has a negative probability {value}")
+                raise self.fail(node, path, f"row has a negative probability {numeric.short(value)}")
         total = sum(values, Fraction(0))
         if total != 1:
-            raise self.fail(node, path, f"row sums to {total} ({float(total):.9g}), not exactly 1")
+            raise self.fail(node, path, f"row sums to {numeric.short(total)}, not exactly 1")
         return tuple(values)
 
     def matrix(
         self, node: Node, rows: tuple[str, ...], columns: tuple[str, ...], path: str, *, square: bool
     ) -> tuple[tuple[Fraction, ...], ...]:
-        if isinstance(node, ScalarNode) and node.tag != _NULL_TAG:
+        if isinstance(node, ScalarNode) and not is_null(node):
             word = node.value.strip()
             if word == "uniform":
                 return tuple(tuple(Fraction(1, len(columns)) for _ in columns) for _ in rows)
@@ -500,17 +303,17 @@ class _Reader:
             items = node.value
             if len(items) != len(rows):
                 raise self.fail(node, path, f"matrix has {len(items)} rows, expected {len(rows)} (one per state)")
-            return tuple(self.row(item, columns, _key_path(path, i)) for i, item in enumerate(items))
+            return tuple(self.row(item, columns, key_path(path, i)) for i, item in enumerate(items))
         if isinstance(node, MappingNode):
             given = self.free_mapping(node, path)
             for key, (key_node, _) in given.items():
                 if key not in rows:
-                    raise self.fail(key_node, _key_path(path, key), f"unknown state {key!r}" + did_you_mean(key, rows))
+                    raise self.fail(key_node, key_path(path, key), f"unknown state {key!r}" + did_you_mean(key, rows))
             missing = [r for r in rows if r not in given]
             if missing:
                 raise self.fail(node, path, f"no row for state(s) {', '.join(missing)}")
-            return tuple(self.row(given[r][1], columns, _key_path(path, r)) for r in rows)
-        raise self.fail(node, path, f"expected a matrix, found {_kind(node)}")
+            return tuple(self.row(given[r][1], columns, key_path(path, r)) for r in rows)
+        raise self.fail(node, path, f"expected a matrix, found {kind(node)}")
 
     def per_action(
         self,
@@ -527,15 +330,15 @@ class _Reader:
             if key != "*" and key not in actions:
                 raise self.fail(
                     key_node,
-                    _key_path(path, key),
+                    key_path(path, key),
                     f"unknown action {key!r}" + did_you_mean(key, actions) + " ('*' means every other action)",
                 )
         out = []
         for action in actions:
             if action in given:
-                out.append(self.matrix(given[action][1], rows, columns, _key_path(path, action), square=square))
+                out.append(self.matrix(given[action][1], rows, columns, key_path(path, action), square=square))
             elif "*" in given:
-                out.append(self.matrix(given["*"][1], rows, columns, _key_path(path, "*"), square=square))
+                out.append(self.matrix(given["*"][1], rows, columns, key_path(path, "*"), square=square))
             else:
                 raise self.fail(
                     node, path, f"no matrix for action {action!r} (give it, or '*' for every action not listed)"
@@ -543,34 +346,94 @@ class _Reader:
         return tuple(out)
 
     def explicit(self, node: Node, path: str, name: str) -> POMDP:
-        keys = ("states", "actions", "observations", "start", "T", "O")
-        m = self.mapping(node, path, keys, keys)
-        states = self.names(m["states"][1], _key_path(path, "states"), "states")
-        actions = self.names(m["actions"][1], _key_path(path, "actions"), "actions")
-        observations = self.names(m["observations"][1], _key_path(path, "observations"), "observations")
-        transition = self.per_action(m["T"][1], actions, states, states, _key_path(path, "T"), square=True)
-        observation = self.per_action(m["O"][1], actions, states, observations, _key_path(path, "O"), square=False)
-        start = self.row(m["start"][1], states, _key_path(path, "start"))
+        required = ("states", "actions", "observations", "start", "T", "O")
+        m = self.mapping(node, path, required + ("discount", "R"), required)
+        states = self.names(m["states"][1], key_path(path, "states"), "states")
+        actions = self.names(m["actions"][1], key_path(path, "actions"), "actions")
+        observations = self.names(m["observations"][1], key_path(path, "observations"), "observations")
+        n_s, n_a, n_o = len(states), len(actions), len(observations)
+        entries = n_a * n_s * n_s + n_a * n_s * n_o
         try:
-            return POMDP(
-                name=name,
-                states=states,
-                actions=actions,
-                observations=observations,
-                transition=transition,
-                observation=observation,
-                start=start,
-                origin=f"{self.label}: {path}",
-            )
+            limits.require("max_entries", entries, f"the model {name!r} ({entries} exact entries in T and O)")
         except PsrVerifyError as err:
             raise self.fail(node, path, err.what) from None
+        transition = self.per_action(m["T"][1], actions, states, states, key_path(path, "T"), square=True)
+        observation = self.per_action(m["O"][1], actions, states, observations, key_path(path, "O"), square=False)
+        start = self.row(m["start"][1], states, key_path(path, "start"))
+        discount = self.discount(m["discount"][1], key_path(path, "discount")) if "discount" in m else None
+        rewards = self.rewards(m["R"][1], key_path(path, "R"), (actions, states, states, observations)) if "R" in m else ()
+        return POMDP(
+            name=name,
+            states=states,
+            actions=actions,
+            observations=observations,
+            transition=transition,
+            observation=observation,
+            start=start,
+            rewards=rewards,
+            discount=discount,
+            origin=f"{self.label}: {path}",
+        )
+
+    def discount(self, node: Node, path: str) -> Fraction:
+        value = self.fraction(node, path)
+        if not 0 < value <= 1:
+            raise self.fail(node, path, f"the discount must lie in (0, 1], got {numeric.short(value)}")
+        return value
+
+    def rewards(
+        self, node: Node, path: str, names: tuple[tuple[str, ...], ...]
+    ) -> tuple[tuple[tuple[int, int, int, int], Fraction], ...]:
+        """Reward rules -> the sparse ``((a, s, s', o), r)`` entries of :attr:`POMDP.rewards`.
+
+        Each rule names an action, state, next state and observation (omitted or
+        ``"*"``: every one) and a ``value``; later rules override earlier ones where
+        both match, as ``R:`` lines do in a ``.POMDP`` file.  Zero entries are dropped.
+        """
+        table: dict[tuple[int, int, int, int], Fraction] = {}
+        budget, work = limits.current().max_entries, 0
+        for i, item in enumerate(self.sequence(node, path, "a list of reward rules such as {action: listen, value: -1}")):
+            rule_path = key_path(path, i)
+            m = self.mapping(item, rule_path, _REWARD_KEYS, ("value",))
+            value = self.fraction(m["value"][1], key_path(rule_path, "value"))
+            ranges: list[range | tuple[int]] = []
+            for key, choices in zip(_REWARD_KEYS[:4], names):
+                if key not in m:
+                    ranges.append(range(len(choices)))
+                    continue
+                given = self.text(m[key][1], key_path(rule_path, key), f"a name or '*' for {key}")
+                if given == "*":
+                    ranges.append(range(len(choices)))
+                elif given in choices:
+                    ranges.append((choices.index(given),))
+                else:
+                    raise self.fail(
+                        m[key][1],
+                        key_path(rule_path, key),
+                        f"unknown {key.replace('_', ' ')} {given!r}" + did_you_mean(given, choices)
+                        + f" (the model has {', '.join(choices[:8])}{', ...' if len(choices) > 8 else ''}; '*' means every one)",
+                    )
+            work += len(ranges[0]) * len(ranges[1]) * len(ranges[2]) * len(ranges[3])
+            if work > budget:
+                raise self.fail(
+                    item,
+                    rule_path,
+                    f"the reward rules up to this one expand to {work} (a, s, s', o) entries, which "
+                    f"exceeds the limit max_entries = {budget} (raise it with {limits.FLAGS['max_entries']})",
+                )
+            for a in ranges[0]:
+                for s in ranges[1]:
+                    for s2 in ranges[2]:
+                        for o in ranges[3]:
+                            table[(a, s, s2, o)] = value
+        return tuple(sorted((k, v) for k, v in table.items() if v))
 
     def pomdp_file(self, node: Node, path: str, renormalise: bool) -> POMDP:
         relative = self.text(node, path, "a path to a .POMDP file")
         target = self.directory / relative
         try:
             exists = target.is_file()
-        except (OSError, ValueError) as err:
+        except (OSError, ValueError) as err:  # a name too long, a NUL character
             raise self.fail(node, path, f"cannot use the path {relative!r}: {err}") from None
         if not exists:
             raise self.fail(node, path, f"file not found: {relative!r} (looked for {target})")
@@ -580,14 +443,35 @@ class _Reader:
             return cassandra.load(target, renormalise=renormalise)
         except PsrVerifyError as err:
             raise self.fail(node, path, f"in {relative!r}: {err}") from None
-        except (OSError, UnicodeDecodeError) as err:
-            raise self.fail(node, path, f"cannot read {relative!r}: {err}") from None
+
+    def facts(self, node: Node, path: str, task: str | None) -> tuple[FactSpec, ...]:
+        """A ``facts:`` list: prose strings and one-key mappings ``{kind: arguments}``."""
+        out = []
+        for i, item in enumerate(self.sequence(node, path, "a list of facts")):
+            item_path = key_path(path, i)
+            where = self.where(item, item_path)
+            if isinstance(item, MappingNode):
+                entries = self.free_mapping(item, item_path)
+                if len(entries) != 1:
+                    found = ", ".join(entries) or "none"
+                    raise self.fail(
+                        item, item_path, f"a fact is a string or a mapping with one key {{kind: arguments}}, found keys {found}"
+                    )
+                (fact_kind, (_, value)), = entries.items()
+                args = self.plain(value, key_path(item_path, fact_kind))
+                if not isinstance(args, Mapping):
+                    args = _EMPTY if args is None else types.MappingProxyType({"value": args})
+                out.append(FactSpec(fact_kind, args, where, task))
+            else:
+                text = self.text(item, item_path, "a fact: a string or a mapping {kind: arguments}")
+                out.append(FactSpec("note", types.MappingProxyType({"text": text}), where, task))
+        return tuple(out)
 
     # -- mazes
     def maze(self, node: Node, path: str) -> Maze:
         if isinstance(node, SequenceNode):
             items = node.value
-            rows = [self.scalar(item, _key_path(path, i), "a row of the maze") for i, item in enumerate(items)]
+            rows = [self.scalar(item, key_path(path, i), "a row of the maze") for i, item in enumerate(items)]
 
             def locate(row: int) -> str:
                 item = items[row - 1] if 1 <= row <= len(items) else node
@@ -595,15 +479,18 @@ class _Reader:
 
             return Maze.parse("\n".join(rows), locate=locate)
         text = self.scalar(node, path, "a maze: a literal block 'maze: |' or a list of rows")
-        if node.style == ">":
+        style = getattr(node, "style", None)  # a ScalarNode's: scalar() refused anything else
+        if style == ">":
             raise self.fail(node, path, "a folded block '>' joins the rows; write the maze as a literal block 'maze: |'")
-        first = node.start_mark.line + (2 if node.style == "|" else 1)
+        first = node.start_mark.line + (2 if style == "|" else 1)
 
         def locate_block(row: int) -> str:
-            line = first + row - 1 if row and node.style == "|" else node.start_mark.line + 1
+            line = first + row - 1 if row and style == "|" else node.start_mark.line + 1
             return self.where(node, path, line)
 
         return Maze.parse(text, locate=locate_block)
+
+
 
 
 # ----------------------------------------------------------------------- spec
@@ -611,6 +498,7 @@ _TOP = (
     "name",
     "description",
     "facts",
+    "paper",
     "pocman",
     "tasks",
     "validating_tests",
@@ -623,55 +511,58 @@ _TASK = ("name", "role", "facts", "pocman", "maze", "pomdp", "pomdp_file", "reno
 _SOURCES = ("maze", "pomdp", "pomdp_file")
 
 
-def _read_task(reader: _Reader, node: Node, path: str, defaults: dict[str, tuple[object, Node]]) -> Task:
+def _read_task(
+    reader: _SpecReader, node: Node, path: str, defaults: dict[str, tuple[object, Node]], renormalise: bool
+) -> Task:
     m = reader.mapping(node, path, _TASK, ("name",))
-    name = reader.text(m["name"][1], _key_path(path, "name"), "a task name")
+    name = reader.text(m["name"][1], key_path(path, "name"), "a task name")
     role: str | None = None
-    if "role" in m:
+    if "role" in m and not is_null(m["role"][1]):
         role_node = m["role"][1]
-        if not (isinstance(role_node, ScalarNode) and role_node.tag == _NULL_TAG):
-            role = reader.text(role_node, _key_path(path, "role"), "a role: source, target or null")
-            if role not in ROLES:
-                raise reader.fail(
-                    role_node,
-                    _key_path(path, "role"),
-                    f"unknown role {role!r} (use source, target or null)" + did_you_mean(role, ("source", "target")),
-                )
-    facts = reader.texts(m["facts"][1], _key_path(path, "facts"), "a fact") if "facts" in m else ()
+        role = reader.text(role_node, key_path(path, "role"), "a role: source, target or null")
+        if role not in ROLES:
+            raise reader.fail(
+                role_node,
+                key_path(path, "role"),
+                f"unknown role {role!r} (use source, target or null)" + did_you_mean(role, ("source", "target")),
+            )
+    facts = reader.facts(m["facts"][1], key_path(path, "facts"), name) if "facts" in m else ()
     given = [k for k in _SOURCES if k in m]
     if len(given) != 1:
         found = f"found {', '.join(given)}" if given else "found none"
         raise reader.fail(node, path, f"task {name!r} needs exactly one of maze, pomdp, pomdp_file ({found})")
-    kind = given[0]
-    if "renormalise" in m and kind != "pomdp_file":
-        raise reader.fail(m["renormalise"][0], _key_path(path, "renormalise"), "renormalise applies only to pomdp_file tasks")
-    if "pocman" in m and kind != "maze":
-        raise reader.fail(m["pocman"][0], _key_path(path, "pocman"), "pocman parameters apply only to maze tasks")
-    value_node = m[kind][1]
-    value_path = _key_path(path, kind)
+    source = given[0]
+    if "renormalise" in m and source != "pomdp_file":
+        raise reader.fail(m["renormalise"][0], key_path(path, "renormalise"), "renormalise applies only to pomdp_file tasks")
+    if "pocman" in m and source != "maze":
+        raise reader.fail(m["pocman"][0], key_path(path, "pocman"), "pocman parameters apply only to maze tasks")
+    value_node = m[source][1]
+    value_path = key_path(path, source)
     line = node.start_mark.line + 1
 
-    if kind == "pomdp":
+    if source == "pomdp":
         return Task(name=name, role=role, pomdp=reader.explicit(value_node, value_path, name), facts=facts, line=line)
-    if kind == "pomdp_file":
-        renormalise = reader.boolean(m["renormalise"][1], _key_path(path, "renormalise")) if "renormalise" in m else False
+    if source == "pomdp_file":
+        if "renormalise" in m:  # the task's own choice wins over the caller's
+            renormalise = reader.boolean(m["renormalise"][1], key_path(path, "renormalise"))
         model = reader.pomdp_file(value_node, value_path, renormalise)
         return Task(name=name, role=role, pomdp=model, facts=facts, line=line)
 
     merged = dict(defaults)
     if "pocman" in m:
-        merged.update(reader.pocman(m["pocman"][1], _key_path(path, "pocman")))
+        merged.update(reader.pocman(m["pocman"][1], key_path(path, "pocman")))
     maze = reader.maze(value_node, value_path)
     if "sensors" not in merged:
         raise reader.fail(node, path, f"maze task {name!r} needs pocman.sensors (at the top level or in the task)")
+    blame = m["pocman"][1] if "pocman" in m else merged["sensors"][1]
     try:
-        params = PocmanParams(**{k: v for k, (v, _) in merged.items()})
-    except PsrVerifyError as err:
-        blame = m["pocman"][1] if "pocman" in m else merged["sensors"][1]
-        raise reader.fail(blame, _key_path(path, "pocman"), err.what) from None
-    model = build_pomdp(maze, params, name=name, origin=f"{reader.label}: {path}")
-    rewards = tuple(float(model.observation_reward(o)) for o in range(model.n_observations))  # type: ignore[arg-type]
-    terminal = tuple(model.observation_reward(o) == params.pellet_reward for o in range(model.n_observations))
+        params = PocmanParams(**{k: v for k, (v, _) in merged.items()})  # type: ignore[arg-type]
+        rewards, terminal = observation_rewards(params)
+        model = build_pomdp(maze, params, name=name, origin=f"{reader.label}: {path}")
+    except (SpecError, NumericalError) as err:
+        raise reader.fail(blame, key_path(path, "pocman"), err.what) from None
+    except PsrVerifyError as err:  # a limit: the maze is too large
+        raise reader.fail(value_node, value_path, err.what) from None
     return Task(
         name=name,
         role=role,
@@ -685,17 +576,17 @@ def _read_task(reader: _Reader, node: Node, path: str, defaults: dict[str, tuple
     )
 
 
-def _check_roles(reader: _Reader, tasks: list[Task], nodes: list[Node], tasks_node: Node) -> None:
+def _check_roles(reader: _SpecReader, tasks: list[Task], nodes: list[Node], tasks_node: Node) -> None:
     targets = [(t, n) for t, n in zip(tasks, nodes) if t.role == "target"]
     if len(targets) > 1:
         names = ", ".join(t.name for t, _ in targets)
         raise reader.fail(targets[1][1], "tasks", f"at most one target task, found {len(targets)} ({names})")
-    sources = [(t, n) for t, n in zip(tasks, nodes) if t.role == "source"]
+    sources = [(i, t, n) for i, (t, n) in enumerate(zip(tasks, nodes)) if t.role == "source"]
     if sources and not targets:
         raise reader.fail(tasks_node, "tasks", "a spec with source tasks needs a target task (role: target)")
     if targets:
         target = targets[0][0]
-        for (task, node), i in ((sn, tasks.index(sn[0])) for sn in sources):
+        for i, task, node in sources:
             for what in ("actions", "observations"):
                 mine, theirs = getattr(task.pomdp, what), getattr(target.pomdp, what)
                 if mine != theirs:
@@ -707,7 +598,7 @@ def _check_roles(reader: _Reader, tasks: list[Task], nodes: list[Node], tasks_no
                     )
 
 
-def _validating_tests(reader: _Reader, node: Node, target: Task | None) -> tuple[tuple[Steps, ...], tuple[str, ...]]:
+def _validating_tests(reader: _SpecReader, node: Node, target: Task | None) -> tuple[tuple[Steps, ...], tuple[str, ...]]:
     items = reader.sequence(node, "validating_tests", "a list of tests such as '(S2-1)^2(E1-1)'")
     if not items:
         return (), ()
@@ -717,10 +608,10 @@ def _validating_tests(reader: _Reader, node: Node, target: Task | None) -> tuple
     tests: list[Steps] = []
     texts: list[str] = []
     for i, item in enumerate(items):
-        path = _key_path("validating_tests", i)
+        path = key_path("validating_tests", i)
         text = reader.text(item, path, "a test such as '(S2-1)^2(E1-1)'")
         try:
-            steps = parse_sequence(text)
+            steps = parse_sequence(text, where=reader.where(item, path), what="validating test")
         except PsrVerifyError as err:
             raise reader.fail(item, path, err.what) from None
         if not steps:
@@ -741,7 +632,7 @@ def _validating_tests(reader: _Reader, node: Node, target: Task | None) -> tuple
     return tuple(tests), tuple(texts)
 
 
-def _probe_state(reader: _Reader, node: Node, target: Task | None) -> str:
+def _probe_state(reader: _SpecReader, node: Node, target: Task | None) -> str:
     name = reader.text(node, "probe_state", "a state (cell) name of the target, e.g. r3c1")
     if target is None:
         raise reader.fail(node, "probe_state", "probe_state needs a target task (role: target)")
@@ -754,51 +645,35 @@ def _probe_state(reader: _Reader, node: Node, target: Task | None) -> str:
     raise reader.fail(node, "probe_state", f"the target {target.name!r} has no state {name!r}" + did_you_mean(name, states))
 
 
-def _compose(label: str, text: str) -> Node | None:
-    try:
-        return yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as err:
-        mark = err.problem_mark or err.context_mark
-        where = f"{label}:{mark.line + 1}" if mark is not None else label
-        problem = err.problem or "malformed YAML"
-        context = f" ({err.context})" if err.context else ""
-        raise SpecError(f"YAML syntax error: {problem}{context}", where=where) from None
-    except yaml.YAMLError as err:
-        raise SpecError(f"YAML error: {str(err).splitlines()[0] if str(err) else type(err).__name__}", where=label) from None
-    except RecursionError:
-        raise SpecError("YAML nested too deeply", where=label) from None
+def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spec:
+    """Load and validate a YAML spec (module docstring: the format).
 
-
-def _read_text(path: Path, label: str) -> str:
-    try:
-        if not path.exists():
-            raise SpecError("file not found", where=label)
-        if not path.is_file():
-            raise SpecError("not a file", where=label)
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise SpecError(f"not UTF-8 text ({err.reason} at byte {err.start})", where=label) from None
-    except (OSError, ValueError) as err:
-        raise SpecError(f"cannot read the file: {err}", where=label) from None
-
-
-def load_spec(path: str | os.PathLike[str]) -> Spec:
-    """Load and validate a YAML spec (module docstring: the format)."""
+    ``renormalise`` is passed to :func:`psrverify.cassandra.load` for every
+    ``pomdp_file`` task that does not say ``renormalise:`` itself.
+    """
     path = Path(path)
     label = str(path)
-    root = _compose(label, _read_text(path, label))
+    root = compose(label, read_text(path, label))
     if root is None:
         raise SpecError("the spec is empty: it needs at least 'tasks:'", where=label)
-    reader = _Reader(label, path.parent)
+    reader = _SpecReader(label, path.parent)
     if not isinstance(root, MappingNode):
-        raise reader.fail(root, "", f"a spec must be a mapping with 'tasks:' and more, found {_kind(root)}")
+        raise reader.fail(root, "", f"a spec must be a mapping with 'tasks:' and more, found {kind(root)}")
     top = reader.mapping(root, "", _TOP, ("tasks",))
 
-    name = reader.text(top["name"][1], "name", "a spec name") if "name" in top else path.stem
+    if "name" in top:
+        name_node = top["name"][1]
+        name = check_spec_name(reader.text(name_node, "name", "a spec name"), where=reader.where(name_node, "name"))
+    else:
+        name = _plain_stem(path.stem)
     description = ""
     if "description" in top:
         description = reader.scalar(top["description"][1], "description", "a description").strip()
-    facts = reader.texts(top["facts"][1], "facts", "a fact") if "facts" in top else ()
+    facts = reader.facts(top["facts"][1], "facts", None) if "facts" in top else ()
+    paper: Mapping[str, object] = _EMPTY
+    if "paper" in top:
+        reader.mapping(top["paper"][1], "paper", ())  # a mapping, with plain keys
+        paper = reader.plain(top["paper"][1], "paper")  # type: ignore[assignment]
     defaults = reader.pocman(top["pocman"][1], "pocman") if "pocman" in top else {}
 
     tasks_node = top["tasks"][1]
@@ -807,7 +682,7 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
         raise reader.fail(tasks_node, "tasks", "a spec needs at least one task")
     tasks: list[Task] = []
     for i, node in enumerate(task_nodes):
-        task = _read_task(reader, node, f"tasks[{i}]", defaults)
+        task = _read_task(reader, node, f"tasks[{i}]", defaults, renormalise)
         for other in tasks:
             if other.name == task.name:
                 raise reader.fail(node, f"tasks[{i}].name", f"task name {task.name!r} is used twice (first on line {other.line})")
@@ -817,10 +692,11 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
 
     tests, texts = _validating_tests(reader, top["validating_tests"][1], target) if "validating_tests" in top else ((), ())
     probe = _probe_state(reader, top["probe_state"][1], target) if "probe_state" in top else None
-    params = {
-        key: reader.params(top[key][1], cls, key) if key in top else cls()
-        for key, cls in (("planning", QLearningParams), ("genetic", GeneticParams), ("experiment", ExperimentParams))
-    }
+    planning = reader.params(top["planning"][1], QLearningParams, "planning") if "planning" in top else QLearningParams()
+    genetic = reader.params(top["genetic"][1], GeneticParams, "genetic") if "genetic" in top else GeneticParams()
+    experiment = (
+        reader.params(top["experiment"][1], ExperimentParams, "experiment") if "experiment" in top else ExperimentParams()
+    )
     return Spec(
         name=name,
         path=path,
@@ -830,9 +706,11 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
         validating_tests=tests,
         validating_test_texts=texts,
         probe_state=probe,
-        planning=params["planning"],  # type: ignore[arg-type]
-        genetic=params["genetic"],  # type: ignore[arg-type]
-        experiment=params["experiment"],  # type: ignore[arg-type]
+        planning=planning,  # type: ignore[arg-type]
+        genetic=genetic,  # type: ignore[arg-type]
+        experiment=experiment,  # type: ignore[arg-type]
+        paper=paper,
+        lines=types.MappingProxyType(dict(reader.lines)),
     )
 
 
@@ -840,14 +718,15 @@ def load_model(path: str | os.PathLike[str], *, renormalise: bool = False) -> Sp
     """A YAML spec (``.yaml``/``.yml``) or a Cassandra ``.POMDP`` file (any case) as a :class:`Spec`.
 
     A ``.POMDP`` file becomes one task named after the file (``tiger.aaai``
-    for ``tiger.aaai.POMDP``), role ``None``, default parameters;
-    ``renormalise`` is passed to :func:`psrverify.cassandra.load`.
+    for ``tiger.aaai.POMDP``), role ``None``, default parameters.
+    ``renormalise`` is passed to :func:`psrverify.cassandra.load`, for a
+    ``.POMDP`` file and for the ``pomdp_file`` tasks of a YAML spec.
     """
     path = Path(path)
     label = str(path)
     suffix = path.suffix.lower()
     if suffix in (".yaml", ".yml"):
-        return load_spec(path)
+        return load_spec(path, renormalise=renormalise)
     if suffix != ".pomdp":
         raise SpecError(
             f"cannot tell what {path.name!r} is from its suffix: expected .yaml, .yml or .POMDP",
@@ -856,15 +735,12 @@ def load_model(path: str | os.PathLike[str], *, renormalise: bool = False) -> Sp
     try:
         if not path.is_file():
             raise SpecError("file not found" if not path.exists() else "not a file", where=label)
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError) as err:  # a name too long, a NUL character
         raise SpecError(f"cannot use the path: {err}", where=label) from None
     from psrverify import cassandra  # lazily, as in load_spec
 
-    try:
-        model = cassandra.load(path, renormalise=renormalise)
-    except (OSError, UnicodeDecodeError) as err:
-        raise SpecError(f"cannot read the file: {err}", where=label) from None
-    name = path.name[: -len(path.suffix)]
+    model = cassandra.load(path, renormalise=renormalise)
+    name = _plain_stem(path.name[: -len(path.suffix)])
     return Spec(
         name=name,
         path=path,

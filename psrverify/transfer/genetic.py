@@ -80,6 +80,7 @@ from functools import cached_property
 import numpy as np
 
 from psrverify.errors import SpecError, did_you_mean
+from psrverify.params import FITNESS_VARIANTS, GeneticParams  # re-exported: they live in psrverify.params
 from psrverify.pomdp import Encoded
 from psrverify.psr.model import FloatPSR
 
@@ -101,76 +102,11 @@ __all__ = [
     "exhaustive_offset",
 ]
 
-#: ``paper``: Eq. (s1) literally, P(h^s) / (chi^S . chi^T); ``product``:
-#: P(h^s) * (chi^S . chi^T), what the text says the offset should maximise;
-#: ``cosine``: P(h^s) * cos(chi^S, chi^T).
-FITNESS_VARIANTS = ("paper", "product", "cosine")
-
 #: The ``paper`` variant divides by the dot product; below this it divides by this.
 DOT_FLOOR = 1e-12
 
 #: Largest precomputed table of prefix prediction vectors (floats) per group of sources.
 PREFIX_TABLE_LIMIT = 1 << 20
-
-
-@dataclass(frozen=True)
-class GeneticParams:
-    """Hyper-parameters of the history-offset search (paper sec. 4.3.2 and 5).
-
-    Attributes:
-        population: individuals per generation (paper: 50).
-        generations: generations per search (paper: 30).
-        max_length: longest history offset; also capped by the task's rank (paper: 10).
-        crossover: probability that a chosen pair is crossed over (paper: 0.8).
-        mutation: probability that a child is mutated (paper: 0.15).
-        indel: within a mutation, probability of an insertion/deletion instead of a tweak (paper: 0.5).
-        append: probability of appending a random or repeated last pair to a child.
-        rejection: probability that the fitter child of a comparison survives (paper: 0.9).
-        reinit: fraction of the population replaced by random histories each generation.
-        fitness: one of :data:`FITNESS_VARIANTS`; the documented default is ``product``.
-        short_cut_weight: how much more a crossover cut point in ``1..min(len)`` weighs
-            than one in ``min(len)+1..max(len)`` (the paper favours short children
-            without saying by how much).
-        min_probability: a history is possible iff its float-PSR probability exceeds this.
-    """
-
-    population: int = 50
-    generations: int = 30
-    max_length: int = 10
-    crossover: float = 0.8
-    mutation: float = 0.15
-    indel: float = 0.5
-    append: float = 0.1
-    rejection: float = 0.9
-    reinit: float = 0.1
-    fitness: str = "product"
-    short_cut_weight: float = 2.0
-    min_probability: float = 1e-12
-
-    def __post_init__(self) -> None:
-        for name in ("population", "generations", "max_length"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise SpecError(f"GeneticParams.{name} must be an integer, got {value!r}")
-        if self.population < 2:
-            raise SpecError(f"GeneticParams.population must be at least 2, got {self.population}")
-        if self.generations < 0:
-            raise SpecError(f"GeneticParams.generations must be >= 0, got {self.generations}")
-        if self.max_length < 0:
-            raise SpecError(f"GeneticParams.max_length must be >= 0, got {self.max_length}")
-        for name in ("crossover", "mutation", "indel", "append", "rejection", "reinit"):
-            value = float(getattr(self, name))
-            if not 0.0 <= value <= 1.0:
-                raise SpecError(f"GeneticParams.{name} must be a probability in [0, 1], got {value!r}")
-        if self.fitness not in FITNESS_VARIANTS:
-            raise SpecError(
-                f"GeneticParams.fitness must be one of {', '.join(FITNESS_VARIANTS)}, "
-                f"got {self.fitness!r}" + did_you_mean(str(self.fitness), FITNESS_VARIANTS)
-            )
-        if not self.short_cut_weight > 0:
-            raise SpecError(f"GeneticParams.short_cut_weight must be positive, got {self.short_cut_weight!r}")
-        if not 0.0 <= self.min_probability < 1.0:
-            raise SpecError(f"GeneticParams.min_probability must lie in [0, 1), got {self.min_probability!r}")
 
 
 # ------------------------------------------------------------------ fitness

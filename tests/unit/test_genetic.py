@@ -8,7 +8,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument, SpecError
 from psrverify.notation import parse_paper
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.psr.model import build_psr
@@ -73,11 +73,11 @@ def test_params_keep_the_paper_defaults_and_reject_bad_values():
     assert (params.population, params.generations, params.max_length) == (50, 30, 10)
     assert (params.crossover, params.mutation, params.indel, params.rejection) == (0.8, 0.15, 0.5, 0.9)
     assert params.fitness == "product" and FITNESS_VARIANTS == ("paper", "product", "cosine")
-    with pytest.raises(SpecError, match="did you mean 'cosine'"):
+    with pytest.raises(InvalidArgument, match="did you mean 'cosine'"):
         GeneticParams(fitness="cosin")
-    with pytest.raises(SpecError, match="mutation"):
+    with pytest.raises(InvalidArgument, match="mutation"):
         GeneticParams(mutation=1.5)
-    with pytest.raises(SpecError, match="population"):
+    with pytest.raises(InvalidArgument, match="population"):
         GeneticParams(population=1)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument, SpecError
 from psrverify.planning.qlearning import CMACQ, QLearningParams, psr_states, train_q
 from psrverify.planning.tiles import TileCoder
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
@@ -167,5 +167,5 @@ def test_train_q_rejects_mismatched_task_arrays() -> None:
         train_q(psr, model, rewards[:-1], terminal, small_params(), np.random.default_rng(0))
     with pytest.raises(SpecError, match="terminal"):
         train_q(psr, model, rewards, terminal.astype(int), small_params(), np.random.default_rng(0))
-    with pytest.raises(SpecError, match="trajectories"):
+    with pytest.raises(InvalidArgument, match="trajectories"):
         train_q(psr, model, rewards, terminal, small_params(trajectories=0), np.random.default_rng(0))

@@ -1,0 +1,135 @@
+"""Argument checks in the style of Hypothesis' ``internal/validation.py``.
+
+Each helper checks one argument and raises :class:`~psrverify.errors.InvalidArgument`
+with a message naming the argument, the value given and what was expected:
+
+>>> check_int("tilings", 8, min_value=1)
+>>> check_int("tilings", 0, min_value=1)
+Traceback (most recent call last):
+...
+psrverify.errors.InvalidArgument: tilings=0 must be at least 1
+>>> check_float("alpha", 0.0, min_value=0, max_value=1, exclude_min=True)
+Traceback (most recent call last):
+...
+psrverify.errors.InvalidArgument: alpha=0.0 must be greater than 0 (in (0, 1])
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Collection
+from fractions import Fraction
+
+from psrverify.errors import InvalidArgument, did_you_mean
+
+__all__ = [
+    "check_bool",
+    "check_int",
+    "check_float",
+    "check_fraction",
+    "check_one_of",
+    "check_type",
+]
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:40]}...{text[-8:]} ({len(text)} characters)"
+
+
+def check_type(name: str, value: object, types: type | tuple[type, ...], expected: str) -> None:
+    """``value`` is an instance of ``types`` (``expected`` says so in words)."""
+    if not isinstance(value, types):
+        raise InvalidArgument(f"{name}={_shown(value)} must be {expected}, got {type(value).__name__}")
+
+
+def check_bool(name: str, value: object) -> None:
+    """``value`` is ``True`` or ``False``."""
+    if not isinstance(value, bool):
+        raise InvalidArgument(f"{name}={_shown(value)} must be True or False, got {type(value).__name__}")
+
+
+def _interval(min_value: object, max_value: object, exclude_min: bool, exclude_max: bool) -> str:
+    low = "(-inf" if min_value is None else ("(" if exclude_min else "[") + str(min_value)
+    high = "inf)" if max_value is None else str(max_value) + (")" if exclude_max else "]")
+    return f"{low}, {high}"
+
+
+_Bound = int | float | Fraction
+
+
+def _check_bounds(
+    name: str,
+    value: _Bound,
+    min_value: _Bound | None,
+    max_value: _Bound | None,
+    exclude_min: bool,
+    exclude_max: bool,
+) -> None:
+    both = min_value is not None and max_value is not None
+    interval = f" (in {_interval(min_value, max_value, exclude_min, exclude_max)})" if both else ""
+    if min_value is not None:
+        if exclude_min and not value > min_value:
+            raise InvalidArgument(f"{name}={_shown(value)} must be greater than {min_value}{interval}")
+        if not exclude_min and not value >= min_value:
+            raise InvalidArgument(f"{name}={_shown(value)} must be at least {min_value}{interval}")
+    if max_value is not None:
+        if exclude_max and not value < max_value:
+            raise InvalidArgument(f"{name}={_shown(value)} must be less than {max_value}{interval}")
+        if not exclude_max and not value <= max_value:
+            raise InvalidArgument(f"{name}={_shown(value)} must be at most {max_value}{interval}")
+
+
+def check_int(name: str, value: object, *, min_value: int | None = None, max_value: int | None = None) -> None:
+    """``value`` is an integer (not a bool) in ``[min_value, max_value]``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise InvalidArgument(f"{name}={_shown(value)} must be an integer, got {type(value).__name__}")
+    _check_bounds(name, int(value), min_value, max_value, False, False)
+
+
+def check_float(
+    name: str,
+    value: object,
+    *,
+    min_value: float | int | Fraction | None = None,
+    max_value: float | int | Fraction | None = None,
+    exclude_min: bool = False,
+    exclude_max: bool = False,
+) -> None:
+    """``value`` is a finite float or int (not a bool, not a ``Fraction``) within the bounds.
+
+    ``exclude_min`` / ``exclude_max`` make the interval open at that end.
+    """
+    exact_non_integer = isinstance(value, numbers.Rational) and not isinstance(value, numbers.Integral)
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or exact_non_integer:
+        raise InvalidArgument(f"{name}={_shown(value)} must be a float or an int, got {type(value).__name__}")
+    if not math.isfinite(value):  # type: ignore[arg-type]
+        raise InvalidArgument(f"{name}={_shown(value)} must be a finite number")
+    _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)  # type: ignore[arg-type]
+
+
+def check_fraction(
+    name: str,
+    value: object,
+    *,
+    min_value: int | Fraction | None = None,
+    max_value: int | Fraction | None = None,
+    exclude_min: bool = False,
+    exclude_max: bool = False,
+) -> None:
+    """``value`` is an exact number (int or ``Fraction``, never a float) within the bounds."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, Fraction)):
+        raise InvalidArgument(
+            f"{name}={_shown(value)} must be an exact number (int or Fraction, e.g. Fraction('0.95')), "
+            f"got {type(value).__name__}"
+        )
+    _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)  # type: ignore[arg-type]
+
+
+def check_one_of(name: str, value: object, choices: Collection[str]) -> None:
+    """``value`` is one of ``choices`` (with a "did you mean" when it is close to one)."""
+    if value not in choices:
+        raise InvalidArgument(
+            f"{name}={_shown(value)} must be one of {', '.join(choices)}" + did_you_mean(str(value), choices)
+        )
