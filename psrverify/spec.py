@@ -548,19 +548,26 @@ def _read_task(
         model = reader.pomdp_file(value_node, value_path, renormalise)
         return Task(name=name, role=role, pomdp=model, facts=facts, line=line)
 
-    merged = dict(defaults)
+    merged = {k: (v, n, key_path("pocman", k)) for k, (v, n) in defaults.items()}
     if "pocman" in m:
-        merged.update(reader.pocman(m["pocman"][1], key_path(path, "pocman")))
+        own = reader.pocman(m["pocman"][1], key_path(path, "pocman"))
+        merged.update({k: (v, n, key_path(path, f"pocman.{k}")) for k, (v, n) in own.items()})
     maze = reader.maze(value_node, value_path)
     if "sensors" not in merged:
         raise reader.fail(node, path, f"maze task {name!r} needs pocman.sensors (at the top level or in the task)")
     blame = m["pocman"][1] if "pocman" in m else merged["sensors"][1]
     try:
-        params = PocmanParams(**{k: v for k, (v, _) in merged.items()})  # type: ignore[arg-type]
-        rewards, terminal = observation_rewards(params)
-        model = build_pomdp(maze, params, name=name, origin=f"{reader.label}: {path}")
-    except (SpecError, NumericalError) as err:
+        params = PocmanParams(**{k: v for k, (v, _, _) in merged.items()})  # type: ignore[arg-type]
+    except SpecError as err:
         raise reader.fail(blame, key_path(path, "pocman"), err.what) from None
+    try:
+        rewards, terminal = observation_rewards(params)
+    except NumericalError as err:  # a reward too large for a float
+        key = "step_reward" if "step_reward" in err.what else "pellet_reward"
+        _, key_node, where = merged.get(key, (None, blame, key_path(path, "pocman")))
+        raise reader.fail(key_node, where, err.what) from None
+    try:
+        model = build_pomdp(maze, params, name=name, origin=f"{reader.label}: {path}")
     except PsrVerifyError as err:  # a limit: the maze is too large
         raise reader.fail(value_node, value_path, err.what) from None
     return Task(

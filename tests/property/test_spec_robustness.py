@@ -14,7 +14,9 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
+from psrverify import limits
 from psrverify.errors import PsrVerifyError
+from psrverify.notation import parse_sequence
 from psrverify.spec import Spec, load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -22,6 +24,13 @@ BASES = {
     path.relative_to(ROOT / "specs").as_posix(): path.read_text(encoding="utf-8")
     for path in sorted((ROOT / "specs").rglob("*.yaml"))
 }
+# Not shipped (the fact vocabulary belongs to psrverify.facts): the tiny maze with a paper
+# block and structured facts, so that mutations reach those readers too.
+BASES["examples/annotated.yaml"] = BASES["examples/tiny-maze.yaml"].replace(
+    "facts:\n",
+    "paper:\n  fig4: {mean: 5.25, ratio: 19/20, curve: [1, 2.5], label: text}\n  holds: true\n"
+    "facts:\n  - {free_cells: 3}\n  - optimal_action: {at: start, action: E}\n",
+)
 KEYS = sorted(set(re.findall(r"^\s*-?\s*([A-Za-z_*]+):", "\n".join(BASES.values()), re.M)))
 NUMBER = re.compile(r"-?[0-9]+(?:\.[0-9]+)?(?:/[0-9]+)?")
 
@@ -150,3 +159,26 @@ def test_unmutated_specs_load(place):
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         assert load_spec(path).tasks
+
+
+notation_texts = st.one_of(
+    st.text(alphabet="()NESW0123456789+-^ :,abε", max_size=40),
+    st.builds(
+        lambda step, power: f"({step})^{power}",
+        st.sampled_from(["N0-1", "E2+10", "S1-1"]),
+        st.one_of(st.integers(0, 10**6).map(str), st.integers(1, 6000).map(lambda n: "9" * n)),
+    ),
+    st.builds(lambda n, sign: f"(N{'1' * n}{sign}1)", st.integers(1, 6000), st.sampled_from("+-")),
+)
+
+
+@given(notation_texts, st.sampled_from(["--test", "--history"]))
+def test_notation_gives_bounded_steps_or_a_psrverify_error_naming_the_option(text, where):
+    try:
+        steps = parse_sequence(text, where=where)
+    except PsrVerifyError as err:
+        assert str(err).startswith(f"{where}: ") and "\n" not in str(err)
+        assert len(str(err)) < 400
+    else:
+        assert len(steps) <= limits.current().max_length
+        assert all(isinstance(a, str) and isinstance(o, str) for a, o in steps)

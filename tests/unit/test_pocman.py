@@ -180,3 +180,45 @@ def test_params_keep_fractions_exact():
     assert params.sensor_accuracy == 1 and isinstance(params.sensor_accuracy, F)
     model = build_pomdp(Maze.parse("S.P"), params, name="c")
     assert model.transition[E][0] == (F(1, 5), F(4, 5), 0)
+
+
+def test_module_docstring_maze_parses_and_its_doctests_run():
+    import doctest
+
+    import psrverify.pocman as pocman
+
+    picture = pocman.__doc__.split("one line per row::\n\n", 1)[1].split("\n\n", 1)[0]
+    maze = Maze.parse("\n".join(line.strip() for line in picture.splitlines()))
+    assert maze.rows == ("S..#", ".##.", "...P") and len(maze.cells) == 9
+    result = doctest.testmod(pocman)
+    assert result.attempted >= 6 and result.failed == 0
+
+
+def test_observation_rewards_follow_the_observation_order():
+    from psrverify.pocman import observation_rewards
+
+    params = PocmanParams(sensors=("N", "W"), step_reward=-2, pellet_reward=7)
+    rewards, terminal = observation_rewards(params)
+    assert rewards == (-2.0,) * 4 + (7.0,) * 4 and terminal == (False,) * 4 + (True,) * 4
+    model = build_pomdp(Maze.parse(SQUARE), params, name="m")
+    assert rewards == tuple(float(model.observation_reward(o)) for o in range(model.n_observations))
+
+
+def test_observation_rewards_too_large_for_a_float():
+    from psrverify.errors import NumericalError
+    from psrverify.pocman import observation_rewards
+
+    with pytest.raises(NumericalError, match="step_reward"):
+        observation_rewards(PocmanParams(sensors=("N",), step_reward=-(10**400)))
+
+
+def test_build_pomdp_refuses_mazes_beyond_the_entry_limit():
+    from psrverify import limits
+    from psrverify.errors import LimitExceeded
+
+    maze = Maze.parse("S" + "." * 58 + "P")  # 60 cells: 4 * 60 * 60 + 4 * 60 * 8 entries
+    with limits.using(limits.Limits(max_entries=4 * 60 * 60 + 4 * 60 * 8 - 1)):
+        with pytest.raises(LimitExceeded, match="60 free cells.*max_entries"):
+            build_pomdp(maze, PocmanParams(sensors=("N", "W")), name="long")
+    with limits.using(limits.Limits(max_entries=4 * 60 * 60 + 4 * 60 * 8)):
+        assert build_pomdp(maze, PocmanParams(sensors=("N", "W")), name="long").n_states == 60

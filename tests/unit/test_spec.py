@@ -367,3 +367,346 @@ def test_set2_first_three_tests_are_noise_free_walks():
 def test_examples_load(name, pomdp_files):
     spec = load_spec(SPECS / "examples" / name)
     assert spec.tasks and spec.name == name.removesuffix(".yaml")
+
+
+# ------------------------------------------------------------ numbers of every size (issue 8, class 1)
+HUGE = "9" * 5000
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("sensor_accuracy: 0.95", "sensor_accuracy: 1e999", "exceeds the limit max_exponent"),
+        ("sensor_accuracy: 0.95", "sensor_accuracy: 1e-99999", "exceeds the limit max_exponent"),
+        ("sensor_accuracy: 0.95", "sensor_accuracy: 1e-999", r"'1e-999' \(exponent\) exceeds the limit max_exponent = 400"),
+        ("sensor_accuracy: 0.95", f"sensor_accuracy: {HUGE}/{HUGE}", "exceeds the limit max_digits"),
+        ("sensor_accuracy: 0.95", f"sensor_accuracy: 0.{HUGE}", "exceeds the limit max_digits"),
+        ("sensor_accuracy: 0.95", "sensor_accuracy: 1/0", "divides by zero"),
+        ("sensor_accuracy: 0.95", "sensor_accuracy: 1e99999999999999999999", "exceeds the limit"),
+        ("sensors: [N, W]", f"sensors: [N, W]\n  step_reward: {HUGE}", "exceeds the limit max_digits"),
+        ("sensors: [N, W]", f"sensors: [N, W]\n  pellet_reward: -{HUGE}", "exceeds the limit max_digits"),
+        ("sensors: [N, W]", f"sensors: [N, W]\n  step_reward: {'9' * 500}", "max_exponent"),
+        ("sensors: [N, W]", f"sensors: [N, W]\n  step_reward: {'9' * 400}", "too large for a float"),
+        ("(S2-1)(E1-1)", f"(S{HUGE}-1)", "exceeds the limit max_digits"),
+        ("(S2-1)(E1-1)", f"(S2-{HUGE})", "exceeds the limit max_digits"),
+        ("(S2-1)(E1-1)", f"(S2-1)^{HUGE}", "exceeds the limit max_length"),
+        ("(S2-1)(E1-1)", "(S2-1)^100000", r"'\(S2-1\)\^100000' \(100000 steps\) exceeds the limit max_length"),
+    ],
+)
+def test_numbers_beyond_the_limits_are_one_line_spec_errors(tmp_path, old, new, message):
+    text = MAZE_SPEC.replace(old, new)
+    err = error(tmp_path, text)
+    assert re.search(message, err.what), err.what
+    assert "\n" not in str(err) and len(str(err)) < 400
+    key = new.split("\n")[-1].strip().split(":")[0]
+    assert err.where.split(": ")[0].endswith(f":{line_of(text, new.split(chr(10))[-1].strip()[:20])}")
+    assert key in err.where or "validating_tests[0]" in err.where
+
+
+@pytest.mark.parametrize(
+    ("new", "message"),
+    [
+        ("alpha: 1e999", "too large"),
+        ("alpha: 1e399", "too large for a float"),
+        ("alpha: 1e300", "at most 1"),
+        (f"alpha: {HUGE}", "max_digits"),
+        (f"episode_steps: {HUGE}", "max_digits"),
+        ("episode_steps: 1e3", "expected an integer"),
+    ],
+)
+def test_huge_parameters_are_spec_errors_at_their_line(tmp_path, new, message):
+    text = PARAMS.replace("alpha: 0.5", new)
+    err = error(tmp_path, text)
+    assert message in err.what
+    assert err.where.endswith(f"{line_of(text, new[:15])}: planning.{new.split(':')[0]}")
+
+
+def test_sweep_entries_are_blamed_at_their_own_line(tmp_path):
+    text = PARAMS.replace("experiment: {trials: 10, generations_sweep: [1, 30], seed: 7}", "experiment:\n  generations_sweep:\n    - 1\n    - 0")
+    err = error(tmp_path, text)
+    assert err.where.endswith(f":{line_of(text, '- 0')}: experiment.generations_sweep[1]")
+    assert "generations_sweep[1]=0 must be at least 1" in err.what
+
+
+def test_explicit_models_are_refused_beyond_the_entry_limit(tmp_path):
+    from psrverify import limits
+
+    with limits.using(limits.Limits(max_entries=10)):
+        with pytest.raises(SpecError, match="max_entries") as info:
+            load_spec(SPECS / "examples" / "tiger-explicit.yaml")
+    assert info.value.where.endswith("tasks[0].pomdp")
+    with limits.using(limits.Limits(max_entries=10)):
+        with pytest.raises(SpecError, match="max_entries"):
+            load_spec(SPECS / "examples" / "tiny-maze.yaml")
+
+
+# ------------------------------------------------------------ spec names (issue 8, class 10)
+@pytest.mark.parametrize("name", ["../escape", "/etc", "a/b", ".hidden", "..", ".", "a b", "x" * 101, "'ü'"])
+def test_spec_names_that_are_not_plain_names_are_refused(tmp_path, name):
+    text = f"name: {name}\n" + MAZE_SPEC.removeprefix("name: small\n")
+    err = error(tmp_path, text)
+    assert "not a plain name" in err.what
+    assert err.where == f"{tmp_path / 'spec.yaml'}:1: name"
+
+
+@pytest.mark.parametrize("name", ["set2", "my_spec-1.v2", "_x", "A"])
+def test_plain_spec_names_are_kept(tmp_path, name):
+    assert load_spec(write(tmp_path, f"name: {name}\n" + MAZE_SPEC.removeprefix("name: small\n"))).name == name
+
+
+def test_default_name_from_an_odd_file_name_is_plain(tmp_path):
+    body = MAZE_SPEC.removeprefix("name: small\n")
+    assert load_spec(write(tmp_path, body, "my spec.yaml")).name == "my_spec"
+    assert load_spec(write(tmp_path, body, "...yaml")).name == "spec"
+
+
+# ------------------------------------------------------------ renormalise (issue 8, class 10)
+NEAR_ONE = """\
+states: 2
+actions: 1
+observations: 1
+start: 0.5 0.5
+T: 0
+0.333 0.667
+0.5 0.5001
+O: 0
+1.0
+1.0
+"""
+
+
+def test_renormalise_reaches_pomdp_file_tasks(tmp_path):
+    (tmp_path / "near.POMDP").write_text(NEAR_ONE, encoding="utf-8")
+    path = write(tmp_path, "tasks:\n  - name: near\n    pomdp_file: near.POMDP\n")
+    with pytest.raises(SpecError, match="renormalise"):
+        load_model(path)
+    model = load_model(path, renormalise=True).tasks[0].pomdp
+    assert model.transition[0][1] == (F(5000, 10001), F(5001, 10001))
+    assert load_spec(path, renormalise=True).tasks[0].pomdp.transition == model.transition
+
+
+def test_a_tasks_own_renormalise_wins(tmp_path):
+    (tmp_path / "near.POMDP").write_text(NEAR_ONE, encoding="utf-8")
+    own_false = write(tmp_path, "tasks:\n  - name: near\n    pomdp_file: near.POMDP\n    renormalise: false\n", "f.yaml")
+    with pytest.raises(SpecError, match="renormalise"):
+        load_model(own_false, renormalise=True)
+    own_true = write(tmp_path, "tasks:\n  - name: near\n    pomdp_file: near.POMDP\n    renormalise: true\n", "t.yaml")
+    assert sum(load_model(own_true).tasks[0].pomdp.transition[0][1]) == 1
+
+
+# ------------------------------------------------------------ rewards and discount (issue 12, item 2)
+def test_tiger_explicit_is_the_tiger_file_with_rewards_and_discount(pomdp_files):
+    from psrverify import cassandra
+
+    explicit = load_spec(SPECS / "examples" / "tiger-explicit.yaml").tasks[0].pomdp
+    shipped = cassandra.load(pomdp_files / "tiger.aaai.POMDP")
+    assert (explicit.states, explicit.actions, explicit.observations) == (shipped.states, shipped.actions, shipped.observations)
+    assert explicit.transition == shipped.transition
+    assert explicit.observation == shipped.observation
+    assert explicit.start == shipped.start
+    assert explicit.discount == shipped.discount == F(3, 4)
+    assert explicit.rewards == shipped.rewards
+    rewards = dict(explicit.rewards)
+    assert len(rewards) == 24
+    assert rewards[(0, 1, 0, 1)] == -1  # listen, whatever happens
+    assert rewards[(1, 0, 1, 0)] == -100 and rewards[(1, 1, 0, 0)] == 10  # open-left: tiger left / right
+    assert rewards[(2, 0, 0, 0)] == 10 and rewards[(2, 1, 1, 1)] == -100
+
+
+REWARDS = """\
+tasks:
+  - name: m
+    pomdp:
+      states: [a, b]
+      actions: [go, stay]
+      observations: [x, y]
+      start: uniform
+      T: {"*": identity}
+      O: {"*": uniform}
+      discount: DISCOUNT
+      R:
+        - {value: 1/3}
+        - {action: stay, next_state: b, observation: y, value: -2.5}
+        - {action: go, state: a, value: 0}
+"""
+
+
+def test_reward_rules_wildcards_overrides_and_zeros(tmp_path):
+    model = load_spec(write(tmp_path, REWARDS.replace("DISCOUNT", "1"))).tasks[0].pomdp
+    rewards = dict(model.rewards)
+    assert model.discount == 1
+    assert (0, 0, 0, 0) not in rewards  # go from a: overridden by 0, and zeros are dropped
+    assert rewards[(0, 1, 1, 1)] == F(1, 3)
+    assert rewards[(1, 0, 1, 1)] == F(-5, 2) and rewards[(1, 0, 1, 0)] == F(1, 3)
+    assert len(rewards) == 16 - 4
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message", "path"),
+    [
+        ("DISCOUNT", "0", r"discount must lie in \(0, 1\], got 0", "discount"),
+        ("DISCOUNT", "1.5", r"discount must lie in \(0, 1\], got 3/2", "discount"),
+        ("DISCOUNT", "1e999", "max_exponent", "discount"),
+        ("action: stay, next", "action: sty, next", "unknown action 'sty'; did you mean 'stay'", "R[1].action"),
+        ("next_state: b", "next_state: c", "unknown next state 'c'", "R[1].next_state"),
+        ("observation: y", "observation: z", "unknown observation 'z'", "R[1].observation"),
+        ("{value: 1/3}", "{vale: 1/3}", "did you mean 'value'", "R[0].vale"),
+        ("{value: 1/3}", "{action: go}", "missing key 'value'", "R[0]"),
+        ("{value: 1/3}", "{value: .inf}", "exact number", "R[0].value"),
+    ],
+)
+def test_reward_and_discount_errors(tmp_path, old, new, message, path):
+    text = REWARDS.replace("DISCOUNT", "0.9").replace(old, new) if old != "DISCOUNT" else REWARDS.replace(old, new)
+    err = error(tmp_path, text)
+    assert re.search(message, err.what), err.what
+    assert err.where.endswith(f"tasks[0].pomdp.{path}")
+    assert err.where.split(": ")[0].endswith(f":{line_of(text, new)}")
+
+
+def test_reward_rules_are_refused_beyond_the_entry_limit(tmp_path):
+    from psrverify import limits
+
+    text = REWARDS.replace("DISCOUNT", "0.9")
+    with limits.using(limits.Limits(max_entries=40)):  # T and O need 16; the first rule expands to 16, the second to 2
+        assert load_spec(write(tmp_path, text)).tasks[0].pomdp.rewards
+    with limits.using(limits.Limits(max_entries=17)):
+        with pytest.raises(SpecError, match="max_entries = 17") as info:
+            load_spec(write(tmp_path, text))
+    assert info.value.where.endswith("tasks[0].pomdp.R[1]")
+
+
+# ------------------------------------------------------------ the paper block (issue 9, item 2)
+PAPER = MAZE_SPEC + """\
+paper:
+  fig4:
+    mean: 5.25
+    ratio: 19/20
+    trials: 10
+    holds: true
+    missing: null
+    curve: [1, 2.5, -3/4]
+    label: "19/20"
+    note: plain text
+  'odd key': 1
+"""
+
+
+def test_paper_block_plain_exact_values(tmp_path):
+    spec = load_spec(write(tmp_path, PAPER))
+    fig = spec.paper["fig4"]
+    assert fig["mean"] == F(21, 4) and isinstance(fig["mean"], F)
+    assert fig["ratio"] == F(19, 20)
+    assert fig["trials"] == 10 and type(fig["trials"]) is int
+    assert fig["holds"] is True and fig["missing"] is None
+    assert fig["curve"] == (1, F(5, 2), F(-3, 4))
+    assert fig["label"] == "19/20" and fig["note"] == "plain text"
+    assert spec.paper["odd key"] == 1
+    with pytest.raises(TypeError):
+        spec.paper["fig4"] = 1  # type: ignore[index]
+    with pytest.raises(TypeError):
+        fig["mean"] = 2  # type: ignore[index]
+
+
+def test_paper_block_locations(tmp_path):
+    path = write(tmp_path, PAPER)
+    spec = load_spec(path)
+    assert spec.where("paper.fig4.mean") == f"{path}:{line_of(PAPER, 'mean: 5.25')}: paper.fig4.mean"
+    assert spec.where("paper.fig4.curve[2]") == f"{path}:{line_of(PAPER, 'curve:')}: paper.fig4.curve[2]"
+    assert spec.where("paper.fig4.absent") == f"{path}:{line_of(PAPER, 'fig4:')}: paper.fig4.absent"
+    maze_line = [i for i, line in enumerate(PAPER.splitlines(), 1) if line.strip() == "maze: |"][1]
+    assert spec.where("tasks[1].maze") == f"{path}:{maze_line}: tasks[1].maze"
+    assert spec.where("planning.tilings") == f"{path}: planning.tilings"
+    assert spec.where("tasks[1].name") == f"{path}:{line_of(PAPER, '- name: target')}: tasks[1].name"
+    assert spec.where("paper.'odd key'") == f"{path}:{line_of(PAPER, 'odd key')}: paper.'odd key'"
+
+
+def test_specs_without_paper_block_have_an_empty_one():
+    spec = load_spec(SPECS / "set2.yaml")
+    assert dict(spec.paper) == {}
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("1e999", "max_exponent"), (".inf", "quote it"), ("0x10", "quote it"), ("[1, {a: .nan}]", "quote it")],
+)
+def test_paper_values_must_be_exact(tmp_path, value, message):
+    text = MAZE_SPEC + f"paper:\n  x: {value}\n"
+    err = error(tmp_path, text)
+    assert message in err.what
+    assert err.where.split(": ")[0].endswith(f":{line_of(text, '  x:')}") and ": paper.x" in err.where
+
+
+def test_paper_block_must_be_a_mapping(tmp_path):
+    err = error(tmp_path, MAZE_SPEC + "paper: [1, 2]\n")
+    assert "expected a mapping" in err.what and err.where.endswith(": paper")
+
+
+# ------------------------------------------------------------ structured facts (issue 10, item 1)
+FACTS = MAZE_SPEC.replace(
+    "validating_tests:",
+    """\
+facts:
+  - "a prose note"
+  - {free_cells: 6}
+  - optimal_action: {at: start, action: S, ties: [S, E]}
+  - psr_dimension: [4, 4, 8]
+  - noise_free_walk:
+  - probability: 19/20
+validating_tests:""",
+).replace(
+    "    role: source\n",
+    "    role: source\n    facts:\n      - free_cells: 4\n      - the source note\n",
+)
+
+
+def test_facts_prose_and_structured_with_their_places(tmp_path):
+    from psrverify.spec import FactSpec
+
+    path = write(tmp_path, FACTS)
+    spec = load_spec(path)
+    kinds = [f.kind for f in spec.facts]
+    assert kinds == ["note", "free_cells", "optimal_action", "psr_dimension", "noise_free_walk", "probability"]
+    note, cells, action, dims, walk, probability = spec.facts
+    assert isinstance(note, FactSpec) and dict(note.args) == {"text": "a prose note"} and note.task is None
+    assert dict(cells.args) == {"value": 6}
+    assert dict(action.args) == {"at": "start", "action": "S", "ties": ("S", "E")}
+    assert dict(dims.args) == {"value": (4, 4, 8)}
+    assert dict(walk.args) == {}
+    assert probability.args["value"] == F(19, 20)
+    assert note.where == f"{path}:{line_of(FACTS, 'a prose note')}: facts[0]"
+    assert action.where == f"{path}:{line_of(FACTS, 'optimal_action')}: facts[2]"
+    assert spec.where("facts[2].optimal_action.ties[1]").startswith(f"{path}:{line_of(FACTS, 'ties')}:")
+    assert spec.notes == ("a prose note",)
+    source = spec.tasks[0]
+    assert [f.kind for f in source.facts] == ["free_cells", "note"]
+    assert all(f.task == "source" for f in source.facts)
+    assert source.notes == ("the source note",)
+    assert source.facts[0].where == f"{path}:{line_of(FACTS, 'free_cells: 4')}: tasks[0].facts[0]"
+    with pytest.raises(TypeError):
+        action.args["at"] = "elsewhere"  # type: ignore[index]
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ("{a: 1, b: 2}", "one key"),
+        ("{}", "one key"),
+        ("[1, 2]", "a fact: a string or a mapping"),
+        ("''", "empty string"),
+        ("{x: .inf}", "quote it"),
+    ],
+)
+def test_malformed_facts(tmp_path, entry, message):
+    text = MAZE_SPEC + f"facts:\n  - {entry}\n"
+    err = error(tmp_path, text)
+    assert message in err.what
+    assert ": facts[0]" in err.where and err.where.split(": ")[0].endswith(f":{line_of(text, '- ' + entry)}")
+
+
+def test_shipped_specs_keep_their_prose_facts():
+    for name in ("set1.yaml", "set2.yaml"):
+        spec = load_spec(SPECS / name)
+        assert spec.facts and all(f.kind == "note" for f in spec.facts)
+        assert spec.notes == tuple(f.args["text"] for f in spec.facts)
+        assert all(f.where.startswith(f"{SPECS / name}:") for f in spec.facts)
+        assert any(t.notes for t in spec.tasks)

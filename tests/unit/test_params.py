@@ -1,0 +1,203 @@
+"""psrverify.validation helpers and the params classes that use them (each bound, each message)."""
+
+import subprocess
+import sys
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from psrverify.errors import InvalidArgument
+from psrverify.params import FITNESS_VARIANTS, ExperimentParams, GeneticParams, QLearningParams
+from psrverify.validation import check_bool, check_float, check_fraction, check_int, check_one_of, check_type
+
+
+# ------------------------------------------------------------ validation
+@pytest.mark.parametrize("value", [8, 1, np.int64(3), 10**30])
+def test_check_int_accepts_integers_within_bounds(value):
+    check_int("tilings", value, min_value=1)
+
+
+@pytest.mark.parametrize(
+    ("value", "kwargs", "message"),
+    [
+        (0, {"min_value": 1}, "tilings=0 must be at least 1"),
+        (9, {"max_value": 8}, "tilings=9 must be at most 8"),
+        (9, {"min_value": 1, "max_value": 8}, r"tilings=9 must be at most 8 \(in \[1, 8\]\)"),
+        (8.0, {}, "tilings=8.0 must be an integer, got float"),
+        (True, {}, "tilings=True must be an integer, got bool"),
+        ("8", {}, "tilings='8' must be an integer, got str"),
+        (F(8), {}, "must be an integer, got Fraction"),
+    ],
+)
+def test_check_int_messages(value, kwargs, message):
+    with pytest.raises(InvalidArgument, match=message):
+        check_int("tilings", value, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("value", "kwargs", "message"),
+    [
+        (0.0, {"min_value": 0, "exclude_min": True}, r"alpha=0.0 must be greater than 0"),
+        (-0.1, {"min_value": 0}, r"alpha=-0.1 must be at least 0"),
+        (1.0, {"max_value": 1, "exclude_max": True}, r"alpha=1.0 must be less than 1"),
+        (1.5, {"max_value": 1}, r"alpha=1.5 must be at most 1"),
+        (1.5, {"min_value": 0, "max_value": 1, "exclude_min": True}, r"at most 1 \(in \(0, 1\]\)"),
+        (-1, {"min_value": 0, "max_value": 1, "exclude_max": True}, r"at least 0 \(in \[0, 1\)\)"),
+        (float("nan"), {}, "alpha=nan must be a finite number"),
+        (float("inf"), {"min_value": 0}, "alpha=inf must be a finite number"),
+        (True, {}, "must be a float or an int, got bool"),
+        (F(1, 2), {}, "must be a float or an int, got Fraction"),
+        ("0.5", {}, "must be a float or an int, got str"),
+        (None, {}, "alpha=None must be a float or an int, got NoneType"),
+    ],
+)
+def test_check_float_messages(value, kwargs, message):
+    with pytest.raises(InvalidArgument, match=message):
+        check_float("alpha", value, **kwargs)
+
+
+def test_check_float_accepts_the_ends_of_closed_intervals_and_ints():
+    check_float("gamma", 0.0, min_value=0, max_value=1)
+    check_float("gamma", 1, min_value=0, max_value=1)
+    check_float("gamma", np.float32(0.5), min_value=0, max_value=1)
+    check_float("w", 1e-300, min_value=0, exclude_min=True)
+
+
+def test_check_fraction():
+    check_fraction("p", F(1, 2), min_value=0, max_value=1)
+    check_fraction("p", 1, min_value=0, max_value=1)
+    with pytest.raises(InvalidArgument, match=r"p=0.5 must be an exact number .* got float"):
+        check_fraction("p", 0.5)
+    with pytest.raises(InvalidArgument, match=r"p=Fraction\(3, 2\) must be at most 1"):
+        check_fraction("p", F(3, 2), max_value=1)
+    with pytest.raises(InvalidArgument, match="must be greater than 0"):
+        check_fraction("p", F(0), min_value=0, exclude_min=True)
+
+
+def test_check_one_of_bool_and_type():
+    check_one_of("fitness", "paper", FITNESS_VARIANTS)
+    with pytest.raises(InvalidArgument, match="fitness='prodcut' must be one of paper, product, cosine; did you mean 'product'"):
+        check_one_of("fitness", "prodcut", FITNESS_VARIANTS)
+    check_bool("flag", False)
+    with pytest.raises(InvalidArgument, match="flag=1 must be True or False, got int"):
+        check_bool("flag", 1)
+    with pytest.raises(InvalidArgument, match=r"xs=\[1\] must be a tuple, got list"):
+        check_type("xs", [1], tuple, "a tuple")
+
+
+def test_long_values_are_clipped_in_messages():
+    with pytest.raises(InvalidArgument) as info:
+        check_int("n", "9" * 5000)
+    assert len(str(info.value)) < 200 and "characters" in str(info.value)
+
+
+# ------------------------------------------------------------ params
+def test_defaults_construct_and_keep_the_paper_values():
+    q, g, e = QLearningParams(), GeneticParams(), ExperimentParams()
+    assert (q.tilings, q.alpha, q.episodes, q.episode_steps) == (8, 0.1, 200, 100)
+    assert (g.population, g.generations, g.fitness) == (50, 30, "product")
+    assert (e.trials, e.generations_sweep) == (10, (1, 5, 10, 20, 30, 50))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"alpha": -5}, r"QLearningParams.alpha=-5 must be greater than 0"),
+        ({"alpha": 0}, r"alpha=0 must be greater than 0"),
+        ({"alpha": 1.01}, r"alpha=1.01 must be at most 1"),
+        ({"gamma": -0.1}, r"gamma=-0.1 must be at least 0"),
+        ({"tilings": 0}, r"tilings=0 must be at least 1"),
+        ({"levels": 0}, r"levels=0 must be at least 1"),
+        ({"offset": -0.5}, r"offset=-0.5 must be at least 0"),
+        ({"init_scale": -1.0}, r"init_scale=-1.0 must be at least 0"),
+        ({"trajectories": 0}, r"trajectories=0"),
+        ({"trajectory_length": 0}, r"trajectory_length=0"),
+        ({"epochs": 0}, r"epochs=0"),
+        ({"memory": 0}, r"memory=0"),
+        ({"episodes": 1}, r"episodes=1 must be at least 2"),
+        ({"episode_steps": 0}, r"episode_steps=0"),
+        ({"tilings": 2.5}, r"tilings=2.5 must be an integer"),
+        ({"alpha": float("nan")}, r"alpha=nan must be a finite number"),
+    ],
+)
+def test_qlearning_params_validate_themselves(changes, message):
+    with pytest.raises(InvalidArgument, match=message):
+        QLearningParams(**changes)
+
+
+def test_qlearning_params_edges_that_are_valid():
+    QLearningParams(alpha=1, gamma=0, init_scale=0, offset=0.0, levels=3, episodes=2)
+    QLearningParams(alpha=1e-300, gamma=1.0)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"population": 1}, r"GeneticParams.population=1 must be at least 2"),
+        ({"generations": -1}, r"generations=-1 must be at least 0"),
+        ({"max_length": -1}, r"max_length=-1"),
+        ({"crossover": 1.5}, r"crossover=1.5 must be at most 1 \(in \[0, 1\]\)"),
+        ({"mutation": -0.1}, r"mutation=-0.1 must be at least 0"),
+        ({"indel": 2}, r"indel=2"),
+        ({"append": 2}, r"append=2"),
+        ({"rejection": 2}, r"rejection=2"),
+        ({"reinit": 2}, r"reinit=2"),
+        ({"fitness": "cosin"}, r"did you mean 'cosine'"),
+        ({"short_cut_weight": 0}, r"short_cut_weight=0 must be greater than 0"),
+        ({"min_probability": 1.0}, r"min_probability=1.0 must be less than 1 \(in \[0, 1\)\)"),
+        ({"min_probability": -1e-3}, r"min_probability=-0.001 must be at least 0"),
+    ],
+)
+def test_genetic_params_validate_themselves(changes, message):
+    with pytest.raises(InvalidArgument, match=message):
+        GeneticParams(**changes)
+
+
+def test_genetic_params_numpy_integers_and_edges():
+    GeneticParams(population=np.int64(2), generations=0, max_length=0, crossover=0.0, min_probability=0.0)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"trials": 0}, r"ExperimentParams.trials=0 must be at least 1"),
+        ({"episodes": 1}, r"episodes=1 must be at least 2"),
+        ({"check_episodes": 1}, r"check_episodes=1"),
+        ({"reference_episodes": 1}, r"reference_episodes=1"),
+        ({"pbvi_points": 0}, r"pbvi_points=0"),
+        ({"batch": 0}, r"batch=0"),
+        ({"exhaustive_length": -1}, r"exhaustive_length=-1"),
+        ({"check_length": 0}, r"check_length=0"),
+        ({"seed": -1}, r"seed=-1 must be at least 0"),
+        ({"generations_sweep": ()}, r"generations_sweep=\(\) must list at least one value"),
+        ({"generations_sweep": (1, 0)}, r"generations_sweep\[1\]=0 must be at least 1"),
+        ({"population_sweep": (5, 1)}, r"population_sweep\[1\]=1 must be at least 2"),
+        ({"population_sweep": [5]}, r"population_sweep=\[5\] must be a tuple of integers"),
+    ],
+)
+def test_experiment_params_validate_themselves(changes, message):
+    with pytest.raises(InvalidArgument, match=message):
+        ExperimentParams(**changes)
+
+
+def test_old_import_locations_re_export_the_same_classes():
+    from psrverify import experiments
+    from psrverify.planning import qlearning
+    from psrverify.transfer import genetic
+
+    assert qlearning.QLearningParams is QLearningParams
+    assert genetic.GeneticParams is GeneticParams and genetic.FITNESS_VARIANTS is FITNESS_VARIANTS
+    assert experiments.ExperimentParams is ExperimentParams
+
+
+def test_reading_a_spec_imports_no_algorithm():
+    """Dependencies run one way: spec -> params, never spec -> experiments/planning/transfer."""
+    code = (
+        "import sys, psrverify.spec, psrverify.params\n"
+        "bad = sorted(m for m in sys.modules if m.startswith(('psrverify.experiments', 'psrverify.planning',"
+        " 'psrverify.transfer', 'psrverify.psr', 'scipy')))\n"
+        "print(','.join(bad))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
