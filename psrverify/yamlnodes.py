@@ -211,7 +211,13 @@ class NodeReader:
         try:
             return numeric.parse_exact(text, where=self.where(node, path), what=what, error=SpecError)
         except LimitExceeded as err:
-            raise self.fail(node, path, f"number too large to handle exactly: {err.what}") from None
+            if "max_digits" in err.what:
+                problem = "too many digits"
+            elif re.search(r"[eE]-", text) or text.lstrip("+-").startswith(("0.", ".")):
+                problem = "too close to zero"
+            else:
+                problem = "too large"
+            raise self.fail(node, path, f"number {problem} to handle exactly: {err.what}") from None
 
     def fraction(self, node: Node, path: str) -> Fraction:
         value = self.scalar(node, path, _EXACT).strip()
