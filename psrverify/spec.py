@@ -79,6 +79,7 @@ from psrverify.notation import Steps, parse_sequence
 from psrverify.params import ExperimentParams, GeneticParams, QLearningParams
 from psrverify.pocman import DIRECTIONS, Maze, PocmanParams, build_pomdp, observation_rewards
 from psrverify.pomdp import POMDP
+from psrverify.validation import check_bool
 from psrverify.yamlnodes import NodeReader, compose, is_null, key_path, kind, nearest_line, read_text
 
 __all__ = ["ROLES", "FactSpec", "Spec", "Task", "load_spec", "load_model", "check_spec_name"]
@@ -658,6 +659,7 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
     ``renormalise`` is passed to :func:`psrverify.cassandra.load` for every
     ``pomdp_file`` task that does not say ``renormalise:`` itself.
     """
+    check_bool("renormalise", renormalise)
     path = Path(path)
     label = str(path)
     root = compose(label, read_text(path, label))

@@ -485,6 +485,13 @@ def test_renormalise_reaches_pomdp_file_tasks(tmp_path):
     assert load_spec(path, renormalise=True).tasks[0].pomdp.transition == model.transition
 
 
+def test_renormalise_must_be_a_bool(tmp_path):
+    from psrverify.errors import InvalidArgument
+
+    with pytest.raises(InvalidArgument, match="renormalise=1 must be True or False"):
+        load_model(write(tmp_path, MAZE_SPEC), renormalise=1)  # type: ignore[arg-type]
+
+
 def test_a_tasks_own_renormalise_wins(tmp_path):
     (tmp_path / "near.POMDP").write_text(NEAR_ONE, encoding="utf-8")
     own_false = write(tmp_path, "tasks:\n  - name: near\n    pomdp_file: near.POMDP\n    renormalise: false\n", "f.yaml")
