@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from fractions import Fraction
 
 from psrverify import limits
@@ -88,6 +89,11 @@ def _leading_zeros(frac: str) -> int:
 
 def _require_digits(count: int, text: str, where: str | None) -> None:
     limits.require("max_digits", count, f"the number {_clip(text)!r} ({count} digits)", where=where)
+    # Python refuses int() of more than 4300 digits by default; a user who raised
+    # --max-digits past that has asked for such numbers, so let int() read them.
+    cap = sys.get_int_max_str_digits()
+    if cap and count > cap:
+        sys.set_int_max_str_digits(count)
 
 
 def _clip(text: str, width: int = 40) -> str:
