@@ -23,6 +23,7 @@ from functools import cached_property
 import numpy as np
 
 from psrverify.errors import ModelError, did_you_mean
+from psrverify.rewards import Rewards
 from psrverify.notation import (
     Steps,
     format_pairs,
@@ -79,7 +80,7 @@ class POMDP:
     observation_overrides: tuple[tuple[tuple[int, int, int], Vector], ...] = ()
     #: Sparse ``R(a, s, s', o)`` entries kept for export; Pocman rewards live in
     #: the observation names instead.
-    rewards: tuple[tuple[tuple[int, int, int, int], Fraction], ...] = ()
+    rewards: Rewards = Rewards()
     discount: Fraction | None = None
     values: str = "reward"
     #: Free text saying where the model came from (a spec key, a file).

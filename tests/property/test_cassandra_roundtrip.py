@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from psrverify.cassandra import dumps, loads
 from psrverify.pomdp import POMDP
+from psrverify.rewards import Rewards
 from psrverify.strategies import distributions, pomdps
 
 # Names Cassandra's lexer cannot take as they are: keywords, digits first, signs, spaces,
@@ -59,7 +60,7 @@ def exportable_models(draw: st.DrawFn) -> POMDP:
     return replace(
         model,
         observation_overrides=tuple(sorted(overrides.items())),
-        rewards=tuple(sorted(rewards.items())),
+        rewards=Rewards.from_entries(rewards),
         discount=draw(st.one_of(st.none(), st.fractions(min_value=0, max_value=1, max_denominator=100))),
         values=draw(st.sampled_from(["reward", "cost"])),
         **changes,  # type: ignore[arg-type]
@@ -72,7 +73,7 @@ def without_header(text: str) -> str:
 
 @given(exportable_models())
 def test_write_then_read_is_exact(model: POMDP) -> None:
-    text = dumps(model)
+    text = dumps(model, keep_extensions=True)
     back = loads(text, name=model.name)
     assert back.name == model.name
     assert back.states == model.states
@@ -82,16 +83,17 @@ def test_write_then_read_is_exact(model: POMDP) -> None:
     assert back.observation == model.observation
     assert back.start == model.start
     assert dict(back.observation_overrides) == dict(model.observation_overrides)
-    assert dict(back.rewards) == {k: v for k, v in model.rewards if v}
+    sizes = (model.n_actions, model.n_states, model.n_observations)
+    assert back.rewards.entries(*sizes) == model.rewards.entries(*sizes)
     assert back.discount == model.discount
     assert back.values == model.values
     assert all(isinstance(v, Fraction) for m in back.transition for row in m for v in row)
-    assert without_header(dumps(back)) == without_header(text)  # writing is stable
+    assert without_header(dumps(back, keep_extensions=True)) == without_header(text)  # writing is stable
 
 
 @given(exportable_models(), st.data())
 def test_read_model_predicts_what_the_written_one_did(model: POMDP, data: st.DataObject) -> None:
-    back = loads(dumps(model))
+    back = loads(dumps(model, keep_extensions=True))
     steps = data.draw(
         st.lists(st.tuples(st.integers(0, model.n_actions - 1), st.integers(0, model.n_observations - 1)), max_size=3)
     )

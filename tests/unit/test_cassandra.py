@@ -13,8 +13,9 @@ import pytest
 
 from psrverify import cassandra
 from psrverify.cassandra import dump, dumps, load, loads
-from psrverify.errors import CassandraError, PsrVerifyError
+from psrverify.errors import CassandraError, LimitExceeded, PsrVerifyError
 from psrverify.pomdp import POMDP, from_arrays
+from psrverify.rewards import Rewards
 
 # Lines 1-5; what a test appends starts on line 6.
 PRE = "discount: 0.9\nvalues: reward\nstates: a b\nactions: go stay\nobservations: x y\n"
@@ -31,9 +32,14 @@ def same_model(m1: POMDP, m2: POMDP) -> None:
     assert m1.observation == m2.observation
     assert m1.start == m2.start
     assert dict(m1.observation_overrides) == dict(m2.observation_overrides)
-    assert {k: v for k, v in m1.rewards if v} == {k: v for k, v in m2.rewards if v}
+    assert entries(m1) == entries(m2)
     assert m1.discount == m2.discount
     assert m1.values == m2.values
+
+
+def entries(model: POMDP) -> dict[tuple[int, int, int, int], F]:
+    """Every nonzero reward of ``model``, expanded."""
+    return Rewards.coerce(model.rewards).entries(model.n_actions, model.n_states, model.n_observations)
 
 
 def sources_table(folder: Path) -> dict[str, tuple[int, int, int]]:
@@ -74,13 +80,13 @@ def test_real_file_details(pomdp_files: Path) -> None:
     network = load(pomdp_files / "network.POMDP")  # no start line: uniform; values on the next line
     assert network.start == (F(1, 7),) * 7
     assert network.transition[0][0][:4] == (F(1, 2), F(3, 10), F(1, 10), F(1, 10))
-    assert dict(network.rewards)[(0, 0, 0, 0)] == -20
+    assert entries(network)[(0, 0, 0, 0)] == -20
     hallway = load(pomdp_files / "hallway.POMDP")
     assert hallway.start[0] == F("0.017865") and hallway.start[-1] == 0
     assert hallway.transition[3][59] == hallway.start  # 'T: * : 59' repeats the start vector
-    assert len(hallway.rewards) == 4 * 5 * 60 * 21
+    assert len(entries(hallway)) == 4 * 5 * 60 * 21
     shuttle = load(pomdp_files / "shuttle.95.POMDP")  # the later R: GoForward : 6 : 6 line
-    assert dict(shuttle.rewards)[(1, 6, 6, 0)] == -3 and (1, 7, 6, 0) not in dict(shuttle.rewards)
+    assert entries(shuttle)[(1, 6, 6, 0)] == -3 and (1, 7, 6, 0) not in entries(shuttle)
 
 
 def test_tiger_probabilities_are_exact(pomdp_files: Path) -> None:
@@ -91,7 +97,7 @@ def test_tiger_probabilities_are_exact(pomdp_files: Path) -> None:
     assert tiger.probability(listen_left, listen_left) == expected == F(149, 200)
     assert tiger.transition[0] == ((1, 0), (0, 1))  # identity
     assert tiger.transition[1] == ((F(1, 2), F(1, 2)),) * 2  # uniform
-    rewards = dict(tiger.rewards)
+    rewards = entries(tiger)
     assert rewards[(0, 1, 0, 1)] == -1 and rewards[(1, 0, 1, 0)] == -100 and rewards[(2, 0, 0, 0)] == 10
     assert len(rewards) == 24
     assert tiger.discount == F(3, 4)
@@ -105,7 +111,7 @@ def test_floatreset_oo_rule_makes_observations_depend_on_the_previous_state(pomd
     # f from 0 stays at 0 with probability 1/2; only then does r show 1.
     assert fr.probability(fr.encode((("f", "0"), ("r", "1")))) == F(1, 2)
     assert fr.probability(fr.encode((("f", "0"), ("f", "0"), ("r", "1")))) == F(1, 2)
-    assert dict(fr.rewards)[(1, 4, 0, 1)] == 4 and (1, 0, 0, 0) not in dict(fr.rewards)
+    assert entries(fr)[(1, 4, 0, 1)] == 4 and (1, 0, 0, 0) not in entries(fr)
 
 
 def test_hallway_loads_well_under_a_second(pomdp_files: Path) -> None:
@@ -162,7 +168,7 @@ def test_wildcards_in_every_position() -> None:
     assert m.transition == (((0, 1), (0, 1)),) * 2
     assert m.observation[0] == ((F(1, 2), F(1, 2)),) * 2
     assert m.observation[1] == ((1, 0), (1, 0))
-    assert dict(m.rewards) == {(a, 0, s2, 1): 2 for a in range(2) for s2 in range(2)}
+    assert entries(m) == {(a, 0, s2, 1): 2 for a in range(2) for s2 in range(2)}
 
 
 def test_uniform_is_exact_and_identity_reset_keywords() -> None:
@@ -217,7 +223,7 @@ def test_last_line_wins_entry_by_entry() -> None:
     assert m.transition[0] == ((1, 0), (F(1, 2), F(1, 2)))
     assert m.transition[1] == ((F(1, 2), F(1, 2)),) * 2
     assert m.observation[1] == ((1, 0), (F(1, 4), F(3, 4)))
-    rewards = dict(m.rewards)
+    rewards = entries(m)
     assert len(rewards) == 16 - 4  # the zeros of 'go : a' are dropped
     assert rewards[(1, 1, 0, 1)] == F(-3, 2) and rewards[(1, 1, 0, 0)] == 5
     whole = loads(PRE + "T: go : a : a 1\nT: go : a : b 0\nT: * uniform\nO: * uniform\n")
@@ -226,12 +232,12 @@ def test_last_line_wins_entry_by_entry() -> None:
 
 def test_reward_forms_row_and_matrix() -> None:
     m = loads(PRE + VALID + "R: go : a : b 1 2\nR: stay : b\n1 2\n3 4\n")
-    assert dict(m.rewards) == {
+    assert entries(m) == {
         (0, 0, 1, 0): 1, (0, 0, 1, 1): 2,
         (1, 1, 0, 0): 1, (1, 1, 0, 1): 2, (1, 1, 1, 0): 3, (1, 1, 1, 1): 4,
     }
     cost = loads(PRE.replace("values: reward", "values: cost") + VALID + "R: go : * : * : * 10")
-    assert cost.values == "cost" and set(dict(cost.rewards).values()) == {10}
+    assert cost.values == "cost" and set(entries(cost).values()) == {10}
 
 
 def test_oo_rows_and_entries() -> None:
@@ -296,12 +302,8 @@ ERRORS = [
     ("identity in T row", PRE + VALID + "T: go : a identity\n", 8, "'identity' cannot be used here"),
     ("identity non-square O", "states: 2 actions: 1 observations: 3\nT: 0 identity\nO: 0 identity\n", 3,
      "'identity' needs as many observations as states"),
-    ("divide by zero", PRE + "T: go : a : a 1/0\n" + VALID, 6, "1/0 divides by zero"),
-    ("huge exponent", PRE + VALID + "R: * : * : * : * 1e99999\n", 8, "the exponent of 1e99999 is beyond"),
-    ("huge number", PRE + VALID + "R: * : * : * : * " + "1" * 5000 + "\n", 8, "too long"),
+    ("divide by zero", PRE + "T: go : a : a 1/0\n" + VALID, 6, "'1/0' divides by zero"),
     ("huge count", "states: " + "9" * 5000 + "\n", 1, "(5000 characters) is too large"),
-    ("too many states", "states: 200000\n", 1, "more than psrverify handles"),
-    ("too large tables", "states: 50000 actions: 10 observations: 2 T: * identity", 1, "too large for exact dense tables"),
     ("zero states", "states: 0\n", 1, "needs at least one state"),
     ("number in names", "states: a 1\n", 1, "expected state names (starting with a letter) or a count, found '1'"),
     ("duplicate name", "states: a a\n", 1, "the state name 'a' is listed twice"),
@@ -327,6 +329,23 @@ def test_errors_name_the_line_and_the_problem(text: str, line: int, message: str
         loads(text, source="bad.POMDP")
     assert info.value.where == f"bad.POMDP:{line}", info.value
     assert message in info.value.what
+
+
+# Valid requests beyond a limit: refused naming the limit and the flag that raises it.
+LIMITS = [
+    ("huge exponent", PRE + VALID + "R: * : * : * : * 1e99999\n", 8, "max_exponent", "--max-exponent"),
+    ("huge number", PRE + VALID + "R: * : * : * : * " + "1" * 5000 + "\n", 8, "max_digits", "--max-digits"),
+    ("too many states", "states: 200000 actions: 1 observations: 1\n", 1, "max_entries", "--max-entries"),
+    ("too large tables", "states: 50000 actions: 10 observations: 2 T: * identity", 1, "max_entries", "--max-entries"),
+]
+
+
+@pytest.mark.parametrize(("text", "line", "limit", "flag"), [e[1:] for e in LIMITS], ids=[e[0] for e in LIMITS])
+def test_limits_name_the_line_the_limit_and_its_flag(text: str, line: int, limit: str, flag: str) -> None:
+    with pytest.raises(LimitExceeded) as info:
+        loads(text, source="bad.POMDP")
+    assert info.value.where == f"bad.POMDP:{line}", info.value
+    assert f"exceeds the limit {limit} = " in info.value.what and flag in info.value.what
 
 
 def test_load_errors_are_cassandra_errors(tmp_path: Path) -> None:
@@ -355,7 +374,7 @@ def test_load_errors_are_cassandra_errors(tmp_path: Path) -> None:
 )
 def test_real_files_round_trip_exactly(pomdp_files: Path, name: str) -> None:
     model = load_real(pomdp_files, name)
-    same_model(loads(dumps(model)), model)
+    same_model(loads(dumps(model, keep_extensions=True)), model)
 
 
 # pomdp-solve's lexer: what its parser accepts as tokens.
@@ -376,7 +395,7 @@ def test_decimal_models_are_written_in_plain_pomdp_solve_syntax(pomdp_files: Pat
         text = dumps(load(pomdp_files / name))
         assert solve_tokens_ok(text), name
         assert "#!psrverify" not in text and "OO:" not in text
-    assert not solve_tokens_ok(dumps(load(pomdp_files / "1d.POMDP", renormalise=True)))  # 1/3
+    assert not solve_tokens_ok(dumps(load(pomdp_files / "1d.POMDP", renormalise=True), keep_extensions=True))  # 1/3
 
 
 def test_tiger_is_written_compactly(pomdp_files: Path) -> None:
@@ -413,7 +432,7 @@ def pocman_like() -> POMDP:
 
 def test_names_that_are_not_tokens_go_to_a_psrverify_comment() -> None:
     model = pocman_like()
-    text = dumps(model)
+    text = dumps(model, keep_extensions=True)
     assert "observations: 3\n" in text and '#!psrverify observations: ["2-1", "2+10", "0-1"]' in text
     assert "states: 2\n" in text and "actions: N E\n" in text
     assert "1/3 2/3" in text and "which only psrverify reads" in text
@@ -422,18 +441,20 @@ def test_names_that_are_not_tokens_go_to_a_psrverify_comment() -> None:
     assert back.probability(back.encode((("N", "2+10"),))) == F(2, 3) * F(1, 2)
     keywords = replace(model, actions=("T", "uniform"))
     assert '#!psrverify actions: ["T", "uniform"]' in dumps(keywords)
-    same_model(loads(dumps(keywords)), keywords)
+    same_model(loads(dumps(keywords, keep_extensions=True)), keywords)
 
 
 def test_decimals_option_rounds_for_other_solvers(pomdp_files: Path) -> None:
     assert "\n0.333333 0.666667\n" in dumps(pocman_like(), decimals=6)
     one_d = load(pomdp_files / "1d.POMDP", renormalise=True)
     text = dumps(one_d, decimals=6)
-    assert "\n0.333333 0.333333 0.333333 0\n" in text and "NOT exact" in text
+    # The largest entry takes the rounding excess, so the printed row sums to exactly 1.
+    assert "\n0.333334 0.333333 0.333333 0\n" in text and "NOT exact" in text
     assert solve_tokens_ok(text)
-    with pytest.raises(CassandraError, match="sums to 999999/1000000"):
-        loads(text)
-    same_model(loads(text, renormalise=True), one_d)  # thirds come back exactly
+    back = loads(text)
+    assert back.transition[0][3] == (F("0.333334"), F("0.333333"), F("0.333333"), 0)
+    assert all(abs(x - y) <= F(1, 10**6) for m, n in zip(back.transition, one_d.transition)
+               for r, q in zip(m, n) for x, y in zip(r, q))
     with pytest.raises(CassandraError, match="decimals must be None or an integer >= 1"):
         dumps(one_d, decimals=0)
 
@@ -444,9 +465,9 @@ def test_a_model_without_discount_and_with_overrides_round_trips() -> None:
         discount=None,
         values="cost",
         observation_overrides=(((1, 1, 0), (F(1, 7), 0, F(6, 7))),),
-        rewards=(((0, 0, 1, 2), F(-1, 3)), ((1, 1, 1, 0), F(10))),
+        rewards=Rewards.from_entries((((0, 0, 1, 2), F(-1, 3)), ((1, 1, 1, 0), F(10)))),
     )
-    text = dumps(model)
+    text = dumps(model, keep_extensions=True)
     assert not any(line.startswith("discount:") for line in text.splitlines())
     assert "\nvalues: cost\n" in text and "\nOO: E : 1 : 0\n1/7 0 6/7\n" in text
     same_model(loads(text), model)
@@ -459,7 +480,7 @@ def test_large_models_are_written_as_sparse_entries() -> None:
     model = from_arrays(
         "ring", transition=[shift, half], observation=[[[F(1, 3), F(2, 3)]] * n] * 2, start=[1] + [0] * (n - 1)
     )
-    text = dumps(model)
+    text = dumps(model, keep_extensions=True)
     assert "T: a0 : s0 : s1 1\n" in text and "T: a1 : s3 : s4 0.5\n" in text
     assert "O: * : s0 : o0 1/3\n" in text  # both actions share O, so '*'
     assert text.count("\nT: ") == n + 2 * n

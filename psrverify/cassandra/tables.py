@@ -1,0 +1,196 @@
+"""The exact tables a ``.POMDP`` file fills: rows, the line that last set each, closing, the POMDP.
+
+``T[a][s]`` and ``O[a][s']`` are rows; a row set by a whole-row or matrix form
+is a shared tuple (``O: * uniform`` over 3000 observations is one tuple, summed
+once), an entry line turns that one row into a private list.  Closing checks
+that every row sums to exactly 1 or, with ``renormalise``, divides it by its
+exact sum; a row never set is all zeros and an error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from fractions import Fraction
+
+from psrverify import limits
+from psrverify.errors import CassandraError, ModelError
+from psrverify.numeric import short
+from psrverify.pomdp import POMDP
+from psrverify.rewards import RewardsBuilder
+
+__all__ = ["Sizes", "Table", "Tables", "check_dense_size"]
+
+_ZERO = Fraction(0)
+Row = Sequence[Fraction]
+
+
+class Sizes:
+    """The declared sets: their sizes and how the file itself calls each element."""
+
+    def __init__(self, labels: dict[str, tuple[str, ...]]) -> None:
+        self.labels = labels
+        self.n = {word: len(names) for word, names in labels.items()}
+
+
+def check_dense_size(n_s: int, n_a: int, n_o: int, where: str) -> None:
+    """Refuse, before any table is built, a model whose dense exact T and O exceed ``max_entries``."""
+    entries = n_a * n_s * n_s + n_a * n_s * n_o
+    limits.require(
+        "max_entries",
+        entries,
+        f"{n_s} states x {n_a} actions x {n_o} observations ({entries} exact T and O entries)",
+        where=where,
+    )
+
+
+class Table:
+    """``rows[a][s]`` over ``n_cols`` columns, each with the line that last set it (0: never)."""
+
+    def __init__(self, n_a: int, n_s: int, n_cols: int) -> None:
+        zeros = (_ZERO,) * n_cols
+        self.n_cols = n_cols
+        self.rows: list[list[Row]] = [[zeros] * n_s for _ in range(n_a)]
+        self.lines: list[list[int]] = [[0] * n_s for _ in range(n_a)]
+
+    def set_entry(self, acts: Sequence[int], states: Sequence[int], cols: Sequence[int], p: Fraction, line: int) -> None:
+        for a in acts:
+            rows, lines = self.rows[a], self.lines[a]
+            for s in states:
+                row = rows[s]
+                if isinstance(row, tuple):
+                    row = rows[s] = list(row)
+                for c in cols:
+                    row[c] = p  # type: ignore[index]
+                lines[s] = line
+
+    def set_row(self, acts: Sequence[int], states: Sequence[int], row: tuple[Fraction, ...], line: int) -> None:
+        for a in acts:
+            for s in states:
+                self.rows[a][s] = row
+                self.lines[a][s] = line
+
+    def set_matrix(self, acts: Sequence[int], matrix: Sequence[tuple[tuple[Fraction, ...], int]]) -> None:
+        for a in acts:
+            for s, (row, line) in enumerate(matrix):
+                self.rows[a][s] = row
+                self.lines[a][s] = line
+
+
+class _Closer:
+    """Checks or renormalises rows, each distinct row object once; collects what is wrong."""
+
+    def __init__(self, renormalise: bool) -> None:
+        self.renormalise = renormalise
+        self.changed = 0
+        self.bad: list[tuple[str, Fraction, int]] = []
+        self._done: dict[int, tuple[Row, tuple[Fraction, ...], Fraction]] = {}
+
+    def close(self, row: Row, what: str, line: int) -> tuple[Fraction, ...]:
+        cached = self._done.get(id(row))
+        if cached is not None and cached[0] is row:
+            out, total = cached[1], cached[2]
+        else:
+            total = sum((v for v in row if v), _ZERO)
+            out = tuple(row) if total == 1 or not (self.renormalise and total > 0) else tuple(v / total for v in row)
+            if isinstance(row, tuple):
+                self._done[id(row)] = (row, out, total)
+        if total != 1:
+            if self.renormalise and total > 0:
+                self.changed += 1
+            else:
+                self.bad.append((what, total, line))
+        return out
+
+    def error(self, source: str, last_line: int) -> CassandraError | None:
+        if not self.bad:
+            return None
+        what, total, line = self.bad[0]
+        if line == 0:
+            message = f"{what} is never set (all its entries are 0)"
+        elif total == 0:
+            message = f"{what} is all zeros (last set on line {line})"
+        else:
+            message = (
+                f"{what} sums to {short(total)} ({float(total):.9g}), not exactly 1 (row last set on line "
+                f"{line}); fix the file, or load it with renormalise=True (CLI: --renormalise) to "
+                "divide each row by its exact sum"
+            )
+        if len(self.bad) > 1:
+            others = ", ".join(b[0] for b in self.bad[1:4])
+            more = ", ..." if len(self.bad) > 4 else ""
+            message += f" [{len(self.bad) - 1} more row(s) do not sum to 1: {others}{more}]"
+        return CassandraError(message, where=f"{source}:{line or last_line}")
+
+
+class Tables:
+    """Everything the sections of one file set; :meth:`model` closes the rows and builds the POMDP."""
+
+    def __init__(self, sizes: Sizes, start: tuple[Fraction, ...], start_line: int) -> None:
+        n_s, n_a, n_o = sizes.n["states"], sizes.n["actions"], sizes.n["observations"]
+        self.sizes = sizes
+        self.start, self.start_line = start, start_line
+        self.T = Table(n_a, n_s, n_s)
+        self.O = Table(n_a, n_s, n_o)
+        self.OO: dict[tuple[int, int, int], tuple[list[Fraction], int]] = {}
+        self.rewards = RewardsBuilder()
+
+    def set_oo_entry(self, keys: list[tuple[int, int, int]], obs: Sequence[int], p: Fraction, line: int) -> None:
+        n_o = self.sizes.n["observations"]
+        for key in keys:
+            row = self.OO.get(key, ([_ZERO] * n_o, 0))[0]
+            for o in obs:
+                row[o] = p
+            self.OO[key] = (row, line)
+
+    def model(
+        self,
+        *,
+        name: str,
+        names: dict[str, tuple[str, ...]],
+        discount: Fraction | None,
+        values: str,
+        source: str,
+        last_line: int,
+        renormalise: bool,
+    ) -> POMDP:
+        closer = _Closer(renormalise)
+        labels = self.sizes.labels
+        states, actions = labels["states"], labels["actions"]
+        start = closer.close(self.start, "the start vector (start:)", self.start_line)
+
+        def close_table(letter: str, table: Table) -> tuple[tuple[tuple[Fraction, ...], ...], ...]:
+            return tuple(
+                tuple(
+                    closer.close(row, f"{letter}: {actions[a]} : {states[s]}", table.lines[a][s])
+                    for s, row in enumerate(table.rows[a])
+                )
+                for a in range(len(actions))
+            )
+
+        transition = close_table("T", self.T)
+        observation = close_table("O", self.O)
+        overrides = tuple(
+            (key, closer.close(row, f"OO: {actions[key[0]]} : {states[key[1]]} : {states[key[2]]}", line))
+            for key, (row, line) in sorted(self.OO.items())
+        )
+        error = closer.error(source, last_line)
+        if error is not None:
+            raise error
+        origin = source + (f" (renormalised {closer.changed} row(s) to sum to 1)" if closer.changed else "")
+        try:
+            return POMDP(
+                name=name,
+                states=names["states"],
+                actions=names["actions"],
+                observations=names["observations"],
+                transition=transition,
+                observation=observation,
+                start=start,
+                observation_overrides=overrides,
+                rewards=self.rewards.build(),  # type: ignore[arg-type]
+                discount=discount,
+                values=values,
+                origin=origin,
+            )
+        except ModelError as exc:  # the checks above should make this unreachable
+            raise CassandraError(exc.what, where=source) from None
