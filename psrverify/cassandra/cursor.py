@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from fractions import Fraction
 
 from psrverify.cassandra.lexer import STATEMENTS, WHAT, Lexed, Tok, short
+from psrverify.cassandra.tables import ZERO
 from psrverify.errors import CassandraError, did_you_mean
 from psrverify.numeric import parse_exact
 
@@ -91,6 +92,8 @@ class Cursor:
                 cached = parse_exact(tok.text, where=f"{self.source}:{tok.line}", error=CassandraError)
             except CassandraError as exc:
                 raise CassandraError(f"{key}: {exc.what}", where=exc.where) from None
+            if not cached:
+                cached = ZERO
             self._numbers[tok.text] = cached
         return cached
 

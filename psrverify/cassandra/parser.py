@@ -14,13 +14,14 @@ from fractions import Fraction
 from psrverify import limits
 from psrverify.cassandra.cursor import Cursor, Refs, article, show
 from psrverify.cassandra.lexer import PREAMBLE, RESERVED, STATEMENTS, WHAT, Lexed, Tok, short
+from psrverify.cassandra.tables import ZERO as _ZERO
 from psrverify.cassandra.tables import Sizes, Table, Tables, check_dense_size
 from psrverify.errors import CassandraError, did_you_mean
 from psrverify.pomdp import POMDP
 
 __all__ = ["parse"]
 
-_ZERO, _ONE = Fraction(0), Fraction(1)
+_ONE = Fraction(1)
 _SETS = ("states", "actions", "observations")
 
 

@@ -18,9 +18,10 @@ from psrverify.numeric import short
 from psrverify.pomdp import POMDP
 from psrverify.rewards import RewardsBuilder
 
-__all__ = ["Sizes", "Table", "Tables", "check_dense_size"]
+__all__ = ["Sizes", "Table", "Tables", "check_dense_size", "ZERO"]
 
-_ZERO = Fraction(0)
+#: The one zero every table entry shares (the cursor maps a parsed 0 to it too).
+ZERO = _ZERO = Fraction(0)
 Row = Sequence[Fraction]
 
 
@@ -90,7 +91,7 @@ class _Closer:
         if cached is not None and cached[0] is row:
             out, total = cached[1], cached[2]
         else:
-            total = sum((v for v in row if v), _ZERO)
+            total = sum((v for v in row if v is not _ZERO), _ZERO)  # zeros are the one _ZERO (fast)
             out = tuple(row) if total == 1 or not (self.renormalise and total > 0) else tuple(v / total for v in row)
             if isinstance(row, tuple):
                 self._done[id(row)] = (row, out, total)

@@ -56,7 +56,13 @@ DEFAULT_DISCOUNT = Fraction(95, 100)
 
 
 class Export(NamedTuple):
-    """A written file: its text, what it does not say exactly, and whether it is exact."""
+    """A written file: its text, its warnings, and whether it is exact.
+
+    ``exact``: every probability, reward and discount of the model is written
+    exactly and no ``OO:`` was expanded, so reading the text back gives the same
+    model (plus what the warnings say was added: a default discount, rewards
+    from Pocman observation names, an all-zero ``R:`` line).
+    """
 
     text: str
     warnings: tuple[str, ...]
@@ -99,7 +105,8 @@ def export(
     rewards = Rewards.coerce(model.rewards) if keep_extensions else model_rewards(model)
     if rewards is not model.rewards and rewards and not keep_extensions:
         warnings.append("rewards written from the observation names (Pocman): R: * : * : * : <o> <reward>")
-    if model.observation_overrides and not keep_extensions:
+    expanded = bool(model.observation_overrides) and not keep_extensions
+    if expanded:
         model, added = expand_overrides(model, rewards)
         rewards = Rewards.coerce(model.rewards)
         warnings.append(
@@ -127,7 +134,7 @@ def export(
     if fmt.zeroed:
         warnings.append(f"{fmt.zeroed} positive probabilities were rounded to 0: raise the number of decimals")
     header = _header(model, fmt, written_discount)
-    exact = not fmt.rounded and not (model.discount is None and written_discount is not None and discount is None)
+    exact = not fmt.rounded and not expanded
     return Export("\n".join(header + [""] + out.body) + "\n", tuple(warnings), exact)
 
 
@@ -164,7 +171,7 @@ def _preamble(
     written = Fraction(discount) if discount is not None else model.discount
     if written is None and not keep_extensions:
         written = DEFAULT_DISCOUNT
-        warnings.append(f"the model has no discount: wrote the default discount: {DEFAULT_DISCOUNT} (set --discount)")
+        warnings.append("the model has no discount: wrote the default 'discount: 0.95' (choose one with --discount)")
     elif discount is not None and model.discount is not None and discount != model.discount:
         warnings.append(f"discount {short(written)} written instead of the model's {short(model.discount)}")
     if written is not None:
