@@ -67,7 +67,11 @@ class _Index:
 
 @dataclass(frozen=True)
 class Rewards:
-    """``R(a, s, s', o)`` as ordered rules, later rule wins; every reward not covered is 0."""
+    """``R(a, s, s', o)`` as ordered rules, later rule wins; every reward not covered is 0.
+
+    (Longer than a screen: validation, lookups and the three numpy/model views
+    belong to the one value; each method is short.)
+    """
 
     rules: tuple[Rule, ...] = ()
 

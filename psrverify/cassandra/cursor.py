@@ -27,7 +27,11 @@ def show(tok: Tok | None) -> str:
 
 
 class Cursor:
-    """The tokens of one file and the position of the next one to read."""
+    """The tokens of one file and the position of the next one to read.
+
+    Longer than a screen because it is the whole reading vocabulary (peek, take,
+    numbers, keywords, statement ends); each method is a few lines.
+    """
 
     def __init__(self, lexed: Lexed, source: str) -> None:
         self.toks = lexed.toks

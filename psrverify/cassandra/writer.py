@@ -173,7 +173,7 @@ def _preamble(
         written = DEFAULT_DISCOUNT
         warnings.append("the model has no discount: wrote the default 'discount: 0.95' (choose one with --discount)")
     elif discount is not None and model.discount is not None and discount != model.discount:
-        warnings.append(f"discount {short(written)} written instead of the model's {short(model.discount)}")
+        warnings.append(f"discount {short(discount)} written instead of the model's {short(model.discount)}")
     if written is not None:
         out.body.append(f"discount: {out.fmt.scalar(written)}")
     out.body.append(f"values: {model.values}")
@@ -331,7 +331,7 @@ def dump(
     """Write :func:`export` output to ``path`` atomically; return the export (for its warnings)."""
     result = export(model, discount=discount, decimals=decimals, keep_extensions=keep_extensions)
     try:
-        from psrverify.io import write_atomic  # type: ignore[import-not-found,unused-ignore]
+        from psrverify.io import write_atomic  # type: ignore[import-not-found,import-untyped,unused-ignore]
     except ImportError:  # until psrverify.io (the one atomic writer) is merged
         write_atomic = _write_atomic
     try:
