@@ -65,21 +65,22 @@ class Numbers:
         self.rounded = 0
         self.zeroed = 0
 
-    def _exact_ok(self, x: Fraction) -> bool:
+    def exact_ok(self, x: Fraction) -> bool:
+        """Whether ``x`` is written exactly (no rounding)."""
         if self.forced:
             return _rounded(x, self.places) == x
         return is_terminating(x) or self.fractions
 
     def scalar(self, x: Fraction) -> str:
         """A discount or a reward."""
-        if self._exact_ok(x):
+        if self.exact_ok(x):
             return self._exact(x)
         self.rounded += 1
         return decimal_text(_rounded(x, self.places))
 
     def row(self, row: Sequence[Fraction]) -> list[str]:
         """A probability row: exact where possible, else rounded so that it sums to exactly 1."""
-        if all(self._exact_ok(v) for v in row):
+        if all(self.exact_ok(v) for v in row):
             return [self._exact(v) for v in row]
         self.rounded += 1
         fixed = fix_row(row, self.places)

@@ -212,26 +212,25 @@ def _matrices(out: _Out, keyword: str, tables: tuple, cols_word: str, model: POM
     same = n_a > 1 and all(t == tables[0] for t in tables[1:])
     for act, table in [("*", tables[0])] if same else [(A[a], tables[a]) for a in range(n_a)]:
         out.body.append("")
-        uniform = [s for s, row in enumerate(table) if _is_uniform(row) and not out.fmt._exact_ok(row[0])]
-        if len(uniform) == n_s and not out.fmt.forced:
+        # Rows that are exactly uniform but have no finite decimal (1/7) are written
+        # 'uniform' (exact) after the matrix, which they override.
+        uniform = set() if out.fmt.forced else {
+            s for s, row in enumerate(table) if _is_uniform(row) and not out.fmt.exact_ok(row[0])
+        }
+        if len(uniform) == n_s:
             out.body.append(f"{keyword}: {act} uniform")
             continue
-        if out.fmt.forced:
-            uniform = []
-        exact_rows = {s: ["0"] * len(table[s]) if s in uniform else None for s in range(n_s)}
         if n_s <= DENSE_LIMIT:
             out.body.append(f"{keyword}: {act}")
             out.body.extend(
-                " ".join(exact_rows[s] or out.fmt.row(row)) for s, row in enumerate(table)  # type: ignore[arg-type]
+                " ".join(["0"] * len(row) if s in uniform else out.fmt.row(row)) for s, row in enumerate(table)
             )
         else:
             for s, row in enumerate(table):
-                if s in uniform:
-                    continue
-                for j, text in enumerate(out.fmt.row(row)):
+                for j, text in enumerate([] if s in uniform else out.fmt.row(row)):
                     if text != "0":
                         out.body.append(f"{keyword}: {act} : {S[s]} : {cols[j]} {text}")
-        out.body.extend(f"{keyword}: {act} : {S[s]} uniform" for s in uniform)
+        out.body.extend(f"{keyword}: {act} : {S[s]} uniform" for s in sorted(uniform))
 
 
 def _overrides(out: _Out, model: POMDP) -> None:

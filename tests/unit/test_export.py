@@ -23,7 +23,7 @@ from psrverify.cassandra import export, load, loads, model_rewards
 from psrverify.cassandra.expand import expand_overrides
 from psrverify.cassandra.numbers import fix_row
 from psrverify.errors import CassandraError, LimitExceeded
-from psrverify.pomdp import POMDP
+from psrverify.pomdp import POMDP, from_arrays
 from psrverify.rewards import Rewards
 from psrverify.spec import load_model
 from psrverify.strategies import distributions, pomdps
@@ -243,6 +243,18 @@ def test_non_terminating_rows_are_rounded_to_valid_rows_with_a_warning() -> None
             assert all(abs(x - y) <= F(model.n_states, 10**places) for x, y in zip(r1, r2))
     network = shipped("network.POMDP")  # start 1/7 each: exact as 'uniform'
     assert "start: uniform" in export(network).text and export(network).exact
+
+
+def test_uniform_rows_without_a_decimal_are_written_exactly_as_uniform() -> None:
+    third = F(1, 3)
+    model = from_arrays("thirds", transition=[[[third] * 3, [1, 0, 0], [0, 1, 0]]],
+                        observation=[[[third] * 3] * 3], start=[third] * 3)
+    result = export(model)
+    assert result.exact and not any("NOT exact" in w for w in result.warnings)
+    assert "T: a0 : s0 uniform" in result.text and "O: a0 uniform" in result.text and "start: uniform" in result.text
+    strict_check(result.text)
+    back = loads(result.text)
+    assert back.transition == model.transition and back.observation == model.observation
 
 
 def test_decimals_forces_places() -> None:
