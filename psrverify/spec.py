@@ -79,6 +79,7 @@ from psrverify.notation import Steps, parse_sequence
 from psrverify.params import ExperimentParams, GeneticParams, QLearningParams
 from psrverify.pocman import DIRECTIONS, Maze, PocmanParams, build_pomdp, observation_rewards
 from psrverify.pomdp import POMDP
+from psrverify.rewards import Rewards, Rule
 from psrverify.validation import check_bool
 from psrverify.yamlnodes import NodeReader, compose, is_null, key_path, kind, nearest_line, read_text
 
@@ -382,31 +383,25 @@ class _SpecReader(NodeReader):
             raise self.fail(node, path, f"the discount must lie in (0, 1], got {numeric.short(value)}")
         return value
 
-    def rewards(
-        self, node: Node, path: str, names: tuple[tuple[str, ...], ...]
-    ) -> tuple[tuple[tuple[int, int, int, int], Fraction], ...]:
-        """Reward rules -> the sparse ``((a, s, s', o), r)`` entries of :attr:`POMDP.rewards`.
+    def rewards(self, node: Node, path: str, names: tuple[tuple[str, ...], ...]) -> Rewards:
+        """Reward rules -> :class:`psrverify.rewards.Rewards` (ordered rules, nothing expanded).
 
         Each rule names an action, state, next state and observation (omitted or
         ``"*"``: every one) and a ``value``; later rules override earlier ones where
-        both match, as ``R:`` lines do in a ``.POMDP`` file.  Zero entries are dropped.
+        both match, as ``R:`` lines do in a ``.POMDP`` file.
         """
-        table: dict[tuple[int, int, int, int], Fraction] = {}
-        budget, work = limits.current().max_entries, 0
+        rules: list[Rule] = []
         for i, item in enumerate(self.sequence(node, path, "a list of reward rules such as {action: listen, value: -1}")):
             rule_path = key_path(path, i)
             m = self.mapping(item, rule_path, _REWARD_KEYS, ("value",))
             value = self.fraction(m["value"][1], key_path(rule_path, "value"))
-            ranges: list[range | tuple[int]] = []
+            pattern: list[int | None] = []
             for key, choices in zip(_REWARD_KEYS[:4], names):
-                if key not in m:
-                    ranges.append(range(len(choices)))
-                    continue
-                given = self.text(m[key][1], key_path(rule_path, key), f"a name or '*' for {key}")
+                given = "*" if key not in m else self.text(m[key][1], key_path(rule_path, key), f"a name or '*' for {key}")
                 if given == "*":
-                    ranges.append(range(len(choices)))
+                    pattern.append(None)
                 elif given in choices:
-                    ranges.append((choices.index(given),))
+                    pattern.append(choices.index(given))
                 else:
                     raise self.fail(
                         m[key][1],
@@ -414,20 +409,8 @@ class _SpecReader(NodeReader):
                         f"unknown {key.replace('_', ' ')} {given!r}" + did_you_mean(given, choices)
                         + f" (the model has {', '.join(choices[:8])}{', ...' if len(choices) > 8 else ''}; '*' means every one)",
                     )
-            work += len(ranges[0]) * len(ranges[1]) * len(ranges[2]) * len(ranges[3])
-            if work > budget:
-                raise self.fail(
-                    item,
-                    rule_path,
-                    f"the reward rules up to this one expand to {work} (a, s, s', o) entries, which "
-                    f"exceeds the limit max_entries = {budget} (raise it with {limits.FLAGS['max_entries']})",
-                )
-            for a in ranges[0]:
-                for s in ranges[1]:
-                    for s2 in ranges[2]:
-                        for o in ranges[3]:
-                            table[(a, s, s2, o)] = value
-        return tuple(sorted((k, v) for k, v in table.items() if v))
+            rules.append((pattern[0], pattern[1], pattern[2], pattern[3], value))
+        return Rewards(tuple(rules))
 
     def pomdp_file(self, node: Node, path: str, renormalise: bool) -> POMDP:
         relative = self.text(node, path, "a path to a .POMDP file")

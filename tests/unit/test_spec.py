@@ -512,8 +512,9 @@ def test_tiger_explicit_is_the_tiger_file_with_rewards_and_discount(pomdp_files)
     assert explicit.observation == shipped.observation
     assert explicit.start == shipped.start
     assert explicit.discount == shipped.discount == F(3, 4)
-    assert explicit.rewards == shipped.rewards
-    rewards = dict(explicit.rewards)
+    shape = (explicit.n_actions, explicit.n_states, explicit.n_observations)
+    rewards = explicit.rewards.entries(*shape)
+    assert rewards == shipped.rewards.entries(*shape)
     assert len(rewards) == 24
     assert rewards[(0, 1, 0, 1)] == -1  # listen, whatever happens
     assert rewards[(1, 0, 1, 0)] == -100 and rewards[(1, 1, 0, 0)] == 10  # open-left: tiger left / right
@@ -540,7 +541,7 @@ tasks:
 
 def test_reward_rules_wildcards_overrides_and_zeros(tmp_path):
     model = load_spec(write(tmp_path, REWARDS.replace("DISCOUNT", "1"))).tasks[0].pomdp
-    rewards = dict(model.rewards)
+    rewards = model.rewards.entries(model.n_actions, model.n_states, model.n_observations)
     assert model.discount == 1
     assert (0, 0, 0, 0) not in rewards  # go from a: overridden by 0, and zeros are dropped
     assert rewards[(0, 1, 1, 1)] == F(1, 3)
