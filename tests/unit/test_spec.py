@@ -571,16 +571,15 @@ def test_reward_and_discount_errors(tmp_path, old, new, message, path):
     assert err.where.split(": ")[0].endswith(f":{line_of(text, new)}")
 
 
-def test_reward_rules_are_refused_beyond_the_entry_limit(tmp_path):
+def test_reward_rules_are_stored_as_rules_not_expanded(tmp_path):
+    """A wildcard rule costs one rule whatever the model's size (Tag's ``R: * : * : * : * -1``)."""
     from psrverify import limits
 
     text = REWARDS.replace("DISCOUNT", "0.9")
-    with limits.using(limits.Limits(max_entries=40)):  # T and O need 16; the first rule expands to 16, the second to 2
-        assert load_spec(write(tmp_path, text)).tasks[0].pomdp.rewards
-    with limits.using(limits.Limits(max_entries=17)):
-        with pytest.raises(SpecError, match="max_entries = 17") as info:
-            load_spec(write(tmp_path, text))
-    assert info.value.where.endswith("tasks[0].pomdp.R[1]")
+    with limits.using(limits.Limits(max_entries=17)):  # T and O need 16; the rules would expand to 18
+        rewards = load_spec(write(tmp_path, text)).tasks[0].pomdp.rewards
+    assert len(rewards.rules) == len(re.findall(r"value:", text))
+    assert any(None in rule[:4] for rule in rewards.rules)
 
 
 # ------------------------------------------------------------ the paper block (issue 9, item 2)
