@@ -22,6 +22,7 @@ from functools import cached_property
 
 import numpy as np
 
+from psrverify import numeric
 from psrverify.errors import ModelError, did_you_mean
 from psrverify.rewards import Rewards
 from psrverify.notation import (
@@ -48,12 +49,15 @@ Encoded = tuple[tuple[int, int], ...]
 
 
 def _check_distribution(row: Sequence[Fraction], what: str) -> None:
-    for value in row:
-        if value < 0:
-            raise ModelError(f"{what} has a negative probability {value}")
-    total = sum(row, Fraction(0))
+    # Large models are mostly zeros: skip them, and test signs on numerators
+    # (an attribute read) rather than with Fraction comparisons.
+    nonzero = [value for value in row if value]
+    for value in nonzero:
+        if value.numerator < 0:
+            raise ModelError(f"{what} has a negative probability {numeric.short(value)}")
+    total = sum(nonzero, Fraction(0))
     if total != 1:
-        raise ModelError(f"{what} sums to {total} ({float(total):.9g}), not exactly 1")
+        raise ModelError(f"{what} sums to {numeric.short(total)} ({numeric.to_float(total):.9g}), not exactly 1")
 
 
 def _unique(names: Sequence[str], what: str, task: str) -> None:
@@ -96,6 +100,7 @@ class POMDP:
         n_s, n_a, n_o = len(self.states), len(self.actions), len(self.observations)
         if len(self.transition) != n_a or len(self.observation) != n_a:
             raise ModelError(f"task {task!r}: need one T and one O matrix per action ({n_a})")
+        checked: set[int] = set()  # ids of rows already checked (alive during this call)
         for a, name in enumerate(self.actions):
             t, o = self.transition[a], self.observation[a]
             if len(t) != n_s or any(len(row) != n_s for row in t):
@@ -103,8 +108,13 @@ class POMDP:
             if len(o) != n_s or any(len(row) != n_o for row in o):
                 raise ModelError(f"task {task!r}: O[{name}] is not {n_s}x{n_o}")
             for s in range(n_s):
-                _check_distribution(t[s], f"task {task!r}: T[{name}] row {self.states[s]!r}")
-                _check_distribution(o[s], f"task {task!r}: O[{name}] row {self.states[s]!r}")
+                # Readers share one tuple between identical rows: check each object once.
+                if id(t[s]) not in checked:
+                    _check_distribution(t[s], f"task {task!r}: T[{name}] row {self.states[s]!r}")
+                    checked.add(id(t[s]))
+                if id(o[s]) not in checked:
+                    _check_distribution(o[s], f"task {task!r}: O[{name}] row {self.states[s]!r}")
+                    checked.add(id(o[s]))
         for (a, s, s2), row in self.observation_overrides:
             if not (0 <= a < n_a and 0 <= s < n_s and 0 <= s2 < n_s) or len(row) != n_o:
                 raise ModelError(f"task {task!r}: observation override {(a, s, s2)} is out of range")
