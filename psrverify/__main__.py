@@ -2,6 +2,12 @@
 
 import sys
 
-from psrverify.cli import main
+try:
+    from psrverify.cli import main
+except KeyboardInterrupt:  # Ctrl-C while Python is still importing: the same status as later
+    print("psrverify: interrupted", file=sys.stderr)
+    sys.exit(130)
+
+__all__: list[str] = []
 
 sys.exit(main())

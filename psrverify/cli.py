@@ -1,25 +1,95 @@
 """``python -m psrverify``: check, predict, reproduce, export.
 
-Exit status: 0 every check passed, 1 a check failed, 2 bad input (one line on
-stderr saying what and where, no traceback).
+Exit status (the contract scripts rely on):
+
+- 0 every check passed;
+- 1 a check failed;
+- 2 bad input or an unusable path: one line ``psrverify: error: <where>: <what>``
+  on stderr, no traceback (also a request beyond a limit, which names the flag
+  that raises it);
+- 3 an internal error, a bug: one line ``psrverify: internal error (a bug,
+  please report it): <summary>``, then the traceback;
+- 130 interrupted (Ctrl-C); 141 standard output closed early (``| head``), quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
+import shlex
 import sys
-from collections.abc import Sequence
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
-from rich.console import Console
+from psrverify.errors import InvalidArgument, PsrVerifyError, SpecError, did_you_mean
 
-from psrverify import report
-from psrverify.errors import PsrVerifyError
+if TYPE_CHECKING:
+    from rich.console import Console
 
-__all__ = ["main", "build_parser"]
+    from psrverify.notation import Steps
+    from psrverify.spec import Spec, Task
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+__all__ = [
+    "main",
+    "build_parser",
+    "EXIT_OK",
+    "EXIT_FAILED",
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+    "EXIT_BROKEN_PIPE",
+]
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 130, 141
+
+#: Seeds are 63-bit non-negative integers (numpy's SeedSequence takes any
+#: non-negative int; the bound keeps them portable to JSON and to other tools).
+SEED_BOUND = 2**63
+
+#: Console width when standard output is not a terminal and ``COLUMNS`` is unset.
+PIPED_WIDTH = 160
+
+LIMIT_HELP = {
+    "max_digits": "largest number of decimal digits in one exact number of a model (default: %(default)s)",
+    "max_exponent": "largest decimal exponent in a model's numbers, as in 1e400 (default: %(default)s)",
+    "max_entries": "largest dense model, |A|*|S|^2 + |A|*|S|*|O| exact entries (default: %(default)s)",
+    "max_length": "most steps in one test or history after ^k repeats (default: %(default)s)",
+    "max_predictions": "most exact probabilities one table or sampled check may compute (default: %(default)s)",
+}
+
+EPILOG = """\
+examples:
+  psrverify check specs/set2.yaml --quick          verify SET-2's PSRs, plan, transfer
+  psrverify check data/pomdp-files/tiger.aaai.POMDP --json -
+  psrverify predict specs/set2.yaml --test '(S2-1)^2(E1-1)^2'
+  psrverify predict tiger.aaai.POMDP --history listen:tiger-left --test listen:tiger-left --json out.json
+  psrverify reproduce specs/set2.yaml --quick --out /tmp/set2
+  psrverify export specs/set2.yaml --task target -o target.POMDP
+
+output paths: '-' is standard output; a symlink is written through to its target; a
+missing folder is an error (the report folder of --out is created, its parent must exist).
+
+exit status:
+  0    every check passed
+  1    a check failed
+  2    bad input or an unusable path (one line: where, what, what was expected)
+  3    internal error: a bug, reported with its traceback
+  130  interrupted (Ctrl-C)
+  141  standard output closed early (e.g. piped into head)
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``psrverify: error: <what> (see '<prog> --help')``."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"psrverify: error: {self.prog}: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
 
 
 def _positive(text: str) -> int:
@@ -32,13 +102,51 @@ def _positive(text: str) -> int:
     return value
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer below 2**63, got {text!r}") from None
+    if not 0 <= value < SEED_BOUND:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer below 2**63, got {text!r}")
+    return value
+
+
+def _output(text: str) -> str:
+    if text == "":
+        raise argparse.ArgumentTypeError("expected a file name or '-' for standard output, got ''")
+    return text
+
+
+def _folder(text: str) -> str:
+    if text == "":
+        raise argparse.ArgumentTypeError("expected a folder name, got ''")
+    return text
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+
+        return version("psrverify")
+    except (ImportError, PackageNotFoundError):
+        from psrverify import __version__
+
+        return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from psrverify.limits import FLAGS, Limits
+
+    parser = _Parser(
         prog="psrverify",
         description="Exact, verified linear PSRs and the transfer algorithms of "
         "'Transfer from Multiple Linear PSRs'.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"psrverify {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def model_options(p: argparse.ArgumentParser) -> None:
         p.add_argument(
@@ -46,48 +154,78 @@ def build_parser() -> argparse.ArgumentParser:
             action="store_true",
             help="divide .POMDP rows that do not sum to exactly 1 by their exact sum",
         )
+        limits = p.add_argument_group("limits (a larger request is refused, naming the flag)")
+        for field in dataclasses.fields(Limits):
+            limits.add_argument(
+                FLAGS[field.name],
+                dest=field.name,
+                type=_positive,
+                default=field.default,
+                metavar="N",
+                help=LIMIT_HELP[field.name],
+            )
 
-    check = sub.add_parser("check", help="build every task's PSR exactly and run every check")
+    def seed_option(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--seed",
+            type=_seed,
+            default=None,
+            metavar="N",
+            help="seed of every random choice, 0 <= N < 2**63 (default: the spec's experiment.seed)",
+        )
+
+    def add(name: str, help: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=help, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    check = add("check", "build every task's PSR exactly and run every check")
     check.add_argument("spec", help="a YAML spec or a Cassandra .POMDP file")
-    check.add_argument("--json", metavar="FILE", help="write all results as JSON")
-    check.add_argument("--out", metavar="DIR", help="also write results.json and report.md here")
-    check.add_argument("--seed", type=int, default=None, help="seed of every random choice (default: the spec's)")
+    check.add_argument("--json", metavar="FILE", type=_output, help="write all results as JSON ('-': standard output)")
+    check.add_argument("--out", metavar="DIR", type=_folder, help="also write results.json and report.md in this folder")
+    seed_option(check)
     check.add_argument("--quick", action="store_true", help="fewer episodes and samples (for smoke tests)")
-    check.add_argument("--length", type=_positive, default=None, help="check all tests and histories up to this length")
+    check.add_argument("--length", type=_positive, default=None, metavar="L",
+                       help="check every test and history up to length L (default: as long as the budget allows)")
     check.add_argument("--no-planning", action="store_true", help="skip Q-learning, bounds and transfer")
     model_options(check)
 
-    predict = sub.add_parser("predict", help="P(test | history) exactly, from the POMDP and from the PSR")
+    predict = add("predict", "P(test | history) exactly, from the POMDP and from the PSR")
     predict.add_argument("model", help="a YAML spec or a .POMDP file")
     predict.add_argument("--task", help="the task of a spec (default: the target, else the only task)")
     predict.add_argument("--history", default="", help="e.g. '(S2-1)^2' or 'listen:tiger-left' (default: empty)")
     predict.add_argument("--test", required=True, help="e.g. '(E1-1)' or 'listen:tiger-left'")
+    predict.add_argument("--json", metavar="FILE", type=_output, help="also write the answer as JSON ('-': standard output)")
     model_options(predict)
 
-    reproduce = sub.add_parser("reproduce", help="run the paper's sweeps and write reports/<spec name>/")
-    reproduce.add_argument("spec")
-    reproduce.add_argument("--out", metavar="DIR", help="report folder (default: reports/<spec name>)")
-    reproduce.add_argument("--seed", type=int, default=None)
-    reproduce.add_argument("--workers", type=_positive, default=None, help="processes for the trials (default: cores)")
-    reproduce.add_argument("--quick", action="store_true", help="tiny sweeps (for smoke tests)")
+    reproduce = add("reproduce", "run the paper's sweeps and write a report folder")
+    reproduce.add_argument("spec", help="a YAML spec with sources, a target and an experiment (e.g. specs/set2.yaml)")
+    reproduce.add_argument("--out", metavar="DIR", type=_folder,
+                           help="report folder (default: reports/<spec name>; its parent must exist)")
+    seed_option(reproduce)
+    reproduce.add_argument("--workers", type=_positive, default=None, metavar="N",
+                           help="processes for the trials (default: the number of cores)")
+    reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                           help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
+    reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
+    model_options(reproduce)
 
-    export = sub.add_parser("export", help="write a task as a Cassandra .POMDP file")
-    export.add_argument("spec")
+    export = add("export", "write a task as a Cassandra .POMDP file")
+    export.add_argument("spec", help="a YAML spec or a .POMDP file")
     export.add_argument("--task", help="the task to export (default: the target, else the only task)")
-    export.add_argument("-o", "--output", required=True, metavar="FILE")
+    export.add_argument("-o", "--output", required=True, metavar="FILE", type=_output,
+                        help="the .POMDP file to write ('-': standard output)")
     model_options(export)
     return parser
 
 
-def _pick_task(spec, name: str | None):
-    from psrverify.errors import SpecError, did_you_mean
-
+# ----------------------------------------------------------------- helpers
+def _pick_task(spec: Spec, name: str | None) -> Task:
     if name is not None:
         for task in spec.tasks:
             if task.name == name:
                 return task
         names = [t.name for t in spec.tasks]
-        raise SpecError(f"no task {name!r} (tasks: {', '.join(names)})" + did_you_mean(name, names), where=str(spec.path))
+        raise SpecError(f"no task {name!r} (tasks: {', '.join(names)})" + did_you_mean(name, names), where="--task")
     targets = [t for t in spec.tasks if t.role == "target"]
     if targets:
         return targets[0]
@@ -96,11 +234,57 @@ def _pick_task(spec, name: str | None):
     raise SpecError(f"the spec has {len(spec.tasks)} tasks and no target: choose one with --task", where=str(spec.path))
 
 
+def _parse_steps(text: str, where: str) -> Steps:
+    """Parse a ``--test``/``--history`` string; errors say which flag was wrong."""
+    import inspect
+
+    from psrverify.errors import NotationError
+    from psrverify.notation import parse_sequence
+
+    if "where" in inspect.signature(parse_sequence).parameters:  # the spec helper's notation.py
+        return parse_sequence(text, where=where)  # type: ignore[call-arg]
+    try:
+        return parse_sequence(text)
+    except NotationError as exc:
+        raise NotationError(exc.what, where=f"{where}: {exc.where}" if exc.where else where) from None
+
+
+def _check_length_budget(spec: Spec, length: int) -> None:
+    """``--length L``: refuse up front when the exhaustive table would be too large."""
+    from psrverify.limits import require
+
+    require("max_length", length, f"--length {length}", where="--length")
+    for task in spec.tasks:
+        pairs = task.pomdp.n_actions * task.pomdp.n_observations
+        tests = sum(pairs**k for k in range(1, length + 1))
+        require(
+            "max_predictions",
+            (tests + 1) * tests,
+            f"--length {length} on task {task.name!r} ({tests + 1} histories x {tests} tests)",
+            where="--length",
+        )
+
+
+def _console(json_to_stdout: bool) -> tuple[Console, Console]:
+    from rich.console import Console
+
+    err = Console(stderr=True)
+    if json_to_stdout:  # standard output carries only the JSON: tables go to stderr
+        return err, err
+    if sys.stdout.isatty() or os.environ.get("COLUMNS"):
+        return Console(), err  # rich reads COLUMNS itself
+    return Console(width=PIPED_WIDTH), err
+
+
+# ---------------------------------------------------------------- commands
 def _cmd_check(args: argparse.Namespace, console: Console, err: Console) -> int:
+    from psrverify import report
     from psrverify.pipeline import run_check
     from psrverify.spec import load_model
 
     spec = load_model(args.spec, renormalise=args.renormalise)
+    if args.length is not None:
+        _check_length_budget(spec, args.length)
     report.render_models(console, [t.pomdp for t in spec.tasks], [t.role for t in spec.tasks])
     with report.progress_bar(err, enabled=err.is_terminal) as progress:
         run = run_check(
@@ -112,91 +296,170 @@ def _cmd_check(args: argparse.Namespace, console: Console, err: Console) -> int:
             progress=progress,
         )
     report.render_check_run(console, run)
-    data = report.check_json(run)
+    data = report.check_json(run, command=args.command_line, reduced=args.quick)
     if args.json:
-        report.write_json_atomic(args.json, data)
+        report.write_json_atomic(args.json, data, flag="--json")
     if args.out:
-        report.write_check_folder(Path(args.out), run, data)
+        report.write_check_folder(Path(args.out), run, data, command=args.command_line, reduced=args.quick)
     return EXIT_OK if run.passed else EXIT_FAILED
 
 
 def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> int:
-    from psrverify.notation import parse_sequence
+    from psrverify import report
+    from psrverify.limits import require
     from psrverify.psr.model import build_psr
     from psrverify.spec import load_model
 
     spec = load_model(args.model, renormalise=args.renormalise)
     task = _pick_task(spec, args.task)
     model = task.pomdp
-    history = model.encode(parse_sequence(args.history), where="--history")
-    test = model.encode(parse_sequence(args.test), where="--test")
+    history = model.encode(_parse_steps(args.history, "--history"), where="--history")
+    test = model.encode(_parse_steps(args.test, "--test"), where="--test")
+    require("max_length", len(history), f"a history of {len(history)} steps", where="--history")
+    require("max_length", len(test), f"a test of {len(test)} steps", where="--test")
     if model.history_probability(history) == 0:
         raise PsrVerifyError(f"history {model.describe(history)} has probability 0 in task {model.name!r}", where="--history")
     exact = model.probability(test, history)
     psr = build_psr(model)
     from_psr = psr.predict(test, history)
-    report.render_prediction(
-        console,
-        [
-            (f"POMDP {model.name}", str(exact), f"{float(exact):.6g}"),
-            (f"PSR (rank {psr.rank})", str(from_psr), f"{float(from_psr):.6g}"),
-        ],
+    prediction = report.Prediction(
+        model=str(spec.path),
+        task=task.name,
+        history=model.describe(history),
+        test=model.describe(test),
+        pomdp=exact,
+        psr=from_psr,
+        rank=psr.rank,
     )
-    return EXIT_OK if exact == from_psr else EXIT_FAILED
+    report.render_prediction(console, prediction)
+    if args.json:
+        report.write_json_atomic(args.json, report.prediction_json(prediction), flag="--json")
+    return EXIT_OK if prediction.equal else EXIT_FAILED
+
+
+def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
+    if args.out:
+        return Path(args.out), False
+    name = spec.name
+    if name in ("", ".", "..") or name.startswith(".") or "/" in name or "\\" in name or os.path.isabs(name):
+        raise PsrVerifyError(
+            f"the spec's name {name!r} is not a plain folder name; choose the report folder with --out",
+            where=str(spec.path),
+        )
+    return Path("reports") / name, True
 
 
 def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> int:
+    from psrverify import report
     from psrverify.experiments import run_reproduce
+    from psrverify.io import make_folder
     from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
 
     spec = load_spec(args.spec)
     if args.quick:
         spec = quick_reproduce_spec(spec)
-    out = Path(args.out) if args.out else Path("reports") / spec.name
+    out, default = _report_folder(args, spec)
+    make_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
     workers = args.workers or os.cpu_count() or 1
+    extra: dict[str, object] = {}
+    if args.scheduler is not None:
+        # run_reproduce(..., scheduler=) comes with the executor (experiments helper).
+        extra["scheduler"] = args.scheduler
     with report.progress_bar(err, enabled=err.is_terminal) as progress:
         result = run_reproduce(
             spec,
             seed=args.seed,
             workers=workers,
             progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
+            **extra,  # type: ignore[arg-type]
         )
-    report.write_reproduce_folder(out, result)
+    report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
     report.render_reproduce(console, result, out)
     return EXIT_OK
 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
+    from psrverify import report
     from psrverify.cassandra import dumps
     from psrverify.spec import load_model
 
     spec = load_model(args.spec, renormalise=args.renormalise)
     task = _pick_task(spec, args.task)
-    report.write_text_atomic(args.output, dumps(task.pomdp))
-    console.print(f"wrote {args.output} ({task.pomdp.n_states} states, task {task.name!r})")
+    report.write_text_atomic(args.output, dumps(task.pomdp), flag="-o")
+    if args.output != "-":
+        console.print(f"wrote {args.output} ({task.pomdp.n_states} states, task {task.name!r})")
     return EXIT_OK
 
 
-COMMANDS = {"check": _cmd_check, "predict": _cmd_predict, "reproduce": _cmd_reproduce, "export": _cmd_export}
+COMMANDS: dict[str, Callable[[argparse.Namespace, Console, Console], int]] = {
+    "check": _cmd_check,
+    "predict": _cmd_predict,
+    "reproduce": _cmd_reproduce,
+    "export": _cmd_export,
+}
+
+
+@contextmanager
+def _limits_from(args: argparse.Namespace) -> Iterator[None]:
+    from psrverify.limits import Limits, using
+
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(Limits) if hasattr(args, f.name)}
+    with using(Limits(**values)):
+        yield
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the exit-time flush stays quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _command_line(argv: Sequence[str]) -> str:
+    return shlex.join(["python", "-m", "psrverify", *argv])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    # One BLAS thread per process (set before numpy is first imported, which the
-    # commands do lazily): the sweeps run a process per core, and a multithreaded
-    # OpenBLAS on a busy 2-core machine was measured 70x slower.
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    args = build_parser().parse_args(argv)
-    # Tables fit a terminal; piped output (CI logs, files) gets room for the wide ones.
-    console = Console(width=None if sys.stdout.isatty() else 160)
-    err = Console(stderr=True)
+    """Run the command line; return the exit status (see the module docstring)."""
     try:
-        return COMMANDS[args.command](args, console, err)
+        # One BLAS thread per process (set before numpy is first imported, which the
+        # commands do lazily): the sweeps run a process per core, and a multithreaded
+        # OpenBLAS on a busy 2-core machine was measured 70x slower.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+        arguments = list(sys.argv[1:] if argv is None else argv)
+        try:
+            args = build_parser().parse_args(arguments)
+        except SystemExit as exit_:  # --help, --version (0) and argument errors (2)
+            return exit_.code if isinstance(exit_.code, int) else EXIT_BAD_INPUT
+        args.command_line = _command_line(arguments)
+        console, err = _console(getattr(args, "json", None) == "-" or getattr(args, "output", None) == "-")
+        with _limits_from(args):
+            status = COMMANDS[args.command](args, console, err)
+        sys.stdout.flush()
+        return status
+    except InvalidArgument as exc:  # an API misuse reached the CLI: a bug here, not the user's input
+        return _internal_error(exc)
     except PsrVerifyError as exc:
         # One plain line (no rich wrapping), so scripts and people read the same thing.
         print(f"psrverify: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("psrverify: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
+    except Exception as exc:  # noqa: BLE001 - the contract: every other exception is a bug, exit 3
+        return _internal_error(exc)
 
+
+def _internal_error(exc: BaseException) -> int:
+    summary = " ".join(f"{type(exc).__name__}: {exc}".split())
+    if len(summary) > 300:
+        summary = summary[:300] + " ..."
+    print(f"psrverify: internal error (a bug, please report it): {summary}", file=sys.stderr)
+    traceback.print_exception(exc, file=sys.stderr)
+    return EXIT_INTERNAL

@@ -10,7 +10,10 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
+import platform
+import sys
+from dataclasses import dataclass
+from fractions import Fraction
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,6 +22,8 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
+
+from psrverify.io import make_folder, write_atomic
 
 __all__ = [
     "write_text_atomic",
@@ -35,29 +40,15 @@ __all__ = [
 
 
 # --------------------------------------------------------------------- files
-def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        # mkstemp creates 0600; give the file the mode a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+# Kept for the other modules until the merge; every write goes through psrverify.io.
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes, *, flag: str | None = None) -> None:
+    """Write ``data`` to ``path`` atomically (see :func:`psrverify.io.write_atomic`)."""
+    write_atomic(path, data, flag=flag)
 
 
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
-    write_bytes_atomic(path, text.encode("utf-8"))
+def write_text_atomic(path: str | os.PathLike[str], text: str, *, flag: str | None = None) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically (see :func:`psrverify.io.write_atomic`)."""
+    write_atomic(path, text, flag=flag)
 
 
 def _jsonable(value: Any) -> Any:
@@ -72,8 +63,14 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def write_json_atomic(path: str | os.PathLike[str], data: Mapping[str, Any]) -> None:
-    write_text_atomic(path, json.dumps(_jsonable(data), indent=2) + "\n")
+def json_text(data: Mapping[str, Any]) -> str:
+    """The JSON text psrverify writes: indented, non-finite floats as strings, numpy scalars as numbers."""
+    return json.dumps(_jsonable(data), indent=2) + "\n"
+
+
+def write_json_atomic(path: str | os.PathLike[str], data: Mapping[str, Any], *, flag: str | None = None) -> None:
+    """Write ``data`` as JSON to ``path`` atomically (``-`` is standard output)."""
+    write_atomic(path, json_text(data), flag=flag)
 
 
 # ------------------------------------------------------------------ progress
@@ -157,14 +154,53 @@ def render_checks(console: Console, results: Sequence[Any]) -> None:
     console.print(table)
 
 
-def render_prediction(console: Console, rows: Sequence[tuple[str, str, str]]) -> None:
+@dataclass(frozen=True)
+class Prediction:
+    """The answer of ``predict``: P(test | history) from the POMDP and from its PSR, exactly."""
+
+    model: str
+    task: str
+    history: str
+    test: str
+    pomdp: Fraction
+    psr: Fraction
+    rank: int
+
+    @property
+    def equal(self) -> bool:
+        return self.pomdp == self.psr
+
+
+def _approx(value: Fraction) -> str:
+    from psrverify.numeric import to_float
+
+    return f"{to_float(value, what='a probability'):.6g}"
+
+
+def render_prediction(console: Console, prediction: Prediction) -> None:
     """``predict``: one row per source of the answer (POMDP, PSR), exact."""
-    table = Table(title="Prediction")
-    for column in ("model", "P(test | history)", "≈"):
-        table.add_column(column)
-    for row in rows:
-        table.add_row(*row)
+    table = Table(title=f"Prediction: P({prediction.test} | {prediction.history})")
+    table.add_column("model", no_wrap=True)
+    table.add_column("P(test | history)", overflow="fold")
+    table.add_column("≈", no_wrap=True)
+    table.add_row(f"POMDP {prediction.task}", str(prediction.pomdp), _approx(prediction.pomdp))
+    table.add_row(f"PSR (rank {prediction.rank})", str(prediction.psr), _approx(prediction.psr))
     console.print(table)
+
+
+def prediction_json(prediction: Prediction) -> dict[str, object]:
+    """``predict --json``: exact values as ``"p/q"`` strings beside their floats."""
+    from psrverify.numeric import to_float
+
+    return {
+        "model": prediction.model,
+        "task": prediction.task,
+        "history": prediction.history,
+        "test": prediction.test,
+        "pomdp": {"exact": str(prediction.pomdp), "float": to_float(prediction.pomdp, what="a probability")},
+        "psr": {"exact": str(prediction.psr), "float": to_float(prediction.psr, what="a probability"), "rank": prediction.rank},
+        "equal": prediction.equal,
+    }
 
 
 # ---------------------------------------------------------------------- JSON
@@ -258,8 +294,63 @@ def render_check_run(console: Console, run: Any) -> None:
     console.print(f"{run.source}: {verdict}")
 
 
-def check_json(run: Any) -> dict[str, Any]:
-    """The ``check --json`` document (DESIGN.md's contract, plus figures)."""
+#: The distributions whose versions a report records.
+DEPENDENCIES = ("numpy", "scipy", "python-flint", "rich", "PyYAML", "matplotlib", "sympy", "dask", "distributed")
+
+
+def _distribution_version(name: str) -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return None
+
+
+def psrverify_version() -> str:
+    """The installed distribution's version, else the source tree's ``psrverify.__version__``."""
+    from psrverify import __version__
+
+    return _distribution_version("psrverify") or __version__
+
+
+def provenance(*, command: str | None = None, reduced: bool = False, partial: bool = False) -> dict[str, object]:
+    """What a report needs to be regenerated and trusted: versions, command line, run size."""
+    return {
+        "psrverify": psrverify_version(),
+        "python": platform.python_version(),
+        "dependencies": {name: _distribution_version(name) for name in DEPENDENCIES if _distribution_version(name)},
+        "command": command if command is not None else _fallback_command(),
+        "reduced": reduced,
+        "partial": partial,
+    }
+
+
+def _fallback_command() -> str:
+    import shlex
+
+    return shlex.join(["python", "-m", "psrverify", *sys.argv[1:]])
+
+
+def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
+    deps = info["dependencies"]
+    assert isinstance(deps, Mapping)
+    lines = [
+        f"psrverify {info['psrverify']}, Python {info['python']}; "
+        + ", ".join(f"{k} {v}" for k, v in deps.items())
+        + ".",
+        "",
+        f"Regenerate with `{info['command']}` (from the folder it was run in).",
+    ]
+    if info["reduced"]:
+        lines += ["", "**Reduced run** (`--quick`): fewer trials and episodes; verdicts are indicative only."]
+    if info["partial"]:
+        lines += ["", "**Partial results**: the run was interrupted or a sweep failed; only finished parts are here."]
+    return lines
+
+
+def check_json(run: Any, *, command: str | None = None, reduced: bool = False) -> dict[str, Any]:
+    """The ``check --json`` document (DESIGN.md's contract, plus figures and ``provenance``)."""
     tasks = []
     for result in run.tasks:
         entry = task_json(result)
@@ -274,13 +365,20 @@ def check_json(run: Any) -> dict[str, Any]:
     }
     if run.transfer is not None:
         data["transfer"] = transfer_json(run.transfer)
+    data["provenance"] = provenance(command=command, reduced=reduced)
     return data
 
 
-def write_check_folder(folder: Path, run: Any, data: Mapping[str, Any]) -> None:
-    """``check --out DIR``: results.json and a Markdown summary, each written atomically."""
+def write_check_folder(
+    folder: Path, run: Any, data: Mapping[str, Any], *, command: str | None = None, reduced: bool = False
+) -> None:
+    """``check --out DIR``: results.json and a Markdown summary, each written atomically.
+
+    ``DIR`` is created if missing; its parent must exist.
+    """
+    make_folder(folder, flag="--out")
     write_json_atomic(folder / "results.json", data)
-    write_text_atomic(folder / "report.md", check_markdown(run))
+    write_text_atomic(folder / "report.md", check_markdown(run, provenance(command=command, reduced=reduced)))
 
 
 def _md_cell(value: object) -> str:
@@ -293,8 +391,10 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     return "\n".join(lines)
 
 
-def check_markdown(run: Any) -> str:
+def check_markdown(run: Any, info: Mapping[str, object] | None = None) -> str:
+    """``report.md`` of ``check --out``."""
     parts = [f"# psrverify check: {run.source}", "", f"Seed {run.seed}. Verdict: {'PASS' if run.passed else 'FAIL'}.", ""]
+    parts += [*_provenance_markdown(info or provenance()), ""]
     parts.append(
         _md_table(
             ["task", "role", "|S|", "|A|", "|O|", "rank", "ADL rank", "float rank", "core tests"],

@@ -1,0 +1,220 @@
+"""The one file writer of psrverify: atomic, through symlinks, honouring the umask.
+
+Every file the package writes (``--json``, ``--out``, ``export -o``, the
+report folders, ``cassandra.dump``) goes through :func:`write_atomic`:
+
+- ``-`` is standard output;
+- a regular file is replaced atomically: a temporary file in the same folder,
+  ``fsync``, then ``os.replace``, so a reader (or an interrupted run) sees the
+  old file or the new one, never half of one;
+- a symlink is written *through*: its target is replaced, the link stays;
+- character devices, FIFOs and sockets (``/dev/stdout``, ``/dev/null``, a
+  pipe) and the ``/proc/self/fd/N`` links behind ``/dev/stdout`` are written
+  directly, as a shell redirection would;
+- a new file gets mode ``0666 & ~umask`` (an existing file keeps its mode),
+  as a plain ``open()`` would; the umask is read without changing it;
+- a missing parent folder is refused, not created (as ``cp`` and ``tee`` do);
+  :func:`make_folder` creates a report folder on purpose.
+
+Every refusal is a :class:`~psrverify.errors.PsrVerifyError` naming the path
+and what was expected:
+
+>>> write_atomic("", "x")
+Traceback (most recent call last):
+...
+psrverify.errors.PsrVerifyError: output path: is empty; expected a file name or '-' for standard output
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import re
+import stat
+import sys
+import tempfile
+
+from psrverify.errors import PsrVerifyError
+
+__all__ = ["write_atomic", "make_folder", "current_umask", "STDOUT"]
+
+#: The path that means standard output.
+STDOUT = "-"
+
+_FD_LINK = re.compile(r"^/(proc/[^/]+(/task/[^/]+)?|dev)/fd/\d+$")
+_KERNEL_FILESYSTEMS = ("/proc", "/sys")
+_REASONS = {
+    errno.ENOSPC: "no space left on device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "the file system is read-only",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.ENOTDIR: "a part of the path is not a folder",
+    errno.EISDIR: "is a directory",
+    errno.ENAMETOOLONG: "the file name is too long",
+    errno.ELOOP: "too many levels of symbolic links",
+}
+
+
+def current_umask() -> int:
+    """The process umask, read from ``/proc/self/status`` (falls back to setting it back at once).
+
+    >>> 0 <= current_umask() <= 0o777
+    True
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    umask = os.umask(0o022)  # no /proc (macOS...): the only portable way, briefly racy with threads
+    os.umask(umask)
+    return umask
+
+
+def _refuse(where: str, what: str) -> PsrVerifyError:
+    return PsrVerifyError(what, where=where)
+
+
+def _reason(exc: OSError) -> str:
+    return _REASONS.get(exc.errno or 0, exc.strerror or type(exc).__name__)
+
+
+def _label(path: str, flag: str | None) -> str:
+    return f"{flag} {path}" if flag else path
+
+
+def _chain(path: str) -> list[str]:
+    """Every path a symlink chain passes through, parents resolved at each step."""
+    seen = []
+    current = os.path.abspath(path)
+    for _ in range(40):
+        parent, name = os.path.split(current)
+        current = os.path.join(os.path.realpath(parent), name)
+        seen.append(current)
+        if not os.path.islink(current):
+            return seen
+        current = os.path.normpath(os.path.join(os.path.dirname(current), os.readlink(current)))
+    return seen
+
+
+def _kernel_filesystem(target: str) -> str | None:
+    return next((fs for fs in _KERNEL_FILESYSTEMS if target == fs or target.startswith(fs + "/")), None)
+
+
+def _write_stdout(payload: bytes) -> None:
+    stream = sys.stdout
+    buffer = getattr(stream, "buffer", None)
+    if buffer is not None:
+        stream.flush()
+        buffer.write(payload)
+        buffer.flush()
+    else:  # a replaced sys.stdout (tests, notebooks) takes text
+        stream.write(payload.decode("utf-8"))
+        stream.flush()
+
+
+def _write_direct(path: str, payload: bytes, label: str) -> None:
+    try:
+        with open(path, "wb") as handle:
+            handle.write(payload)
+    except OSError as exc:
+        raise _refuse(label, f"cannot write: {_reason(exc)}") from None
+
+
+def _check_parent(target: str, label: str) -> str:
+    parent = os.path.dirname(target) or "."
+    if os.path.isdir(parent):
+        return parent
+    ancestor = parent
+    while ancestor and not os.path.exists(ancestor):
+        ancestor = os.path.dirname(ancestor)
+    if ancestor and not os.path.isdir(ancestor):
+        raise _refuse(label, f"{ancestor} is a file, not a folder; expected a path inside a folder")
+    raise _refuse(
+        label, f"the folder {parent} does not exist; expected an existing folder (psrverify does not create it)"
+    )
+
+
+def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, flag: str | None = None) -> None:
+    """Write ``data`` (text is UTF-8) to ``path``; ``flag`` (e.g. ``"--json"``) prefixes messages.
+
+    See the module docstring for what happens to ``-``, symlinks, devices, the
+    file mode and which paths are refused.
+    """
+    text = os.fspath(path)
+    payload = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    if text == "":
+        raise _refuse(flag or "output path", "is empty; expected a file name or '-' for standard output")
+    if text == STDOUT:
+        _write_stdout(payload)
+        return
+    label = _label(text, flag)
+    chain = _chain(text)
+    try:
+        info: os.stat_result | None = os.stat(text)
+    except FileNotFoundError:
+        info = None
+    except OSError as exc:
+        if exc.errno == errno.ENOTDIR:
+            _check_parent(chain[-1], label)
+        raise _refuse(label, f"cannot write: {_reason(exc)}") from None
+    if info is not None and stat.S_ISDIR(info.st_mode):
+        raise _refuse(label, "is a directory; expected a file name")
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        _write_direct(text, payload, label)  # /dev/null, /dev/full, a FIFO, a terminal
+        return
+    if any(_FD_LINK.match(p) for p in chain):
+        _write_direct(text, payload, label)  # /dev/stdout redirected to a file: keep the shell's file
+        return
+    target = chain[-1]
+    kernel = _kernel_filesystem(target)
+    if kernel:
+        raise _refuse(label, f"is under {kernel}, a kernel file system; expected a path to a regular file")
+    parent = _check_parent(target, label)
+    mode = stat.S_IMODE(info.st_mode) if info is not None else 0o666 & ~current_umask()
+    try:
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{os.path.basename(target)}.", suffix=".tmp")
+    except OSError as exc:
+        raise _refuse(label, f"cannot write in {parent}: {_reason(exc)}") from None
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            os.fchmod(handle.fileno(), mode)
+            handle.write(payload)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, target)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(exc, OSError):
+            raise _refuse(label, f"cannot write: {_reason(exc)}") from None
+        raise
+
+
+def make_folder(path: str | os.PathLike[str], *, parents: bool = False, flag: str | None = None) -> None:
+    """Create the report folder ``path`` if missing (its parent must exist unless ``parents``)."""
+    text = os.fspath(path)
+    label = _label(text, flag)
+    if text == "":
+        raise _refuse(flag or "output folder", "is empty; expected a folder name")
+    if os.path.isdir(text):
+        return
+    if os.path.lexists(text):
+        raise _refuse(label, "is a file; expected a folder")
+    target = os.path.realpath(text)
+    kernel = _kernel_filesystem(target)
+    if kernel:
+        raise _refuse(label, f"is under {kernel}, a kernel file system; expected a folder for the report")
+    if not parents:
+        _check_parent(target, label)
+    try:
+        os.makedirs(text, exist_ok=True)
+    except OSError as exc:
+        if exc.errno == errno.ENOTDIR:
+            _check_parent(target, label)
+        raise _refuse(label, f"cannot create the folder: {_reason(exc)}") from None
