@@ -1,0 +1,292 @@
+"""Any psrverify task as a Gymnasium environment (``pip install "psrverify[gym]"``).
+
+:class:`TaskEnv` simulates a task's exact POMDP through its float mirror:
+
+- the observation is the model's observation index (``spaces.Discrete(|O| + 1)``;
+  index ``|O|`` is the "nothing observed yet" symbol :func:`TaskEnv.reset` returns,
+  since a POMDP emits no observation before the first action);
+- the reward of a step: for a Pocman maze the reward folded into the observation
+  (-1 a step, +10 the pellet); for an explicit model or a ``.POMDP`` file the
+  model's rewards ``R(a, s, s', o)`` (negated when the file says ``values: cost``);
+- ``terminated``: at the pellet (Pocman: the observation carries the pellet
+  reward) or on entering an absorbing state (every action leaves it in place
+  with probability 1; models without one never terminate);
+- ``truncated``: after ``max_steps`` steps;
+- randomness: ``reset(seed=...)`` seeds ``self.np_random`` (Gymnasium's rule,
+  the same stream as ``numpy.random.default_rng(seed)``), and every draw comes
+  from it, one uniform number per start and per step, with the sampling rule of
+  :func:`psrverify.planning.evaluation.run_episodes` (so a random agent drawing
+  its actions from ``env.unwrapped.np_random`` reproduces its returns exactly).
+
+:class:`PredictionObservation` replaces the observation by the PSR prediction
+vector P(Q | h) over the core tests (float64 ``Box``, or exact fractions on request).
+
+:func:`make` builds either from a spec or ``.POMDP`` path; ids such as
+``psrverify/SET2-target-v0`` are registered for the paper's mazes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as exc:  # pragma: no cover - exercised without the extra
+    raise ImportError(
+        'psrverify.gym needs gymnasium: pip install "psrverify[gym]"'
+    ) from exc
+import numpy as np
+
+from psrverify.errors import InvalidArgument
+from psrverify.pomdp import POMDP
+from psrverify.psr.model import LinearPSR, build_psr
+from psrverify.spec import Task
+
+__all__ = [
+    "TaskEnv",
+    "PredictionObservation",
+    "ExactVector",
+    "Dynamics",
+    "model_rewards",
+    "make",
+    "register_envs",
+    "REGISTERED",
+]
+
+#: Registered environment ids -> (spec file under specs/, task name).
+REGISTERED: dict[str, tuple[str, str]] = {
+    "psrverify/SET1-target-v0": ("set1.yaml", "target"),
+    "psrverify/SET1-source-1-v0": ("set1.yaml", "source-1"),
+    "psrverify/SET1-source-2-v0": ("set1.yaml", "source-2"),
+    "psrverify/SET2-target-v0": ("set2.yaml", "target"),
+    "psrverify/SET2-source-1-v0": ("set2.yaml", "source-1"),
+    "psrverify/SET2-source-2-v0": ("set2.yaml", "source-2"),
+}
+
+_SPECS = Path(__file__).resolve().parent.parent / "specs"
+
+
+def model_rewards(model: POMDP) -> dict[tuple[int, int, int, int], float]:
+    """The model's rewards as ``{(a, s, s', o): reward}`` (the one place that reads ``POMDP.rewards``).
+
+    ``values: cost`` files are negated, so a larger number is always better.
+    """
+    sign = -1.0 if model.values == "cost" else 1.0
+    table: dict[tuple[int, int, int, int], float] = {}
+    for key, value in model.rewards:
+        table[key] = table.get(key, 0.0) + sign * float(value)
+    return table
+
+
+@dataclass(frozen=True, eq=False)
+class Dynamics:
+    """What a simulation step needs, in floats: the joint CDF and the reward/terminal rules."""
+
+    cdf: np.ndarray  # (A, S, S*O): cumulative P(s', o | s, a)
+    start_cdf: np.ndarray
+    n_observations: int
+    observation_reward: np.ndarray | None  # Pocman: reward by observation
+    observation_terminal: np.ndarray | None  # Pocman: pellet by observation
+    step_reward: Mapping[tuple[int, int, int, int], float]
+    absorbing: np.ndarray  # by state
+
+    @classmethod
+    def of(cls, task: Task) -> Dynamics:
+        model = task.pomdp
+        fm = model.to_float
+        absorbing = np.array(
+            [all(model.transition[a][s][s] == 1 for a in range(model.n_actions)) for s in range(model.n_states)]
+        )
+        pocman = task.rewards is not None
+        return cls(
+            cdf=fm.joint_cdf,
+            start_cdf=np.cumsum(fm.start),
+            n_observations=fm.n_observations,
+            observation_reward=np.asarray(task.rewards, dtype=np.float64) if pocman else None,
+            observation_terminal=(
+                np.asarray(task.terminal, dtype=bool) if pocman and task.terminal is not None else None
+            ),
+            step_reward={} if pocman else model_rewards(model),
+            absorbing=absorbing if not pocman else np.zeros(model.n_states, dtype=bool),
+        )
+
+    def sample_start(self, rng: np.random.Generator) -> int:
+        # The rule of planning.evaluation._sample_start (one uniform per start).
+        state = int(np.searchsorted(self.start_cdf, rng.random() * self.start_cdf[-1], side="right"))
+        return min(state, self.start_cdf.shape[0] - 1)
+
+    def sample_step(self, rng: np.random.Generator, state: int, action: int) -> tuple[int, int]:
+        # The rule of planning.evaluation.run_episodes (one uniform per step).
+        flat = int(np.searchsorted(self.cdf[action, state], rng.random(), side="right"))
+        return divmod(flat, self.n_observations)
+
+    def reward(self, action: int, state: int, next_state: int, observation: int) -> float:
+        if self.observation_reward is not None:
+            return float(self.observation_reward[observation])
+        return self.step_reward.get((action, state, next_state, observation), 0.0)
+
+    def terminated(self, next_state: int, observation: int) -> bool:
+        if self.observation_terminal is not None:
+            return bool(self.observation_terminal[observation])
+        return bool(self.absorbing[next_state])
+
+
+class TaskEnv(gymnasium.Env[np.int64, np.int64]):
+    """One task as an environment; see the module docstring for observations, rewards and ends."""
+
+    metadata = {"render_modes": ["ansi"]}
+
+    def __init__(self, task: Task, *, max_steps: int = 100, render_mode: str | None = None) -> None:
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise InvalidArgument(f"max_steps must be a positive integer, got {max_steps!r}")
+        if render_mode not in (None, "ansi"):
+            raise InvalidArgument(f"render_mode must be None or 'ansi', got {render_mode!r}")
+        self.task = task
+        self.model = task.pomdp
+        self.max_steps = max_steps
+        self.render_mode = render_mode
+        self.dynamics = Dynamics.of(task)
+        #: Observation index meaning "nothing observed yet" (returned by reset).
+        self.no_observation = self.model.n_observations
+        self.action_space = spaces.Discrete(self.model.n_actions)
+        self.observation_space = spaces.Discrete(self.model.n_observations + 1)
+        self.state = 0
+        self.steps = 0
+        self._last: tuple[int, int] | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.int64, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.state = self.dynamics.sample_start(self.np_random)
+        self.steps = 0
+        self._last = None
+        return np.int64(self.no_observation), {"state": self.state}
+
+    def step(self, action: Any) -> tuple[np.int64, SupportsFloat, bool, bool, dict[str, Any]]:
+        if not self.action_space.contains(action):
+            raise InvalidArgument(f"action must be an integer in [0, {self.model.n_actions}), got {action!r}")
+        a = int(action)
+        previous = self.state
+        self.state, observation = self.dynamics.sample_step(self.np_random, previous, a)
+        reward = self.dynamics.reward(a, previous, self.state, observation)
+        terminated = self.dynamics.terminated(self.state, observation)
+        self.steps += 1
+        truncated = not terminated and self.steps >= self.max_steps
+        self._last = (a, observation)
+        info = {"state": self.state, "observation_name": self.model.observations[observation]}
+        return np.int64(observation), reward, terminated, truncated, info
+
+    def render(self) -> str | None:  # type: ignore[override]
+        if self.render_mode != "ansi":
+            return None
+        seen = "start" if self._last is None else (
+            f"{self.model.actions[self._last[0]]} -> {self.model.observations[self._last[1]]}"
+        )
+        return f"{self.model.name}: step {self.steps}, state {self.model.states[self.state]}, {seen}\n"
+
+
+class ExactVector(spaces.Space[tuple[Fraction, ...]]):
+    """Tuples of ``size`` exact probabilities (``fractions.Fraction`` in [0, 1])."""
+
+    def __init__(self, size: int, seed: int | None = None) -> None:
+        super().__init__(shape=(size,), dtype=None, seed=seed)
+        self.size = size
+
+    @property
+    def is_np_flattenable(self) -> bool:
+        return False
+
+    def sample(self, mask: Any = None, probability: Any = None) -> tuple[Fraction, ...]:
+        return tuple(Fraction(int(k), 1000) for k in self.np_random.integers(0, 1001, size=self.size))
+
+    def contains(self, x: Any) -> bool:
+        return (
+            isinstance(x, tuple)
+            and len(x) == self.size
+            and all(isinstance(v, Fraction) and 0 <= v <= 1 for v in x)
+        )
+
+
+class PredictionObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64]):
+    """Observe the PSR prediction vector P(Q | h) (Eq. 1 keeps it up to date) instead of the index.
+
+    ``exact=False``: a float64 ``Box`` in [0, 1]^rank (rounding clipped);
+    ``exact=True``: a tuple of exact fractions (:class:`ExactVector`).
+    """
+
+    def __init__(self, env: TaskEnv, *, exact: bool = False, psr: LinearPSR | None = None) -> None:
+        super().__init__(env)
+        self.psr = psr if psr is not None else build_psr(env.model)
+        self.exact = exact
+        mirror = self.psr.to_float  # a property today; the core helper may make it a method
+        self.float_psr = mirror() if callable(mirror) else mirror
+        self._prediction: Any = None
+        if exact:
+            self.observation_space = ExactVector(self.psr.rank)
+        else:
+            self.observation_space = spaces.Box(0.0, 1.0, shape=(self.psr.rank,), dtype=np.float64)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        self._prediction = self.psr.initial if self.exact else self.float_psr.initial
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        index, reward, terminated, truncated, info = self.env.step(action)
+        psr = self.psr if self.exact else self.float_psr
+        self._prediction = psr.update(self._prediction, int(action), int(index))
+        return self.observation(index), reward, terminated, truncated, info
+
+    def observation(self, observation: Any) -> Any:
+        if self.exact:
+            return tuple(self._prediction)
+        return np.clip(np.asarray(self._prediction, dtype=np.float64), 0.0, 1.0)
+
+
+def _task(model: str | Path, task: str | None, renormalise: bool) -> Task:
+    from psrverify.cli import _pick_task  # one rule for "the target, else the only task"
+    from psrverify.spec import load_model
+
+    spec = load_model(model, renormalise=renormalise)
+    return _pick_task(spec, task)
+
+
+def make(
+    model: str | Path,
+    *,
+    task: str | None = None,
+    observation: str = "index",
+    max_steps: int = 100,
+    exact: bool = False,
+    renormalise: bool = False,
+    render_mode: str | None = None,
+) -> gymnasium.Env[Any, np.int64]:
+    """An environment for ``task`` of the spec or ``.POMDP`` file ``model``.
+
+    ``observation="index"`` gives :class:`TaskEnv`; ``"psr"`` wraps it in
+    :class:`PredictionObservation` (``exact=True`` for fractions).
+    """
+    if observation not in ("index", "psr"):
+        raise InvalidArgument(f"observation must be 'index' or 'psr', got {observation!r}")
+    env = TaskEnv(_task(model, task, renormalise), max_steps=max_steps, render_mode=render_mode)
+    if observation == "psr":
+        return PredictionObservation(env, exact=exact)
+    return env
+
+
+def register_envs() -> None:
+    """Register :data:`REGISTERED` with Gymnasium (where the specs folder is present)."""
+    for env_id, (spec_file, task) in REGISTERED.items():
+        path = _SPECS / spec_file
+        if path.is_file() and env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point="psrverify.gym:make", kwargs={"model": str(path), "task": task})
+
+
+register_envs()

@@ -1,0 +1,147 @@
+"""psrverify.gym: tasks as Gymnasium environments, checked against the episode runner."""
+
+import warnings
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from psrverify.errors import InvalidArgument  # noqa: E402
+from psrverify.gym import REGISTERED, PredictionObservation, TaskEnv, make, model_rewards  # noqa: E402
+from psrverify.planning.evaluation import RandomController, run_episodes  # noqa: E402
+from psrverify.spec import load_model  # noqa: E402
+
+MODELS = ["specs/examples/tiny-maze.yaml", "specs/examples/tiger-explicit.yaml", "data/pomdp-files/tiger.aaai.POMDP"]
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("observation", ["index", "psr"])
+def test_check_env_passes_without_warnings(model, observation):
+    env = make(model, observation=observation)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    # The only note allowed: the checker sees that the PSR observation is a wrapper.
+    notes = [str(w.message) for w in caught if "different from the unwrapped" not in str(w.message)]
+    assert notes == []
+
+
+def test_registered_ids_make_the_paper_mazes():
+    assert "psrverify/SET2-target-v0" in gymnasium.registry
+    env = gymnasium.make("psrverify/SET2-target-v0")
+    assert env.unwrapped.model.n_states == 8  # paper: SET-2's target has 8 free cells
+    assert env.observation_space.n == env.unwrapped.model.n_observations + 1
+    assert set(REGISTERED) <= set(gymnasium.registry)
+
+
+def _gym_returns(env: TaskEnv, seed: int, episodes: int) -> list[float]:
+    returns = []
+    env.reset(seed=seed)
+    first = True
+    for _ in range(episodes):
+        if not first:
+            env.reset()
+        first = False
+        total, done = 0.0, False
+        while not done:
+            action = int(env.np_random.integers(env.model.n_actions))  # RandomController.act's draw
+            _, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+    return returns
+
+
+@pytest.mark.parametrize("spec", ["specs/examples/tiny-maze.yaml", "specs/set2.yaml"])
+@pytest.mark.parametrize("seed", [0, 7, 12345])
+def test_random_returns_equal_run_episodes_on_the_same_seed(spec, seed):
+    loaded = load_model(spec)
+    task = loaded.target or loaded.tasks[0]
+    env = TaskEnv(task, max_steps=30)
+    expected = run_episodes(
+        task.pomdp,
+        RandomController(task.pomdp.n_actions),
+        rewards=np.asarray(task.rewards),
+        terminal=np.asarray(task.terminal),
+        episodes=20,
+        max_steps=30,
+        rng=np.random.default_rng(seed),
+    )
+    got = _gym_returns(env, seed, 20)
+    assert tuple(got) == expected.returns
+    assert len(set(got)) > 1  # episodes differ: the stream really advances
+
+
+def test_pellet_terminates_and_the_step_limit_truncates():
+    task = load_model("specs/examples/tiny-maze.yaml").tasks[0]
+    env = TaskEnv(task, max_steps=3)
+    ends = set()
+    env.reset(seed=1)
+    for _ in range(200):
+        steps, done = 0, False
+        env.reset()
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            steps += 1
+            done = terminated or truncated
+        assert steps <= 3
+        if terminated:
+            assert reward == max(task.rewards)  # the pellet's reward ends the episode
+        else:
+            assert truncated and steps == 3
+        ends.add((terminated, truncated))
+    assert ends == {(True, False), (False, True)}
+
+
+def test_tiger_rewards_come_from_the_file():
+    env = make("data/pomdp-files/tiger.aaai.POMDP")
+    model = env.model
+    rewards = model_rewards(model)
+    listen = model.actions.index("listen")
+    assert {rewards[(listen, s, s2, o)] for (a, s, s2, o) in rewards if a == listen} == {-1.0}
+    env.reset(seed=0)
+    _, reward, terminated, truncated, _ = env.step(listen)
+    assert reward == -1.0 and not terminated and not truncated
+    opened = {env.step(model.actions.index("open-left"))[1] for _ in range(50)}
+    assert opened == {10.0, -100.0}
+
+
+def test_exact_prediction_vector_matches_the_psr():
+    env = make("specs/examples/tiny-maze.yaml", observation="psr", exact=True)
+    assert isinstance(env, PredictionObservation)
+    observation, _ = env.reset(seed=5)
+    assert observation == tuple(env.psr.initial)
+    history = []
+    for _ in range(6):
+        action = int(env.action_space.sample())
+        observation, _, terminated, truncated, _ = env.step(action)
+        history.append((action, env.unwrapped.model.observations.index(_last_name(env))))
+        assert all(isinstance(v, Fraction) for v in observation)
+        assert observation == tuple(env.psr.prediction_after(tuple(history)))
+        if terminated or truncated:
+            break
+
+
+def _last_name(env):
+    return env.unwrapped.model.observations[env.unwrapped._last[1]]
+
+
+def test_float_prediction_is_a_box_in_unit_interval():
+    env = make("specs/set2.yaml", observation="psr", max_steps=20)
+    observation, _ = env.reset(seed=2)
+    assert observation.dtype == np.float64 and observation.shape == (8,)
+    assert env.observation_space.contains(observation)
+
+
+def test_bad_arguments_are_invalid_argument():
+    with pytest.raises(InvalidArgument, match="observation must be 'index' or 'psr'"):
+        make("specs/examples/tiny-maze.yaml", observation="belief")
+    with pytest.raises(InvalidArgument, match="max_steps"):
+        make("specs/examples/tiny-maze.yaml", max_steps=0)
+    env = make("specs/examples/tiny-maze.yaml")
+    env.reset(seed=0)
+    with pytest.raises(InvalidArgument, match="action must be an integer"):
+        env.step(99)
