@@ -249,19 +249,31 @@ def _parse_steps(text: str, where: str) -> Steps:
         raise NotationError(exc.what, where=f"{where}: {exc.where}" if exc.where else where) from None
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse unusable output paths before the work, not after it."""
+    from psrverify.io import check_folder, check_output
+
+    for flag, attribute in (("--json", "json"), ("-o", "output")):
+        if getattr(args, attribute, None) is not None:
+            check_output(getattr(args, attribute), flag=flag)
+    if getattr(args, "out", None) is not None:
+        check_folder(args.out, flag="--out")
+
+
 def _check_length_budget(spec: Spec, length: int) -> None:
     """``--length L``: refuse up front when the exhaustive table would be too large."""
     from psrverify.limits import require
 
-    require("max_length", length, f"--length {length}", where="--length")
+    where = f"--length {length}"
+    require("max_length", length, f"a length of {length}", where=where)
     for task in spec.tasks:
         pairs = task.pomdp.n_actions * task.pomdp.n_observations
         tests = sum(pairs**k for k in range(1, length + 1))
         require(
             "max_predictions",
             (tests + 1) * tests,
-            f"--length {length} on task {task.name!r} ({tests + 1} histories x {tests} tests)",
-            where="--length",
+            f"the table of task {task.name!r} ({tests + 1} histories x {tests} tests)",
+            where=where,
         )
 
 
@@ -282,6 +294,7 @@ def _cmd_check(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.pipeline import run_check
     from psrverify.spec import load_model
 
+    _check_outputs(args)
     spec = load_model(args.spec, renormalise=args.renormalise)
     if args.length is not None:
         _check_length_budget(spec, args.length)
@@ -310,6 +323,7 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
     from psrverify.psr.model import build_psr
     from psrverify.spec import load_model
 
+    _check_outputs(args)
     spec = load_model(args.model, renormalise=args.renormalise)
     task = _pick_task(spec, args.task)
     model = task.pomdp
@@ -352,7 +366,7 @@ def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
 def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.experiments import run_reproduce
-    from psrverify.io import make_folder
+    from psrverify.io import check_folder
     from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
 
@@ -360,7 +374,7 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
     if args.quick:
         spec = quick_reproduce_spec(spec)
     out, default = _report_folder(args, spec)
-    make_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
+    check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
     workers = args.workers or os.cpu_count() or 1
     extra: dict[str, object] = {}
     if args.scheduler is not None:
@@ -384,6 +398,7 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
     from psrverify.cassandra import dumps
     from psrverify.spec import load_model
 
+    _check_outputs(args)
     spec = load_model(args.spec, renormalise=args.renormalise)
     task = _pick_task(spec, args.task)
     report.write_text_atomic(args.output, dumps(task.pomdp), flag="-o")

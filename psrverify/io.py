@@ -36,12 +36,12 @@ import tempfile
 
 from psrverify.errors import PsrVerifyError
 
-__all__ = ["write_atomic", "make_folder", "current_umask", "STDOUT"]
+__all__ = ["write_atomic", "check_output", "check_folder", "make_folder", "current_umask", "STDOUT"]
 
 #: The path that means standard output.
 STDOUT = "-"
 
-_FD_LINK = re.compile(r"^/(proc/[^/]+(/task/[^/]+)?|dev)/fd/\d+$")
+_FD_LINK = re.compile(r"^/(?:proc/(?P<pid>[^/]+)(?:/task/[^/]+)?|dev)/fd/(?P<fd>\d+)$")
 _KERNEL_FILESYSTEMS = ("/proc", "/sys")
 _REASONS = {
     errno.ENOSPC: "no space left on device",
@@ -79,7 +79,7 @@ def _refuse(where: str, what: str) -> PsrVerifyError:
 
 
 def _reason(exc: OSError) -> str:
-    return _REASONS.get(exc.errno or 0, exc.strerror or type(exc).__name__)
+    return _REASONS.get(exc.errno or 0) or exc.strerror or str(exc) or type(exc).__name__
 
 
 def _label(path: str, flag: str | None) -> str:
@@ -121,6 +121,32 @@ def _write_direct(path: str, payload: bytes, label: str) -> None:
         with open(path, "wb") as handle:
             handle.write(payload)
     except OSError as exc:
+        raise _refuse(label, f"cannot write: {_reason(exc)}") from None
+
+
+def _own_descriptor(chain: list[str]) -> int | None:
+    """The descriptor N when the path is this process's ``/proc/self/fd/N`` (``/dev/stdout``...)."""
+    for p in chain:
+        match = _FD_LINK.match(p)
+        if match and match["pid"] in (None, "self", "thread-self", str(os.getpid())):
+            return int(match["fd"])
+    return None
+
+
+def _write_descriptor(fd: int, payload: bytes, label: str) -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream.fileno() == fd:
+                stream.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+    try:
+        view = memoryview(payload)
+        while view:
+            view = view[os.write(fd, view):]
+    except OSError as exc:
+        if exc.errno == errno.EPIPE:
+            raise BrokenPipeError(exc.errno, exc.strerror) from None
         raise _refuse(label, f"cannot write: {_reason(exc)}") from None
 
 
@@ -166,8 +192,12 @@ def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, flag: str |
     if info is not None and not stat.S_ISREG(info.st_mode):
         _write_direct(text, payload, label)  # /dev/null, /dev/full, a FIFO, a terminal
         return
+    own_fd = _own_descriptor(chain)
+    if own_fd is not None:  # /dev/stdout redirected to a file: go on writing the shell's stream
+        _write_descriptor(own_fd, payload, label)
+        return
     if any(_FD_LINK.match(p) for p in chain):
-        _write_direct(text, payload, label)  # /dev/stdout redirected to a file: keep the shell's file
+        _write_direct(text, payload, label)  # another process's descriptor
         return
     target = chain[-1]
     kernel = _kernel_filesystem(target)
@@ -196,8 +226,38 @@ def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, flag: str |
         raise
 
 
-def make_folder(path: str | os.PathLike[str], *, parents: bool = False, flag: str | None = None) -> None:
-    """Create the report folder ``path`` if missing (its parent must exist unless ``parents``)."""
+def check_output(path: str | os.PathLike[str], *, flag: str | None = None) -> None:
+    """Refuse an unusable output path before any work is done (the checks of :func:`write_atomic`)."""
+    text = os.fspath(path)
+    if text == "":
+        raise _refuse(flag or "output path", "is empty; expected a file name or '-' for standard output")
+    if text == STDOUT:
+        return
+    label = _label(text, flag)
+    chain = _chain(text)
+    try:
+        info: os.stat_result | None = os.stat(text)
+    except FileNotFoundError:
+        info = None
+    except OSError as exc:
+        if exc.errno == errno.ENOTDIR:
+            _check_parent(chain[-1], label)
+        raise _refuse(label, f"cannot write: {_reason(exc)}") from None
+    if info is not None and stat.S_ISDIR(info.st_mode):
+        raise _refuse(label, "is a directory; expected a file name")
+    if (info is not None and not stat.S_ISREG(info.st_mode)) or any(_FD_LINK.match(p) for p in chain):
+        return
+    target = chain[-1]
+    kernel = _kernel_filesystem(target)
+    if kernel:
+        raise _refuse(label, f"is under {kernel}, a kernel file system; expected a path to a regular file")
+    parent = _check_parent(target, label)
+    if not os.access(parent, os.W_OK):
+        raise _refuse(label, f"cannot write in {parent}: the folder is read-only or not writable")
+
+
+def check_folder(path: str | os.PathLike[str], *, parents: bool = False, flag: str | None = None) -> None:
+    """Refuse an unusable report folder before any work is done (the checks of :func:`make_folder`)."""
     text = os.fspath(path)
     label = _label(text, flag)
     if text == "":
@@ -212,6 +272,16 @@ def make_folder(path: str | os.PathLike[str], *, parents: bool = False, flag: st
         raise _refuse(label, f"is under {kernel}, a kernel file system; expected a folder for the report")
     if not parents:
         _check_parent(target, label)
+
+
+def make_folder(path: str | os.PathLike[str], *, parents: bool = False, flag: str | None = None) -> None:
+    """Create the report folder ``path`` if missing (its parent must exist unless ``parents``)."""
+    text = os.fspath(path)
+    label = _label(text, flag)
+    check_folder(text, parents=parents, flag=flag)
+    if os.path.isdir(text):
+        return
+    target = os.path.realpath(text)
     try:
         os.makedirs(text, exist_ok=True)
     except OSError as exc:

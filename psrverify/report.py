@@ -14,16 +14,34 @@ import platform
 import sys
 from dataclasses import dataclass
 from fractions import Fraction
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, TaskID, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from psrverify.io import make_folder, write_atomic
+
+if TYPE_CHECKING:  # types only: report sits beside cli and must not import the layers at run time
+    from matplotlib.figure import Figure
+
+    from psrverify.experiments import (
+        CheckTransfer,
+        Reproduction,
+        SimilarityByState,
+        StateSimilarity,
+        SweepPoint,
+        TrialSummary,
+    )
+    from psrverify.pipeline import CheckRun, PlanningResult, TaskVerification
+    from psrverify.planning.evaluation import Return
+    from psrverify.pomdp import POMDP
+
+#: ``progress(description, done, total)``: what the commands pass to the pipeline.
+ProgressCallback = Callable[[str, int, int], None]
 
 __all__ = [
     "write_text_atomic",
@@ -51,7 +69,7 @@ def write_text_atomic(path: str | os.PathLike[str], text: str, *, flag: str | No
     write_atomic(path, text, flag=flag)
 
 
-def _jsonable(value: Any) -> Any:
+def _jsonable(value: object) -> object:
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     if isinstance(value, Mapping):
@@ -63,19 +81,19 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def json_text(data: Mapping[str, Any]) -> str:
+def json_text(data: Mapping[str, object]) -> str:
     """The JSON text psrverify writes: indented, non-finite floats as strings, numpy scalars as numbers."""
     return json.dumps(_jsonable(data), indent=2) + "\n"
 
 
-def write_json_atomic(path: str | os.PathLike[str], data: Mapping[str, Any], *, flag: str | None = None) -> None:
+def write_json_atomic(path: str | os.PathLike[str], data: Mapping[str, object], *, flag: str | None = None) -> None:
     """Write ``data`` as JSON to ``path`` atomically (``-`` is standard output)."""
     write_atomic(path, json_text(data), flag=flag)
 
 
 # ------------------------------------------------------------------ progress
 @contextmanager
-def progress_bar(console: Console, *, enabled: bool = True) -> Iterator[Any]:
+def progress_bar(console: Console, *, enabled: bool = True) -> Iterator[ProgressCallback | None]:
     """A ``progress(description, done, total)`` callback drawing rich bars (on stderr)."""
     if not enabled:
         yield None
@@ -88,7 +106,7 @@ def progress_bar(console: Console, *, enabled: bool = True) -> Iterator[Any]:
         console=console,
         transient=True,
     )
-    tasks: dict[str, int] = {}
+    tasks: dict[str, TaskID] = {}
 
     def update(description: str, done: int, total: int) -> None:
         if description not in tasks:
@@ -100,11 +118,13 @@ def progress_bar(console: Console, *, enabled: bool = True) -> Iterator[Any]:
 
 
 # ------------------------------------------------------------------- tables
-def render_models(console: Console, models: Sequence[Any], roles: Sequence[str | None]) -> None:
+def render_models(console: Console, models: Sequence[POMDP], roles: Sequence[str | None]) -> None:
     """Table of the tasks' POMDPs: sizes and start belief."""
     table = Table(title="Tasks")
-    for column in ("task", "role", "states", "actions", "observations", "start belief"):
-        table.add_column(column)
+    table.add_column("task", no_wrap=True)
+    table.add_column("role", no_wrap=True)
+    for column in ("states", "actions", "observations", "start belief"):
+        table.add_column(column, overflow="fold")
     for model, role in zip(models, roles):
         support = [(model.states[i], p) for i, p in enumerate(model.start) if p]
         if len(support) == 1:
@@ -117,10 +137,11 @@ def render_models(console: Console, models: Sequence[Any], roles: Sequence[str |
     console.print(table)
 
 
-def render_tasks(console: Console, results: Sequence[Any]) -> None:
+def render_tasks(console: Console, results: Sequence[TaskVerification]) -> None:
     """Table of discovered PSRs: exact, ADL and float ranks and the core tests."""
     table = Table(title="Linear PSRs")
-    for column in ("task", "role", "|S|", "|A|", "|O|", "rank", "ADL rank", "float rank", "core tests"):
+    table.add_column("task", no_wrap=True)
+    for column in ("role", "|S|", "|A|", "|O|", "rank", "ADL rank", "float rank", "core tests"):
         table.add_column(column, overflow="fold")
     for r in results:
         tests = ", ".join(r.core_tests)
@@ -142,11 +163,13 @@ def _mark(text: str, ok: bool) -> str:
     return text if ok else f"[bold red]{text}[/]"
 
 
-def render_checks(console: Console, results: Sequence[Any]) -> None:
+def render_checks(console: Console, results: Sequence[TaskVerification]) -> None:
     """Every check of every task with PASS/FAIL and its figures."""
     table = Table(title="Checks")
-    for column in ("task", "check", "result", "detail"):
-        table.add_column(column, overflow="fold")
+    table.add_column("task", no_wrap=True)
+    table.add_column("check", overflow="fold")
+    table.add_column("result", no_wrap=True)
+    table.add_column("detail", overflow="fold")
     for r in results:
         for check in r.checks:
             verdict = "[green]PASS[/]" if check.passed else "[bold red]FAIL[/]"
@@ -204,19 +227,32 @@ def prediction_json(prediction: Prediction) -> dict[str, object]:
 
 
 # ---------------------------------------------------------------------- JSON
-def format_return(value: Mapping[str, Any]) -> str:
+class Summary(Protocol):
+    """A mean return with its 95 % interval (``Return``, ``TrialSummary``)."""
+
+    @property
+    def mean(self) -> float: ...
+
+    @property
+    def ci95(self) -> tuple[float, float]: ...
+
+    @property
+    def episodes(self) -> int: ...
+
+
+def format_return(value: Summary) -> str:
     """``mean [lo, hi] (n=episodes)``, for Markdown and wide output."""
-    lo, hi = value["ci95"]
-    return f"{value['mean']:.2f} [{lo:.2f}, {hi:.2f}] (n={value['episodes']})"
+    lo, hi = value.ci95
+    return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}] (n={value.episodes})"
 
 
-def format_return_short(value: Mapping[str, Any]) -> str:
+def format_return_short(value: Summary) -> str:
     """``mean ± half-width`` of the 95% CI, for console tables."""
-    lo, hi = value["ci95"]
-    return f"{value['mean']:.2f} ± {(hi - lo) / 2:.2f}"
+    lo, hi = value.ci95
+    return f"{value.mean:.2f} ± {(hi - lo) / 2:.2f}"
 
 
-def task_json(r: Any) -> dict[str, Any]:
+def task_json(r: TaskVerification) -> dict[str, object]:
     """One task's entry in the ``check --json`` contract (DESIGN.md)."""
     return {
         "name": r.name,
@@ -247,32 +283,28 @@ POLICY_TITLES = {
 }
 
 
-def render_planning(console: Console, run: Any) -> None:
+def render_planning(console: Console, run: CheckRun) -> None:
     """Per task: return of random / CMAC Q-learning / QMDP / PBVI / MDP bound with 95% CIs."""
     if not run.planning:
         return
     table = Table(
         title="Planning: mean return ± 95% CI (random = floor, MDP with the state visible = ceiling)"
     )
-    table.add_column("task")
+    # Names never wrap; numbers wrap at their spaces ("-12.93 ±" / "5.38") on narrow terminals.
+    table.add_column("task", no_wrap=True)
     for name in POLICIES:
-        table.add_column(POLICY_TITLES[name])
-    table.add_column("MDP exact")
-    table.add_column("episodes")
-    table.add_column("train s")
+        table.add_column(POLICY_TITLES[name], min_width=6)
+    table.add_column("MDP exact", min_width=5)
     for name, plan in run.planning.items():
-        table.add_row(
-            name,
-            *(format_return_short(plan.returns[p].to_dict()) for p in POLICIES),
-            f"{plan.mdp_expected:.2f}",
-            str(plan.episodes),
-            f"{plan.training_seconds:.2f}",
-        )
+        table.add_row(name, *(format_return_short(plan.returns[p]) for p in POLICIES), f"{plan.mdp_expected:.2f}")
+    table.caption = "episodes and Q-learning training seconds: " + "; ".join(
+        f"{name} {plan.episodes}, {plan.training_seconds:.2f} s" for name, plan in run.planning.items()
+    )
     console.print(table)
 
 
-def planning_json(plan: Any) -> dict[str, Any]:
-    out: dict[str, Any] = {name: plan.returns[name].to_dict() for name in POLICIES}
+def planning_json(plan: PlanningResult) -> dict[str, object]:
+    out: dict[str, object] = {name: plan.returns[name].to_dict() for name in POLICIES}
     out.update(
         mdp_expected=plan.mdp_expected,
         pbvi_bound=plan.pbvi_bound,
@@ -283,7 +315,7 @@ def planning_json(plan: Any) -> dict[str, Any]:
     return out
 
 
-def render_check_run(console: Console, run: Any) -> None:
+def render_check_run(console: Console, run: CheckRun) -> None:
     """Everything ``check`` prints after the task table."""
     render_tasks(console, run.tasks)
     render_checks(console, run.tasks)
@@ -349,7 +381,7 @@ def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
     return lines
 
 
-def check_json(run: Any, *, command: str | None = None, reduced: bool = False) -> dict[str, Any]:
+def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = False) -> dict[str, object]:
     """The ``check --json`` document (DESIGN.md's contract, plus figures and ``provenance``)."""
     tasks = []
     for result in run.tasks:
@@ -357,7 +389,7 @@ def check_json(run: Any, *, command: str | None = None, reduced: bool = False) -
         if result.name in run.planning:
             entry["planning"] = planning_json(run.planning[result.name])
         tasks.append(entry)
-    data: dict[str, Any] = {
+    data: dict[str, object] = {
         "source": run.source,
         "passed": run.passed,
         "seed": run.seed,
@@ -370,7 +402,7 @@ def check_json(run: Any, *, command: str | None = None, reduced: bool = False) -
 
 
 def write_check_folder(
-    folder: Path, run: Any, data: Mapping[str, Any], *, command: str | None = None, reduced: bool = False
+    folder: Path, run: CheckRun, data: Mapping[str, object], *, command: str | None = None, reduced: bool = False
 ) -> None:
     """``check --out DIR``: results.json and a Markdown summary, each written atomically.
 
@@ -391,7 +423,7 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     return "\n".join(lines)
 
 
-def check_markdown(run: Any, info: Mapping[str, object] | None = None) -> str:
+def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> str:
     """``report.md`` of ``check --out``."""
     parts = [f"# psrverify check: {run.source}", "", f"Seed {run.seed}. Verdict: {'PASS' if run.passed else 'FAIL'}.", ""]
     parts += [*_provenance_markdown(info or provenance()), ""]
@@ -418,14 +450,16 @@ def check_markdown(run: Any, info: Mapping[str, object] | None = None) -> str:
             _md_table(
                 ["task", *(POLICY_TITLES[p] for p in POLICIES), "MDP exact"],
                 [
-                    [name, *(format_return(plan.returns[p].to_dict()) for p in POLICIES), f"{plan.mdp_expected:.2f}"]
+                    [name, *(format_return(plan.returns[p]) for p in POLICIES), f"{plan.mdp_expected:.2f}"]
                     for name, plan in run.planning.items()
                 ],
             )
         )
     if run.transfer is not None:
         parts += ["", "## Transfer (mean return [95% CI])", ""]
-        parts.append(_md_table(["method", "return"], [[k, format_return(v)] for k, v in transfer_json(run.transfer).items() if isinstance(v, Mapping) and "mean" in v]))
+        parts.append(
+            _md_table(["method", "return"], [[key, format_return(getattr(run.transfer, key))] for key in TRANSFER_TITLES])
+        )
     return "\n".join(parts) + "\n"
 
 
@@ -437,22 +471,22 @@ TRANSFER_TITLES = {
 }
 
 
-def transfer_json(transfer: Any) -> dict[str, Any]:
+def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
     return transfer.to_dict()
 
 
-def render_transfer(console: Console, transfer: Any) -> None:
+def render_transfer(console: Console, transfer: CheckTransfer) -> None:
     """Transfer returns in the target beside the target's own Q-learning."""
-    data = transfer.to_dict()
-    table = Table(title=f"Transfer in the target (fitness: {data['fitness']})")
-    table.add_column("method")
-    table.add_column("mean return ± 95% CI")
-    table.add_column("episodes")
+    table = Table(title=f"Transfer in the target (fitness: {transfer.fitness})")
+    table.add_column("method", no_wrap=True)
+    table.add_column("mean return ± 95% CI", overflow="fold")
+    table.add_column("episodes", overflow="fold")
     for key, title in TRANSFER_TITLES.items():
-        table.add_row(title, format_return_short(data[key]), str(data[key]["episodes"]))
+        value: Return = getattr(transfer, key)
+        table.add_row(title, format_return_short(value), str(value.episodes))
     console.print(table)
     console.print(
-        f"Algorithm 3: {data['decision_ms']:.1f} ms per decision, amortised over the episodes run in "
+        f"Algorithm 3: {transfer.decision_ms:.1f} ms per decision, amortised over the episodes run in "
         "lockstep (one decision alone: benchmarks/bench_transfer.py)"
     )
 
@@ -461,94 +495,155 @@ def render_transfer(console: Console, transfer: Any) -> None:
 _COLUMN_NAMES = "ABCDEFGHIJ"
 
 
-def _dat(header: Sequence[str], rows: Sequence[Sequence[float | int]]) -> str:
+def _dat(header: Sequence[str], rows: Sequence[Sequence[float | int | str]]) -> str:
     lines = [" ".join(header)]
     lines += [" ".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) for row in rows]
     return "\n".join(lines) + "\n"
 
 
-def reproduce_dat_files(result: Any) -> dict[str, str]:
-    """The pgfplots tables the paper's figures read: ``simi.dat`` (``S $A$ $B$``),
-    ``popcons.dat`` (``I $A$``: return against generations) and ``itercons.dat``
-    (``P $A$``: return against population)."""
-    fig3 = result.similarity[0]
+def _similarity_of(state: StateSimilarity, source: str) -> float:
+    return float(next(m.similarity for m in state.matches if m.source == source))
+
+
+def _simi_dat(fig3: SimilarityByState) -> str:
     columns = [f"${_COLUMN_NAMES[i]}$" for i in range(len(fig3.sources))]
-    simi_rows = []
-    for state in fig3.states:
-        by_source = {m.source: m.similarity for m in state.matches}
-        simi_rows.append([state.label, *(float(by_source[s]) for s in fig3.sources)])
+    rows: list[list[float | int | str]] = [
+        [state.label, *(_similarity_of(state, s) for s in fig3.sources)] for state in fig3.states
+    ]
+    return _dat(["S", *columns], rows)
+
+
+def _sweep_dat(axis: str, points: Sequence[SweepPoint], attribute: str) -> str:
+    rows = [[getattr(p, attribute), float(p.result.mean), float(p.result.ci95[0]), float(p.result.ci95[1])] for p in points]
+    return _dat([axis, "$A$", "A_lo", "A_hi"], rows)
+
+
+def reproduce_dat_files(result: Reproduction) -> dict[str, str]:
+    """The pgfplots tables the paper's figures read.
+
+    ``simi.dat`` (``S $A$ $B$``: Fig. 3 in the spec's fitness variant) and one
+    ``simi_<variant>.dat`` per fitness variant; ``popcons.dat`` (``I $A$ A_lo A_hi``:
+    return against generations with its 95 % CI) and ``itercons.dat`` (``P $A$ A_lo A_hi``:
+    return against population).
+    """
+    files: dict[str, str] = {}
+    if result.similarity:
+        files["simi.dat"] = _simi_dat(result.similarity[0])
+        for fig3 in result.similarity:
+            files[f"simi_{fig3.fitness}.dat"] = _simi_dat(fig3)
     sweeps = result.sweeps
-    return {
-        "simi.dat": _dat(["S", *columns], simi_rows),
-        "popcons.dat": _dat(["I", "$A$"], [[p.generations, float(p.result.mean)] for p in sweeps.generations]),
-        "itercons.dat": _dat(["P", "$A$"], [[p.population, float(p.result.mean)] for p in sweeps.population]),
-    }
+    if sweeps is not None and sweeps.generations:
+        files["popcons.dat"] = _sweep_dat("I", sweeps.generations, "generations")
+    if sweeps is not None and sweeps.population:
+        files["itercons.dat"] = _sweep_dat("P", sweeps.population, "population")
+    return files
 
 
-def _png(figure: Any) -> bytes:
-    import io
+def _save(figure: Figure, stem: str, out: dict[str, bytes]) -> None:
+    """PNG for viewing, SVG (vector, deterministic ids) for papers."""
+    import io as _io
 
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
-    return buffer.getvalue()
+    for fmt in ("png", "svg"):
+        buffer = _io.BytesIO()
+        figure.savefig(buffer, format=fmt, dpi=110, bbox_inches="tight", metadata={"Date": None} if fmt == "svg" else None)
+        out[f"{stem}.{fmt}"] = buffer.getvalue()
 
 
-def reproduce_figures(result: Any) -> dict[str, bytes]:
-    """PNG versions of the paper's Figs. 3-5 (matplotlib, Agg backend)."""
+def _log_scale_wanted(values: Sequence[float]) -> bool:
+    """True when the positive values span two orders of magnitude or more."""
+    positive = [v for v in values if v > 0]
+    return len(positive) >= 2 and max(positive) / min(positive) >= 100
+
+
+def _fig3(result: Reproduction, fig3: SimilarityByState, out: dict[str, bytes]) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    positions = list(range(len(fig3.states)))
+    every: list[float] = []
+    for source in fig3.sources:
+        values = [_similarity_of(s, source) for s in fig3.states]
+        every += values
+        ax.plot(positions, values, marker="o", label=source)
+    ax.set_xticks(positions, [f"{s.label}\n{s.state}" for s in fig3.states], fontsize=7)
+    if _log_scale_wanted(every):
+        positive = min(v for v in every if v > 0)
+        if min(every) > 0:
+            ax.set_yscale("log")
+        else:
+            ax.set_yscale("symlog", linthresh=positive)
+    ax.set_xlabel("target state (number and cell)")
+    ax.set_ylabel(f"similarity Υ_i(b^T) ({fig3.fitness} fitness)")
+    ax.set_title(f"{result.spec_name}: similarity of each source to each target state (Fig. 3)", fontsize=9)
+    ax.legend()
+    _save(fig, "fig3_similarity", out)
+    plt.close(fig)
+
+
+REFERENCES = (
+    ("target_q_learning", "black", "-", "target CMAC Q-learning"),
+    ("core_test_projection", "red", "--", "core-test projection"),
+    ("pbvi", "blue", ":", "PBVI"),
+    ("random", "magenta", "-.", "random"),
+)
+
+
+def _sweep_figure(
+    result: Reproduction, points: Sequence[SweepPoint], axis: str, title: str, stem: str, out: dict[str, bytes]
+) -> None:
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    sweeps = result.sweeps
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    xs = [getattr(p, axis) for p in points]
+    ax.plot(xs, [p.result.mean for p in points], marker="^", color="darkgreen", label="validating-test transfer")
+    ax.fill_between(
+        xs, [p.result.ci95[0] for p in points], [p.result.ci95[1] for p in points],
+        color="darkgreen", alpha=0.2, label="validating-test transfer, 95% CI",
+    )
+    for key, color, style, label in REFERENCES:
+        ref: TrialSummary = getattr(sweeps, key)
+        lo, hi = ref.ci95
+        ax.axhline(ref.mean, linestyle=style, color=color, label=f"{label} {ref.mean:.2f} [{lo:.2f}, {hi:.2f}]")
+        if hi > lo:
+            ax.axhspan(lo, hi, color=color, alpha=0.07, linewidth=0)
+    ax.axhline(1.9, color="grey", linewidth=0.8, label="paper's Q-learning return (1.9)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel(f"No. of {axis}")
+    ax.set_ylabel("cumulative reward (shaded: 95% CI across trials)")
+    ax.set_title(f"{result.spec_name}: return of transfer, {title}", fontsize=9)
+    ax.legend(fontsize=6, loc="best")
+    _save(fig, stem, out)
+    plt.close(fig)
+
+
+def reproduce_figures(result: Reproduction) -> dict[str, bytes]:
+    """Figs. 3-5 as PNG and SVG (matplotlib, Agg backend); parts without data are skipped."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    matplotlib.rcParams["svg.hashsalt"] = "psrverify"  # same ids in every run
 
     figures: dict[str, bytes] = {}
-    fig3 = result.similarity[0]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    labels = [s.label for s in fig3.states]
-    for source in fig3.sources:
-        values = [next(m.similarity for m in s.matches if m.source == source) for s in fig3.states]
-        ax.plot(labels, values, marker="o", label=source)
-    ax.set_xlabel("State")
-    ax.set_ylabel(f"similarity Υ_i(b^T) ({fig3.fitness} fitness)")
-    ax.set_title(f"{result.spec_name}: similarity of each source to each target state (Fig. 3)")
-    ax.legend()
-    figures["fig3_similarity.png"] = _png(fig)
-    plt.close(fig)
-
+    if result.similarity:
+        _fig3(result, result.similarity[0], figures)
     sweeps = result.sweeps
-    for name, points, axis, title in (
-        ("fig4_generations.png", sweeps.generations, "generations", f"population {sweeps.fixed_population} (Fig. 4)"),
-        ("fig5_population.png", sweeps.population, "population", f"{sweeps.fixed_generations} generations (Fig. 5)"),
-    ):
-        fig, ax = plt.subplots(figsize=(6, 4))
-        xs = [getattr(p, axis) for p in points]
-        means = [p.result.mean for p in points]
-        lo = [p.result.ci95[0] for p in points]
-        hi = [p.result.ci95[1] for p in points]
-        ax.plot(xs, means, marker="^", color="darkgreen", label="validating-test transfer")
-        ax.fill_between(xs, lo, hi, color="darkgreen", alpha=0.2)
-        for ref, style, label in (
-            (sweeps.target_q_learning, "k-", "target CMAC Q-learning"),
-            (sweeps.core_test_projection, "r--", "core-test projection"),
-            (sweeps.pbvi, "b:", "PBVI"),
-            (sweeps.random, "m-.", "random"),
-        ):
-            ax.axhline(ref.mean, linestyle=style[1:], color=style[0], label=f"{label} ({ref.mean:.2f})")
-        ax.axhline(1.9, color="grey", linewidth=0.8, label="paper's Q-learning return (1.9)")
-        ax.set_xlabel(f"No. of {axis}")
-        ax.set_ylabel("cumulative reward")
-        ax.set_title(f"{result.spec_name}: return of transfer, {title}")
-        ax.legend(fontsize=7, loc="best")
-        figures[name] = _png(fig)
-        plt.close(fig)
+    if sweeps is not None and sweeps.generations:
+        _sweep_figure(result, sweeps.generations, "generations", f"population {sweeps.fixed_population} (Fig. 4)",
+                      "fig4_generations", figures)
+    if sweeps is not None and sweeps.population:
+        _sweep_figure(result, sweeps.population, "population", f"{sweeps.fixed_generations} generations (Fig. 5)",
+                      "fig5_population", figures)
     return figures
 
 
-def _summary(value: Any) -> str:
+def _summary(value: TrialSummary) -> str:
     lo, hi = value.ci95
     return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
-def _decision_rows(decision: Any) -> list[list[str]]:
+def _decision_rows(decision: StateSimilarity) -> list[list[object]]:
     return [
         [
             decision.label,
@@ -573,7 +668,7 @@ DECISION_HEADER = [
 ]
 
 
-def reproduce_markdown(result: Any) -> str:
+def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None = None) -> str:
     """``report.md`` of ``reproduce``: the claims table first, then every figure's numbers."""
     sweeps = result.sweeps
     parts = [
@@ -581,7 +676,9 @@ def reproduce_markdown(result: Any) -> str:
         "",
         f"Seed {result.seed}; {sweeps.trials} trials x {sweeps.episodes} episodes per setting; "
         f"{sweeps.workers} worker(s); {result.seconds:.0f} s. Fitness variant of the sweeps: "
-        f"`{sweeps.fitness}`. Regenerate with `python -m psrverify reproduce specs/{result.spec_name}.yaml`.",
+        f"`{sweeps.fitness}`.",
+        "",
+        *_provenance_markdown(info or provenance()),
         "",
         "## Claims of the paper against this run",
         "",
@@ -648,15 +745,29 @@ def reproduce_markdown(result: Any) -> str:
     return "\n".join(parts) + "\n"
 
 
-def write_reproduce_folder(folder: Path, result: Any) -> list[Path]:
-    """Write ``report.md``, ``results.json``, the ``.dat`` tables and the PNG figures.
+def write_reproduce_folder(
+    folder: Path,
+    result: Reproduction,
+    *,
+    partial: bool = False,
+    command: str | None = None,
+    reduced: bool = False,
+) -> list[Path]:
+    """Write ``report.md``, ``results.json``, the ``.dat`` tables and the PNG/SVG figures.
 
-    Everything is rendered in memory first, then each file is written atomically,
+    ``partial=True`` (an interrupted run, a failed sweep: the caller passes what
+    finished, with empty sweeps where none finished) marks the report and
+    ``results.json`` as partial and skips the figures without data.  ``command``
+    is the command line that made the run (``cli`` passes it), ``reduced``
+    whether it was ``--quick``.  Everything is rendered in memory first, then the
+    folder is created (its parent must exist) and each file written atomically,
     so a failure leaves no half-written file.
     """
-    texts = {"report.md": reproduce_markdown(result), **reproduce_dat_files(result)}
-    results = json.dumps(_jsonable(result.to_dict()), indent=2) + "\n"
+    info = provenance(command=command, reduced=reduced, partial=partial)
+    texts = {"report.md": reproduce_markdown(result, info), **reproduce_dat_files(result)}
+    results = json_text({**result.to_dict(), "provenance": info})
     pictures = reproduce_figures(result)
+    make_folder(folder, parents=True)
     written = []
     for name, text in {**texts, "results.json": results}.items():
         write_text_atomic(folder / name, text)
@@ -667,7 +778,7 @@ def write_reproduce_folder(folder: Path, result: Any) -> list[Path]:
     return written
 
 
-def render_reproduce(console: Console, result: Any, folder: Path) -> None:
+def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:
     """The claims table and where the report went."""
     table = Table(title=f"{result.spec_name}: claims of the paper against this run")
     for column in ("claim", "paper", "measured", "holds"):
@@ -676,4 +787,4 @@ def render_reproduce(console: Console, result: Any, folder: Path) -> None:
         verdict = {True: "[green]yes[/]", False: "[bold red]no[/]", None: "-"}[c.holds]
         table.add_row(c.name, c.paper_value, c.measured, verdict)
     console.print(table)
-    console.print(f"wrote {folder}/ (report.md, results.json, simi.dat, popcons.dat, itercons.dat, PNG figures)")
+    console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG and SVG figures)")

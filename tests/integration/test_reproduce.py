@@ -9,6 +9,8 @@ ROOT = Path(__file__).resolve().parents[2]
 FILES = {
     "report.md", "results.json", "simi.dat", "popcons.dat", "itercons.dat",
     "fig3_similarity.png", "fig4_generations.png", "fig5_population.png",
+    "fig3_similarity.svg", "fig4_generations.svg", "fig5_population.svg",
+    "simi_paper.dat", "simi_product.dat", "simi_cosine.dat",
 }
 
 
@@ -22,8 +24,8 @@ def test_reproduce_tiny_spec_writes_every_file(tmp_path):
     assert result.returncode == 0, result.stderr
     assert {p.name for p in out.iterdir()} == FILES  # no temporary files left behind
     assert (out / "simi.dat").read_text().splitlines()[0] == "S $A$ $B$"
-    assert (out / "popcons.dat").read_text().splitlines()[0] == "I $A$"
-    assert (out / "itercons.dat").read_text().splitlines()[0] == "P $A$"
+    assert (out / "popcons.dat").read_text().splitlines()[0] == "I $A$ A_lo A_hi"
+    assert (out / "itercons.dat").read_text().splitlines()[0] == "P $A$ A_lo A_hi"
     simi_rows = (out / "simi.dat").read_text().splitlines()[1:]
     assert [row.split()[0] for row in simi_rows] == ["1", "2", "3"]  # the target's three cells
     data = json.loads((out / "results.json").read_text())

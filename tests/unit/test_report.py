@@ -5,7 +5,9 @@ import os
 
 import pytest
 
+from psrverify import io as io_module
 from psrverify import report
+from psrverify.errors import PsrVerifyError
 
 
 def test_atomic_write_replaces_whole_file(tmp_path):
@@ -16,9 +18,9 @@ def test_atomic_write_replaces_whole_file(tmp_path):
 
 
 def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    from psrverify.io import current_umask
+
+    return current_umask()
 
 
 def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path, monkeypatch):
@@ -28,8 +30,8 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path, monke
     def broken_replace(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr(report.os, "replace", broken_replace)
-    with pytest.raises(OSError, match="disk full"):
+    monkeypatch.setattr(io_module.os, "replace", broken_replace)
+    with pytest.raises(PsrVerifyError, match="report.md: cannot write: disk full"):
         report.write_text_atomic(path, "new")
     assert path.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["report.md"]
@@ -43,7 +45,7 @@ def test_reproduce_folder_writes_nothing_when_rendering_fails(tmp_path, monkeypa
     def boom(result):
         raise RuntimeError("matplotlib failed")
 
-    monkeypatch.setattr(report, "reproduce_markdown", lambda result: "# x\n")
+    monkeypatch.setattr(report, "reproduce_markdown", lambda result, info: "# x\n")
     monkeypatch.setattr(report, "reproduce_dat_files", lambda result: {"simi.dat": "S $A$\n"})
     monkeypatch.setattr(report, "reproduce_figures", boom)
     with pytest.raises(RuntimeError):
