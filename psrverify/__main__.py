@@ -2,12 +2,13 @@
 
 import sys
 
+__all__: list[str] = []
+
 try:
-    from psrverify.cli import main
+    from psrverify.cli import run
 except KeyboardInterrupt:  # Ctrl-C while Python is still importing: the same status as later
     print("psrverify: interrupted", file=sys.stderr)
     sys.exit(130)
 
-__all__: list[str] = []
-
-sys.exit(main())
+if __name__ == "__main__":  # importing this module (doctest collection) must not run the CLI
+    run()

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "main",
+    "run",
     "build_parser",
     "EXIT_OK",
     "EXIT_FAILED",
@@ -280,12 +281,16 @@ def _check_length_budget(spec: Spec, length: int) -> None:
 def _console(json_to_stdout: bool) -> tuple[Console, Console]:
     from rich.console import Console
 
-    err = Console(stderr=True)
+    class _Console(Console):
+        def on_broken_pipe(self) -> None:  # rich >= 13.4 would exit 1 itself; main() exits 141
+            raise BrokenPipeError
+
+    err = _Console(stderr=True)
     if json_to_stdout:  # standard output carries only the JSON: tables go to stderr
         return err, err
     if sys.stdout.isatty() or os.environ.get("COLUMNS"):
-        return Console(), err  # rich reads COLUMNS itself
-    return Console(width=PIPED_WIDTH), err
+        return _Console(), err  # rich reads COLUMNS itself
+    return _Console(width=PIPED_WIDTH), err
 
 
 # ---------------------------------------------------------------- commands
@@ -469,6 +474,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BROKEN_PIPE
     except Exception as exc:  # noqa: BLE001 - the contract: every other exception is a bug, exit 3
         return _internal_error(exc)
+
+
+def run() -> NoReturn:
+    """The ``psrverify`` script and ``python -m psrverify``: :func:`main`, then exit with its status.
+
+    After Ctrl-C the process ends with ``os._exit(130)``: a Ctrl-C that lands while a
+    C extension runs Python code during its import (``PyRun_String``) leaves
+    CPython's "unhandled KeyboardInterrupt" flag set, and the interpreter would
+    then kill itself with SIGINT (status -2) however the exception was handled.
+    """
+    status = main()
+    if status == EXIT_INTERRUPTED:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(EXIT_INTERRUPTED)
+    sys.exit(status)
 
 
 def _internal_error(exc: BaseException) -> int:

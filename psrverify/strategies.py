@@ -1,5 +1,8 @@
 """Public hypothesis strategies: random rational POMDPs, and tests/histories for them.
 
+Needs hypothesis (``pip install "psrverify[test]"``); without it, importing this
+module raises an ImportError that says so.
+
 >>> from hypothesis import given
 >>> @given(pomdps(max_states=3))
 ... def test(model): assert sum(model.start) == 1
@@ -9,8 +12,15 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from hypothesis import strategies as st
+try:
+    from hypothesis import strategies as st
+except ImportError as exc:  # hypothesis is the test extra, not a dependency of the toolkit
+    raise ImportError(
+        'psrverify.strategies needs hypothesis, which psrverify installs only for testing: '
+        'pip install "psrverify[test]"'
+    ) from exc
 
+from psrverify.errors import InvalidArgument
 from psrverify.pomdp import POMDP, Encoded
 
 __all__ = ["distributions", "pomdps", "steps_for", "histories_for"]
@@ -24,7 +34,7 @@ def distributions(draw: st.DrawFn, size: int, *, max_denominator: int = 20, spar
     (``sparse``) and deterministic rows occur, as in real models.
     """
     if size < 1:
-        raise ValueError(f"size must be >= 1, got {size}")
+        raise InvalidArgument(f"size must be >= 1, got {size}")
     low = 0 if sparse else 1
     weights = draw(st.lists(st.integers(low, max_denominator), min_size=size, max_size=size))
     if sum(weights) == 0:

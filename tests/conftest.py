@@ -1,6 +1,14 @@
-"""Hypothesis profiles: ``dev`` (default, quick) and ``ci`` (more examples, no deadline).
+"""Hypothesis profiles, chosen with ``HYPOTHESIS_PROFILE`` (``.ci/run`` sets ``ci``).
 
-Choose with ``HYPOTHESIS_PROFILE=ci``; ``.ci/run`` sets it.
+- ``dev`` (default): random, quick; a new seed every run finds new inputs.
+- ``ci``: derandomised (the same examples every run), no deadline.
+- ``fuzz``: long local fuzzing runs, random, many examples, e.g.
+  ``HYPOTHESIS_PROFILE=fuzz python -m pytest tests/property tests/integration/test_cli_fuzz.py -m "not slow"``
+  (about an hour on two cores; failures are saved in ``.hypothesis/`` and replayed next run).
+
+Robustness tests (hostile input must give exit 0/1/2, never a traceback) take
+their example count from :data:`ROBUSTNESS_EXAMPLES` via :func:`robustness`:
+at least 2,000 under ``ci``.
 """
 
 import os
@@ -8,6 +16,8 @@ from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
+
+PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "dev")
 
 settings.register_profile("dev", max_examples=40, deadline=None)
 settings.register_profile(
@@ -17,7 +27,22 @@ settings.register_profile(
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+settings.register_profile(
+    "fuzz",
+    max_examples=20_000,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+settings.load_profile(PROFILE)
+
+#: Examples per robustness test, by profile.
+ROBUSTNESS_EXAMPLES = {"dev": 200, "ci": 2_000, "fuzz": 200_000}
+
+
+def robustness() -> settings:
+    """Settings for a robustness test: the profile's, with :data:`ROBUSTNESS_EXAMPLES` examples."""
+    return settings(settings.get_profile(PROFILE), max_examples=ROBUSTNESS_EXAMPLES.get(PROFILE, 200))
+
 
 ROOT = Path(__file__).resolve().parent.parent
 POMDP_FILES = ROOT / "data" / "pomdp-files"

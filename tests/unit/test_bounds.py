@@ -67,7 +67,9 @@ def test_return_uses_the_t_interval() -> None:
     r = Return.from_returns([1.0, 2.0, 3.0])
     half = 4.30265272974946 / math.sqrt(3)  # t(0.975, 2) * s / sqrt(n), s = 1
     assert r.mean == 2.0 and r.episodes == 3 and r.returns == (1.0, 2.0, 3.0)
-    assert r.ci95 == pytest.approx((2.0 - half, 2.0 + half), abs=1e-12)
+    # scipy's t quantile is accurate to ~1e-11 (1.11-1.16 give 4.3026527297, 1.17 4.30265272975):
+    # 1e-9 still tells the t interval from the normal one (1.96) by eight orders of magnitude.
+    assert r.ci95 == pytest.approx((2.0 - half, 2.0 + half), abs=1e-9)
     assert json.loads(json.dumps(r.to_dict())) == {"mean": 2.0, "ci95": list(r.ci95), "episodes": 3}
     assert Return.from_returns([4.0, 4.0]).ci95 == (4.0, 4.0)
     with pytest.raises(SpecError, match="2 episodes"):
