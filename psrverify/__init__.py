@@ -29,6 +29,11 @@ _EXPORTS = {
     "NotationError": "psrverify.errors",
     "CassandraError": "psrverify.errors",
     "DiscoveryError": "psrverify.errors",
+    "InvalidArgument": "psrverify.errors",
+    "NumericalError": "psrverify.errors",
+    "LimitExceeded": "psrverify.errors",
+    "Limits": "psrverify.limits",
+    "write_atomic": "psrverify.io",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -22,7 +22,10 @@
 vector P(Q | h) over the core tests (float64 ``Box``, or exact fractions on request).
 
 :func:`make` builds either from a spec or ``.POMDP`` path; ids such as
-``psrverify/SET2-target-v0`` are registered for the paper's mazes.
+``psrverify/SET2-target-v0`` are registered for the paper's mazes when this
+module is imported (Gymnasium 1.x has no plugin entry points), so
+``gymnasium.make("psrverify.gym:psrverify/SET2-target-v0")`` works in a fresh
+interpreter.  The ids need the ``specs/`` folder of a source checkout.
 """
 
 from __future__ import annotations
@@ -182,7 +185,7 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
         info = {"state": self.state, "observation_name": self.model.observations[observation]}
         return np.int64(observation), reward, terminated, truncated, info
 
-    def render(self) -> str | None:  # type: ignore[override]
+    def render(self) -> str | None:
         if self.render_mode != "ansi":
             return None
         seen = "start" if self._last is None else (

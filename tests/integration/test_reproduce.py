@@ -5,7 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.slow  # a subprocess run of reproduce (cli helper: -m "not slow" deselects it)
 FILES = {
     "report.md", "results.json", "simi.dat", "popcons.dat", "itercons.dat",
     "fig3_similarity.png", "fig4_generations.png", "fig5_population.png",

@@ -37,6 +37,18 @@ def test_registered_ids_make_the_paper_mazes():
     assert set(REGISTERED) <= set(gymnasium.registry)
 
 
+def test_module_prefixed_id_works_in_a_fresh_interpreter():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    code = "import gymnasium; e = gymnasium.make('psrverify.gym:psrverify/SET1-target-v0'); print(e.unwrapped.model.n_states)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd="/",
+                         env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(root)}, check=True).stdout
+    assert out.split()[-1] == "6"  # paper: SET-1's target has 6 free cells
+
+
 def _gym_returns(env: TaskEnv, seed: int, episodes: int) -> list[float]:
     returns = []
     env.reset(seed=seed)
