@@ -89,7 +89,10 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors: ``psrverify: error: <what> (see '<prog> --help')``."""
 
     def error(self, message: str) -> NoReturn:
-        print(f"psrverify: error: {self.prog}: {message} (see '{self.prog} --help')", file=sys.stderr)
+        where, what = self.prog, message
+        if message.startswith("argument ") and ": " in message:  # "argument --seed: expected ..."
+            where, what = message[len("argument "):].split(": ", 1)
+        print(f"psrverify: error: {where}: {what} (see '{self.prog} --help')", file=sys.stderr)
         raise SystemExit(EXIT_BAD_INPUT)
 
 
