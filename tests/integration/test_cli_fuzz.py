@@ -65,7 +65,9 @@ def assert_documented(status: int, stderr: str, argv: object) -> None:
 # ------------------------------------------------------------ CLI arguments
 PATHS = [str(TIGER), str(ROOT / "specs/examples/tiger-explicit.yaml"), "no/such/file.yaml", "data", "/proc/version",
          "README.md", "", "-", "/dev/null", "x.POMDP"]
-OUTPUTS = ["", "-", "/dev/null", "/dev/full", "/proc/x", "/sys/x", "data", "README.md/x", "no/such/dir/f"]
+# Relative paths are resolved in a fresh temporary folder (the test changes into it), so a
+# fuzzed `--out data` can never write into the checkout.
+OUTPUTS = ["", "-", "/dev/null", "/dev/full", "/proc/x", "/sys/x", "data", "out", "README.md/x", "no/such/dir/f"]
 FLAG_VALUES = st.sampled_from(["0", "1", "-1", "2", "-5", "abc", "", "1e3", str(2**63), str(2**63 - 1), "999999999999"])
 
 
@@ -102,8 +104,11 @@ def argv_lists(draw: st.DrawFn) -> list[str]:
 @example(["predict", str(TIGER), "--test", "listen:tiger-left", "--json", ""])
 @example(["export", str(TIGER), "-o", "/dev/full"])
 @example(["check", str(TIGER), "--json", "/proc/x", "--length", "1"])
-def test_any_arguments_give_a_documented_outcome(argv):
-    status, _, stderr = run_main(argv)
+def test_any_arguments_give_a_documented_outcome(tmp_path_factory, argv):
+    folder = tmp_path_factory.mktemp("cwd")
+    (folder / "data").mkdir()
+    with contextlib.chdir(folder):
+        status, _, stderr = run_main(argv)
     assert_documented(status, stderr, argv)
 
 
