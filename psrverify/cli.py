@@ -218,6 +218,13 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--task", help="the task to export (default: the target, else the only task)")
     export.add_argument("-o", "--output", required=True, metavar="FILE", type=_output,
                         help="the .POMDP file to write ('-': standard output)")
+    export.add_argument("--discount", metavar="D", default=None,
+                        help="the discount line, exact, 0 < D <= 1 (default: the model's, else 0.95 with a warning)")
+    export.add_argument("--decimals", type=_positive, default=None, metavar="N",
+                        help="round every probability to N decimal places (default: exact where every value "
+                        "has a finite decimal expansion, else enough places that rows sum to 1 within 1e-5)")
+    export.add_argument("--keep-extensions", action="store_true",
+                        help="keep psrverify's OO: lines and exact p/q numbers (no solver reads them)")
     model_options(export)
     return parser
 
@@ -240,17 +247,9 @@ def _pick_task(spec: Spec, name: str | None) -> Task:
 
 def _parse_steps(text: str, where: str) -> Steps:
     """Parse a ``--test``/``--history`` string; errors say which flag was wrong."""
-    import inspect
-
-    from psrverify.errors import NotationError
     from psrverify.notation import parse_sequence
 
-    if "where" in inspect.signature(parse_sequence).parameters:  # the spec helper's notation.py
-        return parse_sequence(text, where=where)  # type: ignore[call-arg]
-    try:
-        return parse_sequence(text)
-    except NotationError as exc:
-        raise NotationError(exc.what, where=f"{where}: {exc.where}" if exc.where else where) from None
+    return parse_sequence(text, where=where)
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
@@ -403,15 +402,25 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
-    from psrverify.cassandra import dumps
+    from psrverify.cassandra import export
+    from psrverify.numeric import parse_exact
     from psrverify.spec import load_model
 
     _check_outputs(args)
+    discount = None
+    if args.discount is not None:
+        discount = parse_exact(args.discount, where="--discount", what="discount")
+        if not 0 < discount <= 1:
+            raise PsrVerifyError(f"expected a discount in (0, 1], got {args.discount!r}", where="--discount")
     spec = load_model(args.spec, renormalise=args.renormalise)
     task = _pick_task(spec, args.task)
-    report.write_text_atomic(args.output, dumps(task.pomdp), flag="-o")
+    result = export(task.pomdp, discount=discount, decimals=args.decimals, keep_extensions=args.keep_extensions)
+    report.write_text_atomic(args.output, result.text, flag="-o")
+    for warning in result.warnings:
+        print(f"psrverify: warning: {warning}", file=sys.stderr)
     if args.output != "-":
-        console.print(f"wrote {args.output} ({task.pomdp.n_states} states, task {task.name!r})")
+        console.print(f"wrote {args.output} ({task.pomdp.n_states} states, task {task.name!r}, "
+                      f"{'exact' if result.exact else 'rounded, not exact'})")
     return EXIT_OK
 
 

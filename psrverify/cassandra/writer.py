@@ -31,7 +31,6 @@ from __future__ import annotations
 import itertools
 import json
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -41,6 +40,7 @@ from typing import NamedTuple
 from psrverify.cassandra.expand import expand_overrides
 from psrverify.cassandra.lexer import is_token
 from psrverify.cassandra.numbers import Numbers, default_places
+from psrverify.io import write_atomic
 from psrverify.errors import CassandraError, InvalidArgument, PsrVerifyError
 from psrverify.notation import is_paper_label, split_observation_label
 from psrverify.numeric import short
@@ -330,34 +330,10 @@ def dump(
     """Write :func:`export` output to ``path`` atomically; return the export (for its warnings)."""
     result = export(model, discount=discount, decimals=decimals, keep_extensions=keep_extensions)
     try:
-        from psrverify.io import write_atomic  # type: ignore[import-not-found,import-untyped,unused-ignore]
-    except ImportError:  # until psrverify.io (the one atomic writer) is merged
-        write_atomic = _write_atomic
-    try:
         write_atomic(Path(path), result.text)
     except CassandraError:
         raise
     except PsrVerifyError as exc:
         raise CassandraError(f"cannot write the file: {exc.what}", where=str(path)) from None
-    except OSError as exc:
-        raise CassandraError(f"cannot write the file: {exc.strerror or exc}", where=str(path)) from None
     return result
 
-
-def _write_atomic(path: Path, text: str) -> None:
-    """A temporary file beside ``path``, then rename (replaced by :func:`psrverify.io.write_atomic`)."""
-    tmp_name: str | None = None
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp_name, path)
-        tmp_name = None
-    finally:
-        if tmp_name is not None:
-            try:
-                os.unlink(tmp_name)
-            except OSError:
-                pass

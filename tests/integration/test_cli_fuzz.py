@@ -159,7 +159,6 @@ def _mutations(text: str) -> st.SearchStrategy[str]:
 
 # Until the merge: spec.py turns `1e999` into float (OverflowError, issue 8 class 1, the spec
 # helper's part). The lead removes this mark when the merged suite passes without it.
-@pytest.mark.xfail(reason="spec.py float(Fraction) overflow on 1e999 until the spec branch is merged", strict=False)
 @robustness()
 @given(text=_mutations(TINY_EXPLICIT))
 def test_any_spec_text_gives_a_documented_outcome(tmp_path_factory, text):
