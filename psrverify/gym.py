@@ -30,7 +30,8 @@ interpreter.  The ids need the ``specs/`` folder of a source checkout.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import functools
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -46,8 +47,10 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP
 from psrverify.psr.model import LinearPSR, build_psr
+from psrverify.rewards import Rewards
 from psrverify.spec import Task
 
 __all__ = [
@@ -74,16 +77,20 @@ REGISTERED: dict[str, tuple[str, str]] = {
 _SPECS = Path(__file__).resolve().parent.parent / "specs"
 
 
-def model_rewards(model: POMDP) -> dict[tuple[int, int, int, int], float]:
-    """The model's rewards as ``{(a, s, s', o): reward}`` (the one place that reads ``POMDP.rewards``).
+def model_rewards(model: POMDP) -> Callable[[int, int, int, int], float]:
+    """R(a, s, s', o) of the model as a float function (the one place that reads ``POMDP.rewards``).
 
     ``values: cost`` files are negated, so a larger number is always better.
+    Lookups are cached: an episode revisits few (a, s, s', o).
     """
     sign = -1.0 if model.values == "cost" else 1.0
-    table: dict[tuple[int, int, int, int], float] = {}
-    for key, value in model.rewards:
-        table[key] = table.get(key, 0.0) + sign * float(value)
-    return table
+    rules = Rewards.coerce(model.rewards)
+
+    @functools.lru_cache(maxsize=1 << 16)
+    def reward(action: int, state: int, next_state: int, observation: int) -> float:
+        return sign * to_float(rules.reward(action, state, next_state, observation), what="reward")
+
+    return reward
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +102,7 @@ class Dynamics:
     n_observations: int
     observation_reward: np.ndarray | None  # Pocman: reward by observation
     observation_terminal: np.ndarray | None  # Pocman: pellet by observation
-    step_reward: Mapping[tuple[int, int, int, int], float]
+    step_reward: Callable[[int, int, int, int], float] | None  # explicit models: R(a, s, s', o)
     absorbing: np.ndarray  # by state
 
     @classmethod
@@ -114,7 +121,7 @@ class Dynamics:
             observation_terminal=(
                 np.asarray(task.terminal, dtype=bool) if pocman and task.terminal is not None else None
             ),
-            step_reward={} if pocman else model_rewards(model),
+            step_reward=None if pocman else model_rewards(model),
             absorbing=absorbing if not pocman else np.zeros(model.n_states, dtype=bool),
         )
 
@@ -131,7 +138,9 @@ class Dynamics:
     def reward(self, action: int, state: int, next_state: int, observation: int) -> float:
         if self.observation_reward is not None:
             return float(self.observation_reward[observation])
-        return self.step_reward.get((action, state, next_state, observation), 0.0)
+        if self.step_reward is None:  # a Pocman model without observation rewards cannot be built
+            return 0.0
+        return self.step_reward(action, state, next_state, observation)
 
     def terminated(self, next_state: int, observation: int) -> bool:
         if self.observation_terminal is not None:

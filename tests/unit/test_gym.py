@@ -113,7 +113,8 @@ def test_tiger_rewards_come_from_the_file():
     model = env.model
     rewards = model_rewards(model)
     listen = model.actions.index("listen")
-    assert {rewards[(listen, s, s2, o)] for (a, s, s2, o) in rewards if a == listen} == {-1.0}
+    everything = range(model.n_states), range(model.n_states), range(model.n_observations)
+    assert {rewards(listen, s, s2, o) for s in everything[0] for s2 in everything[1] for o in everything[2]} == {-1.0}
     env.reset(seed=0)
     _, reward, terminated, truncated, _ = env.step(listen)
     assert reward == -1.0 and not terminated and not truncated
