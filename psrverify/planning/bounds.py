@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psrverify.errors import ModelError, SpecError
+from psrverify.errors import ModelError, InvalidArgument
 from psrverify.planning.qlearning import task_arrays
 from psrverify.pomdp import POMDP, FloatPOMDP
 
@@ -51,13 +51,13 @@ def _float(pomdp: POMDP | FloatPOMDP) -> FloatPOMDP:
 
 def _check_horizon(horizon: int) -> int:
     if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
-        raise SpecError(f"horizon must be a positive integer, got {horizon!r}")
+        raise InvalidArgument(f"horizon must be a positive integer, got {horizon!r}")
     return horizon
 
 
 def _check_gamma(gamma: float) -> float:
     if not 0.0 <= gamma <= 1.0:
-        raise SpecError(f"gamma must lie in [0, 1], got {gamma!r}")
+        raise InvalidArgument(f"gamma must lie in [0, 1], got {gamma!r}")
     return float(gamma)
 
 
@@ -209,9 +209,9 @@ def belief_points(
     """
     fm = _float(pomdp)
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise SpecError(f"count must be a positive integer, got {count!r}")
+        raise InvalidArgument(f"count must be a positive integer, got {count!r}")
     if not 0.0 <= explore <= 1.0:
-        raise SpecError(f"explore must lie in [0, 1], got {explore!r}")
+        raise InvalidArgument(f"explore must lie in [0, 1], got {explore!r}")
     max_steps = _check_horizon(max_steps)
     ends = np.zeros(fm.n_observations, dtype=bool) if terminal is None else np.asarray(terminal, dtype=bool)
     points: dict[bytes, np.ndarray] = {}
@@ -288,7 +288,7 @@ def pbvi(
     _, term = task_arrays(fm.n_observations, rewards, terminal)
     if beliefs is None:
         if rng is None:
-            raise SpecError("pbvi needs an rng to gather belief points (or pass beliefs=)")
+            raise InvalidArgument("pbvi needs an rng to gather belief points (or pass beliefs=)")
         guide = mdp_bound(fm, rewards=rewards, terminal=terminal, horizon=horizon, gamma=gamma)
         beliefs = belief_points(
             fm, rng, count=points, max_steps=horizon, terminal=term, guide=guide, explore=explore

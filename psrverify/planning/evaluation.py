@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy import stats
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument
 from psrverify.planning.qlearning import CMACQ, task_arrays
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import FloatPSR
@@ -55,7 +55,7 @@ class Return:
         values = np.asarray(returns, dtype=np.float64)
         n = values.shape[0]
         if n < 2:
-            raise SpecError(f"a confidence interval needs at least 2 episodes, got {n}")
+            raise InvalidArgument(f"a confidence interval needs at least 2 episodes, got {n}")
         mean = float(values.mean())
         sd = float(values.std(ddof=1))
         half = float(stats.t.ppf(0.975, n - 1) * sd / np.sqrt(n)) if sd > 0 else 0.0
@@ -109,7 +109,7 @@ class PSRGreedyController:
 
     def __init__(self, psr: FloatPSR, q: CMACQ) -> None:
         if psr.rank != q.coder.dims or psr.n_actions != q.n_actions:
-            raise SpecError(
+            raise InvalidArgument(
                 f"the Q-function is for {q.coder.dims} core tests and {q.n_actions} actions, "
                 f"the PSR {psr.name!r} has {psr.rank} and {psr.n_actions}"
             )
@@ -141,9 +141,9 @@ def episode_arguments(
     fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
     rew, term = task_arrays(fm.n_observations, rewards, terminal)
     if not isinstance(episodes, int) or episodes < 2:
-        raise SpecError(f"episodes must be an integer >= 2, got {episodes!r}")
+        raise InvalidArgument(f"episodes must be an integer >= 2, got {episodes!r}")
     if not isinstance(max_steps, int) or max_steps < 1:
-        raise SpecError(f"max_steps must be a positive integer, got {max_steps!r}")
+        raise InvalidArgument(f"max_steps must be a positive integer, got {max_steps!r}")
     return fm, rew, term
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument
 from psrverify.planning.tiles import TileCoder
 from psrverify.pomdp import POMDP, Encoded, FloatPOMDP, simulate
 from psrverify.psr.model import FloatPSR
@@ -105,11 +105,11 @@ class CMACQ:
         rng: np.random.Generator,
     ) -> None:
         if not 0.0 < alpha:
-            raise SpecError(f"alpha must be positive, got {alpha!r}")
+            raise InvalidArgument(f"alpha must be positive, got {alpha!r}")
         if not 0.0 <= gamma <= 1.0:
-            raise SpecError(f"gamma must lie in [0, 1], got {gamma!r}")
+            raise InvalidArgument(f"gamma must lie in [0, 1], got {gamma!r}")
         if not 0.0 <= init_scale:
-            raise SpecError(f"init_scale must be >= 0, got {init_scale!r}")
+            raise InvalidArgument(f"init_scale must be >= 0, got {init_scale!r}")
         self.coder = coder
         self.alpha = float(alpha)
         self.gamma = float(gamma)
@@ -123,7 +123,14 @@ class CMACQ:
         cls, dims: int, n_actions: int, params: QLearningParams, rng: np.random.Generator
     ) -> CMACQ:
         return cls(
-            TileCoder.from_params(dims, n_actions, params),
+            TileCoder(
+                dims,
+                n_actions,
+                tilings=params.tilings,
+                levels=params.levels,
+                offset=params.offset,
+                memory=params.memory,
+            ),
             alpha=params.alpha,
             gamma=params.gamma,
             init_scale=params.init_scale,
@@ -186,14 +193,14 @@ def task_arrays(
     r = np.asarray(rewards, dtype=np.float64)
     t = np.asarray(terminal)
     if r.shape != (n_observations,):
-        raise SpecError(f"rewards must have one entry per observation ({n_observations}), got shape {r.shape}")
+        raise InvalidArgument(f"rewards must have one entry per observation ({n_observations}), got shape {r.shape}")
     if t.shape != (n_observations,) or t.dtype != np.bool_:
-        raise SpecError(
+        raise InvalidArgument(
             f"terminal must be a bool array with one entry per observation ({n_observations}), "
             f"got shape {t.shape} dtype {t.dtype}"
         )
     if not np.all(np.isfinite(r)):
-        raise SpecError("rewards must be finite")
+        raise InvalidArgument("rewards must be finite")
     return r, t
 
 
@@ -226,7 +233,7 @@ def train_q(
     """
     fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
     if (psr.n_actions, psr.n_observations) != (fm.n_actions, fm.n_observations):
-        raise SpecError(
+        raise InvalidArgument(
             f"PSR {psr.name!r} has {psr.n_actions} actions and {psr.n_observations} observations, "
             f"the POMDP {fm.n_actions} and {fm.n_observations}"
         )
@@ -234,7 +241,7 @@ def train_q(
     for name in ("trajectories", "trajectory_length", "epochs"):
         value = getattr(params, name)
         if not isinstance(value, int) or value < 1:
-            raise SpecError(f"QLearningParams.{name} must be a positive integer, got {value!r}")
+            raise InvalidArgument(f"QLearningParams.{name} must be a positive integer, got {value!r}")
     # Weights are drawn before any simulation so they do not depend on the trajectories.
     q = CMACQ.from_params(psr.rank, fm.n_actions, params, rng)
     samples = []

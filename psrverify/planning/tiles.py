@@ -43,14 +43,9 @@ stable sort of ``key << b | position``.  About 20x a per-tile Python loop on
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from psrverify.errors import SpecError
-
-if TYPE_CHECKING:
-    from psrverify.planning.qlearning import QLearningParams
+from psrverify.errors import InvalidArgument
 
 __all__ = ["TileCoder", "splitmix64"]
 
@@ -74,7 +69,7 @@ def splitmix64(values: np.ndarray) -> np.ndarray:
 
 def _positive_int(name: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise SpecError(f"{name} must be a positive integer, got {value!r}")
+        raise InvalidArgument(f"{name} must be a positive integer, got {value!r}")
     return int(value)
 
 
@@ -111,12 +106,12 @@ class TileCoder:
         if offset is None:
             offset = self.step / self.tilings
         if not (isinstance(offset, (int, float)) and np.isfinite(offset) and offset > 0):
-            raise SpecError(f"offset must be a positive number, got {offset!r}")
+            raise InvalidArgument(f"offset must be a positive number, got {offset!r}")
         ratio = self.step / offset
         per_step = round(ratio)
         if per_step < 1 or abs(ratio - per_step) > 1e-9 * ratio:
             near = self.step / max(per_step, 1)
-            raise SpecError(
+            raise InvalidArgument(
                 f"offset must divide the tile width {self.step:g} a whole number of times, "
                 f"got {offset!r} (width/offset = {ratio:.6g}); did you mean {near:.6g}?"
             )
@@ -155,18 +150,6 @@ class TileCoder:
         self._slots = np.empty(0, dtype=np.int64)  # slot of each sorted key
         self.collisions = 0
 
-    @classmethod
-    def from_params(cls, dims: int, n_actions: int, params: QLearningParams) -> TileCoder:
-        """The tile coder that :class:`~psrverify.planning.qlearning.QLearningParams` describes."""
-        return cls(
-            dims,
-            n_actions,
-            tilings=params.tilings,
-            levels=params.levels,
-            offset=params.offset,
-            memory=params.memory,
-        )
-
     @property
     def size(self) -> int:
         """Number of tiles stored so far (at most ``memory``)."""
@@ -175,9 +158,9 @@ class TileCoder:
     def _clipped(self, states: np.ndarray) -> np.ndarray:
         x = np.asarray(states, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != self.dims:
-            raise SpecError(f"states must have shape [N, {self.dims}], got {x.shape}")
+            raise InvalidArgument(f"states must have shape [N, {self.dims}], got {x.shape}")
         if not np.isfinite(x).all():
-            raise SpecError("states contain NaN or infinite components")
+            raise InvalidArgument("states contain NaN or infinite components")
         return np.clip(x, 0.0, 1.0)
 
     def coordinates(self, states: np.ndarray) -> np.ndarray:
@@ -194,9 +177,9 @@ class TileCoder:
         acts = np.asarray(actions, dtype=np.int64).reshape(-1)
         x = self._clipped(states)
         if acts.shape[0] != x.shape[0]:
-            raise SpecError(f"{acts.shape[0]} actions for {x.shape[0]} states")
+            raise InvalidArgument(f"{acts.shape[0]} actions for {x.shape[0]} states")
         if acts.size and (acts.min() < 0 or acts.max() >= self.n_actions):
-            raise SpecError(f"actions must lie in 0..{self.n_actions - 1}, got {acts.min()}..{acts.max()}")
+            raise InvalidArgument(f"actions must lie in 0..{self.n_actions - 1}, got {acts.min()}..{acts.max()}")
         if self.exact_keys and self._float_sums:
             return self._prefix[acts] + self._coordinate_sums(x)
         coords = self.coordinates(x)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument
 from psrverify.planning.qlearning import CMACQ
 from psrverify.psr.model import FloatPSR
 
@@ -72,14 +72,14 @@ class CoreTestProjectionController:
 
     def __init__(self, target_psr: FloatPSR, sources: Sequence[ProjectedSource]) -> None:
         if not sources:
-            raise SpecError("core-test projection needs at least one source")
+            raise InvalidArgument("core-test projection needs at least one source")
         for s in sources:
             if s.matrix.shape[0] != target_psr.rank:
-                raise SpecError(
+                raise InvalidArgument(
                     f"M^T_Q of source {s.name!r} has {s.matrix.shape[0]} rows, the target PSR rank is {target_psr.rank}"
                 )
             if s.q.n_actions != target_psr.n_actions:
-                raise SpecError(
+                raise InvalidArgument(
                     f"source {s.name!r} has {s.q.n_actions} actions, the target {target_psr.n_actions}"
                 )
         self.target = target_psr

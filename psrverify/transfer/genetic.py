@@ -23,6 +23,11 @@ Which combination (DESIGN gap 2) is :attr:`GeneticParams.fitness`:
 ``cosine``
     ``P(h) · cos(chi^S, chi^T)`` (0 when either projection is the zero vector);
     in [0, 1], and 1 only for a certain history with parallel projections.
+``distance``
+    ``P(h) / (1 + ||chi^S - chi^T||)`` (Euclidean norm): the "distance" and
+    "equal probability" reading of Eq. (s1), where the offset should make the
+    two projections *equal*, not merely aligned; in [0, 1], and 1 only for a
+    certain history with identical projections.
 
 A history counts as *possible* iff its float-PSR probability exceeds
 :attr:`GeneticParams.min_probability` (default 1e-12); every other history has
@@ -79,7 +84,7 @@ from functools import cached_property
 
 import numpy as np
 
-from psrverify.errors import SpecError, did_you_mean
+from psrverify.errors import InvalidArgument, SpecError, did_you_mean
 from psrverify.pomdp import Encoded
 from psrverify.psr.model import FloatPSR
 
@@ -103,8 +108,8 @@ __all__ = [
 
 #: ``paper``: Eq. (s1) literally, P(h^s) / (chi^S . chi^T); ``product``:
 #: P(h^s) * (chi^S . chi^T), what the text says the offset should maximise;
-#: ``cosine``: P(h^s) * cos(chi^S, chi^T).
-FITNESS_VARIANTS = ("paper", "product", "cosine")
+#: ``cosine``: P(h^s) * cos(chi^S, chi^T); ``distance``: P(h^s) / (1 + ||chi^S - chi^T||).
+FITNESS_VARIANTS = ("paper", "product", "cosine", "distance")
 
 #: The ``paper`` variant divides by the dot product; below this it divides by this.
 DOT_FLOOR = 1e-12
@@ -199,8 +204,11 @@ def fitness_from_projections(
         positive = norms > 0.0
         cos = np.where(positive, dot / np.where(positive, norms, 1.0), 0.0)
         fit = probability * cos
+    elif variant == "distance":
+        diff = chi_source - chi_target
+        fit = probability / (1.0 + np.sqrt(np.einsum("...v,...v->...", diff, diff)))
     else:
-        raise SpecError(f"fitness must be one of {', '.join(FITNESS_VARIANTS)}, got {variant!r}")
+        raise InvalidArgument(f"fitness must be one of {', '.join(FITNESS_VARIANTS)}, got {variant!r}")
     return np.where(probability > min_probability, fit, -np.inf)
 
 
@@ -247,7 +255,7 @@ class OffsetProblem:
     def create(cls, psr: FloatPSR, validating: np.ndarray, params: GeneticParams) -> OffsetProblem:
         validating = np.asarray(validating, dtype=np.float64)
         if validating.ndim != 2 or validating.shape[0] != psr.rank:
-            raise SpecError(
+            raise InvalidArgument(
                 f"validating matrix of {psr.name!r} must be [{psr.rank}, |V|], got {validating.shape}"
             )
         return cls(psr=psr, validating=validating, max_length=min(psr.rank, params.max_length))
@@ -273,7 +281,7 @@ class OffsetProblem:
     def encode(self, history: Encoded) -> np.ndarray:
         """A history as step indices ``a * |O| + o``, padded to ``max_length`` with :attr:`pad`."""
         if len(history) > self.max_length:
-            raise SpecError(f"history of length {len(history)} exceeds max_length {self.max_length}")
+            raise InvalidArgument(f"history of length {len(history)} exceeds max_length {self.max_length}")
         out = np.full(self.max_length, self.pad, dtype=np.int64)
         n_o = self.psr.n_observations
         for i, (a, o) in enumerate(history):
@@ -315,17 +323,17 @@ class OffsetGroup:
     def create(cls, problems: tuple[OffsetProblem, ...]) -> OffsetGroup:
         problems = tuple(problems)
         if not problems:
-            raise SpecError("an offset search needs at least one source")
+            raise InvalidArgument("an offset search needs at least one source")
         n_a, n_o = problems[0].psr.n_actions, problems[0].psr.n_observations
         n_v = problems[0].validating.shape[1]
         for p in problems:
             if (p.psr.n_actions, p.psr.n_observations) != (n_a, n_o):
-                raise SpecError(
+                raise InvalidArgument(
                     f"source {p.psr.name!r} has {p.psr.n_actions} actions and {p.psr.n_observations} "
                     f"observations, {problems[0].psr.name!r} has {n_a} and {n_o}"
                 )
             if p.validating.shape[1] != n_v:
-                raise SpecError(f"source {p.psr.name!r} has {p.validating.shape[1]} validating tests, not {n_v}")
+                raise InvalidArgument(f"source {p.psr.name!r} has {p.validating.shape[1]} validating tests, not {n_v}")
         S, R = len(problems), max(p.psr.rank for p in problems)
         M = np.zeros((S, n_a, n_o, R, R))
         m = np.zeros((S, n_a, n_o, R))
@@ -692,7 +700,7 @@ def search_offsets(
     chi = np.asarray(chi_target, dtype=np.float64)
     n_v = group.validating.shape[2]
     if chi.shape[-1:] != (n_v,) or chi.ndim not in (1, 2):
-        raise SpecError(
+        raise InvalidArgument(
             f"chi_target must have one entry per validating test ({n_v}), got shape {chi.shape}"
         )
     batched = chi.ndim == 2
@@ -813,7 +821,7 @@ def search_offset(
     ``chi_target`` is chi^T(V, h), the target's projection onto the validating tests now."""
     chi_target = np.asarray(chi_target, dtype=np.float64)
     if chi_target.ndim != 1:
-        raise SpecError(f"chi_target must be one projection [|V|], got shape {chi_target.shape}")
+        raise InvalidArgument(f"chi_target must be one projection [|V|], got shape {chi_target.shape}")
     return search_offsets(problem.group, chi_target, params, rng)[0]
 
 
@@ -829,7 +837,7 @@ def exhaustive_offset(
     """The best possible history of at most ``length`` steps, by enumerating them all
     (impossible prefixes are pruned: their extensions are impossible too).
 
-    ``limit`` caps the number of histories scored at one length (a :class:`SpecError` beyond).
+    ``limit`` caps the number of histories scored at one length (a :class:`InvalidArgument` beyond).
     """
     chi_target = np.asarray(chi_target, dtype=np.float64)
     psr = problem.psr
@@ -844,7 +852,7 @@ def exhaustive_offset(
     for _ in range(length):
         count = q.shape[0] * n_pairs
         if count > limit:
-            raise SpecError(
+            raise InvalidArgument(
                 f"exhaustive search of {psr.name!r}: {count} histories at one length exceed the limit {limit}; "
                 "lower ExperimentParams.exhaustive_length"
             )

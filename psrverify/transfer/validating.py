@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psrverify.errors import ModelError, SpecError
+from psrverify.errors import ModelError, InvalidArgument
 from psrverify.notation import Steps
 from psrverify.planning.evaluation import Return, episode_arguments
 from psrverify.planning.qlearning import CMACQ
@@ -99,7 +99,7 @@ def validating_sources(
     out = []
     for pomdp, psr, q in sources:
         if q.coder.dims != psr.rank:
-            raise SpecError(
+            raise InvalidArgument(
                 f"the Q-function of source {pomdp.name!r} is for {q.coder.dims} core tests, its PSR has {psr.rank}"
             )
         matrix = validating_matrix(pomdp, psr, tests)
@@ -138,20 +138,20 @@ class ValidatingTestProjectionController:
         exhaustive_length: int | None = None,
     ) -> None:
         if not sources:
-            raise SpecError("validating-test projection needs at least one source")
+            raise InvalidArgument("validating-test projection needs at least one source")
         target_validating = np.asarray(target_validating, dtype=np.float64)
         if target_validating.shape[0] != target_psr.rank:
-            raise SpecError(
+            raise InvalidArgument(
                 f"M^T_V has {target_validating.shape[0]} rows, the target PSR rank is {target_psr.rank}"
             )
         for s in sources:
             if s.problem.validating.shape[1] != target_validating.shape[1]:
-                raise SpecError(
+                raise InvalidArgument(
                     f"source {s.name!r} projects onto {s.problem.validating.shape[1]} validating tests, "
                     f"the target onto {target_validating.shape[1]}"
                 )
             if s.q.n_actions != target_psr.n_actions:
-                raise SpecError(f"source {s.name!r} has {s.q.n_actions} actions, the target {target_psr.n_actions}")
+                raise InvalidArgument(f"source {s.name!r} has {s.q.n_actions} actions, the target {target_psr.n_actions}")
         self.target = target_psr
         self.validating = target_validating
         self.sources = tuple(sources)
@@ -245,7 +245,7 @@ def run_validating_episodes(
     """
     fm, rew, term = episode_arguments(pomdp, rewards, terminal, episodes, max_steps)
     if not isinstance(batch, int) or batch < 1:
-        raise SpecError(f"batch must be a positive integer, got {batch!r}")
+        raise InvalidArgument(f"batch must be a positive integer, got {batch!r}")
     psr = controller.target
     cdf = fm.joint_cdf
     n_o = fm.n_observations

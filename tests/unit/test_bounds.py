@@ -10,7 +10,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from psrverify.errors import ModelError, SpecError
+from psrverify.errors import ModelError, InvalidArgument
 from psrverify.planning.bounds import (
     MDPController,
     PBVIController,
@@ -70,7 +70,7 @@ def test_return_uses_the_t_interval() -> None:
     assert r.ci95 == pytest.approx((2.0 - half, 2.0 + half), abs=1e-12)
     assert json.loads(json.dumps(r.to_dict())) == {"mean": 2.0, "ci95": list(r.ci95), "episodes": 3}
     assert Return.from_returns([4.0, 4.0]).ci95 == (4.0, 4.0)
-    with pytest.raises(SpecError, match="2 episodes"):
+    with pytest.raises(InvalidArgument, match="2 episodes"):
         Return.from_returns([1.0])
 
 
@@ -96,7 +96,7 @@ def test_run_episodes_is_seeded_and_reports_progress() -> None:
     c = run_episodes(model, RandomController(4), rng=np.random.default_rng(2), **kw)
     assert a == b and a.returns != c.returns
     assert calls == [(i, 20) for i in range(1, 21)]
-    with pytest.raises(SpecError, match="episodes"):
+    with pytest.raises(InvalidArgument, match="episodes"):
         run_episodes(model, RandomController(4), rng=np.random.default_rng(1), **{**kw, "episodes": 1})
 
 

@@ -8,7 +8,10 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument, SpecError
+
+# GeneticParams validates itself; it raises InvalidArgument once it lives in psrverify.params.
+PARAMS_ERROR = (SpecError, InvalidArgument)
 from psrverify.notation import parse_paper
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.psr.model import build_psr
@@ -72,12 +75,12 @@ def test_params_keep_the_paper_defaults_and_reject_bad_values():
     params = GeneticParams()
     assert (params.population, params.generations, params.max_length) == (50, 30, 10)
     assert (params.crossover, params.mutation, params.indel, params.rejection) == (0.8, 0.15, 0.5, 0.9)
-    assert params.fitness == "product" and FITNESS_VARIANTS == ("paper", "product", "cosine")
-    with pytest.raises(SpecError, match="did you mean 'cosine'"):
+    assert params.fitness == "product" and FITNESS_VARIANTS == ("paper", "product", "cosine", "distance")
+    with pytest.raises(PARAMS_ERROR, match="did you mean 'cosine'"):
         GeneticParams(fitness="cosin")
-    with pytest.raises(SpecError, match="mutation"):
+    with pytest.raises(PARAMS_ERROR, match="mutation"):
         GeneticParams(mutation=1.5)
-    with pytest.raises(SpecError, match="population"):
+    with pytest.raises(PARAMS_ERROR, match="population"):
         GeneticParams(population=1)
 
 
@@ -93,9 +96,17 @@ def test_fitness_variants_by_hand():
     np.testing.assert_allclose(paper[[0, 1, 3]], [0.5 / 0.5, 0.25 / DOT_FLOOR, 0.5 / 0.5])
     cosine = fitness_from_projections(probability, chi_s, chi_t, "cosine")
     np.testing.assert_allclose(cosine[[0, 1, 3]], [0.5 * 1.0, 0.0, 0.5 * 0.5 / np.sqrt(1.25)])
-    for fit in (product, paper, cosine):
+    distance = fitness_from_projections(probability, chi_s, chi_t, "distance")
+    # P / (1 + ||chi^S - chi^T||): (-0.3, -0.6), (-0.5, -1), (0.5, -1).
+    np.testing.assert_allclose(
+        distance[[0, 1, 3]],
+        [0.5 / (1 + np.sqrt(0.45)), 0.25 / (1 + np.sqrt(1.25)), 0.5 / (1 + np.sqrt(1.25))],
+    )
+    same = fitness_from_projections(np.array([1.0]), chi_t[None, :], chi_t, "distance")
+    assert same[0] == 1.0  # a certain history with equal projections
+    for fit in (product, paper, cosine, distance):
         assert fit[2] == -np.inf  # impossible history
-    with pytest.raises(SpecError):
+    with pytest.raises(InvalidArgument):
         fitness_from_projections(probability, chi_s, chi_t, "ratio")
 
 

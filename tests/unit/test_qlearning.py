@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument
 from psrverify.planning.qlearning import CMACQ, QLearningParams, psr_states, train_q
 from psrverify.planning.tiles import TileCoder
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
@@ -163,9 +163,9 @@ def test_training_is_deterministic_and_reports_progress() -> None:
 def test_train_q_rejects_mismatched_task_arrays() -> None:
     model, rewards, terminal = corridor_maze()
     psr = build_psr(model).to_float
-    with pytest.raises(SpecError, match="rewards"):
+    with pytest.raises(InvalidArgument, match="rewards"):
         train_q(psr, model, rewards[:-1], terminal, small_params(), np.random.default_rng(0))
-    with pytest.raises(SpecError, match="terminal"):
+    with pytest.raises(InvalidArgument, match="terminal"):
         train_q(psr, model, rewards, terminal.astype(int), small_params(), np.random.default_rng(0))
-    with pytest.raises(SpecError, match="trajectories"):
+    with pytest.raises(InvalidArgument, match="trajectories"):
         train_q(psr, model, rewards, terminal, small_params(trajectories=0), np.random.default_rng(0))

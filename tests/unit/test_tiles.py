@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from psrverify.errors import SpecError
+from psrverify.errors import InvalidArgument
 from psrverify.planning.qlearning import QLearningParams
 from psrverify.planning.tiles import TileCoder
 
@@ -32,7 +32,8 @@ def reference_tile(coder: TileCoder, state: np.ndarray, action: int, k: int) -> 
 
 
 def test_paper_settings_for_eight_core_tests() -> None:
-    coder = TileCoder.from_params(8, 4, QLearningParams())
+    params = QLearningParams()
+    coder = TileCoder(8, 4, tilings=params.tilings, levels=params.levels, offset=params.offset, memory=params.memory)
     assert (coder.tilings, coder.levels, coder.step, coder.offset) == (8, 8, 0.125, 0.015625)
     assert coder.exact_keys
 
@@ -201,15 +202,15 @@ def test_indices_identical_in_another_process(dims: int) -> None:
     ],
 )
 def test_bad_arguments_name_the_argument(kwargs: dict, word: str) -> None:
-    with pytest.raises(SpecError, match=word):
+    with pytest.raises(InvalidArgument, match=word):
         TileCoder(**kwargs)
 
 
 def test_bad_queries_are_rejected() -> None:
     coder = TileCoder(2, 2)
-    with pytest.raises(SpecError, match="shape"):
+    with pytest.raises(InvalidArgument, match="shape"):
         coder.indices(np.zeros((3, 5)), [0, 0, 0])
-    with pytest.raises(SpecError, match="actions"):
+    with pytest.raises(InvalidArgument, match="actions"):
         coder.indices(np.zeros((1, 2)), [2])
-    with pytest.raises(SpecError, match="NaN"):
+    with pytest.raises(InvalidArgument, match="NaN"):
         coder.indices(np.array([[0.5, np.nan]]), [0])
