@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
+from typing import overload
 
 import numpy as np
 
@@ -322,6 +323,50 @@ class FloatPOMDP:
         cdf[:, :, -1] = 1.0  # guard against rounding: the last bin closes the row
         return cdf
 
+    @cached_property
+    def start_cdf(self) -> np.ndarray:
+        """Cumulative start distribution (scaled by its last entry when drawing)."""
+        return np.cumsum(self.start)
+
+    # ------------------------------------------------------------- simulation
+    # The one simulation core: every simulator (simulate, the episode runners, the
+    # belief-point explorer) draws starts and steps here, one uniform number per draw,
+    # so the same seed gives the same trajectories everywhere.
+    @overload
+    def sample_start(self, rng: np.random.Generator, size: None = None) -> int: ...
+
+    @overload
+    def sample_start(self, rng: np.random.Generator, size: int) -> np.ndarray: ...
+
+    def sample_start(self, rng: np.random.Generator, size: int | None = None) -> int | np.ndarray:
+        """A start state (one ``rng.random()``), or ``size`` of them (``rng.random(size)``)."""
+        cdf = self.start_cdf
+        if size is None:
+            return min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), self.n_states - 1)
+        draws = np.searchsorted(cdf, rng.random(size) * cdf[-1], side="right")
+        return np.minimum(draws, self.n_states - 1).astype(np.int64)
+
+    def sample_step(self, state: int, action: int, rng: np.random.Generator) -> tuple[int, int]:
+        """``(s', o)`` drawn from P(s', o | s, a) with one ``rng.random()``."""
+        row = self.joint_cdf[action, state]
+        flat = min(int(np.searchsorted(row, rng.random(), side="right")), row.shape[0] - 1)
+        s2, o = divmod(flat, self.n_observations)
+        return s2, o
+
+    def sample_steps(
+        self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`sample_step` for ``N`` (state, action) pairs at once, with ``rng.random(N)``:
+        next states and observations, ``[N]`` each (the same rule: a batch of one draws what
+        one :meth:`sample_step` draws)."""
+        states = np.asarray(states, dtype=np.int64)
+        actions = np.asarray(actions, dtype=np.int64)
+        u = rng.random(states.shape[0])
+        rows = self.joint_cdf[actions, states]
+        flat = np.minimum((rows <= u[:, None]).sum(axis=1), rows.shape[1] - 1)
+        nxt, obs = np.divmod(flat, self.n_observations)
+        return nxt, obs
+
 
 @dataclass(frozen=True)
 class Trajectory:
@@ -345,21 +390,13 @@ def simulate(
     from ``rng``.
     """
     fm = model.to_float if isinstance(model, POMDP) else model
-    cdf = fm.joint_cdf
-    n_o = fm.n_observations
-    if initial_state is None:
-        start_cdf = np.cumsum(fm.start)
-        state = int(np.searchsorted(start_cdf, rng.random() * start_cdf[-1], side="right"))
-        state = min(state, fm.n_states - 1)
-    else:
-        state = initial_state
+    state = fm.sample_start(rng) if initial_state is None else initial_state
     states = [state]
     steps: list[tuple[int, int]] = []
     for _ in range(length):
         history = tuple(steps)
         action = int(rng.integers(fm.n_actions)) if policy is None else int(policy(history, rng))
-        flat = int(np.searchsorted(cdf[action, state], rng.random(), side="right"))
-        state, obs = divmod(flat, n_o)
+        state, obs = fm.sample_step(state, action, rng)
         states.append(state)
         steps.append((action, obs))
     return Trajectory(states=tuple(states), steps=tuple(steps))

@@ -72,12 +72,6 @@ def _model_terms(
     return immediate, continuing
 
 
-def _sample_state(start: np.ndarray, rng: np.random.Generator) -> int:
-    # The rule of pomdp.simulate.
-    cdf = np.cumsum(start)
-    return min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), start.shape[0] - 1)
-
-
 def _belief_step(fm: FloatPOMDP, belief: np.ndarray, action: int, observation: int) -> np.ndarray:
     nxt = belief @ fm.steps[action, observation]
     total = nxt.sum()
@@ -225,11 +219,9 @@ def belief_points(
         if len(points) >= count:
             break
         add(np.eye(fm.n_states)[s])
-    cdf = fm.joint_cdf
-    n_o = fm.n_observations
     budget = 20 * count
     while len(points) < count and budget > 0:
-        state = _sample_state(fm.start, rng)
+        state = fm.sample_start(rng)
         belief = fm.start
         for t in range(max_steps):
             if guide is None or rng.random() < explore:
@@ -237,8 +229,7 @@ def belief_points(
             else:
                 h = _steps_to_go(guide.horizon, t)
                 action = int(np.argmax(belief @ guide.q[h]))
-            flat = int(np.searchsorted(cdf[action, state], rng.random(), side="right"))
-            state, obs = divmod(flat, n_o)
+            state, obs = fm.sample_step(state, action, rng)
             belief = _belief_step(fm, belief, action, obs)
             add(belief)
             budget -= 1

@@ -28,8 +28,9 @@ __all__ = [
     "StateObserver",
     "RandomController",
     "PSRGreedyController",
+    "EpisodeRules",
+    "check_episodes",
     "run_episodes",
-    "episode_arguments",
 ]
 
 
@@ -39,7 +40,10 @@ class Return:
 
     ``ci95`` is the Student-t interval ``mean ± t(0.975, n-1) · s / sqrt(n)``
     (``s`` the sample standard deviation); it is ``(mean, mean)`` when every
-    episode returned the same.
+    episode returned the same.  As Gymnasium keeps *terminated* and *truncated*
+    apart, ``steps[i]`` is how many steps episode ``i`` took and ``terminated[i]``
+    whether it reached a terminal observation (the pellet) rather than being cut
+    at ``max_steps`` (empty when the runner did not say).
 
     >>> Return.from_returns([1.0, 3.0]).to_dict()["mean"]
     2.0
@@ -49,25 +53,88 @@ class Return:
     ci95: tuple[float, float]
     episodes: int
     returns: tuple[float, ...]
+    steps: tuple[int, ...] = ()
+    terminated: tuple[bool, ...] = ()
 
     @classmethod
-    def from_returns(cls, returns: Sequence[float]) -> Return:
+    def from_returns(
+        cls,
+        returns: Sequence[float],
+        *,
+        steps: Sequence[int] = (),
+        terminated: Sequence[bool] = (),
+    ) -> Return:
         values = np.asarray(returns, dtype=np.float64)
         n = values.shape[0]
         if n < 2:
             raise InvalidArgument(f"a confidence interval needs at least 2 episodes, got {n}")
+        if (steps and len(steps) != n) or (terminated and len(terminated) != n):
+            raise InvalidArgument(
+                f"steps ({len(steps)}) and terminated ({len(terminated)}) need one entry per episode ({n})"
+            )
         mean = float(values.mean())
         sd = float(values.std(ddof=1))
         half = float(stats.t.ppf(0.975, n - 1) * sd / np.sqrt(n)) if sd > 0 else 0.0
-        return cls(mean=mean, ci95=(mean - half, mean + half), episodes=n, returns=tuple(values.tolist()))
+        return cls(
+            mean=mean,
+            ci95=(mean - half, mean + half),
+            episodes=n,
+            returns=tuple(values.tolist()),
+            steps=tuple(int(s) for s in steps),
+            terminated=tuple(bool(x) for x in terminated),
+        )
 
     @property
     def half_width(self) -> float:
         return (self.ci95[1] - self.ci95[0]) / 2
 
+    @property
+    def truncated(self) -> tuple[bool, ...]:
+        """Per episode: cut at ``max_steps`` without reaching a terminal observation."""
+        return tuple(not x for x in self.terminated)
+
+    @property
+    def reached(self) -> int:
+        """Episodes that reached a terminal observation (the pellet)."""
+        return sum(self.terminated)
+
     def to_dict(self) -> dict[str, object]:
         """The JSON shape of DESIGN.md: ``{"mean", "ci95": [lo, hi], "episodes"}``."""
         return {"mean": self.mean, "ci95": [self.ci95[0], self.ci95[1]], "episodes": self.episodes}
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeRules:
+    """The rules every episode runner follows (:func:`run_episodes` and the lockstep
+    runner of Algorithm 3): start from the start distribution; each step's reward is the
+    one its observation carries; an episode *terminates* at a ``terminal`` observation
+    (the pellet) or is *truncated* after ``max_steps`` steps; the next episode starts
+    afresh (the model's own reset after the pellet is never reached inside an episode).
+
+    Build it with :meth:`create`, which checks the arguments.
+    """
+
+    model: FloatPOMDP
+    rewards: np.ndarray
+    terminal: np.ndarray
+    max_steps: int
+
+    @classmethod
+    def create(
+        cls, pomdp: POMDP | FloatPOMDP, *, rewards: np.ndarray, terminal: np.ndarray, max_steps: int
+    ) -> EpisodeRules:
+        fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+        rew, term = task_arrays(fm.n_observations, rewards, terminal)
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise InvalidArgument(f"max_steps must be a positive integer, got {max_steps!r}")
+        return cls(model=fm, rewards=rew, terminal=term, max_steps=max_steps)
+
+
+def check_episodes(episodes: int) -> int:
+    """An episode count that a :class:`Return` can summarise (at least 2)."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
+        raise InvalidArgument(f"episodes must be an integer >= 2, got {episodes!r}")
+    return episodes
 
 
 @runtime_checkable
@@ -127,26 +194,6 @@ class PSRGreedyController:
         self.prediction = self.psr.update(self.prediction, action, observation)
 
 
-def _sample_start(fm: FloatPOMDP, rng: np.random.Generator) -> int:
-    # The rule of pomdp.simulate, so a start draw consumes the same random number.
-    cdf = np.cumsum(fm.start)
-    state = int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right"))
-    return min(state, fm.n_states - 1)
-
-
-def episode_arguments(
-    pomdp: POMDP | FloatPOMDP, rewards: np.ndarray, terminal: np.ndarray, episodes: int, max_steps: int
-) -> tuple[FloatPOMDP, np.ndarray, np.ndarray]:
-    """Check the arguments every episode runner shares; the float model and the reward arrays."""
-    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
-    rew, term = task_arrays(fm.n_observations, rewards, terminal)
-    if not isinstance(episodes, int) or episodes < 2:
-        raise InvalidArgument(f"episodes must be an integer >= 2, got {episodes!r}")
-    if not isinstance(max_steps, int) or max_steps < 1:
-        raise InvalidArgument(f"max_steps must be a positive integer, got {max_steps!r}")
-    return fm, rew, term
-
-
 def run_episodes(
     pomdp: POMDP | FloatPOMDP,
     controller: Controller,
@@ -158,29 +205,35 @@ def run_episodes(
     rng: np.random.Generator,
     progress: Callable[[int, int], None] | None = None,
 ) -> Return:
-    """Run ``episodes`` episodes of at most ``max_steps`` steps; ``progress(done, total)`` after each."""
-    fm, rew, term = episode_arguments(pomdp, rewards, terminal, episodes, max_steps)
-    cdf = fm.joint_cdf
-    n_o = fm.n_observations
+    """Run ``episodes`` episodes of at most ``max_steps`` steps (:class:`EpisodeRules`);
+    ``progress(done, total)`` after each."""
+    rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
+    check_episodes(episodes)
+    fm, rew, term = rules.model, rules.rewards, rules.terminal
     sees_state = isinstance(controller, StateObserver)
     returns = []
+    lengths = []
+    ended = []
     for episode in range(episodes):
         controller.reset()
-        state = _sample_start(fm, rng)
+        state = fm.sample_start(rng)
         if sees_state:
             controller.observe_state(state)  # type: ignore[attr-defined]
         total = 0.0
-        for _ in range(max_steps):
+        steps = 0
+        terminated = False
+        while steps < rules.max_steps and not terminated:
             action = int(controller.act(rng))
-            flat = int(np.searchsorted(cdf[action, state], rng.random(), side="right"))
-            state, obs = divmod(flat, n_o)
+            state, obs = fm.sample_step(state, action, rng)
             total += rew[obs]
+            steps += 1
             controller.observe(action, obs)
             if sees_state:
                 controller.observe_state(state)  # type: ignore[attr-defined]
-            if term[obs]:
-                break
+            terminated = bool(term[obs])
         returns.append(total)
+        lengths.append(steps)
+        ended.append(terminated)
         if progress is not None:
             progress(episode + 1, episodes)
-    return Return.from_returns(returns)
+    return Return.from_returns(returns, steps=lengths, terminated=ended)

@@ -29,7 +29,7 @@ import numpy as np
 
 from psrverify.errors import ModelError, InvalidArgument
 from psrverify.notation import Steps
-from psrverify.planning.evaluation import Return, episode_arguments
+from psrverify.planning.evaluation import EpisodeRules, Return, check_episodes
 from psrverify.planning.qlearning import CMACQ
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import FloatPSR, LinearPSR
@@ -46,7 +46,6 @@ from psrverify.transfer.projection import action_map, validating_matrix
 __all__ = [
     "ValidatingSource",
     "ValidatingDecision",
-    "validating_sources",
     "ValidatingTestProjectionController",
     "BatchedRun",
     "run_validating_episodes",
@@ -88,39 +87,13 @@ class ValidatingDecision:
         return tuple(o.fitness for o in self.offsets)
 
 
-def validating_sources(
-    tests: Sequence[Steps],
-    sources: Sequence[tuple[POMDP, LinearPSR, CMACQ]],
-    params: GeneticParams,
-    target: POMDP | None = None,
-) -> tuple[ValidatingSource, ...]:
-    """Build each source's :class:`ValidatingSource` (M^S_V exact, rounded once); with the
-    ``target`` given, actions are mapped to its indices by name."""
-    out = []
-    for pomdp, psr, q in sources:
-        if q.coder.dims != psr.rank:
-            raise InvalidArgument(
-                f"the Q-function of source {pomdp.name!r} is for {q.coder.dims} core tests, its PSR has {psr.rank}"
-            )
-        matrix = validating_matrix(pomdp, psr, tests)
-        out.append(
-            ValidatingSource(
-                pomdp.name,
-                OffsetProblem.create(psr.to_float, matrix, params),
-                q,
-                None if target is None else action_map(pomdp, target),
-            )
-        )
-    return tuple(out)
-
-
 class ValidatingTestProjectionController:
     """Algorithm 3 as a :class:`~psrverify.planning.evaluation.Controller` in the target.
 
     Args:
         target_psr: the target's float PSR.
         target_validating: M^T_V, ``[r_T, |V|]``.
-        sources: from :func:`validating_sources`.
+        sources: the sources (``TransferSetup.validating_sources`` builds them from a spec).
         params: the genetic search's parameters (its ``fitness`` variant is the similarity).
         exhaustive_length: if given, offsets are the exact optimum over all possible
             histories up to this length instead of the genetic search's result.
@@ -243,40 +216,39 @@ def run_validating_episodes(
     exhaustive optimum, if the controller has ``exhaustive_length``).
     ``progress(done, total)`` is called after each batch of episodes.
     """
-    fm, rew, term = episode_arguments(pomdp, rewards, terminal, episodes, max_steps)
-    if not isinstance(batch, int) or batch < 1:
+    rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
+    check_episodes(episodes)
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise InvalidArgument(f"batch must be a positive integer, got {batch!r}")
+    fm, rew, term = rules.model, rules.rewards, rules.terminal
     psr = controller.target
-    cdf = fm.joint_cdf
-    n_o = fm.n_observations
-    start_cdf = np.cumsum(fm.start)
     returns: list[float] = []
+    lengths: list[int] = []
+    ended: list[bool] = []
     decisions = 0
     seconds = 0.0
     chosen = np.zeros(len(controller.sources), dtype=np.int64)
     done = 0
     while done < episodes:
         b = min(batch, episodes - done)
-        states = np.minimum(
-            np.searchsorted(start_cdf, rng.random(b) * start_cdf[-1], side="right"), fm.n_states - 1
-        )
+        states = fm.sample_start(rng, b)
         prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (b, 1))
         totals = np.zeros(b)
+        steps = np.zeros(b, dtype=np.int64)
         alive = np.ones(b, dtype=bool)
-        for _ in range(max_steps):
+        for _ in range(rules.max_steps):
             live = np.flatnonzero(alive)
             if not live.size:
                 break
             t0 = time.perf_counter()
-            actions = _decide_batch(controller, prediction[live], rng, chosen)
+            actions, picked = _decide_batch(controller, prediction[live], rng)
+            chosen += picked
             seconds += time.perf_counter() - t0
             decisions += live.size
-            u = rng.random(live.size)
-            flat = (cdf[actions, states[live]] <= u[:, None]).sum(axis=1)
-            flat = np.minimum(flat, cdf.shape[2] - 1)
-            nxt, obs = np.divmod(flat, n_o)
+            nxt, obs = fm.sample_steps(states[live], actions, rng)
             states[live] = nxt
             totals[live] += rew[obs]
+            steps[live] += 1
             step_p = np.einsum("nr,nr->n", prediction[live], psr.m[actions, obs])
             if np.any(step_p <= 0.0):
                 bad = int(np.flatnonzero(step_p <= 0.0)[0])
@@ -287,11 +259,13 @@ def run_validating_episodes(
             prediction[live] = np.einsum("nr,nrs->ns", prediction[live], psr.M[actions, obs]) / step_p[:, None]
             alive[live[term[obs]]] = False
         returns.extend(totals.tolist())
+        lengths.extend(steps.tolist())
+        ended.extend((~alive).tolist())
         done += b
         if progress is not None:
             progress(done, episodes)
     return BatchedRun(
-        result=Return.from_returns(returns),
+        result=Return.from_returns(returns, steps=lengths, terminated=ended),
         decisions=decisions,
         seconds=seconds,
         sources_chosen=tuple(int(c) for c in chosen),
@@ -302,9 +276,9 @@ def _decide_batch(
     controller: ValidatingTestProjectionController,
     predictions: np.ndarray,
     rng: np.random.Generator,
-    chosen: np.ndarray,
-) -> np.ndarray:
-    """Algorithm 3's actions for a batch of target prediction vectors."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Algorithm 3's actions for a batch of target prediction vectors, and how many
+    of them each source won."""
     chis = predictions @ controller.validating
     if controller.exhaustive_length is None:
         offsets = search_offsets(controller.group, chis, controller.params, rng)
@@ -312,6 +286,7 @@ def _decide_batch(
         offsets = [controller.decide_projection(chi, rng).offsets for chi in chis]
     best = np.array([int(np.argmax([o.fitness for o in per])) for per in offsets], dtype=np.int64)
     actions = np.empty(len(offsets), dtype=np.int64)
+    picked = np.zeros(len(controller.sources), dtype=np.int64)
     for s, source in enumerate(controller.sources):
         rows = np.flatnonzero(best == s)
         if rows.size:
@@ -320,5 +295,5 @@ def _decide_batch(
             if source.action_map is not None:
                 chosen_actions = np.asarray(source.action_map)[chosen_actions]
             actions[rows] = chosen_actions
-            chosen[s] += rows.size
-    return actions
+            picked[s] = rows.size
+    return actions, picked

@@ -84,6 +84,38 @@ def test_episodes_end_at_the_pellet_or_after_max_steps() -> None:
     assert run_episodes(model, Always(3), **kw).returns == (-7.0,) * 5  # west into the wall
 
 
+def test_return_keeps_terminated_and_truncated_apart() -> None:
+    model, rewards, terminal = pocman("S.P", "WE", action_success=Fraction(1))
+    kw = dict(rewards=rewards, terminal=terminal, episodes=4, max_steps=7, rng=np.random.default_rng(0))
+    east = run_episodes(model, Always(1), **kw)
+    assert east.steps == (2,) * 4 and east.terminated == (True,) * 4 and east.reached == 4
+    west = run_episodes(model, Always(3), **kw)
+    assert west.steps == (7,) * 4 and west.truncated == (True,) * 4 and west.reached == 0
+    # An episode that reaches the pellet on its last allowed step terminated, not truncated.
+    exact = run_episodes(model, Always(1), **{**kw, "max_steps": 2})
+    assert exact.terminated == (True,) * 4
+    with pytest.raises(InvalidArgument, match="one entry per episode"):
+        Return.from_returns([1.0, 2.0], steps=[1])
+
+
+def test_one_simulation_core_batched_and_scalar_draw_alike() -> None:
+    model, _, _ = pocman("S.S\n.#.\nS.P", "NW")
+    fm = model.to_float
+    states = fm.sample_start(np.random.default_rng(4), 200)
+    one_by_one = [fm.sample_start(rng) for rng in [np.random.default_rng(4)] for _ in range(200)]
+    assert states.tolist() == one_by_one
+    assert set(states.tolist()) == {s for s, p in enumerate(model.start) if p}
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    actions = rng_a.integers(4, size=300)
+    rng_b.integers(4, size=300)
+    s_batch, o_batch = fm.sample_steps(states[:1].repeat(300), actions, rng_a)
+    scalar = [fm.sample_step(int(states[0]), int(a), rng_b) for a in actions]
+    assert list(zip(s_batch.tolist(), o_batch.tolist())) == scalar
+    # Every draw has positive probability in the exact model.
+    for (s2, o), a in zip(scalar, actions):
+        assert model.step_matrices[a][o][int(states[0])][s2] > 0
+
+
 def test_run_episodes_is_seeded_and_reports_progress() -> None:
     model, rewards, terminal = pocman("S.S\n.#.\nS.P", "NW")
     calls: list[tuple[int, int]] = []

@@ -164,7 +164,7 @@ def test_sweeps_do_not_depend_on_the_number_of_workers(specs):
     assert serial.pbvi.trial_means == parallel.pbvi.trial_means
     assert [p.generations for p in serial.generations] == [1, 3]
     assert [p.population for p in serial.population] == [4]
-    assert {v for v, _ in serial.variants} == {"paper", "product", "cosine"}
+    assert {v for v, _ in serial.variants} == {"paper", "product", "cosine", "distance"}
     # The fixed setting (population 20, 6 generations) is in neither sweep, but in the variants.
     assert serial.at(20, 6) is dict(serial.variants)["product"]
     assert serial.at(20, 3) is serial.generations[1].result and serial.at(7, 7) is None
@@ -224,8 +224,8 @@ def test_reproduce_on_a_small_spec_is_json_ready(specs):
     seen = []
     result = run_reproduce(spec, 5, 1, lambda done, total: seen.append((done, total)))
     assert seen[-1][0] == seen[-1][1] == len(seen)
-    assert [s.fitness for s in result.similarity] == ["product", "paper", "cosine"]  # spec's first
-    assert [v for v, _, _ in result.by_variant] == ["product", "paper", "cosine"]
+    assert [s.fitness for s in result.similarity] == ["product", "paper", "cosine", "distance"]  # spec's first
+    assert [v for v, _, _ in result.by_variant] == ["product", "paper", "cosine", "distance"]
     assert result.probe is not None and result.probe.state == "r2c2"
     data = json.loads(json.dumps(result.to_dict()))
     assert data["sweeps"]["target_q_learning"]["trials"] == 2

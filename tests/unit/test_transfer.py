@@ -226,6 +226,10 @@ def test_lockstep_runner_follows_the_episode_rules(copy_setup):
     assert set(returns.tolist()) <= allowed
     assert run.decisions == sum(5 if r == -5 else int(11 - r) for r in returns)
     assert sum(run.sources_chosen) == run.decisions
+    # Per-episode steps and ends, as run_episodes keeps them.
+    assert run.decisions == sum(run.result.steps)
+    assert [r > -5 for r in returns] == list(run.result.terminated)
+    assert all(k == 5 for k, ended in zip(run.result.steps, run.result.terminated) if not ended)
     again = run_once()
     assert again.result.returns == run.result.returns  # same seed, same episodes
 
