@@ -61,7 +61,7 @@ import os
 import re
 import types
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -138,6 +138,8 @@ class Spec:
     planning: QLearningParams = dataclasses.field(default_factory=QLearningParams)
     genetic: GeneticParams = dataclasses.field(default_factory=GeneticParams)
     experiment: ExperimentParams = dataclasses.field(default_factory=ExperimentParams)
+    #: The spec's optional ``paper:`` block (the paper's figures the claims compare with).
+    paper: Mapping[str, object] = dataclasses.field(default_factory=dict)
 
     @property
     def target(self) -> Task | None:
@@ -618,6 +620,7 @@ _TOP = (
     "planning",
     "genetic",
     "experiment",
+    "paper",
 )
 _TASK = ("name", "role", "facts", "pocman", "maze", "pomdp", "pomdp_file", "renormalise")
 _SOURCES = ("maze", "pomdp", "pomdp_file")
@@ -833,6 +836,7 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
         planning=params["planning"],  # type: ignore[arg-type]
         genetic=params["genetic"],  # type: ignore[arg-type]
         experiment=params["experiment"],  # type: ignore[arg-type]
+        paper=_paper_block(reader, top["paper"][1], "paper") if "paper" in top else {},
     )
 
 
@@ -872,3 +876,32 @@ def load_model(path: str | os.PathLike[str], *, renormalise: bool = False) -> Sp
         facts=(),
         tasks=(Task(name=name, role=None, pomdp=model),),
     )
+
+
+def _paper_block(reader: _Reader, node: Node, path: str) -> Mapping[str, object]:
+    """The ``paper:`` block as plain values: mappings, tuples, int, exact Fraction, bool, None, str."""
+    value = _paper_value(reader, node, path)
+    if not isinstance(value, dict):
+        raise reader.fail(node, path, f"'paper' must be a mapping of the paper's figures, found {_kind(node)}")
+    return value
+
+
+def _paper_value(reader: _Reader, node: Node, path: str) -> object:
+    if isinstance(node, MappingNode):
+        out: dict[str, object] = {}
+        for key_node, value_node in node.value:
+            key = reader.text(key_node, path, "a key")
+            out[key] = _paper_value(reader, value_node, _key_path(path, key))
+        return out
+    if isinstance(node, SequenceNode):
+        return tuple(_paper_value(reader, item, f"{path}[{i}]") for i, item in enumerate(node.value))
+    text = str(node.value)
+    if node.tag == _NULL_TAG:
+        return None
+    if node.style is None and text.lower() in _TRUE + _FALSE:
+        return text.lower() in _TRUE
+    if node.style is None and _INTEGER.match(text):
+        return int(text)
+    if node.style is None and (_NUMBER.match(text) or _RATIO.match(text)):
+        return Fraction(text)
+    return text

@@ -79,7 +79,7 @@ true optimum to measure the search against.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -97,6 +97,8 @@ __all__ = [
     "OffsetGroup",
     "Offset",
     "Exhaustive",
+    "ExhaustiveTable",
+    "exhaustive_table",
     "fitness_from_projections",
     "history_fitness",
     "population_fitness",
@@ -250,6 +252,8 @@ class OffsetProblem:
     psr: FloatPSR
     validating: np.ndarray
     max_length: int
+    #: :func:`exhaustive_table` results by (length, min_probability, limit).
+    tables: dict[tuple[int, float, int], ExhaustiveTable] = field(default_factory=dict, repr=False)
 
     @classmethod
     def create(cls, psr: FloatPSR, validating: np.ndarray, params: GeneticParams) -> OffsetProblem:
@@ -825,30 +829,42 @@ def search_offset(
     return search_offsets(problem.group, chi_target, params, rng)[0]
 
 
-def exhaustive_offset(
-    problem: OffsetProblem,
-    chi_target: np.ndarray,
-    *,
-    length: int,
-    variant: str,
-    min_probability: float = 1e-12,
-    limit: int = 2_000_000,
-) -> Exhaustive:
-    """The best possible history of at most ``length`` steps, by enumerating them all
-    (impossible prefixes are pruned: their extensions are impossible too).
+@dataclass(frozen=True, eq=False)
+class ExhaustiveTable:
+    """Every possible history of one source up to ``length`` steps, with what the fitness
+    needs (independent of the target: computed once, scored against any chi^T).
 
-    ``limit`` caps the number of histories scored at one length (a :class:`InvalidArgument` beyond).
+    Rows in enumeration order: the empty history, then length 1, 2, ... (impossible
+    prefixes pruned: their extensions are impossible too).
     """
-    chi_target = np.asarray(chi_target, dtype=np.float64)
+
+    histories: tuple[np.ndarray, ...]
+    probability: np.ndarray
+    prediction: np.ndarray
+    projection: np.ndarray
+    length: int
+
+
+def exhaustive_table(
+    problem: OffsetProblem, *, length: int, min_probability: float = 1e-12, limit: int = 2_000_000
+) -> ExhaustiveTable:
+    """The :class:`ExhaustiveTable` of ``problem`` (cached on it per length and threshold).
+
+    ``limit`` caps the number of histories scored at one length (an :class:`InvalidArgument` beyond).
+    """
+    key = (length, float(min_probability), limit)
+    cached = problem.tables.get(key)
+    if cached is not None:
+        return cached
     psr = problem.psr
     r, n_pairs = psr.rank, problem.n_pairs
     flat = psr.M.reshape(n_pairs, r, r)
     m_empty = problem.m_empty
     q = np.asarray(psr.initial, dtype=np.float64)[None, :]
     histories = np.zeros((1, 0), dtype=np.int64)
-    fit0, prob0, _ = history_fitness(psr, problem.validating, chi_target, (), variant, min_probability)
-    best = (fit0, histories[0], prob0, np.asarray(psr.initial, dtype=np.float64))
-    scored = 1
+    rows: list[np.ndarray] = [histories[0]]
+    probabilities = [np.array([1.0])]
+    predictions = [q.copy()]
     for _ in range(length):
         count = q.shape[0] * n_pairs
         if count > limit:
@@ -866,16 +882,46 @@ def exhaustive_offset(
         q, histories, probability = q[alive], histories[alive], probability[alive]
         if not q.shape[0]:
             break
-        prediction = q / probability[:, None]
-        fit = fitness_from_projections(
-            probability, prediction @ problem.validating, chi_target, variant, min_probability
+        rows.extend(histories)
+        probabilities.append(probability)
+        predictions.append(q / probability[:, None])
+    prediction = np.concatenate(predictions)
+    table = ExhaustiveTable(
+        histories=tuple(rows),
+        probability=np.concatenate(probabilities),
+        prediction=prediction,
+        projection=prediction @ problem.validating,
+        length=length,
+    )
+    problem.tables[key] = table
+    return table
+
+
+def exhaustive_offset(
+    problem: OffsetProblem,
+    chi_target: np.ndarray,
+    *,
+    length: int,
+    variant: str,
+    min_probability: float = 1e-12,
+    limit: int = 2_000_000,
+) -> Exhaustive:
+    """The best possible history of at most ``length`` steps, by enumerating them all
+    (:func:`exhaustive_table`; ties go to the shortest, then the first enumerated).
+
+    ``limit`` caps the number of histories scored at one length (an :class:`InvalidArgument` beyond).
+    """
+    chi_target = np.asarray(chi_target, dtype=np.float64)
+    table = exhaustive_table(problem, length=length, min_probability=min_probability, limit=limit)
+    fit = fitness_from_projections(table.probability, table.projection, chi_target, variant, min_probability)
+    i = int(np.argmax(fit))
+    n_o = problem.psr.n_observations
+    history = tuple((int(p) // n_o, int(p) % n_o) for p in table.histories[i])
+    if i == 0:  # the empty history: exactly the initial prediction vector, as history_fitness has it
+        fitness, probability, prediction = history_fitness(
+            problem.psr, problem.validating, chi_target, (), variant, min_probability
         )
-        scored += q.shape[0]
-        i = int(np.argmax(fit))
-        if fit[i] > best[0]:
-            best = (fit[i], histories[i], probability[i], prediction[i])
-    fitness, row, probability, prediction = best
-    n_o = psr.n_observations
-    history = tuple((int(p) // n_o, int(p) % n_o) for p in row)
-    offset = _offset(problem, chi_target, history, fitness, probability, prediction, scored)
-    return Exhaustive(best=offset, length=length, histories=scored)
+    else:
+        fitness, probability, prediction = float(fit[i]), float(table.probability[i]), table.prediction[i]
+    offset = _offset(problem, chi_target, history, fitness, probability, prediction, len(table.histories))
+    return Exhaustive(best=offset, length=length, histories=len(table.histories))

@@ -27,12 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psrverify.errors import ModelError, InvalidArgument
-from psrverify.notation import Steps
+from psrverify.errors import InvalidArgument, ModelError
+from psrverify.planning.bounds import MDPBound
 from psrverify.planning.evaluation import EpisodeRules, Return, check_episodes
 from psrverify.planning.qlearning import CMACQ
-from psrverify.pomdp import POMDP, FloatPOMDP
-from psrverify.psr.model import FloatPSR, LinearPSR
+from psrverify.pomdp import POMDP, Encoded, FloatPOMDP
+from psrverify.psr.model import FloatPSR
 from psrverify.transfer.genetic import (
     GeneticParams,
     Offset,
@@ -41,10 +41,10 @@ from psrverify.transfer.genetic import (
     exhaustive_offset,
     search_offsets,
 )
-from psrverify.transfer.projection import action_map, validating_matrix
 
 __all__ = [
     "ValidatingSource",
+    "QMDPSourcePolicy",
     "ValidatingDecision",
     "ValidatingTestProjectionController",
     "BatchedRun",
@@ -68,9 +68,33 @@ class ValidatingSource:
     problem: OffsetProblem
     q: CMACQ
     action_map: tuple[int, ...] | None = None
+    policy: QMDPSourcePolicy | None = None
 
     def target_action(self, action: int) -> int:
         return action if self.action_map is None else self.action_map[action]
+
+    def source_action(self, offset: Offset) -> int:
+        """The source's action at b^S(H_o): greedy on its Q, or its :attr:`policy` (a control)."""
+        if self.policy is not None:
+            return self.policy.action(offset.history)
+        return self.q.greedy(offset.prediction)
+
+
+@dataclass(frozen=True, eq=False)
+class QMDPSourcePolicy:
+    """A control for step 4 of Algorithm 3: a near-perfect source policy instead of the source's
+    CMAC Q-learning, QMDP on the source's exact-model belief after the offset (float filter),
+    at the full horizon.  If transfer fails with this policy too, Q-learning is not the cause."""
+
+    model: FloatPOMDP
+    bound: MDPBound
+
+    def action(self, history: Encoded) -> int:
+        belief = self.model.advance(self.model.start, history)
+        total = float(belief.sum())
+        if total <= 0.0:
+            raise ModelError(f"history offset {history} has probability 0 in the source's float model")
+        return int(np.argmax((belief / total) @ self.bound.q[self.bound.horizon]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +182,7 @@ class ValidatingTestProjectionController:
                     ).best
                 )
         best = int(np.argmax([o.fitness for o in offsets]))
-        action = self.sources[best].target_action(self.sources[best].q.greedy(offsets[best].prediction))
+        action = self.sources[best].target_action(self.sources[best].source_action(offsets[best]))
         return ValidatingDecision(chi_target=chi_target, offsets=tuple(offsets), source=best, action=action)
 
     def decide(self, prediction: np.ndarray, rng: np.random.Generator) -> ValidatingDecision:
@@ -290,8 +314,11 @@ def _decide_batch(
     for s, source in enumerate(controller.sources):
         rows = np.flatnonzero(best == s)
         if rows.size:
-            states = np.stack([offsets[i][s].prediction for i in rows])
-            chosen_actions = np.argmax(source.q.q_all(states), axis=1)
+            if source.policy is not None:
+                chosen_actions = np.array([source.policy.action(offsets[i][s].history) for i in rows], dtype=np.int64)
+            else:
+                states = np.stack([offsets[i][s].prediction for i in rows])
+                chosen_actions = np.argmax(source.q.q_all(states), axis=1)
             if source.action_map is not None:
                 chosen_actions = np.asarray(source.action_map)[chosen_actions]
             actions[rows] = chosen_actions

@@ -12,7 +12,10 @@ from scipy import stats
 
 from psrverify.errors import SpecError
 from psrverify.experiments import (
+    DISCRIMINABILITY_FLOOR,
     ExperimentParams,
+    control_episodes,
+    discriminability,
     TrialSummary,
     paper_claims,
     prepare,
@@ -69,14 +72,29 @@ def _spec_text(name: str, sources: int, tests: tuple[str, ...], **extra: str) ->
 
 TESTS = ("(E2-1)", "(S0-1)", "(S0+10)", "(W1-1)")
 
+#: A paper: block with SET-2's figures (the claims read it; the spec's name plays no part).
+PAPER = """
+  core_tests: {sources: 4, target: 8}
+  core_test_projection: does not work well (sec. 4.3.1)
+  validating_test_projection: 1.9
+  correlations: {start: [0.902, 0.001], tolerance: 0.1}
+  offsets:
+    start: ["(N0-1)", "(E2-1)"]
+    probe: ["(S2-1)^2", "(N2-1)(W2-1)(N0-1)"]
+  actions:
+    start: {action: S, source: source-1}
+    probe: {action: E, sources: [E, E]}
+  similarities: {probe: [0.73, 0.42], tolerance: 0.05}
+  return_bounds: {best: 2, worst: -100}"""
+
 
 @pytest.fixture(scope="module")
 def specs(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("specs")
     out = {}
-    for name, sources in (("copy", 1), ("set2", 2)):
+    for name, sources in (("copy", 1), ("pair", 2)):
         path = root / f"{name}.yaml"
-        path.write_text(_spec_text(name, sources, TESTS))
+        path.write_text(_spec_text(name, sources, TESTS, **({"paper": PAPER} if name == "pair" else {})))
         out[name] = path
     bare = root / "bare.yaml"
     bare.write_text(_spec_text("bare", 1, TESTS).replace("validating_tests:\n", "").replace(
@@ -187,10 +205,39 @@ def test_check_run_on_a_copy(specs):
     assert result.validating_test_projection.mean > result.random.ci95[1]
     assert result.decision_ms > 0 and sum(result.sources_chosen.values()) > 0
     assert q.episodes == spec.planning.episodes
+    # The controls: QMDP on the source, and the exhaustive optimum offsets.
+    assert set(shape["controls"]) == {"qmdp_source", "exhaustive_offsets"}
+    for control in result.controls.values():
+        assert control.episodes == control_episodes(spec.experiment.check_episodes)
+        assert control.mean > result.random.mean
+    assert shape["indicative"] is False and shape["warnings"] == []
 
 
-def test_claims_for_a_set2_named_spec(specs):
-    setup = prepare(load_spec(specs["set2"]))
+def test_discriminability_warns_when_a_source_cannot_tell_its_states_apart(tmp_path):
+    # In the 2-wide L maze no cell has both W and E open: reading 3 needs a sensor error.
+    path = tmp_path / "noise.yaml"
+    path.write_text(_spec_text("noise", 1, ("(E3-1)", "(W3-1)(E2-1)")))
+    setup = prepare(load_spec(path))
+    bounds = {d.task: d for d in discriminability(setup)}
+    assert set(bounds) == {"target", "source-1"}
+    for d in bounds.values():
+        pomdp = setup.target.pomdp
+        for b, test in zip(d.bounds, setup.validating_tests):
+            assert b.bound == max(pomdp.outcome_vector(pomdp.encode(test)))
+        assert d.best < DISCRIMINABILITY_FLOOR
+        assert d.warning is not None and "cannot tell its states apart" in d.warning
+    # With a test it can produce without noise, the source can tell its states apart.
+    assert all(d.warning is None for d in discriminability(prepare(load_spec(_write(tmp_path, TESTS)))))
+
+
+def _write(root: Path, tests: tuple[str, ...]) -> Path:
+    path = root / "clear.yaml"
+    path.write_text(_spec_text("clear", 1, tests))
+    return path
+
+
+def test_claims_read_the_paper_block(specs):
+    setup = prepare(load_spec(specs["pair"]))
     q = train_all(setup, np.random.default_rng(0))
     rng = np.random.default_rng(1)
     pomdp = setup.target.pomdp
@@ -199,15 +246,35 @@ def test_claims_for_a_set2_named_spec(specs):
     probe = similarity_at(setup, q, corner, rng, state="r2c2", label="3")
     claims = {c.name: c for c in paper_claims(
         setup, start=start, probe=probe, probabilities=validating_probabilities(setup))}
-    counts = claims["SET-2 core tests (sources, target)"]
+    counts = claims["core tests (sources, target)"]
     assert counts.measured == "4, 4 and 4" and counts.holds is False  # 4-cell mazes, not 4 and 8
+    assert counts.paper_value == "4 and 8" and counts.key == "paper.core_tests"
     action = claims["action at the start"]
     assert action.holds == (start.action == "S" and start.chosen == "source-1")
     assert start.action in action.measured
     bounds = claims["return bounds (best / worst)"]
     assert bounds.measured.startswith("+8 (3 moves) / -30") and bounds.holds is False
     assert claims["validating tests' probabilities from the target's start"].holds is None
-    assert "history offsets at the red dot (source-1 / source-2)" in claims
+    assert "history offsets at the probe state r2c2 (source-1 / source-2)" in claims
+    offsets = claims["history offsets at the start (source-1 / source-2)"]
+    assert offsets.paper_value == "(N0-1) / (E2-1)"
+    assert offsets.holds == ([m.offset for m in start.matches] == ["(N0-1)", "(E2-1)"])
+    correlation = claims["projection correlation at the start (source-1 / source-2)"]
+    assert correlation.holds == all(
+        abs(m.correlation - w) <= 0.1 for m, w in zip(start.matches, (0.902, 0.001))
+    )
+    # Without a paper: block only the informational claims remain, and none has a verdict.
+    bare = replace(setup, paper={})
+    plain = paper_claims(bare, start=start, probe=probe, probabilities=validating_probabilities(setup))
+    assert {c.name for c in plain} == {
+        "core tests (sources, target)", "return bounds (best / worst)",
+        "validating tests' probabilities from the target's start",
+    }
+    assert all(c.holds is None for c in plain)
+    # A reduced run marks every verdict indicative.
+    reduced = paper_claims(setup, start=start, probe=probe, reduced=True)
+    assert all(c.indicative == (c.holds is not None) for c in reduced)
+    assert any(c.indicative for c in reduced)
 
 
 def test_experiment_params_defaults_are_stated():
@@ -220,7 +287,7 @@ def test_reproduce_on_a_small_spec_is_json_ready(specs):
 
     from psrverify.experiments import run_reproduce
 
-    spec = load_spec(specs["set2"])
+    spec = load_spec(specs["pair"])
     seen = []
     result = run_reproduce(spec, 5, 1, lambda done, total: seen.append((done, total)))
     assert seen[-1][0] == seen[-1][1] == len(seen)
@@ -233,3 +300,11 @@ def test_reproduce_on_a_small_spec_is_json_ready(specs):
     assert Fraction(probs[("target", "(E2-1)")]) == Fraction(9, 10) * Fraction(19, 20) ** 2 + Fraction(1, 10) * Fraction(1, 20) ** 2
     assert {c["name"] for c in data["claims"]} >= {"return bounds (best / worst)", "action at the start"}
     assert all("gap" in m for row in data["similarity"][0]["states"] for m in row["matches"])
+    # Two trials: fewer than the paper's ten, so the verdicts are indicative.
+    assert data["indicative"] is True and all(c["indicative"] for c in data["claims"] if c["holds"] is not None)
+    assert {c for c, _ in data["sweeps"]["controls"]} == {"qmdp_source", "exhaustive_offsets"}
+    bounds = {(d["task"], b["test"]): b["bound"] for d in data["discriminability"] for b in d["bounds"]}
+    # The bound is the exact maximum over cells of P(v | s) (P(v | b) is linear in b).
+    pomdp = load_spec(specs["pair"]).target.pomdp
+    best = max(pomdp.outcome_vector(pomdp.encode(spec.validating_tests[0])))
+    assert Fraction(bounds[("target", "(E2-1)")]) == best

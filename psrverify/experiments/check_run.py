@@ -1,0 +1,160 @@
+"""The quick transfer run of ``check`` (paper sec. 5): returns in the target.
+
+Target CMAC Q-learning, core-test projection (Algorithm 2), validating-test
+projection (Algorithm 3) and random actions, plus two controls that separate the
+causes of a failed transfer (DESIGN gap 5): Algorithm 3 with QMDP on the source
+(a near-perfect source policy) instead of the source's Q-learning, and with the
+exhaustive optimum offsets instead of the genetic search's.  The discriminability
+bounds say whether a source can tell its states apart at all.
+
+Episode counts: ``ExperimentParams.check_episodes`` for Algorithm 3 (50; SET-2 takes
+about 12 s on 2 cores), ``QLearningParams.episodes`` for the cheap references, and
+``control_episodes`` for each control (a fifth of ``check_episodes``, at least 2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from psrverify.errors import InvalidArgument
+from psrverify.experiments.setup import Progress, TransferSetup, prepare
+from psrverify.experiments.similarity import TaskDiscriminability, discriminability
+from psrverify.planning.evaluation import RandomController, Return
+from psrverify.planning.qlearning import CMACQ, train_q
+
+if TYPE_CHECKING:
+    from psrverify.spec import Spec
+
+__all__ = ["CheckTransfer", "control_episodes", "run_check_transfer"]
+
+
+def control_episodes(check_episodes: int) -> int:
+    """Episodes of each control in ``check``: a fifth of Algorithm 3's, at least 2."""
+    return max(2, check_episodes // 5)
+
+
+@dataclass(frozen=True)
+class CheckTransfer:
+    """The quick transfer run of ``check`` (all returns in the target).
+
+    Attributes:
+        target_q_learning: greedy on the target's own CMAC Q.
+        core_test_projection: Algorithm 2.
+        validating_test_projection: Algorithm 3 at the spec's genetic settings.
+        random: uniformly random actions (the floor).
+        decision_ms: milliseconds per Algorithm 3 decision (amortised over the episodes run
+            in lockstep; one decision alone takes about 10 ms on SET-2, see the benchmark).
+        fitness: the fitness variant used.
+        sources_chosen: how many decisions each source won.
+        controls: Algorithm 3 with one part replaced: ``qmdp_source`` (QMDP on the source
+            instead of its Q-learning) and ``exhaustive_offsets`` (the exhaustive optimum up to
+            ``exhaustive_length`` instead of the genetic search).
+        discriminability: max_s P(v | s) per task and validating test, with warnings.
+        indicative: the run was reduced (``--quick``): its comparisons are indicative only.
+    """
+
+    target_q_learning: Return
+    core_test_projection: Return
+    validating_test_projection: Return
+    random: Return
+    decision_ms: float
+    fitness: str
+    sources_chosen: dict[str, int] = field(default_factory=dict)
+    controls: dict[str, Return] = field(default_factory=dict)
+    discriminability: tuple[TaskDiscriminability, ...] = ()
+    indicative: bool = False
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return tuple(d.warning for d in self.discriminability if d.warning)
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``"transfer"`` object of the ``check --json`` output (DESIGN.md)."""
+        return {
+            "target_q_learning": self.target_q_learning.to_dict(),
+            "core_test_projection": self.core_test_projection.to_dict(),
+            "validating_test_projection": self.validating_test_projection.to_dict(),
+            "random": self.random.to_dict(),
+            "decision_ms": self.decision_ms,
+            "fitness": self.fitness,
+            "sources_chosen": dict(self.sources_chosen),
+            "controls": {name: r.to_dict() for name, r in self.controls.items()},
+            "discriminability": [
+                {
+                    "task": d.task,
+                    "role": d.role,
+                    "bounds": [{"test": b.test, "bound": str(b.bound), "value": b.value, "state": b.state} for b in d.bounds],
+                    "warning": d.warning,
+                }
+                for d in self.discriminability
+            ],
+            "warnings": list(self.warnings),
+            "indicative": self.indicative,
+        }
+
+
+def run_check_transfer(
+    spec: Spec | None,
+    rng: np.random.Generator,
+    *,
+    setup: TransferSetup | None = None,
+    q: Mapping[str, CMACQ] | None = None,
+    progress: Progress | None = None,
+    controls: bool = True,
+    reduced: bool = False,
+) -> CheckTransfer:
+    """Target Q-learning, core-test projection and validating-test projection returns, and
+    (with ``controls``) the two controls.
+
+    ``q`` may hold already trained Q-functions by task name (missing ones are trained here,
+    from ``rng``); ``progress(done, total)`` counts episodes; ``reduced`` marks the result
+    indicative (``check --quick``).
+    """
+    if setup is None:
+        if spec is None:
+            raise InvalidArgument("run_check_transfer needs a spec or a setup")
+        setup = prepare(spec)
+    q = dict(q or {})
+    missing = [t for t in setup.tasks if t.name not in q]
+    for task in missing:
+        q[task.name] = train_q(task.psr, task.pomdp, task.rewards, task.terminal, setup.planning, rng)
+    cheap = setup.planning.episodes
+    slow = setup.experiment.check_episodes
+    extra = control_episodes(slow) if controls else 0
+    total = 3 * cheap + slow + 2 * extra
+
+    def tick(base: int) -> Progress | None:
+        if progress is None:
+            return None
+        report = progress
+        return lambda d, _t: report(base + d, total)
+
+    target_q = setup.run(setup.target_controller(q), cheap, rng, tick(0))
+    core = setup.run(setup.core_controller(q), cheap, rng, tick(cheap))
+    rand = setup.run(RandomController(setup.target.pomdp.n_actions), cheap, rng, tick(2 * cheap))
+    validating = setup.run_validating(q, slow, rng, progress=tick(3 * cheap))
+    control_runs: dict[str, Return] = {}
+    if controls:
+        base = 3 * cheap + slow
+        control_runs["qmdp_source"] = setup.run_validating(
+            q, extra, rng, progress=tick(base), source_policy="qmdp"
+        ).result
+        control_runs["exhaustive_offsets"] = setup.run_validating(
+            q, extra, rng, progress=tick(base + extra), exhaustive_length=setup.experiment.exhaustive_length
+        ).result
+    return CheckTransfer(
+        target_q_learning=target_q,
+        core_test_projection=core,
+        validating_test_projection=validating.result,
+        random=rand,
+        decision_ms=validating.decision_ms,
+        fitness=setup.genetic.fitness,
+        sources_chosen=dict(zip((s.name for s in setup.sources), validating.sources_chosen)),
+        controls=control_runs,
+        discriminability=discriminability(setup),
+        indicative=reduced,
+    )

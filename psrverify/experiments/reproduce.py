@@ -1,0 +1,200 @@
+"""``reproduce``: the paper's analyses and sweeps for a spec, as one value.
+
+:func:`run_reproduce` trains every task once for the analyses (Fig. 3, the
+decisions at the start and at the probe state, in every fitness variant), runs
+the sweeps (Figs. 4-5, with references and controls) on the executor asked for,
+computes the exact diagnostics and the claims table.  A run with fewer trials
+than the paper's (:data:`~psrverify.experiments.setup.PAPER_TRIALS`), or marked
+``reduced`` (``--quick``), gives indicative verdicts: ``Reproduction.indicative``
+and every claim's ``indicative`` say so.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from fractions import Fraction
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from psrverify.errors import InvalidArgument
+from psrverify.executor import Executor
+from psrverify.experiments.claims import Claim, paper_claims
+from psrverify.experiments.setup import PAPER_TRIALS, Progress, TransferSetup, prepare, train_all
+from psrverify.experiments.similarity import (
+    SimilarityByState,
+    StateSimilarity,
+    TaskDiscriminability,
+    ValidatingProbability,
+    corner,
+    discriminability,
+    similarity_at,
+    similarity_by_state,
+    validating_probabilities,
+)
+from psrverify.experiments.sweeps import Sweeps, TrialSummary, run_sweeps
+from psrverify.planning.evaluation import Return
+from psrverify.transfer.genetic import FITNESS_VARIANTS
+
+if TYPE_CHECKING:
+    from psrverify.spec import Spec
+
+__all__ = ["Reproduction", "run_reproduce"]
+
+
+def _data(value: object) -> object:
+    """Result values as plain data: dataclasses as dicts (with their ``gap``/``value``
+    properties), Fractions as exact text, tuples as lists, numpy scalars as Python numbers;
+    :class:`Return` and :class:`TrialSummary` in their ``to_dict`` shape.  (Non-finite floats
+    are left to the report's JSON writer.)"""
+    if isinstance(value, (Return, TrialSummary)):
+        return value.to_dict()
+    if isinstance(value, Fraction):
+        return str(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {str(k): _data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_data(v) for v in value]
+    if is_dataclass(value) and not isinstance(value, type):
+        out = {f.name: _data(getattr(value, f.name)) for f in fields(value)}
+        for name in ("gap", "value"):
+            if isinstance(getattr(type(value), name, None), property):
+                out[name] = _data(getattr(value, name))
+        return out
+    return value
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """Everything ``reproduce`` measures for one spec.
+
+    Attributes:
+        similarity: Fig. 3 in each fitness variant (the spec's variant first).
+        start, probe: the decisions at the start belief and at the probe state
+            (the paper's red dot), in the spec's variant.
+        by_variant: the same two decisions in every variant.
+        probabilities: the validating tests' exact probabilities from each task's start.
+        discriminability: max_s P(v | s) per task and validating test, with warnings.
+        sweeps: Figs. 4 and 5 with references and controls.
+        claims: the claims table.
+        indicative: a reduced run (``--quick`` or fewer trials than the paper's): the
+            claims' verdicts are indicative only.
+    """
+
+    spec_name: str
+    seed: int
+    similarity: tuple[SimilarityByState, ...]
+    start: StateSimilarity
+    probe: StateSimilarity | None
+    by_variant: tuple[tuple[str, StateSimilarity, StateSimilarity | None], ...]
+    probabilities: tuple[ValidatingProbability, ...]
+    sweeps: Sweeps
+    claims: tuple[Claim, ...]
+    seconds: float = field(default=0.0)
+    discriminability: tuple[TaskDiscriminability, ...] = ()
+    indicative: bool = False
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return tuple(d.warning for d in self.discriminability if d.warning)
+
+    def to_dict(self) -> dict[str, object]:
+        """Everything as JSON-ready data."""
+        data: dict[str, object] = {f.name: _data(getattr(self, f.name)) for f in fields(self)}
+        data["warnings"] = list(self.warnings)
+        return data
+
+
+def _variant_order(default: str) -> tuple[str, ...]:
+    return (default, *(v for v in FITNESS_VARIANTS if v != default))
+
+
+def run_reproduce(
+    spec: Spec | None,
+    seed: int | None = None,
+    workers: int = 1,
+    progress: Progress | None = None,
+    *,
+    setup: TransferSetup | None = None,
+    scheduler: str | None = None,
+    executor: Executor | None = None,
+    reduced: bool = False,
+) -> Reproduction:
+    """The paper's analyses and sweeps for a spec (``seed`` default: ``experiment.seed``).
+
+    The analyses (Fig. 3, the start and the probe state, in every fitness variant)
+    use one Q-learning run of every task from the seed; the sweeps train their own,
+    one per trial, on ``workers`` local processes or the Dask cluster at ``scheduler``
+    (or ``executor``): the same result either way.  ``progress(done, total)`` counts
+    the sweeps' jobs.
+    """
+    t0 = time.perf_counter()
+    if setup is None:
+        if spec is None:
+            raise InvalidArgument("run_reproduce needs a spec or a setup")
+        setup = prepare(spec)
+    seed = setup.experiment.seed if seed is None else seed
+    analysis_seq, sweep_seed = np.random.SeedSequence(seed).spawn(2)
+    train_seq, search_seq = analysis_seq.spawn(2)
+    q = train_all(setup, np.random.default_rng(train_seq))
+    target = setup.target
+    probe_index = target.pomdp.states.index(setup.probe_state) if setup.probe_state else None
+    labels = target.pomdp.state_labels or tuple(str(i + 1) for i in range(target.pomdp.n_states))
+    similarity = []
+    by_variant = []
+    for variant, variant_seq in zip(_variant_order(setup.genetic.fitness), search_seq.spawn(len(FITNESS_VARIANTS))):
+        params = replace(setup.genetic, fitness=variant)
+        rng = np.random.default_rng(variant_seq)
+        similarity.append(similarity_by_state(setup, q, rng, params=params))
+        at_start = similarity_at(setup, q, target.pomdp.start, rng, state="start", label="start", params=params)
+        at_probe = None
+        if probe_index is not None and setup.probe_state is not None:
+            at_probe = similarity_at(
+                setup,
+                q,
+                corner(target.pomdp, probe_index),
+                rng,
+                state=setup.probe_state,
+                label=labels[probe_index],
+                params=params,
+            )
+        by_variant.append((variant, at_start, at_probe))
+    sweeps = run_sweeps(
+        setup,
+        seed=int(sweep_seed.generate_state(1)[0]),
+        workers=workers,
+        scheduler=scheduler,
+        executor=executor,
+        progress=progress,
+    )
+    probabilities = validating_probabilities(setup)
+    bounds = discriminability(setup)
+    indicative = reduced or setup.experiment.trials < PAPER_TRIALS
+    _, start, probe = by_variant[0]
+    claims = paper_claims(
+        setup,
+        start=start,
+        probe=probe,
+        probabilities=probabilities,
+        sweeps=sweeps,
+        by_variant={v: (s, p) for v, s, p in by_variant},
+        discriminability=bounds,
+        reduced=indicative,
+    )
+    return Reproduction(
+        spec_name=setup.spec_name,
+        seed=seed,
+        similarity=tuple(similarity),
+        start=start,
+        probe=probe,
+        by_variant=tuple(by_variant),
+        probabilities=probabilities,
+        sweeps=sweeps,
+        claims=claims,
+        seconds=time.perf_counter() - t0,
+        discriminability=bounds,
+        indicative=indicative,
+    )

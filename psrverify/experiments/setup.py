@@ -1,0 +1,315 @@
+"""Task models and training for the transfer experiments (paper sec. 5).
+
+:func:`prepare` turns a spec into a :class:`TransferSetup`: every task's exact
+and float PSR, the validating-test matrices M^K_V and the core-test projection
+matrices M^T_{Q^S}, the spec's parameters and its ``paper:`` block.
+:func:`train_all` trains every task's CMAC Q-function.
+
+Randomness: every function takes a seed or a ``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from psrverify.errors import InvalidArgument, SpecError
+from psrverify.notation import Steps, format_paper
+from psrverify.planning.bounds import MDPBound, mdp_bound
+from psrverify.planning.evaluation import Controller, PSRGreedyController, Return, run_episodes
+from psrverify.planning.qlearning import CMACQ, QLearningParams, train_q
+from psrverify.pomdp import POMDP, Encoded
+from psrverify.psr.model import FloatPSR, LinearPSR, build_psr
+from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
+from psrverify.transfer.genetic import GeneticParams, OffsetProblem
+from psrverify.transfer.projection import action_map, core_test_projection_matrix, validating_matrix
+from psrverify.transfer.validating import (
+    BatchedRun,
+    QMDPSourcePolicy,
+    ValidatingSource,
+    ValidatingTestProjectionController,
+    run_validating_episodes,
+)
+
+if TYPE_CHECKING:
+    from psrverify.spec import Spec, Task
+
+__all__ = [
+    "ExperimentParams",
+    "PAPER_TRIALS",
+    "Progress",
+    "SOURCE_POLICIES",
+    "TaskModel",
+    "TransferSetup",
+    "prepare",
+    "train_all",
+    "trial_seeds",
+]
+
+Progress = Callable[[int, int], None]
+
+#: Trials per point in the paper's sweeps (sec. 5); a run with fewer is *reduced* and its
+#: verdicts are marked indicative.
+PAPER_TRIALS = 10
+
+
+@dataclass(frozen=True)
+class ExperimentParams:
+    """Settings of the transfer experiments.
+
+    Attributes:
+        trials: independent repetitions averaged in the sweeps (paper: 10).
+        episodes: validating-test transfer episodes per trial and setting in the sweeps
+            (20: see the module docstring for the time budget).
+        generations_sweep: generation counts for Fig. 4 (population fixed).
+        population_sweep: population sizes for Fig. 5 (generations fixed).
+        exhaustive_length: histories up to this length are enumerated to find
+            the true optimum of the offset search.
+        check_length: PSR == POMDP is checked on all tests and histories up to this
+            length; ``None`` (the default) picks the longest lengths whose table has at
+            most :data:`psrverify.checks.DEFAULT_BUDGET` predictions.
+        seed: the default seed of every random choice.
+        check_episodes: validating-test transfer episodes in ``check``.
+        reference_episodes: episodes per trial of each reference policy in the sweeps
+            (target Q-learning, core-test projection, random, PBVI: they are cheap).
+        pbvi_points: belief points of the PBVI reference policy.
+        batch: validating-test transfer episodes run in lockstep (one vectorised search
+            for all of them at every step).
+    """
+
+    trials: int = 10
+    episodes: int = 20
+    generations_sweep: tuple[int, ...] = (1, 5, 10, 20, 30, 50)
+    population_sweep: tuple[int, ...] = (5, 10, 20, 30, 50, 80)
+    exhaustive_length: int = 3
+    check_length: int | None = None
+    seed: int = 0
+    check_episodes: int = 50
+    reference_episodes: int = 100
+    pbvi_points: int = 100
+    batch: int = 50
+
+
+
+@dataclass(frozen=True, eq=False)
+class TaskModel:
+    """One task as the experiments use it (picklable: exact model, float PSR, rewards)."""
+
+    name: str
+    role: str | None
+    pomdp: POMDP
+    exact_psr: LinearPSR
+    psr: FloatPSR
+    rewards: np.ndarray
+    terminal: np.ndarray
+
+    def describe(self, steps: Encoded) -> str:
+        return self.pomdp.describe(steps)
+
+
+#: Step 4 of Algorithm 3: the source's own CMAC Q-learning (the paper), or the QMDP control.
+SOURCE_POLICIES = ("q_learning", "qmdp")
+
+
+@dataclass(frozen=True, eq=False)
+class TransferSetup:
+    """Everything the transfer algorithms need about a spec, computed once (picklable).
+
+    Attributes:
+        spec_name: the spec's name; spec_path: where it was read from.
+        target, sources: the tasks (sources in spec order).
+        validating_tests, validating_texts: the validating tests V (name pairs; as written).
+        target_validating: M^T_V, ``[r_T, |V|]``.
+        source_validating: M^{S_i}_V per source.
+        core_projections: M^T_{Q^{S_i}} per source, ``[r_T, r_{S_i}]``.
+        probe_state: the target state of the paper's red dot, or None.
+        planning, genetic, experiment: the spec's parameters.
+        paper: the spec's ``paper:`` block (the figures the claims compare with).
+    """
+
+    spec_name: str
+    target: TaskModel
+    sources: tuple[TaskModel, ...]
+    validating_tests: tuple[Steps, ...]
+    validating_texts: tuple[str, ...]
+    target_validating: np.ndarray
+    source_validating: tuple[np.ndarray, ...]
+    core_projections: tuple[np.ndarray, ...]
+    probe_state: str | None
+    planning: QLearningParams
+    genetic: GeneticParams
+    experiment: ExperimentParams
+    paper: Mapping[str, object] = field(default_factory=dict)
+    spec_path: str = ""
+
+    @property
+    def tasks(self) -> tuple[TaskModel, ...]:
+        return (*self.sources, self.target)
+
+    def target_controller(self, q: Mapping[str, CMACQ]) -> PSRGreedyController:
+        """Greedy on the target's own CMAC Q (the 'regular approach' of sec. 5)."""
+        return PSRGreedyController(self.target.psr, q[self.target.name])
+
+    def core_controller(self, q: Mapping[str, CMACQ]) -> CoreTestProjectionController:
+        """Algorithm 2 with every source's Q."""
+        sources = [
+            ProjectedSource(s.name, m, q[s.name], action_map(s.pomdp, self.target.pomdp))
+            for s, m in zip(self.sources, self.core_projections)
+        ]
+        return CoreTestProjectionController(self.target.psr, sources)
+
+    def source_bound(self, source: TaskModel) -> MDPBound:
+        """The MDP values of a source over the episode horizon (for the QMDP control)."""
+        return mdp_bound(source.pomdp, rewards=source.rewards, terminal=source.terminal, horizon=self.planning.episode_steps)
+
+    def validating_controller(
+        self,
+        q: Mapping[str, CMACQ],
+        params: GeneticParams | None = None,
+        *,
+        exhaustive_length: int | None = None,
+        source_policy: str = "q_learning",
+    ) -> ValidatingTestProjectionController:
+        """Algorithm 3 with every source's Q (``params`` default: the spec's).
+
+        Controls: ``exhaustive_length`` takes the exhaustive optimum offsets instead of the
+        genetic search's; ``source_policy="qmdp"`` acts with QMDP on the source's belief
+        after the offset instead of the source's Q-learning."""
+        params = params or self.genetic
+        if source_policy not in SOURCE_POLICIES:
+            raise InvalidArgument(f"source_policy must be one of {', '.join(SOURCE_POLICIES)}, got {source_policy!r}")
+        sources = tuple(
+            ValidatingSource(
+                s.name,
+                OffsetProblem.create(s.psr, m, params),
+                q[s.name],
+                action_map(s.pomdp, self.target.pomdp),
+                QMDPSourcePolicy(s.pomdp.to_float, self.source_bound(s)) if source_policy == "qmdp" else None,
+            )
+            for s, m in zip(self.sources, self.source_validating)
+        )
+        return ValidatingTestProjectionController(
+            self.target.psr,
+            self.target_validating,
+            sources,
+            params,
+            exhaustive_length=exhaustive_length,
+        )
+
+    def run_validating(
+        self,
+        q: Mapping[str, CMACQ],
+        episodes: int,
+        rng: np.random.Generator,
+        params: GeneticParams | None = None,
+        progress: Progress | None = None,
+        *,
+        exhaustive_length: int | None = None,
+        source_policy: str = "q_learning",
+    ) -> BatchedRun:
+        """Algorithm 3 in the target, ``experiment.batch`` episodes in lockstep."""
+        return run_validating_episodes(
+            self.validating_controller(q, params, exhaustive_length=exhaustive_length, source_policy=source_policy),
+            self.target.pomdp,
+            rewards=self.target.rewards,
+            terminal=self.target.terminal,
+            episodes=episodes,
+            max_steps=self.planning.episode_steps,
+            rng=rng,
+            batch=self.experiment.batch,
+            progress=progress,
+        )
+
+    def run(
+        self,
+        controller: Controller,
+        episodes: int,
+        rng: np.random.Generator,
+        progress: Progress | None = None,
+    ) -> Return:
+        """Episodes of ``controller`` in the target (end at the pellet or after ``episode_steps``)."""
+        return run_episodes(
+            self.target.pomdp,
+            controller,
+            rewards=self.target.rewards,
+            terminal=self.target.terminal,
+            episodes=episodes,
+            max_steps=self.planning.episode_steps,
+            rng=rng,
+            progress=progress,
+        )
+
+
+def _task_model(task: Task, psr: LinearPSR) -> TaskModel:
+    if task.rewards is None or task.terminal is None:
+        raise SpecError(
+            f"task {task.name!r} has no rewards per observation: transfer needs Pocman tasks "
+            "(maze:), whose observations carry the reward"
+        )
+    return TaskModel(
+        name=task.name,
+        role=task.role,
+        pomdp=task.pomdp,
+        exact_psr=psr,
+        psr=psr.to_float,
+        rewards=np.asarray(task.rewards, dtype=np.float64),
+        terminal=np.asarray(task.terminal, dtype=bool),
+    )
+
+
+def prepare(spec: Spec, psrs: Mapping[str, LinearPSR] | None = None) -> TransferSetup:
+    """A :class:`TransferSetup` from a loaded spec (``psrs``: already built exact PSRs by task name;
+    the others are built here by complete discovery)."""
+    target = spec.target
+    sources = spec.sources
+    if target is None or not sources:
+        raise SpecError(f"spec {spec.name!r} needs a target and at least one source for transfer")
+    if not spec.validating_tests:
+        raise SpecError(f"spec {spec.name!r} lists no validating_tests (Algorithm 3 needs them)")
+    built = dict(psrs or {})
+    for task in (*sources, target):
+        if task.name not in built:
+            built[task.name] = build_psr(task.pomdp)
+    tmodel = _task_model(target, built[target.name])
+    smodels = tuple(_task_model(s, built[s.name]) for s in sources)
+    tests = tuple(spec.validating_tests)
+    return TransferSetup(
+        spec_name=spec.name,
+        target=tmodel,
+        sources=smodels,
+        validating_tests=tests,
+        validating_texts=tuple(spec.validating_test_texts) or tuple(format_paper(t) for t in tests),
+        target_validating=validating_matrix(tmodel.pomdp, tmodel.exact_psr, tests),
+        source_validating=tuple(validating_matrix(s.pomdp, s.exact_psr, tests) for s in smodels),
+        core_projections=tuple(
+            core_test_projection_matrix(s.pomdp, s.exact_psr, tmodel.pomdp, tmodel.exact_psr) for s in smodels
+        ),
+        probe_state=spec.probe_state,
+        planning=spec.planning,
+        genetic=spec.genetic,
+        experiment=spec.experiment,
+        paper=dict(spec.paper),
+        spec_path=str(spec.path),
+    )
+
+
+def train_all(
+    setup: TransferSetup, rng: np.random.Generator, progress: Progress | None = None
+) -> dict[str, CMACQ]:
+    """CMAC Q-learning (sec. 5) in every task, sources first then the target, from ``rng``."""
+    out = {}
+    tasks = setup.tasks
+    for i, task in enumerate(tasks):
+        out[task.name] = train_q(task.psr, task.pomdp, task.rewards, task.terminal, setup.planning, rng)
+        if progress is not None:
+            progress(i + 1, len(tasks))
+    return out
+
+
+def trial_seeds(seed: int, trials: int) -> list[np.random.SeedSequence]:
+    """One independent :class:`numpy.random.SeedSequence` per trial."""
+    return np.random.SeedSequence(seed).spawn(trials)
+
