@@ -213,7 +213,7 @@ class DaskExecutor:
             shared = client.scatter(setup, broadcast=True)
             futures = [client.submit(fn, shared, job, pure=False) for job in jobs]
             index_of = {f.key: i for i, f in enumerate(futures)}
-            for future in distributed.as_completed(futures):
+            for future in distributed.as_completed(futures, loop=client.loop):
                 index = index_of[future.key]
                 if future.status == "error":
                     exc = future.exception()

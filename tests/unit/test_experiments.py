@@ -308,3 +308,20 @@ def test_reproduce_on_a_small_spec_is_json_ready(specs):
     pomdp = load_spec(specs["pair"]).target.pomdp
     best = max(pomdp.outcome_vector(pomdp.encode(spec.validating_tests[0])))
     assert Fraction(bounds[("target", "(E2-1)")]) == best
+
+
+def test_sweeps_on_a_dask_cluster_match_the_local_run(specs):
+    distributed = pytest.importorskip("distributed")
+    setup = prepare(load_spec(specs["copy"]))
+    local = run_sweeps(setup, seed=3, workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        remote = run_sweeps(setup, seed=3, scheduler=cluster.scheduler_address)
+    assert remote.workers == 2 and remote.scheduler == cluster.scheduler_address
+
+    def numbers(s):
+        points = [(p.population, p.generations, p.result.trial_means) for p in (*s.generations, *s.population)]
+        named = [(v, r.trial_means) for v, r in (*s.variants, *s.controls)]
+        refs = [r.trial_means for r in (s.target_q_learning, s.core_test_projection, s.random, s.pbvi)]
+        return points, named, refs, s.mdp_expected_return
+
+    assert numbers(remote) == numbers(local)  # identical, timings aside

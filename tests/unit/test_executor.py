@@ -1,0 +1,134 @@
+"""The executor layer: the same results in-process, on local workers and on a Dask cluster;
+failing jobs named; an interrupt stops every worker."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import pytest
+
+from psrverify.errors import InvalidArgument
+from psrverify.executor import (
+    DaskExecutor,
+    InProcessExecutor,
+    JobFailed,
+    LocalExecutor,
+    executor_for,
+    run_jobs,
+)
+
+
+def draw(setup: dict[str, int], job: np.random.SeedSequence) -> list[float]:
+    """A pure job: its numbers come from its own SeedSequence child only."""
+    return np.random.default_rng(job).random(setup["n"]).tolist()
+
+
+def fail_on_three(setup: object, job: int) -> int:
+    if job == 3:
+        raise ValueError("three is not allowed")
+    return job * job
+
+
+def pid_of_worker(setup: object, job: int) -> int:
+    return os.getpid()
+
+
+JOBS = np.random.SeedSequence(7).spawn(12)
+
+
+def test_executor_for_picks_the_engine():
+    assert isinstance(executor_for(1), InProcessExecutor)
+    assert isinstance(executor_for(3), LocalExecutor) and executor_for(3).workers == 3
+    assert isinstance(executor_for(2, "tcp://127.0.0.1:1"), DaskExecutor)
+    with pytest.raises(InvalidArgument, match="workers"):
+        executor_for(0)
+    with pytest.raises(InvalidArgument, match="scheduler address"):
+        DaskExecutor("  ")
+
+
+def test_local_workers_give_the_in_process_results_in_job_order():
+    seen: list[tuple[int, int]] = []
+    serial = run_jobs(draw, {"n": 5}, JOBS, workers=1)
+    parallel = run_jobs(draw, {"n": 5}, JOBS, workers=2, progress=lambda d, t: seen.append((d, t)))
+    assert serial == parallel
+    assert serial[0] != serial[1]  # each job its own stream
+    assert seen == [(i, 12) for i in range(1, 13)]
+    pids = set(run_jobs(pid_of_worker, None, list(range(8)), workers=2))
+    assert os.getpid() not in pids and 1 <= len(pids) <= 2
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_failing_job_is_named(workers):
+    with pytest.raises(JobFailed, match=r"sweep job 3 \(3\) failed: ValueError: three is not allowed") as info:
+        run_jobs(fail_on_three, None, list(range(6)), workers=workers)
+    assert info.value.index == 3 and "fail_on_three" in info.value.worker_traceback
+
+
+def _children() -> set[int]:
+    psutil = pytest.importorskip("psutil")
+    return {p.pid for p in psutil.Process().children(recursive=True)}
+
+
+def test_an_interrupt_stops_every_local_worker_at_once():
+    before = _children()
+
+    def interrupt(done: int, total: int) -> None:
+        raise KeyboardInterrupt
+
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        run_jobs(sleepy, None, [0, 30, 30, 30], workers=2, progress=interrupt)
+    assert time.perf_counter() - t0 < 10  # the slow jobs were not waited for
+    assert _children() == before  # no worker left behind
+
+
+def sleepy(setup: object, job: int) -> int:
+    """Sleeps ``job`` seconds (job 0 returns at once)."""
+    time.sleep(job)
+    return job
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as local:
+        yield local
+
+
+def test_dask_cluster_gives_the_local_results(cluster):
+    local = run_jobs(draw, {"n": 5}, JOBS, workers=2)
+    seen: list[int] = []
+    remote = run_jobs(draw, {"n": 5}, JOBS, scheduler=cluster.scheduler_address, progress=lambda d, t: seen.append(d))
+    assert remote == local
+    assert seen == list(range(1, 13))
+
+
+def test_dask_failing_job_is_named(cluster):
+    with pytest.raises(JobFailed, match=r"sweep job 3 \(3\) failed: ValueError: three is not allowed"):
+        run_jobs(fail_on_three, None, list(range(6)), scheduler=cluster.scheduler_address)
+
+
+def test_dask_interrupt_cancels_the_futures(cluster):
+    distributed = pytest.importorskip("distributed")
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        executor = DaskExecutor(client=client)
+
+        def interrupt(done: int, total: int) -> None:
+            raise KeyboardInterrupt
+
+        t0 = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            # In-process (thread) workers cannot be stopped mid-job: keep the jobs short.
+            run_jobs(sleepy, None, [0, 3, 3, 3, 3, 3], executor=executor, progress=interrupt)
+        assert time.perf_counter() - t0 < 2.5  # not waiting for the running jobs
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            processing = client.processing()
+            if not any(processing.values()):
+                break
+            time.sleep(0.1)
+        assert not any(client.processing().values())  # nothing left running on the cluster
