@@ -265,11 +265,12 @@ def run_check(
     for i, task in enumerate(spec.tasks):
         if progress is not None:
             progress("verifying PSRs", i, len(spec.tasks))
-        rng = np.random.default_rng(task_seeds[i])
+        # Separate streams: the sampled checks (fewer with --quick) never change training.
+        verify_seq, plan_seq = task_seeds[i].spawn(2)
         result = verify_task(
             task.pomdp,
             role=task.role,
-            rng=rng,
+            rng=np.random.default_rng(verify_seq),
             history_length=length if length is not None else spec.experiment.check_length,
             test_length=length if length is not None else spec.experiment.check_length,
             samples=10 if quick else 30,
@@ -280,7 +281,7 @@ def run_check(
                 task,
                 result.psr,
                 spec.planning,
-                rng,
+                np.random.default_rng(plan_seq),
                 progress=progress,
             )
     if progress is not None:
@@ -295,6 +296,7 @@ def run_check(
             setup=prepare(spec, {t.name: t.psr for t in verified}),
             q=q_functions,
             progress=None if progress is None else (lambda d, t: progress("transfer in the target", d, t)),
+            reduced=quick,
         )
     return CheckRun(
         source=str(spec.path),

@@ -325,3 +325,28 @@ def test_sweeps_on_a_dask_cluster_match_the_local_run(specs):
         return points, named, refs, s.mdp_expected_return
 
     assert numbers(remote) == numbers(local)  # identical, timings aside
+
+
+def test_quick_check_trains_the_same_q_and_marks_transfer_indicative(monkeypatch):
+    import psrverify.planning.qlearning as qlearning
+    from psrverify.pipeline import run_check
+
+    trained: list[list[np.ndarray]] = []
+    real = qlearning.train_q
+
+    def recording(*args, **kwargs):
+        q = real(*args, **kwargs)
+        trained[-1].append(q.weights.copy())
+        return q
+
+    monkeypatch.setattr(qlearning, "train_q", recording)
+    spec = load_spec(Path(__file__).resolve().parents[2] / "specs" / "examples" / "tiny-maze.yaml")
+    runs = {}
+    for quick in (False, True):
+        trained.append([])
+        runs[quick] = run_check(spec, seed=4, quick=quick)
+    full, quick_weights = trained
+    assert len(full) == len(quick_weights) == len(spec.tasks)
+    for a, b in zip(full, quick_weights):
+        np.testing.assert_array_equal(a, b)  # --quick samples fewer checks, trains the same
+    assert runs[True].transfer.indicative and not runs[False].transfer.indicative
