@@ -80,6 +80,7 @@ true optimum to measure the search against.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 from functools import cached_property
 
 import numpy as np
@@ -723,8 +724,7 @@ def search_offsets(
     L = pool.shape[1]
     pool, pool_len = pool.reshape(lanes, per, L), pool_len.reshape(lanes, per)
     pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
-    one_target = lane_chi[0] if B == 1 else None
-    chi_pop = one_target if B == 1 else np.repeat(lane_chi, P, axis=0)
+    chi_pop = lane_chi[0] if B == 1 else np.repeat(lane_chi, P, axis=0)
     fit, prob, pred = group.evaluate(np.repeat(lane_source, P), pop.reshape(lanes * P, L), chi_pop, variant, floor)
     fit, prob, pred = fit.reshape(lanes, P), prob.reshape(lanes, P), pred.reshape(lanes, P, -1)
     sel = np.arange(lanes)
@@ -735,7 +735,7 @@ def search_offsets(
     means = [_finite_mean(fit)]
     # Fixed index arrays and the layout of each generation's uniforms.
     g_batch = np.repeat(lane_source, C)
-    chi_batch = one_target if B == 1 else np.repeat(lane_chi, C, axis=0)
+    chi_batch = lane_chi[0] if B == 1 else np.repeat(lane_chi, C, axis=0)
     limits = np.repeat(group.max_lengths[lane_source], 2 * P)
     base = (sel * P)[:, None]
     rows = sel[:, None]
@@ -826,7 +826,7 @@ def search_offset(
     chi_target = np.asarray(chi_target, dtype=np.float64)
     if chi_target.ndim != 1:
         raise InvalidArgument(f"chi_target must be one projection [|V|], got shape {chi_target.shape}")
-    return search_offsets(problem.group, chi_target, params, rng)[0]
+    return cast(tuple[Offset, ...], search_offsets(problem.group, chi_target, params, rng))[0]
 
 
 @dataclass(frozen=True, eq=False)

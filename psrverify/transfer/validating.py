@@ -24,6 +24,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -168,7 +169,7 @@ class ValidatingTestProjectionController:
         """Steps 2-4 for a given target projection chi^T(V, h)."""
         chi_target = np.asarray(chi_target, dtype=np.float64)
         if self.exhaustive_length is None:
-            offsets = list(search_offsets(self.group, chi_target, self.params, rng))
+            offsets = list(cast(tuple[Offset, ...], search_offsets(self.group, chi_target, self.params, rng)))
         else:
             offsets = []
             for s in self.sources:
@@ -305,7 +306,7 @@ def _decide_batch(
     of them each source won."""
     chis = predictions @ controller.validating
     if controller.exhaustive_length is None:
-        offsets = search_offsets(controller.group, chis, controller.params, rng)
+        offsets = cast(list[tuple[Offset, ...]], search_offsets(controller.group, chis, controller.params, rng))
     else:
         offsets = [controller.decide_projection(chi, rng).offsets for chi in chis]
     best = np.array([int(np.argmax([o.fitness for o in per])) for per in offsets], dtype=np.int64)
