@@ -105,6 +105,8 @@ def _worker_main(
     setup: Any,
     tasks: Any,
     results: Any,
+    current: Any,
+    slot: int,
 ) -> None:
     # The terminal's Ctrl-C reaches the whole process group: the parent decides.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -113,10 +115,12 @@ def _worker_main(
         if item is None:
             return
         index, job = item
+        current[slot] = index  # shared memory, written at once: names the job if this worker dies
         try:
             results.put((index, True, fn(setup, job), ""))
         except Exception as exc:  # reported to the parent, which raises JobFailed
             results.put((index, False, _describe(exc), traceback.format_exc()))
+        current[slot] = -1
 
 
 def _context() -> Any:
@@ -144,8 +148,14 @@ class LocalExecutor:
             tasks.put(item)
         for _ in range(count):
             tasks.put(None)
+        current = ctx.Array("q", [-1] * count, lock=False)
         processes = [
-            ctx.Process(target=_worker_main, args=(fn, setup, tasks, results), daemon=True, name=f"psrverify-worker-{i}")
+            ctx.Process(
+                target=_worker_main,
+                args=(fn, setup, tasks, results, current, i),
+                daemon=True,
+                name=f"psrverify-worker-{i}",
+            )
             for i in range(count)
         ]
         try:
@@ -156,11 +166,12 @@ class LocalExecutor:
                 try:
                     index, ok, value, tb = results.get(timeout=POLL_SECONDS)
                 except queue.Empty:
-                    dead = [p for p in processes if not p.is_alive() and p.exitcode not in (0, None)]
+                    dead = [i for i, p in enumerate(processes) if not p.is_alive() and p.exitcode not in (0, None)]
                     if dead:
-                        first = min(pending)
+                        worker = processes[dead[0]]
+                        lost = current[dead[0]] if current[dead[0]] >= 0 else min(pending)
                         raise JobFailed(
-                            first, jobs[first], f"worker {dead[0].name} died (exit code {dead[0].exitcode})"
+                            lost, jobs[lost], f"its worker {worker.name} died (exit code {worker.exitcode})"
                         ) from None
                     continue
                 if not ok:

@@ -66,6 +66,19 @@ def test_a_failing_job_is_named(workers):
     assert info.value.index == 3 and "fail_on_three" in info.value.worker_traceback
 
 
+def die_on_two(setup: object, job: int) -> int:
+    if job == 2:
+        os._exit(7)  # a worker killed mid-job (out of memory, kill -9) never answers
+    return job
+
+
+def test_a_dead_worker_is_reported_not_waited_for():
+    t0 = time.perf_counter()
+    with pytest.raises(JobFailed, match=r"sweep job 2 \(2\) failed: its worker .* died \(exit code 7\)"):
+        run_jobs(die_on_two, None, list(range(5)), workers=2)
+    assert time.perf_counter() - t0 < 10
+
+
 def _children() -> set[int]:
     psutil = pytest.importorskip("psutil")
     return {p.pid for p in psutil.Process().children(recursive=True)}
