@@ -28,6 +28,7 @@ memory) is reported as :class:`JobFailed` instead of a hang.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue
 import signal
 import sys
@@ -110,7 +111,10 @@ def _worker_main(
 ) -> None:
     # The terminal's Ctrl-C reaches the whole process group: the parent decides.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
     while True:
+        if os.getppid() != parent:  # the parent was killed outright: do not work on alone
+            return
         item = tasks.get()
         if item is None:
             return
