@@ -23,8 +23,9 @@ __all__ = ["QLearningParams", "GeneticParams", "ExperimentParams", "FITNESS_VARI
 
 #: ``paper``: Eq. (s1) literally, P(h^s) / (chi^S . chi^T); ``product``:
 #: P(h^s) * (chi^S . chi^T), what the text says the offset should maximise;
-#: ``cosine``: P(h^s) * cos(chi^S, chi^T).
-FITNESS_VARIANTS = ("paper", "product", "cosine")
+#: ``cosine``: P(h^s) * cos(chi^S, chi^T); ``distance``: P(h^s) / (1 + ||chi^S - chi^T||)
+#: (the "distance" and "equal probability" reading of Eq. s1).
+FITNESS_VARIANTS = ("paper", "product", "cosine", "distance")
 
 
 @dataclass(frozen=True)

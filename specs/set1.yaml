@@ -73,3 +73,10 @@ experiment:
   generations_sweep: [1, 5, 10, 20, 30, 50]
   population_sweep: [5, 10, 20, 30, 50, 80]
   seed: 0
+# The paper's figures (sec. 5), read by the claims table (psrverify/experiments/claims.py).
+paper:
+  target_states: 6
+  core_test_projection: does not work well (sec. 4.3.1)
+  validating_test_projection: 1.9
+  return_bounds: {best: 2, worst: -100}
+  validating_probabilities: not given

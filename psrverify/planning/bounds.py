@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psrverify.errors import ModelError, SpecError
+from psrverify.errors import ModelError, InvalidArgument
 from psrverify.planning.qlearning import task_arrays
 from psrverify.pomdp import POMDP, FloatPOMDP
 
@@ -51,13 +51,13 @@ def _float(pomdp: POMDP | FloatPOMDP) -> FloatPOMDP:
 
 def _check_horizon(horizon: int) -> int:
     if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
-        raise SpecError(f"horizon must be a positive integer, got {horizon!r}")
+        raise InvalidArgument(f"horizon must be a positive integer, got {horizon!r}")
     return horizon
 
 
 def _check_gamma(gamma: float) -> float:
     if not 0.0 <= gamma <= 1.0:
-        raise SpecError(f"gamma must lie in [0, 1], got {gamma!r}")
+        raise InvalidArgument(f"gamma must lie in [0, 1], got {gamma!r}")
     return float(gamma)
 
 
@@ -70,12 +70,6 @@ def _model_terms(
     carry = gamma * (~term).astype(np.float64)
     continuing = np.einsum("aosk,o->ask", fm.steps, carry)
     return immediate, continuing
-
-
-def _sample_state(start: np.ndarray, rng: np.random.Generator) -> int:
-    # The rule of pomdp.simulate.
-    cdf = np.cumsum(start)
-    return min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), start.shape[0] - 1)
 
 
 def _belief_step(fm: FloatPOMDP, belief: np.ndarray, action: int, observation: int) -> np.ndarray:
@@ -209,9 +203,9 @@ def belief_points(
     """
     fm = _float(pomdp)
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise SpecError(f"count must be a positive integer, got {count!r}")
+        raise InvalidArgument(f"count must be a positive integer, got {count!r}")
     if not 0.0 <= explore <= 1.0:
-        raise SpecError(f"explore must lie in [0, 1], got {explore!r}")
+        raise InvalidArgument(f"explore must lie in [0, 1], got {explore!r}")
     max_steps = _check_horizon(max_steps)
     ends = np.zeros(fm.n_observations, dtype=bool) if terminal is None else np.asarray(terminal, dtype=bool)
     points: dict[bytes, np.ndarray] = {}
@@ -225,11 +219,9 @@ def belief_points(
         if len(points) >= count:
             break
         add(np.eye(fm.n_states)[s])
-    cdf = fm.joint_cdf
-    n_o = fm.n_observations
     budget = 20 * count
     while len(points) < count and budget > 0:
-        state = _sample_state(fm.start, rng)
+        state = fm.sample_start(rng)
         belief = fm.start
         for t in range(max_steps):
             if guide is None or rng.random() < explore:
@@ -237,8 +229,7 @@ def belief_points(
             else:
                 h = _steps_to_go(guide.horizon, t)
                 action = int(np.argmax(belief @ guide.q[h]))
-            flat = int(np.searchsorted(cdf[action, state], rng.random(), side="right"))
-            state, obs = divmod(flat, n_o)
+            state, obs = fm.sample_step(state, action, rng)
             belief = _belief_step(fm, belief, action, obs)
             add(belief)
             budget -= 1
@@ -288,7 +279,7 @@ def pbvi(
     _, term = task_arrays(fm.n_observations, rewards, terminal)
     if beliefs is None:
         if rng is None:
-            raise SpecError("pbvi needs an rng to gather belief points (or pass beliefs=)")
+            raise InvalidArgument("pbvi needs an rng to gather belief points (or pass beliefs=)")
         guide = mdp_bound(fm, rewards=rewards, terminal=terminal, horizon=horizon, gamma=gamma)
         beliefs = belief_points(
             fm, rng, count=points, max_steps=horizon, terminal=term, guide=guide, explore=explore

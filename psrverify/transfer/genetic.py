@@ -23,6 +23,11 @@ Which combination (DESIGN gap 2) is :attr:`GeneticParams.fitness`:
 ``cosine``
     ``P(h) · cos(chi^S, chi^T)`` (0 when either projection is the zero vector);
     in [0, 1], and 1 only for a certain history with parallel projections.
+``distance``
+    ``P(h) / (1 + ||chi^S - chi^T||)`` (Euclidean norm): the "distance" and
+    "equal probability" reading of Eq. (s1), where the offset should make the
+    two projections *equal*, not merely aligned; in [0, 1], and 1 only for a
+    certain history with identical projections.
 
 A history counts as *possible* iff its float-PSR probability exceeds
 :attr:`GeneticParams.min_probability` (default 1e-12); every other history has
@@ -74,12 +79,13 @@ true optimum to measure the search against.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import cast
 from functools import cached_property
 
 import numpy as np
 
-from psrverify.errors import SpecError, did_you_mean
+from psrverify.errors import InvalidArgument, did_you_mean
 from psrverify.params import FITNESS_VARIANTS, GeneticParams  # re-exported: they live in psrverify.params
 from psrverify.pomdp import Encoded
 from psrverify.psr.model import FloatPSR
@@ -93,6 +99,8 @@ __all__ = [
     "OffsetGroup",
     "Offset",
     "Exhaustive",
+    "ExhaustiveTable",
+    "exhaustive_table",
     "fitness_from_projections",
     "history_fitness",
     "population_fitness",
@@ -135,8 +143,11 @@ def fitness_from_projections(
         positive = norms > 0.0
         cos = np.where(positive, dot / np.where(positive, norms, 1.0), 0.0)
         fit = probability * cos
+    elif variant == "distance":
+        diff = chi_source - chi_target
+        fit = probability / (1.0 + np.sqrt(np.einsum("...v,...v->...", diff, diff)))
     else:
-        raise SpecError(f"fitness must be one of {', '.join(FITNESS_VARIANTS)}, got {variant!r}")
+        raise InvalidArgument(f"fitness must be one of {', '.join(FITNESS_VARIANTS)}, got {variant!r}")
     return np.where(probability > min_probability, fit, -np.inf)
 
 
@@ -178,12 +189,14 @@ class OffsetProblem:
     psr: FloatPSR
     validating: np.ndarray
     max_length: int
+    #: :func:`exhaustive_table` results by (length, min_probability, limit).
+    tables: dict[tuple[int, float, int], ExhaustiveTable] = field(default_factory=dict, repr=False)
 
     @classmethod
     def create(cls, psr: FloatPSR, validating: np.ndarray, params: GeneticParams) -> OffsetProblem:
         validating = np.asarray(validating, dtype=np.float64)
         if validating.ndim != 2 or validating.shape[0] != psr.rank:
-            raise SpecError(
+            raise InvalidArgument(
                 f"validating matrix of {psr.name!r} must be [{psr.rank}, |V|], got {validating.shape}"
             )
         return cls(psr=psr, validating=validating, max_length=min(psr.rank, params.max_length))
@@ -209,7 +222,7 @@ class OffsetProblem:
     def encode(self, history: Encoded) -> np.ndarray:
         """A history as step indices ``a * |O| + o``, padded to ``max_length`` with :attr:`pad`."""
         if len(history) > self.max_length:
-            raise SpecError(f"history of length {len(history)} exceeds max_length {self.max_length}")
+            raise InvalidArgument(f"history of length {len(history)} exceeds max_length {self.max_length}")
         out = np.full(self.max_length, self.pad, dtype=np.int64)
         n_o = self.psr.n_observations
         for i, (a, o) in enumerate(history):
@@ -251,17 +264,17 @@ class OffsetGroup:
     def create(cls, problems: tuple[OffsetProblem, ...]) -> OffsetGroup:
         problems = tuple(problems)
         if not problems:
-            raise SpecError("an offset search needs at least one source")
+            raise InvalidArgument("an offset search needs at least one source")
         n_a, n_o = problems[0].psr.n_actions, problems[0].psr.n_observations
         n_v = problems[0].validating.shape[1]
         for p in problems:
             if (p.psr.n_actions, p.psr.n_observations) != (n_a, n_o):
-                raise SpecError(
+                raise InvalidArgument(
                     f"source {p.psr.name!r} has {p.psr.n_actions} actions and {p.psr.n_observations} "
                     f"observations, {problems[0].psr.name!r} has {n_a} and {n_o}"
                 )
             if p.validating.shape[1] != n_v:
-                raise SpecError(f"source {p.psr.name!r} has {p.validating.shape[1]} validating tests, not {n_v}")
+                raise InvalidArgument(f"source {p.psr.name!r} has {p.validating.shape[1]} validating tests, not {n_v}")
         S, R = len(problems), max(p.psr.rank for p in problems)
         M = np.zeros((S, n_a, n_o, R, R))
         m = np.zeros((S, n_a, n_o, R))
@@ -628,7 +641,7 @@ def search_offsets(
     chi = np.asarray(chi_target, dtype=np.float64)
     n_v = group.validating.shape[2]
     if chi.shape[-1:] != (n_v,) or chi.ndim not in (1, 2):
-        raise SpecError(
+        raise InvalidArgument(
             f"chi_target must have one entry per validating test ({n_v}), got shape {chi.shape}"
         )
     batched = chi.ndim == 2
@@ -647,8 +660,7 @@ def search_offsets(
     L = pool.shape[1]
     pool, pool_len = pool.reshape(lanes, per, L), pool_len.reshape(lanes, per)
     pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
-    one_target = lane_chi[0] if B == 1 else None
-    chi_pop = one_target if B == 1 else np.repeat(lane_chi, P, axis=0)
+    chi_pop = lane_chi[0] if B == 1 else np.repeat(lane_chi, P, axis=0)
     fit, prob, pred = group.evaluate(np.repeat(lane_source, P), pop.reshape(lanes * P, L), chi_pop, variant, floor)
     fit, prob, pred = fit.reshape(lanes, P), prob.reshape(lanes, P), pred.reshape(lanes, P, -1)
     sel = np.arange(lanes)
@@ -659,7 +671,7 @@ def search_offsets(
     means = [_finite_mean(fit)]
     # Fixed index arrays and the layout of each generation's uniforms.
     g_batch = np.repeat(lane_source, C)
-    chi_batch = one_target if B == 1 else np.repeat(lane_chi, C, axis=0)
+    chi_batch = lane_chi[0] if B == 1 else np.repeat(lane_chi, C, axis=0)
     limits = np.repeat(group.max_lengths[lane_source], 2 * P)
     base = (sel * P)[:, None]
     rows = sel[:, None]
@@ -749,38 +761,50 @@ def search_offset(
     ``chi_target`` is chi^T(V, h), the target's projection onto the validating tests now."""
     chi_target = np.asarray(chi_target, dtype=np.float64)
     if chi_target.ndim != 1:
-        raise SpecError(f"chi_target must be one projection [|V|], got shape {chi_target.shape}")
-    return search_offsets(problem.group, chi_target, params, rng)[0]
+        raise InvalidArgument(f"chi_target must be one projection [|V|], got shape {chi_target.shape}")
+    return cast(tuple[Offset, ...], search_offsets(problem.group, chi_target, params, rng))[0]
 
 
-def exhaustive_offset(
-    problem: OffsetProblem,
-    chi_target: np.ndarray,
-    *,
-    length: int,
-    variant: str,
-    min_probability: float = 1e-12,
-    limit: int = 2_000_000,
-) -> Exhaustive:
-    """The best possible history of at most ``length`` steps, by enumerating them all
-    (impossible prefixes are pruned: their extensions are impossible too).
+@dataclass(frozen=True, eq=False)
+class ExhaustiveTable:
+    """Every possible history of one source up to ``length`` steps, with what the fitness
+    needs (independent of the target: computed once, scored against any chi^T).
 
-    ``limit`` caps the number of histories scored at one length (a :class:`SpecError` beyond).
+    Rows in enumeration order: the empty history, then length 1, 2, ... (impossible
+    prefixes pruned: their extensions are impossible too).
     """
-    chi_target = np.asarray(chi_target, dtype=np.float64)
+
+    histories: tuple[np.ndarray, ...]
+    probability: np.ndarray
+    prediction: np.ndarray
+    projection: np.ndarray
+    length: int
+
+
+def exhaustive_table(
+    problem: OffsetProblem, *, length: int, min_probability: float = 1e-12, limit: int = 2_000_000
+) -> ExhaustiveTable:
+    """The :class:`ExhaustiveTable` of ``problem`` (cached on it per length and threshold).
+
+    ``limit`` caps the number of histories scored at one length (an :class:`InvalidArgument` beyond).
+    """
+    key = (length, float(min_probability), limit)
+    cached = problem.tables.get(key)
+    if cached is not None:
+        return cached
     psr = problem.psr
     r, n_pairs = psr.rank, problem.n_pairs
     flat = psr.M.reshape(n_pairs, r, r)
     m_empty = problem.m_empty
     q = np.asarray(psr.initial, dtype=np.float64)[None, :]
     histories = np.zeros((1, 0), dtype=np.int64)
-    fit0, prob0, _ = history_fitness(psr, problem.validating, chi_target, (), variant, min_probability)
-    best = (fit0, histories[0], prob0, np.asarray(psr.initial, dtype=np.float64))
-    scored = 1
+    rows: list[np.ndarray] = [histories[0]]
+    probabilities = [np.array([1.0])]
+    predictions = [q.copy()]
     for _ in range(length):
         count = q.shape[0] * n_pairs
         if count > limit:
-            raise SpecError(
+            raise InvalidArgument(
                 f"exhaustive search of {psr.name!r}: {count} histories at one length exceed the limit {limit}; "
                 "lower ExperimentParams.exhaustive_length"
             )
@@ -794,16 +818,46 @@ def exhaustive_offset(
         q, histories, probability = q[alive], histories[alive], probability[alive]
         if not q.shape[0]:
             break
-        prediction = q / probability[:, None]
-        fit = fitness_from_projections(
-            probability, prediction @ problem.validating, chi_target, variant, min_probability
+        rows.extend(histories)
+        probabilities.append(probability)
+        predictions.append(q / probability[:, None])
+    prediction = np.concatenate(predictions)
+    table = ExhaustiveTable(
+        histories=tuple(rows),
+        probability=np.concatenate(probabilities),
+        prediction=prediction,
+        projection=prediction @ problem.validating,
+        length=length,
+    )
+    problem.tables[key] = table
+    return table
+
+
+def exhaustive_offset(
+    problem: OffsetProblem,
+    chi_target: np.ndarray,
+    *,
+    length: int,
+    variant: str,
+    min_probability: float = 1e-12,
+    limit: int = 2_000_000,
+) -> Exhaustive:
+    """The best possible history of at most ``length`` steps, by enumerating them all
+    (:func:`exhaustive_table`; ties go to the shortest, then the first enumerated).
+
+    ``limit`` caps the number of histories scored at one length (an :class:`InvalidArgument` beyond).
+    """
+    chi_target = np.asarray(chi_target, dtype=np.float64)
+    table = exhaustive_table(problem, length=length, min_probability=min_probability, limit=limit)
+    fit = fitness_from_projections(table.probability, table.projection, chi_target, variant, min_probability)
+    i = int(np.argmax(fit))
+    n_o = problem.psr.n_observations
+    history = tuple((int(p) // n_o, int(p) % n_o) for p in table.histories[i])
+    if i == 0:  # the empty history: exactly the initial prediction vector, as history_fitness has it
+        fitness, probability, prediction = history_fitness(
+            problem.psr, problem.validating, chi_target, (), variant, min_probability
         )
-        scored += q.shape[0]
-        i = int(np.argmax(fit))
-        if fit[i] > best[0]:
-            best = (fit[i], histories[i], probability[i], prediction[i])
-    fitness, row, probability, prediction = best
-    n_o = psr.n_observations
-    history = tuple((int(p) // n_o, int(p) % n_o) for p in row)
-    offset = _offset(problem, chi_target, history, fitness, probability, prediction, scored)
-    return Exhaustive(best=offset, length=length, histories=scored)
+    else:
+        fitness, probability, prediction = float(fit[i]), float(table.probability[i]), table.prediction[i]
+    offset = _offset(problem, chi_target, history, fitness, probability, prediction, len(table.histories))
+    return Exhaustive(best=offset, length=length, histories=len(table.histories))

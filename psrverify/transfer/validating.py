@@ -24,15 +24,16 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
-from psrverify.errors import ModelError, SpecError
-from psrverify.notation import Steps
-from psrverify.planning.evaluation import Return, episode_arguments
+from psrverify.errors import InvalidArgument, ModelError
+from psrverify.planning.bounds import MDPBound
+from psrverify.planning.evaluation import EpisodeRules, Return, check_episodes
 from psrverify.planning.qlearning import CMACQ
-from psrverify.pomdp import POMDP, FloatPOMDP
-from psrverify.psr.model import FloatPSR, LinearPSR
+from psrverify.pomdp import POMDP, Encoded, FloatPOMDP
+from psrverify.psr.model import FloatPSR
 from psrverify.transfer.genetic import (
     GeneticParams,
     Offset,
@@ -41,12 +42,11 @@ from psrverify.transfer.genetic import (
     exhaustive_offset,
     search_offsets,
 )
-from psrverify.transfer.projection import action_map, validating_matrix
 
 __all__ = [
     "ValidatingSource",
+    "QMDPSourcePolicy",
     "ValidatingDecision",
-    "validating_sources",
     "ValidatingTestProjectionController",
     "BatchedRun",
     "run_validating_episodes",
@@ -69,9 +69,33 @@ class ValidatingSource:
     problem: OffsetProblem
     q: CMACQ
     action_map: tuple[int, ...] | None = None
+    policy: QMDPSourcePolicy | None = None
 
     def target_action(self, action: int) -> int:
         return action if self.action_map is None else self.action_map[action]
+
+    def source_action(self, offset: Offset) -> int:
+        """The source's action at b^S(H_o): greedy on its Q, or its :attr:`policy` (a control)."""
+        if self.policy is not None:
+            return self.policy.action(offset.history)
+        return self.q.greedy(offset.prediction)
+
+
+@dataclass(frozen=True, eq=False)
+class QMDPSourcePolicy:
+    """A control for step 4 of Algorithm 3: a near-perfect source policy instead of the source's
+    CMAC Q-learning, QMDP on the source's exact-model belief after the offset (float filter),
+    at the full horizon.  If transfer fails with this policy too, Q-learning is not the cause."""
+
+    model: FloatPOMDP
+    bound: MDPBound
+
+    def action(self, history: Encoded) -> int:
+        belief = self.model.advance(self.model.start, history)
+        total = float(belief.sum())
+        if total <= 0.0:
+            raise ModelError(f"history offset {history} has probability 0 in the source's float model")
+        return int(np.argmax((belief / total) @ self.bound.q[self.bound.horizon]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,39 +112,13 @@ class ValidatingDecision:
         return tuple(o.fitness for o in self.offsets)
 
 
-def validating_sources(
-    tests: Sequence[Steps],
-    sources: Sequence[tuple[POMDP, LinearPSR, CMACQ]],
-    params: GeneticParams,
-    target: POMDP | None = None,
-) -> tuple[ValidatingSource, ...]:
-    """Build each source's :class:`ValidatingSource` (M^S_V exact, rounded once); with the
-    ``target`` given, actions are mapped to its indices by name."""
-    out = []
-    for pomdp, psr, q in sources:
-        if q.coder.dims != psr.rank:
-            raise SpecError(
-                f"the Q-function of source {pomdp.name!r} is for {q.coder.dims} core tests, its PSR has {psr.rank}"
-            )
-        matrix = validating_matrix(pomdp, psr, tests)
-        out.append(
-            ValidatingSource(
-                pomdp.name,
-                OffsetProblem.create(psr.to_float, matrix, params),
-                q,
-                None if target is None else action_map(pomdp, target),
-            )
-        )
-    return tuple(out)
-
-
 class ValidatingTestProjectionController:
     """Algorithm 3 as a :class:`~psrverify.planning.evaluation.Controller` in the target.
 
     Args:
         target_psr: the target's float PSR.
         target_validating: M^T_V, ``[r_T, |V|]``.
-        sources: from :func:`validating_sources`.
+        sources: the sources (``TransferSetup.validating_sources`` builds them from a spec).
         params: the genetic search's parameters (its ``fitness`` variant is the similarity).
         exhaustive_length: if given, offsets are the exact optimum over all possible
             histories up to this length instead of the genetic search's result.
@@ -138,20 +136,20 @@ class ValidatingTestProjectionController:
         exhaustive_length: int | None = None,
     ) -> None:
         if not sources:
-            raise SpecError("validating-test projection needs at least one source")
+            raise InvalidArgument("validating-test projection needs at least one source")
         target_validating = np.asarray(target_validating, dtype=np.float64)
         if target_validating.shape[0] != target_psr.rank:
-            raise SpecError(
+            raise InvalidArgument(
                 f"M^T_V has {target_validating.shape[0]} rows, the target PSR rank is {target_psr.rank}"
             )
         for s in sources:
             if s.problem.validating.shape[1] != target_validating.shape[1]:
-                raise SpecError(
+                raise InvalidArgument(
                     f"source {s.name!r} projects onto {s.problem.validating.shape[1]} validating tests, "
                     f"the target onto {target_validating.shape[1]}"
                 )
             if s.q.n_actions != target_psr.n_actions:
-                raise SpecError(f"source {s.name!r} has {s.q.n_actions} actions, the target {target_psr.n_actions}")
+                raise InvalidArgument(f"source {s.name!r} has {s.q.n_actions} actions, the target {target_psr.n_actions}")
         self.target = target_psr
         self.validating = target_validating
         self.sources = tuple(sources)
@@ -171,7 +169,7 @@ class ValidatingTestProjectionController:
         """Steps 2-4 for a given target projection chi^T(V, h)."""
         chi_target = np.asarray(chi_target, dtype=np.float64)
         if self.exhaustive_length is None:
-            offsets = list(search_offsets(self.group, chi_target, self.params, rng))
+            offsets = list(cast(tuple[Offset, ...], search_offsets(self.group, chi_target, self.params, rng)))
         else:
             offsets = []
             for s in self.sources:
@@ -185,7 +183,7 @@ class ValidatingTestProjectionController:
                     ).best
                 )
         best = int(np.argmax([o.fitness for o in offsets]))
-        action = self.sources[best].target_action(self.sources[best].q.greedy(offsets[best].prediction))
+        action = self.sources[best].target_action(self.sources[best].source_action(offsets[best]))
         return ValidatingDecision(chi_target=chi_target, offsets=tuple(offsets), source=best, action=action)
 
     def decide(self, prediction: np.ndarray, rng: np.random.Generator) -> ValidatingDecision:
@@ -243,40 +241,39 @@ def run_validating_episodes(
     exhaustive optimum, if the controller has ``exhaustive_length``).
     ``progress(done, total)`` is called after each batch of episodes.
     """
-    fm, rew, term = episode_arguments(pomdp, rewards, terminal, episodes, max_steps)
-    if not isinstance(batch, int) or batch < 1:
-        raise SpecError(f"batch must be a positive integer, got {batch!r}")
+    rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
+    check_episodes(episodes)
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise InvalidArgument(f"batch must be a positive integer, got {batch!r}")
+    fm, rew, term = rules.model, rules.rewards, rules.terminal
     psr = controller.target
-    cdf = fm.joint_cdf
-    n_o = fm.n_observations
-    start_cdf = np.cumsum(fm.start)
     returns: list[float] = []
+    lengths: list[int] = []
+    ended: list[bool] = []
     decisions = 0
     seconds = 0.0
     chosen = np.zeros(len(controller.sources), dtype=np.int64)
     done = 0
     while done < episodes:
         b = min(batch, episodes - done)
-        states = np.minimum(
-            np.searchsorted(start_cdf, rng.random(b) * start_cdf[-1], side="right"), fm.n_states - 1
-        )
+        states = fm.sample_start(rng, b)
         prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (b, 1))
         totals = np.zeros(b)
+        steps = np.zeros(b, dtype=np.int64)
         alive = np.ones(b, dtype=bool)
-        for _ in range(max_steps):
+        for _ in range(rules.max_steps):
             live = np.flatnonzero(alive)
             if not live.size:
                 break
             t0 = time.perf_counter()
-            actions = _decide_batch(controller, prediction[live], rng, chosen)
+            actions, picked = _decide_batch(controller, prediction[live], rng)
+            chosen += picked
             seconds += time.perf_counter() - t0
             decisions += live.size
-            u = rng.random(live.size)
-            flat = (cdf[actions, states[live]] <= u[:, None]).sum(axis=1)
-            flat = np.minimum(flat, cdf.shape[2] - 1)
-            nxt, obs = np.divmod(flat, n_o)
+            nxt, obs = fm.sample_steps(states[live], actions, rng)
             states[live] = nxt
             totals[live] += rew[obs]
+            steps[live] += 1
             step_p = np.einsum("nr,nr->n", prediction[live], psr.m[actions, obs])
             if np.any(step_p <= 0.0):
                 bad = int(np.flatnonzero(step_p <= 0.0)[0])
@@ -287,11 +284,13 @@ def run_validating_episodes(
             prediction[live] = np.einsum("nr,nrs->ns", prediction[live], psr.M[actions, obs]) / step_p[:, None]
             alive[live[term[obs]]] = False
         returns.extend(totals.tolist())
+        lengths.extend(steps.tolist())
+        ended.extend((~alive).tolist())
         done += b
         if progress is not None:
             progress(done, episodes)
     return BatchedRun(
-        result=Return.from_returns(returns),
+        result=Return.from_returns(returns, steps=lengths, terminated=ended),
         decisions=decisions,
         seconds=seconds,
         sources_chosen=tuple(int(c) for c in chosen),
@@ -302,23 +301,27 @@ def _decide_batch(
     controller: ValidatingTestProjectionController,
     predictions: np.ndarray,
     rng: np.random.Generator,
-    chosen: np.ndarray,
-) -> np.ndarray:
-    """Algorithm 3's actions for a batch of target prediction vectors."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Algorithm 3's actions for a batch of target prediction vectors, and how many
+    of them each source won."""
     chis = predictions @ controller.validating
     if controller.exhaustive_length is None:
-        offsets = search_offsets(controller.group, chis, controller.params, rng)
+        offsets = cast(list[tuple[Offset, ...]], search_offsets(controller.group, chis, controller.params, rng))
     else:
         offsets = [controller.decide_projection(chi, rng).offsets for chi in chis]
     best = np.array([int(np.argmax([o.fitness for o in per])) for per in offsets], dtype=np.int64)
     actions = np.empty(len(offsets), dtype=np.int64)
+    picked = np.zeros(len(controller.sources), dtype=np.int64)
     for s, source in enumerate(controller.sources):
         rows = np.flatnonzero(best == s)
         if rows.size:
-            states = np.stack([offsets[i][s].prediction for i in rows])
-            chosen_actions = np.argmax(source.q.q_all(states), axis=1)
+            if source.policy is not None:
+                chosen_actions = np.array([source.policy.action(offsets[i][s].history) for i in rows], dtype=np.int64)
+            else:
+                states = np.stack([offsets[i][s].prediction for i in rows])
+                chosen_actions = np.argmax(source.q.q_all(states), axis=1)
             if source.action_map is not None:
                 chosen_actions = np.asarray(source.action_map)[chosen_actions]
             actions[rows] = chosen_actions
-            chosen[s] += rows.size
-    return actions
+            picked[s] = rows.size
+    return actions, picked

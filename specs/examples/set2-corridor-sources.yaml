@@ -85,3 +85,18 @@ experiment:
   generations_sweep: [1, 5, 10, 20, 30, 50]   # Fig. 4, population 50
   population_sweep: [5, 10, 20, 30, 50, 80]   # Fig. 5, 30 generations
   seed: 0
+# The paper's figures (sec. 5), as in set2.yaml: this variant gives up "4 core tests" on purpose.
+paper:
+  core_tests: {sources: 4, target: 8}
+  core_test_projection: does not work well (sec. 4.3.1)
+  validating_test_projection: 1.9
+  correlations: {start: [0.902, 0.001], tolerance: 0.1}
+  offsets:
+    start: ["(N0-1)", "(E2-1)"]
+    probe: ["(S2-1)^2", "(N2-1)(W2-1)(N0-1)"]
+  actions:
+    start: {action: S, source: source-1}
+    probe: {action: E, sources: [E, E]}
+  similarities: {probe: [0.73, 0.42], tolerance: 0.05}
+  return_bounds: {best: 2, worst: -100}
+  validating_probabilities: "not given (DESIGN gap 4: the fourth needs sensor noise or a slip)"

@@ -10,7 +10,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from psrverify.errors import ModelError, SpecError
+from psrverify.errors import ModelError, InvalidArgument
 from psrverify.planning.bounds import (
     MDPController,
     PBVIController,
@@ -72,7 +72,7 @@ def test_return_uses_the_t_interval() -> None:
     assert r.ci95 == pytest.approx((2.0 - half, 2.0 + half), abs=1e-9)
     assert json.loads(json.dumps(r.to_dict())) == {"mean": 2.0, "ci95": list(r.ci95), "episodes": 3}
     assert Return.from_returns([4.0, 4.0]).ci95 == (4.0, 4.0)
-    with pytest.raises(SpecError, match="2 episodes"):
+    with pytest.raises(InvalidArgument, match="2 episodes"):
         Return.from_returns([1.0])
 
 
@@ -84,6 +84,38 @@ def test_episodes_end_at_the_pellet_or_after_max_steps() -> None:
     assert run_episodes(model, east, **kw).returns == (9.0,) * 5  # -1, then +10 at the pellet
     assert east.seen[:4] == [-1, 0, 1, 2]  # reset, start cell, then the true cell after each step
     assert run_episodes(model, Always(3), **kw).returns == (-7.0,) * 5  # west into the wall
+
+
+def test_return_keeps_terminated_and_truncated_apart() -> None:
+    model, rewards, terminal = pocman("S.P", "WE", action_success=Fraction(1))
+    kw = dict(rewards=rewards, terminal=terminal, episodes=4, max_steps=7, rng=np.random.default_rng(0))
+    east = run_episodes(model, Always(1), **kw)
+    assert east.steps == (2,) * 4 and east.terminated == (True,) * 4 and east.reached == 4
+    west = run_episodes(model, Always(3), **kw)
+    assert west.steps == (7,) * 4 and west.truncated == (True,) * 4 and west.reached == 0
+    # An episode that reaches the pellet on its last allowed step terminated, not truncated.
+    exact = run_episodes(model, Always(1), **{**kw, "max_steps": 2})
+    assert exact.terminated == (True,) * 4
+    with pytest.raises(InvalidArgument, match="one entry per episode"):
+        Return.from_returns([1.0, 2.0], steps=[1])
+
+
+def test_one_simulation_core_batched_and_scalar_draw_alike() -> None:
+    model, _, _ = pocman("S.S\n.#.\nS.P", "NW")
+    fm = model.to_float
+    states = fm.sample_start(np.random.default_rng(4), 200)
+    one_by_one = [fm.sample_start(rng) for rng in [np.random.default_rng(4)] for _ in range(200)]
+    assert states.tolist() == one_by_one
+    assert set(states.tolist()) == {s for s, p in enumerate(model.start) if p}
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    actions = rng_a.integers(4, size=300)
+    rng_b.integers(4, size=300)
+    s_batch, o_batch = fm.sample_steps(states[:1].repeat(300), actions, rng_a)
+    scalar = [fm.sample_step(int(states[0]), int(a), rng_b) for a in actions]
+    assert list(zip(s_batch.tolist(), o_batch.tolist())) == scalar
+    # Every draw has positive probability in the exact model.
+    for (s2, o), a in zip(scalar, actions):
+        assert model.step_matrices[a][o][int(states[0])][s2] > 0
 
 
 def test_run_episodes_is_seeded_and_reports_progress() -> None:
@@ -98,7 +130,7 @@ def test_run_episodes_is_seeded_and_reports_progress() -> None:
     c = run_episodes(model, RandomController(4), rng=np.random.default_rng(2), **kw)
     assert a == b and a.returns != c.returns
     assert calls == [(i, 20) for i in range(1, 21)]
-    with pytest.raises(SpecError, match="episodes"):
+    with pytest.raises(InvalidArgument, match="episodes"):
         run_episodes(model, RandomController(4), rng=np.random.default_rng(1), **{**kw, "episodes": 1})
 
 
