@@ -77,7 +77,7 @@ def test_check_fraction():
 
 def test_check_one_of_bool_and_type():
     check_one_of("fitness", "paper", FITNESS_VARIANTS)
-    with pytest.raises(InvalidArgument, match="fitness='prodcut' must be one of paper, product, cosine; did you mean 'product'"):
+    with pytest.raises(InvalidArgument, match="fitness='prodcut' must be one of paper, product, cosine, distance; did you mean 'product'"):
         check_one_of("fitness", "prodcut", FITNESS_VARIANTS)
     check_bool("flag", False)
     with pytest.raises(InvalidArgument, match="flag=1 must be True or False, got int"):
