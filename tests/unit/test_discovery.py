@@ -1,6 +1,8 @@
 """Exact discovery: hand-derived dimensions, every shared .POMDP file, ADL's early stop."""
 
+import json
 from fractions import Fraction as F
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,3 +104,26 @@ def test_duplicate_state_does_not_change_rank():
         [1, 0, 0],
     )
     assert discover(base).rank == discover(dup).rank == 2
+
+
+PINNED = json.loads((Path(__file__).parent / "data" / "adl_pinned.json").read_text())["models"]
+
+
+def _pinned_model(pomdp_files, name):
+    if name.startswith("counter"):
+        return counter(int(name[len("counter"):]))
+    return cassandra.load(pomdp_files / name, renormalise=name in ("1d.POMDP", "4x4.95.POMDP"))
+
+
+@pytest.mark.parametrize("name", sorted(PINNED))
+def test_adl_results_are_pinned(pomdp_files, name):
+    """Algorithm 1 as written: rank, rounds and core tests/histories recorded before the
+    rank computations became modular must not change (every shipped file, the counterexample)."""
+    expected = PINNED[name]
+    result = adl(_pinned_model(pomdp_files, name))
+    found = result.discovery
+    assert found.rank == expected["rank"]
+    assert [[r.histories, r.tests, r.rank] for r in result.rounds] == expected["rounds"]
+    assert [[list(pair) for pair in t] for t in found.core_tests] == expected["core_tests"]
+    assert [[list(pair) for pair in h] for h in found.core_histories] == expected["core_histories"]
+    assert found.rounds == len(expected["rounds"])
