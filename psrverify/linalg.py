@@ -7,12 +7,15 @@ than ``fractions.Fraction`` elimination (``benchmarks/bench_linalg.py``).  Those
 stay selectable in :func:`rank` only so the benchmark and the backend-parametrised
 tests can compare them.
 
-Modular arithmetic (:data:`PRIME`, a 62-bit prime) is used to *choose* bases
-fast; every choice that matters is then *certified* exactly: a matrix with
-full rank modulo p has full rank over Q (a nonzero minor mod p is nonzero),
-and dependence is always proven with exact integer products.  Backend quirks
-seen: transposing an ``fmpq_mat`` with huge common denominators is very slow,
-so rows are cleared to integers (:func:`integer_rows`) before any transpose.
+Modular arithmetic is used to *choose* bases fast, modulo the small primes
+:data:`SMALL_PRIMES` (below 2**26, so numpy int64 products cannot overflow:
+:class:`EchelonMod`, :func:`matmul_mod_p`); every choice that matters is then
+*certified* exactly: a matrix with full rank modulo p has full rank over Q (a
+nonzero minor mod p is nonzero), and dependence is always proven with exact
+integer products.  The 62-bit :data:`PRIME` only certifies (a nonzero
+determinant modulo it proves a minor nonzero).  Backend quirks seen:
+transposing an ``fmpq_mat`` with huge common denominators is very slow, so
+rows are cleared to integers (:func:`integer_rows`) before any transpose.
 
 Elsewhere exact matrices are opaque values of the types :data:`RationalMatrix`,
 :data:`IntegerMatrix` (and scalars :data:`Rational`): other modules use only
@@ -26,13 +29,14 @@ Float helpers state their tolerance: the default rank tolerance is numpy's,
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from fractions import Fraction
 from math import gcd, lcm
 from typing import NamedTuple, TypeAlias
 
 import flint
 import numpy as np
+from scipy import sparse
 
 __all__ = [
     "PRIME",
@@ -43,16 +47,20 @@ __all__ = [
     "ModularMatrix",
     "Kernel",
     "rational",
-    "fraction_of",
     "fmpq_matrix",
     "integer_matrix",
+    "zero_integer_matrix",
     "fractions_of",
+    "fractions_over",
+    "matmul_mod_p",
+    "sparse_mod_p",
     "rows_of",
     "hstack",
     "column_stack",
     "vstack_integer",
     "vstack_rational",
     "rational_rows",
+    "rational_columns",
     "submatrix",
     "clear_denominators",
     "is_zero",
@@ -74,7 +82,7 @@ __all__ = [
     "float_tolerance",
 ]
 
-#: The modulus used to choose bases: the largest prime below 2**62.
+#: A modulus for certificates (nonzero minors): the largest prime below 2**62.
 PRIME = (1 << 62) - 57
 
 #: Primes below 2**26 for :class:`EchelonMod`: int64 products of two residues stay
@@ -105,11 +113,6 @@ def rational(x: Fraction | int) -> Rational:
     return flint.fmpq(x)
 
 
-def fraction_of(x: Rational) -> Fraction:
-    """A backend rational as a ``Fraction``."""
-    return Fraction(int(x.p), int(x.q))
-
-
 def fmpq_matrix(rows: Sequence[Sequence[Fraction | int | Rational]], ncols: int | None = None) -> RationalMatrix:
     """An exact rational matrix from rows of Fractions, ints or backend rationals.
 
@@ -129,9 +132,33 @@ def integer_matrix(rows: Sequence[Sequence[int]], ncols: int | None = None) -> I
     return flint.fmpz_mat(n, m, [x for row in rows for x in row])
 
 
+def _coprime_fraction() -> Callable[[int, int], Fraction]:
+    # flint's rationals are already in lowest terms: building a Fraction without
+    # Python's gcd halves the conversion time of a PSR's 350k entries.
+    if hasattr(Fraction, "_from_coprime_ints"):  # Python >= 3.12
+        return Fraction._from_coprime_ints  # type: ignore[attr-defined,no-any-return]
+    return lambda p, q: Fraction(p, q, _normalize=False)  # type: ignore[call-arg]
+
+
+_fraction = _coprime_fraction()
+
+
+def zero_integer_matrix(nrows: int, ncols: int) -> IntegerMatrix:
+    """An ``nrows`` x ``ncols`` integer matrix of zeros (entries can then be set: ``m[i, j] = x``)."""
+    return flint.fmpz_mat(nrows, ncols)
+
+
 def fractions_of(matrix: RationalMatrix) -> tuple[tuple[Fraction, ...], ...]:
     """Rows of Fractions from an exact rational matrix."""
-    return tuple(tuple(Fraction(int(x.p), int(x.q)) for x in row) for row in matrix.tolist())
+    make = _fraction
+    return tuple(tuple(make(int(x.p), int(x.q)) for x in row) for row in matrix.table())
+
+
+def fractions_over(numerators: IntegerMatrix, denominator: int) -> tuple[tuple[Fraction, ...], ...]:
+    """Rows of Fractions ``numerators / denominator`` (reduced once, by flint)."""
+    if numerators.nrows() == 0 or numerators.ncols() == 0:
+        return tuple(() for _ in range(numerators.nrows()))
+    return fractions_of(flint.fmpq_mat(numerators) / denominator)
 
 
 def rows_of(matrix: RationalMatrix | IntegerMatrix) -> list[list[Rational]]:
@@ -172,6 +199,13 @@ def rational_rows(numerators: Sequence[IntegerMatrix], denominators: Sequence[in
     return flint.fmpq_mat(
         len(numerators), ncols, [flint.fmpq(x, d) for row, d in zip(numerators, denominators) for x in row.entries()]
     )
+
+
+def rational_columns(numerators: IntegerMatrix, denominators: Sequence[int]) -> RationalMatrix:
+    """An integer matrix with column j divided by ``denominators[j]``, as a rational matrix."""
+    n, k = numerators.nrows(), numerators.ncols()
+    table = numerators.table()
+    return flint.fmpq_mat(n, k, [flint.fmpq(table[i][j], denominators[j]) for i in range(n) for j in range(k)])
 
 
 def submatrix(matrix: IntegerMatrix, rows: Sequence[int], cols: Sequence[int] | None = None) -> IntegerMatrix:
@@ -261,6 +295,33 @@ def rank_mod_p(matrix: IntegerMatrix, p: int = PRIME) -> int:
     return flint.nmod_mat(matrix, p).rank()
 
 
+def matmul_mod_p(a: np.ndarray, b: np.ndarray, p: int) -> np.ndarray:
+    """``a @ b mod p`` for int64 residues below ``p`` < 2**26, exactly, through float64 BLAS.
+
+    ``a`` is split into 13-bit halves, so every product is below 2**39 and every
+    sum of up to 2**14 of them is an integer float64 holds exactly; longer inner
+    dimensions are split into blocks.
+    """
+    if not 1 < p < 1 << 26:
+        raise ValueError(f"p must be a prime below 2**26, got {p}")
+    inner = a.shape[1]
+    if inner > 1 << 14:
+        out = np.zeros((a.shape[0], b.shape[1]), dtype=np.int64)
+        for k in range(0, inner, 1 << 14):
+            out = (out + matmul_mod_p(a[:, k : k + (1 << 14)], b[k : k + (1 << 14)], p)) % p
+        return out
+    bf = b.astype(np.float64)
+    high = (((a >> 13).astype(np.float64) @ bf).astype(np.int64) % p) << 13
+    low = (a & 8191).astype(np.float64) @ bf
+    return (high + low.astype(np.int64)) % p
+
+
+def sparse_mod_p(rows: np.ndarray, matrix: sparse.csr_matrix, p: int) -> np.ndarray:
+    """``rows @ matrix mod p`` for int64 residues below ``p`` < 2**26 and a sparse
+    residue matrix with at most 2048 nonzeros per column (int64 sums cannot overflow)."""
+    return np.asarray((matrix.T @ rows.T).T) % p
+
+
 def pivots_mod_p(matrix: ModularMatrix) -> list[int]:
     """Indices of the earliest linearly independent *columns* modulo p (the rref pivots).
 
@@ -328,13 +389,12 @@ class EchelonMod:
 
         Greedy earliest-first: a row is chosen iff it is independent of the basis
         and of the rows before it.  The block is processed in chunks; each chunk's
-        new pivots reduce the remaining rows in one int64 product (residues < 2**26,
-        so sums of up to 2048 products cannot overflow).
+        new pivots reduce the remaining rows in one exact product (:func:`matmul_mod_p`).
         """
         p = self.p
-        work = block % p
+        work = block if block.size == 0 or (block.min() >= 0 and block.max() < p) else block % p
         if self.pivots:
-            work = (work - (work[:, self.pivots] @ self.rows) % p) % p
+            work = (work - matmul_mod_p(work[:, self.pivots], self.rows, p)) % p
         index = np.arange(work.shape[0])
         chosen: list[int] = []
         n = work.shape[1]
@@ -343,32 +403,35 @@ class EchelonMod:
             work, index = work[alive], index[alive]
             if not work.shape[0]:
                 break
-            chunk, work, chunk_index, index = work[: self.CHUNK], work[self.CHUNK :], index[: self.CHUNK], index[self.CHUNK :]
+            chunk, work, chunk_index, index = work[: self.CHUNK].copy(), work[self.CHUNK :], index[: self.CHUNK], index[self.CHUNK :]
             new_rows, new_pivots = [], []
             for r in range(chunk.shape[0]):
-                row = chunk[r]
-                for pivot_row, j in zip(new_rows, new_pivots):  # reduce by this chunk's pivots
-                    if row[j]:
-                        row = (row - row[j] * pivot_row) % p
+                row = chunk[r]  # already reduced by this chunk's earlier pivots
                 nonzero = np.flatnonzero(row)
                 if nonzero.size == 0 or len(self.pivots) + len(new_pivots) == n:
                     continue
                 j = int(nonzero[0])
                 row = row * pow(int(row[j]), -1, p) % p
-                # keep the chunk's pivot rows reduced against each other
-                new_rows = [(q - q[j] * row) % p if q[j] else q for q in new_rows]
+                below = chunk[r + 1 :]
+                below -= np.outer(below[:, j], row) % p  # one update for all later rows
+                below %= p
                 new_rows.append(row)
                 new_pivots.append(j)
                 chosen.append(int(chunk_index[r]))
             if not new_pivots:
                 continue
             pivots_block = np.array(new_rows, dtype=np.int64)
+            # back-substitute so each pivot row is zero at the other new pivots (reduced form)
+            for k in range(len(new_rows) - 1, 0, -1):
+                above = pivots_block[:k]
+                above -= np.outer(above[:, new_pivots[k]], pivots_block[k]) % p
+                above %= p
             if self.pivots:
-                self.rows = (self.rows - (self.rows[:, new_pivots] @ pivots_block) % p) % p
+                self.rows = (self.rows - matmul_mod_p(self.rows[:, new_pivots], pivots_block, p)) % p
             self.rows = np.vstack([self.rows, pivots_block])
             self.pivots.extend(new_pivots)
             if work.shape[0]:
-                work = (work - (work[:, new_pivots] @ pivots_block) % p) % p
+                work = (work - matmul_mod_p(work[:, new_pivots], pivots_block, p)) % p
         return chosen
 
 

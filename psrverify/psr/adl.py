@@ -10,31 +10,59 @@ round while its true dimension is larger.  :mod:`psrverify.psr.closure` gives
 the true dimension to compare with.
 
 Only histories of nonzero probability are rows of D (P(t|h) is undefined
-otherwise).  Entries are exact; independent rows/columns are chosen earliest
-first modulo a prime and the rank of every round is the exact rank of an
-integer matrix.
+otherwise); a history is impossible iff its belief's support is empty, which
+is decided exactly on supports.
+
+How each round's rank is computed, and why it is exact (the technique of
+complete discovery).  D = B U^T, with B the rows b0 M_h and U the rows u_t.
+
+1. *Choice*, modulo a small prime p: the residues of every b_h and u_t are
+   memoised across rounds (each new one is its parent times one step), bases
+   of the row spans of B and U are chosen earliest first, and the core rows
+   and columns are the earliest independent rows of ``B_basis U_basis^T`` and
+   of its transpose (a row of D is independent of the rows before it only if
+   its belief is, so greedy selection over the belief basis is greedy
+   selection over all of D's rows; likewise for tests).
+2. *Certificate*, exactly: a round's histories are G ∪ G·(a, o) for the
+   previous core histories G (G = {ε} in round 1), so an exact integer kernel
+   N of the chosen belief basis annihilates every row of B iff ``G N = 0`` and
+   ``G M_ao N = 0`` for every (a, o) — |G| x n products, not one per history.
+   The same for U (round 1 has only the one-step tests M_ao 1).  Then
+   ``rank D = rank(B_basis U_basis^T)``, computed exactly on that small
+   integer matrix, and the modular core choice must reach it.  Only the basis
+   and core vectors are ever computed exactly, each from its exact parent.
+3. If a certificate fails (an unlucky prime), the round is repeated with
+   another prime.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from fractions import Fraction
+from math import gcd, lcm
+from weakref import WeakKeyDictionary
 
 import numpy as np
+from scipy import sparse
 
+from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
-    PRIME,
+    SMALL_PRIMES,
+    EchelonMod,
     IntegerMatrix,
-    RationalMatrix,
+    clear_denominators,
     float_rank,
     fmpq_matrix,
     integer_kernel,
+    integer_matrix,
     is_zero,
-    mod_p,
-    pivots_mod_p,
-    stack_integer_rows,
-    submatrix,
-    vstack_rational,
+    matmul_mod_p,
+    sparse_mod_p,
+    rank_mod_p,
+    sparse_residues,
+    vstack_integer,
+    zero_integer_matrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.closure import Discovery, ExactBasis
@@ -63,78 +91,282 @@ def _pairs(model: POMDP) -> list[tuple[int, int]]:
     return [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
 
 
-class _Vectors:
-    """Exact unnormalised beliefs b0 M_h and outcome vectors M_t 1, memoised."""
+#: The nonzero entries (s, s', P(s', o | s, a)) of every step matrix, by (a, o).
+_Entries = dict[tuple[int, int], tuple[tuple[int, int, Fraction], ...]]
+#: (rank, core histories, core tests) of one round.
+_Round = tuple[int, list[Encoded], list[Encoded]]
+#: rank_round(histories, tests, previous core histories, previous core tests); None = round 1.
+_RankRound = Callable[[list[Encoded], list[Encoded], "list[Encoded] | None", "list[Encoded] | None"], _Round]
 
-    def __init__(self, model: POMDP) -> None:
+
+class _Memo:
+    """Row vectors along histories (``b0 M_h``, appended steps) or tests (``u_t`` as
+    a row, prepended steps), memoised across rounds.  New ones are computed a length
+    at a time: all parents times all steps side by side, in one matrix product."""
+
+    def __init__(
+        self,
+        root: np.ndarray,
+        beside: sparse.csr_matrix,
+        pairs: Sequence[tuple[int, int]],
+        product: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        *,
+        prepend: bool,
+    ) -> None:
+        self._rows: dict[Encoded, np.ndarray] = {(): root}
+        self._beside = beside  # n x |pairs|·n: block i is the step of pairs[i]
+        self._index = {pair: i for i, pair in enumerate(pairs)}
+        self._product = product
+        self._prepend = prepend
+
+    def _split(self, label: Encoded) -> tuple[Encoded, tuple[int, int]]:
+        return (label[1:], label[0]) if self._prepend else (label[:-1], label[-1])
+
+    def rows(self, labels: Sequence[Encoded]) -> np.ndarray:
+        missing = {x for x in labels if x not in self._rows}
+        for length in sorted({len(x) for x in missing}):
+            self._fill([x for x in missing if len(x) == length])
+        return np.array([self._rows[x] for x in labels])
+
+    def _fill(self, labels: list[Encoded]) -> None:
+        parents = list(dict.fromkeys(self._split(x)[0] for x in labels))
+        n = self._beside.shape[0]
+        images = self._product(self.rows(parents), self._beside).reshape(len(parents), -1, n)
+        where = {parent: i for i, parent in enumerate(parents)}
+        for label in labels:
+            parent, pair = self._split(label)
+            self._rows[label] = images[where[parent], self._index[pair]]
+
+
+class _ExactSteps:
+    """The model's step matrices exactly, as integer matrices over their denominators."""
+
+    def __init__(self, model: POMDP, entries: _Entries) -> None:
         n = model.n_states
-        self.steps = {pair: fmpq_matrix(model.step_matrices[pair[0]][pair[1]]) for pair in _pairs(model)}
-        self.steps_t = {pair: m.transpose() for pair, m in self.steps.items()}
-        self._beliefs: dict[Encoded, RationalMatrix] = {(): fmpq_matrix([model.start])}
-        ones = fmpq_matrix([[1] * n])
-        self._outcomes: dict[Encoded, RationalMatrix] = {(): ones}
+        self.ints: dict[tuple[int, int], IntegerMatrix] = {}
+        self.ints_t: dict[tuple[int, int], IntegerMatrix] = {}
+        self.dens: dict[tuple[int, int], int] = {}
+        self.denominators = {x.denominator for x in model.start}
+        numerators: list[list[tuple[int, int, int]]] = []
+        for pair, step in entries.items():
+            den = lcm(*(v.denominator for _, _, v in step)) if step else 1
+            self.denominators.update(v.denominator for _, _, v in step)
+            ints = [(s, s2, v.numerator * (den // v.denominator)) for s, s2, v in step]
+            numerators.append(ints)
+            matrix, transposed = zero_integer_matrix(n, n), zero_integer_matrix(n, n)
+            for s, s2, x in ints:
+                matrix[s, s2] = x
+                transposed[s2, s] = x
+            self.ints[pair], self.ints_t[pair], self.dens[pair] = matrix, transposed, den
+        self.stacked = _StackedSteps(n, numerators)
+        self.stacked_t = _StackedSteps(n, [[(s2, s, x) for s, s2, x in ints] for ints in numerators])
+        start, _ = clear_denominators(fmpq_matrix([model.start]))
+        self._beliefs: dict[Encoded, IntegerMatrix] = {(): start}
+        self._outcomes: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (integer_matrix([[1] * n]), 1)}
 
-    def belief(self, history: Encoded) -> RationalMatrix:
+    def belief(self, history: Encoded) -> IntegerMatrix:
+        """``b0 M_h`` scaled by a positive rational to a primitive integer row."""
         if history not in self._beliefs:
-            self._beliefs[history] = self.belief(history[:-1]) * self.steps[history[-1]]
+            row = self.belief(history[:-1]) * self.ints[history[-1]]
+            self._beliefs[history] = _divided(row, _content(row.entries()))
         return self._beliefs[history]
 
-    def outcome(self, test: Encoded) -> RationalMatrix:
-        """u_t as a row: u_{ao t'} = M_ao u_{t'}, so the row is u_{t'}^T M_ao^T."""
+    def outcome(self, test: Encoded) -> tuple[IntegerMatrix, int]:
+        """``u_t`` exactly, as a row of integers and their common denominator (in lowest terms)."""
         if test not in self._outcomes:
-            self._outcomes[test] = self.outcome(test[1:]) * self.steps_t[test[0]]
+            row, den = self.outcome(test[1:])
+            row, den = row * self.ints_t[test[0]], den * self.dens[test[0]]
+            g = gcd(_content(row.entries()), den)
+            self._outcomes[test] = (_divided(row, g), den // g)
         return self._outcomes[test]
 
 
-def _independent(matrix: IntegerMatrix, p: int = PRIME) -> list[int]:
-    return pivots_mod_p(mod_p(matrix, p))
+def _divided(row: IntegerMatrix, g: int) -> IntegerMatrix:
+    """``row / g`` for a divisor ``g`` of every entry (unchanged when g is 0 or 1)."""
+    if g <= 1:
+        return row
+    return integer_matrix([[int(x) // g for x in row.entries()]])
 
 
-def _round_exact(vectors: _Vectors, histories: Sequence[Encoded], tests: Sequence[Encoded], n: int):
-    b = stack_integer_rows([vectors.belief(h) for h in histories], n)
-    u = stack_integer_rows([vectors.outcome(t) for t in tests], n)  # outcome vectors as rows
-    b_rows = _certified_basis(b)
-    u_rows = _certified_basis(u)
-    b_basis = submatrix(b, b_rows)
-    u_basis = submatrix(u, u_rows)
-    # rank(D) = rank(B U^T) = rank(B_basis U_basis^T), exactly; pivots chosen mod p.
-    core_cols = _independent(b_basis * u.transpose())
-    core_rows = _independent((b * u_basis.transpose()).transpose())
-    rank = (b_basis * u_basis.transpose()).rank()
-    if len(core_cols) != rank or len(core_rows) != rank:  # pragma: no cover - unlucky prime
-        raise ArithmeticError("modular pivot selection disagrees with the exact rank")
-    return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
+def _content(entries: list) -> int:
+    g = 0
+    for x in entries:
+        g = gcd(g, int(x))
+        if g == 1:
+            break
+    return g
 
 
-def _certified_basis(rows: IntegerMatrix, p: int = PRIME) -> list[int]:
-    """Earliest independent rows (mod p) and an exact proof that they span all rows:
-    their exact integer kernel annihilates every row."""
-    chosen = _independent(rows.transpose(), p)
-    n = rows.ncols()
-    if len(chosen) < n:
-        kernel, nullity = integer_kernel(submatrix(rows, chosen))
-        if nullity != n - len(chosen) or not is_zero(rows * kernel):  # pragma: no cover
-            raise ArithmeticError("modular basis selection could not be certified")
-    return chosen
+class _ModularRound:
+    """The residues modulo one small prime, memoised across rounds."""
+
+    def __init__(self, model: POMDP, entries: _Entries, p: int) -> None:
+        n = model.n_states
+        self.p = p
+        pairs = _pairs(model)
+        beside = np.zeros((n, len(pairs) * n), dtype=np.int64)
+        for i, step in enumerate(entries.values()):
+            beside[:, i * n : (i + 1) * n] = sparse_residues(n, n, step, p)
+        beside_t = beside.reshape(n, len(pairs), n).transpose(2, 1, 0).reshape(n, -1)
+        start = sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0]
+
+        def product(rows: np.ndarray, m: sparse.csr_matrix) -> np.ndarray:
+            return sparse_mod_p(rows, m, p)
+
+        beside, beside_t = sparse.csr_matrix(beside), sparse.csr_matrix(beside_t)
+
+        self.beliefs = _Memo(start, beside, pairs, product, prepend=False)
+        self.outcomes = _Memo(np.ones(n, dtype=np.int64), beside_t, pairs, product, prepend=True)
 
 
-def _extend(core_h: Sequence[Encoded], core_t: Sequence[Encoded], pairs, possible) -> tuple[list[Encoded], list[Encoded]]:
+def _certify_span(basis: IntegerMatrix, generators: IntegerMatrix, steps: _StackedSteps, *, with_generators: bool) -> bool:
+    """Exact proof that every row of ``generators`` (if ``with_generators``) and of
+    ``generators · M`` for every step M lies in the row space of ``basis`` (full row rank):
+    the exact kernel N of ``basis`` annihilates them all."""
+    k, n = basis.nrows(), basis.ncols()
+    if k == n:
+        return True
+    kernel, nullity = integer_kernel(basis)
+    if nullity != n - k or not is_zero(basis * kernel) or rank_mod_p(kernel) != nullity:
+        return False
+    if with_generators and not is_zero(generators * kernel):
+        return False
+    count = steps.count
+    if nullity < generators.nrows():  # every M N first (one product), then G times them side by side
+        images = (steps.above * kernel).entries()  # block i holds M_i N
+        side_by_side = integer_matrix(
+            [[x for i in range(count) for x in images[(i * n + s) * nullity : (i * n + s + 1) * nullity]] for s in range(n)],
+            ncols=count * nullity,
+        )
+        return is_zero(generators * side_by_side)
+    rows = (generators * steps.beside).entries()  # row g, block i holds g M_i
+    above = integer_matrix([rows[i * n : (i + 1) * n] for i in range(len(rows) // n)], ncols=n)
+    return is_zero(above * kernel)
+
+
+class _StackedSteps:
+    """Integer step matrices one above the other (|steps|·n x n) and side by side
+    (n x |steps|·n), filled from their nonzero entries."""
+
+    def __init__(self, n: int, steps: Sequence[Sequence[tuple[int, int, int]]]) -> None:
+        self.count = len(steps)
+        self.above = zero_integer_matrix(len(steps) * n, n)
+        self.beside = zero_integer_matrix(n, len(steps) * n)
+        for i, entries in enumerate(steps):
+            for s, s2, x in entries:
+                self.above[i * n + s, s2] = x
+                self.beside[s, i * n + s2] = x
+
+
+class _ExactADL:
+    """Algorithm 1's rank rounds: modular choice, exact certificate, retried per prime."""
+
+    def __init__(self, model: POMDP) -> None:
+        self.model = model
+        self.n = model.n_states
+        self.entries: _Entries = {pair: model.step_entries(*pair) for pair in _pairs(model)}
+        self.exact = _ExactSteps(model, self.entries)
+        self.primes = [p for p in SMALL_PRIMES if all(d % p for d in self.exact.denominators)]
+        self._modular: dict[int, _ModularRound] = {}
+        self._supports = _Memo(
+            np.array([v != 0 for v in model.start]),
+            sparse.csr_matrix(_support_beside(model, self.entries)),
+            _pairs(model),
+            lambda rows, m: np.asarray((m.T @ rows.T.astype(np.int64)).T) > 0,
+            prepend=False,
+        )
+
+    def possible(self, histories: Sequence[Encoded]) -> list[Encoded]:
+        """The histories of nonzero probability (a nonempty belief support), in order."""
+        if not histories:
+            return []
+        alive = self._supports.rows(histories).any(axis=1)
+        return [h for h, ok in zip(histories, alive) if ok]
+
+    def rank_round(
+        self,
+        histories: list[Encoded],
+        tests: list[Encoded],
+        core_h: list[Encoded] | None,
+        core_t: list[Encoded] | None,
+    ) -> _Round:
+        for p in self.primes:
+            if p not in self._modular:
+                self._modular[p] = _ModularRound(self.model, self.entries, p)
+            found = self._round(self._modular[p], histories, tests, core_h, core_t)
+            if found is not None:
+                return found
+        raise DiscoveryError(f"could not certify an ADL round of task {self.model.name!r} with any prime")
+
+    def _round(
+        self,
+        mod: _ModularRound,
+        histories: list[Encoded],
+        tests: list[Encoded],
+        core_h: list[Encoded] | None,
+        core_t: list[Encoded] | None,
+    ) -> _Round | None:
+        n, p, exact = self.n, mod.p, self.exact
+        b_p = mod.beliefs.rows(histories)
+        u_p = mod.outcomes.rows(tests)
+        b_idx = EchelonMod(n, p).absorb(b_p)
+        u_idx = EchelonMod(n, p).absorb(u_p)
+        b_basis = vstack_integer([exact.belief(histories[i]) for i in b_idx], n)
+        u_basis = vstack_integer([exact.outcome(tests[j])[0] for j in u_idx], n)
+        h_gen = vstack_integer([exact.belief(h) for h in (core_h or [()])], n)
+        t_gen = vstack_integer([exact.outcome(t)[0] for t in (core_t or [()])], n)
+        if not _certify_span(b_basis, h_gen, exact.stacked, with_generators=True):
+            return None
+        if not _certify_span(u_basis, t_gen, exact.stacked_t, with_generators=core_t is not None):
+            return None
+        rank = (b_basis * u_basis.transpose()).rank() if b_idx and u_idx else 0
+        # A row of D is independent of the rows before it only if its belief is, so the
+        # earliest independent rows of D are among the belief basis (chosen earliest first).
+        b_rows, u_rows = b_p[b_idx], u_p[u_idx]
+        core_rows = [b_idx[i] for i in EchelonMod(len(u_idx), p).absorb(matmul_mod_p(b_rows, u_rows.T.copy(), p))]
+        core_cols = [u_idx[j] for j in EchelonMod(len(b_idx), p).absorb(matmul_mod_p(u_rows, b_rows.T.copy(), p))]
+        if len(core_rows) != rank or len(core_cols) != rank:
+            return None  # the prime lost a dimension of D
+        return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
+
+
+def _support_beside(model: POMDP, entries: _Entries) -> np.ndarray:
+    """Where each step matrix is nonzero, side by side (n x |pairs|·n, 0/1)."""
+    n = model.n_states
+    pairs = _pairs(model)
+    out = np.zeros((n, len(pairs) * n), dtype=np.int64)
+    for i, step in enumerate(entries.values()):
+        for s, s2, _ in step:
+            out[s, i * n + s2] = 1
+    return out
+
+
+
+def _extend(core_h: Sequence[Encoded], core_t: Sequence[Encoded], pairs) -> tuple[list[Encoded], list[Encoded]]:
     histories = list(dict.fromkeys([*core_h, *(h + (pr,) for h in core_h for pr in pairs)]))
     tests = list(dict.fromkeys([*core_t, *((pr,) + t for t in core_t for pr in pairs)]))
-    return [h for h in histories if possible(h)], tests
+    return histories, tests
 
 
-def _run_adl(model: POMDP, rank_round, possible, *, max_rounds: int | None = None):
+def _run_adl(
+    model: POMDP,
+    rank_round: _RankRound,
+    possible: Callable[[list[Encoded]], list[Encoded]],
+    *,
+    max_rounds: int | None = None,
+) -> tuple[int, list[Encoded], list[Encoded], tuple[ADLRound, ...]]:
+    """Algorithm 1's loop: extend the cores by one step while the rank of D grows."""
     pairs = _pairs(model)
-    histories = [h for h in [(), *((pr,) for pr in pairs)] if possible(h)]
+    histories = possible([(), *((pr,) for pr in pairs)])
     tests: list[Encoded] = [(pr,) for pr in pairs]
     rounds: list[ADLRound] = []
-    rank, core_h, core_t = rank_round(histories, tests)
+    rank, core_h, core_t = rank_round(histories, tests, None, None)
     rounds.append(ADLRound(len(histories), len(tests), rank))
     limit = max_rounds if max_rounds is not None else model.n_states + 1
     while len(rounds) < limit:
-        histories, tests = _extend(core_h, core_t, pairs, possible)
-        new_rank, new_h, new_t = rank_round(histories, tests)
+        histories, tests = _extend(core_h, core_t, pairs)
+        histories = possible(histories)
+        new_rank, new_h, new_t = rank_round(histories, tests, core_h, core_t)
         rounds.append(ADLRound(len(histories), len(tests), new_rank))
         if new_rank <= rank:  # the paper's stopping rule
             break
@@ -143,13 +375,13 @@ def _run_adl(model: POMDP, rank_round, possible, *, max_rounds: int | None = Non
 
 
 def _result(rank, core_h, core_t, rounds, *, method: str, tolerance: float | None = None) -> ADLResult:
-    # ADL does not compute the spans' dimensions (-1): only complete discovery does.
+    # ADL does not compute the spans' dimensions (None): only complete discovery does.
     discovery = Discovery(
         rank=rank,
         core_tests=tuple(core_t),
         core_histories=tuple(core_h),
-        belief_dimension=-1,
-        test_dimension=-1,
+        belief_dimension=None,
+        test_dimension=None,
         belief_histories=tuple(core_h),
         test_basis=tuple(core_t),
         rounds=len(rounds),
@@ -159,30 +391,35 @@ def _result(rank, core_h, core_t, rounds, *, method: str, tolerance: float | Non
     return ADLResult(discovery=discovery, rounds=rounds)
 
 
+#: ADL runs by model (with their exact vectors), dropped with the model.
+_CACHE: WeakKeyDictionary[POMDP, tuple[ADLResult, _ExactSteps]] = WeakKeyDictionary()
+
+
+def _adl_exact(model: POMDP) -> tuple[ADLResult, _ExactSteps]:
+    cached = _CACHE.get(model)
+    if cached is None:
+        run = _ExactADL(model)
+        rank, core_h, core_t, rounds = _run_adl(model, run.rank_round, run.possible)
+        cached = _CACHE[model] = (_result(rank, core_h, core_t, rounds, method="adl"), run.exact)
+    return cached
+
+
 def adl(model: POMDP) -> ADLResult:
     """Run Algorithm 1 exactly; its ``discovery.rank`` may be below the true rank."""
-    vectors = _Vectors(model)
-    n = model.n_states
-
-    def possible(h: Encoded) -> bool:
-        return not is_zero(vectors.belief(h))
-
-    rank, core_h, core_t, rounds = _run_adl(
-        model, lambda hs, ts: _round_exact(vectors, hs, ts, n), possible
-    )
-    return _result(rank, core_h, core_t, rounds, method="adl")
+    return _adl_exact(model)[0]
 
 
 def adl_basis(model: POMDP) -> ExactBasis:
     """The ADL result with the exact core vectors, for :func:`psrverify.psr.model.build_psr`."""
-    result = adl(model)
-    vectors = _Vectors(model)
+    result, exact = _adl_exact(model)
     n = model.n_states
     found = result.discovery
+    outcomes = [exact.outcome(t) for t in found.core_tests]
     return ExactBasis(
         discovery=found,
-        core_beliefs=vstack_rational([vectors.belief(h) for h in found.core_histories], n),
-        core_outcomes=vstack_rational([vectors.outcome(t) for t in found.core_tests], n).transpose(),
+        belief_rows=vstack_integer([exact.belief(h) for h in found.core_histories], n),
+        outcome_rows=vstack_integer([row for row, _ in outcomes], n),
+        outcome_denominators=tuple(den for _, den in outcomes),
     )
 
 
@@ -200,10 +437,10 @@ def adl_float(model: POMDP, *, tol: float | None = None) -> ADLResult:
             vector = fm.steps[a, o] @ vector
         return vector
 
-    def possible(h: Encoded) -> bool:
-        return belief(h).sum() > 0.0
+    def possible(histories: list[Encoded]) -> list[Encoded]:
+        return [h for h in histories if belief(h).sum() > 0.0]
 
-    def rank_round(histories, tests):
+    def rank_round(histories, tests, _core_h, _core_t):
         b = np.array([belief(h) / belief(h).sum() for h in histories])
         u = np.array([outcome(t) for t in tests]).T
         d = b @ u

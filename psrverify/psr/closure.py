@@ -10,16 +10,17 @@ stop short of it).
 How it is computed, and why it is exact:
 
 1. Both closures run breadth first (shortest histories/tests first) modulo a
-   62-bit prime to *choose* bases quickly; only basis vectors are extended.
+   small prime (below 2**26, numpy int64 arithmetic) to *choose* bases
+   quickly; only basis vectors are extended.
 2. The chosen vectors are then recomputed exactly (:mod:`psrverify.linalg`) and the
    result is *certified* with exact integer arithmetic only:
-   the basis rows have full rank (their rank modulo p is full, and a nonzero
-   minor mod p is nonzero over Z); an exact integer kernel ``N`` with
+   the basis rows have full rank (their rank modulo the small prime is full,
+   and a nonzero minor mod p is nonzero over Z); an exact integer kernel ``N`` with
    ``B N = 0`` and ``rank N = |S| - dim B`` spans exactly the annihilator of
    ``B``; and ``B M_ao N = 0`` for every (a, o) proves ``B`` is closed.  The
    same for ``U`` with a left kernel.  Finally ``rank(D)`` is the exact rank of
    the integer matrix ``B U``, and the chosen core submatrix is nonsingular
-   (nonzero determinant modulo p).
+   (nonzero determinant modulo the 62-bit :data:`~psrverify.linalg.PRIME`).
 3. If any certificate fails (an unlucky prime), the search is repeated with
    another prime; a model whose denominators the prime divides is reduced with
    another prime too.
@@ -32,7 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
+from weakref import WeakKeyDictionary
 
 import numpy as np
 from scipy import sparse
@@ -51,6 +52,7 @@ from psrverify.linalg import (
     integer_matrix,
     is_zero,
     rank_mod_p,
+    rational_columns,
     rational_rows,
     residues_mod_p,
     sparse_fmpq_matrix,
@@ -60,7 +62,15 @@ from psrverify.linalg import (
 )
 from psrverify.pomdp import POMDP, Encoded
 
-__all__ = ["Discovery", "ExactBasis", "discover", "discover_float", "exact_basis", "DEFAULT_FLOAT_TOLERANCE"]
+__all__ = [
+    "Discovery",
+    "ExactBasis",
+    "discover",
+    "discover_float",
+    "exact_basis",
+    "clear_cache",
+    "DEFAULT_FLOAT_TOLERANCE",
+]
 
 #: Relative residual below which the float search calls a vector dependent.
 DEFAULT_FLOAT_TOLERANCE = 1e-10
@@ -74,8 +84,9 @@ class Discovery:
         rank: dimension of the linear PSR (rank of the system-dynamics matrix).
         core_tests: shortest tests whose predictions form the PSR state.
         core_histories: histories h with P(Q|H) invertible.
-        belief_dimension: dimension of the span of reachable beliefs.
-        test_dimension: dimension of the span of test outcome vectors.
+        belief_dimension: dimension of the span of reachable beliefs (None when
+            the method does not compute it, as the paper's ADL).
+        test_dimension: dimension of the span of test outcome vectors (or None).
         belief_histories: histories whose beliefs form the chosen basis of that span.
         test_basis: tests whose outcome vectors form the chosen basis of theirs.
         rounds: breadth-first rounds until both spans closed.
@@ -86,8 +97,8 @@ class Discovery:
     rank: int
     core_tests: tuple[Encoded, ...]
     core_histories: tuple[Encoded, ...]
-    belief_dimension: int
-    test_dimension: int
+    belief_dimension: int | None
+    test_dimension: int | None
     belief_histories: tuple[Encoded, ...]
     test_basis: tuple[Encoded, ...]
     rounds: int
@@ -101,16 +112,34 @@ class Discovery:
 
 @dataclass(frozen=True, eq=False)
 class ExactBasis:
-    """The exact vectors behind a certified :class:`Discovery`, for building the PSR.
+    """The exact vectors behind a certified :class:`Discovery`, for building the PSR,
+    as integer rows (no rational is formed until one is needed).
 
-    ``core_beliefs[i]`` is the unnormalised belief after ``core_histories[i]``
-    (scaled by a positive rational); ``core_outcomes[j]`` is ``u`` of
-    ``core_tests[j]`` (unscaled).
+    ``belief_rows[i]`` is the unnormalised belief after ``core_histories[i]``
+    scaled by some positive rational; ``outcome_rows[j] / outcome_denominators[j]``
+    is exactly ``u`` of ``core_tests[j]``.
     """
 
     discovery: Discovery
-    core_beliefs: RationalMatrix
-    core_outcomes: RationalMatrix
+    belief_rows: IntegerMatrix
+    outcome_rows: IntegerMatrix
+    outcome_denominators: tuple[int, ...]
+
+    @property
+    def core_beliefs(self) -> RationalMatrix:
+        """The core beliefs as rows (scaled as ``belief_rows``)."""
+        return rational_rows(
+            [submatrix(self.belief_rows, [i]) for i in range(self.belief_rows.nrows())],
+            [1] * self.belief_rows.nrows(),
+            self.belief_rows.ncols(),
+        )
+
+    @property
+    def core_outcomes(self) -> RationalMatrix:
+        """The core tests' outcome vectors u_q, exactly, as the columns of an n x r matrix."""
+        rows = self.outcome_rows.transpose()
+        dens = self.outcome_denominators
+        return rational_columns(rows, dens)
 
 
 def _ao_pairs(model: POMDP) -> list[tuple[int, int]]:
@@ -218,8 +247,23 @@ def _earliest(matrix: np.ndarray, p: int) -> list[int]:
     return EchelonMod(matrix.shape[1], p).absorb(matrix)
 
 
-@cache
+#: Certified discoveries by model, dropped with the model (models are compared by identity).
+_CACHE: WeakKeyDictionary[POMDP, ExactBasis] = WeakKeyDictionary()
+
+
+def clear_cache() -> None:
+    """Forget every cached discovery (benchmarks time discovery from scratch)."""
+    _CACHE.clear()
+
+
 def _discover_exact(model: POMDP) -> ExactBasis:
+    found = _CACHE.get(model)
+    if found is None:
+        found = _CACHE[model] = _search_exact(model)
+    return found
+
+
+def _search_exact(model: POMDP) -> ExactBasis:
     pairs = _ao_pairs(model)
     n = model.n_states
     entries = [model.step_entries(a, o) for a, o in pairs]
@@ -228,7 +272,7 @@ def _discover_exact(model: POMDP) -> ExactBasis:
     steps_int = [numer for numer, _ in split]
     steps_int_t = [m.transpose() for m in steps_int]
     step_dens = [den for _, den in split]
-    start_int, start_den = clear_denominators(fmpq_matrix([model.start]))
+    start_int, _ = clear_denominators(fmpq_matrix([model.start]))
     ones = integer_matrix([[1]] * n)
     one_step = [(m * ones).transpose() for m in steps_int]  # d_ao u of each one-step test, as a row
     denominators = _denominators(model)
@@ -247,7 +291,7 @@ def _discover_exact(model: POMDP) -> ExactBasis:
             pairs, n, p, prepend=True,
         )
         seed_of = dict(zip(pairs, range(len(pairs))))
-        belief_rows, belief_dens = _exact_vectors(beliefs, [start_int], steps_int, step_dens)
+        belief_rows, _ = _exact_vectors(beliefs, [start_int], steps_int, step_dens)  # scaled beliefs: enough
         test_seed_index = [seed_of[label[0]] for label, parent in zip(tests.labels, tests.parents) if parent is None]
         test_rows, test_dens = _exact_vectors(
             tests, [one_step[i] for i in test_seed_index], steps_int_t, step_dens
@@ -255,7 +299,6 @@ def _discover_exact(model: POMDP) -> ExactBasis:
         # The seeds' own denominators: a one-step test's row is d_ao u, the start's is d b0.
         seed_dens = iter(step_dens[i] for i in test_seed_index)
         test_dens = _with_seed_denominators(tests, test_dens, seed_dens)
-        belief_dens = [d * start_den for d in belief_dens]
         b_int = vstack_integer(belief_rows, n)
         u_int = vstack_integer(test_rows, n)  # tests as rows
         if not (_certify_closed(b_int, steps_int) and _certify_closed(u_int, steps_int_t)):
@@ -283,8 +326,9 @@ def _discover_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            core_beliefs=rational_rows([belief_rows[i] for i in hist_rows], [belief_dens[i] for i in hist_rows], n),
-            core_outcomes=rational_rows([test_rows[j] for j in test_cols], [test_dens[j] for j in test_cols], n).transpose(),
+            belief_rows=vstack_integer([belief_rows[i] for i in hist_rows], n),
+            outcome_rows=vstack_integer([test_rows[j] for j in test_cols], n),
+            outcome_denominators=tuple(test_dens[j] for j in test_cols),
         )
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
 
