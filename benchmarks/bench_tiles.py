@@ -149,7 +149,7 @@ def bench_coder(repeat: int) -> None:
 
 def bench_training(repeat: int) -> None:
     model = build_pomdp(Maze.parse(SET2_TARGET), PocmanParams(sensors=("N", "W")), name="set2-target")
-    psr = build_psr(model).to_float
+    psr = build_psr(model).to_float()
     k = model.n_observations // 2
     rewards = np.array([-1.0] * k + [10.0] * k)
     terminal = np.array([False] * k + [True] * k)

@@ -106,7 +106,7 @@ def prediction_table(
         pr: fmpq_matrix([list(row) + [mv] for row, mv in zip(psr.M[pr[0]][pr[1]], psr.m[pr[0]][pr[1]])])
         for pr in pairs
     }
-    fpsr = psr.to_float
+    fpsr = psr.to_float()
 
     # Histories, breadth first: exact unnormalised beliefs and PSR prediction vectors.
     histories: list[Encoded] = [()]

@@ -316,7 +316,7 @@ def _task_model(task: object, psr: LinearPSR) -> TaskModel:
         role=task.role,  # type: ignore[attr-defined]
         pomdp=task.pomdp,  # type: ignore[attr-defined]
         exact_psr=psr,
-        psr=psr.to_float,
+        psr=psr.to_float(),
         rewards=np.asarray(task.rewards, dtype=np.float64),  # type: ignore[attr-defined]
         terminal=np.asarray(task.terminal, dtype=bool),  # type: ignore[attr-defined]
     )

@@ -62,6 +62,10 @@ __all__ = [
     "rational_rows",
     "rational_columns",
     "submatrix",
+    "integer_step",
+    "integer_inverse",
+    "integer_hstack",
+    "scale_rows",
     "clear_denominators",
     "is_zero",
     "integer_kernel",
@@ -133,11 +137,20 @@ def integer_matrix(rows: Sequence[Sequence[int]], ncols: int | None = None) -> I
 
 
 def _coprime_fraction() -> Callable[[int, int], Fraction]:
-    # flint's rationals are already in lowest terms: building a Fraction without
-    # Python's gcd halves the conversion time of a PSR's 350k entries.
+    # flint's rationals are already in lowest terms: building the Fraction without
+    # Python's gcd and argument checks (what Python 3.12's private
+    # ``Fraction._from_coprime_ints`` does) halves the conversion time of a PSR.
     if hasattr(Fraction, "_from_coprime_ints"):  # Python >= 3.12
         return Fraction._from_coprime_ints  # type: ignore[attr-defined,no-any-return]
-    return lambda p, q: Fraction(p, q, _normalize=False)  # type: ignore[call-arg]
+    new = object.__new__
+
+    def make(p: int, q: int) -> Fraction:
+        f = new(Fraction)
+        f._numerator = p  # type: ignore[attr-defined]
+        f._denominator = q  # type: ignore[attr-defined]
+        return f
+
+    return make
 
 
 _fraction = _coprime_fraction()
@@ -206,6 +219,34 @@ def rational_columns(numerators: IntegerMatrix, denominators: Sequence[int]) -> 
     n, k = numerators.nrows(), numerators.ncols()
     table = numerators.table()
     return flint.fmpq_mat(n, k, [flint.fmpq(table[i][j], denominators[j]) for i in range(n) for j in range(k)])
+
+
+def scale_rows(matrix: IntegerMatrix, factors: Sequence[int]) -> IntegerMatrix:
+    """Row i of an integer matrix times ``factors[i]``."""
+    table = matrix.table()
+    return flint.fmpz_mat(matrix.nrows(), matrix.ncols(), [x * f for row, f in zip(table, factors) for x in row])
+
+
+def integer_hstack(blocks: Sequence[IntegerMatrix]) -> IntegerMatrix:
+    """Integer matrices with the same number of rows, side by side."""
+    tables = [b.table() for b in blocks]
+    rows = blocks[0].nrows()
+    return flint.fmpz_mat(rows, sum(b.ncols() for b in blocks), [x for i in range(rows) for t in tables for x in t[i]])
+
+
+def integer_inverse(matrix: IntegerMatrix) -> tuple[IntegerMatrix, int]:
+    """``(A, d)`` with ``matrix^{-1} == A / d`` (d > 0, A integer); the matrix must be invertible."""
+    numerators, denominator = flint.fmpq_mat(matrix).inv().numer_denom()
+    return numerators, int(denominator)
+
+
+def integer_step(n: int, entries: Sequence[tuple[int, int, Fraction]]) -> tuple[IntegerMatrix, int]:
+    """``(S, d)`` with ``S / d`` the sparse rational n x n matrix of ``(row, col, value)`` entries."""
+    denominator = lcm(*(v.denominator for _, _, v in entries)) if entries else 1
+    numerators = flint.fmpz_mat(n, n)
+    for i, j, v in entries:
+        numerators[i, j] = v.numerator * (denominator // v.denominator)
+    return numerators, denominator
 
 
 def submatrix(matrix: IntegerMatrix, rows: Sequence[int], cols: Sequence[int] | None = None) -> IntegerMatrix:

@@ -153,7 +153,7 @@ def plan_task(
 
     rewards = np.asarray(task.rewards, dtype=np.float64)
     terminal = np.asarray(task.terminal, dtype=bool)
-    fpsr = psr.to_float
+    fpsr = psr.to_float()
     n_episodes = params.episodes if episodes is None else episodes
 
     def bar(label: str):

@@ -15,6 +15,8 @@ is ``P(h)``, and ``P(t | h) = P(ht) / P(h)``.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -23,6 +25,7 @@ from functools import cached_property
 import numpy as np
 
 from psrverify.errors import ModelError, did_you_mean
+from psrverify.numeric import to_float
 from psrverify.notation import (
     Steps,
     format_pairs,
@@ -268,10 +271,88 @@ class POMDP:
         label = self.observations[o]
         return split_observation_label(label)[1] if is_paper_label(label) else None
 
-    # ----------------------------------------------------------- float mirror
+    # ----------------------------------------------------------- numpy views
+    @property
+    def T(self) -> np.ndarray:
+        """``T[a, s, s'] = P(s' | s, a)`` as a float64 array of shape (|A|, |S|, |S|) (a new copy)."""
+        return self._float_arrays[0].copy()
+
+    @property
+    def O(self) -> np.ndarray:  # noqa: E743 - the standard name of the observation model
+        """``O[a, s', o] = P(o | a, s')`` as float64, shape (|A|, |S|, |O|) (a new copy).
+
+        ``OO:`` overrides (``observation_overrides``) are not in it: they apply to
+        single transitions; :meth:`to_float`'s step matrices include them.
+        """
+        return self._float_arrays[1].copy()
+
+    @property
+    def R(self) -> np.ndarray:
+        """Expected immediate reward ``R[a, s] = Σ_{s', o} P(s', o | s, a) R(a, s, s', o)``
+        from the model's ``rewards`` (0 where none is given), float64, shape (|A|, |S|).
+
+        Pocman mazes fold their rewards into observation names
+        (:meth:`observation_reward`), not into ``rewards``.
+        """
+        return np.array([[to_float(x, what="expected reward") for x in row] for row in self.exact_R])
+
     @cached_property
+    def exact_R(self) -> tuple[Vector, ...]:
+        """The expected rewards of :attr:`R`, exactly: ``exact_R[a][s]``."""
+        rewards = self.rewards
+        if hasattr(rewards, "expected"):  # rule-based rewards (psrverify.rewards.Rewards)
+            return tuple(
+                tuple(rewards.expected(self, a, s) for s in range(self.n_states)) for a in range(self.n_actions)
+            )
+        out = [[Fraction(0)] * self.n_states for _ in range(self.n_actions)]
+        for (a, s, s2, o), value in rewards:
+            p = self.transition[a][s][s2] * self.observation_row(a, s, s2)[o]
+            if p:
+                out[a][s] += p * value
+        return tuple(tuple(row) for row in out)
+
+    @cached_property
+    def _float_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        t = np.array([[[float(v) for v in row] for row in m] for m in self.transition], dtype=np.float64)
+        o = np.array([[[float(v) for v in row] for row in m] for m in self.observation], dtype=np.float64)
+        t.flags.writeable = o.flags.writeable = False
+        return t, o
+
+    def fingerprint(self) -> str:
+        """A sha256 (hex) of the process, serialised canonically and exactly: the state,
+        action and observation names, T, O, the ``OO:`` overrides and the start belief.
+
+        Two models with the same fingerprint give every history the same exact
+        probability; the task's name, origin, rewards and discount are not part of
+        it (they change no probability).
+        """
+        return self._fingerprint
+
+    @cached_property
+    def _fingerprint(self) -> str:
+        def q(x: Fraction) -> str:
+            return f"{x.numerator}/{x.denominator}"
+
+        canonical = {
+            "format": "psrverify-pomdp-fingerprint/1",
+            "states": list(self.states),
+            "actions": list(self.actions),
+            "observations": list(self.observations),
+            "T": [[a, s, s2, q(v)] for a, m in enumerate(self.transition) for s, row in enumerate(m) for s2, v in enumerate(row) if v],
+            "O": [[a, s, o, q(v)] for a, m in enumerate(self.observation) for s, row in enumerate(m) for o, v in enumerate(row) if v],
+            "OO": sorted([[a, s, s2, [q(v) for v in row]] for (a, s, s2), row in self.observation_overrides]),
+            "start": [q(v) for v in self.start],
+        }
+        text = json.dumps(canonical, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+        return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+    # ----------------------------------------------------------- float mirror
     def to_float(self) -> FloatPOMDP:
-        """The float64 mirror: rounding each exact entry once, nothing else."""
+        """The float64 mirror: rounding each exact entry once, nothing else (cached)."""
+        return self._float_mirror
+
+    @cached_property
+    def _float_mirror(self) -> FloatPOMDP:
         steps = np.array(
             [[[[float(v) for v in row] for row in m] for m in per_o] for per_o in self.step_matrices],
             dtype=np.float64,
@@ -344,7 +425,7 @@ def simulate(
     ``policy(history, rng)`` returns an action index.  All randomness comes
     from ``rng``.
     """
-    fm = model.to_float if isinstance(model, POMDP) else model
+    fm = model.to_float() if isinstance(model, POMDP) else model
     cdf = fm.joint_cdf
     n_o = fm.n_observations
     if initial_state is None:

@@ -46,7 +46,7 @@ __all__ = [
 
 
 def _float(pomdp: POMDP | FloatPOMDP) -> FloatPOMDP:
-    return pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+    return pomdp.to_float() if isinstance(pomdp, POMDP) else pomdp
 
 
 def _check_horizon(horizon: int) -> int:

@@ -138,7 +138,7 @@ def episode_arguments(
     pomdp: POMDP | FloatPOMDP, rewards: np.ndarray, terminal: np.ndarray, episodes: int, max_steps: int
 ) -> tuple[FloatPOMDP, np.ndarray, np.ndarray]:
     """Check the arguments every episode runner shares; the float model and the reward arrays."""
-    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+    fm = pomdp.to_float() if isinstance(pomdp, POMDP) else pomdp
     rew, term = task_arrays(fm.n_observations, rewards, terminal)
     if not isinstance(episodes, int) or episodes < 2:
         raise SpecError(f"episodes must be an integer >= 2, got {episodes!r}")

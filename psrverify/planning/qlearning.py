@@ -224,7 +224,7 @@ def train_q(
     are looked up once per trajectory, for all actions at every step.
     ``progress(done, total)`` is called after each trajectory of each epoch.
     """
-    fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+    fm = pomdp.to_float() if isinstance(pomdp, POMDP) else pomdp
     if (psr.n_actions, psr.n_observations) != (fm.n_actions, fm.n_observations):
         raise SpecError(
             f"PSR {psr.name!r} has {psr.n_actions} actions and {psr.n_observations} observations, "

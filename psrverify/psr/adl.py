@@ -425,7 +425,7 @@ def adl_basis(model: POMDP) -> ExactBasis:
 
 def adl_float(model: POMDP, *, tol: float | None = None) -> ADLResult:
     """Algorithm 1 in float64; ranks by SVD with ``tol`` (default: numpy's tolerance)."""
-    fm = model.to_float
+    fm = model.to_float()
     ones = np.ones(model.n_states)
 
     def belief(h: Encoded) -> np.ndarray:

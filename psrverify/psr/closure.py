@@ -384,7 +384,7 @@ def discover_float(model: POMDP, *, tol: float = DEFAULT_FLOAT_TOLERANCE) -> Dis
     The rank reported is numpy's ``matrix_rank`` (default tolerance) of the
     float system-dynamics matrix of the two bases.
     """
-    fm = model.to_float
+    fm = model.to_float()
     pairs = _ao_pairs(model)
     steps = [fm.steps[a, o] for a, o in pairs]
     steps_t = [s.T for s in steps]

@@ -9,17 +9,28 @@ and ``P(ao|h) = p · m_ao``.  The update of Eq. (1) is then
 
 from __future__ import annotations
 
+import io
+import json
+import os
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
+from math import lcm
+from pathlib import Path
 
 import numpy as np
 
 from psrverify import linalg
-from psrverify.errors import ModelError
+from psrverify.errors import InvalidArgument, ModelError, NumericalError, PsrVerifyError
+from psrverify.notation import format_pairs, format_paper, is_paper_label
+from psrverify.numeric import parse_exact, to_float
 from psrverify.pomdp import POMDP, Encoded
 
-__all__ = ["LinearPSR", "FloatPSR", "build_psr"]
+__all__ = ["LinearPSR", "FloatPSR", "build_psr", "psr_to_json", "psr_from_json", "PSR_FORMAT"]
+
+#: The ``"format"`` value of a saved PSR (:meth:`LinearPSR.save`).
+PSR_FORMAT = "psrverify-psr/1"
 
 Vector = tuple[Fraction, ...]
 Matrix = tuple[Vector, ...]
@@ -57,6 +68,8 @@ class LinearPSR:
         m: ``m[a][o]`` is the vector ``m_ao``.
         initial: the initial prediction vector P(Q|ε).
         discovery: which discovery built it ("complete" or "adl").
+        source_fingerprint: :meth:`POMDP.fingerprint` of the model it was built
+            from, or None when unknown.
     """
 
     name: str
@@ -68,6 +81,7 @@ class LinearPSR:
     m: tuple[tuple[Vector, ...], ...]
     initial: Vector
     discovery: str = "complete"
+    source_fingerprint: str | None = None
 
     @property
     def rank(self) -> int:
@@ -113,15 +127,72 @@ class LinearPSR:
         """Eq. (2): P(t|h) = P(Q|h) · m_t, exactly."""
         return _dot(self.prediction_after(history), self.m_test(test))
 
-    @cached_property
     def to_float(self) -> FloatPSR:
-        """The float64 PSR: each exact parameter rounded once."""
+        """The float64 PSR: each exact parameter rounded once (cached).
+
+        Raises :class:`~psrverify.errors.NumericalError` when a parameter is beyond
+        float64 (a valid but extreme model, e.g. sensors of accuracy 1e-300):
+        the float PSR cannot represent it.
+        """
+        return self._float
+
+    @cached_property
+    def _float(self) -> FloatPSR:
         return FloatPSR(
             name=self.name,
-            M=np.array([[[[float(x) for x in row] for row in mat] for mat in per_o] for per_o in self.M]),
-            m=np.array([[[float(x) for x in vec] for vec in per_o] for per_o in self.m]),
-            initial=np.array([float(x) for x in self.initial]),
+            M=self._float_array(self.M, "M"),
+            m=self._float_array(self.m, "m"),
+            initial=self._float_array(self.initial, "P(Q|ε)"),
         )
+
+    def _float_array(self, values: object, what: str) -> np.ndarray:
+        try:
+            return np.array(values, dtype=np.float64)
+        except OverflowError:
+            pass
+        for index, x in _entries(values):  # name the first entry float64 cannot hold
+            try:
+                to_float(x, what=f"PSR parameter {what}{index}")
+            except NumericalError as err:
+                raise NumericalError(
+                    f"the float64 PSR of task {self.name!r} cannot represent the model: {err.what}"
+                ) from None
+        raise AssertionError("unreachable: some entry overflowed")  # pragma: no cover
+
+    # ------------------------------------------------------------ saving
+    def save(self, path: str | os.PathLike[str], *, source: POMDP | None = None, arrays: bool = True) -> None:
+        """Write the exact PSR as JSON (format ``psrverify-psr/1``, see :func:`psr_to_json`)
+        and, with ``arrays``, its float64 arrays beside it (``path.with_suffix('.npz')``).
+
+        ``source`` (the model it was built from) records its fingerprint when the
+        PSR does not carry one.  Nothing is written if the float arrays cannot be
+        formed (:class:`~psrverify.errors.NumericalError`; pass ``arrays=False``).
+        """
+        target = Path(path)
+        text = psr_to_json(self, source=source)
+        blob = _npz_bytes(self.to_float()) if arrays else None
+        _write_atomic(target, text)
+        if blob is not None:
+            _write_atomic(target.with_suffix(".npz"), blob)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> LinearPSR:
+        """Read a PSR written by :meth:`save`, validating every key (shapes, names, numbers);
+        a bad file raises :class:`~psrverify.errors.ModelError` naming the file and key."""
+        target = Path(path)
+        try:
+            text = target.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise ModelError(f"cannot read the saved PSR: {err}", where=str(target)) from None
+        return psr_from_json(text, where=str(target))
+
+
+def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction]]:
+    if isinstance(values, tuple):
+        for i, v in enumerate(values):
+            yield from _entries(v, f"{index}[{i}]")
+    else:
+        yield index, values  # type: ignore[misc]
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,6 +253,12 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     m_t = X^{-1} P(t|H) (paper sec. 4.1); so ``M_ao = X^{-1} B_H M_ao U_Q`` and
     ``m_ao = X^{-1} B_H M_ao 1`` where B_H are the core histories' beliefs and
     U_Q the core tests' outcome vectors.
+
+    Everything is integer until the last step: with U' = L U_Q over the common
+    denominator L of the outcome vectors and a step M_ao = S_ao / s_ao,
+    ``[M_ao | m_ao] = (B_H U')^{-1} B_H S_ao [U' | L 1] / s_ao``; the inverse is
+    one integer adjugate over a determinant, so each (a, o) costs two integer
+    products and one division, reduced once by flint.
     """
     from psrverify.psr.adl import adl_basis
     from psrverify.psr.closure import exact_basis
@@ -191,24 +268,28 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     elif discovery == "adl":
         basis = adl_basis(model)
     else:
-        raise ValueError(f"discovery must be 'complete' or 'adl', got {discovery!r}")
+        raise InvalidArgument(f"discovery must be 'complete' or 'adl', got {discovery!r}")
     found = basis.discovery
     r, n = found.rank, model.n_states
     if r == 0:
         raise ModelError(f"task {model.name!r} has a system-dynamics matrix of rank 0")
-    beliefs, outcomes = basis.core_beliefs, basis.core_outcomes
-    ones = linalg.fmpq_matrix([[1]] * n)
-    extended = linalg.hstack([outcomes, ones])  # n x (r + 1)
-    x_inv = (beliefs * outcomes).inv()
-    pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
+    beliefs = basis.belief_rows  # r x n, rows scaled by positive rationals (harmless: X^{-1} B_H is invariant)
+    common = lcm(*basis.outcome_denominators)
+    scaled = linalg.scale_rows(basis.outcome_rows, [common // d for d in basis.outcome_denominators])
+    outcomes = scaled.transpose()  # U' = L U_Q, n x r
+    extended = linalg.integer_hstack([outcomes, linalg.integer_matrix([[common]] * n)])  # n x (r + 1)
+    adjugate, determinant = linalg.integer_inverse(beliefs * outcomes)
+    left = adjugate * beliefs  # r x n, integer
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
-    for a, o in pairs:
-        step = linalg.fmpq_matrix(model.step_matrices[a][o])
-        solved = linalg.fractions_of(x_inv * (beliefs * step * extended))
-        M[a][o] = tuple(row[:r] for row in solved)
-        m[a][o] = tuple(row[r] for row in solved)
-    initial = linalg.fractions_of(linalg.fmpq_matrix([model.start]) * outcomes)[0]
+    for a in range(model.n_actions):
+        for o in range(model.n_observations):
+            step, step_den = linalg.integer_step(n, model.step_entries(a, o))
+            solved = linalg.fractions_over(left * (step * extended), determinant * step_den)
+            M[a][o] = tuple(row[:r] for row in solved)
+            m[a][o] = tuple(row[r] for row in solved)
+    start = linalg.fmpq_matrix([model.start])
+    initial = linalg.fractions_of(start * linalg.rational_columns(outcomes, [common] * r))[0]
     return LinearPSR(
         name=model.name,
         actions=model.actions,
@@ -219,4 +300,196 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
         m=tuple(tuple(per_o) for per_o in m),
         initial=initial,
         discovery=discovery,
+        source_fingerprint=model.fingerprint(),
+    )
+
+
+# ---------------------------------------------------------------- the saved form
+def _write_atomic(path: Path, data: str | bytes) -> None:
+    try:  # the package's one atomic writer, once it is there
+        from psrverify.io import write_atomic  # type: ignore[import-not-found,unused-ignore]
+    except ImportError:  # pragma: no cover - before psrverify.io lands
+        from psrverify.report import write_bytes_atomic
+
+        write_bytes_atomic(path, data.encode("utf-8") if isinstance(data, str) else data)
+        return
+    write_atomic(path, data)
+
+
+def _npz_bytes(fpsr: FloatPSR) -> bytes:
+    buffer = io.BytesIO()
+    np.savez(buffer, M=fpsr.M, m=fpsr.m, initial=fpsr.initial)
+    return buffer.getvalue()
+
+
+def _q(x: Fraction) -> str:
+    return str(x)  # "p/q", or "p" for an integer
+
+
+def _uses_paper_notation(psr: LinearPSR) -> bool:
+    return all(a.isalpha() for a in psr.actions) and all(is_paper_label(o) for o in psr.observations)
+
+
+def psr_to_json(psr: LinearPSR, *, source: POMDP | None = None) -> str:
+    """The saved form of an exact PSR (format ``psrverify-psr/1``), as JSON text.
+
+    Keys: ``format``; ``name``; ``discovery`` ("complete" or "adl"); ``rank``;
+    ``source`` {``fingerprint``: sha256 of the model, :meth:`POMDP.fingerprint`, or
+    null}; ``actions``, ``observations`` (names, in order: they index M and m);
+    ``core_tests``, ``core_histories`` (lists of [action, observation] name pairs)
+    with ``core_tests_paper``/``core_histories_paper`` (the paper's notation, or
+    ``a:o`` pairs when the names do not fit it); ``initial`` = P(Q|ε) (r exact
+    numbers); ``M`` (``M[a][o]`` is r x r, column q is m_aoq, so P(aoQ|h) = P(Q|h) M_ao)
+    and ``m`` (``m[a][o]`` is m_ao, r numbers).  Every number is an exact rational
+    as a string, ``"p/q"`` or ``"p"``.
+    """
+    fingerprint = psr.source_fingerprint or (source.fingerprint() if source is not None else None)
+    describe = format_paper if _uses_paper_notation(psr) else format_pairs
+
+    def named(steps: Encoded) -> list[list[str]]:
+        return [[psr.actions[a], psr.observations[o]] for a, o in steps]
+
+    def text(steps: Encoded) -> str:
+        return describe(tuple((psr.actions[a], psr.observations[o]) for a, o in steps)) if steps else "ε"
+
+    document = {
+        "format": PSR_FORMAT,
+        "name": psr.name,
+        "discovery": psr.discovery,
+        "rank": psr.rank,
+        "source": {"fingerprint": fingerprint},
+        "actions": list(psr.actions),
+        "observations": list(psr.observations),
+        "core_tests": [named(t) for t in psr.core_tests],
+        "core_tests_paper": [text(t) for t in psr.core_tests],
+        "core_histories": [named(h) for h in psr.core_histories],
+        "core_histories_paper": [text(h) for h in psr.core_histories],
+        "initial": [_q(x) for x in psr.initial],
+        "M": [[[[_q(x) for x in row] for row in mat] for mat in per_o] for per_o in psr.M],
+        "m": [[[_q(x) for x in vec] for vec in per_o] for per_o in psr.m],
+    }
+    return json.dumps(document, ensure_ascii=False, indent=1) + "\n"
+
+
+class _Reader:
+    """Validation of a saved PSR: every error names the file and the key."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def fail(self, key: str, what: str) -> ModelError:
+        return ModelError(f"{key}: {what}", where=self.where)
+
+    def get(self, doc: dict[str, object], key: str, kind: type) -> object:
+        if key not in doc:
+            raise self.fail(key, "missing")
+        value = doc[key]
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+            raise self.fail(key, f"expected {kind.__name__}, got {type(value).__name__}")
+        return value
+
+    def names(self, doc: dict[str, object], key: str) -> tuple[str, ...]:
+        values = self.get(doc, key, list)
+        assert isinstance(values, list)
+        if not values or not all(isinstance(v, str) for v in values):
+            raise self.fail(key, "expected a non-empty list of names")
+        if len(set(values)) != len(values):
+            raise self.fail(key, "a name is used twice")
+        return tuple(values)
+
+    def number(self, value: object, key: str) -> Fraction:
+        if not isinstance(value, str):
+            raise self.fail(key, f"expected an exact number as a string (\"p/q\"), got {value!r:.40}")
+        try:
+            return parse_exact(value, where=None, what="number", error=ModelError)
+        except PsrVerifyError as err:
+            raise self.fail(key, err.what) from None
+
+    def vector(self, value: object, size: int, key: str) -> Vector:
+        if not isinstance(value, list) or len(value) != size:
+            raise self.fail(key, f"expected a list of {size} numbers")
+        return tuple(self.number(x, f"{key}[{i}]") for i, x in enumerate(value))
+
+    def steps(self, value: object, key: str, actions: Sequence[str], observations: Sequence[str]) -> Encoded:
+        if not isinstance(value, list):
+            raise self.fail(key, "expected a list of [action, observation] pairs")
+        out = []
+        for i, pair in enumerate(value):
+            if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(x, str) for x in pair)):
+                raise self.fail(f"{key}[{i}]", "expected an [action, observation] pair of names")
+            if pair[0] not in actions:
+                raise self.fail(f"{key}[{i}]", f"unknown action {pair[0]!r}")
+            if pair[1] not in observations:
+                raise self.fail(f"{key}[{i}]", f"unknown observation {pair[1]!r}")
+            out.append((actions.index(pair[0]), observations.index(pair[1])))
+        return tuple(out)
+
+    def per_pair(self, value: object, key: str, n_a: int, n_o: int) -> list[list[object]]:
+        if not isinstance(value, list) or len(value) != n_a or not all(isinstance(v, list) and len(v) == n_o for v in value):
+            raise self.fail(key, f"expected {n_a} lists (one per action) of {n_o} entries (one per observation)")
+        return value
+
+
+def psr_from_json(text: str, *, where: str = "<string>") -> LinearPSR:
+    """A :class:`LinearPSR` from its saved form (:func:`psr_to_json`), fully validated."""
+    reader = _Reader(where)
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ModelError(f"not JSON: {err}", where=where) from None
+    if not isinstance(doc, dict):
+        raise ModelError("expected a JSON object", where=where)
+    if doc.get("format") != PSR_FORMAT:
+        raise reader.fail("format", f"expected {PSR_FORMAT!r}, got {doc.get('format')!r:.60}")
+    name = reader.get(doc, "name", str)
+    discovery = reader.get(doc, "discovery", str)
+    if discovery not in ("complete", "adl"):
+        raise reader.fail("discovery", f"expected 'complete' or 'adl', got {discovery!r:.40}")
+    rank = reader.get(doc, "rank", int)
+    assert isinstance(rank, int)
+    if rank < 1:
+        raise reader.fail("rank", f"expected a positive rank, got {rank}")
+    source = reader.get(doc, "source", dict)
+    assert isinstance(source, dict)
+    fingerprint = source.get("fingerprint")
+    if fingerprint is not None and not (
+        isinstance(fingerprint, str) and len(fingerprint) == 64 and all(c in "0123456789abcdef" for c in fingerprint)
+    ):
+        raise reader.fail("source.fingerprint", "expected a sha256 as 64 hex digits, or null")
+    actions, observations = reader.names(doc, "actions"), reader.names(doc, "observations")
+    n_a, n_o = len(actions), len(observations)
+    tests, histories = (reader.get(doc, key, list) for key in ("core_tests", "core_histories"))
+    for key, value in (("core_tests", tests), ("core_histories", histories)):
+        assert isinstance(value, list)
+        if len(value) != rank:
+            raise reader.fail(key, f"expected {rank} entries (the rank), got {len(value)}")
+    core_tests = tuple(reader.steps(t, f"core_tests[{i}]", actions, observations) for i, t in enumerate(tests))  # type: ignore[union-attr]
+    core_histories = tuple(reader.steps(h, f"core_histories[{i}]", actions, observations) for i, h in enumerate(histories))  # type: ignore[union-attr]
+    if any(not t for t in core_tests):
+        raise reader.fail("core_tests", "a core test is empty")
+    initial = reader.vector(doc.get("initial"), rank, "initial")
+    M_rows = reader.per_pair(doc.get("M"), "M", n_a, n_o)
+    m_rows = reader.per_pair(doc.get("m"), "m", n_a, n_o)
+    M = []
+    for a in range(n_a):
+        per_o = []
+        for o in range(n_o):
+            mat = M_rows[a][o]
+            key = f"M[{a}][{o}]"
+            if not isinstance(mat, list) or len(mat) != rank:
+                raise reader.fail(key, f"expected a {rank} x {rank} matrix")
+            per_o.append(tuple(reader.vector(row, rank, f"{key}[{i}]") for i, row in enumerate(mat)))
+        M.append(tuple(per_o))
+    m = tuple(tuple(reader.vector(m_rows[a][o], rank, f"m[{a}][{o}]") for o in range(n_o)) for a in range(n_a))
+    return LinearPSR(
+        name=str(name),
+        actions=actions,
+        observations=observations,
+        core_tests=core_tests,
+        core_histories=core_histories,
+        M=tuple(M),
+        m=m,
+        initial=initial,
+        discovery=str(discovery),
+        source_fingerprint=fingerprint,
     )

@@ -15,7 +15,7 @@ column vectors as ``M^K_T P^K(Q|h)``.
 >>> from psrverify.psr.model import build_psr
 >>> coin = from_arrays("coin", [[[F(1, 2), F(1, 2)], [F(1, 2), F(1, 2)]]],
 ...                    [[[1, 0], [0, 1]]], [1, 0], actions=["flip"], observations=["h", "t"])
->>> psr = build_psr(coin).to_float
+>>> psr = build_psr(coin).to_float()
 >>> tests = [(("flip", "h"),), (("flip", "h"), ("flip", "h"))]
 >>> projection(psr.initial, projection_matrix(psr, encode_tests(coin, tests))).round(3).tolist()
 [0.5, 0.25]

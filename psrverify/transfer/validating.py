@@ -106,7 +106,7 @@ def validating_sources(
         out.append(
             ValidatingSource(
                 pomdp.name,
-                OffsetProblem.create(psr.to_float, matrix, params),
+                OffsetProblem.create(psr.to_float(), matrix, params),
                 q,
                 None if target is None else action_map(pomdp, target),
             )

@@ -163,14 +163,14 @@ def test_belief_points_are_distinct_beliefs_and_seeded() -> None:
     assert a.shape == (40, model.n_states) and np.array_equal(a, b)
     assert np.allclose(a.sum(axis=1), 1.0) and a.min() >= 0
     assert len({row.round(9).tobytes() for row in a}) == 40
-    assert np.array_equal(a[0], model.to_float.start) and np.array_equal(a[1:9], np.eye(8))
+    assert np.array_equal(a[0], model.to_float().start) and np.array_equal(a[1:9], np.eye(8))
 
 
 @pytest.fixture(scope="module")
 def ring() -> dict[str, object]:
     """An 8-cell ring around one wall, sensors N,W, three start cells; all policies evaluated."""
     model, rewards, terminal = pocman("S.S\n.#.\nS.P", "NW")
-    psr = build_psr(model).to_float
+    psr = build_psr(model).to_float()
     q = train_q(psr, model, rewards, terminal, QLearningParams(), np.random.default_rng(0))
     bound = mdp_bound(model, rewards=rewards, terminal=terminal, horizon=MAX_STEPS)
     policy = pbvi(model, rewards=rewards, terminal=terminal, horizon=MAX_STEPS, rng=np.random.default_rng(0))

@@ -51,13 +51,13 @@ def target():
 
 def _problem(source, params: GeneticParams) -> OffsetProblem:
     _, psr, matrix = source
-    return OffsetProblem.create(psr.to_float, matrix, params)
+    return OffsetProblem.create(psr.to_float(), matrix, params)
 
 
 def _target_chis(target, count: int, rng: np.random.Generator) -> list[np.ndarray]:
     """Target projections at the start and after random histories."""
     pomdp, psr, matrix = target
-    fpsr = psr.to_float
+    fpsr = psr.to_float()
     from psrverify.pomdp import simulate
 
     out = [fpsr.initial @ matrix]
@@ -101,9 +101,9 @@ def test_fitness_variants_by_hand():
 
 def test_history_fitness_matches_exact_probability(source, target):
     pomdp, psr, matrix = source
-    chi = target[1].to_float.initial @ target[2]
+    chi = target[1].to_float().initial @ target[2]
     history = pomdp.encode(parse_paper("(S2-1)(E1+10)(N0-1)"))
-    fit, probability, prediction = history_fitness(psr.to_float, matrix, chi, history, "product")
+    fit, probability, prediction = history_fitness(psr.to_float(), matrix, chi, history, "product")
     exact = pomdp.history_probability(history)
     assert probability == pytest.approx(float(exact), rel=1e-12)
     exact_chi = [float(pomdp.probability(pomdp.encode(t), history)) for t in TESTS]
@@ -111,7 +111,7 @@ def test_history_fitness_matches_exact_probability(source, target):
     np.testing.assert_allclose(prediction, [float(x) for x in psr.prediction_after(history)], rtol=1e-10)
     impossible = pomdp.encode(parse_paper("(N0+10)"))  # the pellet is not north of the start
     assert pomdp.history_probability(impossible) == 0
-    assert history_fitness(psr.to_float, matrix, chi, impossible, "product")[0] == -np.inf
+    assert history_fitness(psr.to_float(), matrix, chi, impossible, "product")[0] == -np.inf
 
 
 @pytest.mark.parametrize("variant", FITNESS_VARIANTS)
@@ -144,7 +144,7 @@ def test_group_of_sources_of_different_ranks_equals_each_alone(source, target):
     rng = np.random.default_rng(3)
     params = GeneticParams()
     a = _problem(source, params)
-    b = OffsetProblem.create(target[1].to_float, target[2], params)
+    b = OffsetProblem.create(target[1].to_float(), target[2], params)
     group = OffsetGroup.create((a, b))
     assert (a.psr.rank, b.psr.rank) == (4, 8)
     assert group.initial.shape == (2, 8) and group.length == 8
@@ -276,7 +276,7 @@ def test_same_seed_same_offsets_and_batched_lanes_are_independent_searches(sourc
 def test_exhaustive_enumerates_every_possible_history(source, target):
     pomdp, _, _ = source
     problem = _problem(source, GeneticParams())
-    chi = target[1].to_float.initial @ target[2]
+    chi = target[1].to_float().initial @ target[2]
     result = exhaustive_offset(problem, chi, length=2, variant="product")
     pairs = [(a, o) for a in range(pomdp.n_actions) for o in range(pomdp.n_observations)]
     possible = 1 + sum(pomdp.history_probability((p,)) > 0 for p in pairs)
@@ -293,8 +293,8 @@ def test_empty_offset_is_optimal_when_the_target_is_the_source_at_its_start(sour
     """Cosine fitness is P(h) cos <= 1 with equality for the empty history."""
     pomdp, psr, matrix = source
     params = GeneticParams(fitness="cosine", population=20, generations=10)
-    problem = OffsetProblem.create(psr.to_float, matrix, params)
-    chi = psr.to_float.initial @ matrix
+    problem = OffsetProblem.create(psr.to_float(), matrix, params)
+    chi = psr.to_float().initial @ matrix
     offset = search_offset(problem, chi, params, np.random.default_rng(0))
     assert offset.history == () and offset.fitness == pytest.approx(1.0)
     assert Fraction(1) == pomdp.history_probability(())

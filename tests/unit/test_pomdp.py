@@ -73,7 +73,7 @@ def test_outcome_vector_matches_probability():
 
 def test_float_mirror_and_simulator_are_seeded():
     model = tiger()
-    assert model.to_float.probability(((0, 0),)) == pytest.approx(0.5)
+    assert model.to_float().probability(((0, 0),)) == pytest.approx(0.5)
     a = simulate(model, 20, np.random.default_rng(7))
     b = simulate(model, 20, np.random.default_rng(7))
     assert a == b

@@ -81,7 +81,7 @@ def test_float_psr_states_along_a_trajectory_match_exact_ones() -> None:
     model, _, _ = corridor_maze()
     psr = build_psr(model)
     trajectory = simulate(model, 30, np.random.default_rng(3))
-    states = psr_states(psr.to_float, trajectory.steps)
+    states = psr_states(psr.to_float(), trajectory.steps)
     assert states.shape == (31, psr.rank)
     exact = psr.initial
     for t in range(31):
@@ -111,7 +111,7 @@ def small_params(**changes: object) -> QLearningParams:
 )
 def test_q_learning_converges_on_two_state_problem(b_terminal: bool, expected: dict) -> None:
     model, rewards, terminal = two_state(b_terminal=b_terminal)
-    psr = build_psr(model).to_float
+    psr = build_psr(model).to_float()
     params = small_params(alpha=0.5, gamma=0.9, epochs=2)
     q = train_q(psr, model, rewards, terminal, params, np.random.default_rng(0))
     in_a = psr.prediction_after(((0, 0),))
@@ -127,7 +127,7 @@ def test_train_q_equals_step_by_step_updates() -> None:
     # With zero initial weights the slot order is irrelevant, so the batched
     # training loop must give exactly what calling update() step by step gives.
     model, rewards, terminal = corridor_maze()
-    psr = build_psr(model).to_float
+    psr = build_psr(model).to_float()
     params = small_params(init_scale=0.0, trajectories=5, trajectory_length=40)
     fast = train_q(psr, model, rewards, terminal, params, np.random.default_rng(4))
     rng = np.random.default_rng(4)
@@ -146,7 +146,7 @@ def test_train_q_equals_step_by_step_updates() -> None:
 
 def test_training_is_deterministic_and_reports_progress() -> None:
     model, rewards, terminal = corridor_maze()
-    psr = build_psr(model).to_float
+    psr = build_psr(model).to_float()
     params = small_params(trajectories=10, epochs=2)
     calls: list[tuple[int, int]] = []
     def progress(done: int, total: int) -> None:
@@ -162,7 +162,7 @@ def test_training_is_deterministic_and_reports_progress() -> None:
 
 def test_train_q_rejects_mismatched_task_arrays() -> None:
     model, rewards, terminal = corridor_maze()
-    psr = build_psr(model).to_float
+    psr = build_psr(model).to_float()
     with pytest.raises(SpecError, match="rewards"):
         train_q(psr, model, rewards[:-1], terminal, small_params(), np.random.default_rng(0))
     with pytest.raises(SpecError, match="terminal"):

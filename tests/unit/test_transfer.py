@@ -80,11 +80,11 @@ def test_projection_is_the_exact_test_probability():
     pomdp = build_pomdp(Maze.parse("S..\n.#P"), PocmanParams(sensors=("N", "W")), name="maze")
     psr = build_psr(pomdp)
     tests = [parse_paper(t) for t in ("(E1-1)", "(S2-1)(E1-1)", "(E1-1)(E1-1)(S0+10)", "(W0-1)^2")]
-    matrix = projection_matrix(psr.to_float, encode_tests(pomdp, tests))
+    matrix = projection_matrix(psr.to_float(), encode_tests(pomdp, tests))
     rng = np.random.default_rng(0)
     for _ in range(10):
         history = simulate(pomdp, int(rng.integers(0, 6)), rng).steps
-        chi = projection(psr.to_float.prediction_after(history), matrix)
+        chi = projection(psr.to_float().prediction_after(history), matrix)
         exact = [pomdp.probability(pomdp.encode(t), history) for t in tests]
         np.testing.assert_allclose(chi, [float(x) for x in exact], rtol=1e-9, atol=1e-13)
     # Exact m_t (Eq. (2) in Fractions) and float Eq. (2) agree.
@@ -130,8 +130,8 @@ def test_core_test_projection_maps_source_core_tests_by_name():
     rng = np.random.default_rng(4)
     for _ in range(8):
         history = simulate(target, int(rng.integers(0, 5)), rng).steps
-        b_t = t_psr.to_float.prediction_after(history)
-        b_s = s_psr.to_float.prediction_after(source.encode(target.names(history)))
+        b_t = t_psr.to_float().prediction_after(history)
+        b_s = s_psr.to_float().prediction_after(source.encode(target.names(history)))
         np.testing.assert_allclose(b_t @ matrix, b_s, rtol=1e-9, atol=1e-12)
 
 
