@@ -4,8 +4,8 @@ that knows the exact backend.
 Exact work uses python-flint (``fmpq_mat``/``fmpz_mat``/``nmod_mat``): on this
 problem's matrices it is 10-100x faster than sympy's ``DomainMatrix`` and
 than ``fractions.Fraction`` elimination (``benchmarks/bench_linalg.py``).  Those two
-stay selectable in :func:`rank` only so the benchmark and the backend-parametrised
-tests can compare them.
+stay selectable in :func:`rank`, :func:`pivots` and :func:`solve_rows` only so the
+benchmark and the backend-parametrised tests can compare them.
 
 Modular arithmetic is used to *choose* bases fast, modulo the small primes
 :data:`SMALL_PRIMES` (below 2**26, so numpy int64 products cannot overflow:
@@ -77,6 +77,8 @@ __all__ = [
     "rank_mod_p",
     "pivots_mod_p",
     "rank",
+    "pivots",
+    "solve_rows",
     "SMALL_PRIMES",
     "EchelonMod",
     "sparse_fmpq_matrix",
@@ -93,7 +95,7 @@ PRIME = (1 << 62) - 57
 #: below 2**52, so sums of up to 2048 of them cannot overflow.
 SMALL_PRIMES = (67108859, 67108837, 67108819)
 
-#: Exact backends :func:`rank` accepts; ``flint`` is the default.
+#: Exact backends :func:`rank`, :func:`pivots` and :func:`solve_rows` accept; ``flint`` is the default.
 BACKENDS = ("flint", "sympy", "fraction")
 
 #: The exact backend's types, for annotations outside this module.
@@ -476,26 +478,72 @@ class EchelonMod:
         return chosen
 
 
-def rank(rows: Sequence[Sequence[Fraction]], *, backend: str = "flint") -> int:
-    """Exact rank of a rational matrix, by the chosen backend (all agree; flint is fastest)."""
+def _check_backend(backend: str) -> None:
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
+def _sympy_matrix(rows: Sequence[Sequence[Fraction]]):  # type: ignore[no-untyped-def]
+    from sympy.polys.domains import QQ
+    from sympy.polys.matrices import DomainMatrix
+
+    return DomainMatrix([[QQ(x.numerator, x.denominator) for x in row] for row in rows], (len(rows), len(rows[0])), QQ)
+
+
+def rank(rows: Sequence[Sequence[Fraction]], *, backend: str = "flint") -> int:
+    """Exact rank of a rational matrix, by the chosen backend (all agree; flint is fastest)."""
+    _check_backend(backend)
     if not rows or not rows[0]:
         return 0
     if backend == "flint":
         return integer_rows(rows).rank()
     if backend == "sympy":
-        from sympy.polys.domains import QQ
-        from sympy.polys.matrices import DomainMatrix
-
-        dm = DomainMatrix([[QQ(x.numerator, x.denominator) for x in row] for row in rows], (len(rows), len(rows[0])), QQ)
-        return len(dm.rref()[1])
-    return _fraction_rank(rows)
+        return len(_sympy_matrix(rows).rref()[1])
+    return len(_fraction_rref(rows)[1])
 
 
-def _fraction_rank(rows: Sequence[Sequence[Fraction]]) -> int:
+def pivots(rows: Sequence[Sequence[Fraction]], *, backend: str = "flint") -> list[int]:
+    """The earliest linearly independent columns of a rational matrix, exactly (rref pivots)."""
+    _check_backend(backend)
+    if not rows or not rows[0]:
+        return []
+    if backend == "flint":
+        reduced, _denominator, rank_ = integer_rows(rows).rref()
+        table = reduced.table()
+        return [next(j for j, x in enumerate(table[i]) if x != 0) for i in range(rank_)]
+    if backend == "sympy":
+        return list(_sympy_matrix(rows).rref()[1])
+    return _fraction_rref(rows)[1]
+
+
+def solve_rows(
+    a: Sequence[Sequence[Fraction]], b: Sequence[Sequence[Fraction]], *, backend: str = "flint"
+) -> tuple[tuple[Fraction, ...], ...]:
+    """X with A X = B exactly (A square, invertible), as rows of Fractions, by the chosen backend."""
+    _check_backend(backend)
+    if backend == "flint":
+        return fractions_of(solve(fmpq_matrix(a), fmpq_matrix(b)))
+    if backend == "sympy":
+        from sympy.polys.matrices.exceptions import DMNonInvertibleMatrixError
+
+        try:
+            x = _sympy_matrix(a).lu_solve(_sympy_matrix(b)).to_Matrix()
+        except DMNonInvertibleMatrixError:
+            raise ZeroDivisionError("singular matrix in solve_rows()") from None
+        return tuple(tuple(Fraction(int(v.p), int(v.q)) for v in x.row(i)) for i in range(x.rows))
+    n = len(a)
+    augmented = [list(map(Fraction, ra)) + list(map(Fraction, rb)) for ra, rb in zip(a, b)]
+    reduced, found = _fraction_rref(augmented)
+    if found[:n] != list(range(n)):
+        raise ZeroDivisionError("singular matrix in solve_rows()")
+    return tuple(tuple(row[n:]) for row in reduced[:n])
+
+
+def _fraction_rref(rows: Sequence[Sequence[Fraction]]) -> tuple[list[list[Fraction]], list[int]]:
+    """Gauss-Jordan in pure ``Fraction`` arithmetic: the reduced rows and the pivot columns."""
     work = [list(map(Fraction, row)) for row in rows]
-    ncols = len(work[0])
+    ncols = len(work[0]) if work else 0
+    found: list[int] = []
     r = 0
     for c in range(ncols):
         pivot = next((i for i in range(r, len(work)) if work[i][c] != 0), None)
@@ -503,14 +551,16 @@ def _fraction_rank(rows: Sequence[Sequence[Fraction]]) -> int:
             continue
         work[r], work[pivot] = work[pivot], work[r]
         inv = 1 / work[r][c]
-        for i in range(r + 1, len(work)):
-            if work[i][c]:
-                f = work[i][c] * inv
+        work[r] = [x * inv for x in work[r]]
+        for i in range(len(work)):
+            if i != r and work[i][c]:
+                f = work[i][c]
                 work[i] = [x - f * y for x, y in zip(work[i], work[r])]
+        found.append(c)
         r += 1
         if r == len(work):
             break
-    return r
+    return work, found
 
 
 def solve(a: RationalMatrix, b: RationalMatrix) -> RationalMatrix:

@@ -78,3 +78,68 @@ def test_float_mirror_and_simulator_are_seeded():
     b = simulate(model, 20, np.random.default_rng(7))
     assert a == b
     assert len(a.steps) == 20 and len(a.states) == 21
+
+
+def test_numpy_accessors_have_the_documented_shapes_and_values():
+    model = tiger()
+    t, o = model.T, model.O
+    assert t.shape == (3, 2, 2) and o.shape == (3, 2, 2)
+    assert t.dtype == o.dtype == np.float64
+    assert t[0].tolist() == [[1.0, 0.0], [0.0, 1.0]]
+    assert o[0, 0].tolist() == [0.85, 0.15]  # P(o | listen, s' = tiger-left)
+    assert np.allclose(t.sum(axis=2), 1) and np.allclose(o.sum(axis=2), 1)
+    t[0, 0, 0] = 5.0  # a copy: the model is not changed
+    assert model.T[0, 0, 0] == 1.0
+
+
+def test_expected_reward_sums_over_next_states_and_observations():
+    # tiger: listening costs 1; opening the tiger's door costs 100, the other door pays 10
+    rewards = {(0, s, s2, o): F(-1) for s in range(2) for s2 in range(2) for o in range(2)}
+    for s2 in range(2):
+        for o in range(2):
+            rewards[(1, 0, s2, o)] = F(-100)  # open-left with the tiger left
+            rewards[(1, 1, s2, o)] = F(10)
+            rewards[(2, 0, s2, o)] = F(10)
+            rewards[(2, 1, s2, o)] = F(-100)
+    base = tiger()
+    model = from_arrays(
+        "tiger", base.transition, base.observation, base.start,
+        states=base.states, actions=base.actions, observations=base.observations,
+        rewards=tuple(sorted(rewards.items())),
+    )
+    assert model.exact_R == ((F(-1), F(-1)), (F(-100), F(10)), (F(10), F(-100)))
+    assert model.R.tolist() == [[-1.0, -1.0], [-100.0, 10.0], [10.0, -100.0]]
+    assert tiger().R.tolist() == [[0.0, 0.0]] * 3  # no rewards given: 0
+
+
+def test_expected_reward_weighs_each_transition():
+    # one action, from s0 to s0 or s1 with 1/4, 3/4; reward 8 only on reaching s1 and seeing o1 (prob 1/2)
+    model = from_arrays(
+        "w", [[[F(1, 4), F(3, 4)], [0, 1]]], [[[1, 0], [HALF, HALF]]], [1, 0],
+        rewards=(((0, 0, 1, 1), F(8)),),
+    )
+    assert model.exact_R == ((F(3), F(0)),)
+
+
+def test_fingerprint_is_exact_and_ignores_names_that_change_no_probability():
+    a, b = tiger(), tiger()
+    assert a.fingerprint() == b.fingerprint()
+    assert len(a.fingerprint()) == 64 and int(a.fingerprint(), 16) >= 0
+    renamed = from_arrays(
+        "another name", a.transition, a.observation, a.start,
+        states=a.states, actions=a.actions, observations=a.observations, origin="elsewhere",
+    )
+    assert renamed.fingerprint() == a.fingerprint()
+    eps = F(1, 10**40)  # invisible to float64, not to the fingerprint
+    changed = from_arrays(
+        "tiger", [[[1, 0], [0, 1]], UNIFORM, UNIFORM],
+        [[[F("0.85") + eps, F("0.15") - eps], [F("0.15"), F("0.85")]], UNIFORM, UNIFORM],
+        [HALF, HALF],
+        states=a.states, actions=a.actions, observations=a.observations,
+    )
+    assert changed.fingerprint() != a.fingerprint()
+    swapped = from_arrays(
+        "tiger", a.transition, a.observation, a.start,
+        states=a.states, actions=a.actions, observations=("tiger-right", "tiger-left"),
+    )
+    assert swapped.fingerprint() != a.fingerprint()
