@@ -6,14 +6,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from psrverify import cassandra
 from psrverify.checks import check_adl_complete
+from psrverify.errors import DiscoveryError
+from psrverify.linalg import rank
 from psrverify.pipeline import verify_task
 from psrverify.pomdp import from_arrays
 from psrverify.psr.adl import adl, adl_float
 from psrverify.psr.closure import discover, discover_float
 from psrverify.psr.model import build_psr
+from psrverify.strategies import pomdps
 
 # (file, |S|, |A|, |O|, dimension) from data/pomdp-files/SOURCES.md
 DIMENSIONS = [
@@ -127,3 +131,57 @@ def test_adl_results_are_pinned(pomdp_files, name):
     assert [[list(pair) for pair in t] for t in found.core_tests] == expected["core_tests"]
     assert [[list(pair) for pair in h] for h in found.core_histories] == expected["core_histories"]
     assert found.rounds == len(expected["rounds"])
+
+
+def _all_sequences(pairs, length):
+    out = [()]
+    frontier = [()]
+    for _ in range(length):
+        frontier = [s + (p,) for s in frontier for p in pairs]
+        out.extend(frontier)
+    return out
+
+
+@settings(max_examples=25)
+@given(pomdps(max_states=3, max_actions=2, max_observations=2, max_denominator=6))
+def test_rank_oracle_explicit_system_dynamics_matrix(model):
+    """Independent of the closure: the explicit D = P(t | h) over every test and every
+    possible history up to length |S|, from the belief filter, in pure Fractions."""
+    pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
+    sequences = _all_sequences(pairs, model.n_states)
+    tests = [t for t in sequences if t]
+    rows = []
+    for history in sequences:
+        if model.history_probability(history) == 0:
+            continue
+        belief = model.belief_after(history)
+        rows.append([sum(model.advance(belief, t), F(0)) for t in tests])
+    assert discover(model).rank == rank(rows, backend="fraction")
+
+
+def test_adl_retries_with_another_prime(monkeypatch, pomdp_files):
+    import psrverify.psr.adl as adl_module
+
+    model = cassandra.load(pomdp_files / "network.POMDP")
+    expected = PINNED["network.POMDP"]
+    original = adl_module._ExactADL._round
+    used: list[int] = []
+
+    def unlucky_first(self, mod, *args):
+        used.append(mod.p)
+        return None if mod.p == self.primes[0] else original(self, mod, *args)
+
+    monkeypatch.setattr(adl_module._ExactADL, "_round", unlucky_first)
+    result = adl(model)
+    assert result.discovery.rank == expected["rank"]
+    assert [[list(pair) for pair in t] for t in result.discovery.core_tests] == expected["core_tests"]
+    assert len(set(used)) == 2  # the first prime failed every round, the second certified them
+
+    monkeypatch.setattr(adl_module._ExactADL, "_round", lambda self, mod, *args: None)
+    with pytest.raises(DiscoveryError, match="could not certify an ADL round"):
+        adl(cassandra.load(pomdp_files / "network.POMDP"))
+
+
+def test_adl_reports_no_span_dimensions():
+    found = adl(counter(5)).discovery
+    assert found.belief_dimension is None and found.test_dimension is None
