@@ -1,12 +1,20 @@
-"""Exact complete discovery against float discovery of the same model, as ratios in one run.
+"""Discovery and PSR building, as ratios measured in one run.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_discovery.py [--repeats 3]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_discovery.py [--repeats 3] [--quick]
 
-Models: hallway.POMDP (60 states, 5 actions, 21 observations, dimension 57)
-and a generated 250-state model (paired states, dimension <= 125).
-Reports median seconds of `discover` (exact, certified) and `discover_float`
-(float64, tolerance stated in psrverify.psr.closure), their ratio, and the
-ranks each found.
+For each model, median seconds of:
+
+- ``discover`` (complete discovery, exact, certified) and ``discover_float``;
+- ``adl`` (the paper's Algorithm 1, exact) — the ratio ADL / complete discovery;
+- ``build_psr`` (integer adjugate solve, Fractions only for the results) and the
+  previous rational path (``fmpq`` inverse times ``fmpq`` products, Fractions
+  normalised by Python), kept here as the reference: the ratio old / new.
+
+Models: hallway.POMDP (60 states, 5 actions, 21 observations, dimension 57), a
+generated 90-state, 30-action, 3-observation model (the size of pomdp.org's
+aloha.30) and a generated 250-state model (paired states, dimension <= 125).
+Each model's own caches (step matrices) are warmed first, so every timing is
+the algorithm alone.
 """
 
 from __future__ import annotations
@@ -16,46 +24,91 @@ import os
 import statistics
 import sys
 import time
+from collections.abc import Callable
+from fractions import Fraction
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import flint  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from models import generated  # noqa: E402
 
 from psrverify import cassandra  # noqa: E402
-from psrverify.psr.closure import _discover_exact, discover, discover_float  # noqa: E402
+from psrverify.pomdp import POMDP  # noqa: E402
+from psrverify.psr import adl as adl_module  # noqa: E402
+from psrverify.psr.closure import clear_cache, discover, discover_float, exact_basis  # noqa: E402
+from psrverify.psr.model import build_psr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def median_seconds(fn, repeats: int) -> tuple[float, object]:
+def median_seconds(fn: Callable[[], object], repeats: int, *, before: Callable[[], None] = lambda: None) -> tuple[float, object]:
     times, result = [], None
     for _ in range(repeats):
-        _discover_exact.cache_clear()
+        before()
         start = time.perf_counter()
         result = fn()
         times.append(time.perf_counter() - start)
     return statistics.median(times), result
 
 
+def build_psr_rational(model: POMDP) -> tuple:
+    """The previous build: X^{-1} as an fmpq_mat, times fmpq products per (a, o),
+    each entry turned into a normalised Fraction (the reference for the ratio)."""
+    basis = exact_basis(model)
+    beliefs, outcomes = basis.core_beliefs, basis.core_outcomes
+    n, r = model.n_states, basis.discovery.rank
+    ones = flint.fmpq_mat(n, 1, [1] * n)
+    table = [outcomes.table()[i] + ones.table()[i] for i in range(n)]
+    extended = flint.fmpq_mat(n, r + 1, [x for row in table for x in row])
+    x_inv = (beliefs * outcomes).inv()
+    out = []
+    for a in range(model.n_actions):
+        for o in range(model.n_observations):
+            step = flint.fmpq_mat(n, n, [flint.fmpq(v.numerator, v.denominator) for row in model.step_matrices[a][o] for v in row])
+            solved = x_inv * (beliefs * step * extended)
+            out.append(tuple(tuple(Fraction(int(x.p), int(x.q)) for x in row) for row in solved.tolist()))
+    return tuple(out)
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="hallway only")
     args = parser.parse_args()
-    models = [
-        cassandra.load(ROOT / "data" / "pomdp-files" / "hallway.POMDP"),
-        generated(250, np.random.default_rng(1)),
-    ]
-    print(f"{'model':<16}{'|S|':>5}{'exact s':>10}{'float s':>10}{'exact/float':>13}{'rank':>6}{'float rank':>12}")
+    models = [cassandra.load(ROOT / "data" / "pomdp-files" / "hallway.POMDP")]
+    if not args.quick:
+        models += [
+            generated(90, np.random.default_rng(30), actions=30, observations=3),
+            generated(250, np.random.default_rng(1)),
+        ]
+    header = (
+        f"{'model':<16}{'|S|':>5}{'|A|':>4}{'rank':>6}{'adl rank':>9}{'float rank':>11}"
+        f"{'discover s':>11}{'float s':>9}{'adl s':>8}{'adl/disc':>9}"
+        f"{'build s':>9}{'old build s':>12}{'old/new':>8}"
+    )
+    print(header)
     for model in models:
-        exact_s, exact = median_seconds(lambda: discover(model), args.repeats)
+        model.step_entries(0, 0)  # warm the model's own caches
+        _ = model.step_matrices
+        exact_s, exact = median_seconds(lambda: discover(model), args.repeats, before=clear_cache)
         float_s, floating = median_seconds(lambda: discover_float(model), args.repeats)
+        adl_s, paper = median_seconds(lambda: adl_module.adl(model), args.repeats, before=adl_module._CACHE.clear)
+        discover(model)  # cached basis for both builds
+        build_s, psr = median_seconds(lambda: build_psr(model), args.repeats)
+        old_s, old = median_seconds(lambda: build_psr_rational(model), args.repeats)
+        r = psr.rank  # type: ignore[attr-defined]
+        new = tuple(tuple(tuple(row) + (v,) for row, v in zip(psr.M[a][o], psr.m[a][o]))  # type: ignore[attr-defined]
+                    for a in range(model.n_actions) for o in range(model.n_observations))
+        same = all(tuple(tuple(row[:r]) + (row[r],) for row in block) == block2 for block, block2 in zip(old, new))  # type: ignore[arg-type]
         print(
-            f"{model.name:<16}{model.n_states:>5}{exact_s:>10.3f}{float_s:>10.3f}"
-            f"{exact_s / float_s:>13.2f}{exact.rank:>6}{floating.rank:>12}"
+            f"{model.name:<16}{model.n_states:>5}{model.n_actions:>4}{exact.rank:>6}"  # type: ignore[attr-defined]
+            f"{paper.discovery.rank:>9}{floating.rank:>11}"  # type: ignore[attr-defined]
+            f"{exact_s:>11.3f}{float_s:>9.3f}{adl_s:>8.3f}{adl_s / exact_s:>9.2f}"
+            f"{build_s:>9.3f}{old_s:>12.3f}{old_s / build_s:>8.2f}" + ("" if same else "  MISMATCH")
         )
 
 

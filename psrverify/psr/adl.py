@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from fractions import Fraction
 from math import gcd, lcm
 from weakref import WeakKeyDictionary
@@ -158,6 +159,7 @@ class _ExactSteps:
                 matrix[s, s2] = x
                 transposed[s2, s] = x
             self.ints[pair], self.ints_t[pair], self.dens[pair] = matrix, transposed, den
+        self.numerators = numerators  # (s, s', numerator) per pair, over self.dens
         self.stacked = _StackedSteps(n, numerators)
         self.stacked_t = _StackedSteps(n, [[(s2, s, x) for s, s2, x in ints] for ints in numerators])
         start, _ = clear_denominators(fmpq_matrix([model.start]))
@@ -200,13 +202,15 @@ def _content(entries: list) -> int:
 class _ModularRound:
     """The residues modulo one small prime, memoised across rounds."""
 
-    def __init__(self, model: POMDP, entries: _Entries, p: int) -> None:
+    def __init__(self, model: POMDP, exact: _ExactSteps, p: int) -> None:
         n = model.n_states
         self.p = p
         pairs = _pairs(model)
         beside = np.zeros((n, len(pairs) * n), dtype=np.int64)
-        for i, step in enumerate(entries.values()):
-            beside[:, i * n : (i + 1) * n] = sparse_residues(n, n, step, p)
+        for i, (pair, ints) in enumerate(zip(pairs, exact.numerators)):
+            inverse = pow(exact.dens[pair], -1, p)  # one inverse per step matrix
+            for s, s2, x in ints:
+                beside[s, i * n + s2] = x % p * inverse % p
         beside_t = beside.reshape(n, len(pairs), n).transpose(2, 1, 0).reshape(n, -1)
         start = sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0]
 
@@ -246,16 +250,30 @@ def _certify_span(basis: IntegerMatrix, generators: IntegerMatrix, steps: _Stack
 
 class _StackedSteps:
     """Integer step matrices one above the other (|steps|·n x n) and side by side
-    (n x |steps|·n), filled from their nonzero entries."""
+    (n x |steps|·n), filled from their nonzero entries when first used."""
 
     def __init__(self, n: int, steps: Sequence[Sequence[tuple[int, int, int]]]) -> None:
         self.count = len(steps)
-        self.above = zero_integer_matrix(len(steps) * n, n)
-        self.beside = zero_integer_matrix(n, len(steps) * n)
-        for i, entries in enumerate(steps):
+        self._n = n
+        self._steps = steps
+
+    @cached_property
+    def above(self) -> IntegerMatrix:
+        n = self._n
+        out = zero_integer_matrix(self.count * n, n)
+        for i, entries in enumerate(self._steps):
             for s, s2, x in entries:
-                self.above[i * n + s, s2] = x
-                self.beside[s, i * n + s2] = x
+                out[i * n + s, s2] = x
+        return out
+
+    @cached_property
+    def beside(self) -> IntegerMatrix:
+        n = self._n
+        out = zero_integer_matrix(n, self.count * n)
+        for i, entries in enumerate(self._steps):
+            for s, s2, x in entries:
+                out[s, i * n + s2] = x
+        return out
 
 
 class _ExactADL:
@@ -292,7 +310,7 @@ class _ExactADL:
     ) -> _Round:
         for p in self.primes:
             if p not in self._modular:
-                self._modular[p] = _ModularRound(self.model, self.entries, p)
+                self._modular[p] = _ModularRound(self.model, self.exact, p)
             found = self._round(self._modular[p], histories, tests, core_h, core_t)
             if found is not None:
                 return found

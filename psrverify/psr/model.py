@@ -279,13 +279,13 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     outcomes = scaled.transpose()  # U' = L U_Q, n x r
     extended = linalg.integer_hstack([outcomes, linalg.integer_matrix([[common]] * n)])  # n x (r + 1)
     adjugate, determinant = linalg.integer_inverse(beliefs * outcomes)
-    left = adjugate * beliefs  # r x n, integer
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     for a in range(model.n_actions):
         for o in range(model.n_observations):
             step, step_den = linalg.integer_step(n, model.step_entries(a, o))
-            solved = linalg.fractions_over(left * (step * extended), determinant * step_den)
+            # B_H (S [U' | L 1]) has the small entries of the model; the adjugate multiplies last.
+            solved = linalg.fractions_over(adjugate * (beliefs * (step * extended)), determinant * step_den)
             M[a][o] = tuple(row[:r] for row in solved)
             m[a][o] = tuple(row[r] for row in solved)
     start = linalg.fmpq_matrix([model.start])
