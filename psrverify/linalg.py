@@ -131,7 +131,7 @@ def fmpq_matrix(rows: Sequence[Sequence[Fraction | int | Rational]], ncols: int 
     return flint.fmpq_mat(n, m, flat)
 
 
-def integer_matrix(rows: Sequence[Sequence[int]], ncols: int | None = None) -> IntegerMatrix:
+def integer_matrix(rows: Sequence[Sequence[int | flint.fmpz]], ncols: int | None = None) -> IntegerMatrix:
     """An exact integer matrix from rows of ints (``ncols`` gives the width when there are no rows)."""
     n = len(rows)
     m = len(rows[0]) if n else (ncols or 0)
@@ -176,7 +176,7 @@ def fractions_over(numerators: IntegerMatrix, denominator: int) -> tuple[tuple[F
     return fractions_of(flint.fmpq_mat(numerators) / denominator)
 
 
-def rows_of(matrix: RationalMatrix | IntegerMatrix) -> list[list[Rational]]:
+def rows_of(matrix: RationalMatrix | IntegerMatrix) -> list[list[Rational]] | list[list[flint.fmpz]]:
     """The entries of an exact matrix, row by row, as backend scalars (no conversion)."""
     return matrix.table()
 
@@ -447,7 +447,8 @@ class EchelonMod:
             if not work.shape[0]:
                 break
             chunk, work, chunk_index, index = work[: self.CHUNK].copy(), work[self.CHUNK :], index[: self.CHUNK], index[self.CHUNK :]
-            new_rows, new_pivots = [], []
+            new_rows: list[np.ndarray] = []
+            new_pivots: list[int] = []
             for r in range(chunk.shape[0]):
                 row = chunk[r]  # already reduced by this chunk's earlier pivots
                 nonzero = np.flatnonzero(row)
@@ -565,7 +566,7 @@ def _fraction_rref(rows: Sequence[Sequence[Fraction]]) -> tuple[list[list[Fracti
 
 def solve(a: RationalMatrix, b: RationalMatrix) -> RationalMatrix:
     """X with A X = B exactly (A square, invertible), by Dixon's p-adic lifting."""
-    return a.solve(b, algorithm="dixon")
+    return a.solve(b, algorithm="dixon")  # type: ignore[call-arg]  # the stubs lack ``algorithm``
 
 
 def float_tolerance(singular_values: np.ndarray, shape: tuple[int, int]) -> float:

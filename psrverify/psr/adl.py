@@ -298,7 +298,7 @@ class _ExactADL:
         """The histories of nonzero probability (a nonempty belief support), in order."""
         if not histories:
             return []
-        alive = self._supports.rows(histories).any(axis=1)
+        alive: list[bool] = self._supports.rows(histories).any(axis=1).tolist()
         return [h for h, ok in zip(histories, alive) if ok]
 
     def rank_round(

@@ -458,13 +458,14 @@ def psr_from_json(text: str, *, where: str = "<string>") -> LinearPSR:
         raise reader.fail("source.fingerprint", "expected a sha256 as 64 hex digits, or null")
     actions, observations = reader.names(doc, "actions"), reader.names(doc, "observations")
     n_a, n_o = len(actions), len(observations)
-    tests, histories = (reader.get(doc, key, list) for key in ("core_tests", "core_histories"))
-    for key, value in (("core_tests", tests), ("core_histories", histories)):
+    found: dict[str, tuple[Encoded, ...]] = {}
+    for key in ("core_tests", "core_histories"):
+        value = reader.get(doc, key, list)
         assert isinstance(value, list)
         if len(value) != rank:
             raise reader.fail(key, f"expected {rank} entries (the rank), got {len(value)}")
-    core_tests = tuple(reader.steps(t, f"core_tests[{i}]", actions, observations) for i, t in enumerate(tests))  # type: ignore[union-attr]
-    core_histories = tuple(reader.steps(h, f"core_histories[{i}]", actions, observations) for i, h in enumerate(histories))  # type: ignore[union-attr]
+        found[key] = tuple(reader.steps(x, f"{key}[{i}]", actions, observations) for i, x in enumerate(value))
+    core_tests, core_histories = found["core_tests"], found["core_histories"]
     if any(not t for t in core_tests):
         raise reader.fail("core_tests", "a core test is empty")
     initial = reader.vector(doc.get("initial"), rank, "initial")
