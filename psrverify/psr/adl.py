@@ -298,8 +298,8 @@ class _ExactADL:
         """The histories of nonzero probability (a nonempty belief support), in order."""
         if not histories:
             return []
-        alive: list[bool] = self._supports.rows(histories).any(axis=1).tolist()
-        return [h for h, ok in zip(histories, alive) if ok]
+        alive = np.flatnonzero(np.any(self._supports.rows(histories), axis=1))
+        return [histories[int(i)] for i in alive]
 
     def rank_round(
         self,
