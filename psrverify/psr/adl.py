@@ -26,11 +26,14 @@ complete discovery).  D = B U^T, with B the rows b0 M_h and U the rows u_t.
 2. *Certificate*, exactly: a round's histories are G ∪ G·(a, o) for the
    previous core histories G (G = {ε} in round 1), so an exact integer kernel
    N of the chosen belief basis annihilates every row of B iff ``G N = 0`` and
-   ``G M_ao N = 0`` for every (a, o) — |G| x n products, not one per history.
-   The same for U (round 1 has only the one-step tests M_ao 1).  Then
-   ``rank D = rank(B_basis U_basis^T)``, computed exactly on that small
-   integer matrix, and the modular core choice must reach it.  Only the basis
-   and core vectors are ever computed exactly, each from its exact parent.
+   ``G M_ao N = 0`` for every (a, o) — |G| x n products, not one per history
+   (a basis smaller than its kernel is certified by exact coefficients instead).
+   The same for U (round 1 has only the one-step tests M_ao 1).  The modular
+   core choice gives a lower bound on rank D; upper bounds, cheapest first:
+   n, the certified dim span B, the certified dim span U, and finally the
+   exact rank of the small integer matrix ``B_basis U_basis^T``; the round is
+   certified when they meet.  Only basis and core vectors are ever computed
+   exactly, each from its exact parent.
 3. If a certificate fails (an unlucky prime), the round is repeated with
    another prime.
 """
@@ -55,13 +58,17 @@ from psrverify.linalg import (
     clear_denominators,
     float_rank,
     fmpq_matrix,
+    integer_inverse,
     integer_kernel,
     integer_matrix,
     is_zero,
     matmul_mod_p,
+    mod_p,
+    pivots_mod_p,
     sparse_mod_p,
     rank_mod_p,
     sparse_residues,
+    submatrix,
     vstack_integer,
     zero_integer_matrix,
 )
@@ -223,13 +230,27 @@ class _ModularRound:
         self.outcomes = _Memo(np.ones(n, dtype=np.int64), beside_t, pairs, product, prepend=True)
 
 
-def _certify_span(basis: IntegerMatrix, generators: IntegerMatrix, steps: _StackedSteps, *, with_generators: bool) -> bool:
+def _certify_span(
+    basis: IntegerMatrix, generators: IntegerMatrix, steps: _StackedSteps, p: int, *, with_generators: bool
+) -> bool:
     """Exact proof that every row of ``generators`` (if ``with_generators``) and of
-    ``generators · M`` for every step M lies in the row space of ``basis`` (full row rank):
-    the exact kernel N of ``basis`` annihilates them all."""
+    ``generators · M`` for every step M lies in the row space of ``basis`` (full row rank).
+
+    A small basis (k <= n - k) proves it by exact coefficients: with J the pivot
+    columns of a nonsingular k x k minor A (nonsingular mod p, hence over Q), every
+    row v must equal ``v_J A^{-1} basis``.  A large one by its exact kernel N: ``v N = 0``.
+    """
     k, n = basis.nrows(), basis.ncols()
     if k == n:
         return True
+    if k <= n - k:
+        rows = _images(generators, steps, with_generators=with_generators)
+        columns = pivots_mod_p(mod_p(basis, p))
+        if len(columns) != k:
+            return False
+        adjugate, determinant = integer_inverse(submatrix(basis, range(k), columns))
+        coefficients = submatrix(rows, range(rows.nrows()), columns) * adjugate
+        return coefficients * basis == rows * determinant  # type: ignore[no-any-return]
     kernel, nullity = integer_kernel(basis)
     if nullity != n - k or not is_zero(basis * kernel) or rank_mod_p(kernel) != nullity:
         return False
@@ -243,9 +264,17 @@ def _certify_span(basis: IntegerMatrix, generators: IntegerMatrix, steps: _Stack
             ncols=count * nullity,
         )
         return is_zero(generators * side_by_side)
+    return is_zero(_images(generators, steps, with_generators=False) * kernel)
+
+
+def _images(generators: IntegerMatrix, steps: _StackedSteps, *, with_generators: bool) -> IntegerMatrix:
+    """The rows ``g M`` for every generator g and step M (and the generators themselves first)."""
+    n = generators.ncols()
     rows = (generators * steps.beside).entries()  # row g, block i holds g M_i
-    above = integer_matrix([rows[i * n : (i + 1) * n] for i in range(len(rows) // n)], ncols=n)
-    return is_zero(above * kernel)
+    blocks = [rows[i * n : (i + 1) * n] for i in range(len(rows) // n)]
+    if with_generators:
+        blocks = generators.table() + blocks
+    return integer_matrix(blocks, ncols=n)
 
 
 class _StackedSteps:
@@ -329,22 +358,29 @@ class _ExactADL:
         u_p = mod.outcomes.rows(tests)
         b_idx = EchelonMod(n, p).absorb(b_p)
         u_idx = EchelonMod(n, p).absorb(u_p)
-        b_basis = vstack_integer([exact.belief(histories[i]) for i in b_idx], n)
-        u_basis = vstack_integer([exact.outcome(tests[j])[0] for j in u_idx], n)
-        h_gen = vstack_integer([exact.belief(h) for h in (core_h or [()])], n)
-        t_gen = vstack_integer([exact.outcome(t)[0] for t in (core_t or [()])], n)
-        if not _certify_span(b_basis, h_gen, exact.stacked, with_generators=True):
-            return None
-        if not _certify_span(u_basis, t_gen, exact.stacked_t, with_generators=core_t is not None):
-            return None
-        rank = (b_basis * u_basis.transpose()).rank() if b_idx and u_idx else 0
         # A row of D is independent of the rows before it only if its belief is, so the
         # earliest independent rows of D are among the belief basis (chosen earliest first).
         b_rows, u_rows = b_p[b_idx], u_p[u_idx]
         core_rows = [b_idx[i] for i in EchelonMod(len(u_idx), p).absorb(matmul_mod_p(b_rows, u_rows.T.copy(), p))]
         core_cols = [u_idx[j] for j in EchelonMod(len(b_idx), p).absorb(matmul_mod_p(u_rows, b_rows.T.copy(), p))]
-        if len(core_rows) != rank or len(core_cols) != rank:
-            return None  # the prime lost a dimension of D
+        rank = len(core_rows)  # a lower bound on the exact rank of D
+        if len(core_cols) != rank:
+            return None
+        # Upper bounds, cheapest first: rank D <= n; <= dim span B = |B basis| once
+        # certified; <= dim span U likewise; else the exact rank of B_basis U_basis^T.
+        if rank == n:
+            return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
+        b_basis = vstack_integer([exact.belief(histories[i]) for i in b_idx], n)
+        h_gen = vstack_integer([exact.belief(h) for h in (core_h or [()])], n)
+        if not _certify_span(b_basis, h_gen, exact.stacked, p, with_generators=True):
+            return None
+        if rank < len(b_idx):
+            u_basis = vstack_integer([exact.outcome(tests[j])[0] for j in u_idx], n)
+            t_gen = vstack_integer([exact.outcome(t)[0] for t in (core_t or [()])], n)
+            if not _certify_span(u_basis, t_gen, exact.stacked_t, p, with_generators=core_t is not None):
+                return None
+            if rank < len(u_idx) and (b_basis * u_basis.transpose()).rank() != rank:
+                return None  # the prime lost a dimension of D
         return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
 
 
