@@ -12,7 +12,9 @@ For each model, median seconds of:
 
 Models: hallway.POMDP (60 states, 5 actions, 21 observations, dimension 57), a
 generated 90-state, 30-action, 3-observation model (the size of pomdp.org's
-aloha.30) and a generated 250-state model (paired states, dimension <= 125).
+aloha.30), a generated 250-state model (paired states, dimension <= 125) and
+RockSample(4,4) (257 states, 9 actions, written by ``large_models.py``; its PSR
+of rank 257 is not built here: ~270 s).
 Each model's own caches (step matrices) are warmed first, so every timing is
 the algorithm alone.
 """
@@ -34,6 +36,7 @@ import flint  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from large_models import rocksample_text  # noqa: E402
 from models import generated  # noqa: E402
 
 from psrverify import cassandra  # noqa: E402
@@ -84,6 +87,7 @@ def main() -> None:
         models += [
             generated(90, np.random.default_rng(30), actions=30, observations=3),
             generated(250, np.random.default_rng(1)),
+            cassandra.loads(rocksample_text(4, 4), name="rocksample-4-4"),
         ]
     header = (
         f"{'model':<16}{'|S|':>5}{'|A|':>4}{'rank':>6}{'adl rank':>9}{'float rank':>11}"
@@ -98,12 +102,18 @@ def main() -> None:
         float_s, floating = median_seconds(lambda: discover_float(model), args.repeats)
         adl_s, paper = median_seconds(lambda: adl_module.adl(model), args.repeats, before=adl_module._CACHE.clear)
         discover(model)  # cached basis for both builds
+        if exact.rank > 150:  # type: ignore[attr-defined]
+            print(
+                f"{model.name:<16}{model.n_states:>5}{model.n_actions:>4}{exact.rank:>6}"  # type: ignore[attr-defined]
+                f"{paper.discovery.rank:>9}{floating.rank:>11}"  # type: ignore[attr-defined]
+                f"{exact_s:>11.3f}{float_s:>9.3f}{adl_s:>8.3f}{adl_s / exact_s:>9.2f}{'(not built)':>20}"
+            )
+            continue
         build_s, psr = median_seconds(lambda: build_psr(model), args.repeats)
         old_s, old = median_seconds(lambda: build_psr_rational(model), args.repeats)
-        r = psr.rank  # type: ignore[attr-defined]
         new = tuple(tuple(tuple(row) + (v,) for row, v in zip(psr.M[a][o], psr.m[a][o]))  # type: ignore[attr-defined]
                     for a in range(model.n_actions) for o in range(model.n_observations))
-        same = all(tuple(tuple(row[:r]) + (row[r],) for row in block) == block2 for block, block2 in zip(old, new))  # type: ignore[arg-type]
+        same = old == new
         print(
             f"{model.name:<16}{model.n_states:>5}{model.n_actions:>4}{exact.rank:>6}"  # type: ignore[attr-defined]
             f"{paper.discovery.rank:>9}{floating.rank:>11}"  # type: ignore[attr-defined]

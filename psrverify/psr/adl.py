@@ -236,14 +236,14 @@ def _certify_span(
     """Exact proof that every row of ``generators`` (if ``with_generators``) and of
     ``generators · M`` for every step M lies in the row space of ``basis`` (full row rank).
 
-    A small basis (k <= n - k) proves it by exact coefficients: with J the pivot
+    A small basis (k <= (n - k) / 4) proves it by exact coefficients: with J the pivot
     columns of a nonsingular k x k minor A (nonsingular mod p, hence over Q), every
     row v must equal ``v_J A^{-1} basis``.  A large one by its exact kernel N: ``v N = 0``.
     """
     k, n = basis.nrows(), basis.ncols()
     if k == n:
         return True
-    if k <= n - k:
+    if 4 * k <= n - k:  # the k x k adjugate is cheap next to an n x (n - k) kernel
         rows = _images(generators, steps, with_generators=with_generators)
         columns = pivots_mod_p(mod_p(basis, p))
         if len(columns) != k:
