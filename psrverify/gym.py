@@ -108,7 +108,7 @@ class Dynamics:
     @classmethod
     def of(cls, task: Task) -> Dynamics:
         model = task.pomdp
-        fm = model.to_float
+        fm = model.to_float()
         absorbing = np.array(
             [all(model.transition[a][s][s] == 1 for a in range(model.n_actions)) for s in range(model.n_states)]
         )
@@ -236,8 +236,7 @@ class PredictionObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64
         super().__init__(env)
         self.psr = psr if psr is not None else build_psr(env.model)
         self.exact = exact
-        mirror = self.psr.to_float  # a property today; the core helper may make it a method
-        self.float_psr = mirror() if callable(mirror) else mirror
+        self.float_psr = self.psr.to_float()
         self._prediction: Any = None
         if exact:
             self.observation_space = ExactVector(self.psr.rank)

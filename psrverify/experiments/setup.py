@@ -161,7 +161,7 @@ class TransferSetup:
                 OffsetProblem.create(s.psr, m, params),
                 q[s.name],
                 action_map(s.pomdp, self.target.pomdp),
-                QMDPSourcePolicy(s.pomdp.to_float, self.source_bound(s)) if source_policy == "qmdp" else None,
+                QMDPSourcePolicy(s.pomdp.to_float(), self.source_bound(s)) if source_policy == "qmdp" else None,
             )
             for s, m in zip(self.sources, self.source_validating)
         )
@@ -228,7 +228,7 @@ def _task_model(task: Task, psr: LinearPSR) -> TaskModel:
         role=task.role,
         pomdp=task.pomdp,
         exact_psr=psr,
-        psr=psr.to_float,
+        psr=psr.to_float(),
         rewards=np.asarray(task.rewards, dtype=np.float64),
         terminal=np.asarray(task.terminal, dtype=bool),
     )

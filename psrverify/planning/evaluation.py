@@ -123,7 +123,7 @@ class EpisodeRules:
     def create(
         cls, pomdp: POMDP | FloatPOMDP, *, rewards: np.ndarray, terminal: np.ndarray, max_steps: int
     ) -> EpisodeRules:
-        fm = pomdp.to_float if isinstance(pomdp, POMDP) else pomdp
+        fm = pomdp.to_float() if isinstance(pomdp, POMDP) else pomdp
         rew, term = task_arrays(fm.n_observations, rewards, terminal)
         if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
             raise InvalidArgument(f"max_steps must be a positive integer, got {max_steps!r}")
