@@ -628,7 +628,7 @@ def test_paper_block_locations(tmp_path):
 
 
 def test_specs_without_paper_block_have_an_empty_one():
-    spec = load_spec(SPECS / "set2.yaml")
+    spec = load_spec(SPECS / "examples" / "tiny-maze.yaml")
     assert dict(spec.paper) == {}
 
 
