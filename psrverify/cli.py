@@ -32,6 +32,8 @@ if TYPE_CHECKING:
 
     from psrverify.notation import Steps
     from psrverify.spec import Spec, Task
+    from psrverify.pomdp import POMDP
+    from psrverify.psr.model import LinearPSR
 
 __all__ = [
     "main",
@@ -199,6 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
     predict.add_argument("--history", default="", help="e.g. '(S2-1)^2' or 'listen:tiger-left' (default: empty)")
     predict.add_argument("--test", required=True, help="e.g. '(E1-1)' or 'listen:tiger-left'")
     predict.add_argument("--json", metavar="FILE", type=_output, help="also write the answer as JSON ('-': standard output)")
+    predict.add_argument("--psr", metavar="FILE", default=None,
+                         help="use a PSR saved by 'check --psr-out' instead of building one (it must come from this model)")
     model_options(predict)
 
     reproduce = add("reproduce", "run the paper's sweeps and write a report folder")
@@ -341,7 +345,7 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
     if model.history_probability(history) == 0:
         raise PsrVerifyError(f"history {model.describe(history)} has probability 0 in task {model.name!r}", where="--history")
     exact = model.probability(test, history)
-    psr = build_psr(model)
+    psr = _saved_psr(args.psr, model) if args.psr else build_psr(model)
     from_psr = psr.predict(test, history)
     prediction = report.Prediction(
         model=str(spec.path),
@@ -356,6 +360,22 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
     if args.json:
         report.write_json_atomic(args.json, report.prediction_json(prediction), flag="--json")
     return EXIT_OK if prediction.equal else EXIT_FAILED
+
+
+def _saved_psr(path: str, model: POMDP) -> LinearPSR:
+    """A PSR saved by ``check --psr-out``, refused unless it was built from ``model``."""
+    from psrverify.psr.model import LinearPSR
+
+    psr = LinearPSR.load(path)
+    if psr.source_fingerprint is not None and psr.source_fingerprint != model.fingerprint():
+        raise PsrVerifyError(
+            f"the saved PSR was built from another model (fingerprint {psr.source_fingerprint[:12]}..., "
+            f"task {model.name!r} has {model.fingerprint()[:12]}...)",
+            where=path,
+        )
+    if (psr.actions, psr.observations) != (model.actions, model.observations):
+        raise PsrVerifyError(f"the saved PSR's action and observation names differ from task {model.name!r}'s", where=path)
+    return psr
 
 
 def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
