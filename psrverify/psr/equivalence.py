@@ -1,0 +1,471 @@
+"""Exact equivalence of two models as linear (weighted) automata over the letters (a, o).
+
+A POMDP is the automaton ``f(w) = b0 M_{w1} ... M_{wk} 1`` with its exact step
+matrices ``M_ao[s][s'] = P(s', o | s, a)`` (``OO:`` overrides included); ``f(w)``
+is P(w), the probability of seeing the observations of ``w`` when taking its
+actions.  A linear PSR computes ``P(w) = P(Q|ε) M_{w1} ... M_{w(k-1)} m_{wk}``
+(Eq. 2 from the empty history; Eq. 1 updates telescope to the same value), which
+is the automaton of dimension |Q| + 1 with initial row ``[P(Q|ε), P(Q|ε)·m_ε]``,
+steps ``[[M_ao, m_ao], [0, 0]]`` and final vector ``e_{|Q|+1}``: the extra
+coordinate carries ``p · m_ao`` of the last step, so every parameter the PSR
+predicts with is part of the proof (and ``f(ε) = P(Q|ε)·m_ε``, the PSR's
+P(ε | ε)).
+
+Two automata A, B agree on every word of every length iff the forward space of
+their difference automaton, ``V = span{[x_A S^A_w, x_B S^B_w]}`` (dimension at most
+``n_A + n_B``), is orthogonal to ``[η_A, -η_B]`` (Schützenberger 1961; Tzeng 1992,
+SIAM J. Comput. 21(2), polynomial-time equivalence of probabilistic automata).
+
+How it is computed, and why it is exact (the technique of complete discovery,
+:mod:`psrverify.psr.closure`):
+
+1. ``V`` is spanned breadth first modulo a small prime: only words whose vectors
+   extend the basis are extended, every candidate's difference ``f_A(w) - f_B(w)``
+   is read modulo p on the way.
+2. If some candidate differs modulo p, it differs exactly (a nonzero residue is a
+   nonzero number); the first such word of the round is recomputed exactly and
+   returned with both exact probabilities.  Its length is the shortest modulo p:
+   a shorter word could be missed only if p divided its exact difference.
+3. Otherwise the basis vectors are recomputed exactly (flint) and certified with
+   integer arithmetic only: full row rank ``k``; an exact kernel ``K`` of rank
+   ``N - k`` with ``R K = 0``; ``R S_l K = 0`` for every letter (closure); and
+   ``R [η_A; -η_B] = 0`` (orthogonality).  The seed ``x_ε`` is a basis row, so every
+   ``x_w`` lies in ``V`` and every difference is 0.  A failed certificate (an unlucky
+   prime) repeats the search with the next prime.
+
+>>> from fractions import Fraction as F
+>>> from psrverify.pomdp import from_arrays
+>>> coin = from_arrays("coin", [[[1]]], [[[F(1, 2), F(1, 2)]]], [1])
+>>> split = from_arrays("split", [[[F(1, 2), F(1, 2)], [F(1, 2), F(1, 2)]]],
+...                     [[[F(1, 2), F(1, 2)], [F(1, 2), F(1, 2)]]], [F(1, 3), F(2, 3)])
+>>> result = equivalent(coin, split)
+>>> result.equivalent, result.proof, result.dimension, result.letters
+(True, True, 2, 2)
+>>> biased = from_arrays("biased", [[[1]]], [[[F(1, 3), F(2, 3)]]], [1])
+>>> equivalent(coin, biased).counterexample
+Counterexample(history=(), test=((0, 0),), p_a=Fraction(1, 2), p_b=Fraction(1, 3))
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from math import gcd
+from typing import NamedTuple
+
+import numpy as np
+
+from psrverify.errors import DiscoveryError, LimitExceeded, PsrVerifyError
+from psrverify.linalg import (
+    PRIME,
+    SMALL_PRIMES,
+    EchelonMod,
+    IntegerMatrix,
+    RationalMatrix,
+    clear_denominators,
+    fmpq_matrix,
+    fraction_of,
+    hstack,
+    integer_kernel,
+    integer_matrix,
+    is_zero,
+    rank_mod_p,
+    residues_mod_p,
+    rows_of,
+    sparse_fmpq_matrix,
+    stack_integer_rows,
+    submatrix,
+)
+from psrverify.notation import format_pairs, format_paper, is_paper_label
+from psrverify.pomdp import POMDP, Encoded
+from psrverify.psr.model import LinearPSR
+
+__all__ = ["MAX_DIMENSION", "LinearAutomaton", "Counterexample", "Equivalence", "automaton_of", "equivalent", "describe_steps"]
+
+#: Largest n_A + n_B: :class:`~psrverify.linalg.EchelonMod` sums at most 2048 int64 products.
+MAX_DIMENSION = 2048
+
+
+@dataclass(frozen=True, eq=False)
+class LinearAutomaton:
+    """``f(w) = initial · steps[w1] ... steps[wk] · final``; letter ``a·|O| + o`` is (a, o).
+
+    ``initial`` is 1 x n, each step n x n, ``final`` n x 1, all exact.
+    """
+
+    name: str
+    kind: str
+    actions: tuple[str, ...]
+    observations: tuple[str, ...]
+    initial: RationalMatrix
+    steps: tuple[RationalMatrix, ...]
+    final: RationalMatrix
+
+    @property
+    def dimension(self) -> int:
+        return self.initial.ncols()
+
+    def letter(self, action: int, observation: int) -> int:
+        return action * len(self.observations) + observation
+
+    def value(self, word: Encoded) -> Fraction:
+        """f(word), exactly."""
+        vector = self.initial
+        for a, o in word:
+            vector = vector * self.steps[self.letter(a, o)]
+        return fraction_of(rows_of(vector * self.final)[0][0])
+
+
+_AUTOMATA: weakref.WeakKeyDictionary[object, LinearAutomaton] = weakref.WeakKeyDictionary()
+
+
+def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
+    """The model as a linear automaton (module docstring); built once per model object."""
+    cached = _AUTOMATA.get(model)
+    if cached is not None:
+        return cached
+    if isinstance(model, POMDP):
+        n = model.n_states
+        built = LinearAutomaton(
+            name=model.name,
+            kind="POMDP",
+            actions=model.actions,
+            observations=model.observations,
+            initial=fmpq_matrix([model.start]),
+            steps=tuple(
+                sparse_fmpq_matrix(n, n, model.step_entries(a, o))
+                for a in range(model.n_actions)
+                for o in range(model.n_observations)
+            ),
+            final=fmpq_matrix([[1]] * n),
+        )
+    elif isinstance(model, LinearPSR):
+        r = model.rank
+        m_empty = model.m_test(())
+        start = sum((x * y for x, y in zip(model.initial, m_empty)), Fraction(0))
+        zero_row = [Fraction(0)] * (r + 1)
+        built = LinearAutomaton(
+            name=model.name,
+            kind="PSR",
+            actions=model.actions,
+            observations=model.observations,
+            initial=fmpq_matrix([list(model.initial) + [start]]),
+            steps=tuple(
+                fmpq_matrix([list(row) + [mv] for row, mv in zip(model.M[a][o], model.m[a][o])] + [zero_row])
+                for a in range(len(model.actions))
+                for o in range(len(model.observations))
+            ),
+            final=fmpq_matrix([[0]] * r + [[1]]),
+        )
+    else:
+        raise PsrVerifyError(f"cannot compare a {type(model).__name__}: expected a POMDP or a LinearPSR")
+    _AUTOMATA[model] = built
+    return built
+
+
+class Counterexample(NamedTuple):
+    """A distinguishing pair: P(test | history) is ``p_a`` in A and ``p_b`` in B (exact).
+
+    ``history`` is the longest proper prefix of the shortest distinguishing word
+    whose probability is the same nonzero number in both models (the empty
+    history if there is none), ``test`` the rest of the word; steps are indices
+    of model A.
+    """
+
+    history: Encoded
+    test: Encoded
+    p_a: Fraction
+    p_b: Fraction
+
+
+@dataclass(frozen=True)
+class Equivalence:
+    """The verdict of :func:`equivalent`, with what it rests on.
+
+    ``dimension`` is the dimension of the forward space of the difference
+    automaton (at most ``n_A + n_B``), ``letters`` the number of (a, o) letters,
+    ``rounds`` the breadth-first rounds, ``prime`` the prime that chose the basis.
+    ``proof`` is always True: both verdicts are exact (module docstring).
+    """
+
+    equivalent: bool
+    proof: bool
+    dimension: int
+    letters: int
+    counterexample: Counterexample | None
+    rounds: int
+    prime: int
+    names: tuple[str, str] = ("A", "B")
+
+    def figures(self) -> dict[str, object]:
+        out: dict[str, object] = {
+            "proof": self.proof,
+            "equivalent": self.equivalent,
+            "dimension": self.dimension,
+            "letters": self.letters,
+            "rounds": self.rounds,
+        }
+        if self.counterexample is not None:
+            out["counterexample_length"] = len(self.counterexample.history) + len(self.counterexample.test)
+        return out
+
+
+def describe_steps(steps: Encoded, actions: Sequence[str], observations: Sequence[str]) -> str:
+    """Steps in the paper's notation where the names allow, else ``a:o`` pairs."""
+    named = tuple((actions[a], observations[o]) for a, o in steps)
+    paper = all(a.isalpha() for a in actions) and all(is_paper_label(o) for o in observations)
+    return format_paper(named) if paper else format_pairs(named)
+
+
+# ----------------------------------------------------------------- alphabets
+def _differences(what: str, a: Sequence[str], b: Sequence[str]) -> str:
+    only_a = [x for x in a if x not in b]
+    only_b = [x for x in b if x not in a]
+    parts = []
+    if only_a:
+        parts.append(f"only in A: {', '.join(only_a[:8])}{' ...' if len(only_a) > 8 else ''}")
+    if only_b:
+        parts.append(f"only in B: {', '.join(only_b[:8])}{' ...' if len(only_b) > 8 else ''}")
+    if not parts and len(a) != len(b):
+        parts.append(f"A has {len(a)}, B has {len(b)} (a name is repeated)")
+    return f"the {what} differ ({'; '.join(parts)})"
+
+
+def _letter_map(a: LinearAutomaton, b: LinearAutomaton) -> list[int]:
+    """For each letter of A, the same (action, observation) names' letter of B."""
+    problems = []
+    if sorted(a.actions) != sorted(b.actions):
+        problems.append(_differences("actions", a.actions, b.actions))
+    if sorted(a.observations) != sorted(b.observations):
+        problems.append(_differences("observations", a.observations, b.observations))
+    if problems:
+        raise PsrVerifyError(
+            f"cannot compare {a.kind} {a.name!r} with {b.kind} {b.name!r}: " + "; ".join(problems)
+            + " — two models are compared on the same (action, observation) names"
+        )
+    actions = {name: i for i, name in enumerate(b.actions)}
+    observations = {name: i for i, name in enumerate(b.observations)}
+    return [
+        b.letter(actions[x], observations[y]) for x in a.actions for y in a.observations
+    ]
+
+
+# ------------------------------------------------------------ modular search
+def _residues(matrix: RationalMatrix, p: int) -> np.ndarray | None:
+    """Residues of an exact rational matrix modulo p, or None if p divides its denominator."""
+    numerators, denominator = clear_denominators(matrix)
+    if denominator % p == 0:
+        return None
+    return residues_mod_p(numerators, p) * pow(denominator, -1, p) % p
+
+
+def _matmul_mod(rows: np.ndarray, matrix: np.ndarray, p: int) -> np.ndarray:
+    """``rows @ matrix`` modulo p < 2**26 in int64, summing at most 2048 products at a time."""
+    out = np.zeros((rows.shape[0], matrix.shape[1]), dtype=np.int64)
+    for start in range(0, matrix.shape[0], 2048):
+        out = (out + rows[:, start : start + 2048] @ matrix[start : start + 2048]) % p
+    return out
+
+
+@dataclass
+class _Search:
+    words: list[Encoded]
+    rounds: int
+    differing: Encoded | None
+
+
+def _search_mod_p(
+    a: LinearAutomaton,
+    b: LinearAutomaton,
+    pairs: Sequence[tuple[int, int]],
+    letter_b: Sequence[int],
+    p: int,
+) -> _Search | None:
+    """Breadth-first span of the difference automaton modulo p (None: p divides a denominator)."""
+    parts = []
+    for side, letters in ((a, range(len(pairs))), (b, letter_b)):
+        initial = _residues(side.initial, p)
+        final = _residues(side.final, p)
+        steps = [_residues(side.steps[i], p) for i in letters]
+        if initial is None or final is None or any(s is None for s in steps):
+            return None
+        parts.append((initial, final, steps))
+    (x_a, eta_a, steps_a), (x_b, eta_b, steps_b) = parts
+    n_a = a.dimension
+    eta = np.concatenate([eta_a[:, 0], (-eta_b[:, 0]) % p])
+    basis = EchelonMod(n_a + b.dimension, p)
+    search = _Search(words=[], rounds=0, differing=None)
+    block = np.hstack([x_a, x_b])
+    labels: list[Encoded] = [()]
+    while block.shape[0]:
+        search.rounds += 1
+        values = _matmul_mod(block, eta[:, None], p)[:, 0]
+        nonzero = np.flatnonzero(values)
+        if nonzero.size:
+            search.differing = labels[int(nonzero[0])]
+            return search
+        new = basis.absorb(block)
+        if not new or basis.size == basis.rows.shape[1]:
+            # The span is full or closed; a full span still needs its extensions' values
+            # checked, which orthogonality of the basis then covers.
+            search.words.extend(labels[j] for j in new)
+            break
+        search.words.extend(labels[j] for j in new)
+        rows = block[new]
+        left, right = rows[:, :n_a], rows[:, n_a:]
+        block = np.stack(
+            [
+                np.hstack([_matmul_mod(left, sa, p), _matmul_mod(right, sb, p)])
+                for sa, sb in zip(steps_a, steps_b)
+            ],
+            axis=1,
+        ).reshape(-1, n_a + b.dimension)
+        labels = [labels[j] + (pair,) for j in new for pair in pairs]
+    return search
+
+
+# ---------------------------------------------------------- exact certificate
+def _exact_rows(side: LinearAutomaton, words: Sequence[Encoded], letters: Sequence[int]) -> list[RationalMatrix]:
+    """Each word's forward vector ``x S_w`` exactly (``letters`` maps A's letter index to
+    this side's), sharing the products along common prefixes."""
+    width = len(side.observations)
+    known: dict[Encoded, RationalMatrix] = {(): side.initial}
+    out = []
+    for word in words:
+        k = len(word)
+        while word[:k] not in known:
+            k -= 1
+        vector = known[word[:k]]
+        for j in range(k, len(word)):
+            a, o = word[j]
+            vector = vector * side.steps[letters[a * width + o]]
+            known[word[: j + 1]] = vector
+        out.append(vector)
+    return out
+
+
+def _primitive_columns(matrix: IntegerMatrix) -> IntegerMatrix:
+    """Each column divided by the gcd of its entries (same column space).
+
+    Fraction-free kernels carry one huge common factor per column (6,272 bits on
+    hallway's difference automaton, 91 bits without it); the closure products
+    are only cheap without it.
+    """
+    columns = [[int(x) for x in column] for column in rows_of(matrix.transpose())]
+    reduced = []
+    for column in columns:
+        g = gcd(*column)
+        reduced.append([x // g for x in column] if g > 1 else column)
+    return integer_matrix(reduced, matrix.nrows()).transpose()
+
+
+def _certify(
+    a: LinearAutomaton,
+    b: LinearAutomaton,
+    words: Sequence[Encoded],
+    letter_b: Sequence[int],
+) -> bool:
+    """Exact proof that ``span`` of the words' vectors is closed and orthogonal to the finals."""
+    n_a, n_b = a.dimension, b.dimension
+    n = n_a + n_b
+    identity = list(range(len(a.steps)))
+    if not words:
+        return is_zero(a.initial) and is_zero(b.initial)
+    rows_a = _exact_rows(a, words, identity)
+    rows_b = _exact_rows(b, words, letter_b)
+    # One common positive scale per row keeps [x_A, x_B] a vector of the difference automaton.
+    basis = stack_integer_rows([hstack([ra, rb]) for ra, rb in zip(rows_a, rows_b)], n)
+    k = basis.nrows()
+    if rank_mod_p(basis, PRIME) != k:
+        return False
+    left = submatrix(basis, range(k), range(n_a))
+    right = submatrix(basis, range(k), range(n_a, n))
+    eta_a, den_a = clear_denominators(a.final)
+    eta_b, den_b = clear_denominators(b.final)
+    if not is_zero(left * eta_a * den_b - right * eta_b * den_a):
+        return False
+    if k == n:
+        return True
+    kernel, nullity = integer_kernel(basis)
+    kernel = _primitive_columns(kernel)
+    if nullity != n - k or rank_mod_p(kernel, PRIME) != nullity or not is_zero(basis * kernel):
+        return False
+    kernel_a = submatrix(kernel, range(n_a))
+    kernel_b = submatrix(kernel, range(n_a, n))
+    for i, j in zip(identity, letter_b):
+        step_a, d_a = clear_denominators(a.steps[i])
+        step_b, d_b = clear_denominators(b.steps[j])
+        if not is_zero((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a):
+            return False
+    return True
+
+
+def _counterexample(
+    a: LinearAutomaton, b: LinearAutomaton, word: Encoded, letter_b: Sequence[int]
+) -> Counterexample | None:
+    """The exact pair for a word that differs modulo p (None if it does not differ exactly)."""
+    identity = list(range(len(a.steps)))
+    prefixes = [word[:k] for k in range(len(word) + 1)]
+    rows_a = _exact_rows(a, prefixes, identity)
+    rows_b = _exact_rows(b, prefixes, letter_b)
+    values_a = [fraction_of(rows_of(r * a.final)[0][0]) for r in rows_a]
+    values_b = [fraction_of(rows_of(r * b.final)[0][0]) for r in rows_b]
+    if values_a[-1] == values_b[-1]:
+        return None
+    for k in range(len(word) - 1, -1, -1):
+        if values_a[k] == values_b[k] != 0:
+            return Counterexample(word[:k], word[k:], values_a[-1] / values_a[k], values_b[-1] / values_b[k])
+    return Counterexample((), word, values_a[-1], values_b[-1])
+
+
+def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
+    """Whether ``a`` and ``b`` give every (action, observation) sequence the same probability.
+
+    Either side may be a POMDP or a linear PSR; both must have the same action and
+    observation names (matched by name).  Exact in both outcomes (module docstring).
+    """
+    auto_a, auto_b = automaton_of(a), automaton_of(b)
+    letter_b = _letter_map(auto_a, auto_b)
+    if auto_a.dimension + auto_b.dimension > MAX_DIMENSION:
+        raise LimitExceeded(
+            f"comparing {auto_a.name!r} ({auto_a.dimension}) with {auto_b.name!r} ({auto_b.dimension}) needs a "
+            f"difference automaton of dimension {auto_a.dimension + auto_b.dimension}; the modular search "
+            f"handles at most {MAX_DIMENSION}"
+        )
+    pairs = [(x, y) for x in range(len(auto_a.actions)) for y in range(len(auto_a.observations))]
+    for p in SMALL_PRIMES:
+        search = _search_mod_p(auto_a, auto_b, pairs, letter_b, p)
+        if search is None:
+            continue
+        if search.differing is not None:
+            found = _counterexample(auto_a, auto_b, search.differing, letter_b)
+            if found is None:
+                continue  # p divides the exact difference: try another prime
+            return Equivalence(
+                equivalent=False,
+                proof=True,
+                dimension=len(search.words),
+                letters=len(pairs),
+                counterexample=found,
+                rounds=search.rounds,
+                prime=p,
+                names=(auto_a.name, auto_b.name),
+            )
+        if _certify(auto_a, auto_b, search.words, letter_b):
+            return Equivalence(
+                equivalent=True,
+                proof=True,
+                dimension=len(search.words),
+                letters=len(pairs),
+                counterexample=None,
+                rounds=search.rounds,
+                prime=p,
+                names=(auto_a.name, auto_b.name),
+            )
+    raise DiscoveryError(
+        f"could not decide the equivalence of {auto_a.name!r} and {auto_b.name!r} with any of the primes "
+        f"{', '.join(map(str, SMALL_PRIMES))} (each divides a denominator or failed its certificate)"
+    )
+
