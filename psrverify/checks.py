@@ -1,70 +1,159 @@
 """Named checks of a PSR against its POMDP; each returns a :class:`CheckResult`.
 
-- ``psr_equals_pomdp``: P(t|h) from the PSR (Eq. 1 updates, Eq. 2 m_t) equals
-  the POMDP's exactly for every test and every nonzero-probability history up
-  to the checked lengths, and on sampled longer pairs;
+- ``psr_equals_pomdp``: a *proof* that the PSR (Eq. 1 updates, Eq. 2 m_t) and the
+  POMDP give every sequence of every length the same probability, hence the same
+  P(t|h) for every test and every possible history
+  (:mod:`psrverify.psr.equivalence`: Schützenberger / Tzeng's equivalence test,
+  certified exactly); on a mismatch, the shortest distinguishing (history, test)
+  with both exact probabilities;
+- ``psr_equals_pomdp_table``: a second, independent check by enumeration: every
+  test after every possible history up to bounded lengths, plus sampled longer
+  pairs, exactly (flint matrices batched over histories and tests);
 - ``adl_complete``: the paper's ADL found the true dimension;
-- ``float_matches_exact``: the float discovery's rank equals the exact rank;
-  the float PSR's prediction error by test length and the condition number
-  of P(Q|H) are reported beside it;
-- ``rank_at_most_states``: rank(D) <= |S|.
+- ``float_matches_exact``: the float discovery's rank equals the exact rank; the
+  float PSR's prediction error by test length and the condition number of
+  P(Q|H) are reported beside it.
+
+``rank(D) <= |S|`` is an invariant, not a check: the core histories' beliefs are
+``rank`` vectors of R^|S| that complete discovery certifies independent, so no
+run can violate it (``tests/property/test_psr_properties.py`` tests it).
+
+The table's size is budgeted in *exact work*, not only predictions
+(:func:`table_cost`): a prediction counts once per 64-bit word of the numbers it
+involves, so a model whose probabilities have thousands of digits gets a
+shorter table, and an explicit length beyond ``limits.max_predictions`` is
+refused with the flag that raises it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from fractions import Fraction
+from types import MappingProxyType
+
 import numpy as np
 
-from psrverify.linalg import Rational, RationalMatrix, column_stack, fmpq_matrix, rational, rows_of
+from psrverify import limits
+from psrverify.errors import LimitExceeded
+from psrverify.linalg import (
+    Rational,
+    RationalMatrix,
+    fmpq_matrix,
+    fraction_of,
+    hstack,
+    rational,
+    rows_of,
+)
+from psrverify.numeric import short
 from psrverify.pomdp import POMDP, Encoded, simulate
+from psrverify.psr.equivalence import LinearAutomaton, automaton_of, equivalent
 from psrverify.psr.model import LinearPSR
 
 __all__ = [
     "CheckResult",
     "PredictionTable",
     "prediction_table",
+    "table_cost",
+    "choose_lengths",
     "check_psr_equals_pomdp",
+    "check_psr_equals_pomdp_table",
     "check_adl_complete",
     "check_float_matches_exact",
-    "check_rank_at_most_states",
     "DEFAULT_BUDGET",
 ]
 
-#: Upper bound on (histories x tests) in the exhaustive table when no length is given.
-DEFAULT_BUDGET = 400_000
+#: The default budget of the exhaustive table (``limits.Limits().max_predictions``).
+DEFAULT_BUDGET = limits.Limits().max_predictions
+
+#: Longest history or test the automatic table lengths grow to.
+LENGTH_CAP = 8
 
 
 @dataclass(frozen=True)
 class CheckResult:
-    """A named verdict with the figures it rests on."""
+    """A named verdict with the figures it rests on (plain values, for JSON)."""
 
     name: str
     passed: bool
     detail: str
-    figures: dict[str, object] = field(default_factory=dict)
+    figures: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "figures", MappingProxyType(dict(self.figures)))
 
     def to_dict(self) -> dict[str, object]:
         return {"name": self.name, "passed": self.passed, "detail": self.detail, "figures": dict(self.figures)}
 
 
+# ------------------------------------------------------------------- the proof
+def check_psr_equals_pomdp(model: POMDP, psr: LinearPSR) -> CheckResult:
+    """Proof that the PSR predicts exactly what the POMDP predicts, for all lengths."""
+    result = equivalent(model, psr)
+    figures: dict[str, object] = dict(result.figures())
+    if result.equivalent:
+        detail = (
+            f"proven for every test after every history, of every length: the forward space of the "
+            f"POMDP - PSR difference automaton (dimension {result.dimension}, {result.letters} letters, "
+            f"{result.rounds} rounds) is closed and orthogonal to the final vectors, certified exactly"
+        )
+    else:
+        found = result.counterexample
+        assert found is not None  # an inequivalence always comes with its pair
+        figures.update(
+            history=model.describe(found.history),
+            test=model.describe(found.test),
+            p_pomdp=str(found.p_a),
+            p_psr=str(found.p_b),
+        )
+        detail = (
+            f"P({model.describe(found.test)} | {model.describe(found.history)}) is {short(found.p_a)} in the "
+            f"POMDP but {short(found.p_b)} in the PSR (a shortest distinguishing sequence, "
+            f"{len(found.history) + len(found.test)} steps)"
+        )
+    return CheckResult(name="psr_equals_pomdp", passed=result.equivalent, detail=detail, figures=figures)
+
+
+# ------------------------------------------------------------ the bounded table
 def _count(pairs: int, length: int) -> int:
     return sum(pairs**k for k in range(1, length + 1))
 
 
-def choose_lengths(model: POMDP, *, budget: int = DEFAULT_BUDGET, cap: int = 8) -> tuple[int, int]:
-    """Longest (history, test) lengths whose exhaustive table fits in ``budget`` entries.
+def _step_bits(automaton: LinearAutomaton) -> int:
+    """Bits one step adds to an exact number: twice the largest common denominator of a step."""
+    return 2 * max((int(d).bit_length() for _, d in automaton.integer_steps), default=1)
 
-    Both start at 1; the shorter grows first (histories on a tie), up to ``cap``.
+
+def table_cost(model: POMDP, psr: LinearPSR, history_length: int, test_length: int) -> int:
+    """A time-free estimate of the exact work of the table, in 64-bit-word predictions.
+
+    Predictions (histories x tests, counting every history as possible) times
+    the 64-bit words of the largest number one involves: a history of length h
+    and a test of length t multiply h + t POMDP steps and t PSR steps.
     """
     pairs = model.n_actions * model.n_observations
+    predictions = (1 + _count(pairs, history_length)) * _count(pairs, test_length)
+    bits = (history_length + test_length) * _step_bits(automaton_of(model)) + test_length * _step_bits(automaton_of(psr))
+    return predictions * max(1, -(-bits // 64))
 
-    def size(h: int, t: int) -> int:
-        return (1 + _count(pairs, h)) * _count(pairs, t)
 
-    h, t = 1, 1
+def choose_lengths(model: POMDP, psr: LinearPSR, *, budget: int | None = None, cap: int = LENGTH_CAP) -> tuple[int, int]:
+    """Longest (history, test) lengths whose table fits ``budget`` (default ``max_predictions``).
+
+    Starts from (0, 1) — the one-step tests from the start — and grows the shorter
+    first (histories on a tie), up to ``cap``.
+    """
+    bound = limits.current().max_predictions if budget is None else budget
+    if table_cost(model, psr, 0, 1) > bound:
+        raise LimitExceeded(
+            f"even the one-step table of task {model.name!r} costs {table_cost(model, psr, 0, 1)} "
+            f"word-predictions (its exact numbers are large), more than max_predictions = {bound} "
+            f"(raise it with {limits.FLAGS['max_predictions']})"
+        )
+    h, t = 0, 1
     while True:
         options = [(h + 1, t), (h, t + 1)] if h <= t else [(h, t + 1), (h + 1, t)]
-        fitting = [(nh, nt) for nh, nt in options if max(nh, nt) <= cap and size(nh, nt) <= budget]
+        fitting = [(nh, nt) for nh, nt in options if max(nh, nt) <= cap and table_cost(model, psr, nh, nt) <= bound]
         if not fitting:
             return h, t
         h, t = fitting[0]
@@ -86,6 +175,79 @@ class PredictionTable:
     exact: RationalMatrix
     psr: RationalMatrix
     float_psr: np.ndarray
+    cost: int = 0
+
+
+def _normalised(row: Sequence[Rational], weight: Rational) -> list[Rational]:
+    return [x / weight for x in row]
+
+
+def _history_rows(
+    model: POMDP, psr: LinearPSR, pairs: Sequence[tuple[int, int]], length: int
+) -> tuple[list[Encoded], RationalMatrix, RationalMatrix, np.ndarray]:
+    """Possible histories breadth first with the POMDP's normalised belief, the PSR's
+    P(Q|h) (by Eq. 1, as ``[p, .]`` rows of its automaton) and the float PSR's."""
+    pomdp_auto, psr_auto = automaton_of(model), automaton_of(psr)
+    n, r = model.n_states, psr.rank
+    fpsr = psr.to_float
+    histories: list[Encoded] = [()]
+    beliefs: list[list[Rational]] = [rows_of(pomdp_auto.initial)[0]]
+    predictions: list[list[Rational]] = [rows_of(psr_auto.initial)[0]]
+    floats: list[np.ndarray] = [fpsr.initial]
+    frontier = [0]
+    for _ in range(length):
+        if not frontier:
+            break
+        parents_b = fmpq_matrix([beliefs[i] for i in frontier], n)
+        parents_p = fmpq_matrix([predictions[i] for i in frontier], r + 1)
+        new_frontier = []
+        for pr in pairs:
+            letter = pomdp_auto.letter(*pr)
+            child_b = rows_of(parents_b * pomdp_auto.steps[letter])
+            child_p = rows_of(parents_p * psr_auto.steps[letter])
+            for j, parent in enumerate(frontier):
+                mass = sum(child_b[j], rational(0))
+                if mass == 0:
+                    continue  # zero probability: P(t|h) is undefined
+                histories.append(histories[parent] + (pr,))
+                beliefs.append(_normalised(child_b[j], mass))
+                weight = child_p[j][r]  # p · m_ao, Eq. (1)'s denominator
+                predictions.append(_normalised(child_p[j], weight) if weight != 0 else [rational(0)] * (r + 1))
+                fp = floats[parent]
+                fden = float(fp @ fpsr.m[pr])
+                floats.append((fp @ fpsr.M[pr]) / fden if fden > 0 else np.full(r, np.nan))
+                new_frontier.append(len(histories) - 1)
+        frontier = new_frontier
+    return histories, fmpq_matrix(beliefs, n), fmpq_matrix(predictions, r + 1), np.array(floats)
+
+
+def _test_columns(
+    automaton: LinearAutomaton, pairs: Sequence[tuple[int, int]], length: int
+) -> tuple[list[Encoded], RationalMatrix]:
+    """Non-empty tests breadth first (by prepending) with their columns ``S_t η``:
+    u_t for a POMDP, ``[m_t; 0]`` (Eq. 2) for a PSR."""
+    tests: list[Encoded] = [(pr,) for pr in pairs]
+    blocks = [hstack([automaton.steps[automaton.letter(*pr)] * automaton.final for pr in pairs])]
+    layer = blocks[0]
+    layer_tests = list(tests)
+    for _ in range(length - 1):
+        new = [automaton.steps[automaton.letter(*pr)] * layer for pr in pairs]
+        layer_tests = [(pr,) + t for pr in pairs for t in layer_tests]
+        layer = hstack(new)
+        blocks.append(layer)
+        tests.extend(layer_tests)
+    return tests, hstack(blocks)
+
+
+def _float_test_columns(psr: LinearPSR, pairs: Sequence[tuple[int, int]], length: int) -> np.ndarray:
+    """The float PSR's m_t (Eq. 2) for the tests of :func:`_test_columns`, in the same order."""
+    fpsr = psr.to_float
+    layer = np.stack([fpsr.m[pr] for pr in pairs], axis=1)  # r x |pairs|
+    blocks = [layer]
+    for _ in range(length - 1):
+        layer = np.hstack([fpsr.M[pr] @ layer for pr in pairs])
+        blocks.append(layer)
+    return np.hstack(blocks)
 
 
 def prediction_table(
@@ -95,86 +257,42 @@ def prediction_table(
     history_length: int | None = None,
     test_length: int | None = None,
 ) -> PredictionTable:
-    """Build the exhaustive table (lengths default to :func:`choose_lengths`)."""
-    auto_h, auto_t = choose_lengths(model)
-    k_h = auto_h if history_length is None else history_length
-    k_t = auto_t if test_length is None else test_length
+    """Build the exhaustive table; lengths not given come from :func:`choose_lengths`.
+
+    Given lengths whose :func:`table_cost` exceeds ``max_predictions`` are refused.
+    """
+    if history_length is None or test_length is None:
+        auto_h, auto_t = choose_lengths(model, psr)
+        k_h = auto_h if history_length is None else history_length
+        k_t = auto_t if test_length is None else test_length
+    else:
+        k_h, k_t = history_length, test_length
+    cost = table_cost(model, psr, k_h, k_t)
+    limits.require(
+        "max_predictions",
+        cost,
+        f"the exhaustive table of task {model.name!r} (histories up to {k_h} steps, tests up to {k_t}: "
+        f"{cost} word-predictions)",
+    )
     pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
-    r, n = psr.rank, model.n_states
-    steps = {pr: fmpq_matrix(model.step_matrices[pr[0]][pr[1]]) for pr in pairs}
-    psr_step = {
-        pr: fmpq_matrix([list(row) + [mv] for row, mv in zip(psr.M[pr[0]][pr[1]], psr.m[pr[0]][pr[1]])])
-        for pr in pairs
-    }
-    fpsr = psr.to_float
-
-    # Histories, breadth first: exact unnormalised beliefs and PSR prediction vectors.
-    histories: list[Encoded] = [()]
-    beliefs: list[list[Rational]] = [[rational(x) for x in model.start]]
-    predictions: list[list[Rational]] = [[rational(x) for x in psr.initial]]
-    float_pred: list[np.ndarray] = [fpsr.initial]
-    frontier = [0]
-    for _ in range(k_h):
-        new_frontier = []
-        if not frontier:
-            break
-        parents_b = fmpq_matrix([beliefs[i] for i in frontier], n)
-        parents_p = fmpq_matrix([predictions[i] for i in frontier], r)
-        for pr in pairs:
-            child_b = rows_of(parents_b * steps[pr])
-            child_p = rows_of(parents_p * psr_step[pr])
-            for j, parent in enumerate(frontier):
-                if not any(x != 0 for x in child_b[j]):
-                    continue  # zero probability: P(t|h) is undefined
-                denominator = child_p[j][r]
-                histories.append(histories[parent] + (pr,))
-                beliefs.append(child_b[j])
-                predictions.append([x / denominator for x in child_p[j][:r]] if denominator != 0 else [rational(0)] * r)
-                fp = float_pred[parent]
-                fden = float(fp @ fpsr.m[pr])
-                float_pred.append((fp @ fpsr.M[pr]) / fden if fden > 0 else np.full(r, np.nan))
-                new_frontier.append(len(histories) - 1)
-        frontier = new_frontier
-
-    # Tests, breadth first by prepending: exact outcome vectors u_t and PSR m_t (Eq. 2).
-    tests: list[Encoded] = [(pr,) for pr in pairs]
-    ones = fmpq_matrix([[1]] * n)
-    outcome_cols = {(pr,): steps[pr] * ones for pr in pairs}
-    m_cols = {(pr,): fmpq_matrix([[x] for x in psr.m[pr[0]][pr[1]]]) for pr in pairs}
-    layer = list(tests)
-    psr_M = {pr: fmpq_matrix(psr.M[pr[0]][pr[1]]) for pr in pairs}
-    for _ in range(k_t - 1):
-        u_block = column_stack([outcome_cols[t] for t in layer], n)
-        m_block = column_stack([m_cols[t] for t in layer], r)
-        new_layer = []
-        for pr in pairs:
-            u_new = rows_of(steps[pr] * u_block)
-            m_new = rows_of(psr_M[pr] * m_block)
-            for j, t in enumerate(layer):
-                test = (pr,) + t
-                outcome_cols[test] = fmpq_matrix([[row[j]] for row in u_new], 1)
-                m_cols[test] = fmpq_matrix([[row[j]] for row in m_new], 1)
-                new_layer.append(test)
-        tests.extend(new_layer)
-        layer = new_layer
-    totals = [sum(row, rational(0)) for row in beliefs]
-    normalised = fmpq_matrix([[x / t for x in row] for row, t in zip(beliefs, totals)], n)
-    u_all = column_stack([outcome_cols[t] for t in tests], n)
-    m_all = column_stack([m_cols[t] for t in tests], r)
-    pred_mat = fmpq_matrix(predictions, r)
-    float_m = np.array([fpsr.m_test(t) for t in tests]).T
+    histories, beliefs, predictions, floats = _history_rows(model, psr, pairs, k_h)
+    tests, outcomes = _test_columns(automaton_of(model), pairs, k_t)
+    _, m_columns = _test_columns(automaton_of(psr), pairs, k_t)
     return PredictionTable(
         histories=tuple(histories),
         tests=tuple(tests),
         history_length=k_h,
         test_length=k_t,
-        exact=normalised * u_all,
-        psr=pred_mat * m_all,
-        float_psr=np.array(float_pred) @ float_m,
+        exact=beliefs * outcomes,
+        psr=predictions * m_columns,
+        float_psr=floats @ _float_test_columns(psr, pairs, k_t),
+        cost=cost,
     )
 
 
-def _sampled_pairs(model: POMDP, rng: np.random.Generator, samples: int, max_history: int, max_test: int):
+def _sampled_pairs(
+    model: POMDP, rng: np.random.Generator, samples: int, max_history: int, max_test: int
+) -> list[tuple[Encoded, Encoded]]:
     out = []
     for _ in range(samples):
         h_len = int(rng.integers(0, max_history + 1))
@@ -184,7 +302,33 @@ def _sampled_pairs(model: POMDP, rng: np.random.Generator, samples: int, max_his
     return out
 
 
-def check_psr_equals_pomdp(
+def _pomdp_prediction(model: POMDP, test: Encoded, history: Encoded) -> Fraction:
+    """P(t|h) = b0 M_h M_t 1 / b0 M_h 1 with flint vector-matrix products."""
+    auto = automaton_of(model)
+    vector = auto.initial
+    for pr in history:
+        vector = vector * auto.steps[auto.letter(*pr)]
+    mass = fraction_of(rows_of(vector * auto.final)[0][0])
+    for pr in test:
+        vector = vector * auto.steps[auto.letter(*pr)]
+    return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
+
+
+def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction | None:
+    """Eq. (1) updates along h, then Eq. (2), with flint products; None if a step has PSR probability 0."""
+    auto = automaton_of(psr)
+    vector = auto.initial
+    for pr in history:
+        row = rows_of(vector * auto.steps[auto.letter(*pr)])[0]
+        if row[-1] == 0:
+            return None
+        vector = fmpq_matrix([_normalised(row, row[-1])])
+    for pr in test:
+        vector = vector * auto.steps[auto.letter(*pr)]
+    return fraction_of(rows_of(vector * auto.final)[0][0])
+
+
+def check_psr_equals_pomdp_table(
     model: POMDP,
     psr: LinearPSR,
     table: PredictionTable,
@@ -198,20 +342,19 @@ def check_psr_equals_pomdp(
     mismatches = 0
     first = ""
     if table.exact != table.psr:
-        exact, ours = rows_of(table.exact), rows_of(table.psr)
-        for i, (row_e, row_p) in enumerate(zip(exact, ours)):
+        for i, (row_e, row_p) in enumerate(zip(rows_of(table.exact), rows_of(table.psr))):
             for j, (x, y) in enumerate(zip(row_e, row_p)):
                 if x != y:
                     mismatches += 1
                     if not first:
                         first = (
                             f"P({model.describe(table.tests[j])} | {model.describe(table.histories[i])}) "
-                            f"is {x} in the POMDP but {y} in the PSR"
+                            f"is {short(fraction_of(x))} in the POMDP but {short(fraction_of(y))} in the PSR"
                         )
     sampled_bad = 0
     pairs = _sampled_pairs(model, rng, samples, sample_history, sample_test)
     for history, test in pairs:
-        if psr.predict(test, history) != model.probability(test, history):
+        if _psr_prediction(psr, test, history) != _pomdp_prediction(model, test, history):
             sampled_bad += 1
             if not first:
                 first = f"sampled P({model.describe(test)} | {model.describe(history)}) differs"
@@ -225,7 +368,7 @@ def check_psr_equals_pomdp(
         else f"{mismatches + sampled_bad} predictions differ; first: {first}"
     )
     return CheckResult(
-        name="psr_equals_pomdp",
+        name="psr_equals_pomdp_table",
         passed=passed,
         detail=detail,
         figures={
@@ -234,12 +377,14 @@ def check_psr_equals_pomdp(
             "histories": len(table.histories),
             "test_length": table.test_length,
             "history_length": table.history_length,
+            "cost": table.cost,
             "sampled_pairs": len(pairs),
             "mismatches": mismatches + sampled_bad,
         },
     )
 
 
+# ------------------------------------------------------------------ the others
 def check_adl_complete(true_rank: int, adl_rank: int, adl_rounds: int) -> CheckResult:
     """The paper's ADL (sec. 4.1) stops at the true dimension, or the check says by how much it fell short."""
     passed = adl_rank == true_rank
@@ -257,21 +402,40 @@ def check_adl_complete(true_rank: int, adl_rank: int, adl_rounds: int) -> CheckR
     )
 
 
+def _core_matrix(model: POMDP, psr: LinearPSR) -> np.ndarray:
+    """P(Q|H) of the PSR's core tests and histories in float64, computed exactly with
+    flint products (beliefs of H times outcome vectors of Q), each entry rounded once."""
+    auto = automaton_of(model)
+    beliefs = []
+    for history in psr.core_histories:
+        vector = auto.initial
+        for pr in history:
+            vector = vector * auto.steps[auto.letter(*pr)]
+        beliefs.append(rows_of(vector)[0])
+    columns = []
+    for test in psr.core_tests:
+        column = auto.final
+        for pr in reversed(test):
+            column = auto.steps[auto.letter(*pr)] * column
+        columns.append(column)
+    b = fmpq_matrix(beliefs, model.n_states)
+    unnormalised = rows_of(b * hstack(columns))
+    masses = rows_of(b * auto.final)
+    return np.array([[float(x / mass[0]) for x in row] for row, mass in zip(unnormalised, masses)])
+
+
 def check_float_matches_exact(
     model: POMDP, psr: LinearPSR, table: PredictionTable, float_rank: int, float_tolerance: float
 ) -> CheckResult:
     """Float rank equals exact rank; float prediction errors by test length; cond P(Q|H)."""
-    exact = np.array([[float(x) for x in row] for row in rows_of(table.exact)])
+    exact = np.array([float(x) for x in table.exact.entries()]).reshape(len(table.histories), len(table.tests))
     error = np.abs(table.float_psr - exact)
     lengths = np.array([len(t) for t in table.tests])
     by_length = {
         int(k): float(np.nanmax(error[:, lengths == k])) if np.isfinite(error[:, lengths == k]).any() else float("inf")
         for k in sorted(set(lengths.tolist()))
     }
-    core = np.array(
-        [[float(model.probability(q, h)) for q in psr.core_tests] for h in psr.core_histories]
-    )
-    condition = float(np.linalg.cond(core))
+    condition = float(np.linalg.cond(_core_matrix(model, psr))) if psr.rank else 1.0
     passed = float_rank == psr.rank
     worst = max(by_length.values()) if by_length else 0.0
     detail = (
@@ -291,12 +455,3 @@ def check_float_matches_exact(
         },
     )
 
-
-def check_rank_at_most_states(rank: int, states: int) -> CheckResult:
-    passed = rank <= states
-    return CheckResult(
-        name="rank_at_most_states",
-        passed=passed,
-        detail=f"rank {rank} {'<=' if passed else '>'} |S| = {states}",
-        figures={"rank": rank, "states": states},
-    )

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,13 +19,14 @@ from psrverify.checks import (
     check_adl_complete,
     check_float_matches_exact,
     check_psr_equals_pomdp,
-    check_rank_at_most_states,
+    check_psr_equals_pomdp_table,
     prediction_table,
 )
 from psrverify.planning.qlearning import QLearningParams
 from psrverify.pomdp import POMDP
 from psrverify.psr.adl import adl
 from psrverify.psr.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
+from psrverify.psr.equivalence import Equivalence, describe_steps, equivalent
 from psrverify.psr.model import LinearPSR, build_psr
 
 __all__ = [
@@ -38,6 +39,12 @@ __all__ = [
     "quick_spec",
     "quick_reproduce_spec",
     "Progress",
+    "PHASES",
+    "EquivalenceSide",
+    "EquivalenceRun",
+    "split_model_argument",
+    "load_equivalence_side",
+    "run_equivalent",
 ]
 
 #: ``progress(description, done, total)``; the CLI draws it with rich.
@@ -68,6 +75,18 @@ class TaskVerification:
         return tuple(self.pomdp.describe(t) for t in self.psr.core_tests)
 
 
+#: The phases of :func:`verify_task`, in order (the keys of ``TaskVerification.seconds``).
+PHASES = (
+    "complete_discovery",
+    "adl",
+    "float_discovery",
+    "build_psr",
+    "proof",
+    "table",
+    "float_check",
+)
+
+
 def verify_task(
     pomdp: POMDP,
     *,
@@ -76,31 +95,42 @@ def verify_task(
     history_length: int | None = None,
     test_length: int | None = None,
     samples: int = 30,
+    progress: Progress | None = None,
 ) -> TaskVerification:
-    """Discover the task's PSR three ways (complete exact, the paper's ADL, float) and check it."""
+    """Discover the task's PSR three ways (complete exact, the paper's ADL, float) and check it.
+
+    ``rng`` feeds only the sampled pairs of the table check.  Each phase of
+    :data:`PHASES` reports ``progress(f"{name}: {phase}", 0, 1)`` when it starts
+    and ``(..., 1, 1)`` when it ends (one bar per phase); ``seconds`` holds each
+    phase's time.
+    """
     seconds: dict[str, float] = {}
 
     def timed(name: str, fn: Callable[[], Any]) -> Any:
+        bar = f"{pomdp.name}: {name.replace('_', ' ')}"
+        if progress is not None:
+            progress(bar, 0, 1)
         t0 = time.perf_counter()
         value = fn()
         seconds[name] = time.perf_counter() - t0
+        if progress is not None:
+            progress(bar, 1, 1)
         return value
 
     found = timed("complete_discovery", lambda: discover(pomdp))
     paper = timed("adl", lambda: adl(pomdp))
     floating = timed("float_discovery", lambda: discover_float(pomdp))
     psr = timed("build_psr", lambda: build_psr(pomdp))
+    proof = timed("proof", lambda: check_psr_equals_pomdp(pomdp, psr))
 
-    def run_checks() -> tuple[CheckResult, ...]:
+    def table_check() -> tuple[Any, CheckResult]:
         table = prediction_table(pomdp, psr, history_length=history_length, test_length=test_length)
-        return (
-            check_psr_equals_pomdp(pomdp, psr, table, rng=rng, samples=samples),
-            check_adl_complete(found.rank, paper.discovery.rank, len(paper.rounds)),
-            check_float_matches_exact(pomdp, psr, table, floating.rank, DEFAULT_FLOAT_TOLERANCE),
-            check_rank_at_most_states(found.rank, pomdp.n_states),
-        )
+        return table, check_psr_equals_pomdp_table(pomdp, psr, table, rng=rng, samples=samples)
 
-    checks = timed("checks", run_checks)
+    table, by_table = timed("table", table_check)
+    float_check = timed(
+        "float_check", lambda: check_float_matches_exact(pomdp, psr, table, floating.rank, DEFAULT_FLOAT_TOLERANCE)
+    )
     return TaskVerification(
         name=pomdp.name,
         role=role,
@@ -110,7 +140,7 @@ def verify_task(
         adl_rounds=len(paper.rounds),
         float_rank=floating.rank,
         psr=psr,
-        checks=checks,
+        checks=(proof, by_table, check_adl_complete(found.rank, paper.discovery.rank, len(paper.rounds)), float_check),
         seconds=seconds,
     )
 
@@ -238,6 +268,8 @@ class CheckRun:
     tasks: tuple[TaskVerification, ...]
     planning: dict[str, PlanningResult]
     transfer: Any | None
+    #: The trained CMAC Q-functions by task name (transfer reuses the sources').
+    q_functions: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -258,21 +290,25 @@ def run_check(
     seed = spec.experiment.seed if seed is None else seed
     if quick:
         spec = quick_spec(spec)
-    task_seeds = np.random.SeedSequence(seed).spawn(len(spec.tasks) + 1)
+    # Independent streams: the sampled checks never change training, and --quick
+    # (fewer samples and episodes) leaves every Q-learning weight as it was.
+    checks_root, training_root, transfer_root = np.random.SeedSequence(seed).spawn(3)
+    check_seeds = checks_root.spawn(len(spec.tasks))
+    training_seeds = training_root.spawn(len(spec.tasks))
     verified = []
     plans: dict[str, PlanningResult] = {}
     q_functions: dict[str, Any] = {}
     for i, task in enumerate(spec.tasks):
         if progress is not None:
             progress("verifying PSRs", i, len(spec.tasks))
-        rng = np.random.default_rng(task_seeds[i])
         result = verify_task(
             task.pomdp,
             role=task.role,
-            rng=rng,
+            rng=np.random.default_rng(check_seeds[i]),
             history_length=length if length is not None else spec.experiment.check_length,
             test_length=length if length is not None else spec.experiment.check_length,
             samples=10 if quick else 30,
+            progress=progress,
         )
         verified.append(result)
         if planning and task.rewards is not None:
@@ -280,7 +316,7 @@ def run_check(
                 task,
                 result.psr,
                 spec.planning,
-                rng,
+                np.random.default_rng(training_seeds[i]),
                 progress=progress,
             )
     if progress is not None:
@@ -291,7 +327,7 @@ def run_check(
 
         transfer = run_check_transfer(
             spec,
-            np.random.default_rng(task_seeds[-1]),
+            np.random.default_rng(transfer_root),
             setup=prepare(spec, {t.name: t.psr for t in verified}),
             q=q_functions,
             progress=None if progress is None else (lambda d, t: progress("transfer in the target", d, t)),
@@ -303,4 +339,124 @@ def run_check(
         tasks=tuple(verified),
         planning=plans,
         transfer=transfer,
+        q_functions=q_functions,
     )
+
+
+# --------------------------------------------------------------- equivalent
+@dataclass(frozen=True, eq=False)
+class EquivalenceSide:
+    """One model of ``equivalent``: what the user named, and the model read from it."""
+
+    argument: str
+    task: str
+    model: POMDP | LinearPSR
+
+    @property
+    def kind(self) -> str:
+        return "POMDP" if isinstance(self.model, POMDP) else "PSR"
+
+    @property
+    def size(self) -> int:
+        """States of a POMDP, core tests of a PSR."""
+        return self.model.n_states if isinstance(self.model, POMDP) else self.model.rank
+
+
+@dataclass(frozen=True, eq=False)
+class EquivalenceRun:
+    """``psrverify equivalent A B``: both models, the verdict, and where the time went."""
+
+    a: EquivalenceSide
+    b: EquivalenceSide
+    result: Equivalence
+    seconds: Mapping[str, float]
+
+    @property
+    def passed(self) -> bool:
+        return self.result.equivalent
+
+    def describe(self, steps: Any) -> str:
+        """A history or test of the counterexample (indices of model A) in A's names."""
+        return describe_steps(steps, self.a.model.actions, self.a.model.observations)
+
+
+def split_model_argument(argument: str) -> tuple[str, str | None]:
+    """``spec.yaml:task`` -> (``spec.yaml``, ``task``); anything else -> (argument, None).
+
+    Only a colon after a ``.yaml``/``.yml`` name splits, so other paths keep theirs.
+
+    >>> split_model_argument("specs/set2.yaml:target")
+    ('specs/set2.yaml', 'target')
+    >>> split_model_argument("data/pomdp-files/hallway.POMDP")
+    ('data/pomdp-files/hallway.POMDP', None)
+    """
+    path, colon, task = argument.rpartition(":")
+    if colon and task and path.lower().endswith((".yaml", ".yml")):
+        return path, task
+    return argument, None
+
+
+def _default_task(spec: Any) -> Any:
+    from psrverify.errors import SpecError
+
+    if spec.target is not None:
+        return spec.target
+    if len(spec.tasks) == 1:
+        return spec.tasks[0]
+    names = ", ".join(t.name for t in spec.tasks)
+    raise SpecError(
+        f"the spec has {len(spec.tasks)} tasks and no target: name one as SPEC:TASK or with --task-a/--task-b "
+        f"(tasks: {names})",
+        where=str(spec.path),
+    )
+
+
+def load_equivalence_side(argument: str, *, task: str | None = None, renormalise: bool = False) -> EquivalenceSide:
+    """Read one side of ``equivalent``: a ``.POMDP`` file, a YAML spec (its target, its only
+    task, or ``spec.yaml:task`` / ``task``), or a saved PSR ``.json``."""
+    from psrverify.errors import InvalidArgument, PsrVerifyError
+    from psrverify.spec import load_model
+
+    path, named = split_model_argument(argument)
+    if task is not None and named is not None and task != named:
+        raise InvalidArgument(f"{argument!r} names task {named!r} but the option names {task!r}: give one")
+    chosen = task if task is not None else named
+    if path.lower().endswith(".json"):
+        if chosen is not None:
+            raise PsrVerifyError("a saved PSR holds one model: it takes no task", where=argument)
+        load = getattr(LinearPSR, "load", None)
+        if load is None:
+            raise PsrVerifyError("reading a saved PSR needs LinearPSR.load, which this version lacks", where=argument)
+        psr = load(path)
+        return EquivalenceSide(argument=argument, task=psr.name, model=psr)
+    spec = load_model(path, renormalise=renormalise)
+    picked = spec.task(chosen) if chosen is not None else _default_task(spec)
+    return EquivalenceSide(argument=argument, task=picked.name, model=picked.pomdp)
+
+
+def run_equivalent(
+    a: str,
+    b: str,
+    *,
+    task_a: str | None = None,
+    task_b: str | None = None,
+    renormalise: bool = False,
+    progress: Progress | None = None,
+) -> EquivalenceRun:
+    """Prove two models equivalent or find their shortest distinguishing (history, test)."""
+    seconds: dict[str, float] = {}
+
+    def timed(name: str, fn: Callable[[], Any]) -> Any:
+        if progress is not None:
+            progress(name, 0, 1)
+        t0 = time.perf_counter()
+        value = fn()
+        seconds[name] = time.perf_counter() - t0
+        if progress is not None:
+            progress(name, 1, 1)
+        return value
+
+    side_a = timed("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise))
+    side_b = timed("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise))
+    result = timed("proof", lambda: equivalent(side_a.model, side_b.model))
+    return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=seconds)

@@ -51,13 +51,14 @@ from __future__ import annotations
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from fractions import Fraction
 from math import gcd
 from typing import NamedTuple
 
 import numpy as np
 
-from psrverify.errors import DiscoveryError, LimitExceeded, PsrVerifyError
+from psrverify.errors import DiscoveryError, InvalidArgument, LimitExceeded, PsrVerifyError
 from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
@@ -107,6 +108,11 @@ class LinearAutomaton:
     def dimension(self) -> int:
         return self.initial.ncols()
 
+    @cached_property
+    def integer_steps(self) -> tuple[tuple[IntegerMatrix, int], ...]:
+        """Each step as (integer numerators, common denominator)."""
+        return tuple(clear_denominators(step) for step in self.steps)
+
     def letter(self, action: int, observation: int) -> int:
         return action * len(self.observations) + observation
 
@@ -123,6 +129,8 @@ _AUTOMATA: weakref.WeakKeyDictionary[object, LinearAutomaton] = weakref.WeakKeyD
 
 def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
     """The model as a linear automaton (module docstring); built once per model object."""
+    if not isinstance(model, (POMDP, LinearPSR)):
+        raise InvalidArgument(f"cannot compare a {type(model).__name__}: expected a POMDP or a LinearPSR")
     cached = _AUTOMATA.get(model)
     if cached is not None:
         return cached
@@ -141,7 +149,7 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             ),
             final=fmpq_matrix([[1]] * n),
         )
-    elif isinstance(model, LinearPSR):
+    else:
         r = model.rank
         m_empty = model.m_test(())
         start = sum((x * y for x, y in zip(model.initial, m_empty)), Fraction(0))
@@ -159,8 +167,6 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             ),
             final=fmpq_matrix([[0]] * r + [[1]]),
         )
-    else:
-        raise PsrVerifyError(f"cannot compare a {type(model).__name__}: expected a POMDP or a LinearPSR")
     _AUTOMATA[model] = built
     return built
 
@@ -253,9 +259,10 @@ def _letter_map(a: LinearAutomaton, b: LinearAutomaton) -> list[int]:
 
 
 # ------------------------------------------------------------ modular search
-def _residues(matrix: RationalMatrix, p: int) -> np.ndarray | None:
-    """Residues of an exact rational matrix modulo p, or None if p divides its denominator."""
-    numerators, denominator = clear_denominators(matrix)
+def _residues(matrix: RationalMatrix | tuple[IntegerMatrix, int], p: int) -> np.ndarray | None:
+    """Residues of an exact rational matrix (or numerators and denominator) modulo p,
+    or None if p divides its denominator."""
+    numerators, denominator = matrix if isinstance(matrix, tuple) else clear_denominators(matrix)
     if denominator % p == 0:
         return None
     return residues_mod_p(numerators, p) * pow(denominator, -1, p) % p
@@ -288,7 +295,7 @@ def _search_mod_p(
     for side, letters in ((a, range(len(pairs))), (b, letter_b)):
         initial = _residues(side.initial, p)
         final = _residues(side.final, p)
-        steps = [_residues(side.steps[i], p) for i in letters]
+        steps = [_residues(side.integer_steps[i], p) for i in letters]
         if initial is None or final is None or any(s is None for s in steps):
             return None
         parts.append((initial, final, steps))
@@ -395,8 +402,8 @@ def _certify(
     kernel_a = submatrix(kernel, range(n_a))
     kernel_b = submatrix(kernel, range(n_a, n))
     for i, j in zip(identity, letter_b):
-        step_a, d_a = clear_denominators(a.steps[i])
-        step_b, d_b = clear_denominators(b.steps[j])
+        step_a, d_a = a.integer_steps[i]
+        step_b, d_b = b.integer_steps[j]
         if not is_zero((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a):
             return False
     return True
