@@ -30,7 +30,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from types import MappingProxyType
 
 import numpy as np
 
@@ -55,7 +54,10 @@ __all__ = [
     "PredictionTable",
     "prediction_table",
     "table_cost",
+    "possible_histories",
     "choose_lengths",
+    "sample_cost",
+    "fit_samples",
     "check_psr_equals_pomdp",
     "check_psr_equals_pomdp_table",
     "check_adl_complete",
@@ -80,7 +82,7 @@ class CheckResult:
     figures: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "figures", MappingProxyType(dict(self.figures)))
+        object.__setattr__(self, "figures", dict(self.figures))  # a copy: the caller's dict may change
 
     def to_dict(self) -> dict[str, object]:
         return {"name": self.name, "passed": self.passed, "detail": self.detail, "figures": dict(self.figures)}
@@ -124,15 +126,54 @@ def _step_bits(automaton: LinearAutomaton) -> int:
     return 2 * max((int(d).bit_length() for _, d in automaton.integer_steps), default=1)
 
 
+#: Distinct belief supports :func:`possible_histories` follows before it counts every history.
+MAX_SUPPORTS = 4096
+
+
+def possible_histories(model: POMDP, length: int) -> int:
+    """How many histories of at most ``length`` steps have nonzero probability, exactly.
+
+    Positivity depends only on the belief's support, so histories are counted per
+    distinct support (boolean steps, no exact numbers); past :data:`MAX_SUPPORTS`
+    supports every remaining history is counted as possible (an upper bound).
+    """
+    pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
+    n = model.n_states
+    steps = []
+    for a, o in pairs:
+        matrix = np.zeros((n, n), dtype=bool)
+        for s, s2, _ in model.step_entries(a, o):
+            matrix[s, s2] = True
+        steps.append(matrix)
+    layer: dict[bytes, tuple[np.ndarray, int]] = {}
+    start = np.array([p > 0 for p in model.start])
+    layer[start.tobytes()] = (start, 1)
+    total = 1
+    for k in range(length):
+        if len(layer) > MAX_SUPPORTS:
+            count = sum(c for _, c in layer.values())
+            return total + sum(count * len(pairs) ** (j + 1) for j in range(length - k))
+        nxt: dict[bytes, tuple[np.ndarray, int]] = {}
+        for support, count in layer.values():
+            for matrix in steps:
+                child = matrix[support].any(axis=0)
+                if child.any():
+                    key = child.tobytes()
+                    nxt[key] = (child, nxt[key][1] + count) if key in nxt else (child, count)
+        layer = nxt
+        total += sum(c for _, c in layer.values())
+    return total
+
+
 def table_cost(model: POMDP, psr: LinearPSR, history_length: int, test_length: int) -> int:
     """A time-free estimate of the exact work of the table, in 64-bit-word predictions.
 
-    Predictions (histories x tests, counting every history as possible) times
-    the 64-bit words of the largest number one involves: a history of length h
-    and a test of length t multiply h + t POMDP steps and t PSR steps.
+    Predictions (possible histories x tests) times the 64-bit words of the
+    largest number one involves: a history of length h and a test of length t
+    multiply h + t POMDP steps and t PSR steps.
     """
     pairs = model.n_actions * model.n_observations
-    predictions = (1 + _count(pairs, history_length)) * _count(pairs, test_length)
+    predictions = possible_histories(model, history_length) * _count(pairs, test_length)
     bits = (history_length + test_length) * _step_bits(automaton_of(model)) + test_length * _step_bits(automaton_of(psr))
     return predictions * max(1, -(-bits // 64))
 
@@ -175,7 +216,9 @@ class PredictionTable:
     exact: RationalMatrix
     psr: RationalMatrix
     float_psr: np.ndarray
+    #: :func:`table_cost` of the table, and the (history, test) lengths asked for.
     cost: int = 0
+    requested: tuple[int, int] | None = None
 
 
 def _normalised(row: Sequence[Rational], weight: Rational) -> list[Rational]:
@@ -256,10 +299,13 @@ def prediction_table(
     *,
     history_length: int | None = None,
     test_length: int | None = None,
+    strict: bool = True,
 ) -> PredictionTable:
     """Build the exhaustive table; lengths not given come from :func:`choose_lengths`.
 
-    Given lengths whose :func:`table_cost` exceeds ``max_predictions`` are refused.
+    Given lengths whose :func:`table_cost` exceeds ``max_predictions`` are refused
+    (``strict``, for lengths a user typed) or cut down, the longer first, until the
+    table fits (a spec's ``check_length``); ``requested`` then keeps what was asked.
     """
     if history_length is None or test_length is None:
         auto_h, auto_t = choose_lengths(model, psr)
@@ -267,6 +313,14 @@ def prediction_table(
         k_t = auto_t if test_length is None else test_length
     else:
         k_h, k_t = history_length, test_length
+    requested = (k_h, k_t)
+    bound = limits.current().max_predictions
+    if not strict:
+        while table_cost(model, psr, k_h, k_t) > bound and (k_h > 0 or k_t > 1):
+            if k_t > 1 and (k_t >= k_h or k_h == 0):
+                k_t -= 1
+            else:
+                k_h -= 1
     cost = table_cost(model, psr, k_h, k_t)
     limits.require(
         "max_predictions",
@@ -287,6 +341,7 @@ def prediction_table(
         psr=predictions * m_columns,
         float_psr=floats @ _float_test_columns(psr, pairs, k_t),
         cost=cost,
+        requested=requested,
     )
 
 
@@ -328,6 +383,29 @@ def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction
     return fraction_of(rows_of(vector * auto.final)[0][0])
 
 
+def sample_cost(model: POMDP, psr: LinearPSR, samples: int, history_length: int, test_length: int) -> int:
+    """Word-predictions of the sampled pairs: each pair is computed on its own, so it
+    costs its steps times the 64-bit words of its largest number (cf. :func:`table_cost`)."""
+    steps = history_length + test_length
+    bits = steps * _step_bits(automaton_of(model)) + test_length * _step_bits(automaton_of(psr))
+    return samples * steps * max(1, -(-bits // 64))
+
+
+def fit_samples(
+    model: POMDP, psr: LinearPSR, samples: int, history_length: int, test_length: int, *, budget: int | None = None
+) -> tuple[int, int, int]:
+    """(samples, history length, test length) cut down, histories first, to fit ``max_predictions``."""
+    bound = limits.current().max_predictions if budget is None else budget
+    while sample_cost(model, psr, samples, history_length, test_length) > bound:
+        if history_length > 0:
+            history_length //= 2
+        elif test_length > 1:
+            test_length //= 2
+        elif samples > 0:
+            samples //= 2
+    return samples, history_length, test_length
+
+
 def check_psr_equals_pomdp_table(
     model: POMDP,
     psr: LinearPSR,
@@ -338,7 +416,13 @@ def check_psr_equals_pomdp_table(
     sample_history: int = 10,
     sample_test: int = 4,
 ) -> CheckResult:
-    """PSR predictions equal the POMDP's exactly on the table and on sampled longer pairs."""
+    """PSR predictions equal the POMDP's exactly on the table and on sampled longer pairs.
+
+    The sampled pairs are cut down (:func:`fit_samples`) when their exact numbers
+    would be large; the detail says which lengths were sampled.
+    """
+    asked = (samples, sample_history, sample_test)
+    samples, sample_history, sample_test = fit_samples(model, psr, samples, sample_history, sample_test)
     mismatches = 0
     first = ""
     if table.exact != table.psr:
@@ -362,8 +446,15 @@ def check_psr_equals_pomdp_table(
     passed = mismatches == 0 and sampled_bad == 0
     detail = (
         f"{n_entries} predictions exact ({len(table.tests)} tests up to length {table.test_length} after "
-        f"{len(table.histories)} histories up to length {table.history_length}) and {len(pairs)} sampled "
-        f"pairs (histories <= {sample_history}, tests <= {sample_test})"
+        f"{len(table.histories)} histories up to length {table.history_length}"
+        + (
+            ""
+            if table.requested in (None, (table.history_length, table.test_length))
+            else f"; cut down from {table.requested[0]}/{table.requested[1]} to fit max_predictions"
+        )
+        + f") and {len(pairs)} sampled "
+        f"pairs (histories <= {sample_history}, tests <= {sample_test}"
+        + (")" if asked == (samples, sample_history, sample_test) else ", cut down to fit max_predictions)")
         if passed
         else f"{mismatches + sampled_bad} predictions differ; first: {first}"
     )

@@ -95,11 +95,13 @@ def verify_task(
     history_length: int | None = None,
     test_length: int | None = None,
     samples: int = 30,
+    strict_lengths: bool = True,
     progress: Progress | None = None,
 ) -> TaskVerification:
     """Discover the task's PSR three ways (complete exact, the paper's ADL, float) and check it.
 
-    ``rng`` feeds only the sampled pairs of the table check.  Each phase of
+    ``rng`` feeds only the sampled pairs of the table check.  Table lengths beyond
+    ``max_predictions`` are refused when ``strict_lengths`` (typed by the user), else cut down.  Each phase of
     :data:`PHASES` reports ``progress(f"{name}: {phase}", 0, 1)`` when it starts
     and ``(..., 1, 1)`` when it ends (one bar per phase); ``seconds`` holds each
     phase's time.
@@ -124,7 +126,9 @@ def verify_task(
     proof = timed("proof", lambda: check_psr_equals_pomdp(pomdp, psr))
 
     def table_check() -> tuple[Any, CheckResult]:
-        table = prediction_table(pomdp, psr, history_length=history_length, test_length=test_length)
+        table = prediction_table(
+            pomdp, psr, history_length=history_length, test_length=test_length, strict=strict_lengths
+        )
         return table, check_psr_equals_pomdp_table(pomdp, psr, table, rng=rng, samples=samples)
 
     table, by_table = timed("table", table_check)
@@ -308,6 +312,7 @@ def run_check(
             history_length=length if length is not None else spec.experiment.check_length,
             test_length=length if length is not None else spec.experiment.check_length,
             samples=10 if quick else 30,
+            strict_lengths=length is not None,
             progress=progress,
         )
         verified.append(result)

@@ -100,9 +100,11 @@ def test_a_perturbed_psr_fails_the_proof_and_the_exhaustive_table_agrees(data):
     longest = model.n_states + wrong.rank  # < n_A + n_B with n_B = rank + 1
     witness = _first_difference(model.history_probability, lambda w: wrong.predict(w), _letters(model), longest)
     assert result.equivalent == (witness is None)
-    # The bounded table, long enough to hold the witness, reaches the same verdict.
+    # The bounded table, long enough to hold the witness, reaches the same verdict.  The
+    # witness is a test from the empty history: after a zero-probability prefix (which the
+    # table skips as a history) a perturbed PSR can still predict something nonzero.
     length = len(witness) if witness is not None else 1
-    table = prediction_table(model, wrong, history_length=length - 1 if length > 1 else 0, test_length=1)
+    table = prediction_table(model, wrong, history_length=0, test_length=max(length, 1))
     check = check_psr_equals_pomdp_table(model, wrong, table, rng=np.random.default_rng(0), samples=0)
     assert check.passed == result.equivalent
     if witness is not None:
