@@ -29,7 +29,8 @@ How it is computed, and why it is exact (the technique of complete discovery,
 3. Otherwise the basis vectors are recomputed exactly (flint) and certified with
    integer arithmetic only: full row rank ``k``; an exact kernel ``K`` of rank
    ``N - k`` with ``R K = 0``; ``R S_l K = 0`` for every letter (closure); and
-   ``R [η_A; -η_B] = 0`` (orthogonality).  The seed ``x_ε`` is a basis row, so every
+   ``R [η_A; -η_B] = 0`` (orthogonality).  ``K`` is solved from the k x k minor on the
+   modular pivots (p-adic lifting), with an identity block elsewhere.  The seed ``x_ε`` is a basis row, so every
    ``x_w`` lies in ``V`` and every difference is 0.  A failed certificate (an unlucky
    prime) repeats the search with the next prime.
 
@@ -50,10 +51,10 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from fractions import Fraction
-from math import gcd
+from math import gcd, lcm
 from typing import NamedTuple
 
 import numpy as np
@@ -69,7 +70,6 @@ from psrverify.linalg import (
     fmpq_matrix,
     fraction_of,
     hstack,
-    integer_kernel,
     integer_matrix,
     is_zero,
     rank_mod_p,
@@ -77,6 +77,7 @@ from psrverify.linalg import (
     rows_of,
     sparse_fmpq_matrix,
     stack_integer_rows,
+    solve,
     submatrix,
 )
 from psrverify.notation import format_pairs, format_paper, is_paper_label
@@ -281,6 +282,8 @@ class _Search:
     words: list[Encoded]
     rounds: int
     differing: Encoded | None
+    #: Columns where the basis is in echelon form modulo p (its k x k minor there is nonzero).
+    pivots: list[int] = field(default_factory=list)
 
 
 def _search_mod_p(
@@ -314,12 +317,10 @@ def _search_mod_p(
             search.differing = labels[int(nonzero[0])]
             return search
         new = basis.absorb(block)
-        if not new or basis.size == basis.rows.shape[1]:
-            # The span is full or closed; a full span still needs its extensions' values
-            # checked, which orthogonality of the basis then covers.
-            search.words.extend(labels[j] for j in new)
-            break
         search.words.extend(labels[j] for j in new)
+        search.pivots = list(basis.pivots)
+        if not new or basis.size == basis.rows.shape[1]:
+            break  # closed, or full (then orthogonality of the basis covers every extension)
         rows = block[new]
         left, right = rows[:, :n_a], rows[:, n_a:]
         block = np.stack(
@@ -353,25 +354,49 @@ def _exact_rows(side: LinearAutomaton, words: Sequence[Encoded], letters: Sequen
     return out
 
 
-def _primitive_columns(matrix: IntegerMatrix) -> IntegerMatrix:
-    """Each column divided by the gcd of its entries (same column space).
+def hstack_integer(left: IntegerMatrix, right: IntegerMatrix) -> IntegerMatrix:
+    """Two integer matrices with the same rows, side by side."""
+    rows = [list(x) + list(y) for x, y in zip(rows_of(left), rows_of(right))]
+    return integer_matrix(rows, left.ncols() + right.ncols())
 
-    Fraction-free kernels carry one huge common factor per column (6,272 bits on
-    hallway's difference automaton, 91 bits without it); the closure products
-    are only cheap without it.
+
+def _kernel(basis: IntegerMatrix, pivots: Sequence[int]) -> IntegerMatrix | None:
+    """Integer columns spanning the right kernel of ``basis`` (k x n, full row rank), from
+    its k x k minor on ``pivots``: column c (not a pivot) is ``e_c - R_J^{-1} R_c``,
+    solved by p-adic lifting, cleared to a primitive integer column.
+
+    Much faster than a fraction-free nullspace on these wide matrices (11.8 s -> well
+    under a second on an open 10x10 maze) and with small entries.  None if the
+    minor is singular (the caller then tries another prime).
     """
-    columns = [[int(x) for x in column] for column in rows_of(matrix.transpose())]
-    reduced = []
-    for column in columns:
+    k, n = basis.nrows(), basis.ncols()
+    if len(pivots) != k:
+        return None
+    others = [c for c in range(n) if c not in set(pivots)]
+    square = fmpq_matrix(rows_of(submatrix(basis, range(k), pivots)), k)
+    rest = fmpq_matrix(rows_of(submatrix(basis, range(k), others)), len(others))
+    try:
+        solved = rows_of(solve(square, rest))  # k x (n - k)
+    except ZeroDivisionError:
+        return None
+    columns = []
+    for j, c in enumerate(others):
+        values = [-solved[i][j] for i in range(k)]
+        den = lcm(*(int(v.q) for v in values)) if values else 1
+        column = [0] * n
+        for i, v in zip(pivots, values):
+            column[i] = int(v.p) * (den // int(v.q))
+        column[c] = den
         g = gcd(*column)
-        reduced.append([x // g for x in column] if g > 1 else column)
-    return integer_matrix(reduced, matrix.nrows()).transpose()
+        columns.append([x // g for x in column] if g > 1 else column)
+    return integer_matrix(columns, n).transpose()
 
 
 def _certify(
     a: LinearAutomaton,
     b: LinearAutomaton,
     words: Sequence[Encoded],
+    pivots: Sequence[int],
     letter_b: Sequence[int],
 ) -> bool:
     """Exact proof that ``span`` of the words' vectors is closed and orthogonal to the finals."""
@@ -395,9 +420,12 @@ def _certify(
         return False
     if k == n:
         return True
-    kernel, nullity = integer_kernel(basis)
-    kernel = _primitive_columns(kernel)
-    if nullity != n - k or rank_mod_p(kernel, PRIME) != nullity or not is_zero(basis * kernel):
+    if all(j < n_a for j in pivots):
+        return _certify_graph(a, b, left, right, pivots, letter_b)
+    kernel = _kernel(basis, pivots)
+    # Its identity block on the non-pivot columns gives it rank n - k; with R K = 0
+    # and rank R = k it spans exactly the annihilator of the span.
+    if kernel is None or not is_zero(basis * kernel):
         return False
     kernel_a = submatrix(kernel, range(n_a))
     kernel_b = submatrix(kernel, range(n_a, n))
@@ -405,6 +433,61 @@ def _certify(
         step_a, d_a = a.integer_steps[i]
         step_b, d_b = b.integer_steps[j]
         if not is_zero((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a):
+            return False
+    return True
+
+
+def _certify_graph(
+    a: LinearAutomaton,
+    b: LinearAutomaton,
+    left: IntegerMatrix,
+    right: IntegerMatrix,
+    pivots: Sequence[int],
+    letter_b: Sequence[int],
+) -> bool:
+    """The closure certificate when the pivots all lie in A's columns (the span is the graph
+    of a linear map from A's forward space to B's, as for a POMDP and its PSR).
+
+    The kernel is then ``[[K_1, K_2], [0, L I]]`` (rows A, B; columns: A's non-pivots,
+    all of B), so ``R S_l K = 0`` needs no product with B's identity block:
+    ``R_A S^A_l K_1 = 0`` and ``d^B R_A S^A_l K_2 + d^A L R_B S^B_l = 0``.  Its rank is
+    ``n - k`` by its diagonal blocks; ``R K = 0`` is checked exactly.
+    """
+    k, n_a, n_b = left.nrows(), left.ncols(), right.ncols()
+    others = [c for c in range(n_a) if c not in set(pivots)]
+    square = fmpq_matrix(rows_of(submatrix(left, range(k), pivots)), k)
+    rest = fmpq_matrix(rows_of(hstack_integer(submatrix(left, range(k), others), right)), len(others) + n_b)
+    try:
+        solved = rows_of(solve(square, rest))  # X = R_J^{-1} [R_others | R_B]
+    except ZeroDivisionError:
+        return False
+    k1_columns = []
+    for j, c in enumerate(others):
+        values = [-solved[i][j] for i in range(k)]
+        den = lcm(*(int(v.q) for v in values))
+        column = [0] * n_a
+        for i, v in zip(pivots, values):
+            column[i] = int(v.p) * (den // int(v.q))
+        column[c] = den
+        g = gcd(*column)
+        k1_columns.append([x // g for x in column])
+    common = lcm(*(int(solved[i][j].q) for i in range(k) for j in range(len(others), len(others) + n_b)))
+    k2 = [[0] * n_b for _ in range(n_a)]
+    for i, row in zip(pivots, solved):
+        k2[i] = [-int(v.p) * (common // int(v.q)) for v in row[len(others) :]]
+    k1 = integer_matrix(k1_columns, n_a).transpose() if others else None
+    k2_matrix = integer_matrix(k2, n_b)
+    if k1 is not None and not is_zero(left * k1):
+        return False
+    if not is_zero(left * k2_matrix + right * common):
+        return False
+    for i, j in enumerate(letter_b):
+        step_a, d_a = a.integer_steps[i]
+        step_b, d_b = b.integer_steps[j]
+        moved = left * step_a
+        if k1 is not None and not is_zero(moved * k1):
+            return False
+        if not is_zero((moved * k2_matrix) * d_b + (right * step_b) * (d_a * common)):
             return False
     return True
 
@@ -460,7 +543,7 @@ def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
                 prime=p,
                 names=(auto_a.name, auto_b.name),
             )
-        if _certify(auto_a, auto_b, search.words, letter_b):
+        if _certify(auto_a, auto_b, search.words, search.pivots, letter_b):
             return Equivalence(
                 equivalent=True,
                 proof=True,
