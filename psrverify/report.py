@@ -577,3 +577,58 @@ def render_reproduce(console: Console, result: Any, folder: Path) -> None:
         table.add_row(c.name, c.paper_value, c.measured, verdict)
     console.print(table)
     console.print(f"wrote {folder}/ (report.md, results.json, simi.dat, popcons.dat, itercons.dat, PNG figures)")
+
+
+# --------------------------------------------------------------- equivalent
+def render_equivalence(console: Console, run: Any) -> None:
+    """``equivalent A B``: the two models, then the verdict of the proof or the distinguishing pair."""
+    from psrverify.numeric import short
+
+    table = Table(title="Models")
+    for column in ("", "argument", "task", "kind", "states / core tests", "actions", "observations"):
+        table.add_column(column, overflow="fold")
+    for label, side in (("A", run.a), ("B", run.b)):
+        model = side.model
+        table.add_row(label, side.argument, side.task, side.kind, str(side.size), str(len(model.actions)), str(len(model.observations)))
+    console.print(table)
+    result = run.result
+    if result.equivalent:
+        console.print(
+            f"[green]equivalent[/]: A and B give every sequence of every length the same probability "
+            f"(proof: forward space of dimension {result.dimension} over {result.letters} letters, "
+            f"{result.rounds} rounds, certified exactly)"
+        )
+    else:
+        found = result.counterexample
+        console.print(
+            f"[bold red]not equivalent[/]: P({run.describe(found.test)} | {run.describe(found.history)}) "
+            f"= {short(found.p_a)} in A but {short(found.p_b)} in B "
+            f"(a shortest distinguishing sequence: {len(found.history) + len(found.test)} steps)"
+        )
+
+
+def equivalence_json(run: Any) -> dict[str, Any]:
+    """The ``equivalent --json`` document."""
+    result = run.result
+    found = result.counterexample
+    return {
+        "a": {"argument": run.a.argument, "task": run.a.task, "kind": run.a.kind, "size": run.a.size},
+        "b": {"argument": run.b.argument, "task": run.b.task, "kind": run.b.kind, "size": run.b.size},
+        "equivalent": result.equivalent,
+        "proof": result.proof,
+        "dimension": result.dimension,
+        "letters": result.letters,
+        "rounds": result.rounds,
+        "counterexample": None
+        if found is None
+        else {
+            "history": run.describe(found.history),
+            "test": run.describe(found.test),
+            "p_a": str(found.p_a),
+            "p_b": str(found.p_b),
+        },
+        "seconds": dict(run.seconds),
+    }
+
+
+__all__ += ["render_equivalence", "equivalence_json"]
