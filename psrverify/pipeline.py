@@ -198,7 +198,7 @@ def plan_task(
     training = time.perf_counter() - t0
     bound = mdp_bound(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps)
     belief_policy = pbvi(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps, rng=rng)
-    controllers = {
+    controllers: dict[str, Any] = {
         "random": RandomController(task.pomdp.n_actions),
         "cmac_q": PSRGreedyController(fpsr, q),
         "qmdp": QMDPController(task.pomdp, bound),

@@ -299,9 +299,10 @@ def _search_mod_p(
         initial = _residues(side.initial, p)
         final = _residues(side.final, p)
         steps = [_residues(side.integer_steps[i], p) for i in letters]
-        if initial is None or final is None or any(s is None for s in steps):
+        present = [step for step in steps if step is not None]
+        if initial is None or final is None or len(present) != len(steps):
             return None
-        parts.append((initial, final, steps))
+        parts.append((initial, final, present))
     (x_a, eta_a, steps_a), (x_b, eta_b, steps_b) = parts
     n_a = a.dimension
     eta = np.concatenate([eta_a[:, 0], (-eta_b[:, 0]) % p])
@@ -356,7 +357,7 @@ def _exact_rows(side: LinearAutomaton, words: Sequence[Encoded], letters: Sequen
 
 def hstack_integer(left: IntegerMatrix, right: IntegerMatrix) -> IntegerMatrix:
     """Two integer matrices with the same rows, side by side."""
-    rows = [list(x) + list(y) for x, y in zip(rows_of(left), rows_of(right))]
+    rows = [[int(v) for v in x] + [int(v) for v in y] for x, y in zip(rows_of(left), rows_of(right))]
     return integer_matrix(rows, left.ncols() + right.ncols())
 
 
