@@ -495,22 +495,25 @@ def check_adl_complete(true_rank: int, adl_rank: int, adl_rounds: int) -> CheckR
 
 def _core_matrix(model: POMDP, psr: LinearPSR) -> np.ndarray:
     """P(Q|H) of the PSR's core tests and histories in float64, computed exactly with
-    flint products (beliefs of H times outcome vectors of Q), each entry rounded once."""
+    flint products (beliefs of H times outcome vectors of Q, sharing prefixes and
+    suffixes), each entry rounded once."""
     auto = automaton_of(model)
-    beliefs = []
-    for history in psr.core_histories:
-        vector = auto.initial
-        for pr in history:
-            vector = vector * auto.steps[auto.letter(*pr)]
-        beliefs.append(rows_of(vector)[0])
-    columns = []
-    for test in psr.core_tests:
-        column = auto.final
-        for pr in reversed(test):
-            column = auto.steps[auto.letter(*pr)] * column
-        columns.append(column)
-    b = fmpq_matrix(beliefs, model.n_states)
-    unnormalised = rows_of(b * hstack(columns))
+    beliefs: dict[Encoded, RationalMatrix] = {(): auto.initial}
+
+    def belief(history: Encoded) -> RationalMatrix:
+        if history not in beliefs:
+            beliefs[history] = belief(history[:-1]) * auto.steps[auto.letter(*history[-1])]
+        return beliefs[history]
+
+    outcomes: dict[Encoded, RationalMatrix] = {(): auto.final}
+
+    def outcome(test: Encoded) -> RationalMatrix:
+        if test not in outcomes:
+            outcomes[test] = auto.steps[auto.letter(*test[0])] * outcome(test[1:])
+        return outcomes[test]
+
+    b = fmpq_matrix([rows_of(belief(h))[0] for h in psr.core_histories], model.n_states)
+    unnormalised = rows_of(b * hstack([outcome(q) for q in psr.core_tests]))
     masses = rows_of(b * auto.final)
     return np.array([[float(x / mass[0]) for x in row] for row, mass in zip(unnormalised, masses)])
 
