@@ -370,17 +370,23 @@ def _pomdp_prediction(model: POMDP, test: Encoded, history: Encoded) -> Fraction
 
 
 def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction | None:
-    """Eq. (1) updates along h, then Eq. (2), with flint products; None if a step has PSR probability 0."""
+    """P(t|h) from the PSR with flint products; None if a step has PSR probability 0.
+
+    Eq. (1) updates telescope: ``P(Q|h) = x0 M_h / f(h)`` with ``f(h)`` the product
+    of the updates' denominators, which is the last coordinate of ``[x0, .] S_h``
+    (the PSR's automaton, :mod:`psrverify.psr.equivalence`); so the history is
+    followed unnormalised, and every prefix's denominator is checked nonzero.
+    """
     auto = automaton_of(psr)
     vector = auto.initial
     for pr in history:
-        row = rows_of(vector * auto.steps[auto.letter(*pr)])[0]
-        if row[-1] == 0:
+        vector = vector * auto.steps[auto.letter(*pr)]
+        if rows_of(vector * auto.final)[0][0] == 0:
             return None
-        vector = fmpq_matrix([_normalised(row, row[-1])])
+    mass = fraction_of(rows_of(vector * auto.final)[0][0]) if history else Fraction(1)
     for pr in test:
         vector = vector * auto.steps[auto.letter(*pr)]
-    return fraction_of(rows_of(vector * auto.final)[0][0])
+    return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
 
 
 def sample_cost(model: POMDP, psr: LinearPSR, samples: int, history_length: int, test_length: int) -> int:

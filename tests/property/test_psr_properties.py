@@ -99,3 +99,15 @@ def test_rank_unchanged_by_permuting_or_duplicating_states(data):
     assert discover(_permuted(model, list(perm))).rank == rank
     s = data.draw(st.integers(0, model.n_states - 1))
     assert discover(_duplicated(model, s)).rank == rank
+
+
+@given(st.data())
+def test_the_table_checks_flint_predictions_equal_the_fraction_updates(data):
+    from psrverify.checks import _pomdp_prediction, _psr_prediction
+
+    model = data.draw(pomdps())
+    psr = build_psr(model)
+    history = data.draw(histories_for(model, max_length=4))
+    test = data.draw(steps_for(model, max_length=3))
+    assert _pomdp_prediction(model, test, history) == model.probability(test, history)
+    assert _psr_prediction(psr, test, history) == psr.predict(test, history)
