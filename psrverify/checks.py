@@ -34,7 +34,7 @@ from fractions import Fraction
 import numpy as np
 
 from psrverify import limits
-from psrverify.errors import LimitExceeded
+from psrverify.errors import LimitExceeded, NumericalError
 from psrverify.linalg import (
     Rational,
     RationalMatrix,
@@ -47,7 +47,7 @@ from psrverify.linalg import (
 from psrverify.numeric import short
 from psrverify.pomdp import POMDP, Encoded, simulate
 from psrverify.psr.equivalence import LinearAutomaton, automaton_of, equivalent
-from psrverify.psr.model import LinearPSR
+from psrverify.psr.model import FloatPSR, LinearPSR
 
 __all__ = [
     "CheckResult",
@@ -232,11 +232,11 @@ def _history_rows(
     P(Q|h) (by Eq. 1, as ``[p, .]`` rows of its automaton) and the float PSR's."""
     pomdp_auto, psr_auto = automaton_of(model), automaton_of(psr)
     n, r = model.n_states, psr.rank
-    fpsr = psr.to_float
+    fpsr = _float_psr(psr)
     histories: list[Encoded] = [()]
     beliefs: list[list[Rational]] = [rows_of(pomdp_auto.initial)[0]]
     predictions: list[list[Rational]] = [rows_of(psr_auto.initial)[0]]
-    floats: list[np.ndarray] = [fpsr.initial]
+    floats: list[np.ndarray] = [fpsr.initial if fpsr is not None else np.full(r, np.nan)]
     frontier = [0]
     for _ in range(length):
         if not frontier:
@@ -257,8 +257,8 @@ def _history_rows(
                 weight = child_p[j][r]  # p · m_ao, Eq. (1)'s denominator
                 predictions.append(_normalised(child_p[j], weight) if weight != 0 else [rational(0)] * (r + 1))
                 fp = floats[parent]
-                fden = float(fp @ fpsr.m[pr])
-                floats.append((fp @ fpsr.M[pr]) / fden if fden > 0 else np.full(r, np.nan))
+                fden = float(fp @ fpsr.m[pr]) if fpsr is not None else float("nan")
+                floats.append((fp @ fpsr.M[pr]) / fden if fpsr is not None and fden > 0 else np.full(r, np.nan))
                 new_frontier.append(len(histories) - 1)
         frontier = new_frontier
     return histories, fmpq_matrix(beliefs, n), fmpq_matrix(predictions, r + 1), np.array(floats)
@@ -282,9 +282,20 @@ def _test_columns(
     return tests, hstack(blocks)
 
 
+def _float_psr(psr: LinearPSR) -> FloatPSR | None:
+    """The PSR's float mirror, or None when its numbers do not fit a float (the float
+    predictions are then NaN and ``float_matches_exact`` reports an infinite error)."""
+    try:
+        return psr.to_float
+    except (OverflowError, NumericalError):
+        return None
+
+
 def _float_test_columns(psr: LinearPSR, pairs: Sequence[tuple[int, int]], length: int) -> np.ndarray:
     """The float PSR's m_t (Eq. 2) for the tests of :func:`_test_columns`, in the same order."""
-    fpsr = psr.to_float
+    fpsr = _float_psr(psr)
+    if fpsr is None:
+        return np.full((psr.rank, _count(len(pairs), length)), np.nan)
     layer = np.stack([fpsr.m[pr] for pr in pairs], axis=1)  # r x |pairs|
     blocks = [layer]
     for _ in range(length - 1):

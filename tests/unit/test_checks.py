@@ -210,3 +210,20 @@ def test_a_spec_length_is_cut_down_to_the_budget_while_a_typed_length_is_refused
     assert check.passed and "cut down from 2/2" in check.detail
     with pytest.raises(LimitExceeded, match="--max-predictions"):
         prediction_table(model, psr, history_length=2, test_length=2)
+
+
+def test_a_psr_beyond_float_range_gives_an_infinite_float_error_not_a_crash(tiger, monkeypatch):
+    from psrverify.errors import NumericalError
+    from psrverify.psr.model import LinearPSR
+
+    psr = build_psr(tiger)
+
+    def overflow(self):
+        raise NumericalError("a PSR parameter does not fit a float")
+
+    monkeypatch.setattr(LinearPSR, "to_float", property(overflow))
+    table = prediction_table(tiger, psr)
+    assert np.isnan(table.float_psr).all()
+    check = check_float_matches_exact(tiger, psr, table, psr.rank, 1e-10)
+    assert check.figures["max_error_by_test_length"][1] == float("inf")
+    assert check_psr_equals_pomdp_table(tiger, psr, table, rng=np.random.default_rng(0)).passed
