@@ -27,6 +27,7 @@ refused with the flag that raises it.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -126,43 +127,73 @@ def _step_bits(automaton: LinearAutomaton) -> int:
     return 2 * max((int(d).bit_length() for _, d in automaton.integer_steps), default=1)
 
 
-#: Distinct belief supports :func:`possible_histories` follows before it counts every history.
-MAX_SUPPORTS = 4096
+#: Distinct belief supports :func:`possible_histories` follows in one layer before it
+#: counts every longer history as possible.
+MAX_SUPPORTS = 1024
+
+#: Past this many histories the count stops being exact (no table of that size is affordable).
+_COUNT_CAP = 1 << 40
+
+
+@dataclass
+class _HistoryCount:
+    """The state of the per-support count, extended one layer at a time."""
+
+    steps: list[np.ndarray]
+    supports: np.ndarray
+    weights: np.ndarray
+    counts: list[int]
+    exact: bool = True
+
+
+_HISTORY_COUNTS: weakref.WeakKeyDictionary[POMDP, _HistoryCount] = weakref.WeakKeyDictionary()
 
 
 def possible_histories(model: POMDP, length: int) -> int:
-    """How many histories of at most ``length`` steps have nonzero probability, exactly.
+    """How many histories of at most ``length`` steps have nonzero probability.
 
     Positivity depends only on the belief's support, so histories are counted per
-    distinct support (boolean steps, no exact numbers); past :data:`MAX_SUPPORTS`
-    supports every remaining history is counted as possible (an upper bound).
+    distinct support (boolean steps, no exact numbers): exact, until a layer holds
+    more than :data:`MAX_SUPPORTS` supports or the count passes 2^40; from there every
+    longer history is counted as possible (an upper bound).  Kept per model.
     """
-    pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
-    n = model.n_states
-    steps = []
-    for a, o in pairs:
-        matrix = np.zeros((n, n), dtype=bool)
-        for s, s2, _ in model.step_entries(a, o):
-            matrix[s, s2] = True
-        steps.append(matrix)
-    layer: dict[bytes, tuple[np.ndarray, int]] = {}
-    start = np.array([p > 0 for p in model.start])
-    layer[start.tobytes()] = (start, 1)
-    total = 1
-    for k in range(length):
-        if len(layer) > MAX_SUPPORTS:
-            count = sum(c for _, c in layer.values())
-            return total + sum(count * len(pairs) ** (j + 1) for j in range(length - k))
-        nxt: dict[bytes, tuple[np.ndarray, int]] = {}
-        for support, count in layer.values():
-            for matrix in steps:
-                child = matrix[support].any(axis=0)
-                if child.any():
-                    key = child.tobytes()
-                    nxt[key] = (child, nxt[key][1] + count) if key in nxt else (child, count)
-        layer = nxt
-        total += sum(c for _, c in layer.values())
-    return total
+    state = _HISTORY_COUNTS.get(model)
+    if state is None:
+        n = model.n_states
+        steps = []
+        for a in range(model.n_actions):
+            for o in range(model.n_observations):
+                matrix = np.zeros((n, n), dtype=np.float32)
+                for s, s2, _ in model.step_entries(a, o):
+                    matrix[s, s2] = 1.0
+                steps.append(matrix)
+        start = np.array([[p > 0 for p in model.start]], dtype=np.float32)
+        state = _HistoryCount(steps=steps, supports=start, weights=np.ones(1, dtype=np.int64), counts=[1])
+        _HISTORY_COUNTS[model] = state
+    while len(state.counts) <= length:
+        _extend(state)
+    return sum(state.counts[: length + 1])
+
+
+def _extend(state: _HistoryCount) -> None:
+    letters = len(state.steps)
+    if not state.exact or state.supports.shape[0] > MAX_SUPPORTS or sum(state.counts) > _COUNT_CAP:
+        state.exact = False
+        state.counts.append(state.counts[-1] * letters)
+        return
+    children = np.concatenate([(state.supports @ m) > 0 for m in state.steps])
+    weights = np.tile(state.weights, letters)
+    alive = children.any(axis=1)
+    children, weights = children[alive], weights[alive]
+    if not children.shape[0]:
+        state.supports, state.weights = children.astype(np.float32), weights
+        state.counts.append(0)
+        return
+    unique, inverse = np.unique(children, axis=0, return_inverse=True)
+    merged = np.zeros(unique.shape[0], dtype=np.int64)
+    np.add.at(merged, inverse.reshape(-1), weights)
+    state.supports, state.weights = unique.astype(np.float32), merged
+    state.counts.append(int(merged.sum()))
 
 
 def table_cost(model: POMDP, psr: LinearPSR, history_length: int, test_length: int) -> int:
