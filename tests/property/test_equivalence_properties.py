@@ -112,3 +112,17 @@ def test_a_perturbed_psr_fails_the_proof_and_the_exhaustive_table_agrees(data):
         assert len(found.history) + len(found.test) == len(witness)
         assert found.p_a == model.probability(found.test, found.history) != found.p_b
         assert found.p_b == wrong.predict(found.test, found.history)
+
+
+@given(pomdps(max_states=3, max_actions=2, max_observations=2), st.integers(0, 3))
+def test_possible_histories_are_counted_exactly(model, length):
+    from psrverify.checks import possible_histories
+
+    letters = _letters(model)
+    brute = sum(
+        1
+        for k in range(length + 1)
+        for word in itertools.product(letters, repeat=k)
+        if model.history_probability(word) > 0
+    )
+    assert possible_histories(model, length) == brute
