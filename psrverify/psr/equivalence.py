@@ -423,6 +423,20 @@ def _certify(
         return True
     if all(j < n_a for j in pivots):
         return _certify_graph(a, b, left, right, pivots, letter_b)
+    return _certify_kernel(a, b, basis, left, right, pivots, letter_b)
+
+
+def _certify_kernel(
+    a: LinearAutomaton,
+    b: LinearAutomaton,
+    basis: IntegerMatrix,
+    left: IntegerMatrix,
+    right: IntegerMatrix,
+    pivots: Sequence[int],
+    letter_b: Sequence[int],
+) -> bool:
+    """The closure certificate with a general kernel: ``R S_l K = 0`` for every letter."""
+    n_a, n = left.ncols(), basis.ncols()
     kernel = _kernel(basis, pivots)
     # Its identity block on the non-pivot columns gives it rank n - k; with R K = 0
     # and rank R = k it spans exactly the annihilator of the span.
@@ -430,7 +444,7 @@ def _certify(
         return False
     kernel_a = submatrix(kernel, range(n_a))
     kernel_b = submatrix(kernel, range(n_a, n))
-    for i, j in zip(identity, letter_b):
+    for i, j in enumerate(letter_b):
         step_a, d_a = a.integer_steps[i]
         step_b, d_b = b.integer_steps[j]
         if not is_zero((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a):
