@@ -496,6 +496,16 @@ def _certify_graph(
         return False
     if not is_zero(left * k2_matrix + right * common):
         return False
+    if not others and rank_mod_p(left, PRIME) == k:
+        # R_A is square and invertible (the span is the graph of Phi = -K_2 / L on all of
+        # A's space): R_A (d^B S^A K_2 - d^A K_2 S^B) = 0 iff d^B S^A K_2 = d^A K_2 S^B,
+        # which multiplies B's steps by K_2's small entries instead of R_B's.
+        for i, j in enumerate(letter_b):
+            step_a, d_a = a.integer_steps[i]
+            step_b, d_b = b.integer_steps[j]
+            if (step_a * k2_matrix) * d_b != (k2_matrix * step_b) * d_a:
+                return False
+        return True
     for i, j in enumerate(letter_b):
         step_a, d_a = a.integer_steps[i]
         step_b, d_b = b.integer_steps[j]
