@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from psrverify.spec import Spec, Task
     from psrverify.pomdp import POMDP
     from psrverify.psr.model import LinearPSR
+    from psrverify.pipeline import CheckRun
 
 __all__ = [
     "main",
@@ -193,6 +194,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--length", type=_positive, default=None, metavar="L",
                        help="check every test and history up to length L (default: as long as the budget allows)")
     check.add_argument("--no-planning", action="store_true", help="skip Q-learning, bounds and transfer")
+    check.add_argument("--psr-out", metavar="FILE", type=_output, default=None,
+                       help="save each task's exact PSR as JSON (+ .npz floats beside it); a spec with several "
+                       "tasks writes FILE with '-<task>' before the suffix")
     model_options(check)
 
     predict = add("predict", "P(test | history) exactly, from the POMDP and from the PSR")
@@ -230,23 +234,21 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--keep-extensions", action="store_true",
                         help="keep psrverify's OO: lines and exact p/q numbers (no solver reads them)")
     model_options(export)
+
+    eq = add("equivalent", "prove two models equivalent, or print a shortest distinguishing (history, test)")
+    eq.add_argument("a", metavar="A", help="a .POMDP file, a YAML spec (its target or only task), SPEC.yaml:TASK, "
+                    "or a PSR saved by 'check --psr-out' (.json)")
+    eq.add_argument("b", metavar="B", help="the same kinds as A")
+    eq.add_argument("--task-a", metavar="NAME", help="the task of A when A is a spec")
+    eq.add_argument("--task-b", metavar="NAME", help="the task of B when B is a spec")
+    eq.add_argument("--json", metavar="FILE", type=_output, help="write the verdict as JSON ('-': standard output)")
+    model_options(eq)
     return parser
 
 
 # ----------------------------------------------------------------- helpers
 def _pick_task(spec: Spec, name: str | None) -> Task:
-    if name is not None:
-        for task in spec.tasks:
-            if task.name == name:
-                return task
-        names = [t.name for t in spec.tasks]
-        raise SpecError(f"no task {name!r} (tasks: {', '.join(names)})" + did_you_mean(name, names), where="--task")
-    targets = [t for t in spec.tasks if t.role == "target"]
-    if targets:
-        return targets[0]
-    if len(spec.tasks) == 1:
-        return spec.tasks[0]
-    raise SpecError(f"the spec has {len(spec.tasks)} tasks and no target: choose one with --task", where=str(spec.path))
+    return spec.task(name, option="--task")
 
 
 def _parse_steps(text: str, where: str) -> Steps:
@@ -320,6 +322,8 @@ def _cmd_check(args: argparse.Namespace, console: Console, err: Console) -> int:
             progress=progress,
         )
     report.render_check_run(console, run)
+    if args.psr_out:
+        _save_psrs(args.psr_out, run, err)
     data = report.check_json(run, command=args.command_line, reduced=args.quick)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")
@@ -360,6 +364,17 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
     if args.json:
         report.write_json_atomic(args.json, report.prediction_json(prediction), flag="--json")
     return EXIT_OK if prediction.equal else EXIT_FAILED
+
+
+def _save_psrs(path: str, run: CheckRun, err: Console) -> None:
+    """``check --psr-out``: one file per task (``FILE`` itself for a single task)."""
+    target = Path(path)
+    if path == "-":
+        raise PsrVerifyError("a saved PSR is a .json file with an .npz beside it; standard output cannot hold both", where="--psr-out")
+    for verified in run.tasks:
+        out = target if len(run.tasks) == 1 else target.with_name(f"{target.stem}-{verified.name}{target.suffix}")
+        verified.psr.save(out, source=verified.pomdp)
+        err.print(f"saved the PSR of task {verified.name!r} to {out} (+ {out.with_suffix('.npz').name})")
 
 
 def _saved_psr(path: str, model: POMDP) -> LinearPSR:
@@ -444,11 +459,26 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
     return EXIT_OK
 
 
+def _cmd_equivalent(args: argparse.Namespace, console: Console, err: Console) -> int:
+    from psrverify import report
+    from psrverify.pipeline import run_equivalent
+
+    _check_outputs(args)
+    with report.progress_bar(err, enabled=err.is_terminal) as progress:
+        run = run_equivalent(args.a, args.b, task_a=args.task_a, task_b=args.task_b,
+                             renormalise=args.renormalise, progress=progress)
+    report.render_equivalence(console, run)
+    if args.json:
+        report.write_json_atomic(args.json, report.equivalence_json(run), flag="--json")
+    return EXIT_OK if run.passed else EXIT_FAILED
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace, Console, Console], int]] = {
     "check": _cmd_check,
     "predict": _cmd_predict,
     "reproduce": _cmd_reproduce,
     "export": _cmd_export,
+    "equivalent": _cmd_equivalent,
 }
 
 

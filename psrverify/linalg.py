@@ -50,6 +50,7 @@ __all__ = [
     "fmpq_matrix",
     "integer_matrix",
     "zero_integer_matrix",
+    "fraction_of",
     "fractions_of",
     "fractions_over",
     "matmul_mod_p",
@@ -117,6 +118,13 @@ def rational(x: Fraction | int) -> Rational:
     if isinstance(x, Fraction):
         return flint.fmpq(x.numerator, x.denominator)
     return flint.fmpq(x)
+
+
+def fraction_of(x: Rational | flint.fmpz) -> Fraction:
+    """A Fraction equal to one backend scalar (fmpq or fmpz)."""
+    if isinstance(x, flint.fmpz):
+        return Fraction(int(x))
+    return _fraction(int(x.p), int(x.q))
 
 
 def fmpq_matrix(rows: Sequence[Sequence[Fraction | int | Rational]], ncols: int | None = None) -> RationalMatrix:

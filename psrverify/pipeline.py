@@ -402,41 +402,25 @@ def split_model_argument(argument: str) -> tuple[str, str | None]:
     return argument, None
 
 
-def _default_task(spec: Any) -> Any:
-    from psrverify.errors import SpecError
-
-    if spec.target is not None:
-        return spec.target
-    if len(spec.tasks) == 1:
-        return spec.tasks[0]
-    names = ", ".join(t.name for t in spec.tasks)
-    raise SpecError(
-        f"the spec has {len(spec.tasks)} tasks and no target: name one as SPEC:TASK or with --task-a/--task-b "
-        f"(tasks: {names})",
-        where=str(spec.path),
-    )
-
-
-def load_equivalence_side(argument: str, *, task: str | None = None, renormalise: bool = False) -> EquivalenceSide:
+def load_equivalence_side(
+    argument: str, *, task: str | None = None, renormalise: bool = False, option: str = "--task"
+) -> EquivalenceSide:
     """Read one side of ``equivalent``: a ``.POMDP`` file, a YAML spec (its target, its only
     task, or ``spec.yaml:task`` / ``task``), or a saved PSR ``.json``."""
-    from psrverify.errors import InvalidArgument, PsrVerifyError
+    from psrverify.errors import PsrVerifyError
     from psrverify.spec import load_model
 
     path, named = split_model_argument(argument)
     if task is not None and named is not None and task != named:
-        raise InvalidArgument(f"{argument!r} names task {named!r} but the option names {task!r}: give one")
+        raise PsrVerifyError(f"names task {named!r} but the option names {task!r}: give one", where=argument)
     chosen = task if task is not None else named
     if path.lower().endswith(".json"):
         if chosen is not None:
             raise PsrVerifyError("a saved PSR holds one model: it takes no task", where=argument)
-        load = getattr(LinearPSR, "load", None)
-        if load is None:
-            raise PsrVerifyError("reading a saved PSR needs LinearPSR.load, which this version lacks", where=argument)
-        psr = load(path)
+        psr = LinearPSR.load(path)
         return EquivalenceSide(argument=argument, task=psr.name, model=psr)
     spec = load_model(path, renormalise=renormalise)
-    picked = spec.task(chosen) if chosen is not None else _default_task(spec)
+    picked = spec.task(chosen, option=option)
     return EquivalenceSide(argument=argument, task=picked.name, model=picked.pomdp)
 
 
@@ -462,7 +446,7 @@ def run_equivalent(
             progress(name, 1, 1)
         return value
 
-    side_a = timed("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise))
-    side_b = timed("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise))
+    side_a = timed("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise, option="--task-a"))
+    side_b = timed("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise, option="--task-b"))
     result = timed("proof", lambda: equivalent(side_a.model, side_b.model))
     return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=seconds)

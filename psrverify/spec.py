@@ -206,6 +206,26 @@ class Spec:
     def sources(self) -> tuple[Task, ...]:
         return tuple(t for t in self.tasks if t.role == "source")
 
+    def task(self, name: str | None = None, *, option: str = "--task") -> Task:
+        """The task called ``name``; without a name, the target, else the only task.
+
+        Errors name ``option`` (the flag that chose the task) and offer a did-you-mean.
+        """
+        names = [t.name for t in self.tasks]
+        if name is not None:
+            for task in self.tasks:
+                if task.name == name:
+                    return task
+            raise SpecError(f"no task {name!r} in {self.path} (tasks: {', '.join(names)})" + did_you_mean(name, names), where=option)
+        if self.target is not None:
+            return self.target
+        if len(self.tasks) == 1:
+            return self.tasks[0]
+        raise SpecError(
+            f"the spec has {len(self.tasks)} tasks and no target: choose one with {option} (tasks: {', '.join(names)})",
+            where=str(self.path),
+        )
+
     @property
     def notes(self) -> tuple[str, ...]:
         """The spec-level prose facts."""
