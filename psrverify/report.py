@@ -498,6 +498,13 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
     return transfer.to_dict()
 
 
+#: The controls of ``check``'s transfer run: Algorithm 3 with one part replaced.
+CONTROL_TITLES = {
+    "qmdp_source": "Alg. 3, QMDP on the source instead of its Q-learning",
+    "exhaustive_offsets": "Alg. 3, exhaustive optimum offsets instead of the GA",
+}
+
+
 def render_transfer(console: Console, transfer: CheckTransfer) -> None:
     """Transfer returns in the target beside the target's own Q-learning."""
     table = Table(title=f"Transfer in the target (fitness: {transfer.fitness})")
@@ -507,11 +514,16 @@ def render_transfer(console: Console, transfer: CheckTransfer) -> None:
     for key, title in TRANSFER_TITLES.items():
         value: Return = getattr(transfer, key)
         table.add_row(title, format_return_short(value), str(value.episodes))
+    for key, value in transfer.controls.items():
+        table.add_row(f"  control: {CONTROL_TITLES.get(key, key)}", format_return_short(value), str(value.episodes))
     console.print(table)
     console.print(
         f"Algorithm 3: {transfer.decision_ms:.1f} ms per decision, amortised over the episodes run in "
         "lockstep (one decision alone: benchmarks/bench_transfer.py)"
+        + ("; indicative: reduced run (--quick)" if transfer.indicative else "")
     )
+    for warning in transfer.warnings:
+        console.print(f"[yellow]warning[/]: {warning}")
 
 
 # ------------------------------------------------------------------ reproduce
