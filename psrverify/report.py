@@ -24,6 +24,7 @@ from rich.progress import BarColumn, TaskID, MofNCompleteColumn, Progress, TextC
 from rich.table import Table
 
 from psrverify.io import make_folder, write_atomic
+from psrverify.numeric import short
 
 if TYPE_CHECKING:  # types only: report sits beside cli and must not import the layers at run time
     from matplotlib.figure import Figure
@@ -737,6 +738,11 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
                      f"G={sweeps.fixed_generations}", _summary(s)]
                     for v, s in sweeps.variants
                 ],
+                *[
+                    [f"control: {CONTROL_TITLES.get(name, name)} ({sweeps.fitness}, P={sweeps.fixed_population}, "
+                     f"G={sweeps.fixed_generations})", _summary(value)]
+                    for name, value in sweeps.controls
+                ],
                 ["PBVI", _summary(sweeps.pbvi)],
                 ["random", _summary(sweeps.random)],
                 ["MDP bound (exact expected return)", f"{sweeps.mdp_expected_return:.2f}"],
@@ -744,6 +750,7 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         ),
         "",
         f"Algorithm 3 decision time: {sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep).",
+        *(["", *[f"**Warning**: {w}" for w in result.warnings]] if result.warnings else []),
         "",
         f"## Fig. 4: return against generations (population {sweeps.fixed_population})",
         "",
@@ -770,6 +777,20 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
                 ],
             )
         )
+    if result.discriminability:
+        parts += [
+            "",
+            "## Discriminability: max over beliefs of P(v | b) = max over states (exact; DESIGN gap 5)",
+            "",
+            _md_table(
+                ["task", "role", "test", "bound", "≈", "at state"],
+                [
+                    [d.task, d.role or "-", b.test, short(b.bound), f"{b.value:.4g}", b.state]
+                    for d in result.discriminability
+                    for b in d.bounds
+                ],
+            ),
+        ]
     parts += ["", "## Validating tests: exact probability from each task's start", ""]
     parts.append(
         _md_table(
