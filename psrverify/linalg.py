@@ -32,7 +32,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from fractions import Fraction
 from math import gcd, lcm
-from typing import NamedTuple, TypeAlias
+from typing import NamedTuple, TypeAlias, overload
 
 import flint
 import numpy as np
@@ -127,11 +127,13 @@ def fraction_of(x: Rational | flint.fmpz) -> Fraction:
     return _fraction(int(x.p), int(x.q))
 
 
-def fmpq_matrix(rows: Sequence[Sequence[Fraction | int | Rational]], ncols: int | None = None) -> RationalMatrix:
-    """An exact rational matrix from rows of Fractions, ints or backend rationals.
+def fmpq_matrix(
+    rows: Sequence[Sequence[Fraction | int | Rational | flint.fmpz]], ncols: int | None = None
+) -> RationalMatrix:
+    """An exact rational matrix from rows of Fractions, ints or backend scalars.
 
-    ``ncols`` gives the width when there are no rows.  Backend rationals (as
-    :func:`rows_of` returns them) are taken as they are, without conversion.
+    ``ncols`` gives the width when there are no rows.  Backend rationals and
+    integers (as :func:`rows_of` returns them) are taken as they are, without conversion.
     """
     n = len(rows)
     m = len(rows[0]) if n else (ncols or 0)
@@ -151,7 +153,7 @@ def _coprime_fraction() -> Callable[[int, int], Fraction]:
     # Python's gcd and argument checks (what Python 3.12's private
     # ``Fraction._from_coprime_ints`` does) halves the conversion time of a PSR.
     if hasattr(Fraction, "_from_coprime_ints"):  # Python >= 3.12
-        return Fraction._from_coprime_ints  # type: ignore[attr-defined,no-any-return]
+        return Fraction._from_coprime_ints  # type: ignore[attr-defined]
     new = object.__new__
 
     def make(p: int, q: int) -> Fraction:
@@ -182,6 +184,14 @@ def fractions_over(numerators: IntegerMatrix, denominator: int) -> tuple[tuple[F
     if numerators.nrows() == 0 or numerators.ncols() == 0:
         return tuple(() for _ in range(numerators.nrows()))
     return fractions_of(flint.fmpq_mat(numerators) / denominator)
+
+
+@overload
+def rows_of(matrix: RationalMatrix) -> list[list[Rational]]: ...
+
+
+@overload
+def rows_of(matrix: IntegerMatrix) -> list[list[flint.fmpz]]: ...
 
 
 def rows_of(matrix: RationalMatrix | IntegerMatrix) -> list[list[Rational]] | list[list[flint.fmpz]]:

@@ -190,7 +190,7 @@ def plan_task(
     fpsr = psr.to_float()
     n_episodes = params.episodes if episodes is None else episodes
 
-    def bar(label: str):
+    def bar(label: str) -> Callable[[int, int], None] | None:
         return None if progress is None else (lambda done, total: progress(f"{task.name}: {label}", done, total))
 
     t0 = time.perf_counter()

@@ -311,17 +311,8 @@ class POMDP:
     @cached_property
     def exact_R(self) -> tuple[Vector, ...]:
         """The expected rewards of :attr:`R`, exactly: ``exact_R[a][s]``."""
-        rewards = self.rewards
-        if hasattr(rewards, "expected"):  # rule-based rewards (psrverify.rewards.Rewards)
-            return tuple(
-                tuple(rewards.expected(self, a, s) for s in range(self.n_states)) for a in range(self.n_actions)
-            )
-        out = [[Fraction(0)] * self.n_states for _ in range(self.n_actions)]
-        for (a, s, s2, o), value in rewards:
-            p = self.transition[a][s][s2] * self.observation_row(a, s, s2)[o]
-            if p:
-                out[a][s] += p * value
-        return tuple(tuple(row) for row in out)
+        rewards = Rewards.coerce(self.rewards)  # old sparse ``((a, s, s', o), value)`` entries too
+        return tuple(tuple(rewards.expected(self, a, s) for s in range(self.n_states)) for a in range(self.n_actions))
 
     @cached_property
     def _float_arrays(self) -> tuple[np.ndarray, np.ndarray]:
@@ -453,7 +444,7 @@ class FloatPOMDP:
         one :meth:`sample_step` draws)."""
         states = np.asarray(states, dtype=np.int64)
         actions = np.asarray(actions, dtype=np.int64)
-        u = rng.random(states.shape[0])
+        u = rng.random(len(states))
         rows = self.joint_cdf[actions, states]
         flat = np.minimum((rows <= u[:, None]).sum(axis=1), rows.shape[1] - 1)
         nxt, obs = np.divmod(flat, self.n_observations)

@@ -834,6 +834,7 @@ def render_equivalence(console: Console, run: EquivalenceRun) -> None:
         )
     else:
         found = result.counterexample
+        assert found is not None, "a verdict of not equivalent always carries its counterexample"
         console.print(
             f"[bold red]not equivalent[/]: P({run.describe(found.test)} | {run.describe(found.history)}) "
             f"= {short(found.p_a)} in A but {short(found.p_b)} in B "

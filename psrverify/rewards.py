@@ -91,7 +91,7 @@ class Rewards:
         """From the old sparse ``((a, s, s', o), value)`` entries (zeros dropped, sorted)."""
         items = entries.items() if isinstance(entries, Mapping) else entries
         rules = [(*key, Fraction(value)) for key, value in items if value]
-        return cls(tuple(sorted(rules, key=lambda r: r[:4])))  # type: ignore[arg-type]
+        return cls(tuple(sorted(rules, key=lambda r: r[:4])))
 
     @classmethod
     def coerce(cls, value: object) -> Rewards:

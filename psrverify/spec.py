@@ -383,7 +383,7 @@ class _SpecReader(NodeReader):
         observation = self.per_action(m["O"][1], actions, states, observations, key_path(path, "O"), square=False)
         start = self.row(m["start"][1], states, key_path(path, "start"))
         discount = self.discount(m["discount"][1], key_path(path, "discount")) if "discount" in m else None
-        rewards = self.rewards(m["R"][1], key_path(path, "R"), (actions, states, states, observations)) if "R" in m else ()
+        rewards = self.rewards(m["R"][1], key_path(path, "R"), (actions, states, states, observations)) if "R" in m else Rewards()
         return POMDP(
             name=name,
             states=states,

@@ -104,7 +104,7 @@ def check_float(
     exact_non_integer = isinstance(value, numbers.Rational) and not isinstance(value, numbers.Integral)
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or exact_non_integer:
         raise InvalidArgument(f"{name}={_shown(value)} must be a float or an int, got {type(value).__name__}")
-    if not math.isfinite(value):  # type: ignore[arg-type]
+    if not math.isfinite(value):
         raise InvalidArgument(f"{name}={_shown(value)} must be a finite number")
     _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)  # type: ignore[arg-type]
 

@@ -68,7 +68,7 @@ def expand_overrides(model: POMDP, rewards: Rewards) -> tuple[POMDP, int]:
         transition=transition,
         observation=observation,
         start=model.start + (_ZERO,) * len(keys),
-        rewards=_expand_rules(rewards, base, n_s),  # type: ignore[arg-type]
+        rewards=_expand_rules(rewards, base, n_s),
         discount=model.discount,
         values=model.values,
         origin=model.origin,

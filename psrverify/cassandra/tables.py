@@ -188,7 +188,7 @@ class Tables:
                 observation=observation,
                 start=start,
                 observation_overrides=overrides,
-                rewards=self.rewards.build(),  # type: ignore[arg-type]
+                rewards=self.rewards.build(),
                 discount=discount,
                 values=values,
                 origin=origin,

@@ -250,7 +250,7 @@ def _certify_span(
             return False
         adjugate, determinant = integer_inverse(submatrix(basis, range(k), columns))
         coefficients = submatrix(rows, range(rows.nrows()), columns) * adjugate
-        return coefficients * basis == rows * determinant  # type: ignore[no-any-return]
+        return coefficients * basis == rows * determinant
     kernel, nullity = integer_kernel(basis)
     if nullity != n - k or not is_zero(basis * kernel) or rank_mod_p(kernel) != nullity:
         return False
@@ -396,7 +396,9 @@ def _support_beside(model: POMDP, entries: _Entries) -> np.ndarray:
 
 
 
-def _extend(core_h: Sequence[Encoded], core_t: Sequence[Encoded], pairs) -> tuple[list[Encoded], list[Encoded]]:
+def _extend(
+    core_h: Sequence[Encoded], core_t: Sequence[Encoded], pairs: Sequence[tuple[int, int]]
+) -> tuple[list[Encoded], list[Encoded]]:
     histories = list(dict.fromkeys([*core_h, *(h + (pr,) for h in core_h for pr in pairs)]))
     tests = list(dict.fromkeys([*core_t, *((pr,) + t for t in core_t for pr in pairs)]))
     return histories, tests
@@ -428,7 +430,15 @@ def _run_adl(
     return rank, core_h, core_t, tuple(rounds)
 
 
-def _result(rank, core_h, core_t, rounds, *, method: str, tolerance: float | None = None) -> ADLResult:
+def _result(
+    rank: int,
+    core_h: Sequence[Encoded],
+    core_t: Sequence[Encoded],
+    rounds: tuple[ADLRound, ...],
+    *,
+    method: str,
+    tolerance: float | None = None,
+) -> ADLResult:
     # ADL does not compute the spans' dimensions (None): only complete discovery does.
     discovery = Discovery(
         rank=rank,
@@ -494,7 +504,9 @@ def adl_float(model: POMDP, *, tol: float | None = None) -> ADLResult:
     def possible(histories: list[Encoded]) -> list[Encoded]:
         return [h for h in histories if belief(h).sum() > 0.0]
 
-    def rank_round(histories, tests, _core_h, _core_t):
+    def rank_round(
+        histories: list[Encoded], tests: list[Encoded], _core_h: list[Encoded] | None, _core_t: list[Encoded] | None
+    ) -> _Round:
         b = np.array([belief(h) / belief(h).sum() for h in histories])
         u = np.array([outcome(t) for t in tests]).T
         d = b @ u

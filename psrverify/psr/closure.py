@@ -31,7 +31,7 @@ tolerance; it proves nothing and is there to be compared.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from weakref import WeakKeyDictionary
 
@@ -333,7 +333,7 @@ def _search_exact(model: POMDP) -> ExactBasis:
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
 
 
-def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens) -> list[int]:
+def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens: Iterator[int]) -> list[int]:
     """Multiply every vector's denominator by the denominator of the seed it grew from."""
     root: list[int] = []
     for index, parent in enumerate(closure.parents):
@@ -351,7 +351,16 @@ def discover(model: POMDP) -> Discovery:
     return _discover_exact(model).discovery
 
 
-def _float_closure(seeds, steps, pairs, tol, *, prepend):
+def _float_closure(
+    seeds: Iterable[tuple[Encoded, np.ndarray]],
+    steps: Sequence[np.ndarray],
+    pairs: Sequence[tuple[int, int]],
+    tol: float,
+    *,
+    prepend: bool,
+) -> tuple[list[Encoded], np.ndarray, int]:
+    """Breadth-first float closure of ``seeds`` under ``steps`` (one per pair): the labels
+    and vectors kept (independent to relative residual ``tol``) and the rounds run."""
     labels: list[Encoded] = []
     n = steps[0].shape[0]
     basis = _OrthonormalBasis(n, tol)
@@ -360,7 +369,7 @@ def _float_closure(seeds, steps, pairs, tol, *, prepend):
     rounds = 0
     while candidates:
         rounds += 1
-        frontier = []
+        frontier: list[int] = []
         for label, vector in candidates:
             if basis.extend(vector):
                 vectors.append(vector)

@@ -528,7 +528,16 @@ def random_histories(
     return _sample_histories(problem.group, np.zeros(count, dtype=np.int64), rng)
 
 
-def _splice(x, lx, y, ly, cut, pad, rows, k):
+def _splice(
+    x: np.ndarray,
+    lx: np.ndarray,
+    y: np.ndarray,
+    ly: np.ndarray,
+    cut: np.ndarray,
+    pad: int,
+    rows: np.ndarray,
+    k: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Row-wise ``x[:c] + y[c:]`` of padded histories: ``(steps, lengths)``."""
     head = np.minimum(cut, lx)
     length = head + np.maximum(ly - cut, 0)
@@ -538,7 +547,15 @@ def _splice(x, lx, y, ly, cut, pad, rows, k):
     return out, length
 
 
-def _crossover(group, x, lx, y, ly, params, u):
+def _crossover(
+    group: OffsetGroup,
+    x: np.ndarray,
+    lx: np.ndarray,
+    y: np.ndarray,
+    ly: np.ndarray,
+    params: GeneticParams,
+    u: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Crossover of pairs ``(x, y)`` with uniforms ``u [2, n]``: children ``(c1, l1, c2, l2)``."""
     n, L = x.shape
     lo, hi = np.minimum(lx, ly), np.maximum(lx, ly)
@@ -556,7 +573,14 @@ def _crossover(group, x, lx, y, ly, params, u):
     return c1, l1, c2, l2
 
 
-def _mutate(group, steps, lengths, limits, params, u):
+def _mutate(
+    group: OffsetGroup,
+    steps: np.ndarray,
+    lengths: np.ndarray,
+    limits: np.ndarray,
+    params: GeneticParams,
+    u: np.ndarray,
+) -> None:
     """Mutation and appending (in place) with uniforms ``u [10, n]``; ``limits`` are the max lengths."""
     n, L = steps.shape
     if L == 0:
