@@ -160,12 +160,11 @@ def possible_histories(model: POMDP, length: int) -> int:
     if state is None:
         n = model.n_states
         steps = []
-        for a in range(model.n_actions):
-            for o in range(model.n_observations):
-                matrix = np.zeros((n, n), dtype=np.float32)
-                for s, s2, _ in model.step_entries(a, o):
-                    matrix[s, s2] = 1.0
-                steps.append(matrix)
+        for a, o in model.pairs:
+            matrix = np.zeros((n, n), dtype=np.float32)
+            for s, s2, _ in model.step_entries(a, o):
+                matrix[s, s2] = 1.0
+            steps.append(matrix)
         start = np.array([[p > 0 for p in model.start]], dtype=np.float32)
         state = _HistoryCount(steps=steps, supports=start, weights=np.ones(1, dtype=np.int64), counts=[1])
         _HISTORY_COUNTS[model] = state
@@ -377,7 +376,7 @@ def prediction_table(
         f"the exhaustive table of task {model.name!r} (histories up to {k_h} steps, tests up to {k_t}: "
         f"{cost} word-predictions)",
     )
-    pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
+    pairs = model.pairs
     histories, beliefs, predictions, floats = _history_rows(model, psr, pairs, k_h)
     tests, outcomes = _test_columns(automaton_of(model), pairs, k_t)
     _, m_columns = _test_columns(automaton_of(psr), pairs, k_t)

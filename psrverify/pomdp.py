@@ -145,6 +145,11 @@ class POMDP:
     def n_observations(self) -> int:
         return len(self.observations)
 
+    @cached_property
+    def pairs(self) -> tuple[tuple[int, int], ...]:
+        """Every step ``(a, o)`` as indices, action-major: the letters of histories and tests."""
+        return tuple((a, o) for a in range(self.n_actions) for o in range(self.n_observations))
+
     # ---------------------------------------------------------- step matrices
     def observation_row(self, a: int, s: int, s2: int) -> Vector:
         """P(. | a, s, s'): the O row of s', or the ``OO:`` override for this transition."""

@@ -164,16 +164,15 @@ def shortest_to_pellet(task: TaskModel) -> int | None:
     frontier = deque((s, 0) for s in starts)
     while frontier:
         s, d = frontier.popleft()
-        for a in range(pomdp.n_actions):
-            for o in range(pomdp.n_observations):
-                for s2, p in enumerate(steps[a][o][s]):
-                    if not p:
-                        continue
-                    if task.terminal[o]:
-                        return d + 1
-                    if s2 not in seen:
-                        seen.add(s2)
-                        frontier.append((s2, d + 1))
+        for a, o in pomdp.pairs:
+            for s2, p in enumerate(steps[a][o][s]):
+                if not p:
+                    continue
+                if task.terminal[o]:
+                    return d + 1
+                if s2 not in seen:
+                    seen.add(s2)
+                    frontier.append((s2, d + 1))
     return None
 
 

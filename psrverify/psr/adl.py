@@ -95,10 +95,6 @@ class ADLResult:
     rounds: tuple[ADLRound, ...]
 
 
-def _pairs(model: POMDP) -> list[tuple[int, int]]:
-    return [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
-
-
 #: The nonzero entries (s, s', P(s', o | s, a)) of every step matrix, by (a, o).
 _Entries = dict[tuple[int, int], tuple[tuple[int, int, Fraction], ...]]
 #: (rank, core histories, core tests) of one round.
@@ -212,7 +208,7 @@ class _ModularRound:
     def __init__(self, model: POMDP, exact: _ExactSteps, p: int) -> None:
         n = model.n_states
         self.p = p
-        pairs = _pairs(model)
+        pairs = model.pairs
         beside = np.zeros((n, len(pairs) * n), dtype=np.int64)
         for i, (pair, ints) in enumerate(zip(pairs, exact.numerators)):
             inverse = pow(exact.dens[pair], -1, p)  # one inverse per step matrix
@@ -311,14 +307,14 @@ class _ExactADL:
     def __init__(self, model: POMDP) -> None:
         self.model = model
         self.n = model.n_states
-        self.entries: _Entries = {pair: model.step_entries(*pair) for pair in _pairs(model)}
+        self.entries: _Entries = {pair: model.step_entries(*pair) for pair in model.pairs}
         self.exact = _ExactSteps(model, self.entries)
         self.primes = [p for p in SMALL_PRIMES if all(d % p for d in self.exact.denominators)]
         self._modular: dict[int, _ModularRound] = {}
         self._supports = _Memo(
             np.array([v != 0 for v in model.start]),
             sparse.csr_matrix(_support_beside(model, self.entries)),
-            _pairs(model),
+            model.pairs,
             lambda rows, m: np.asarray((m.T @ rows.T.astype(np.int64)).T) > 0,
             prepend=False,
         )
@@ -387,7 +383,7 @@ class _ExactADL:
 def _support_beside(model: POMDP, entries: _Entries) -> np.ndarray:
     """Where each step matrix is nonzero, side by side (n x |pairs|·n, 0/1)."""
     n = model.n_states
-    pairs = _pairs(model)
+    pairs = model.pairs
     out = np.zeros((n, len(pairs) * n), dtype=np.int64)
     for i, step in enumerate(entries.values()):
         for s, s2, _ in step:
@@ -412,7 +408,7 @@ def _run_adl(
     max_rounds: int | None = None,
 ) -> tuple[int, list[Encoded], list[Encoded], tuple[ADLRound, ...]]:
     """Algorithm 1's loop: extend the cores by one step while the rank of D grows."""
-    pairs = _pairs(model)
+    pairs = model.pairs
     histories = possible([(), *((pr,) for pr in pairs)])
     tests: list[Encoded] = [(pr,) for pr in pairs]
     rounds: list[ADLRound] = []

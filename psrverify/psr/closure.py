@@ -142,16 +142,11 @@ class ExactBasis:
         return rational_columns(rows, dens)
 
 
-def _ao_pairs(model: POMDP) -> list[tuple[int, int]]:
-    return [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
-
-
 def _denominators(model: POMDP) -> set[int]:
     """Every denominator of the model's step matrices and start belief."""
     dens = {x.denominator for x in model.start}
-    for a in range(model.n_actions):
-        for o in range(model.n_observations):
-            dens.update(v.denominator for _, _, v in model.step_entries(a, o))
+    for a, o in model.pairs:
+        dens.update(v.denominator for _, _, v in model.step_entries(a, o))
     return dens
 
 
@@ -264,7 +259,7 @@ def _discover_exact(model: POMDP) -> ExactBasis:
 
 
 def _search_exact(model: POMDP) -> ExactBasis:
-    pairs = _ao_pairs(model)
+    pairs = model.pairs
     n = model.n_states
     entries = [model.step_entries(a, o) for a, o in pairs]
     steps = [sparse_fmpq_matrix(n, n, e) for e in entries]
@@ -394,7 +389,7 @@ def discover_float(model: POMDP, *, tol: float = DEFAULT_FLOAT_TOLERANCE) -> Dis
     float system-dynamics matrix of the two bases.
     """
     fm = model.to_float()
-    pairs = _ao_pairs(model)
+    pairs = model.pairs
     steps = [fm.steps[a, o] for a, o in pairs]
     steps_t = [s.T for s in steps]
     ones = np.ones(model.n_states)

@@ -143,11 +143,7 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             actions=model.actions,
             observations=model.observations,
             initial=fmpq_matrix([model.start]),
-            steps=tuple(
-                sparse_fmpq_matrix(n, n, model.step_entries(a, o))
-                for a in range(model.n_actions)
-                for o in range(model.n_observations)
-            ),
+            steps=tuple(sparse_fmpq_matrix(n, n, model.step_entries(a, o)) for a, o in model.pairs),
             final=fmpq_matrix([[1]] * n),
         )
     else:

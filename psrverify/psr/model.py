@@ -281,13 +281,12 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     adjugate, determinant = linalg.integer_inverse(beliefs * outcomes)
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
-    for a in range(model.n_actions):
-        for o in range(model.n_observations):
-            step, step_den = linalg.integer_step(n, model.step_entries(a, o))
-            # B_H (S [U' | L 1]) has the small entries of the model; the adjugate multiplies last.
-            solved = linalg.fractions_over(adjugate * (beliefs * (step * extended)), determinant * step_den)
-            M[a][o] = tuple(row[:r] for row in solved)
-            m[a][o] = tuple(row[r] for row in solved)
+    for a, o in model.pairs:
+        step, step_den = linalg.integer_step(n, model.step_entries(a, o))
+        # B_H (S [U' | L 1]) has the small entries of the model; the adjugate multiplies last.
+        solved = linalg.fractions_over(adjugate * (beliefs * (step * extended)), determinant * step_den)
+        M[a][o] = tuple(row[:r] for row in solved)
+        m[a][o] = tuple(row[r] for row in solved)
     start = linalg.fmpq_matrix([model.start])
     initial = linalg.fractions_of(start * linalg.rational_columns(outcomes, [common] * r))[0]
     return LinearPSR(
