@@ -164,6 +164,31 @@ def _check_parent(target: str, label: str) -> str:
     )
 
 
+def _output_stat(text: str, chain: list[str], label: str) -> os.stat_result | None:
+    """The output path's ``stat`` (None if it does not exist yet); a folder, or a path
+    that cannot be examined, is refused (a missing parent folder by :func:`_check_parent`)."""
+    try:
+        info = os.stat(text)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        if exc.errno == errno.ENOTDIR:
+            _check_parent(chain[-1], label)
+        raise _refuse(label, f"cannot write: {_reason(exc)}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise _refuse(label, "is a directory; expected a file name")
+    return info
+
+
+def _output_parent(target: str, label: str) -> str:
+    """The folder that will hold ``target`` (the end of the link chain); refused under a
+    kernel file system or when :func:`_check_parent` refuses it."""
+    kernel = _kernel_filesystem(target)
+    if kernel:
+        raise _refuse(label, f"is under {kernel}, a kernel file system; expected a path to a regular file")
+    return _check_parent(target, label)
+
+
 def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, flag: str | None = None) -> None:
     """Write ``data`` (text is UTF-8) to ``path``; ``flag`` (e.g. ``"--json"``) prefixes messages.
 
@@ -179,16 +204,7 @@ def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, flag: str |
         return
     label = _label(text, flag)
     chain = _chain(text)
-    try:
-        info: os.stat_result | None = os.stat(text)
-    except FileNotFoundError:
-        info = None
-    except OSError as exc:
-        if exc.errno == errno.ENOTDIR:
-            _check_parent(chain[-1], label)
-        raise _refuse(label, f"cannot write: {_reason(exc)}") from None
-    if info is not None and stat.S_ISDIR(info.st_mode):
-        raise _refuse(label, "is a directory; expected a file name")
+    info = _output_stat(text, chain, label)
     if info is not None and not stat.S_ISREG(info.st_mode):
         _write_direct(text, payload, label)  # /dev/null, /dev/full, a FIFO, a terminal
         return
@@ -200,10 +216,7 @@ def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, flag: str |
         _write_direct(text, payload, label)  # another process's descriptor
         return
     target = chain[-1]
-    kernel = _kernel_filesystem(target)
-    if kernel:
-        raise _refuse(label, f"is under {kernel}, a kernel file system; expected a path to a regular file")
-    parent = _check_parent(target, label)
+    parent = _output_parent(target, label)
     mode = stat.S_IMODE(info.st_mode) if info is not None else 0o666 & ~current_umask()
     try:
         fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{os.path.basename(target)}.", suffix=".tmp")
@@ -235,23 +248,11 @@ def check_output(path: str | os.PathLike[str], *, flag: str | None = None) -> No
         return
     label = _label(text, flag)
     chain = _chain(text)
-    try:
-        info: os.stat_result | None = os.stat(text)
-    except FileNotFoundError:
-        info = None
-    except OSError as exc:
-        if exc.errno == errno.ENOTDIR:
-            _check_parent(chain[-1], label)
-        raise _refuse(label, f"cannot write: {_reason(exc)}") from None
-    if info is not None and stat.S_ISDIR(info.st_mode):
-        raise _refuse(label, "is a directory; expected a file name")
+    info = _output_stat(text, chain, label)
     if (info is not None and not stat.S_ISREG(info.st_mode)) or any(_FD_LINK.match(p) for p in chain):
         return
     target = chain[-1]
-    kernel = _kernel_filesystem(target)
-    if kernel:
-        raise _refuse(label, f"is under {kernel}, a kernel file system; expected a path to a regular file")
-    parent = _check_parent(target, label)
+    parent = _output_parent(target, label)
     if not os.access(parent, os.W_OK):
         raise _refuse(label, f"cannot write in {parent}: the folder is read-only or not writable")
 
