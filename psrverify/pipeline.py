@@ -10,12 +10,13 @@ import dataclasses
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from psrverify.checks import (
     CheckResult,
+    PredictionTable,
     check_adl_complete,
     check_float_matches_exact,
     check_psr_equals_pomdp,
@@ -49,6 +50,30 @@ __all__ = [
 
 #: ``progress(description, done, total)``; the CLI draws it with rich.
 Progress = Callable[[str, int, int], None]
+
+_T = TypeVar("_T")
+
+
+class _Phases:
+    """Runs named phases one after another: each one's time goes into :attr:`seconds`
+    under its name, and ``progress(bar, 0, 1)`` / ``(bar, 1, 1)`` mark its start and end
+    (``bar`` is the name, or ``prefix + name`` with underscores as spaces)."""
+
+    def __init__(self, progress: Progress | None, prefix: str | None = None) -> None:
+        self.progress = progress
+        self.prefix = prefix
+        self.seconds: dict[str, float] = {}
+
+    def run(self, name: str, fn: Callable[[], _T]) -> _T:
+        bar = name if self.prefix is None else self.prefix + name.replace("_", " ")
+        if self.progress is not None:
+            self.progress(bar, 0, 1)
+        t0 = time.perf_counter()
+        value = fn()
+        self.seconds[name] = time.perf_counter() - t0
+        if self.progress is not None:
+            self.progress(bar, 1, 1)
+        return value
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,26 +131,15 @@ def verify_task(
     and ``(..., 1, 1)`` when it ends (one bar per phase); ``seconds`` holds each
     phase's time.
     """
-    seconds: dict[str, float] = {}
-
-    def timed(name: str, fn: Callable[[], Any]) -> Any:
-        bar = f"{pomdp.name}: {name.replace('_', ' ')}"
-        if progress is not None:
-            progress(bar, 0, 1)
-        t0 = time.perf_counter()
-        value = fn()
-        seconds[name] = time.perf_counter() - t0
-        if progress is not None:
-            progress(bar, 1, 1)
-        return value
-
+    phases = _Phases(progress, prefix=f"{pomdp.name}: ")
+    timed = phases.run
     found = timed("complete_discovery", lambda: discover(pomdp))
     paper = timed("adl", lambda: adl(pomdp))
     floating = timed("float_discovery", lambda: discover_float(pomdp))
     psr = timed("build_psr", lambda: build_psr(pomdp))
     proof = timed("proof", lambda: check_psr_equals_pomdp(pomdp, psr))
 
-    def table_check() -> tuple[Any, CheckResult]:
+    def table_check() -> tuple[PredictionTable, CheckResult]:
         table = prediction_table(
             pomdp, psr, history_length=history_length, test_length=test_length, strict=strict_lengths
         )
@@ -145,7 +159,7 @@ def verify_task(
         float_rank=floating.rank,
         psr=psr,
         checks=(proof, by_table, check_adl_complete(found.rank, paper.discovery.rank, len(paper.rounds)), float_check),
-        seconds=seconds,
+        seconds=phases.seconds,
     )
 
 
@@ -434,19 +448,9 @@ def run_equivalent(
     progress: Progress | None = None,
 ) -> EquivalenceRun:
     """Prove two models equivalent or find their shortest distinguishing (history, test)."""
-    seconds: dict[str, float] = {}
-
-    def timed(name: str, fn: Callable[[], Any]) -> Any:
-        if progress is not None:
-            progress(name, 0, 1)
-        t0 = time.perf_counter()
-        value = fn()
-        seconds[name] = time.perf_counter() - t0
-        if progress is not None:
-            progress(name, 1, 1)
-        return value
-
+    phases = _Phases(progress)
+    timed = phases.run
     side_a = timed("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise, option="--task-a"))
     side_b = timed("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise, option="--task-b"))
     result = timed("proof", lambda: equivalent(side_a.model, side_b.model))
-    return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=seconds)
+    return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)
