@@ -52,7 +52,7 @@ from __future__ import annotations
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 from fractions import Fraction
 from math import gcd, lcm
 from typing import NamedTuple
@@ -65,6 +65,7 @@ from psrverify.linalg import (
     SMALL_PRIMES,
     EchelonMod,
     IntegerMatrix,
+    Rational,
     RationalMatrix,
     clear_denominators,
     fmpq_matrix,
@@ -376,17 +377,21 @@ def _kernel(basis: IntegerMatrix, pivots: Sequence[int]) -> IntegerMatrix | None
         solved = rows_of(solve(square, rest))  # k x (n - k)
     except ZeroDivisionError:
         return None
-    columns = []
-    for j, c in enumerate(others):
-        values = [-solved[i][j] for i in range(k)]
-        den = lcm(*(int(v.q) for v in values)) if values else 1
-        column = [0] * n
-        for i, v in zip(pivots, values):
-            column[i] = int(v.p) * (den // int(v.q))
-        column[c] = den
-        g = gcd(*column)
-        columns.append([x // g for x in column] if g > 1 else column)
+    columns = [_kernel_column(solved, j, c, pivots, n) for j, c in enumerate(others)]
     return integer_matrix(columns, n).transpose()
+
+
+def _kernel_column(solved: Sequence[Sequence[Rational]], j: int, c: int, pivots: Sequence[int], n: int) -> list[int]:
+    """The kernel column ``e_c - R_J^{-1} R_c`` (``solved[., j]`` is ``R_J^{-1} R_c``) over
+    ``n`` rows, cleared to a primitive integer column."""
+    values = [-row[j] for row in solved]
+    den = lcm(*(int(v.q) for v in values))
+    column = [0] * n
+    for i, v in zip(pivots, values):
+        column[i] = int(v.p) * (den // int(v.q))
+    column[c] = den
+    g = gcd(*column)
+    return [x // g for x in column]
 
 
 def _certify(
@@ -472,16 +477,7 @@ def _certify_graph(
         solved = rows_of(solve(square, rest))  # X = R_J^{-1} [R_others | R_B]
     except ZeroDivisionError:
         return False
-    k1_columns = []
-    for j, c in enumerate(others):
-        values = [-solved[i][j] for i in range(k)]
-        den = lcm(*(int(v.q) for v in values))
-        column = [0] * n_a
-        for i, v in zip(pivots, values):
-            column[i] = int(v.p) * (den // int(v.q))
-        column[c] = den
-        g = gcd(*column)
-        k1_columns.append([x // g for x in column])
+    k1_columns = [_kernel_column(solved, j, c, pivots, n_a) for j, c in enumerate(others)]
     common = lcm(*(int(solved[i][j].q) for i in range(k) for j in range(len(others), len(others) + n_b)))
     k2 = [[0] * n_b for _ in range(n_a)]
     for i, row in zip(pivots, solved):
@@ -550,31 +546,22 @@ def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
         search = _search_mod_p(auto_a, auto_b, pairs, letter_b, p)
         if search is None:
             continue
+        verdict = partial(
+            Equivalence,
+            proof=True,
+            dimension=len(search.words),
+            letters=len(pairs),
+            rounds=search.rounds,
+            prime=p,
+            names=(auto_a.name, auto_b.name),
+        )
         if search.differing is not None:
             found = _counterexample(auto_a, auto_b, search.differing, letter_b)
             if found is None:
                 continue  # p divides the exact difference: try another prime
-            return Equivalence(
-                equivalent=False,
-                proof=True,
-                dimension=len(search.words),
-                letters=len(pairs),
-                counterexample=found,
-                rounds=search.rounds,
-                prime=p,
-                names=(auto_a.name, auto_b.name),
-            )
+            return verdict(equivalent=False, counterexample=found)
         if _certify(auto_a, auto_b, search.words, search.pivots, letter_b):
-            return Equivalence(
-                equivalent=True,
-                proof=True,
-                dimension=len(search.words),
-                letters=len(pairs),
-                counterexample=None,
-                rounds=search.rounds,
-                prime=p,
-                names=(auto_a.name, auto_b.name),
-            )
+            return verdict(equivalent=True, counterexample=None)
     raise DiscoveryError(
         f"could not decide the equivalence of {auto_a.name!r} and {auto_b.name!r} with any of the primes "
         f"{', '.join(map(str, SMALL_PRIMES))} (each divides a denominator or failed its certificate)"
