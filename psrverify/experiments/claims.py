@@ -43,6 +43,7 @@ from psrverify.errors import SpecError
 from psrverify.experiments.check_run import CheckTransfer
 from psrverify.experiments.setup import TaskModel, TransferSetup
 from psrverify.experiments.similarity import (
+    SourceMatch,
     StateSimilarity,
     TaskDiscriminability,
     ValidatingProbability,
@@ -247,16 +248,29 @@ def claim_validating_transfer(c: ClaimInputs) -> Claim | None:
     )
 
 
+def _stated_per_source(
+    c: ClaimInputs, figure: str, belief: str, tolerance: Fraction
+) -> tuple[tuple[float, ...], float, tuple[SourceMatch, ...]] | None:
+    """``paper.<figure>.<belief>`` (one number per source), its ``tolerance`` (the given
+    default unless the spec states one) and the measured matches at ``belief``; None
+    when the spec states none or fewer sources were measured."""
+    stated = c.figure(figure, belief)
+    at = c.at(belief)
+    if stated is None or at is None:
+        return None
+    want = _numbers(stated, f"{figure}.{belief}")
+    within = _number(c.figure(figure, "tolerance") or tolerance, f"{figure}.tolerance")
+    if len(at.matches) < len(want):
+        return None
+    return want, within, at.matches
+
+
 def claim_correlations(c: ClaimInputs) -> Claim | None:
     """The projections' correlations at the start (DESIGN gap 3) within a tolerance."""
-    stated = c.figure("correlations", "start")
-    if stated is None or c.start is None:
+    stated = _stated_per_source(c, "correlations", "start", Fraction(1, 10))
+    if stated is None:
         return None
-    want = _numbers(stated, "correlations.start")
-    tolerance = _number(c.figure("correlations", "tolerance") or Fraction(1, 10), "correlations.tolerance")
-    matches = c.start.matches
-    if len(matches) < len(want):
-        return None
+    want, tolerance, matches = stated
     got = [m.correlation for m in matches[: len(want)]]
     return Claim(
         f"projection correlation at the start ({' / '.join(m.source for m in matches[: len(want)])})",
@@ -339,14 +353,10 @@ def claim_action_at_probe(c: ClaimInputs) -> Claim | None:
 
 def claim_similarities_at_probe(c: ClaimInputs) -> Claim | None:
     """The similarities (fitness of the offsets) at the probe state within a tolerance."""
-    stated = c.figure("similarities", "probe")
-    if stated is None or c.probe is None:
+    stated = _stated_per_source(c, "similarities", "probe", Fraction(1, 20))
+    if stated is None:
         return None
-    want = _numbers(stated, "similarities.probe")
-    tolerance = _number(c.figure("similarities", "tolerance") or Fraction(1, 20), "similarities.tolerance")
-    matches = c.probe.matches
-    if len(matches) < len(want):
-        return None
+    want, tolerance, matches = stated
     got = [m.similarity for m in matches[: len(want)]]
     others = []
     for variant, (_, vprobe) in (c.by_variant or {}).items():
