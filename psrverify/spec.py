@@ -685,7 +685,9 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
     paper: Mapping[str, object] = _EMPTY
     if "paper" in top:
         reader.mapping(top["paper"][1], "paper", ())  # a mapping, with plain keys
-        paper = reader.plain(top["paper"][1], "paper")  # type: ignore[assignment]
+        plain = reader.plain(top["paper"][1], "paper")
+        assert isinstance(plain, Mapping)  # reader.mapping accepted it
+        paper = plain
     defaults = reader.pocman(top["pocman"][1], "pocman") if "pocman" in top else {}
 
     tasks_node = top["tasks"][1]
@@ -718,9 +720,9 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
         validating_tests=tests,
         validating_test_texts=texts,
         probe_state=probe,
-        planning=planning,  # type: ignore[arg-type]
-        genetic=genetic,  # type: ignore[arg-type]
-        experiment=experiment,  # type: ignore[arg-type]
+        planning=planning,
+        genetic=genetic,
+        experiment=experiment,
         paper=paper,
         lines=types.MappingProxyType(dict(reader.lines)),
     )

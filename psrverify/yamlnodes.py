@@ -33,6 +33,9 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 from psrverify import numeric
 from psrverify.errors import InvalidArgument, LimitExceeded, NumericalError, PsrVerifyError, SpecError, did_you_mean
 
+if typing.TYPE_CHECKING:  # pragma: no cover - typing only
+    from _typeshed import DataclassInstance
+
 __all__ = ["NodeReader", "compose", "read_text", "key_path", "kind", "is_null", "nearest_line", "PlainValue"]
 
 #: What :meth:`NodeReader.plain` returns: str, int, Fraction, bool, None, tuples and read-only mappings.
@@ -113,6 +116,9 @@ def read_text(path: Path, label: str) -> str:
     except (OSError, ValueError) as err:
         raise SpecError(f"cannot read the file: {err}", where=label) from None
 
+
+#: A params dataclass that :meth:`Reader.params` builds.
+_P = typing.TypeVar("_P", bound="DataclassInstance")
 
 class NodeReader:
     """Turns the nodes of one YAML file into values; every failure knows file, line and key path."""
@@ -311,7 +317,7 @@ class NodeReader:
             return self.text(node, path)
         raise self.fail(node, path, f"this field has type {hint}, which a spec cannot give")
 
-    def params(self, node: Node, cls: type, path: str) -> object:
+    def params(self, node: Node, cls: type[_P], path: str) -> _P:
         """A frozen dataclass from a mapping of its fields; its own ``__post_init__`` validates.
 
         An :class:`InvalidArgument` naming ``Class.field`` is reported at that field's line.

@@ -91,6 +91,7 @@ def tokenize(text: str, source: str) -> Lexed:
             _pragma("#" + comment, number, source, pragmas)
         for match in _TOKEN.finditer(body):
             kind = match.lastgroup
+            assert kind is not None  # every alternative of _TOKEN is a named group
             if kind == "space":
                 continue
             if kind == "bad":
@@ -100,7 +101,7 @@ def tokenize(text: str, source: str) -> Lexed:
                     "names, numbers, ':', '*' and '#' comments",
                     where=f"{source}:{number}",
                 )
-            append(Tok(kind, match.group(), number))  # type: ignore[arg-type]
+            append(Tok(kind, match.group(), number))
     return Lexed(toks, pragmas, last_line)
 
 

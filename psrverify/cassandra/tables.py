@@ -58,10 +58,11 @@ class Table:
             rows, lines = self.rows[a], self.lines[a]
             for s in states:
                 row = rows[s]
-                if isinstance(row, tuple):
-                    row = rows[s] = list(row)
+                if not isinstance(row, list):  # a shared tuple: copy it before setting entries
+                    row = list(row)
+                    rows[s] = row
                 for c in cols:
-                    row[c] = p  # type: ignore[index]
+                    row[c] = p
                 lines[s] = line
 
     def set_row(self, acts: Sequence[int], states: Sequence[int], row: tuple[Fraction, ...], line: int) -> None:

@@ -210,15 +210,15 @@ def run_episodes(
     rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
     check_episodes(episodes)
     fm, rew, term = rules.model, rules.rewards, rules.terminal
-    sees_state = isinstance(controller, StateObserver)
+    observer = controller if isinstance(controller, StateObserver) else None
     returns = []
     lengths = []
     ended = []
     for episode in range(episodes):
         controller.reset()
         state = fm.sample_start(rng)
-        if sees_state:
-            controller.observe_state(state)  # type: ignore[attr-defined]
+        if observer is not None:
+            observer.observe_state(state)
         total = 0.0
         steps = 0
         terminated = False
@@ -228,8 +228,8 @@ def run_episodes(
             total += rew[obs]
             steps += 1
             controller.observe(action, obs)
-            if sees_state:
-                controller.observe_state(state)  # type: ignore[attr-defined]
+            if observer is not None:
+                observer.observe_state(state)
             terminated = bool(term[obs])
         returns.append(total)
         lengths.append(steps)

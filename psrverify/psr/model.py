@@ -305,13 +305,8 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
 
 # ---------------------------------------------------------------- the saved form
 def _write_atomic(path: Path, data: str | bytes) -> None:
-    try:  # the package's one atomic writer, once it is there
-        from psrverify.io import write_atomic  # type: ignore[import-not-found,unused-ignore]
-    except ImportError:  # pragma: no cover - before psrverify.io lands
-        from psrverify.report import write_bytes_atomic
+    from psrverify.io import write_atomic  # the package's one atomic writer
 
-        write_bytes_atomic(path, data.encode("utf-8") if isinstance(data, str) else data)
-        return
     write_atomic(path, data)
 
 
