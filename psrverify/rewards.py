@@ -32,10 +32,12 @@ from psrverify.errors import InvalidArgument, ModelError
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from psrverify.pomdp import POMDP
 
-__all__ = ["Rule", "Key", "Rewards", "RewardsBuilder"]
+__all__ = ["Rule", "Pattern", "Key", "Rewards", "RewardsBuilder"]
 
 #: ``(a, s, s', o, value)``; ``None`` in a position means every element (``*``).
 Rule = tuple[Union[int, None], Union[int, None], Union[int, None], Union[int, None], Fraction]
+#: The ``(a, s, s', o)`` of a rule.
+Pattern = tuple[Union[int, None], Union[int, None], Union[int, None], Union[int, None]]
 #: One fully specified ``(a, s, s', o)``.
 Key = tuple[int, int, int, int]
 _Pattern = tuple[Union[int, None], ...]
@@ -56,7 +58,7 @@ class _Index:
         mask = _mask(pattern)
         self.by_mask.setdefault(mask, {})[tuple(x for x in pattern if x is not None)] = (order, value)
 
-    def lookup(self, key: Key) -> Fraction:
+    def lookup(self, key: tuple[int, ...]) -> Fraction:
         best, value = -1, _ZERO
         for mask, table in self.by_mask.items():
             hit = table.get(tuple(k for k, m in zip(key, mask) if m))
@@ -94,9 +96,9 @@ class Rewards:
         return cls(tuple(sorted(rules, key=lambda r: r[:4])))
 
     @classmethod
-    def coerce(cls, value: object) -> Rewards:
+    def coerce(cls, value: Rewards | Mapping[Key, Fraction] | Iterable[tuple[Key, Fraction]]) -> Rewards:
         """A :class:`Rewards` as it is, or one built from old sparse entries."""
-        return value if isinstance(value, Rewards) else cls.from_entries(value)  # type: ignore[arg-type]
+        return value if isinstance(value, Rewards) else cls.from_entries(value)
 
     def __bool__(self) -> bool:
         return any(rule[4] for rule in self.rules)
@@ -125,7 +127,7 @@ class Rewards:
         covered: set[Key] = set()
         for rule in self.rules:
             ranges = [range(n) if x is None else (x,) for x, n in zip(rule[:4], bounds)]
-            covered.update(itertools.product(*ranges))  # type: ignore[arg-type]
+            covered.update((a, s, s2, o) for a, s, s2, o in itertools.product(*ranges))
         out = {key: self.reward(*key) for key in sorted(covered)}
         return {key: value for key, value in out.items() if value}
 
@@ -177,15 +179,16 @@ class RewardsBuilder:
         self._rules: list[Rule] = []
         self._index = _Index()
 
-    def set(self, pattern: _Pattern, value: Fraction) -> None:
+    def set(self, pattern: Pattern, value: Fraction) -> None:
         """Add the rule ``pattern -> value`` (later rules win)."""
-        if all(x is not None for x in pattern):
-            if self._index.lookup(pattern) == value:  # type: ignore[arg-type]
+        concrete = tuple(x for x in pattern if x is not None)
+        if len(concrete) == len(pattern):
+            if self._index.lookup(concrete) == value:
                 return  # already that value: a no-op (most explicit zeros)
         elif not value and not self._rules:
             return  # a leading zero over a range: rewards start at 0
         self._index.add(len(self._rules), pattern, value)
-        self._rules.append((*pattern, value))  # type: ignore[arg-type]
+        self._rules.append((*pattern, value))
 
     def build(self) -> Rewards:
         return Rewards(tuple(self._rules))

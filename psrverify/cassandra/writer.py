@@ -246,8 +246,9 @@ def _overrides(out: _Out, model: POMDP) -> None:
 def _rewards(out: _Out, rewards: Rewards, model: POMDP, keep_extensions: bool, warnings: list[str]) -> None:
     sizes = (model.n_actions, model.n_states, model.n_states, model.n_observations)
     rules = list(rewards.iter_rules())
-    if rules and all(None not in rule[:4] for rule in rules):
-        rules = _compress({rule[:4]: rule[4] for rule in rules}, sizes)  # type: ignore[misc]
+    explicit = _explicit(rules) if rules else None
+    if explicit is not None:
+        rules = _compress(explicit, sizes)
     if not rules and not keep_extensions:
         rules = [(None, None, None, None, Fraction(0))]
         warnings.append("the model has no rewards: wrote 'R: * : * : * : * 0'")
@@ -258,6 +259,16 @@ def _rewards(out: _Out, rewards: Rewards, model: POMDP, keep_extensions: bool, w
     for rule in rules:
         where = " : ".join("*" if x is None else pos[i][x] for i, x in enumerate(rule[:4]))
         out.body.append(f"R: {where} {out.fmt.scalar(rule[4])}")
+
+
+def _explicit(rules: list[Rule]) -> dict[tuple[int, int, int, int], Fraction] | None:
+    """The rules as ``(a, s, s', o) -> value`` entries (a later rule wins), or None if one has a ``*``."""
+    out: dict[tuple[int, int, int, int], Fraction] = {}
+    for a, s, s2, o, value in rules:
+        if a is None or s is None or s2 is None or o is None:
+            return None
+        out[(a, s, s2, o)] = value
+    return out
 
 
 def _compress(rewards: dict[tuple[int, int, int, int], Fraction], sizes: tuple[int, int, int, int]) -> list[Rule]:
@@ -284,10 +295,10 @@ def _compress(rewards: dict[tuple[int, int, int, int], Fraction], sizes: tuple[i
             if span > len(keys):
                 continue
             for proj in {tuple(None if mask[i] else k[i] for i in range(4)) for k in keys - covered}:
-                ranges = [range(sizes[i]) if proj[i] is None else (proj[i],) for i in range(4)]
+                ranges = [range(sizes[i]) if x is None else (x,) for i, x in enumerate(proj)]
                 if all(k in keys for k in itertools.product(*ranges)):
-                    out.append((*proj, value))  # type: ignore[arg-type]
-                    covered.update(itertools.product(*ranges))  # type: ignore[arg-type]
+                    out.append((proj[0], proj[1], proj[2], proj[3], value))
+                    covered.update((a, s, s2, o) for a, s, s2, o in itertools.product(*ranges))
     out.sort(key=lambda rule: tuple(-1 if x is None else x for x in rule[:4]))
     return out
 
