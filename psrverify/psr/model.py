@@ -187,12 +187,14 @@ class LinearPSR:
         return psr_from_json(text, where=str(target))
 
 
-def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction]]:
+def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction | int]]:
+    """The exact leaves of nested tuples, each with its ``[i][j]...`` index."""
     if isinstance(values, tuple):
         for i, v in enumerate(values):
             yield from _entries(v, f"{index}[{i}]")
     else:
-        yield index, values  # type: ignore[misc]
+        assert isinstance(values, (Fraction, int)), f"PSR parameter{index} is not exact: {values!r}"
+        yield index, values
 
 
 @dataclass(frozen=True, eq=False)
