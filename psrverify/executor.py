@@ -33,7 +33,7 @@ import queue
 import signal
 import sys
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from contextlib import closing
 from typing import Any, Protocol, TypeVar
 
@@ -79,7 +79,7 @@ class Executor(Protocol):
 
     workers: int
 
-    def stream(self, fn: Callable[[Any, Any], Any], setup: Any, jobs: Sequence[Any]) -> Iterator[tuple[int, Any]]: ...
+    def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Generator[tuple[int, R], None, None]: ...
 
 
 def _describe(exc: BaseException) -> str:
@@ -91,7 +91,7 @@ class InProcessExecutor:
 
     workers = 1
 
-    def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Iterator[tuple[int, R]]:
+    def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Generator[tuple[int, R], None, None]:
         for index, job in enumerate(jobs):
             try:
                 result = fn(setup, job)
@@ -141,7 +141,7 @@ class LocalExecutor:
             raise InvalidArgument(f"workers must be a positive integer, got {workers!r}")
         self.workers = workers
 
-    def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Iterator[tuple[int, R]]:
+    def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Generator[tuple[int, R], None, None]:
         if not jobs:
             return
         ctx = _context()
@@ -215,7 +215,7 @@ class DaskExecutor:
         self.client = client
         self.workers = 0
 
-    def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Iterator[tuple[int, R]]:
+    def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Generator[tuple[int, R], None, None]:
         import distributed
 
         if not jobs:
@@ -270,7 +270,7 @@ def run_jobs(
     out: dict[int, R] = {}
     # closing(): an interrupt in progress() must stop the workers now, not when the
     # generator is garbage-collected.
-    with closing(runner.stream(fn, setup, jobs)) as stream:  # type: ignore[type-var]
+    with closing(runner.stream(fn, setup, jobs)) as stream:
         for done, (index, result) in enumerate(stream, start=1):
             out[index] = result
             if progress is not None:
