@@ -418,17 +418,13 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
     out, default = _report_folder(args, spec)
     check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
     workers = args.workers or os.cpu_count() or 1
-    extra: dict[str, object] = {}
-    if args.scheduler is not None:
-        # run_reproduce(..., scheduler=) comes with the executor (experiments helper).
-        extra["scheduler"] = args.scheduler
     with report.progress_bar(err, enabled=err.is_terminal) as progress:
         result = run_reproduce(
             spec,
             seed=args.seed,
             workers=workers,
             progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
-            **extra,  # type: ignore[arg-type]
+            scheduler=args.scheduler,
         )
     report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
     report.render_reproduce(console, result, out)

@@ -32,11 +32,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from fractions import Fraction
 from math import gcd, lcm
-from typing import NamedTuple, TypeAlias, overload
+from typing import TYPE_CHECKING, NamedTuple, TypeAlias, overload
 
 import flint
 import numpy as np
 from scipy import sparse
+
+if TYPE_CHECKING:  # pragma: no cover - typing only (sympy is imported only by its backend)
+    from sympy.polys.matrices import DomainMatrix
 
 __all__ = [
     "PRIME",
@@ -502,7 +505,7 @@ def _check_backend(backend: str) -> None:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
-def _sympy_matrix(rows: Sequence[Sequence[Fraction]]):  # type: ignore[no-untyped-def]
+def _sympy_matrix(rows: Sequence[Sequence[Fraction]]) -> DomainMatrix:
     from sympy.polys.domains import QQ
     from sympy.polys.matrices import DomainMatrix
 
