@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
@@ -28,7 +28,7 @@ import numpy as np
 from psrverify import numeric
 from psrverify.errors import ModelError, did_you_mean
 from psrverify.numeric import to_float
-from psrverify.rewards import Rewards
+from psrverify.rewards import Key, Rewards
 from psrverify.notation import (
     Steps,
     format_pairs,
@@ -499,9 +499,15 @@ def from_arrays(
     states: Sequence[str] | None = None,
     actions: Sequence[str] | None = None,
     observations: Sequence[str] | None = None,
-    **extra: object,
+    observation_overrides: tuple[tuple[tuple[int, int, int], Vector], ...] = (),
+    rewards: Rewards | Mapping[Key, Fraction] | Iterable[tuple[Key, Fraction]] = Rewards(),
+    discount: Fraction | None = None,
+    values: str = "reward",
+    origin: str = "",
+    state_labels: tuple[str, ...] = (),
 ) -> POMDP:
-    """Build a :class:`POMDP` from nested sequences, naming things by index when unnamed."""
+    """Build a :class:`POMDP` from nested sequences, naming things by index when unnamed
+    (``rewards`` may also be old sparse ``((a, s, s', o), value)`` entries)."""
     t = tuple(tuple(tuple(Fraction(v) for v in row) for row in m) for m in transition)
     o = tuple(tuple(tuple(Fraction(v) for v in row) for row in m) for m in observation)
     b = tuple(Fraction(v) for v in start)
@@ -516,6 +522,11 @@ def from_arrays(
         transition=t,
         observation=o,
         start=b,
-        **extra,  # type: ignore[arg-type]
+        observation_overrides=observation_overrides,
+        rewards=Rewards.coerce(rewards),
+        discount=discount,
+        values=values,
+        origin=origin,
+        state_labels=state_labels,
     )
 
