@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
@@ -28,7 +28,7 @@ import numpy as np
 from psrverify import numeric
 from psrverify.errors import ModelError, did_you_mean
 from psrverify.numeric import to_float
-from psrverify.rewards import Rewards
+from psrverify.rewards import Key, Rewards
 from psrverify.notation import (
     Steps,
     format_pairs,
@@ -144,6 +144,11 @@ class POMDP:
     @property
     def n_observations(self) -> int:
         return len(self.observations)
+
+    @cached_property
+    def pairs(self) -> tuple[tuple[int, int], ...]:
+        """Every step ``(a, o)`` as indices, action-major: the letters of histories and tests."""
+        return tuple((a, o) for a in range(self.n_actions) for o in range(self.n_observations))
 
     # ---------------------------------------------------------- step matrices
     def observation_row(self, a: int, s: int, s2: int) -> Vector:
@@ -311,17 +316,8 @@ class POMDP:
     @cached_property
     def exact_R(self) -> tuple[Vector, ...]:
         """The expected rewards of :attr:`R`, exactly: ``exact_R[a][s]``."""
-        rewards = self.rewards
-        if hasattr(rewards, "expected"):  # rule-based rewards (psrverify.rewards.Rewards)
-            return tuple(
-                tuple(rewards.expected(self, a, s) for s in range(self.n_states)) for a in range(self.n_actions)
-            )
-        out = [[Fraction(0)] * self.n_states for _ in range(self.n_actions)]
-        for (a, s, s2, o), value in rewards:
-            p = self.transition[a][s][s2] * self.observation_row(a, s, s2)[o]
-            if p:
-                out[a][s] += p * value
-        return tuple(tuple(row) for row in out)
+        rewards = Rewards.coerce(self.rewards)  # old sparse ``((a, s, s', o), value)`` entries too
+        return tuple(tuple(rewards.expected(self, a, s) for s in range(self.n_states)) for a in range(self.n_actions))
 
     @cached_property
     def _float_arrays(self) -> tuple[np.ndarray, np.ndarray]:
@@ -453,7 +449,7 @@ class FloatPOMDP:
         one :meth:`sample_step` draws)."""
         states = np.asarray(states, dtype=np.int64)
         actions = np.asarray(actions, dtype=np.int64)
-        u = rng.random(states.shape[0])
+        u = rng.random(len(states))
         rows = self.joint_cdf[actions, states]
         flat = np.minimum((rows <= u[:, None]).sum(axis=1), rows.shape[1] - 1)
         nxt, obs = np.divmod(flat, self.n_observations)
@@ -503,9 +499,15 @@ def from_arrays(
     states: Sequence[str] | None = None,
     actions: Sequence[str] | None = None,
     observations: Sequence[str] | None = None,
-    **extra: object,
+    observation_overrides: tuple[tuple[tuple[int, int, int], Vector], ...] = (),
+    rewards: Rewards | Mapping[Key, Fraction] | Iterable[tuple[Key, Fraction]] = Rewards(),
+    discount: Fraction | None = None,
+    values: str = "reward",
+    origin: str = "",
+    state_labels: tuple[str, ...] = (),
 ) -> POMDP:
-    """Build a :class:`POMDP` from nested sequences, naming things by index when unnamed."""
+    """Build a :class:`POMDP` from nested sequences, naming things by index when unnamed
+    (``rewards`` may also be old sparse ``((a, s, s', o), value)`` entries)."""
     t = tuple(tuple(tuple(Fraction(v) for v in row) for row in m) for m in transition)
     o = tuple(tuple(tuple(Fraction(v) for v in row) for row in m) for m in observation)
     b = tuple(Fraction(v) for v in start)
@@ -520,6 +522,11 @@ def from_arrays(
         transition=t,
         observation=o,
         start=b,
-        **extra,  # type: ignore[arg-type]
+        observation_overrides=observation_overrides,
+        rewards=Rewards.coerce(rewards),
+        discount=discount,
+        values=values,
+        origin=origin,
+        state_labels=state_labels,
     )
 

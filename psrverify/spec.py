@@ -383,7 +383,7 @@ class _SpecReader(NodeReader):
         observation = self.per_action(m["O"][1], actions, states, observations, key_path(path, "O"), square=False)
         start = self.row(m["start"][1], states, key_path(path, "start"))
         discount = self.discount(m["discount"][1], key_path(path, "discount")) if "discount" in m else None
-        rewards = self.rewards(m["R"][1], key_path(path, "R"), (actions, states, states, observations)) if "R" in m else ()
+        rewards = self.rewards(m["R"][1], key_path(path, "R"), (actions, states, states, observations)) if "R" in m else Rewards()
         return POMDP(
             name=name,
             states=states,
@@ -685,7 +685,9 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
     paper: Mapping[str, object] = _EMPTY
     if "paper" in top:
         reader.mapping(top["paper"][1], "paper", ())  # a mapping, with plain keys
-        paper = reader.plain(top["paper"][1], "paper")  # type: ignore[assignment]
+        plain = reader.plain(top["paper"][1], "paper")
+        assert isinstance(plain, Mapping)  # reader.mapping accepted it
+        paper = plain
     defaults = reader.pocman(top["pocman"][1], "pocman") if "pocman" in top else {}
 
     tasks_node = top["tasks"][1]
@@ -718,9 +720,9 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
         validating_tests=tests,
         validating_test_texts=texts,
         probe_state=probe,
-        planning=planning,  # type: ignore[arg-type]
-        genetic=genetic,  # type: ignore[arg-type]
-        experiment=experiment,  # type: ignore[arg-type]
+        planning=planning,
+        genetic=genetic,
+        experiment=experiment,
         paper=paper,
         lines=types.MappingProxyType(dict(reader.lines)),
     )

@@ -95,10 +95,6 @@ class ADLResult:
     rounds: tuple[ADLRound, ...]
 
 
-def _pairs(model: POMDP) -> list[tuple[int, int]]:
-    return [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
-
-
 #: The nonzero entries (s, s', P(s', o | s, a)) of every step matrix, by (a, o).
 _Entries = dict[tuple[int, int], tuple[tuple[int, int, Fraction], ...]]
 #: (rank, core histories, core tests) of one round.
@@ -212,7 +208,7 @@ class _ModularRound:
     def __init__(self, model: POMDP, exact: _ExactSteps, p: int) -> None:
         n = model.n_states
         self.p = p
-        pairs = _pairs(model)
+        pairs = model.pairs
         beside = np.zeros((n, len(pairs) * n), dtype=np.int64)
         for i, (pair, ints) in enumerate(zip(pairs, exact.numerators)):
             inverse = pow(exact.dens[pair], -1, p)  # one inverse per step matrix
@@ -250,7 +246,7 @@ def _certify_span(
             return False
         adjugate, determinant = integer_inverse(submatrix(basis, range(k), columns))
         coefficients = submatrix(rows, range(rows.nrows()), columns) * adjugate
-        return coefficients * basis == rows * determinant  # type: ignore[no-any-return]
+        return coefficients * basis == rows * determinant
     kernel, nullity = integer_kernel(basis)
     if nullity != n - k or not is_zero(basis * kernel) or rank_mod_p(kernel) != nullity:
         return False
@@ -311,14 +307,14 @@ class _ExactADL:
     def __init__(self, model: POMDP) -> None:
         self.model = model
         self.n = model.n_states
-        self.entries: _Entries = {pair: model.step_entries(*pair) for pair in _pairs(model)}
+        self.entries: _Entries = {pair: model.step_entries(*pair) for pair in model.pairs}
         self.exact = _ExactSteps(model, self.entries)
         self.primes = [p for p in SMALL_PRIMES if all(d % p for d in self.exact.denominators)]
         self._modular: dict[int, _ModularRound] = {}
         self._supports = _Memo(
             np.array([v != 0 for v in model.start]),
             sparse.csr_matrix(_support_beside(model, self.entries)),
-            _pairs(model),
+            model.pairs,
             lambda rows, m: np.asarray((m.T @ rows.T.astype(np.int64)).T) > 0,
             prepend=False,
         )
@@ -387,7 +383,7 @@ class _ExactADL:
 def _support_beside(model: POMDP, entries: _Entries) -> np.ndarray:
     """Where each step matrix is nonzero, side by side (n x |pairs|·n, 0/1)."""
     n = model.n_states
-    pairs = _pairs(model)
+    pairs = model.pairs
     out = np.zeros((n, len(pairs) * n), dtype=np.int64)
     for i, step in enumerate(entries.values()):
         for s, s2, _ in step:
@@ -396,7 +392,9 @@ def _support_beside(model: POMDP, entries: _Entries) -> np.ndarray:
 
 
 
-def _extend(core_h: Sequence[Encoded], core_t: Sequence[Encoded], pairs) -> tuple[list[Encoded], list[Encoded]]:
+def _extend(
+    core_h: Sequence[Encoded], core_t: Sequence[Encoded], pairs: Sequence[tuple[int, int]]
+) -> tuple[list[Encoded], list[Encoded]]:
     histories = list(dict.fromkeys([*core_h, *(h + (pr,) for h in core_h for pr in pairs)]))
     tests = list(dict.fromkeys([*core_t, *((pr,) + t for t in core_t for pr in pairs)]))
     return histories, tests
@@ -410,7 +408,7 @@ def _run_adl(
     max_rounds: int | None = None,
 ) -> tuple[int, list[Encoded], list[Encoded], tuple[ADLRound, ...]]:
     """Algorithm 1's loop: extend the cores by one step while the rank of D grows."""
-    pairs = _pairs(model)
+    pairs = model.pairs
     histories = possible([(), *((pr,) for pr in pairs)])
     tests: list[Encoded] = [(pr,) for pr in pairs]
     rounds: list[ADLRound] = []
@@ -428,7 +426,15 @@ def _run_adl(
     return rank, core_h, core_t, tuple(rounds)
 
 
-def _result(rank, core_h, core_t, rounds, *, method: str, tolerance: float | None = None) -> ADLResult:
+def _result(
+    rank: int,
+    core_h: Sequence[Encoded],
+    core_t: Sequence[Encoded],
+    rounds: tuple[ADLRound, ...],
+    *,
+    method: str,
+    tolerance: float | None = None,
+) -> ADLResult:
     # ADL does not compute the spans' dimensions (None): only complete discovery does.
     discovery = Discovery(
         rank=rank,
@@ -494,7 +500,9 @@ def adl_float(model: POMDP, *, tol: float | None = None) -> ADLResult:
     def possible(histories: list[Encoded]) -> list[Encoded]:
         return [h for h in histories if belief(h).sum() > 0.0]
 
-    def rank_round(histories, tests, _core_h, _core_t):
+    def rank_round(
+        histories: list[Encoded], tests: list[Encoded], _core_h: list[Encoded] | None, _core_t: list[Encoded] | None
+    ) -> _Round:
         b = np.array([belief(h) / belief(h).sum() for h in histories])
         u = np.array([outcome(t) for t in tests]).T
         d = b @ u

@@ -31,7 +31,7 @@ tolerance; it proves nothing and is there to be compared.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from weakref import WeakKeyDictionary
 
@@ -142,16 +142,11 @@ class ExactBasis:
         return rational_columns(rows, dens)
 
 
-def _ao_pairs(model: POMDP) -> list[tuple[int, int]]:
-    return [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
-
-
 def _denominators(model: POMDP) -> set[int]:
     """Every denominator of the model's step matrices and start belief."""
     dens = {x.denominator for x in model.start}
-    for a in range(model.n_actions):
-        for o in range(model.n_observations):
-            dens.update(v.denominator for _, _, v in model.step_entries(a, o))
+    for a, o in model.pairs:
+        dens.update(v.denominator for _, _, v in model.step_entries(a, o))
     return dens
 
 
@@ -264,7 +259,7 @@ def _discover_exact(model: POMDP) -> ExactBasis:
 
 
 def _search_exact(model: POMDP) -> ExactBasis:
-    pairs = _ao_pairs(model)
+    pairs = model.pairs
     n = model.n_states
     entries = [model.step_entries(a, o) for a, o in pairs]
     steps = [sparse_fmpq_matrix(n, n, e) for e in entries]
@@ -333,7 +328,7 @@ def _search_exact(model: POMDP) -> ExactBasis:
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
 
 
-def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens) -> list[int]:
+def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens: Iterator[int]) -> list[int]:
     """Multiply every vector's denominator by the denominator of the seed it grew from."""
     root: list[int] = []
     for index, parent in enumerate(closure.parents):
@@ -351,7 +346,16 @@ def discover(model: POMDP) -> Discovery:
     return _discover_exact(model).discovery
 
 
-def _float_closure(seeds, steps, pairs, tol, *, prepend):
+def _float_closure(
+    seeds: Iterable[tuple[Encoded, np.ndarray]],
+    steps: Sequence[np.ndarray],
+    pairs: Sequence[tuple[int, int]],
+    tol: float,
+    *,
+    prepend: bool,
+) -> tuple[list[Encoded], np.ndarray, int]:
+    """Breadth-first float closure of ``seeds`` under ``steps`` (one per pair): the labels
+    and vectors kept (independent to relative residual ``tol``) and the rounds run."""
     labels: list[Encoded] = []
     n = steps[0].shape[0]
     basis = _OrthonormalBasis(n, tol)
@@ -360,7 +364,7 @@ def _float_closure(seeds, steps, pairs, tol, *, prepend):
     rounds = 0
     while candidates:
         rounds += 1
-        frontier = []
+        frontier: list[int] = []
         for label, vector in candidates:
             if basis.extend(vector):
                 vectors.append(vector)
@@ -385,7 +389,7 @@ def discover_float(model: POMDP, *, tol: float = DEFAULT_FLOAT_TOLERANCE) -> Dis
     float system-dynamics matrix of the two bases.
     """
     fm = model.to_float()
-    pairs = _ao_pairs(model)
+    pairs = model.pairs
     steps = [fm.steps[a, o] for a, o in pairs]
     steps_t = [s.T for s in steps]
     ones = np.ones(model.n_states)

@@ -187,12 +187,14 @@ class LinearPSR:
         return psr_from_json(text, where=str(target))
 
 
-def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction]]:
+def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction | int]]:
+    """The exact leaves of nested tuples, each with its ``[i][j]...`` index."""
     if isinstance(values, tuple):
         for i, v in enumerate(values):
             yield from _entries(v, f"{index}[{i}]")
     else:
-        yield index, values  # type: ignore[misc]
+        assert isinstance(values, (Fraction, int)), f"PSR parameter{index} is not exact: {values!r}"
+        yield index, values
 
 
 @dataclass(frozen=True, eq=False)
@@ -281,13 +283,12 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     adjugate, determinant = linalg.integer_inverse(beliefs * outcomes)
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
-    for a in range(model.n_actions):
-        for o in range(model.n_observations):
-            step, step_den = linalg.integer_step(n, model.step_entries(a, o))
-            # B_H (S [U' | L 1]) has the small entries of the model; the adjugate multiplies last.
-            solved = linalg.fractions_over(adjugate * (beliefs * (step * extended)), determinant * step_den)
-            M[a][o] = tuple(row[:r] for row in solved)
-            m[a][o] = tuple(row[r] for row in solved)
+    for a, o in model.pairs:
+        step, step_den = linalg.integer_step(n, model.step_entries(a, o))
+        # B_H (S [U' | L 1]) has the small entries of the model; the adjugate multiplies last.
+        solved = linalg.fractions_over(adjugate * (beliefs * (step * extended)), determinant * step_den)
+        M[a][o] = tuple(row[:r] for row in solved)
+        m[a][o] = tuple(row[r] for row in solved)
     start = linalg.fmpq_matrix([model.start])
     initial = linalg.fractions_of(start * linalg.rational_columns(outcomes, [common] * r))[0]
     return LinearPSR(
@@ -306,13 +307,8 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
 
 # ---------------------------------------------------------------- the saved form
 def _write_atomic(path: Path, data: str | bytes) -> None:
-    try:  # the package's one atomic writer, once it is there
-        from psrverify.io import write_atomic  # type: ignore[import-not-found,unused-ignore]
-    except ImportError:  # pragma: no cover - before psrverify.io lands
-        from psrverify.report import write_bytes_atomic
+    from psrverify.io import write_atomic  # the package's one atomic writer
 
-        write_bytes_atomic(path, data.encode("utf-8") if isinstance(data, str) else data)
-        return
     write_atomic(path, data)
 
 
