@@ -16,7 +16,7 @@ FILES = {
     "report.md", "results.json", "simi.dat", "popcons.dat", "itercons.dat",
     "fig3_similarity.png", "fig4_generations.png", "fig5_population.png",
     "fig3_similarity.svg", "fig4_generations.svg", "fig5_population.svg",
-    "simi_paper.dat", "simi_product.dat", "simi_cosine.dat",
+    "simi_paper.dat", "simi_product.dat", "simi_cosine.dat", "simi_distance.dat",
 }
 
 

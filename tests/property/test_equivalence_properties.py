@@ -76,8 +76,15 @@ def test_a_model_its_psr_its_split_and_its_round_trip_are_equivalent(data):
     assert equivalent(a, psr).equivalent
     assert equivalent(psr, a).equivalent
     assert equivalent(psr, psr).equivalent
-    again = cassandra.loads(cassandra.dumps(a), name="again")
+    # psrverify's exact dialect always round-trips; the solvers' standard grammar does
+    # whenever the writer says the file is exact (else it rounded, and says so).
+    again = cassandra.loads(cassandra.dumps(a, keep_extensions=True), name="again")
     assert equivalent(again, psr).equivalent
+    standard = cassandra.export(a)
+    if standard.exact:
+        assert equivalent(cassandra.loads(standard.text, name="standard"), psr).equivalent
+    else:
+        assert any("not exact" in w.lower() for w in standard.warnings)
 
 
 def _perturb(psr: LinearPSR, a: int, o: int, i: int, j: int, epsilon: Fraction) -> LinearPSR:
