@@ -54,10 +54,12 @@ written (``r<row>c<column>``, :mod:`psrverify.pocman`).
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
+
+import numpy as np
 
 from psrverify import linalg
 from psrverify.errors import NotationError, SpecError, did_you_mean
@@ -76,8 +78,11 @@ __all__ = [
     "parse_fact",
     "compile_fact",
     "solve_mdp",
+    "rank_bounds",
+    "check_fact",
     "check_facts",
     "describe",
+    "noise_free_walks",
 ]
 
 #: Every kind of checkable fact, with its arguments (module docstring: meaning).
@@ -427,39 +432,136 @@ def solve_mdp(maze: Maze, params: PocmanParams) -> ExactMDP:
     dist = _distances(maze)
     cells = [c for c in maze.cells if c in dist and c != maze.pellet]
     index = {c: i for i, c in enumerate(cells)}
-    moves = {(c, a): _moves(maze, params, c, a) for c in cells for a in DIRECTIONS}
-    policy = {c: next(a for a in DIRECTIONS if dist.get(maze.neighbour(c, a), -1) == dist[c] - 1) for c in cells}
     n = len(cells)
-    iterations = 0
-    while True:
-        iterations += 1
+    # P[a][i][j]: from cell i by action a to cell j (moves into the pellet end the episode).
+    P = []
+    for a in DIRECTIONS:
         rows = []
         for c in cells:
             row = [Fraction(0)] * n
-            row[index[c]] += 1
-            for nxt, p in moves[(c, policy[c])].items():
+            for nxt, p in _moves(maze, params, c, a).items():
                 if nxt != maze.pellet:
-                    row[index[nxt]] -= p
+                    row[index[nxt]] += p
             rows.append(row)
-        solution = linalg.fractions_of(linalg.solve(linalg.fmpq_matrix(rows, n), linalg.fmpq_matrix([[1]] * n, 1)))
-        values = {c: solution[i][0] for i, c in enumerate(cells)}
-        values[maze.pellet] = Fraction(0)
-        q = {
-            c: tuple(1 + sum((p * values[nxt] for nxt, p in moves[(c, a)].items()), Fraction(0)) for a in DIRECTIONS)
-            for c in cells
-        }
+        P.append(rows)
+    matrices = [linalg.fmpq_matrix(rows, n) for rows in P]
+    ones = linalg.fmpq_matrix([[1]] * n, 1)
+    policy = [next(k for k, a in enumerate(DIRECTIONS) if dist.get(maze.neighbour(c, a), -1) == dist[c] - 1) for c in cells]
+    iterations = 0
+    while True:
+        iterations += 1
+        system = [[Fraction(int(i == j)) - P[policy[i]][i][j] for j in range(n)] for i in range(n)]
+        values = linalg.solve(linalg.fmpq_matrix(system, n), ones)
+        columns = [linalg.fractions_of(m * values + ones) for m in matrices]
+        q = [tuple(columns[k][i][0] for k in range(len(DIRECTIONS))) for i in range(n)]
         changed = False
-        for c in cells:
-            best = min(q[c])
-            if q[c][DIRECTIONS.index(policy[c])] != best:
-                policy[c] = DIRECTIONS[q[c].index(best)]
+        for i in range(n):
+            best = min(q[i])
+            if q[i][policy[i]] != best:
+                policy[i] = q[i].index(best)
                 changed = True
         if not changed:
-            del values[maze.pellet]
-            return ExactMDP(q=q, values=values, iterations=iterations)
+            v = linalg.fractions_of(values)
+            return ExactMDP(
+                q={c: q[i] for i, c in enumerate(cells)},
+                values={c: v[i][0] for i, c in enumerate(cells)},
+                iterations=iterations,
+            )
+
+
+def rank_bounds(maze: Maze, params: PocmanParams) -> tuple[int, int]:
+    """Exact bounds ``(low, high)`` on the linear PSR dimension of a maze, cheaply.
+
+    ``high`` is the number of states.  ``low`` comes from closures modulo a prime p:
+    the span of every reachable belief ``b M_h`` and that of every test outcome
+    vector ``M_t 1`` (breadth-first, :class:`~psrverify.linalg.EchelonMod`); vectors
+    independent modulo p are independent over Q, so each dimension found is at
+    most the true one, and ``low`` is the rank modulo p of ``P(h t)`` over the
+    chosen histories and tests: a submatrix of the system-dynamics matrix.  When
+    both closures reach ``high``, ``low == high`` and the dimension is certified.
+    """
+    p = linalg.SMALL_PRIMES[0]
+    cells = maze.cells
+    n = len(cells)
+    index = {c: i for i, c in enumerate(cells)}
+    pellet = index[maze.pellet]
+    residue: dict[Fraction, int] = {}
+
+    def mod(x: Fraction) -> int:
+        if x not in residue:
+            residue[x] = linalg.mod_p_vector([x], p)[0]
+        return residue[x]
+
+    starts = maze.starts
+    start = np.zeros(n, dtype=np.int64)
+    for c in starts:
+        start[index[c]] = mod(Fraction(1, len(starts)))
+    k = params.n_readings
+    observe = np.zeros((n, 2 * k), dtype=np.int64)
+    for i, c in enumerate(cells):
+        offset = k if i == pellet else 0
+        for reading, prob in enumerate(params.reading_distribution(maze, c)):
+            observe[i, offset + reading] = mod(prob)
+    steps = []
+    for a in DIRECTIONS:
+        move = np.zeros((n, n), dtype=np.int64)
+        for i, c in enumerate(cells):
+            if i == pellet:
+                move[i] = start
+                continue
+            for nxt, prob in _moves(maze, params, c, a).items():
+                move[i, index[nxt]] = (move[i, index[nxt]] + mod(prob)) % p
+        for o in range(2 * k):
+            steps.append(move * observe[:, o][None, :] % p)
+    forward = np.stack(steps)  # [pairs, n, n]: row vector b -> b M
+    backward = np.ascontiguousarray(forward.transpose(0, 2, 1))  # u -> M u, as rows
+
+    def closure(seed: np.ndarray, mats: np.ndarray) -> np.ndarray:
+        basis = linalg.EchelonMod(n, p)
+        frontier = seed[None, :]
+        chosen = [frontier[0]] if basis.absorb(frontier) else []
+        while frontier.shape[0] and basis.size < n:
+            block = np.einsum("kr,prs->kps", frontier, mats).reshape(-1, n) % p
+            picked = basis.absorb(block)
+            frontier = block[picked]
+            chosen.extend(frontier)
+        return np.array(chosen, dtype=np.int64).reshape(-1, n)
+
+    beliefs = closure(start, forward)
+    outcomes = closure(np.ones(n, dtype=np.int64), backward)
+    if beliefs.shape[0] == n and outcomes.shape[0] == n:
+        return n, n
+    block = beliefs @ outcomes.T % p
+    return linalg.EchelonMod(block.shape[1], p).absorb(block).__len__(), n
 
 
 # --------------------------------------------------------- one maze's facts
+def noise_free_walks(
+    steps: Steps,
+    origins: Iterable[Cell],
+    *,
+    neighbour: Callable[[Cell, str], Cell],
+    observation: Callable[[Cell], str],
+    pellet: Cell | None,
+    starts: Sequence[Cell],
+) -> tuple[tuple[tuple[Cell, ...], ...], frozenset[Cell]]:
+    """Every walk of ``steps`` from ``origins`` with every move as intended and every reading
+    correct (from the pellet every action resets to each start cell), and every cell the
+    walks arrived at or were refused at (what the result depends on besides the geometry)."""
+    paths: list[tuple[Cell, ...]] = [(c,) for c in origins]
+    touched: set[Cell] = set()
+    for action, obs in steps:
+        nxt_paths = []
+        for path in paths:
+            here = path[-1]
+            for nxt in (starts if here == pellet else (neighbour(here, action),)):
+                touched.add(nxt)
+                if observation(nxt) == obs:
+                    nxt_paths.append(path + (nxt,))
+        paths = nxt_paths
+    return tuple(paths), frozenset(touched)
+
+
 def _cell_name(cell: Cell) -> str:
     return f"r{cell[0]}c{cell[1]}"
 
@@ -518,6 +620,17 @@ class MazeFacts:
 
         return discover(self.pomdp).rank
 
+    def dimension_is(self, wanted: int) -> tuple[bool, str]:
+        """Whether the PSR dimension is ``wanted``: decided by :func:`rank_bounds` when they
+        settle it, else by exact complete discovery."""
+        if "rank" not in self.__dict__:
+            low, high = rank_bounds(self.maze, self.params)
+            if low == high or not low <= wanted <= high:
+                if low == high:
+                    return low == wanted, f"PSR dimension {low} (certified: reachable beliefs and test outcomes span all {high} states modulo a prime)"
+                return False, f"PSR dimension in [{low}, {high}] (modular rank of P(h t) and the number of states), not {wanted}"
+        return self.rank == wanted, f"PSR dimension {self.rank} (exact complete discovery)"
+
     @cached_property
     def distances(self) -> dict[Cell, int]:
         return _distances(self.maze)
@@ -529,17 +642,10 @@ class MazeFacts:
     def walk(self, steps: Steps, cells: Iterable[Cell]) -> tuple[tuple[Cell, ...], ...]:
         """Every noise-free walk of ``steps`` from ``cells``: the visited cells, start included."""
         maze = self.maze
-        paths: list[tuple[Cell, ...]] = [(c,) for c in cells]
-        for action, obs in steps:
-            nxt_paths = []
-            for path in paths:
-                here = path[-1]
-                nexts = maze.starts if here == maze.pellet else (maze.neighbour(here, action),)
-                for nxt in nexts:
-                    if self.observation[nxt] == obs:
-                        nxt_paths.append(path + (nxt,))
-            paths = nxt_paths
-        return tuple(paths)
+        return noise_free_walks(
+            steps, cells, neighbour=maze.neighbour, observation=self.observation.__getitem__,
+            pellet=maze.pellet, starts=maze.starts,
+        )[0]
 
     def cell(self, name: str, fact: Fact) -> Cell | None:
         names = self.maze.state_names
@@ -593,7 +699,7 @@ def check_fact(fact: Fact, ctx: MazeFacts, target: MazeFacts | None = None) -> t
     if kind == "sensors":
         return params.sensors == fact.sensors, f"senses {', '.join(params.sensors)}"
     if kind == "psr_dimension":
-        return ctx.rank == fact.integer, f"PSR dimension {ctx.rank} (exact complete discovery)"
+        return ctx.dimension_is(fact.integer)
     if kind in ("shortest_path", "best_return"):
         moves = ctx.shortest_path()
         if moves is None:
