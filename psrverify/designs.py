@@ -83,6 +83,8 @@ __all__ = [
     "screen_claims",
     "map_jobs",
     "enumerate_designs",
+    "screen_design",
+    "Decisions",
 ]
 
 Progress = Callable[[int, int], None]
@@ -447,7 +449,8 @@ def screen_source(
     exact = build_psr(pomdp)
     psr = exact.to_float
     m_v = np.asarray(validating_matrix(pomdp, exact, tests), dtype=np.float64)
-    hist, lengths, q = _histories(psr, min(length, genetic.max_length), genetic.min_probability)
+    # The offset length of the experiments' exhaustive search: min(length, rank, max_length).
+    hist, lengths, q = _histories(psr, min(length, psr.rank, genetic.max_length), genetic.min_probability)
     probability = q @ psr.m_test(())
     chi_s = (q / probability[:, None]) @ m_v
     n_o = psr.n_observations
@@ -899,3 +902,45 @@ def _source_job(job: tuple[Any, ...]) -> SourceScreen:
     _, rows, views, params, tests, genetic, length = job
     return screen_source(rows, views, params, tests, genetic, length)
 
+
+
+def screen_design(
+    spec: Any,
+    mazes: Mapping[str, Sequence[str]] | None = None,
+    *,
+    probe_state: str | None = None,
+    decisions: Decisions | None = None,
+) -> Design:
+    """The screened claims of one design: the spec's own mazes, or ``mazes`` (task name -> rows)
+    in their place; ``probe_state`` default: the spec's."""
+    sources = [t for t in spec.tasks if t.role == "source"]
+    target = spec.target
+    if target is None or not sources:
+        raise SpecError(f"spec {spec.name!r} needs a target and at least one source to screen a design")
+    for t in (*sources, target):
+        if t.pocman is None:
+            raise SpecError(f"designs: task {t.name!r} is not a maze task (maze:)")
+    chosen = {t.name: tuple(t.maze.rows) for t in (*sources, target)}
+    for name, rows in (mazes or {}).items():
+        if name not in chosen:
+            from psrverify.errors import did_you_mean
+
+            raise InvalidArgument(f"no task {name!r} to replace" + did_you_mean(name, chosen))
+        chosen[name] = tuple(rows)
+    probe = probe_state if probe_state is not None else spec.probe_state
+    tests = tuple(spec.validating_tests)
+    view = target_view(chosen[target.name], (probe,) if probe else (), target.pocman, tests)
+    length = spec.experiment.exhaustive_length
+    screens = [screen_source(chosen[s.name], (view,), s.pocman, tests, spec.genetic, length) for s in sources]
+    if decisions is None and str(spec.name).lower().replace("-", "") == "set2" and len(sources) == 2:
+        decisions = SET2_DECISIONS
+    k = 1 if probe else None
+    claims = screen_claims(
+        [s.name for s in sources],
+        view,
+        k,
+        [sc.matches[0][0] for sc in screens],
+        [sc.matches[0][1] for sc in screens] if k else None,
+        decisions,
+    )
+    return Design(tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims)

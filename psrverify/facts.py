@@ -53,6 +53,7 @@ written (``r<row>c<column>``, :mod:`psrverify.pocman`).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -400,14 +401,25 @@ class ExactMDP:
         return tuple(a for a, v in zip(DIRECTIONS, sums) if v == best), sums
 
 
-def _moves(maze: Maze, params: PocmanParams, cell: Cell, action: str) -> dict[Cell, Fraction]:
-    slip = (1 - params.action_success) / 2
-    perpendicular = {"N": ("E", "W"), "E": ("N", "S"), "S": ("E", "W"), "W": ("N", "S")}[action]
-    out: dict[Cell, Fraction] = {}
-    for direction, p in ((action, params.action_success), *((d, slip) for d in perpendicular)):
+def _move_units(params: PocmanParams) -> tuple[int, int, int]:
+    """``(success, slip, d)``: the move probabilities as integers over a common denominator d."""
+    success = params.action_success
+    slip = (1 - success) / 2
+    d = math.lcm(success.denominator, slip.denominator)
+    return int(success * d), int(slip * d), d
+
+
+_PERPENDICULAR = {"N": ("E", "W"), "E": ("N", "S"), "S": ("E", "W"), "W": ("N", "S")}
+
+
+def _moves(maze: Maze, units: tuple[int, int, int], cell: Cell, action: str) -> dict[Cell, int]:
+    """Where ``action`` leads from ``cell``: next cell -> probability times ``units[2]``."""
+    success, slip, _ = units
+    out: dict[Cell, int] = {}
+    for direction, p in ((action, success), (_PERPENDICULAR[action][0], slip), (_PERPENDICULAR[action][1], slip)):
         if p:
             nxt = maze.neighbour(cell, direction)
-            out[nxt] = out.get(nxt, Fraction(0)) + p
+            out[nxt] = out.get(nxt, 0) + p
     return out
 
 
@@ -433,25 +445,29 @@ def solve_mdp(maze: Maze, params: PocmanParams) -> ExactMDP:
     cells = [c for c in maze.cells if c in dist and c != maze.pellet]
     index = {c: i for i, c in enumerate(cells)}
     n = len(cells)
-    # P[a][i][j]: from cell i by action a to cell j (moves into the pellet end the episode).
+    # P[a][i][j] * d: from cell i by action a to cell j (moves into the pellet end the episode).
+    units = _move_units(params)
+    d = units[2]
     P = []
     for a in DIRECTIONS:
         rows = []
         for c in cells:
-            row = [Fraction(0)] * n
-            for nxt, p in _moves(maze, params, c, a).items():
+            row = [0] * n
+            for nxt, p in _moves(maze, units, c, a).items():
                 if nxt != maze.pellet:
                     row[index[nxt]] += p
             rows.append(row)
         P.append(rows)
-    matrices = [linalg.fmpq_matrix(rows, n) for rows in P]
+    scale = Fraction(1, d)
+    matrices = [linalg.fmpq_matrix(rows, n) * linalg.rational(scale) for rows in P]
     ones = linalg.fmpq_matrix([[1]] * n, 1)
     policy = [next(k for k, a in enumerate(DIRECTIONS) if dist.get(maze.neighbour(c, a), -1) == dist[c] - 1) for c in cells]
     iterations = 0
     while True:
         iterations += 1
-        system = [[Fraction(int(i == j)) - P[policy[i]][i][j] for j in range(n)] for i in range(n)]
-        values = linalg.solve(linalg.fmpq_matrix(system, n), ones)
+        # (d I - d P_pi) V = d 1: an integer system.
+        system = [[d * int(i == j) - P[policy[i]][i][j] for j in range(n)] for i in range(n)]
+        values = linalg.solve(linalg.fmpq_matrix(system, n), ones * linalg.rational(Fraction(d)))
         columns = [linalg.fractions_of(m * values + ones) for m in matrices]
         q = [tuple(columns[k][i][0] for k in range(len(DIRECTIONS))) for i in range(n)]
         changed = False
@@ -502,6 +518,8 @@ def rank_bounds(maze: Maze, params: PocmanParams) -> tuple[int, int]:
         offset = k if i == pellet else 0
         for reading, prob in enumerate(params.reading_distribution(maze, c)):
             observe[i, offset + reading] = mod(prob)
+    units = _move_units(params)
+    unit = mod(Fraction(1, units[2]))
     steps = []
     for a in DIRECTIONS:
         move = np.zeros((n, n), dtype=np.int64)
@@ -509,8 +527,8 @@ def rank_bounds(maze: Maze, params: PocmanParams) -> tuple[int, int]:
             if i == pellet:
                 move[i] = start
                 continue
-            for nxt, prob in _moves(maze, params, c, a).items():
-                move[i, index[nxt]] = (move[i, index[nxt]] + mod(prob)) % p
+            for nxt, prob in _moves(maze, units, c, a).items():
+                move[i, index[nxt]] = (move[i, index[nxt]] + prob * unit) % p
         for o in range(2 * k):
             steps.append(move * observe[:, o][None, :] % p)
     forward = np.stack(steps)  # [pairs, n, n]: row vector b -> b M
