@@ -43,7 +43,7 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Any, TypeVar
 
@@ -51,6 +51,7 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument, SpecError
 from psrverify.facts import (
+    ExactMDP,
     Fact,
     FactSpec,
     MazeFacts,
@@ -236,11 +237,12 @@ def screen_shape(space: TaskSpace, shape: tuple[Cell, ...]) -> ShapeOutcome:
                 )
                 plain[(i, s)] = (bool(walks), touched)
     consistent = []
+    mdps: dict[Cell, ExactMDP] = {}  # the MDP does not depend on the start
     for start in shape:
         for pellet in shape:
             if pellet == start:
                 continue
-            failed = _check_placement(space, shape, start, pellet, plain, neighbour, step_labels, pellet_labels)
+            failed = _check_placement(space, shape, start, pellet, plain, neighbour, step_labels, pellet_labels, mdps)
             if isinstance(failed, str):
                 eliminated[failed] += 1
             else:
@@ -257,14 +259,13 @@ def _check_placement(
     neighbour: Callable[[Cell, str], Cell],
     step_labels: Mapping[Cell, str],
     pellet_labels: Mapping[Cell, str],
+    mdps: dict[Cell, ExactMDP],
 ) -> str | Candidate:
-    """The text of the first failing fact, or the candidate."""
-    ctx: MazeFacts | None = None
-    probes: tuple[str, ...] = ()
-    probe_done = False
+    """The text of the first failing fact, or the candidate.  Two passes in order of cost:
+    first what the geometry decides (noise-free walks, the number of states bounding the
+    PSR dimension), then the rest (the exact MDP, shared by every start for one pellet:
+    ``mdps``; the PSR dimension)."""
     for i, fact in enumerate(space.facts):
-        if fact.kind in ("free_cells", "sensors"):
-            continue  # decided for the whole shape
         if (i, start) in plain:
             ok, touched = plain[(i, start)]
             if pellet in touched:
@@ -279,12 +280,18 @@ def _check_placement(
                 )
             if not ok:
                 return fact.text
-            if _only_walk(fact):
-                continue
-        if fact.kind == "psr_dimension" and len(shape) < fact.integer:
-            return fact.text
+        elif fact.kind == "psr_dimension" and len(shape) < fact.integer:
+            return fact.text  # the dimension of a linear PSR is at most the number of states
+    ctx: MazeFacts | None = None
+    probes: tuple[str, ...] = ()
+    probe_done = False
+    for i, fact in enumerate(space.facts):
+        if fact.kind in ("free_cells", "sensors") or ((i, start) in plain and _only_walk(fact)):
+            continue  # decided above
         if ctx is None:
             ctx = MazeFacts(Maze(maze_rows(shape, start, pellet)), space.params, name=space.name, strict=False)
+        if pellet in mdps and "mdp" not in ctx.__dict__:
+            ctx.__dict__["mdp"] = mdps[pellet]
         if fact.at_probe:
             if not probe_done:
                 probe_done = True
@@ -292,7 +299,10 @@ def _check_placement(
             if not probes:
                 return fact.text
             continue
-        if not check_fact(fact, ctx)[0]:
+        holds = check_fact(fact, ctx)[0]
+        if "mdp" in ctx.__dict__:
+            mdps[pellet] = ctx.mdp
+        if not holds:
             return fact.text
     return Candidate(ctx.maze.rows if ctx else maze_rows(shape, start, pellet), probes)
 
@@ -724,7 +734,10 @@ def _spaces(spec: Any, facts: Sequence[FactSpec], box: tuple[int, int]) -> list[
         for f in mine:
             if f.at_probe and task.role != "target":
                 raise SpecError(f"optimal_action at probe: only the target has a probe state, not {task.name!r}", where=f.where)
-        local = tuple(sorted((f for f in mine if not f.cross), key=lambda f: f.cost))
+        # A cross fact's own part (the walk, the cell, the action there) prunes early too.
+        local = tuple(
+            sorted((f if not f.cross else replace(f, resembles=False) for f in mine), key=lambda f: f.cost)
+        )
         cross = tuple(f for f in mine if f.cross)
         out.append(TaskSpace(task.name, task.role, task.pocman, local, cross, box))
     return out

@@ -485,16 +485,20 @@ def solve_mdp(maze: Maze, params: PocmanParams) -> ExactMDP:
             )
 
 
-def rank_bounds(maze: Maze, params: PocmanParams) -> tuple[int, int]:
+def rank_bounds(maze: Maze, params: PocmanParams, *, above: int | None = None) -> tuple[int, int]:
     """Exact bounds ``(low, high)`` on the linear PSR dimension of a maze, cheaply.
 
-    ``high`` is the number of states.  ``low`` comes from closures modulo a prime p:
+    ``high`` is the number of cells the agent can ever occupy (beliefs live on them; a cell
+    reachable only through the pellet is never reached, as the pellet resets).  ``low``
+    comes from closures modulo a prime p:
     the span of every reachable belief ``b M_h`` and that of every test outcome
     vector ``M_t 1`` (breadth-first, :class:`~psrverify.linalg.EchelonMod`); vectors
     independent modulo p are independent over Q, so each dimension found is at
     most the true one, and ``low`` is the rank modulo p of ``P(h t)`` over the
     chosen histories and tests: a submatrix of the system-dynamics matrix.  When
     both closures reach ``high``, ``low == high`` and the dimension is certified.
+
+    ``above``: stop as soon as ``low`` exceeds it (a quick "more than ``above``").
     """
     p = linalg.SMALL_PRIMES[0]
     cells = maze.cells
@@ -512,12 +516,17 @@ def rank_bounds(maze: Maze, params: PocmanParams) -> tuple[int, int]:
     start = np.zeros(n, dtype=np.int64)
     for c in starts:
         start[index[c]] = mod(Fraction(1, len(starts)))
+    # P(reading | cell) = right^(agreeing bits) wrong^(other bits), as residues.
     k = params.n_readings
+    bits = len(params.sensors)
+    right, wrong = mod(params.sensor_accuracy), mod(1 - params.sensor_accuracy)
+    power = [pow(right, bits - d, p) * pow(wrong, d, p) % p for d in range(bits + 1)]
     observe = np.zeros((n, 2 * k), dtype=np.int64)
     for i, c in enumerate(cells):
+        truth = params.true_reading(maze, c)
         offset = k if i == pellet else 0
-        for reading, prob in enumerate(params.reading_distribution(maze, c)):
-            observe[i, offset + reading] = mod(prob)
+        for reading in range(k):
+            observe[i, offset + reading] = power[bin(reading ^ truth).count("1")]
     units = _move_units(params)
     unit = mod(Fraction(1, units[2]))
     steps = []
@@ -534,23 +543,48 @@ def rank_bounds(maze: Maze, params: PocmanParams) -> tuple[int, int]:
     forward = np.stack(steps)  # [pairs, n, n]: row vector b -> b M
     backward = np.ascontiguousarray(forward.transpose(0, 2, 1))  # u -> M u, as rows
 
-    def closure(seed: np.ndarray, mats: np.ndarray) -> np.ndarray:
+    def closure(seed: np.ndarray, mats: np.ndarray, limit: int) -> np.ndarray:
         basis = linalg.EchelonMod(n, p)
         frontier = seed[None, :]
         chosen = [frontier[0]] if basis.absorb(frontier) else []
-        while frontier.shape[0] and basis.size < n:
+        while frontier.shape[0] and basis.size < limit:
             block = np.einsum("kr,prs->kps", frontier, mats).reshape(-1, n) % p
             picked = basis.absorb(block)
             frontier = block[picked]
             chosen.extend(frontier)
         return np.array(chosen, dtype=np.int64).reshape(-1, n)
 
-    beliefs = closure(start, forward)
-    outcomes = closure(np.ones(n, dtype=np.int64), backward)
+    high = len(_reachable(maze))
+    if above is not None and above < high:
+        beliefs = closure(start, forward, above + 1)
+        outcomes = closure(np.ones(n, dtype=np.int64), backward, above + 1)
+        block = beliefs @ outcomes.T % p
+        low = len(linalg.EchelonMod(block.shape[1], p).absorb(block))
+        if low > above:
+            return low, high
+    beliefs = closure(start, forward, n)
+    outcomes = closure(np.ones(n, dtype=np.int64), backward, n)
     if beliefs.shape[0] == n and outcomes.shape[0] == n:
         return n, n
     block = beliefs @ outcomes.T % p
-    return linalg.EchelonMod(block.shape[1], p).absorb(block).__len__(), n
+    return len(linalg.EchelonMod(block.shape[1], p).absorb(block)), high
+
+
+def _reachable(maze: Maze) -> set[Cell]:
+    """The cells the agent can ever occupy: moves from a start, never on past the pellet
+    (from the pellet every action resets to the start)."""
+    seen = set(maze.starts)
+    todo = list(seen)
+    while todo:
+        cell = todo.pop()
+        if cell == maze.pellet:
+            continue
+        for d in DIRECTIONS:
+            nxt = maze.neighbour(cell, d)
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    return seen
 
 
 # --------------------------------------------------------- one maze's facts
@@ -642,11 +676,11 @@ class MazeFacts:
         """Whether the PSR dimension is ``wanted``: decided by :func:`rank_bounds` when they
         settle it, else by exact complete discovery."""
         if "rank" not in self.__dict__:
-            low, high = rank_bounds(self.maze, self.params)
+            low, high = rank_bounds(self.maze, self.params, above=wanted)
             if low == high or not low <= wanted <= high:
                 if low == high:
-                    return low == wanted, f"PSR dimension {low} (certified: reachable beliefs and test outcomes span all {high} states modulo a prime)"
-                return False, f"PSR dimension in [{low}, {high}] (modular rank of P(h t) and the number of states), not {wanted}"
+                    return low == wanted, f"PSR dimension {low} (certified: modulo a prime, beliefs and tests span all {high} reachable cells)"
+                return False, f"PSR dimension in [{low}, {high}] (modular rank of P(h t), reachable cells), not {wanted}"
         return self.rank == wanted, f"PSR dimension {self.rank} (exact complete discovery)"
 
     @cached_property
