@@ -22,7 +22,7 @@ carry checkable facts (:mod:`psrverify.facts`) and
    probe cell the target's ``at: probe`` facts allow) into designs, keeping
    the combinations that satisfy the cross-task facts (``resembles:
    target_start``);
-4. screens the paper's claims on every design (:func:`screen_claims`):
+4. screens the paper's claims on every design (:func:`claim_grid`):
    Algorithm 3's decision at the target's start and at the probe state with
    the *exhaustive* optimum offset up to ``experiment.exhaustive_length``
    steps (instead of the genetic search) and a *perfect* source policy (the
@@ -49,7 +49,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from psrverify.errors import InvalidArgument, SpecError
+from psrverify.errors import InvalidArgument, SpecError, did_you_mean
 from psrverify.facts import (
     ExactMDP,
     Fact,
@@ -70,22 +70,23 @@ __all__ = [
     "Candidate",
     "ShapeOutcome",
     "TargetView",
-    "Match",
     "SourceScreen",
     "DesignClaim",
+    "Decisions",
     "Design",
     "DesignSweep",
     "SET2_DECISIONS",
+    "CLAIM_START",
+    "CLAIM_PROBE",
     "connected_shapes",
     "maze_rows",
     "screen_shape",
     "screen_source",
     "target_view",
-    "screen_claims",
+    "claim_grid",
     "map_jobs",
     "enumerate_designs",
     "screen_design",
-    "Decisions",
 ]
 
 Progress = Callable[[int, int], None]
@@ -369,28 +370,19 @@ class TargetView:
 
 
 @dataclass(frozen=True)
-class Match:
-    """One source's exhaustive optimum offset against one target configuration.
-
-    ``action`` is the perfect source policy's at b^S(H_o) (ties: the first in N, E, S, W),
-    ``ties`` every action as good."""
-
-    offset: str
-    similarity: float
-    probability: float
-    dot: float
-    correlation: float
-    action: str
-    ties: tuple[str, ...]
-
-
-@dataclass(frozen=True)
 class SourceScreen:
-    """One source candidate against every target view: ``matches[t][k]`` for view t, config k."""
+    """One source candidate's exhaustive optimum offset against each of K target configurations
+    (one entry per configuration): the offset, its similarity (the fitness), P(H_o), the
+    correlation of the projections, and the perfect source policy's action at b^S(H_o)
+    (ties: the first in N, E, S, W)."""
 
     rows: tuple[str, ...]
     length: int
-    matches: tuple[tuple[Match, ...], ...]
+    offsets: tuple[str, ...]
+    similarity: np.ndarray
+    probability: np.ndarray
+    correlation: np.ndarray
+    actions: tuple[str, ...]
 
 
 def target_view(
@@ -443,62 +435,85 @@ def _histories(psr: Any, length: int, min_probability: float) -> tuple[np.ndarra
     return np.concatenate(all_h), np.concatenate(all_len), np.concatenate(all_q)
 
 
+def _undominated(points: np.ndarray, block: int = 512) -> np.ndarray:
+    """Indices (ascending) of the rows no other row can beat for any strictly positive weight:
+    drop exact duplicates but the first, and every row some other row is >= in every
+    coordinate (and different from)."""
+    _, first = np.unique(points, axis=0, return_index=True)
+    rows = np.sort(first)
+    order = rows[np.argsort(-points[rows].sum(axis=1), kind="stable")]
+    kept = np.zeros((0, points.shape[1]))
+    kept_index: list[np.ndarray] = []
+    for start in range(0, order.shape[0], block):
+        idx = order[start : start + block]
+        cand = points[idx]
+        alive = ~(kept[None, :, :] >= cand[:, None, :]).all(axis=2).any(axis=1) if kept.shape[0] else np.ones(len(idx), bool)
+        inner = (cand[None, :, :] >= cand[:, None, :]).all(axis=2)  # inner[i, j]: j >= i everywhere
+        np.fill_diagonal(inner, False)
+        alive &= ~inner.any(axis=1)
+        kept = np.vstack([kept, cand[alive]])
+        kept_index.append(idx[alive])
+    return np.sort(np.concatenate(kept_index)) if kept_index else np.zeros(0, dtype=np.int64)
+
+
 def screen_source(
     rows: tuple[str, ...],
-    views: tuple[TargetView, ...],
+    chis: np.ndarray,
     params: PocmanParams,
     tests: tuple[Steps, ...],
     genetic: GeneticParams,
     length: int,
 ) -> SourceScreen:
-    """The exhaustive optimum offset (histories up to ``length``, the fitness variant of
-    ``genetic``) of one source against every target view, with the perfect source policy's
-    action after it."""
+    """The exhaustive optimum offset of one source (every possible history up to
+    ``min(length, rank, max_length)`` steps, the fitness variant of ``genetic``; the first
+    among equals, as :func:`~psrverify.transfer.genetic.exhaustive_offset`) against each row
+    of ``chis`` ``[K, |V|]``, and the perfect source policy's action after it.
+
+    For the ``product`` fitness against strictly positive projections, only histories whose
+    unnormalised projection ``P(h) chi^S(h)`` no other one dominates can be optimal
+    (:func:`_undominated`), so the rest are not scored."""
     ctx = MazeFacts(Maze(rows), params, name="source", strict=False)
     pomdp = ctx.pomdp
     exact = build_psr(pomdp)
     psr = exact.to_float
     m_v = np.asarray(validating_matrix(pomdp, exact, tests), dtype=np.float64)
-    # The offset length of the experiments' exhaustive search: min(length, rank, max_length).
-    hist, lengths, q = _histories(psr, min(length, psr.rank, genetic.max_length), genetic.min_probability)
+    length = min(length, psr.rank, genetic.max_length)
+    hist, lengths, q = _histories(psr, length, genetic.min_probability)
+    chis = np.asarray(chis, dtype=np.float64).reshape(-1, m_v.shape[1])
+    if genetic.fitness == "product" and chis.size and (chis > 0).all():
+        keep = _undominated(q @ m_v)
+        hist, lengths, q = hist[keep], lengths[keep], q[keep]
     probability = q @ psr.m_test(())
     chi_s = (q / probability[:, None]) @ m_v
     n_o = psr.n_observations
     cells = ctx.maze.cells
     pellet = ctx.maze.pellet
-    action_cache: dict[int, tuple[str, ...]] = {}
+    policies: dict[int, tuple[str, str]] = {}
 
-    def policy(h: int) -> tuple[str, ...]:
-        if h not in action_cache:
+    def chosen(h: int) -> tuple[str, str]:
+        if h not in policies:
             encoded = tuple((int(x) // n_o, int(x) % n_o) for x in hist[h, : lengths[h]])
             belief = pomdp.belief_after(encoded)
             # Mass on the pellet cell costs the same for every action (it resets): left out.
             weights = {c: b for c, b in zip(cells, belief) if b and c != pellet}
-            action_cache[h] = ctx.mdp.optimal_at(weights)[0] if weights else DIRECTIONS
-        return action_cache[h]
+            best = ctx.mdp.optimal_at(weights)[0] if weights else DIRECTIONS
+            policies[h] = (format_paper(pomdp.names(encoded)) if encoded else "ε", best[0])
+        return policies[h]
 
-    out = []
-    for view in views:
-        row = []
-        for chi in view.chi:
-            target = np.asarray(chi, dtype=np.float64)
-            fit = fitness_from_projections(probability, chi_s, target, genetic.fitness, genetic.min_probability)
-            h = int(np.argmax(fit))
-            encoded = tuple((int(x) // n_o, int(x) % n_o) for x in hist[h, : lengths[h]])
-            ties = policy(h)
-            row.append(
-                Match(
-                    offset=format_paper(pomdp.names(encoded)) if encoded else "ε",
-                    similarity=float(fit[h]),
-                    probability=float(probability[h]),
-                    dot=float(chi_s[h] @ target),
-                    correlation=correlation(chi_s[h], target),
-                    action=ties[0],
-                    ties=ties,
-                )
-            )
-        out.append(tuple(row))
-    return SourceScreen(rows, length, tuple(out))
+    offsets, actions = [], []
+    similarity = np.zeros(chis.shape[0])
+    prob = np.zeros(chis.shape[0])
+    corr = np.zeros(chis.shape[0])
+    for k, chi in enumerate(chis):
+        fit = fitness_from_projections(probability, chi_s, chi, genetic.fitness, genetic.min_probability)
+        h = int(np.argmax(fit))
+        offset, action = chosen(h)
+        offsets.append(offset)
+        actions.append(action)
+        similarity[k] = fit[h]
+        prob[k] = probability[h]
+        corr[k] = correlation(chi_s[h], chi)
+    return SourceScreen(rows, length, tuple(offsets), similarity, prob, corr, tuple(actions))
 
 
 @dataclass(frozen=True)
@@ -512,7 +527,7 @@ class DesignClaim:
 
 @dataclass(frozen=True)
 class Decisions:
-    """The paper's numbers for Algorithm 3's decisions (SET-2, sec. 5), for :func:`screen_claims`."""
+    """The paper's numbers for Algorithm 3's decisions (SET-2, sec. 5), for :func:`claim_grid`."""
 
     start_offsets: tuple[str, ...]
     probe_offsets: tuple[str, ...]
@@ -538,96 +553,119 @@ SET2_DECISIONS = Decisions(
     similarity_tolerance=0.05,
 )
 
-
-def _decide(matches: Sequence[Match]) -> int:
-    best = max(m.similarity for m in matches)
-    return next(i for i, m in enumerate(matches) if m.similarity == best)
+CLAIM_START = "screen: transferred action at the start is optimal in the target"
+CLAIM_PROBE = "screen: transferred action at the probe state is optimal in the target"
 
 
-def screen_claims(
-    sources: Sequence[str],
-    view: TargetView,
-    config: int | None,
-    matches_start: Sequence[Match],
-    matches_probe: Sequence[Match] | None,
-    decisions: Decisions | None,
-) -> tuple[DesignClaim, ...]:
-    """The screened claims of one design: the transferred action is optimal in the target
-    (at the start, at the probe), and, with ``decisions``, the paper's offsets, correlations,
-    actions and similarities (as ``paper_claims`` judges them)."""
+@dataclass(frozen=True)
+class _Side:
+    """One source's screen entries at one configuration, over its candidates (arrays [C])."""
+
+    similarity: np.ndarray
+    correlation: np.ndarray
+    offsets: np.ndarray  # str objects
+    actions: np.ndarray  # str objects
+
+
+def _side(screens: Sequence[SourceScreen], index: int) -> _Side:
+    return _Side(
+        similarity=np.array([s.similarity[index] for s in screens]),
+        correlation=np.array([s.correlation[index] for s in screens]),
+        offsets=np.array([s.offsets[index] for s in screens], dtype=object),
+        actions=np.array([s.actions[index] for s in screens], dtype=object),
+    )
+
+
+def _grid(sides: Sequence[_Side], name: str) -> list[np.ndarray]:
+    """Each source's array of attribute ``name``, shaped to broadcast over the design grid."""
+    n = len(sides)
     out = []
-    i = _decide(matches_start)
-    action = matches_start[i].action
-    out.append(
-        DesignClaim(
-            "screen: transferred action at the start is optimal in the target",
-            action in view.optimal[0],
-            f"{action} from {sources[i]}; target optimal {'/'.join(view.optimal[0])}",
-        )
-    )
-    if matches_probe is not None and config is not None:
-        j = _decide(matches_probe)
-        paction = matches_probe[j].action
-        out.append(
-            DesignClaim(
-                "screen: transferred action at the probe state is optimal in the target",
-                paction in view.optimal[config],
-                f"{paction} from {sources[j]}; target optimal {'/'.join(view.optimal[config])}",
-            )
-        )
-    if decisions is None or len(matches_start) != len(decisions.start_offsets):
-        return tuple(out)
+    for i, side in enumerate(sides):
+        shape = [1] * n
+        shape[i] = -1
+        out.append(getattr(side, name).reshape(shape))
+    return out
+
+
+def _decision(sides: Sequence[_Side]) -> tuple[np.ndarray, np.ndarray]:
+    """Algorithm 3's choice over the grid (the most similar source, the first among equals)
+    and the chosen source's action."""
+    sims = np.broadcast_arrays(*_grid(sides, "similarity"))
+    chosen = np.argmax(np.stack(sims), axis=0)
+    actions = np.broadcast_arrays(*_grid(sides, "actions"))
+    action = np.choose(chosen, actions)
+    return chosen, action
+
+
+def claim_grid(
+    view: TargetView,
+    start: Sequence[_Side],
+    probe: Sequence[_Side] | None,
+    k: int | None,
+    decisions: Decisions | None,
+) -> dict[str, np.ndarray]:
+    """Every screened claim over the grid of source combinations (one axis per source):
+    whether Algorithm 3's transferred action is optimal in the target at the start and at
+    the probe, and, with ``decisions``, the paper's offsets, correlations, actions and
+    similarities, judged as ``paper_claims`` judges them."""
+    out: dict[str, np.ndarray] = {}
+    chosen, action = _decision(start)
+    out[CLAIM_START] = np.isin(action, list(view.optimal[0]))
+    if probe is not None and k is not None:
+        pchosen, paction = _decision(probe)
+        out[CLAIM_PROBE] = np.isin(paction, list(view.optimal[k]))
+    if decisions is None or len(start) != len(decisions.start_offsets):
+        return out
     d = decisions
-    offsets = tuple(m.offset for m in matches_start)
-    out.append(
-        DesignClaim(
-            "history offsets at the start (source-1 / source-2)",
-            offsets == d.start_offsets,
-            " / ".join(offsets),
-        )
+
+    def all_of(arrays: Iterable[np.ndarray]) -> np.ndarray:
+        result = np.ones(chosen.shape, dtype=bool)
+        for a in arrays:
+            result = result & a
+        return result
+
+    out["history offsets at the start (source-1 / source-2)"] = all_of(
+        o == e for o, e in zip(_grid(start, "offsets"), d.start_offsets)
     )
-    corr = [m.correlation for m in matches_start]
-    out.append(
-        DesignClaim(
-            "projection correlation at the start (source-1 / source-2)",
-            bool(corr[0] >= d.correlation_first and all(abs(c) <= d.correlation_others for c in corr[1:])),
-            " / ".join(f"{c:.3f}" for c in corr),
-        )
+    corr = _grid(start, "correlation")
+    out["projection correlation at the start (source-1 / source-2)"] = all_of(
+        [corr[0] >= d.correlation_first, *(np.abs(c) <= d.correlation_others for c in corr[1:])]
     )
-    out.append(
-        DesignClaim(
-            "action at the start",
-            action == d.start_action and i == d.start_source,
-            f"{action} (from {sources[i]})",
+    out["action at the start"] = (action == d.start_action) & (chosen == d.start_source)
+    if probe is not None:
+        out["history offsets at the red dot (source-1 / source-2)"] = all_of(
+            o == e for o, e in zip(_grid(probe, "offsets"), d.probe_offsets)
         )
-    )
-    if matches_probe is not None:
-        poffsets = tuple(m.offset for m in matches_probe)
-        out.append(
-            DesignClaim(
-                "history offsets at the red dot (source-1 / source-2)",
-                poffsets == d.probe_offsets,
-                " / ".join(poffsets),
-            )
+        out["action at the red dot (both sources after their offsets)"] = all_of(
+            [paction == d.probe_action, *(a == d.probe_action for a in _grid(probe, "actions"))]
         )
-        j = _decide(matches_probe)
-        actions = [m.action for m in matches_probe]
-        out.append(
-            DesignClaim(
-                "action at the red dot (both sources after their offsets)",
-                matches_probe[j].action == d.probe_action and all(a == d.probe_action for a in actions),
-                f"{matches_probe[j].action} (from {sources[j]}; {' / '.join(actions)})",
-            )
+        out["similarities at the red dot (source-1 / source-2)"] = all_of(
+            np.abs(s - e) <= d.similarity_tolerance for s, e in zip(_grid(probe, "similarity"), d.probe_similarities)
         )
-        sims = [m.similarity for m in matches_probe]
-        out.append(
-            DesignClaim(
-                "similarities at the red dot (source-1 / source-2)",
-                all(abs(s - e) <= d.similarity_tolerance for s, e in zip(sims, d.probe_similarities)),
-                " / ".join(f"{s:.3g}" for s in sims),
-            )
+    return {name: np.broadcast_to(v, chosen.shape) for name, v in out.items()}
+
+
+def _measured(
+    names: Sequence[str], view: TargetView, start: Sequence[_Side], probe: Sequence[_Side] | None, k: int | None
+) -> dict[str, str]:
+    """What was measured, for one design (every side has one candidate)."""
+    chosen, action = (int(x.item()) if i == 0 else str(x.item()) for i, x in enumerate(_decision(start)))
+    out = {
+        CLAIM_START: f"{action} from {names[chosen]}; target optimal {'/'.join(view.optimal[0])}",
+        "history offsets at the start (source-1 / source-2)": " / ".join(str(s.offsets[0]) for s in start),
+        "projection correlation at the start (source-1 / source-2)": " / ".join(f"{s.correlation[0]:.3f}" for s in start),
+        "action at the start": f"{action} (from {names[chosen]})",
+    }
+    if probe is not None and k is not None:
+        pc, pa = _decision(probe)
+        pchosen, paction = int(pc.item()), str(pa.item())
+        out[CLAIM_PROBE] = f"{paction} from {names[pchosen]}; target optimal {'/'.join(view.optimal[k])}"
+        out["history offsets at the red dot (source-1 / source-2)"] = " / ".join(str(s.offsets[0]) for s in probe)
+        out["action at the red dot (both sources after their offsets)"] = (
+            f"{paction} (from {names[pchosen]}; {' / '.join(str(s.actions[0]) for s in probe)})"
         )
-    return tuple(out)
+        out["similarities at the red dot (source-1 / source-2)"] = " / ".join(f"{s.similarity[0]:.3g}" for s in probe)
+    return out
 
 
 # ================================================================== results
@@ -647,7 +685,10 @@ class DesignSweep:
     Attributes:
         enumerated, consistent: per task, mazes placed in the box / satisfying its facts.
         eliminated_by: per task, fact text -> candidates it eliminated (the first failing).
-        designs: every design with its claims.
+        total: how many designs there are; designs: the first ``max_listed`` of them, in
+            order (targets, then sources' candidates, then probe cells), with their claims.
+        summary: per claim, in how many of all ``total`` designs it holds.
+        candidates: each task's consistent mazes.
         screened: whether claims were screened; not_done: what the sweep did not do.
         seconds: wall time per phase.
     """
@@ -657,27 +698,15 @@ class DesignSweep:
     enumerated: Mapping[str, int]
     consistent: Mapping[str, int]
     eliminated_by: Mapping[str, Mapping[str, int]]
+    total: int
     designs: tuple[Design, ...]
+    summary: tuple[tuple[str, int, int], ...] = ()
     candidates: Mapping[str, tuple[Candidate, ...]] = field(default_factory=dict)
     screened: bool = False
     exhaustive_length: int = 0
     fitness: str = ""
     not_done: tuple[str, ...] = ()
     seconds: Mapping[str, float] = field(default_factory=dict)
-
-    def summary(self) -> list[dict[str, object]]:
-        """Per claim: in how many designs it holds, of how many where it was judged."""
-        order: list[str] = []
-        holds: Counter[str] = Counter()
-        judged: Counter[str] = Counter()
-        for d in self.designs:
-            for c in d.claims:
-                if c.claim not in judged and c.claim not in order:
-                    order.append(c.claim)
-                if c.holds is not None:
-                    judged[c.claim] += 1
-                    holds[c.claim] += bool(c.holds)
-        return [{"claim": c, "holds_in": holds[c], "of": judged[c]} for c in order]
 
     def to_json(self) -> dict[str, object]:
         """The JSON contract of ``python -m psrverify designs``."""
@@ -687,6 +716,8 @@ class DesignSweep:
             "enumerated": dict(self.enumerated),
             "consistent": dict(self.consistent),
             "eliminated_by": {t: dict(v) for t, v in self.eliminated_by.items()},
+            "total_designs": self.total,
+            "listed_designs": len(self.designs),
             "designs": [
                 {
                     "tasks": {name: list(rows) for name, rows in d.tasks},
@@ -695,12 +726,14 @@ class DesignSweep:
                 }
                 for d in self.designs
             ],
-            "summary": self.summary(),
+            "summary": [{"claim": c, "holds_in": k, "of": n} for c, k, n in self.summary],
             "screen": {
                 "screened": self.screened,
-                "offsets": f"exhaustive optimum up to {self.exhaustive_length} steps",
-                "source_policy": "exact MDP Q-values weighted by the exact belief after the offset (QMDP)",
-                "fitness": self.fitness,
+                "offsets": f"exhaustive optimum up to {self.exhaustive_length} steps" if self.screened else None,
+                "source_policy": "exact MDP Q-values weighted by the exact belief after the offset (QMDP)"
+                if self.screened
+                else None,
+                "fitness": self.fitness or None,
             },
             "not_done": list(self.not_done),
             "seconds": dict(self.seconds),
@@ -711,10 +744,10 @@ class DesignSweep:
 def _spec_facts(spec: Any, facts: Iterable[FactSpec] | None) -> list[FactSpec]:
     if facts is not None:
         return list(facts)
-    found = [f for f in getattr(spec, "facts", ()) if isinstance(f, FactSpec) or hasattr(f, "kind")]
+    found = [f for f in getattr(spec, "facts", ()) if not isinstance(f, str) and hasattr(f, "kind")]
     for task in spec.tasks:
-        found += [f for f in task.facts if isinstance(f, FactSpec) or hasattr(f, "kind")]
-    return found
+        found += [f for f in task.facts if not isinstance(f, str) and hasattr(f, "kind")]
+    return [FactSpec(f.kind, f.args, f.where, f.task) for f in found]
 
 
 def _spaces(spec: Any, facts: Sequence[FactSpec], box: tuple[int, int]) -> list[TaskSpace]:
@@ -723,8 +756,6 @@ def _spaces(spec: Any, facts: Sequence[FactSpec], box: tuple[int, int]) -> list[
     compiled = [compile_fact(f) for f in facts]
     for f in compiled:
         if f.task is not None and f.task not in names:
-            from psrverify.errors import did_you_mean
-
             raise SpecError(f"fact for unknown task {f.task!r}" + did_you_mean(f.task, names), where=f.where)
     out = []
     for task in tasks:
@@ -743,6 +774,12 @@ def _spaces(spec: Any, facts: Sequence[FactSpec], box: tuple[int, int]) -> list[
     return out
 
 
+def _decisions_for(spec: Any, n_sources: int, decisions: Decisions | None) -> Decisions | None:
+    if decisions is None and str(spec.name).lower().replace("-", "") == "set2" and n_sources == 2:
+        return SET2_DECISIONS
+    return decisions
+
+
 def enumerate_designs(
     spec: Any,
     *,
@@ -753,12 +790,13 @@ def enumerate_designs(
     progress: Progress | None = None,
     screen: bool = True,
     decisions: Decisions | None = None,
-    max_designs: int = 200_000,
+    max_listed: int = 100,
 ) -> DesignSweep:
     """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
     (module docstring).  ``facts``: the facts to use (default: the spec's structured ones);
     ``decisions``: the paper's numbers to judge (default :data:`SET2_DECISIONS` for a spec
-    named set2 with two sources, else only the generic screens)."""
+    named set2 with two sources, else only the generic screens); ``max_listed``: designs
+    listed one by one (the summary counts all)."""
     if (
         not isinstance(box, tuple)
         or len(box) != 2
@@ -773,6 +811,10 @@ def enumerate_designs(
     spaces = _spaces(spec, _spec_facts(spec, facts), box)
     shapes = connected_shapes(box)
     jobs = [(s, shape) for s in spaces for shape in shapes]
+    target_space = next((s for s in spaces if s.role == "target"), None)
+    sources = [s for s in spaces if s.role == "source"]
+    do_screen = bool(screen and target_space is not None and sources and spec.validating_tests)
+    n_source_jobs = 0
     outcomes = map_jobs(_screen_job, jobs, workers=workers, executor=executor, progress=progress)
     enumerated: dict[str, int] = {}
     eliminated: dict[str, Counter[str]] = {}
@@ -783,9 +825,7 @@ def enumerate_designs(
         found.setdefault(space.name, []).extend(outcome.consistent)
     t1 = time.perf_counter()
 
-    # Cross facts, then the combinations.
-    target_space = next((s for s in spaces if s.role == "target"), None)
-    sources = [s for s in spaces if s.role == "source"]
+    # Cross facts: which source candidates go with which target candidates.
     contexts: dict[tuple[str, tuple[str, ...]], MazeFacts] = {}
 
     def ctx(space: TaskSpace, rows: tuple[str, ...]) -> MazeFacts:
@@ -795,12 +835,12 @@ def enumerate_designs(
         return contexts[key]
 
     targets = found.get(target_space.name, []) if target_space else []
-    compatible: dict[str, dict[int, set[int]]] = {}
+    compatible: dict[str, list[list[int]]] = {}  # source -> per target: its candidate indices
     for space in sources:
-        keep = []
-        pairs: dict[int, set[int]] = {}
+        per_target: list[list[int]] = [[] for _ in targets]
+        keep: list[Candidate] = []
         for cand in found[space.name]:
-            ok_targets = set()
+            ok = []
             first_failure = None
             for ti, tc in enumerate(targets):
                 failed = next(
@@ -808,91 +848,121 @@ def enumerate_designs(
                     None,
                 )
                 if failed is None:
-                    ok_targets.add(ti)
+                    ok.append(ti)
                 elif first_failure is None:
                     first_failure = failed
-            if not space.cross:
-                ok_targets = set(range(len(targets)))
-            if ok_targets or not targets:
-                pairs[len(keep)] = ok_targets
+            if ok or not targets:
+                for ti in ok:
+                    per_target[ti].append(len(keep))
                 keep.append(cand)
             else:
                 eliminated[space.name][(first_failure or space.cross[0]).text] += 1
         found[space.name] = keep
-        compatible[space.name] = pairs
+        compatible[space.name] = per_target
     consistent = {s.name: len(found.get(s.name, [])) for s in spaces}
-
-    combos: list[tuple[tuple[int, ...], int, str | None]] = []
+    total = 0
     if target_space is not None and sources:
         for ti, tc in enumerate(targets):
-            choices = [[i for i, ok in compatible[s.name].items() if ti in ok] for s in sources]
-            count = 1
-            for c in choices:
-                count *= len(c)
-            if len(combos) + count * max(1, len(tc.probes)) > max_designs:
-                raise InvalidArgument(
-                    f"more than {max_designs} designs: add facts, use a smaller box or raise max_designs"
-                )
-            for picks in itertools.product(*choices):
-                for probe in tc.probes or (None,):
-                    combos.append((picks, ti, probe))
+            count = max(1, len(tc.probes))
+            for s in sources:
+                count *= len(compatible[s.name][ti])
+            total += count
     t2 = time.perf_counter()
 
-    designs: list[Design] = []
-    screened = False
-    if screen and target_space is not None and combos and spec.validating_tests:
-        screened = True
+    names = [s.name for s in sources]
+    decisions = _decisions_for(spec, len(sources), decisions)
+    views: list[TargetView] = []
+    screens: dict[str, list[SourceScreen]] = {}
+    if do_screen and total:
         tests = tuple(spec.validating_tests)
-        length = spec.experiment.exhaustive_length
-        views = tuple(target_view(tc.rows, tc.probes, target_space.params, tests) for tc in targets)
+        views = [target_view(tc.rows, tc.probes, target_space.params, tests) for tc in targets]  # type: ignore[union-attr]
+        chis = np.array([chi for v in views for chi in v.chi], dtype=np.float64)
         source_jobs = [
-            (s.name, cand.rows, views, s.params, tests, spec.genetic, length) for s in sources for cand in found[s.name]
+            (cand.rows, chis, s.params, tests, spec.genetic, spec.experiment.exhaustive_length)
+            for s in sources
+            for cand in found[s.name]
         ]
-        base = len(jobs)
-        screens = map_jobs(
-            _source_job, source_jobs, workers=workers, executor=executor, progress=progress, done=base,
-            total=base + len(source_jobs),
+        n_source_jobs = len(source_jobs)
+        results = map_jobs(
+            _source_job, source_jobs, workers=workers, executor=executor, progress=progress,
+            done=len(jobs), total=len(jobs) + n_source_jobs,
         )
-        by_source: dict[tuple[str, tuple[str, ...]], SourceScreen] = {
-            (job[0], job[1]): sc for job, sc in zip(source_jobs, screens)
-        }
-        if decisions is None and str(spec.name).lower().replace("-", "") == "set2" and len(sources) == 2:
-            decisions = SET2_DECISIONS
-        names = [s.name for s in sources]
-        for picks, ti, probe in combos:
-            view = views[ti]
-            k = view.configs.index(probe) if probe is not None else None
-            rows = [found[s.name][p].rows for s, p in zip(sources, picks)]
-            ms = [by_source[(s.name, r)].matches[ti] for s, r in zip(sources, rows)]
-            claims = screen_claims(
-                names, view, k, [m[0] for m in ms], [m[k] for m in ms] if k is not None else None, decisions
-            )
-            designs.append(_design(sources, rows, target_space, targets[ti], probe, claims))
-    else:
-        for picks, ti, probe in combos:
-            rows = [found[s.name][p].rows for s, p in zip(sources, picks)]
-            designs.append(_design(sources, rows, target_space, targets[ti], probe, ()))  # type: ignore[arg-type]
+        i = 0
+        for s in sources:
+            screens[s.name] = results[i : i + len(found[s.name])]
+            i += len(found[s.name])
     t3 = time.perf_counter()
-    not_done = [
+
+    # Every claim over every design, and the first ``max_listed`` designs one by one.
+    holds: Counter[str] = Counter()
+    judged: Counter[str] = Counter()
+    order: list[str] = []
+    listed: list[Design] = []
+    offset = 0  # index of a target's first configuration in ``chis``
+    for ti, tc in enumerate(targets if sources else []):
+        lists = [compatible[s.name][ti] for s in sources]
+        count = int(np.prod([len(c) for c in lists]))
+        probes: tuple[str | None, ...] = tc.probes or (None,)
+        if count and screens:
+            view = views[ti]
+            for pi, probe in enumerate(probes):
+                k = view.configs.index(probe) if probe is not None else None
+                start_sides = [_side([screens[s.name][j] for j in c], offset) for s, c in zip(sources, lists)]
+                probe_sides = (
+                    [_side([screens[s.name][j] for j in c], offset + k) for s, c in zip(sources, lists)]
+                    if k is not None
+                    else None
+                )
+                grid = claim_grid(view, start_sides, probe_sides, k, decisions)
+                for name, values in grid.items():
+                    if name not in order:
+                        order.append(name)
+                    holds[name] += int(values.sum())
+                    judged[name] += values.size
+                for picks in itertools.product(*(range(len(c)) for c in lists)):
+                    if len(listed) >= max_listed:
+                        break
+                    one_start = [_pick(side, p) for side, p in zip(start_sides, picks)]
+                    one_probe = [_pick(side, p) for side, p in zip(probe_sides, picks)] if probe_sides else None
+                    text = _measured(names, view, one_start, one_probe, k)
+                    claims = tuple(DesignClaim(name, bool(values[picks]), text[name]) for name, values in grid.items())
+                    rows = [found[s.name][c[p]].rows for s, c, p in zip(sources, lists, picks)]
+                    listed.append(_design(sources, rows, target_space, tc, probe, claims))  # type: ignore[arg-type]
+        elif count:
+            for picks in itertools.product(*lists):
+                for probe in probes:
+                    if len(listed) < max_listed:
+                        rows = [found[s.name][p].rows for s, p in zip(sources, picks)]
+                        listed.append(_design(sources, rows, target_space, tc, probe, ()))  # type: ignore[arg-type]
+        if views:
+            offset += len(views[ti].configs)
+    t4 = time.perf_counter()
+    not_done = (
         "claims are screened with exhaustive offsets and a perfect (QMDP) source policy; "
         "confirmation with the genetic search and source Q-learning at the paper's settings is not run",
         "the return claim (transfer converges to the Q-learning return) needs episodes and is not screened",
         "one start cell per maze (the maze syntax allows several)",
-    ]
+    )
     return DesignSweep(
         spec=str(spec.name),
         box=box,
         enumerated=enumerated,
         consistent=consistent,
         eliminated_by={k: dict(sorted(v.items())) for k, v in eliminated.items()},
-        designs=tuple(designs),
+        total=total,
+        designs=tuple(listed),
+        summary=tuple((name, holds[name], judged[name]) for name in order),
         candidates={k: tuple(v) for k, v in found.items()},
-        screened=screened,
-        exhaustive_length=spec.experiment.exhaustive_length if screened else 0,
-        fitness=spec.genetic.fitness if screened else "",
-        not_done=tuple(not_done),
-        seconds={"enumerate": t1 - t0, "combine": t2 - t1, "screen": t3 - t2},
+        screened=bool(screens),
+        exhaustive_length=spec.experiment.exhaustive_length if screens else 0,
+        fitness=spec.genetic.fitness if screens else "",
+        not_done=not_done,
+        seconds={"enumerate": t1 - t0, "combine": t2 - t1, "screen": t3 - t2, "claims": t4 - t3},
     )
+
+
+def _pick(side: _Side, i: int) -> _Side:
+    return _Side(side.similarity[i : i + 1], side.correlation[i : i + 1], side.offsets[i : i + 1], side.actions[i : i + 1])
 
 
 def _design(
@@ -912,9 +982,7 @@ def _screen_job(job: tuple[TaskSpace, tuple[Cell, ...]]) -> ShapeOutcome:
 
 
 def _source_job(job: tuple[Any, ...]) -> SourceScreen:
-    _, rows, views, params, tests, genetic, length = job
-    return screen_source(rows, views, params, tests, genetic, length)
-
+    return screen_source(*job)
 
 
 def screen_design(
@@ -925,7 +993,8 @@ def screen_design(
     decisions: Decisions | None = None,
 ) -> Design:
     """The screened claims of one design: the spec's own mazes, or ``mazes`` (task name -> rows)
-    in their place; ``probe_state`` default: the spec's."""
+    in their place; ``probe_state`` default: the spec's (what the claims table needs to say
+    how representative the spec's design is)."""
     sources = [t for t in spec.tasks if t.role == "source"]
     target = spec.target
     if target is None or not sources:
@@ -936,24 +1005,20 @@ def screen_design(
     chosen = {t.name: tuple(t.maze.rows) for t in (*sources, target)}
     for name, rows in (mazes or {}).items():
         if name not in chosen:
-            from psrverify.errors import did_you_mean
-
             raise InvalidArgument(f"no task {name!r} to replace" + did_you_mean(name, chosen))
         chosen[name] = tuple(rows)
     probe = probe_state if probe_state is not None else spec.probe_state
     tests = tuple(spec.validating_tests)
     view = target_view(chosen[target.name], (probe,) if probe else (), target.pocman, tests)
+    chis = np.array(view.chi, dtype=np.float64)
     length = spec.experiment.exhaustive_length
-    screens = [screen_source(chosen[s.name], (view,), s.pocman, tests, spec.genetic, length) for s in sources]
-    if decisions is None and str(spec.name).lower().replace("-", "") == "set2" and len(sources) == 2:
-        decisions = SET2_DECISIONS
+    screens = [screen_source(chosen[s.name], chis, s.pocman, tests, spec.genetic, length) for s in sources]
+    decisions = _decisions_for(spec, len(sources), decisions)
     k = 1 if probe else None
-    claims = screen_claims(
-        [s.name for s in sources],
-        view,
-        k,
-        [sc.matches[0][0] for sc in screens],
-        [sc.matches[0][1] for sc in screens] if k else None,
-        decisions,
-    )
+    start = [_side([sc], 0) for sc in screens]
+    at_probe = [_side([sc], 1) for sc in screens] if k else None
+    grid = claim_grid(view, start, at_probe, k, decisions)
+    text = _measured([s.name for s in sources], view, start, at_probe, k)
+    index = (0,) * len(sources)
+    claims = tuple(DesignClaim(name, bool(values[index]), text[name]) for name, values in grid.items())
     return Design(tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims)

@@ -183,8 +183,14 @@ def test_designs_combine_consistent_mazes_and_cross_facts(small_set2):
         after = s1.neighbour(s1.starts[0], "N")  # (N0-1), noise-free
         assert NW.true_reading(s1, after) == 0 == NW.true_reading(target, target.starts[0])
     counts = len(out["designs"])
+    assert out["total_designs"] == counts == out["listed_designs"]  # all listed here (< 100)
     for row in out["summary"]:
-        assert row["of"] == counts and 0 <= row["holds_in"] <= counts
+        # The vectorised count over the design grid agrees with the designs one by one.
+        one_by_one = sum(c["holds"] for d in out["designs"] for c in d["claims"] if c["claim"] == row["claim"])
+        assert row["of"] == counts and row["holds_in"] == one_by_one
+    listed = enumerate_designs(spec, box=(3, 2), facts=facts, max_listed=5).to_json()
+    assert listed["listed_designs"] == 5 and listed["total_designs"] == counts
+    assert listed["summary"] == out["summary"]
     assert "resembles" in " ".join(out["eliminated_by"]["source-1"])
 
 
@@ -232,3 +238,27 @@ def test_bad_arguments():
         enumerate_designs(spec, box=(2, 2), workers=0)
     with pytest.raises(SpecError, match="unknown task 'tt'.*did you mean 't'"):
         enumerate_designs(spec, box=(2, 2), facts=[parse_fact({"free_cells": 2}, "x", "tt")])
+
+
+def test_screened_offsets_are_the_exhaustive_optimum():
+    """The screen's pruned search finds what psrverify.transfer.genetic.exhaustive_offset finds."""
+    import numpy as np
+
+    from psrverify.designs import screen_source, target_view
+    from psrverify.psr.model import build_psr
+    from psrverify.transfer.genetic import OffsetProblem, exhaustive_offset
+    from psrverify.transfer.projection import validating_matrix
+
+    spec = load_spec(ROOT / "specs" / "set2.yaml")
+    tests = tuple(spec.validating_tests)
+    view = target_view(spec.target.maze.rows, ("r3c1", "r1c3", "r3c2"), spec.target.pocman, tests)
+    chis = np.array(view.chi)
+    for source in spec.sources:
+        screen = screen_source(source.maze.rows, chis, source.pocman, tests, spec.genetic, 3)
+        psr = build_psr(source.pomdp)
+        problem = OffsetProblem.create(psr.to_float, validating_matrix(source.pomdp, psr, tests), spec.genetic)
+        for k, chi in enumerate(chis):
+            best = exhaustive_offset(problem, chi, length=3, variant="product").best
+            text = source.pomdp.describe(best.history) if best.history else "ε"
+            assert screen.offsets[k] == text
+            assert screen.similarity[k] == pytest.approx(best.fitness, rel=1e-12)
