@@ -447,10 +447,12 @@ def _undominated(points: np.ndarray, block: int = 512) -> np.ndarray:
     for start in range(0, order.shape[0], block):
         idx = order[start : start + block]
         cand = points[idx]
-        alive = ~(kept[None, :, :] >= cand[:, None, :]).all(axis=2).any(axis=1) if kept.shape[0] else np.ones(len(idx), bool)
-        inner = (cand[None, :, :] >= cand[:, None, :]).all(axis=2)  # inner[i, j]: j >= i everywhere
+        alive = np.ones(len(idx), dtype=bool)
+        if kept.shape[0]:
+            alive &= ~np.any(np.all(kept[None, :, :] >= cand[:, None, :], axis=2), axis=1)
+        inner = np.asarray(np.all(cand[None, :, :] >= cand[:, None, :], axis=2))  # inner[i, j]: j >= i everywhere
         np.fill_diagonal(inner, False)
-        alive &= ~inner.any(axis=1)
+        alive &= ~np.any(inner, axis=1)
         kept = np.vstack([kept, cand[alive]])
         kept_index.append(idx[alive])
     return np.sort(np.concatenate(kept_index)) if kept_index else np.zeros(0, dtype=np.int64)
@@ -649,7 +651,8 @@ def _measured(
     names: Sequence[str], view: TargetView, start: Sequence[_Side], probe: Sequence[_Side] | None, k: int | None
 ) -> dict[str, str]:
     """What was measured, for one design (every side has one candidate)."""
-    chosen, action = (int(x.item()) if i == 0 else str(x.item()) for i, x in enumerate(_decision(start)))
+    c, a = _decision(start)
+    chosen, action = int(c.item()), str(a.item())
     out = {
         CLAIM_START: f"{action} from {names[chosen]}; target optimal {'/'.join(view.optimal[0])}",
         "history offsets at the start (source-1 / source-2)": " / ".join(str(s.offsets[0]) for s in start),

@@ -56,6 +56,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
@@ -763,9 +764,9 @@ def check_fact(fact: Fact, ctx: MazeFacts, target: MazeFacts | None = None) -> t
         if fact.cell == "start":
             if len(maze.starts) == 1:
                 return _optimal_verdict(ctx, maze.starts[0], fact.action, fact.unique)
-            best, sums = ctx.mdp.optimal_at(ctx.start_belief())
-            holds = fact.action in best and (len(best) == 1 or not fact.unique)
-            return holds, f"optimal at the start belief: {'/'.join(best)}; expected steps " + ", ".join(
+            tied, sums = ctx.mdp.optimal_at(ctx.start_belief())
+            holds = fact.action in tied and (len(tied) == 1 or not fact.unique)
+            return holds, f"optimal at the start belief: {'/'.join(tied)}; expected steps " + ", ".join(
                 f"{a} {_num(v)}" for a, v in zip(DIRECTIONS, sums)
             )
         if fact.cell == "probe":
@@ -875,12 +876,12 @@ def _task_context(task: object, probe_state: str | None) -> MazeFacts:
     return MazeFacts(maze, params, name=name, probe=probe, pomdp=getattr(task, "pomdp", None))
 
 
-def check_facts(spec_or_task: object, facts: Iterable[FactSpec] | None = None) -> tuple[FactResult, ...]:
+def check_facts(spec_or_task: Any, facts: Iterable[FactSpec] | None = None) -> tuple[FactResult, ...]:
     """Check facts exactly: on a spec (every task; spec-level facts, ``task=None``, on every
     task; the task's ``probe_state`` for ``at: probe``) or on one task.  ``facts``: the facts
     to check (default: the spec's / task's own, where they are :class:`FactSpec` values).
     Notes are skipped.  Results in order of the facts, spec-level ones once per task."""
-    tasks = getattr(spec_or_task, "tasks", None)
+    tasks: Sequence[Any] | None = getattr(spec_or_task, "tasks", None)
     if tasks is None:
         tasks = (spec_or_task,)
         probe_state = None

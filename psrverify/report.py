@@ -577,3 +577,49 @@ def render_reproduce(console: Console, result: Any, folder: Path) -> None:
         table.add_row(c.name, c.paper_value, c.measured, verdict)
     console.print(table)
     console.print(f"wrote {folder}/ (report.md, results.json, simi.dat, popcons.dat, itercons.dat, PNG figures)")
+
+
+def render_facts(console: Console, results: Sequence[Any]) -> None:
+    """The checked facts of a spec (:func:`psrverify.facts.check_facts`), one row each."""
+    table = Table(title="Facts")
+    for column in ("task", "fact", "holds", "detail"):
+        table.add_column(column, overflow="fold")
+    for r in results:
+        table.add_row(r.task or "", r.fact, "[green]yes[/]" if r.holds else "[bold red]no[/]", r.detail)
+    console.print(table)
+
+
+def render_designs(console: Console, data: Mapping[str, Any], *, mazes: int = 3) -> None:
+    """The design space of ``designs --json`` data (:meth:`DesignSweep.to_json`): per task the
+    mazes placed and consistent and what eliminated them, per claim in how many designs it
+    holds, and the first designs drawn as mazes."""
+    tasks = Table(title=f"{data['spec']}: every maze in a {data['box']} box against each task's facts")
+    for column in ("task", "enumerated", "consistent", "eliminated by (first failing fact: candidates)"):
+        tasks.add_column(column, overflow="fold")
+    for name, n in data["enumerated"].items():
+        eliminated = "; ".join(f"{fact}: {k}" for fact, k in sorted(data["eliminated_by"].get(name, {}).items(), key=lambda x: -x[1]))
+        tasks.add_row(name, str(n), str(data["consistent"].get(name, 0)), eliminated)
+    console.print(tasks)
+    screen = data.get("screen", {})
+    claims = Table(
+        title=f"claims over {data['total_designs']} designs"
+        + (f" (screen: {screen.get('offsets')}, fitness {screen.get('fitness')})" if screen.get("screened") else "")
+    )
+    for column in ("claim", "holds in", "of", "share"):
+        claims.add_column(column, overflow="fold")
+    for row in data["summary"]:
+        share = f"{100 * row['holds_in'] / row['of']:.1f} %" if row["of"] else "-"
+        claims.add_row(row["claim"], str(row["holds_in"]), str(row["of"]), share)
+    console.print(claims)
+    for d in data["designs"][:mazes]:
+        names = list(d["tasks"])
+        height = max(len(rows) for rows in d["tasks"].values())
+        width = {n: max(len(n), len(d["tasks"][n][0])) for n in names}
+        lines = ["   ".join(n.ljust(width[n]) for n in names)]
+        for i in range(height):
+            lines.append("   ".join((d["tasks"][n][i] if i < len(d["tasks"][n]) else "").ljust(width[n]) for n in names))
+        held = sum(1 for c in d["claims"] if c["holds"])
+        console.print(f"probe {d['probe_state']}: {held} of {len(d['claims'])} claims hold")
+        console.print("\n".join(lines), markup=False, highlight=False)
+    for line in data.get("not_done", ()):
+        console.print(f"not done: {line}", markup=False)
