@@ -58,6 +58,7 @@ from psrverify.facts import (
     check_fact,
     compile_fact,
     noise_free_walks,
+    target_start_key,
 )
 from psrverify.notation import Steps, format_paper, observation_label
 from psrverify.pocman import DIRECTIONS, FREE, PELLET, START, WALL, Cell, Maze, PocmanParams
@@ -340,7 +341,7 @@ def map_jobs(
         results: Iterable[R] = executor.map(fn, items)
     elif workers > 1 and len(items) > 1:
         pool = ProcessPoolExecutor(workers)
-        chunk = max(1, len(items) // (8 * workers))
+        chunk = max(1, len(items) // (64 * workers))
         results = pool.map(fn, items, chunksize=chunk)
     else:
         pool = None
@@ -838,30 +839,43 @@ def enumerate_designs(
         return contexts[key]
 
     targets = found.get(target_space.name, []) if target_space else []
+    # Cross facts see only the target's start (target_start_key): one check per distinct key.
+    Key = tuple[tuple[int, ...], tuple[str, ...]]
+    keys: list[Key] = []
+    representative: dict[Key, MazeFacts] = {}
+    if any(s.cross for s in sources):
+        for tc in targets:
+            tctx = ctx(target_space, tc.rows)  # type: ignore[arg-type]
+            key = target_start_key(tctx)
+            keys.append(key)
+            representative.setdefault(key, tctx)
     compatible: dict[str, list[list[int]]] = {}  # source -> per target: its candidate indices
     for space in sources:
-        per_target: list[list[int]] = [[] for _ in targets]
         keep: list[Candidate] = []
+        if not space.cross:
+            keep = found[space.name]
+            everything = list(range(len(keep)))
+            compatible[space.name] = [everything for _ in targets]
+            continue
+        by_key: dict[Key, list[int]] = {key: [] for key in representative}
         for cand in found[space.name]:
             ok = []
             first_failure = None
-            for ti, tc in enumerate(targets):
-                failed = next(
-                    (f for f in space.cross if not check_fact(f, ctx(space, cand.rows), ctx(target_space, tc.rows))[0]),  # type: ignore[arg-type]
-                    None,
-                )
+            for key, tctx in representative.items():
+                failed = next((f for f in space.cross if not check_fact(f, ctx(space, cand.rows), tctx)[0]), None)
                 if failed is None:
-                    ok.append(ti)
+                    ok.append(key)
                 elif first_failure is None:
                     first_failure = failed
             if ok or not targets:
-                for ti in ok:
-                    per_target[ti].append(len(keep))
+                for key in ok:
+                    by_key[key].append(len(keep))
                 keep.append(cand)
             else:
                 eliminated[space.name][(first_failure or space.cross[0]).text] += 1
+            contexts.pop((space.name, cand.rows), None)
         found[space.name] = keep
-        compatible[space.name] = per_target
+        compatible[space.name] = [by_key[key] for key in keys]
     consistent = {s.name: len(found.get(s.name, [])) for s in spaces}
     total = 0
     if target_space is not None and sources:

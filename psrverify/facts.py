@@ -85,6 +85,7 @@ __all__ = [
     "check_facts",
     "describe",
     "noise_free_walks",
+    "target_start_key",
 ]
 
 #: Every kind of checkable fact, with its arguments (module docstring: meaning).
@@ -843,15 +844,23 @@ def check_fact(fact: Fact, ctx: MazeFacts, target: MazeFacts | None = None) -> t
     raise AssertionError(kind)
 
 
+def target_start_key(target: MazeFacts) -> tuple[tuple[int, ...], tuple[str, ...]]:
+    """All ``resembles: target_start`` looks at in the target: the noise-free readings of its
+    start cells and its optimal actions at the start."""
+    tmaze = target.maze
+    readings = tuple(sorted({target.params.true_reading(tmaze, s) for s in tmaze.starts}))
+    if len(tmaze.starts) == 1:
+        best = target.mdp.optimal(tmaze.starts[0])
+    else:
+        best = target.mdp.optimal_at(target.start_belief())[0]
+    return readings, best
+
+
 def _resembles(ctx: MazeFacts, ends: Sequence[Cell], target: MazeFacts) -> tuple[bool, str]:
     """Same noise-free reading as the target's start cell(s); every optimal action at the
     reached cell optimal at the target's start."""
-    tmaze = target.maze
-    t_readings = {target.params.true_reading(tmaze, s) for s in tmaze.starts}
-    if len(tmaze.starts) == 1:
-        t_best = target.mdp.optimal(tmaze.starts[0])
-    else:
-        t_best = target.mdp.optimal_at(target.start_belief())[0]
+    readings, t_best = target_start_key(target)
+    t_readings = set(readings)
     holds = True
     for end in ends:
         if end == ctx.maze.pellet or end not in ctx.mdp.q:
@@ -859,8 +868,8 @@ def _resembles(ctx: MazeFacts, ends: Sequence[Cell], target: MazeFacts) -> tuple
         reading = ctx.params.true_reading(ctx.maze, end)
         best = ctx.mdp.optimal(end)
         holds = holds and t_readings == {reading} and set(best) <= set(t_best)
-    readings = "/".join(str(r) for r in sorted(t_readings))
-    return holds, f"target start: reading {readings}, optimal {'/'.join(t_best)}"
+    shown = "/".join(str(r) for r in readings)
+    return holds, f"target start: reading {shown}, optimal {'/'.join(t_best)}"
 
 
 # ------------------------------------------------------------------ a spec
