@@ -562,12 +562,13 @@ CLAIM_PROBE = "screen: transferred action at the probe state is optimal in the t
 
 @dataclass(frozen=True)
 class _Side:
-    """One source's screen entries at one configuration, over its candidates (arrays [C])."""
+    """One source's screen entries at one configuration, over its candidates (arrays [C]);
+    actions as indices into :data:`~psrverify.pocman.DIRECTIONS`."""
 
     similarity: np.ndarray
     correlation: np.ndarray
     offsets: np.ndarray  # str objects
-    actions: np.ndarray  # str objects
+    actions: np.ndarray  # int8
 
 
 def _side(screens: Sequence[SourceScreen], index: int) -> _Side:
@@ -575,7 +576,7 @@ def _side(screens: Sequence[SourceScreen], index: int) -> _Side:
         similarity=np.array([s.similarity[index] for s in screens]),
         correlation=np.array([s.correlation[index] for s in screens]),
         offsets=np.array([s.offsets[index] for s in screens], dtype=object),
-        actions=np.array([s.actions[index] for s in screens], dtype=object),
+        actions=np.array([DIRECTIONS.index(s.actions[index]) for s in screens], dtype=np.int8),
     )
 
 
@@ -592,12 +593,18 @@ def _grid(sides: Sequence[_Side], name: str) -> list[np.ndarray]:
 
 def _decision(sides: Sequence[_Side]) -> tuple[np.ndarray, np.ndarray]:
     """Algorithm 3's choice over the grid (the most similar source, the first among equals)
-    and the chosen source's action."""
-    sims = np.broadcast_arrays(*_grid(sides, "similarity"))
-    chosen = np.argmax(np.stack(sims), axis=0)
-    actions = np.broadcast_arrays(*_grid(sides, "actions"))
-    action = np.choose(chosen, actions)
-    return chosen, action
+    and the chosen source's action (an index into DIRECTIONS)."""
+    sims = _grid(sides, "similarity")
+    actions = _grid(sides, "actions")
+    if len(sides) == 2:
+        chosen = (sims[1] > sims[0]).astype(np.int64)
+        return chosen, np.where(chosen == 1, actions[1], actions[0])
+    chosen = np.argmax(np.stack(np.broadcast_arrays(*sims)), axis=0)
+    return chosen, np.choose(chosen, np.broadcast_arrays(*actions))
+
+
+def _optimal_mask(actions: tuple[str, ...]) -> np.ndarray:
+    return np.array([d in actions for d in DIRECTIONS])
 
 
 def claim_grid(
@@ -613,10 +620,10 @@ def claim_grid(
     similarities, judged as ``paper_claims`` judges them."""
     out: dict[str, np.ndarray] = {}
     chosen, action = _decision(start)
-    out[CLAIM_START] = np.isin(action, list(view.optimal[0]))
+    out[CLAIM_START] = _optimal_mask(view.optimal[0])[action]
     if probe is not None and k is not None:
         pchosen, paction = _decision(probe)
-        out[CLAIM_PROBE] = np.isin(paction, list(view.optimal[k]))
+        out[CLAIM_PROBE] = _optimal_mask(view.optimal[k])[paction]
     if decisions is None or len(start) != len(decisions.start_offsets):
         return out
     d = decisions
@@ -634,13 +641,14 @@ def claim_grid(
     out["projection correlation at the start (source-1 / source-2)"] = all_of(
         [corr[0] >= d.correlation_first, *(np.abs(c) <= d.correlation_others for c in corr[1:])]
     )
-    out["action at the start"] = (action == d.start_action) & (chosen == d.start_source)
+    out["action at the start"] = (action == DIRECTIONS.index(d.start_action)) & (chosen == d.start_source)
     if probe is not None:
         out["history offsets at the red dot (source-1 / source-2)"] = all_of(
             o == e for o, e in zip(_grid(probe, "offsets"), d.probe_offsets)
         )
+        east = DIRECTIONS.index(d.probe_action)
         out["action at the red dot (both sources after their offsets)"] = all_of(
-            [paction == d.probe_action, *(a == d.probe_action for a in _grid(probe, "actions"))]
+            [paction == east, *(a == east for a in _grid(probe, "actions"))]
         )
         out["similarities at the red dot (source-1 / source-2)"] = all_of(
             np.abs(s - e) <= d.similarity_tolerance for s, e in zip(_grid(probe, "similarity"), d.probe_similarities)
@@ -653,7 +661,7 @@ def _measured(
 ) -> dict[str, str]:
     """What was measured, for one design (every side has one candidate)."""
     c, a = _decision(start)
-    chosen, action = int(c.item()), str(a.item())
+    chosen, action = int(c.item()), DIRECTIONS[int(a.item())]
     out = {
         CLAIM_START: f"{action} from {names[chosen]}; target optimal {'/'.join(view.optimal[0])}",
         "history offsets at the start (source-1 / source-2)": " / ".join(str(s.offsets[0]) for s in start),
@@ -662,11 +670,11 @@ def _measured(
     }
     if probe is not None and k is not None:
         pc, pa = _decision(probe)
-        pchosen, paction = int(pc.item()), str(pa.item())
+        pchosen, paction = int(pc.item()), DIRECTIONS[int(pa.item())]
         out[CLAIM_PROBE] = f"{paction} from {names[pchosen]}; target optimal {'/'.join(view.optimal[k])}"
         out["history offsets at the red dot (source-1 / source-2)"] = " / ".join(str(s.offsets[0]) for s in probe)
         out["action at the red dot (both sources after their offsets)"] = (
-            f"{paction} (from {names[pchosen]}; {' / '.join(str(s.actions[0]) for s in probe)})"
+            f"{paction} (from {names[pchosen]}; {' / '.join(DIRECTIONS[int(s.actions[0])] for s in probe)})"
         )
         out["similarities at the red dot (source-1 / source-2)"] = " / ".join(f"{s.similarity[0]:.3g}" for s in probe)
     return out
