@@ -64,7 +64,7 @@ from psrverify.notation import Steps, format_paper, observation_label
 from psrverify.pocman import DIRECTIONS, FREE, PELLET, START, WALL, Cell, Maze, PocmanParams
 from psrverify.psr.model import build_psr
 from psrverify.transfer.genetic import GeneticParams, fitness_from_projections
-from psrverify.transfer.projection import correlation, encode_tests, validating_matrix
+from psrverify.transfer.projection import encode_tests, validating_matrix
 
 __all__ = [
     "TaskSpace",
@@ -472,9 +472,8 @@ def screen_source(
     among equals, as :func:`~psrverify.transfer.genetic.exhaustive_offset`) against each row
     of ``chis`` ``[K, |V|]``, and the perfect source policy's action after it.
 
-    For the ``product`` fitness against strictly positive projections, only histories whose
-    unnormalised projection ``P(h) chi^S(h)`` no other one dominates can be optimal
-    (:func:`_undominated`), so the rest are not scored."""
+    For the ``product`` fitness only histories whose unnormalised projection ``P(h) chi^S(h)``
+    no other one dominates can be optimal, so the rest are not scored (:func:`_best_histories`)."""
     ctx = MazeFacts(Maze(rows), params, name="source", strict=False)
     pomdp = ctx.pomdp
     exact = build_psr(pomdp)
@@ -483,9 +482,6 @@ def screen_source(
     length = min(length, psr.rank, genetic.max_length)
     hist, lengths, q = _histories(psr, length, genetic.min_probability)
     chis = np.asarray(chis, dtype=np.float64).reshape(-1, m_v.shape[1])
-    if genetic.fitness == "product" and chis.size and (chis > 0).all():
-        keep = _undominated(q @ m_v)
-        hist, lengths, q = hist[keep], lengths[keep], q[keep]
     probability = q @ psr.m_test(())
     chi_s = (q / probability[:, None]) @ m_v
     n_o = psr.n_observations
@@ -503,20 +499,68 @@ def screen_source(
             policies[h] = (format_paper(pomdp.names(encoded)) if encoded else "ε", best[0])
         return policies[h]
 
+    best, similarity = _best_histories(probability, chi_s, q @ m_v, chis, genetic)
+    prob = probability[best]
+    corr = _row_correlation(chi_s[best], chis)
     offsets, actions = [], []
-    similarity = np.zeros(chis.shape[0])
-    prob = np.zeros(chis.shape[0])
-    corr = np.zeros(chis.shape[0])
-    for k, chi in enumerate(chis):
-        fit = fitness_from_projections(probability, chi_s, chi, genetic.fitness, genetic.min_probability)
-        h = int(np.argmax(fit))
-        offset, action = chosen(h)
+    for h in best:
+        offset, action = chosen(int(h))
         offsets.append(offset)
         actions.append(action)
-        similarity[k] = fit[h]
-        prob[k] = probability[h]
-        corr[k] = correlation(chi_s[h], chi)
     return SourceScreen(rows, length, tuple(offsets), similarity, prob, corr, tuple(actions))
+
+
+def _scores(probability: np.ndarray, chi_s: np.ndarray, chis: np.ndarray, genetic: GeneticParams) -> np.ndarray:
+    """Fitness ``[K, H]`` of every history against every target configuration."""
+    K, H = chis.shape[0], probability.shape[0]
+    fit = np.empty((K, H))
+    if H <= K:  # one column per history, every configuration at once
+        for h in range(H):
+            fit[:, h] = fitness_from_projections(
+                np.full(K, probability[h]), np.broadcast_to(chi_s[h], chis.shape), chis, genetic.fitness,
+                genetic.min_probability,
+            )
+    else:
+        for k in range(K):
+            fit[k] = fitness_from_projections(probability, chi_s, chis[k], genetic.fitness, genetic.min_probability)
+    return fit
+
+
+def _best_histories(
+    probability: np.ndarray, chi_s: np.ndarray, weights: np.ndarray, chis: np.ndarray, genetic: GeneticParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each target configuration, the index of the best history (the first among equals)
+    and its fitness.  For the ``product`` fitness ``P(h) chi^S(h) . chi^T = w_h . chi^T`` with
+    ``chi^T >= 0``: configurations are grouped by which tests they give positive probability,
+    and in each group only histories whose ``w`` no other one dominates on those tests are
+    scored (:func:`_undominated`); the others can never be the first best."""
+    K = chis.shape[0]
+    best = np.zeros(K, dtype=np.int64)
+    similarity = np.zeros(K)
+    if genetic.fitness == "product" and (chis >= 0).all():
+        support = chis > 0
+        patterns, group = np.unique(support, axis=0, return_inverse=True)
+        for g, pattern in enumerate(patterns):
+            rows = np.flatnonzero(group.reshape(-1) == g)
+            candidates = _undominated(weights[:, pattern]) if pattern.any() else np.zeros(1, dtype=np.int64)
+            fit = _scores(probability[candidates], chi_s[candidates], chis[rows], genetic)
+            pick = np.argmax(fit, axis=1)
+            best[rows] = candidates[pick]
+            similarity[rows] = fit[np.arange(rows.shape[0]), pick]
+        return best, similarity
+    fit = _scores(probability, chi_s, chis, genetic)
+    best = np.argmax(fit, axis=1)  # histories are in enumeration order
+    return best, fit[np.arange(K), best]
+
+
+def _row_correlation(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`~psrverify.transfer.projection.correlation` of each row pair (nan if one is constant)."""
+    dx = x - x.mean(axis=1, keepdims=True)
+    dy = y - y.mean(axis=1, keepdims=True)
+    denominator = np.sqrt(np.einsum("kv,kv->k", dx, dx) * np.einsum("kv,kv->k", dy, dy))
+    numerator = np.einsum("kv,kv->k", dx, dy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(denominator == 0.0, np.nan, numerator / np.where(denominator == 0.0, 1.0, denominator))
 
 
 @dataclass(frozen=True)

@@ -247,7 +247,7 @@ def test_screened_offsets_are_the_exhaustive_optimum():
     from psrverify.designs import screen_source, target_view
     from psrverify.psr.model import build_psr
     from psrverify.transfer.genetic import OffsetProblem, exhaustive_offset
-    from psrverify.transfer.projection import validating_matrix
+    from psrverify.transfer.projection import correlation, validating_matrix
 
     spec = load_spec(ROOT / "specs" / "set2.yaml")
     tests = tuple(spec.validating_tests)
@@ -262,3 +262,4 @@ def test_screened_offsets_are_the_exhaustive_optimum():
             text = source.pomdp.describe(best.history) if best.history else "ε"
             assert screen.offsets[k] == text
             assert screen.similarity[k] == pytest.approx(best.fitness, rel=1e-12)
+            assert screen.correlation[k] == pytest.approx(correlation(best.projection, chi), rel=1e-9)
