@@ -8,7 +8,9 @@ is either prose (a note, never checked) or a one-key mapping ``{kind: args}``:
 ``sensors: [N, W]``
     the task senses exactly these directions, in this bit order.
 ``psr_dimension: 8``
-    the linear PSR dimension, by exact complete discovery
+    the linear PSR dimension, exactly: settled by :func:`rank_bounds` when its bounds
+    meet or exclude the value (a lower bound from closures modulo a prime, an upper bound
+    from the cells the agent can reach), else by exact complete discovery
     (:func:`psrverify.psr.closure.discover`).
 ``optimal_action: {at: start | probe | r3c1, action: S, unique: false}``
     ``action`` is optimal at the start / at the spec's ``probe_state`` / at a
