@@ -944,7 +944,10 @@ def enumerate_designs(
     screens: dict[str, list[SourceScreen]] = {}
     if do_screen and total:
         tests = tuple(spec.validating_tests)
-        views = [target_view(tc.rows, tc.probes, target_space.params, tests) for tc in targets]  # type: ignore[union-attr]
+        views = map_jobs(
+            _view_job, [(tc.rows, tc.probes, target_space.params, tests) for tc in targets],  # type: ignore[union-attr]
+            workers=workers, executor=executor,
+        )
         chis = np.array([chi for v in views for chi in v.chi], dtype=np.float64)
         source_jobs = [
             (cand.rows, chis, s.params, tests, spec.genetic, spec.experiment.exhaustive_length)
@@ -1048,6 +1051,10 @@ def _design(
 
 def _screen_job(job: tuple[TaskSpace, tuple[Cell, ...]]) -> ShapeOutcome:
     return screen_shape(*job)
+
+
+def _view_job(job: tuple[Any, ...]) -> TargetView:
+    return target_view(*job)
 
 
 def _source_job(job: tuple[Any, ...]) -> SourceScreen:
