@@ -11,7 +11,11 @@ carry checkable facts (:mod:`psrverify.facts`) and
    row and the first column).  Mirrors and rotations are *not* identified:
    they exchange which action moves which way (and, for most sensor sets,
    which wall a sensor sees), so a mirrored maze is a different task for
-   facts, tests and policies written with the action names N, E, S, W;
+   facts, tests and policies written with the action names N, E, S, W.  A maze with a
+   free cell the agent never reaches (it lies beyond the pellet, which resets) nor senses
+   (it is not next to the pellet) behaves exactly as the maze without it, so it is a
+   duplicate and is counted under :data:`UNREACHED` -- for tasks whose facts neither
+   count free cells nor name cells (those facts tell the two mazes apart);
 2. keeps those that satisfy the task's facts exactly, checking the cheap
    facts first (free cells, sensors, noise-free walks, shortest paths, then
    the exact MDP, then exact PSR discovery last; everything one candidate's
@@ -79,6 +83,7 @@ __all__ = [
     "SET2_DECISIONS",
     "CLAIM_START",
     "CLAIM_PROBE",
+    "UNREACHED",
     "connected_shapes",
     "maze_rows",
     "screen_shape",
@@ -114,6 +119,7 @@ class TaskSpace:
     facts: tuple[Fact, ...]
     cross: tuple[Fact, ...]
     box: tuple[int, int]
+    dedupe_unreached: bool = True
 
 
 @dataclass(frozen=True)
@@ -263,10 +269,12 @@ def _check_placement(
     pellet_labels: Mapping[Cell, str],
     mdps: dict[Cell, ExactMDP],
 ) -> str | Candidate:
-    """The text of the first failing fact, or the candidate.  Two passes in order of cost:
+    """The text of the first failing fact (or of :data:`UNREACHED`), or the candidate.  Two passes in order of cost:
     first what the geometry decides (noise-free walks, the number of states bounding the
     PSR dimension), then the rest (the exact MDP, shared by every start for one pellet:
     ``mdps``; the PSR dimension)."""
+    if space.dedupe_unreached and _unreached(shape, start, pellet, neighbour):
+        return UNREACHED
     for i, fact in enumerate(space.facts):
         if (i, start) in plain:
             ok, touched = plain[(i, start)]
@@ -307,6 +315,31 @@ def _check_placement(
         if not holds:
             return fact.text
     return Candidate(ctx.maze.rows if ctx else maze_rows(shape, start, pellet), probes)
+
+
+#: Why a placement is a duplicate: a free cell the agent never reaches nor senses.
+UNREACHED = "duplicate: a free cell the agent never reaches nor senses"
+
+
+def _unreached(shape: Sequence[Cell], start: Cell, pellet: Cell, neighbour: Callable[[Cell, str], Cell]) -> bool:
+    """Whether some free cell is neither reachable (from the start, never on past the pellet,
+    which resets) nor next to the pellet (whose reading would see it): such a maze behaves
+    exactly as the one without that cell, which the enumeration meets on its own."""
+    seen = {start}
+    todo = [start]
+    while todo:
+        cell = todo.pop()
+        if cell == pellet:
+            continue
+        for d in DIRECTIONS:
+            nxt = neighbour(cell, d)
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    if len(seen) == len(shape):
+        return False
+    near = {neighbour(pellet, d) for d in DIRECTIONS}
+    return any(c not in seen and c not in near for c in shape)
 
 
 def _probe_cells(space: TaskSpace, ctx: MazeFacts) -> tuple[str, ...]:
@@ -826,8 +859,17 @@ def _spaces(spec: Any, facts: Sequence[FactSpec], box: tuple[int, int]) -> list[
             sorted((f if not f.cross else replace(f, resembles=False) for f in mine), key=lambda f: f.cost)
         )
         cross = tuple(f for f in mine if f.cross)
-        out.append(TaskSpace(task.name, task.role, task.pocman, local, cross, box))
+        # Dropping a cell the agent never reaches nor senses changes nothing the task's facts
+        # see unless they count cells or name them (names follow the maze's layout).
+        dedupe = not any(
+            f.kind == "free_cells" or _is_named(f.cell) or _is_named(f.state) for f in mine
+        )
+        out.append(TaskSpace(task.name, task.role, task.pocman, local, cross, box, dedupe))
     return out
+
+
+def _is_named(place: str) -> bool:
+    return bool(place) and place not in ("start", "probe", "some")
 
 
 def _decisions_for(spec: Any, n_sources: int, decisions: Decisions | None) -> Decisions | None:

@@ -80,6 +80,25 @@ def _moves_to(free: frozenset, start, pellet) -> int:
     return d
 
 
+def _duplicate(free: frozenset, start, pellet) -> bool:
+    """A free cell neither visited (breadth-first from the start, stopping at the pellet)
+    nor a neighbour of the pellet."""
+    visited, layer = {start}, [start]
+    while layer:
+        nxt = []
+        for r, c in layer:
+            if (r, c) == pellet:
+                continue
+            for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
+                if n in free and n not in visited:
+                    visited.add(n)
+                    nxt.append(n)
+        layer = nxt
+    r, c = pellet
+    sensed = {(r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)}
+    return bool(free - visited - sensed)
+
+
 def _brute_count(rows, cols, *, cells=None, walk=None, moves=None):
     enumerated = consistent = 0
     for free in _brute_shapes(rows, cols):
@@ -88,6 +107,8 @@ def _brute_count(rows, cols, *, cells=None, walk=None, moves=None):
                 if start == pellet:
                     continue
                 enumerated += 1
+                if cells is None and _duplicate(free, start, pellet):
+                    continue  # a duplicate unless the facts count cells
                 if cells is not None and len(free) != cells:
                     continue
                 if walk is not None and not _walk_ok(free, start, pellet, walk):
