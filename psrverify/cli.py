@@ -1,4 +1,4 @@
-"""``python -m psrverify``: check, predict, reproduce, export.
+"""``python -m psrverify``: check, predict, reproduce, export, equivalent, designs.
 
 Exit status (the contract scripts rely on):
 
@@ -74,6 +74,8 @@ examples:
   psrverify predict tiger.aaai.POMDP --history listen:tiger-left --test listen:tiger-left --json out.json
   psrverify reproduce specs/set2.yaml --quick --out /tmp/set2
   psrverify export specs/set2.yaml --task target -o target.POMDP
+  psrverify equivalent data/pomdp-files/floatreset.pomdp exported.POMDP
+  psrverify designs specs/set2.yaml --box 3x3 --json designs.json
 
 output paths: '-' is standard output; a symlink is written through to its target; a
 missing folder is an error (the report folder of --out is created, its parent must exist).
@@ -129,6 +131,15 @@ def _folder(text: str) -> str:
     if text == "":
         raise argparse.ArgumentTypeError("expected a folder name, got ''")
     return text
+
+
+def _box(text: str) -> tuple[int, int]:
+    import re
+
+    match = re.fullmatch(r"([1-9][0-9]?)x([1-9][0-9]?)", text.strip())
+    if match is None:
+        raise argparse.ArgumentTypeError(f"expected ROWSxCOLUMNS such as 4x4, got {text!r}")
+    return int(match[1]), int(match[2])
 
 
 def _version() -> str:
@@ -234,6 +245,19 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--keep-extensions", action="store_true",
                         help="keep psrverify's OO: lines and exact p/q numbers (no solver reads them)")
     model_options(export)
+
+    designs = add("designs", "enumerate every maze design the spec's facts allow and screen the paper's claims on each")
+    designs.add_argument("spec", help="a YAML spec with structured facts (e.g. specs/set2.yaml)")
+    designs.add_argument("--box", type=_box, default=(4, 4), metavar="RxC",
+                         help="the bounding box of every maze, rows x columns (default: 4x4)")
+    designs.add_argument("--json", metavar="FILE", type=_output, help="write the design space as JSON ('-': standard output)")
+    designs.add_argument("--workers", type=_positive, default=None, metavar="N",
+                         help="local worker processes (default: the number of cores)")
+    designs.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                         help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
+    designs.add_argument("--max-listed", type=_positive, default=100, metavar="N",
+                         help="designs listed one by one in the JSON (the summary counts all; default: 100)")
+    model_options(designs)
 
     eq = add("equivalent", "prove two models equivalent, or print a shortest distinguishing (history, test)")
     eq.add_argument("a", metavar="A", help="a .POMDP file, a YAML spec (its target or only task), SPEC.yaml:TASK, "
@@ -455,6 +479,30 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
     return EXIT_OK
 
 
+def _cmd_designs(args: argparse.Namespace, console: Console, err: Console) -> int:
+    from psrverify import report
+    from psrverify.executor import executor_for
+    from psrverify.experiments.designs import enumerate_designs
+    from psrverify.spec import load_spec
+
+    _check_outputs(args)
+    spec = load_spec(args.spec, renormalise=args.renormalise)
+    executor = executor_for(args.workers or os.cpu_count() or 1, args.scheduler)
+    with report.progress_bar(err, enabled=err.is_terminal) as progress:
+        sweep = enumerate_designs(
+            spec,
+            box=args.box,
+            executor=executor,
+            progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
+            max_listed=args.max_listed,
+        )
+    data = sweep.to_json()
+    report.render_designs(console, data)
+    if args.json:
+        report.write_json_atomic(args.json, data, flag="--json")
+    return EXIT_OK
+
+
 def _cmd_equivalent(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.pipeline import run_equivalent
@@ -475,6 +523,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace, Console, Console], int]] = {
     "reproduce": _cmd_reproduce,
     "export": _cmd_export,
     "equivalent": _cmd_equivalent,
+    "designs": _cmd_designs,
 }
 
 

@@ -23,12 +23,14 @@ from psrverify.checks import (
     check_psr_equals_pomdp_table,
     prediction_table,
 )
+from psrverify.facts import FactResult, check_facts
 from psrverify.planning.qlearning import QLearningParams
 from psrverify.pomdp import POMDP
 from psrverify.psr.adl import adl
 from psrverify.psr.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
 from psrverify.psr.equivalence import Equivalence, describe_steps, equivalent
 from psrverify.psr.model import LinearPSR, build_psr
+from psrverify.spec import Spec
 
 __all__ = [
     "TaskVerification",
@@ -288,10 +290,12 @@ class CheckRun:
     transfer: Any | None
     #: The trained CMAC Q-functions by task name (transfer reuses the sources').
     q_functions: Mapping[str, Any] = field(default_factory=dict)
+    #: The spec's machine-checked facts (:func:`psrverify.facts.check_facts`), each verified exactly.
+    facts: tuple[FactResult, ...] = ()
 
     @property
     def passed(self) -> bool:
-        return all(t.passed for t in self.tasks)
+        return all(t.passed for t in self.tasks) and all(f.holds for f in self.facts)
 
 
 def run_check(
@@ -308,6 +312,9 @@ def run_check(
     seed = spec.experiment.seed if seed is None else seed
     if quick:
         spec = quick_spec(spec)
+    # Facts first: they are cheap, and a fact of an unknown kind is bad input to report
+    # before minutes of work.
+    facts = check_facts(spec) if isinstance(spec, Spec) else ()
     # Independent streams: the sampled checks never change training, and --quick
     # (fewer samples and episodes) leaves every Q-learning weight as it was.
     checks_root, training_root, transfer_root = np.random.SeedSequence(seed).spawn(3)
@@ -353,6 +360,7 @@ def run_check(
             reduced=quick,
         )
     return CheckRun(
+        facts=facts,
         source=str(spec.path),
         spec=spec,
         seed=seed,

@@ -232,6 +232,13 @@ class Maze:
         """The numbers 1..n of the free cells in reading order, for figures."""
         return tuple(str(i) for i in range(1, len(self.cells) + 1))
 
+    def cell_of(self, state: str) -> Cell:
+        """The cell of a state name such as ``'r2c3'``."""
+        names = self.state_names
+        if state not in names:
+            raise SpecError(f"no free cell {state!r} in the maze" + did_you_mean(state, names))
+        return self.cells[names.index(state)]
+
     def neighbour(self, cell: Cell, direction: str) -> Cell:
         """Where a move from ``cell`` towards ``direction`` ends: the next cell, or ``cell`` at a wall."""
         dr, dc = _DELTA[direction]

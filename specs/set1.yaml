@@ -10,6 +10,7 @@ facts:
   - "SET-1 senses in west and east directions (sec. 5): every task has sensors [W, E], 4 readings x 2 rewards = 8 observations"
   - "all tasks share the actions N, E, S, W and the 8 observations (sec. 3.2)"
   - "the sources (our design) have PSR dimension 4, the target 6"
+  - sensors: [W, E]
   - "validating tests are ours (the paper lists none for SET-1); with sensors W, E reading 2 = binary 10 = no wall west, a wall east"
 pocman:
   sensors: [W, E]
@@ -41,6 +42,7 @@ tasks:
       - "6 free cells, senses W and E (sec. 5); PSR dimension 6 (exact closure in the design)"
       - "start r1c1: optimal action East; shortest path to the pellet 5 moves (E, E, S, S, W)"
       - "probe_state r2c3 (cell 4): optimal action South, the first step of source-2's task"
+      - free_cells: 6
     maze: |
       S..
       ##.

@@ -11,6 +11,7 @@ facts:
   - "SET-2 senses in north and west directions (sec. 5): every task has sensors [N, W], 4 readings x 2 rewards = 8 observations"
   - "all tasks share the actions N, E, S, W and the 8 observations (sec. 3.2)"
   - "the sources have 4 core tests and the target 8 (sec. 5): linear PSR dimensions 4, 4 and 8"
+  - sensors: [N, W]
   - "validating tests (S2-1)^2(E1-1)^2, (N2-1)(N0-1)(E1-1)(E1-1), (E1-1)^2, (N2-1)(N0-1)(E2-1)(E2+10) (sec. 5)"
   - "the first three validating tests are noise-free walks of the target; the fourth needs sensor noise or a slip (DESIGN.md gap 4) and has probability 0 from the target's start"
   - "NOT reproduced: 'the maximum possible return is +2' (a 9-move shortest path) cannot hold with 8 free cells; here the shortest path is 5 moves, best return -4 + 10 = +6"
@@ -27,6 +28,9 @@ tasks:
       - "4 free cells, PSR dimension 4 (exact closure in the design: belief span 4, test span 4)"
       - "start r1c1 is a north-west corner like the target's start, so the history offset (N0-1) (bump north, see walls N and W) leaves it there: source-1 after (N0-1) resembles the target start; optimal action South, as in the target"
       - "after (S2-1)(S2-1) the agent is at r3c1 (belief 0.90) with the pellet to the east: optimal action East (the paper's blue dot)"
+      - psr_dimension: 4
+      - offset_leads_to: {history: "(N0-1)", resembles: target_start, then_optimal: S}
+      - offset_leads_to: {history: "(S2-1)(S2-1)", then_optimal: E}
     maze: |
       S#
       .#
@@ -37,6 +41,9 @@ tasks:
       - "4 free cells, PSR dimension 4 (exact closure in the design: belief span 4, test span 4)"
       - "the history offset (E2-1) at the target start bumps into the east wall of r3c1 and stays (noise-free); optimal action there is North, unlike the target start"
       - "after (N2-1)(W2-1)(N0-1) (north, bump west, north into the NW corner) the agent is at r1c1 (belief 0.98) with the pellet to the east: optimal action East (the paper's blue dot)"
+      - psr_dimension: 4
+      - offset_leads_to: {history: "(E2-1)"}
+      - offset_leads_to: {history: "(N2-1)(W2-1)(N0-1)", then_optimal: E}
     maze: |
       .P
       .#
@@ -52,6 +59,10 @@ tasks:
       - "(E1-1)^2: east along a north-walled corridor (top or bottom); probability 0.735 from the start"
       - "(N2-1)(N0-1)(E2-1)(E2+10): only sensor noise can report a west wall right after moving east; probability 0 from the start, about 1e-9 from the bottom corridor"
       - "shortest path start -> pellet: 5 moves (best return +6, not the paper's +2)"
+      - free_cells: 8
+      - psr_dimension: 8
+      - optimal_action: {at: start, action: S}
+      - optimal_action: {at: probe, action: E}
     maze: |
       S..#
       .###
