@@ -398,7 +398,8 @@ def test_reproduce_refuses_a_spec_name_that_leaves_reports(tmp_path):
     if "../../evil" not in spec.read_text():
         spec.write_text("name: ../../evil\n" + spec.read_text())
     line = _one_error_line(run("reproduce", str(spec), "--quick", cwd=tmp_path, env={**BASE_ENV}))
-    assert "--out" in line and not (tmp_path.parent / "evil").exists()
+    # Refused where it is written (the spec's name: line), before anything runs.
+    assert ":1: name:" in line and "not a plain name" in line and not (tmp_path.parent / "evil").exists()
 
 
 # ------------------------------------------------------- help and version
