@@ -80,7 +80,7 @@ true optimum to measure the search against.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import cast
+from typing import NamedTuple, cast
 from functools import cached_property
 
 import numpy as np
@@ -648,20 +648,24 @@ def _rank_cdf(fitness: np.ndarray) -> np.ndarray:
     return cdf / total
 
 
-def search_offsets(
-    group: OffsetGroup,
-    chi_target: np.ndarray,
-    params: GeneticParams,
-    rng: np.random.Generator,
-) -> tuple[Offset, ...] | list[tuple[Offset, ...]]:
-    """The genetic search (module docstring) for every source of ``group``.
+@dataclass(frozen=True)
+class _Lanes:
+    """The independent searches of one call: lane ``b * S + s`` is source s against target
+    configuration b."""
 
-    ``chi_target`` is chi^T(V, h) ``[|V|]``: the result is one :class:`Offset` per
-    source.  Or it is ``[B, |V|]``, B target configurations at once (B episodes
-    run in lockstep): the result is a list of B such tuples.  Every (target,
-    source) *lane* is an independent search; all lanes run as one vectorised
-    computation.
-    """
+    batched: bool  # chi_target was [B, |V|]
+    B: int
+    S: int
+    source: np.ndarray  # [lanes]: each lane's source
+    chi: np.ndarray  # [lanes, |V|]: each lane's target projection
+
+    @property
+    def count(self) -> int:
+        return self.B * self.S
+
+
+def _lanes(group: OffsetGroup, chi_target: np.ndarray) -> _Lanes:
+    """Check ``chi_target`` ([|V|] or [B, |V|]) and lay out the lanes."""
     chi = np.asarray(chi_target, dtype=np.float64)
     n_v = group.validating.shape[2]
     if chi.shape[-1:] != (n_v,) or chi.ndim not in (1, 2):
@@ -671,91 +675,135 @@ def search_offsets(
     batched = chi.ndim == 2
     chis = chi if batched else chi[None, :]
     B, S = chis.shape[0], group.size
-    lanes = B * S  # lane b * S + s: source s against target configuration b
-    lane_source = np.tile(np.arange(S), B)
-    lane_chi = np.repeat(chis, S, axis=0)
-    P, G = params.population, params.generations
-    k = min(int(round(params.reinit * P)), P)
-    variant, floor = params.fitness, params.min_probability
-    C = 2 * P + k  # evaluated per lane and generation: the children, then the fresh histories
-    # Every random history the search will need, sampled in one batch: [lanes, P + G k].
-    per = P + G * k
-    pool, pool_len = _sample_histories(group, np.repeat(lane_source, per), rng)
-    L = pool.shape[1]
-    pool, pool_len = pool.reshape(lanes, per, L), pool_len.reshape(lanes, per)
-    pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
-    chi_pop = lane_chi[0] if B == 1 else np.repeat(lane_chi, P, axis=0)
-    fit, prob, pred = group.evaluate(np.repeat(lane_source, P), pop.reshape(lanes * P, L), chi_pop, variant, floor)
-    fit, prob, pred = fit.reshape(lanes, P), prob.reshape(lanes, P), pred.reshape(lanes, P, -1)
-    sel = np.arange(lanes)
-    i = np.argmax(fit, axis=1)
-    best_fit, best_row, best_len = fit[sel, i].copy(), pop[sel, i].copy(), lens[sel, i].copy()
-    best_prob, best_pred = prob[sel, i].copy(), pred[sel, i].copy()
-    traces = [best_fit.copy()]
-    means = [_finite_mean(fit)]
-    # Fixed index arrays and the layout of each generation's uniforms.
-    g_batch = np.repeat(lane_source, C)
-    chi_batch = lane_chi[0] if B == 1 else np.repeat(lane_chi, C, axis=0)
-    limits = np.repeat(group.max_lengths[lane_source], 2 * P)
-    base = (sel * P)[:, None]
-    rows = sel[:, None]
-    n = lanes * P
+    return _Lanes(batched, B, S, np.tile(np.arange(S), B), np.repeat(chis, S, axis=0))
+
+
+class _Uniforms(NamedTuple):
+    """One generation's uniforms, drawn in one batch and cut in this order."""
+
+    sel: np.ndarray
+    cross: np.ndarray
+    mut: np.ndarray
+    order: np.ndarray
+    keep: np.ndarray
+    slots: np.ndarray
+
+
+def _draw_uniforms(rng: np.random.Generator, n: int) -> _Uniforms:
+    """The uniforms of one generation for ``n`` = lanes * P individuals."""
     cuts = np.cumsum([0, 2 * n, 2 * n, 20 * n, 2 * n, n, n])
-    for g in range(G):
-        u = rng.random(int(cuts[-1]))
-        u_sel, u_cross, u_mut, u_order, u_keep, u_slots = (u[cuts[j] : cuts[j + 1]] for j in range(6))
-        # (a) rank-based selection of P pairs per lane.
-        # Inverse-CDF sampling, all lanes in one searchsorted: lane l's CDF is shifted to [l, l + 1].
-        cdf = (_rank_cdf(fit) + sel[:, None]).ravel()
-        draws = (u_sel.reshape(lanes, 2 * P) + sel[:, None]).ravel()
-        parents = np.minimum(np.searchsorted(cdf, draws, side="right").reshape(lanes, 2 * P), base + P - 1)
-        x, y = parents[:, 0::2].reshape(n), parents[:, 1::2].reshape(n)
-        flat_pop, flat_len = pop.reshape(n, L), lens.reshape(n)
-        # (b) crossover.
-        c1, l1, c2, l2 = _crossover(group, flat_pop[x], flat_len[x], flat_pop[y], flat_len[y], params, u_cross.reshape(2, n))
-        children = np.concatenate([c1.reshape(lanes, P, L), c2.reshape(lanes, P, L)], axis=1).reshape(2 * n, L)
-        child_len = np.concatenate([l1.reshape(lanes, P), l2.reshape(lanes, P)], axis=1).reshape(2 * n)
-        # (c, d) mutation and appending.
-        _mutate(group, children, child_len, limits, params, u_mut.reshape(10, 2 * n))
-        # (e) one batched evaluation: the children and this generation's fresh histories.
-        start = P + g * k
-        batch = np.concatenate([children.reshape(lanes, 2 * P, L), pool[:, start : start + k]], axis=1)
-        batch_len = np.concatenate([child_len.reshape(lanes, 2 * P), pool_len[:, start : start + k]], axis=1)
-        b_fit, b_prob, b_pred = group.evaluate(g_batch, batch.reshape(lanes * C, L), chi_batch, variant, floor)
-        b_fit, b_prob, b_pred = b_fit.reshape(lanes, C), b_prob.reshape(lanes, C), b_pred.reshape(lanes, C, -1)
-        i = np.argmax(b_fit, axis=1)
-        better = b_fit[sel, i] > best_fit
+    u = rng.random(int(cuts[-1]))
+    return _Uniforms(*(u[cuts[j] : cuts[j + 1]] for j in range(6)))
+
+
+def _evaluate_lanes(
+    group: OffsetGroup, lanes: _Lanes, batch: np.ndarray, params: GeneticParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fitness, probability and prediction of ``batch [lanes, m, L]``, one batched evaluation."""
+    n_lanes, m, L = batch.shape
+    chi = lanes.chi[0] if lanes.B == 1 else np.repeat(lanes.chi, m, axis=0)
+    fit, prob, pred = group.evaluate(
+        np.repeat(lanes.source, m), batch.reshape(n_lanes * m, L), chi, params.fitness, params.min_probability
+    )
+    return fit.reshape(n_lanes, m), prob.reshape(n_lanes, m), pred.reshape(n_lanes, m, -1)
+
+
+@dataclass(frozen=True)
+class _Best:
+    """The best individual so far, per lane (arrays updated in place)."""
+
+    fit: np.ndarray
+    row: np.ndarray
+    length: np.ndarray
+    prob: np.ndarray
+    pred: np.ndarray
+
+    @staticmethod
+    def of(fit: np.ndarray, pop: np.ndarray, lens: np.ndarray, prob: np.ndarray, pred: np.ndarray) -> _Best:
+        sel = np.arange(fit.shape[0])
+        i = np.argmax(fit, axis=1)
+        return _Best(fit[sel, i].copy(), pop[sel, i].copy(), lens[sel, i].copy(), prob[sel, i].copy(), pred[sel, i].copy())
+
+    def improve(self, fit: np.ndarray, batch: np.ndarray, lens: np.ndarray, prob: np.ndarray, pred: np.ndarray) -> None:
+        sel = np.arange(fit.shape[0])
+        i = np.argmax(fit, axis=1)
+        better = fit[sel, i] > self.fit
         if better.any():
             w, j = sel[better], i[better]
-            best_fit[w], best_row[w], best_len[w] = b_fit[w, j], batch[w, j], batch_len[w, j]
-            best_prob[w], best_pred[w] = b_prob[w, j], b_pred[w, j]
-        traces.append(best_fit.copy())
-        # (f) rejection: random pairs of children, the fitter survives w.p. `rejection`.
-        order = np.argsort(u_order.reshape(lanes, 2 * P), axis=1)
-        first, second = order[:, :P], order[:, P:]
-        first_wins = b_fit[rows, first] >= b_fit[rows, second]
-        fitter = np.where(first_wins, first, second)
-        other = np.where(first_wins, second, first)
-        keep = np.where(u_keep.reshape(lanes, P) < params.rejection, fitter, other)
-        # (g) re-initialisation: k random survivors give way to the fresh histories.
-        if k:
-            slots = np.argsort(u_slots.reshape(lanes, P), axis=1)[:, :k]
-            keep[rows, slots] = 2 * P + np.arange(k)
-        pop, lens, fit = batch[rows, keep], batch_len[rows, keep], b_fit[rows, keep]
-        means.append(_finite_mean(fit))
-    evaluations = P + G * C
+            self.fit[w], self.row[w], self.length[w] = fit[w, j], batch[w, j], lens[w, j]
+            self.prob[w], self.pred[w] = prob[w, j], pred[w, j]
+
+
+def _breed(
+    group: OffsetGroup,
+    params: GeneticParams,
+    pop: np.ndarray,
+    lens: np.ndarray,
+    fit: np.ndarray,
+    limits: np.ndarray,
+    u: _Uniforms,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steps (a)-(d): 2P children per lane ``[lanes, 2P, L]`` and their lengths."""
+    lanes, P, L = pop.shape
+    n = lanes * P
+    sel = np.arange(lanes)
+    base = (sel * P)[:, None]
+    # (a) rank-based selection of P pairs per lane.
+    # Inverse-CDF sampling, all lanes in one searchsorted: lane l's CDF is shifted to [l, l + 1].
+    cdf = (_rank_cdf(fit) + sel[:, None]).ravel()
+    draws = (u.sel.reshape(lanes, 2 * P) + sel[:, None]).ravel()
+    parents = np.minimum(np.searchsorted(cdf, draws, side="right").reshape(lanes, 2 * P), base + P - 1)
+    x, y = parents[:, 0::2].reshape(n), parents[:, 1::2].reshape(n)
+    flat_pop, flat_len = pop.reshape(n, L), lens.reshape(n)
+    # (b) crossover.
+    c1, l1, c2, l2 = _crossover(group, flat_pop[x], flat_len[x], flat_pop[y], flat_len[y], params, u.cross.reshape(2, n))
+    children = np.concatenate([c1.reshape(lanes, P, L), c2.reshape(lanes, P, L)], axis=1).reshape(2 * n, L)
+    child_len = np.concatenate([l1.reshape(lanes, P), l2.reshape(lanes, P)], axis=1).reshape(2 * n)
+    # (c, d) mutation and appending.
+    _mutate(group, children, child_len, limits, params, u.mut.reshape(10, 2 * n))
+    return children.reshape(lanes, 2 * P, L), child_len.reshape(lanes, 2 * P)
+
+
+def _survivors(b_fit: np.ndarray, P: int, k: int, rejection: float, u: _Uniforms) -> np.ndarray:
+    """Steps (f)-(g): per lane, the P batch indices that make the next population."""
+    lanes = b_fit.shape[0]
+    rows = np.arange(lanes)[:, None]
+    # (f) rejection: random pairs of children, the fitter survives w.p. `rejection`.
+    order = np.argsort(u.order.reshape(lanes, 2 * P), axis=1)
+    first, second = order[:, :P], order[:, P:]
+    first_wins = b_fit[rows, first] >= b_fit[rows, second]
+    fitter = np.where(first_wins, first, second)
+    other = np.where(first_wins, second, first)
+    keep = np.where(u.keep.reshape(lanes, P) < rejection, fitter, other)
+    # (g) re-initialisation: k random survivors give way to the fresh histories.
+    if k:
+        slots = np.argsort(u.slots.reshape(lanes, P), axis=1)[:, :k]
+        keep[rows, slots] = 2 * P + np.arange(k)
+    return keep
+
+
+def _lane_offsets(
+    group: OffsetGroup,
+    lanes: _Lanes,
+    best: _Best,
+    traces: list[np.ndarray],
+    means: list[np.ndarray],
+    evaluations: int,
+    params: GeneticParams,
+) -> tuple[Offset, ...] | list[tuple[Offset, ...]]:
+    """One :class:`Offset` per lane, grouped per target configuration."""
     trace = np.array(traces)  # [G + 1, lanes]
     mean_trace = np.array(means)
     out = []
-    for lane in range(lanes):
-        problem = group.problems[lane % S]
-        target = lane_chi[lane]
-        fitness, row, length = best_fit[lane], best_row[lane], int(best_len[lane])
-        probability, prediction = best_prob[lane], best_pred[lane]
+    for lane in range(lanes.count):
+        problem = group.problems[lane % lanes.S]
+        target = lanes.chi[lane]
+        fitness, row, length = best.fit[lane], best.row[lane], int(best.length[lane])
+        probability, prediction = best.prob[lane], best.pred[lane]
         if not np.isfinite(fitness):
             # Only if every individual fell below min_probability; the empty history is the fallback.
             fitness, probability, prediction = history_fitness(
-                problem.psr, problem.validating, target, (), variant, floor
+                problem.psr, problem.validating, target, (), params.fitness, params.min_probability
             )
             length = 0
         out.append(
@@ -771,8 +819,55 @@ def search_offsets(
                 tuple(float(v) for v in mean_trace[:, lane]),
             )
         )
-    per_target = [tuple(out[b * S : (b + 1) * S]) for b in range(B)]
-    return per_target if batched else per_target[0]
+    S = lanes.S
+    per_target = [tuple(out[b * S : (b + 1) * S]) for b in range(lanes.B)]
+    return per_target if lanes.batched else per_target[0]
+
+
+def search_offsets(
+    group: OffsetGroup,
+    chi_target: np.ndarray,
+    params: GeneticParams,
+    rng: np.random.Generator,
+) -> tuple[Offset, ...] | list[tuple[Offset, ...]]:
+    """The genetic search (module docstring) for every source of ``group``.
+
+    ``chi_target`` is chi^T(V, h) ``[|V|]``: the result is one :class:`Offset` per
+    source.  Or it is ``[B, |V|]``, B target configurations at once (B episodes
+    run in lockstep): the result is a list of B such tuples.  Every (target,
+    source) *lane* is an independent search; all lanes run as one vectorised
+    computation.
+    """
+    lanes = _lanes(group, chi_target)
+    P, G = params.population, params.generations
+    k = min(int(round(params.reinit * P)), P)
+    C = 2 * P + k  # evaluated per lane and generation: the children, then the fresh histories
+    # Every random history the search will need, sampled in one batch: [lanes, P + G k].
+    per = P + G * k
+    pool, pool_len = _sample_histories(group, np.repeat(lanes.source, per), rng)
+    L = pool.shape[1]
+    pool, pool_len = pool.reshape(lanes.count, per, L), pool_len.reshape(lanes.count, per)
+    pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
+    fit, prob, pred = _evaluate_lanes(group, lanes, pop, params)
+    best = _Best.of(fit, pop, lens, prob, pred)
+    traces = [best.fit.copy()]
+    means = [_finite_mean(fit)]
+    limits = np.repeat(group.max_lengths[lanes.source], 2 * P)
+    rows = np.arange(lanes.count)[:, None]
+    for g in range(G):
+        u = _draw_uniforms(rng, lanes.count * P)
+        children, child_len = _breed(group, params, pop, lens, fit, limits, u)
+        # (e) one batched evaluation: the children and this generation's fresh histories.
+        start = P + g * k
+        batch = np.concatenate([children, pool[:, start : start + k]], axis=1)
+        batch_len = np.concatenate([child_len, pool_len[:, start : start + k]], axis=1)
+        b_fit, b_prob, b_pred = _evaluate_lanes(group, lanes, batch, params)
+        best.improve(b_fit, batch, batch_len, b_prob, b_pred)
+        traces.append(best.fit.copy())
+        keep = _survivors(b_fit, P, k, params.rejection, u)
+        pop, lens, fit = batch[rows, keep], batch_len[rows, keep], b_fit[rows, keep]
+        means.append(_finite_mean(fit))
+    return _lane_offsets(group, lanes, best, traces, means, P + G * C, params)
 
 
 def search_offset(
