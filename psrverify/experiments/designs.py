@@ -904,6 +904,265 @@ def _decisions_for(spec: Any, n_sources: int, decisions: Decisions | None) -> De
     return found if found is not None and len(found.probe_similarities) == n_sources else None
 
 
+def _check_sweep_args(box: Any, workers: Any) -> None:
+    """The arguments of :func:`enumerate_designs` that it checks itself."""
+    if (
+        not isinstance(box, tuple)
+        or len(box) != 2
+        or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 1 for x in box)
+    ):
+        raise InvalidArgument(f"box must be (rows, cols) of positive integers, got {box!r}")
+    if box[0] * box[1] > MAX_BOX_CELLS:
+        raise InvalidArgument(f"box {box[0]}x{box[1]} has more than {MAX_BOX_CELLS} cells")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidArgument(f"workers must be a positive integer, got {workers!r}")
+
+
+@dataclass(frozen=True)
+class _Enumerated:
+    """Every shape of the box screened for every space: per space, the placements enumerated,
+    the eliminations per fact, and the candidates consistent with the space's own facts."""
+
+    jobs: int  # (space, shape) jobs run
+    enumerated: dict[str, int]
+    eliminated: dict[str, Counter[str]]
+    found: dict[str, list[Candidate]]
+
+
+def _enumerate_spaces(
+    spaces: Sequence[TaskSpace], box: tuple[int, int], workers: int, executor: Any, progress: Progress | None
+) -> _Enumerated:
+    shapes = connected_shapes(box)
+    jobs = [(s, shape) for s in spaces for shape in shapes]
+    outcomes = map_jobs(_screen_job, jobs, workers=workers, executor=executor, progress=progress)
+    enumerated: dict[str, int] = {}
+    eliminated: dict[str, Counter[str]] = {}
+    found: dict[str, list[Candidate]] = {}
+    for (space, _), outcome in zip(jobs, outcomes):
+        enumerated[space.name] = enumerated.get(space.name, 0) + outcome.enumerated
+        eliminated.setdefault(space.name, Counter()).update(dict(outcome.eliminated))
+        found.setdefault(space.name, []).extend(outcome.consistent)
+    return _Enumerated(len(jobs), enumerated, eliminated, found)
+
+
+class _Contexts:
+    """The :class:`MazeFacts` of a (space, rows), built once and kept until dropped."""
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple[str, tuple[str, ...]], MazeFacts] = {}
+
+    def get(self, space: TaskSpace, rows: tuple[str, ...]) -> MazeFacts:
+        key = (space.name, rows)
+        if key not in self._cache:
+            self._cache[key] = MazeFacts(Maze(rows), space.params, name=space.name, strict=False)
+        return self._cache[key]
+
+    def drop(self, space: TaskSpace, rows: tuple[str, ...]) -> None:
+        self._cache.pop((space.name, rows), None)
+
+
+_Key = tuple[tuple[int, ...], tuple[str, ...]]  # what cross facts see of a target (target_start_key)
+
+
+@dataclass(frozen=True)
+class _Combined:
+    """Sources and targets after the cross facts: ``compatible[source][ti]`` lists the indices
+    (into ``found[source]``) of the source candidates that go with target candidate ``ti``."""
+
+    target_space: TaskSpace | None
+    targets: list[Candidate]
+    sources: list[TaskSpace]
+    found: dict[str, list[Candidate]]
+    compatible: dict[str, list[list[int]]]
+
+
+def _cross_screen(
+    space: TaskSpace,
+    representative: dict[_Key, MazeFacts],
+    found: dict[str, list[Candidate]],
+    eliminated: dict[str, Counter[str]],
+    has_targets: bool,
+    contexts: _Contexts,
+) -> tuple[list[Candidate], dict[_Key, list[int]]]:
+    """The candidates of source ``space`` that some target goes with (all of them without
+    targets), and per target key the indices of those it goes with; counts the others."""
+    keep: list[Candidate] = []
+    by_key: dict[_Key, list[int]] = {key: [] for key in representative}
+    for cand in found[space.name]:
+        ok = []
+        first_failure = None
+        for key, tctx in representative.items():
+            failed = next((f for f in space.cross if not check_fact(f, contexts.get(space, cand.rows), tctx)[0]), None)
+            if failed is None:
+                ok.append(key)
+            elif first_failure is None:
+                first_failure = failed
+        if ok or not has_targets:
+            for key in ok:
+                by_key[key].append(len(keep))
+            keep.append(cand)
+        else:
+            eliminated[space.name][(first_failure or space.cross[0]).text] += 1
+        contexts.drop(space, cand.rows)
+    return keep, by_key
+
+
+def _combine(spaces: Sequence[TaskSpace], enum: _Enumerated) -> _Combined:
+    """Which source candidates go with which target candidates, through the cross facts
+    (updates ``enum.found`` and ``enum.eliminated`` for the sources that have them)."""
+    found, contexts = enum.found, _Contexts()
+    target_space = next((s for s in spaces if s.role == "target"), None)
+    sources = [s for s in spaces if s.role == "source"]
+    targets = found.get(target_space.name, []) if target_space else []
+    # Cross facts see only the target's start (target_start_key): one check per distinct key.
+    keys: list[_Key] = []
+    representative: dict[_Key, MazeFacts] = {}
+    if any(s.cross for s in sources):
+        for tc in targets:
+            tctx = contexts.get(target_space, tc.rows)  # type: ignore[arg-type]
+            key = target_start_key(tctx)
+            keys.append(key)
+            representative.setdefault(key, tctx)
+    compatible: dict[str, list[list[int]]] = {}  # source -> per target: its candidate indices
+    for space in sources:
+        if not space.cross:
+            everything = list(range(len(found[space.name])))
+            compatible[space.name] = [everything for _ in targets]
+            continue
+        keep, by_key = _cross_screen(
+            space, representative, found, enum.eliminated, bool(targets), contexts
+        )
+        found[space.name] = keep
+        compatible[space.name] = [by_key[key] for key in keys]
+    return _Combined(target_space, targets, sources, found, compatible)
+
+
+def _count_designs(combined: _Combined) -> int:
+    """Every design: per target candidate, its probes times the compatible sources."""
+    total = 0
+    if combined.target_space is not None and combined.sources:
+        for ti, tc in enumerate(combined.targets):
+            count = max(1, len(tc.probes))
+            for s in combined.sources:
+                count *= len(combined.compatible[s.name][ti])
+            total += count
+    return total
+
+
+def _screen_candidates(
+    spec: Any, combined: _Combined, workers: int, executor: Any, progress: Progress | None, done: int
+) -> tuple[list[TargetView], dict[str, list[SourceScreen]]]:
+    """Every target candidate's view and every source candidate's screen against all of them."""
+    tests = tuple(spec.validating_tests)
+    views = map_jobs(
+        _view_job, [(tc.rows, tc.probes, combined.target_space.params, tests) for tc in combined.targets],  # type: ignore[union-attr]
+        workers=workers, executor=executor,
+    )
+    chis = np.array([chi for v in views for chi in v.chi], dtype=np.float64)
+    source_jobs = [
+        (cand.rows, chis, s.params, tests, spec.genetic, spec.experiment.exhaustive_length)
+        for s in combined.sources
+        for cand in combined.found[s.name]
+    ]
+    results = map_jobs(
+        _source_job, source_jobs, workers=workers, executor=executor, progress=progress,
+        done=done, total=done + len(source_jobs),
+    )
+    screens: dict[str, list[SourceScreen]] = {}
+    i = 0
+    for s in combined.sources:
+        screens[s.name] = results[i : i + len(combined.found[s.name])]
+        i += len(combined.found[s.name])
+    return views, screens
+
+
+@dataclass(frozen=True)
+class _Tally:
+    """Every claim over every design (in first-seen order) and the designs listed one by one."""
+
+    holds: Counter[str] = field(default_factory=Counter)
+    judged: Counter[str] = field(default_factory=Counter)
+    order: list[str] = field(default_factory=list)
+    listed: list[Design] = field(default_factory=list)
+
+
+def _tally_probe(
+    tally: _Tally,
+    combined: _Combined,
+    tc: Candidate,
+    lists: list[list[int]],
+    view: TargetView,
+    screens: dict[str, list[SourceScreen]],
+    probe: str | None,
+    offset: int,
+    decisions: Decisions | None,
+    max_listed: int,
+) -> None:
+    """The claims of target candidate ``tc`` at ``probe`` with every compatible source pick;
+    ``offset`` is the index of the target's first configuration in the screens."""
+    sources = combined.sources
+    names = [s.name for s in sources]
+    k = view.configs.index(probe) if probe is not None else None
+    start_sides = [_side([screens[s.name][j] for j in c], offset) for s, c in zip(sources, lists)]
+    probe_sides = (
+        [_side([screens[s.name][j] for j in c], offset + k) for s, c in zip(sources, lists)]
+        if k is not None
+        else None
+    )
+    grid = claim_grid(view, start_sides, probe_sides, k, decisions)
+    for name, values in grid.items():
+        if name not in tally.order:
+            tally.order.append(name)
+        tally.holds[name] += int(values.sum())
+        tally.judged[name] += values.size
+    for picks in itertools.product(*(range(len(c)) for c in lists)):
+        if len(tally.listed) >= max_listed:
+            break
+        one_start = [_pick(side, p) for side, p in zip(start_sides, picks)]
+        one_probe = [_pick(side, p) for side, p in zip(probe_sides, picks)] if probe_sides else None
+        text = _measured(names, view, one_start, one_probe, k)
+        claims = tuple(DesignClaim(name, bool(values[picks]), text[name]) for name, values in grid.items())
+        rows = [combined.found[s.name][c[p]].rows for s, c, p in zip(sources, lists, picks)]
+        tally.listed.append(_design(sources, rows, combined.target_space, tc, probe, claims))  # type: ignore[arg-type]
+
+
+def _tally_claims(
+    combined: _Combined,
+    views: list[TargetView],
+    screens: dict[str, list[SourceScreen]],
+    decisions: Decisions | None,
+    max_listed: int,
+) -> _Tally:
+    """Every claim over every design, and the first ``max_listed`` designs one by one."""
+    tally = _Tally()
+    sources = combined.sources
+    offset = 0  # index of a target's first configuration in the screens' ``chis``
+    for ti, tc in enumerate(combined.targets if sources else []):
+        lists = [combined.compatible[s.name][ti] for s in sources]
+        count = int(np.prod([len(c) for c in lists]))
+        probes: tuple[str | None, ...] = tc.probes or (None,)
+        if count and screens:
+            for probe in probes:
+                _tally_probe(tally, combined, tc, lists, views[ti], screens, probe, offset, decisions, max_listed)
+        elif count:
+            for picks in itertools.product(*lists):
+                for probe in probes:
+                    if len(tally.listed) < max_listed:
+                        rows = [combined.found[s.name][p].rows for s, p in zip(sources, picks)]
+                        tally.listed.append(_design(sources, rows, combined.target_space, tc, probe, ()))  # type: ignore[arg-type]
+        if views:
+            offset += len(views[ti].configs)
+    return tally
+
+
+_NOT_DONE = (
+    "claims are screened with exhaustive offsets and a perfect (QMDP) source policy; "
+    "confirmation with the genetic search and source Q-learning at the paper's settings is not run",
+    "the return claim (transfer converges to the Q-learning return) needs episodes and is not screened",
+    "one start cell per maze (the maze syntax allows several)",
+)
+
+
 def enumerate_designs(
     spec: Any,
     *,
@@ -921,182 +1180,39 @@ def enumerate_designs(
     ``decisions``: the paper's numbers to judge (default: those the spec's ``paper:`` block
     states, :func:`decisions_from_paper`; without them only the generic screens); ``max_listed``: designs
     listed one by one (the summary counts all)."""
-    if (
-        not isinstance(box, tuple)
-        or len(box) != 2
-        or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 1 for x in box)
-    ):
-        raise InvalidArgument(f"box must be (rows, cols) of positive integers, got {box!r}")
-    if box[0] * box[1] > MAX_BOX_CELLS:
-        raise InvalidArgument(f"box {box[0]}x{box[1]} has more than {MAX_BOX_CELLS} cells")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InvalidArgument(f"workers must be a positive integer, got {workers!r}")
+    _check_sweep_args(box, workers)
     t0 = time.perf_counter()
     spaces = _spaces(spec, _spec_facts(spec, facts), box)
-    shapes = connected_shapes(box)
-    jobs = [(s, shape) for s in spaces for shape in shapes]
-    target_space = next((s for s in spaces if s.role == "target"), None)
-    sources = [s for s in spaces if s.role == "source"]
-    do_screen = bool(screen and target_space is not None and sources and spec.validating_tests)
-    n_source_jobs = 0
-    outcomes = map_jobs(_screen_job, jobs, workers=workers, executor=executor, progress=progress)
-    enumerated: dict[str, int] = {}
-    eliminated: dict[str, Counter[str]] = {}
-    found: dict[str, list[Candidate]] = {}
-    for (space, _), outcome in zip(jobs, outcomes):
-        enumerated[space.name] = enumerated.get(space.name, 0) + outcome.enumerated
-        eliminated.setdefault(space.name, Counter()).update(dict(outcome.eliminated))
-        found.setdefault(space.name, []).extend(outcome.consistent)
+    enum = _enumerate_spaces(spaces, box, workers, executor, progress)
     t1 = time.perf_counter()
-
-    # Cross facts: which source candidates go with which target candidates.
-    contexts: dict[tuple[str, tuple[str, ...]], MazeFacts] = {}
-
-    def ctx(space: TaskSpace, rows: tuple[str, ...]) -> MazeFacts:
-        key = (space.name, rows)
-        if key not in contexts:
-            contexts[key] = MazeFacts(Maze(rows), space.params, name=space.name, strict=False)
-        return contexts[key]
-
-    targets = found.get(target_space.name, []) if target_space else []
-    # Cross facts see only the target's start (target_start_key): one check per distinct key.
-    Key = tuple[tuple[int, ...], tuple[str, ...]]
-    keys: list[Key] = []
-    representative: dict[Key, MazeFacts] = {}
-    if any(s.cross for s in sources):
-        for tc in targets:
-            tctx = ctx(target_space, tc.rows)  # type: ignore[arg-type]
-            key = target_start_key(tctx)
-            keys.append(key)
-            representative.setdefault(key, tctx)
-    compatible: dict[str, list[list[int]]] = {}  # source -> per target: its candidate indices
-    for space in sources:
-        keep: list[Candidate] = []
-        if not space.cross:
-            keep = found[space.name]
-            everything = list(range(len(keep)))
-            compatible[space.name] = [everything for _ in targets]
-            continue
-        by_key: dict[Key, list[int]] = {key: [] for key in representative}
-        for cand in found[space.name]:
-            ok = []
-            first_failure = None
-            for key, tctx in representative.items():
-                failed = next((f for f in space.cross if not check_fact(f, ctx(space, cand.rows), tctx)[0]), None)
-                if failed is None:
-                    ok.append(key)
-                elif first_failure is None:
-                    first_failure = failed
-            if ok or not targets:
-                for key in ok:
-                    by_key[key].append(len(keep))
-                keep.append(cand)
-            else:
-                eliminated[space.name][(first_failure or space.cross[0]).text] += 1
-            contexts.pop((space.name, cand.rows), None)
-        found[space.name] = keep
-        compatible[space.name] = [by_key[key] for key in keys]
-    consistent = {s.name: len(found.get(s.name, [])) for s in spaces}
-    total = 0
-    if target_space is not None and sources:
-        for ti, tc in enumerate(targets):
-            count = max(1, len(tc.probes))
-            for s in sources:
-                count *= len(compatible[s.name][ti])
-            total += count
+    combined = _combine(spaces, enum)
+    consistent = {s.name: len(combined.found.get(s.name, [])) for s in spaces}
+    total = _count_designs(combined)
     t2 = time.perf_counter()
-
-    names = [s.name for s in sources]
+    sources = combined.sources
+    do_screen = bool(screen and combined.target_space is not None and sources and spec.validating_tests)
     decisions = _decisions_for(spec, len(sources), decisions)
     views: list[TargetView] = []
     screens: dict[str, list[SourceScreen]] = {}
     if do_screen and total:
-        tests = tuple(spec.validating_tests)
-        views = map_jobs(
-            _view_job, [(tc.rows, tc.probes, target_space.params, tests) for tc in targets],  # type: ignore[union-attr]
-            workers=workers, executor=executor,
-        )
-        chis = np.array([chi for v in views for chi in v.chi], dtype=np.float64)
-        source_jobs = [
-            (cand.rows, chis, s.params, tests, spec.genetic, spec.experiment.exhaustive_length)
-            for s in sources
-            for cand in found[s.name]
-        ]
-        n_source_jobs = len(source_jobs)
-        results = map_jobs(
-            _source_job, source_jobs, workers=workers, executor=executor, progress=progress,
-            done=len(jobs), total=len(jobs) + n_source_jobs,
-        )
-        i = 0
-        for s in sources:
-            screens[s.name] = results[i : i + len(found[s.name])]
-            i += len(found[s.name])
+        views, screens = _screen_candidates(spec, combined, workers, executor, progress, enum.jobs)
     t3 = time.perf_counter()
-
-    # Every claim over every design, and the first ``max_listed`` designs one by one.
-    holds: Counter[str] = Counter()
-    judged: Counter[str] = Counter()
-    order: list[str] = []
-    listed: list[Design] = []
-    offset = 0  # index of a target's first configuration in ``chis``
-    for ti, tc in enumerate(targets if sources else []):
-        lists = [compatible[s.name][ti] for s in sources]
-        count = int(np.prod([len(c) for c in lists]))
-        probes: tuple[str | None, ...] = tc.probes or (None,)
-        if count and screens:
-            view = views[ti]
-            for pi, probe in enumerate(probes):
-                k = view.configs.index(probe) if probe is not None else None
-                start_sides = [_side([screens[s.name][j] for j in c], offset) for s, c in zip(sources, lists)]
-                probe_sides = (
-                    [_side([screens[s.name][j] for j in c], offset + k) for s, c in zip(sources, lists)]
-                    if k is not None
-                    else None
-                )
-                grid = claim_grid(view, start_sides, probe_sides, k, decisions)
-                for name, values in grid.items():
-                    if name not in order:
-                        order.append(name)
-                    holds[name] += int(values.sum())
-                    judged[name] += values.size
-                for picks in itertools.product(*(range(len(c)) for c in lists)):
-                    if len(listed) >= max_listed:
-                        break
-                    one_start = [_pick(side, p) for side, p in zip(start_sides, picks)]
-                    one_probe = [_pick(side, p) for side, p in zip(probe_sides, picks)] if probe_sides else None
-                    text = _measured(names, view, one_start, one_probe, k)
-                    claims = tuple(DesignClaim(name, bool(values[picks]), text[name]) for name, values in grid.items())
-                    rows = [found[s.name][c[p]].rows for s, c, p in zip(sources, lists, picks)]
-                    listed.append(_design(sources, rows, target_space, tc, probe, claims))  # type: ignore[arg-type]
-        elif count:
-            for picks in itertools.product(*lists):
-                for probe in probes:
-                    if len(listed) < max_listed:
-                        rows = [found[s.name][p].rows for s, p in zip(sources, picks)]
-                        listed.append(_design(sources, rows, target_space, tc, probe, ()))  # type: ignore[arg-type]
-        if views:
-            offset += len(views[ti].configs)
+    tally = _tally_claims(combined, views, screens, decisions, max_listed)
     t4 = time.perf_counter()
-    not_done = (
-        "claims are screened with exhaustive offsets and a perfect (QMDP) source policy; "
-        "confirmation with the genetic search and source Q-learning at the paper's settings is not run",
-        "the return claim (transfer converges to the Q-learning return) needs episodes and is not screened",
-        "one start cell per maze (the maze syntax allows several)",
-    )
     return DesignSweep(
         spec=str(spec.name),
         box=box,
-        enumerated=enumerated,
+        enumerated=enum.enumerated,
         consistent=consistent,
-        eliminated_by={k: dict(sorted(v.items())) for k, v in eliminated.items()},
+        eliminated_by={k: dict(sorted(v.items())) for k, v in enum.eliminated.items()},
         total=total,
-        designs=tuple(listed),
-        summary=tuple((name, holds[name], judged[name]) for name in order),
-        candidates={k: tuple(v) for k, v in found.items()},
+        designs=tuple(tally.listed),
+        summary=tuple((name, tally.holds[name], tally.judged[name]) for name in tally.order),
+        candidates={k: tuple(v) for k, v in combined.found.items()},
         screened=bool(screens),
         exhaustive_length=spec.experiment.exhaustive_length if screens else 0,
         fitness=spec.genetic.fitness if screens else "",
-        not_done=not_done,
+        not_done=_NOT_DONE,
         seconds={"enumerate": t1 - t0, "combine": t2 - t1, "screen": t3 - t2, "claims": t4 - t3},
     )
 
