@@ -399,7 +399,7 @@ def test_reproduce_refuses_a_spec_name_that_leaves_reports(tmp_path):
         spec.write_text("name: ../../evil\n" + spec.read_text())
     line = _one_error_line(run("reproduce", str(spec), "--quick", cwd=tmp_path, env={**BASE_ENV}))
     # Refused where it is written (the spec's name: line), before anything runs.
-    assert ":1: name:" in line and "not a plain name" in line and not (tmp_path.parent / "evil").exists()
+    assert ": name: the spec name '../../evil' is not a plain name" in line and not (tmp_path.parent / "evil").exists()
 
 
 # ------------------------------------------------------- help and version

@@ -711,9 +711,10 @@ def test_malformed_facts(tmp_path, entry, message):
 
 
 def test_shipped_specs_keep_their_prose_facts():
+    # The prose stays as notes beside the structured facts (issue 10: "prose stays as notes").
     for name in ("set1.yaml", "set2.yaml"):
         spec = load_spec(SPECS / name)
-        assert spec.facts and all(f.kind == "note" for f in spec.facts)
-        assert spec.notes == tuple(f.args["text"] for f in spec.facts)
+        assert any(f.kind == "note" for f in spec.facts) and any(f.kind != "note" for f in spec.facts)
+        assert spec.notes == tuple(f.args["text"] for f in spec.facts if f.kind == "note")
         assert all(f.where.startswith(f"{SPECS / name}:") for f in spec.facts)
         assert any(t.notes for t in spec.tasks)
