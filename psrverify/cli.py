@@ -154,6 +154,7 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Every command and its options (long, as argparse declarations are: one line per option)."""
     from psrverify.limits import FLAGS, Limits
 
     parser = _Parser(

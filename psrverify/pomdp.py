@@ -76,7 +76,11 @@ def _unique(names: Sequence[str], what: str, task: str) -> None:
 
 @dataclass(frozen=True, eq=False)
 class POMDP:
-    """An exact POMDP, validated when it is built (every row sums to exactly 1)."""
+    """An exact POMDP, validated when it is built (every row sums to exactly 1).
+
+    (Longer than a screen on purpose: the one exact model type holds its validation,
+    its derived step matrices, its numpy views and its notation helpers; each method is short.)
+    """
 
     name: str
     states: tuple[str, ...]

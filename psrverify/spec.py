@@ -243,7 +243,10 @@ class Spec:
 
 # --------------------------------------------------------------------- reader
 class _SpecReader(NodeReader):
-    """The spec-specific parts: Pocman parameters, explicit POMDPs, files, mazes, facts."""
+    """The spec-specific parts: Pocman parameters, explicit POMDPs, files, mazes, facts.
+
+    (Longer than a screen: one short method per section of the spec format.)
+    """
 
     def __init__(self, label: str, directory: Path) -> None:
         super().__init__(label)

@@ -121,7 +121,10 @@ def read_text(path: Path, label: str) -> str:
 _P = typing.TypeVar("_P", bound="DataclassInstance")
 
 class NodeReader:
-    """Turns the nodes of one YAML file into values; every failure knows file, line and key path."""
+    """Turns the nodes of one YAML file into values; every failure knows file, line and key path.
+
+    (Longer than a screen: one short reader per kind of value, sharing the location logic.)
+    """
 
     def __init__(self, label: str) -> None:
         self.label = label

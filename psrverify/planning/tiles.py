@@ -76,6 +76,9 @@ def _positive_int(name: str, value: object) -> int:
 class TileCoder:
     """CMAC tile coder: ``indices(states, actions)`` gives the ``tilings`` active slots.
 
+    (Longer than a screen: the vectorised coder, its hashed memory and its collision counts
+    are one object; each method is short.)
+
     Args:
         dims: length of the prediction vector (the number of core tests).
         n_actions: |A|; the action picks its own segment of the action axis.
