@@ -32,12 +32,13 @@ import os
 import queue
 import signal
 import sys
+import re
 import traceback
 from collections.abc import Callable, Generator, Sequence
 from contextlib import closing
 from typing import Any, Protocol, TypeVar
 
-from psrverify.errors import InvalidArgument
+from psrverify.errors import InvalidArgument, PsrVerifyError
 
 __all__ = [
     "JobFailed",
@@ -203,6 +204,12 @@ def _stop(processes: Sequence[Any], tasks: Any, results: Any) -> None:
 
 
 # -------------------------------------------------------------------- dask
+#: A Dask scheduler address: ``[protocol://]host:port`` (``inproc://`` addresses have no port).
+_ADDRESS = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?[^\s/:]+:[0-9]{1,5}|inproc://\S+")
+#: How long to wait for a Dask scheduler before saying it cannot be reached.
+CONNECT_TIMEOUT = "10s"
+
+
 class DaskExecutor:
     """Jobs as futures on a Dask ``distributed`` cluster (``address``: its scheduler, or a ``client``)."""
 
@@ -211,17 +218,36 @@ class DaskExecutor:
             raise InvalidArgument("DaskExecutor needs exactly one of a scheduler address or a client")
         if address is not None and (not isinstance(address, str) or not address.strip()):
             raise InvalidArgument(f"scheduler address must be a non-empty string like tcp://host:8786, got {address!r}")
+        if address is not None and not _ADDRESS.fullmatch(address.strip()):
+            raise PsrVerifyError(
+                f"{address!r} is not a scheduler address; expected what 'dask scheduler' prints, such as tcp://HOST:8786",
+                where="--scheduler",
+            )
         self.address = address
         self.client = client
         self.workers = 0
 
     def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Generator[tuple[int, R], None, None]:
-        import distributed
+        try:
+            import distributed
+        except ImportError:
+            raise PsrVerifyError(
+                'running on a Dask cluster needs Dask distributed: pip install "psrverify[dask]"', where="--scheduler"
+            ) from None
 
         if not jobs:
             return
         own = self.client is None
-        client = distributed.Client(self.address, set_as_default=False) if own else self.client
+        client = self.client
+        if own:
+            try:
+                client = distributed.Client(self.address, set_as_default=False, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError, ValueError) as err:  # unreachable, refused, or not an address
+                raise PsrVerifyError(
+                    f"cannot reach the Dask scheduler at {self.address!r} within {CONNECT_TIMEOUT}: {err}; "
+                    "expected the address 'dask scheduler' prints, such as tcp://HOST:8786",
+                    where="--scheduler",
+                ) from None
         futures: list[Any] = []
         try:
             self.workers = len(client.scheduler_info().get("workers", {}))

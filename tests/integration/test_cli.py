@@ -437,3 +437,38 @@ def test_piped_output_without_columns_is_160_wide():
     result = run("check", "specs/examples/tiny-maze.yaml", "--no-planning", env=BASE_ENV)
     assert result.returncode == 0
     assert 80 < max(len(line) for line in result.stdout.splitlines()) <= 160
+
+
+# ------------------------------------------- saved PSRs, equivalent, designs
+def test_check_saves_the_psr_and_predict_and_equivalent_read_it(tmp_path):
+    saved = tmp_path / "tiger.psr.json"
+    done = run("check", TIGER, "--no-planning", "--psr-out", str(saved))
+    assert done.returncode == 0, done.stderr
+    assert saved.is_file() and saved.with_suffix(".npz").is_file()
+    predicted = run("predict", TIGER, "--psr", str(saved), "--history", "listen:tiger-left",
+                    "--test", "listen:tiger-left", "--json", "-")
+    answer = json.loads(predicted.stdout)
+    assert predicted.returncode == 0 and answer["psr"]["exact"] == answer["pomdp"]["exact"] == "149/200"
+    proven = run("equivalent", TIGER, str(saved), "--json", "-")
+    verdict = json.loads(proven.stdout)
+    assert proven.returncode == 0 and verdict["equivalent"] and verdict["proof"] and verdict["counterexample"] is None
+    other = _one_error_line(run("predict", "data/pomdp-files/paint.95.POMDP", "--psr", str(saved), "--test", "0:0"))
+    assert "built from another model" in other
+
+
+def test_equivalent_prints_a_distinguishing_pair_with_exit_1():
+    done = run("equivalent", "specs/set2.yaml:source-1", "specs/set2.yaml", "--task-b", "source-2", "--json", "-")
+    verdict = json.loads(done.stdout)
+    assert done.returncode == 1 and not verdict["equivalent"]
+    assert verdict["counterexample"] == {"history": "ε", "test": "(N0-1)", "p_a": "361/400", "p_b": "19/400"}
+
+
+def test_designs_writes_the_json_contract_and_refuses_a_bad_scheduler():
+    done = run("designs", "specs/set2.yaml", "--box", "2x2", "--workers", "1", "--json", "-")
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    assert {"spec", "box", "enumerated", "consistent", "designs", "summary"} <= set(data)
+    assert set(data["enumerated"]) == {"source-1", "source-2", "target"}
+    line = _one_error_line(run("designs", "specs/set2.yaml", "--box", "2x2", "--scheduler", "nonsense"))
+    assert line.startswith("psrverify: error: --scheduler:")
+    assert "expected ROWSxCOLUMNS" in _one_error_line(run("designs", "specs/set2.yaml", "--box", "4by4"))
