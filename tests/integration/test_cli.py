@@ -228,6 +228,8 @@ def test_sigint_during_check_exits_130_quickly():
     process = subprocess.Popen(
         [sys.executable, "-m", "psrverify", "check", "specs/set2.yaml"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=BASE_ENV,
+        # As typed at a terminal: a suite started in the background inherits SIGINT ignored.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     time.sleep(2.0)
     process.send_signal(signal.SIGINT)

@@ -97,6 +97,7 @@ def test_one_ctrl_c_stops_reproduce_and_its_workers(tmp_path):
     proc = subprocess.Popen(
         [sys.executable, "-m", "psrverify", "reproduce", str(spec), "--quick", "--workers", "2", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_as_in_a_terminal,
     )
     pgid = proc.pid
     try:
@@ -122,3 +123,14 @@ def test_one_ctrl_c_stops_reproduce_and_its_workers(tmp_path):
     assert _group_members(pgid) == []  # no worker left behind
     leftovers = [p.name for p in out.iterdir()] if out.exists() else []
     assert all(name in FILES for name in leftovers), leftovers  # no temporary or partial file
+
+
+def _as_in_a_terminal() -> None:
+    """Ctrl-C's default action in the child, as a command typed at a terminal has it.
+
+    A test suite started in the background (``cmd &`` in a script, a CI runner) inherits
+    SIGINT *ignored*, and an ignored signal stays ignored across exec: the child would
+    then rightly never see the Ctrl-C this test sends.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
