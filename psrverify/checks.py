@@ -41,6 +41,7 @@ from psrverify.linalg import (
     RationalMatrix,
     fmpq_matrix,
     fraction_of,
+    hstack,
     rational,
     rows_of,
 )
@@ -293,30 +294,22 @@ def _history_rows(
     return histories, fmpq_matrix(beliefs, n), fmpq_matrix(predictions, r + 1), np.array(floats)
 
 
-def _side_by_side(blocks: Sequence[RationalMatrix]) -> RationalMatrix:
-    """Blocks with the same rows side by side, reading each block's entries once
-    (``linalg.hstack`` re-reads every block for every row)."""
-    tables = [rows_of(block) for block in blocks]
-    rows = blocks[0].nrows()
-    return fmpq_matrix([[x for table in tables for x in table[i]] for i in range(rows)], sum(b.ncols() for b in blocks))
-
-
 def _test_columns(
     automaton: LinearAutomaton, pairs: Sequence[tuple[int, int]], length: int
 ) -> tuple[list[Encoded], RationalMatrix]:
     """Non-empty tests breadth first (by prepending) with their columns ``S_t η``:
     u_t for a POMDP, ``[m_t; 0]`` (Eq. 2) for a PSR."""
     tests: list[Encoded] = [(pr,) for pr in pairs]
-    blocks = [_side_by_side([automaton.steps[automaton.letter(*pr)] * automaton.final for pr in pairs])]
+    blocks = [hstack([automaton.steps[automaton.letter(*pr)] * automaton.final for pr in pairs])]
     layer = blocks[0]
     layer_tests = list(tests)
     for _ in range(length - 1):
         new = [automaton.steps[automaton.letter(*pr)] * layer for pr in pairs]
         layer_tests = [(pr,) + t for pr in pairs for t in layer_tests]
-        layer = _side_by_side(new)
+        layer = hstack(new)
         blocks.append(layer)
         tests.extend(layer_tests)
-    return tests, _side_by_side(blocks)
+    return tests, hstack(blocks)
 
 
 def _float_psr(psr: LinearPSR) -> FloatPSR | None:
@@ -567,7 +560,7 @@ def _core_matrix(model: POMDP, psr: LinearPSR) -> np.ndarray:
         return outcomes[test]
 
     b = fmpq_matrix([rows_of(belief(h))[0] for h in psr.core_histories], model.n_states)
-    unnormalised = rows_of(b * _side_by_side([outcome(q) for q in psr.core_tests]))
+    unnormalised = rows_of(b * hstack([outcome(q) for q in psr.core_tests]))
     masses = rows_of(b * auto.final)
     return np.array([[float(x / mass[0]) for x in row] for row, mass in zip(unnormalised, masses)])
 

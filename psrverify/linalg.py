@@ -203,10 +203,11 @@ def rows_of(matrix: RationalMatrix | IntegerMatrix) -> list[list[Rational]] | li
 
 
 def hstack(blocks: Sequence[RationalMatrix]) -> RationalMatrix:
-    """Blocks with the same number of rows, side by side."""
+    """Blocks with the same number of rows, side by side (each block's entries read once)."""
     rows = blocks[0].nrows()
-    table = [[x for block in blocks for x in block.table()[i]] for i in range(rows)]
-    return flint.fmpq_mat(rows, sum(b.ncols() for b in blocks), [x for row in table for x in row])
+    tables = [block.table() for block in blocks]
+    flat = [x for i in range(rows) for table in tables for x in table[i]]
+    return flint.fmpq_mat(rows, sum(b.ncols() for b in blocks), flat)
 
 
 def column_stack(columns: Sequence[RationalMatrix], nrows: int) -> RationalMatrix:
