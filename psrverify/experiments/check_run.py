@@ -22,7 +22,7 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.experiments.setup import Progress, TransferSetup, prepare
-from psrverify.experiments.similarity import TaskDiscriminability, discriminability
+from psrverify.experiments.similarity import TaskDiscriminability, discriminability, discriminability_warnings
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.planning.qlearning import CMACQ, train_q
 
@@ -70,7 +70,7 @@ class CheckTransfer:
 
     @property
     def warnings(self) -> tuple[str, ...]:
-        return tuple(d.warning for d in self.discriminability if d.warning)
+        return discriminability_warnings(self.discriminability)
 
     def to_dict(self) -> dict[str, object]:
         """The ``"transfer"`` object of the ``check --json`` output (DESIGN.md)."""

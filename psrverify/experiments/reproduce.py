@@ -23,6 +23,7 @@ from psrverify.executor import Executor
 from psrverify.experiments.claims import Claim, paper_claims
 from psrverify.experiments.setup import PAPER_TRIALS, Progress, TransferSetup, prepare, train_all
 from psrverify.experiments.similarity import (
+    discriminability_warnings,
     SimilarityByState,
     StateSimilarity,
     TaskDiscriminability,
@@ -99,7 +100,7 @@ class Reproduction:
 
     @property
     def warnings(self) -> tuple[str, ...]:
-        return tuple(d.warning for d in self.discriminability if d.warning)
+        return discriminability_warnings(self.discriminability)
 
     def to_dict(self) -> dict[str, object]:
         """Everything as JSON-ready data."""

@@ -26,6 +26,7 @@ from psrverify.transfer.genetic import GeneticParams, exhaustive_offset
 from psrverify.transfer.projection import correlation, encode_tests
 
 __all__ = [
+    "discriminability_warnings",
     "SourceMatch",
     "StateSimilarity",
     "SimilarityByState",
@@ -261,6 +262,11 @@ class TaskDiscriminability:
     @property
     def best(self) -> Fraction:
         return max((b.bound for b in self.bounds), default=Fraction(0))
+
+
+def discriminability_warnings(bounds: Sequence[TaskDiscriminability]) -> tuple[str, ...]:
+    """The warnings of the tasks that cannot tell their states apart (``check`` and ``reproduce``)."""
+    return tuple(d.warning for d in bounds if d.warning)
 
 
 def discriminability(setup: TransferSetup) -> tuple[TaskDiscriminability, ...]:
