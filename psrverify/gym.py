@@ -58,7 +58,7 @@ __all__ = [
     "PredictionObservation",
     "ExactVector",
     "Dynamics",
-    "model_rewards",
+    "reward_function",
     "make",
     "register_envs",
     "REGISTERED",
@@ -77,8 +77,9 @@ REGISTERED: dict[str, tuple[str, str]] = {
 _SPECS = Path(__file__).resolve().parent.parent / "specs"
 
 
-def model_rewards(model: POMDP) -> Callable[[int, int, int, int], float]:
-    """R(a, s, s', o) of the model as a float function (the one place that reads ``POMDP.rewards``).
+def reward_function(model: POMDP) -> Callable[[int, int, int, int], float]:
+    """R(a, s, s', o) of the model as a float function (the one place that reads ``POMDP.rewards``;
+    ``cassandra.model_rewards`` is different: the exact rules an export writes).
 
     ``values: cost`` files are negated, so a larger number is always better.
     Lookups are cached: an episode revisits few (a, s, s', o).
@@ -121,7 +122,7 @@ class Dynamics:
             observation_terminal=(
                 np.asarray(task.terminal, dtype=bool) if pocman and task.terminal is not None else None
             ),
-            step_reward=None if pocman else model_rewards(model),
+            step_reward=None if pocman else reward_function(model),
             absorbing=absorbing if not pocman else np.zeros(model.n_states, dtype=bool),
         )
 

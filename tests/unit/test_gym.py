@@ -10,7 +10,7 @@ gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from psrverify.errors import InvalidArgument  # noqa: E402
-from psrverify.gym import REGISTERED, PredictionObservation, TaskEnv, make, model_rewards  # noqa: E402
+from psrverify.gym import REGISTERED, PredictionObservation, TaskEnv, make, reward_function  # noqa: E402
 from psrverify.planning.evaluation import RandomController, run_episodes  # noqa: E402
 from psrverify.spec import load_model  # noqa: E402
 
@@ -111,7 +111,7 @@ def test_pellet_terminates_and_the_step_limit_truncates():
 def test_tiger_rewards_come_from_the_file():
     env = make("data/pomdp-files/tiger.aaai.POMDP")
     model = env.model
-    rewards = model_rewards(model)
+    rewards = reward_function(model)
     listen = model.actions.index("listen")
     everything = range(model.n_states), range(model.n_states), range(model.n_observations)
     assert {rewards(listen, s, s2, o) for s in everything[0] for s2 in everything[1] for o in everything[2]} == {-1.0}
