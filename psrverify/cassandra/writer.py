@@ -10,7 +10,8 @@ exactly); :func:`dumps` returns only the text.  The standard file (the default):
 - ``start:`` as decimals, or ``uniform``;
 - ``T:`` and ``O:`` as matrices (sparse entry lines above ``DENSE_LIMIT`` states);
   a row that is exactly uniform but has no finite decimal (1/7) is written
-  ``uniform``, which is exact;
+  ``uniform``, which is exact, on a line of its own as in Cassandra's example
+  files (pomdp-toolkit 0.0.4 misreads ``T: a : s uniform`` on one line);
 - ``R:`` lines: the model's rules in order (later wins), or for Pocman models,
   whose rewards live only in the observation names ``"<sensor><sign><reward>"``,
   one ``R: * : * : * : <o> <reward>`` per observation; ``R: * : * : * : * 0``
@@ -218,7 +219,7 @@ def _matrices(out: _Out, keyword: str, tables: tuple, cols_word: str, model: POM
             s for s, row in enumerate(table) if _is_uniform(row) and not out.fmt.exact_ok(row[0])
         }
         if len(uniform) == n_s:
-            out.body.append(f"{keyword}: {act} uniform")
+            out.body += [f"{keyword}: {act}", "uniform"]
             continue
         if n_s <= DENSE_LIMIT:
             out.body.append(f"{keyword}: {act}")
@@ -230,7 +231,8 @@ def _matrices(out: _Out, keyword: str, tables: tuple, cols_word: str, model: POM
                 for j, text in enumerate([] if s in uniform else out.fmt.row(row)):
                     if text != "0":
                         out.body.append(f"{keyword}: {act} : {S[s]} : {cols[j]} {text}")
-        out.body.extend(f"{keyword}: {act} : {S[s]} uniform" for s in sorted(uniform))
+        for s in sorted(uniform):
+            out.body += [f"{keyword}: {act} : {S[s]}", "uniform"]
 
 
 def _overrides(out: _Out, model: POMDP) -> None:

@@ -251,7 +251,7 @@ def test_uniform_rows_without_a_decimal_are_written_exactly_as_uniform() -> None
                         observation=[[[third] * 3] * 3], start=[third] * 3)
     result = export(model)
     assert result.exact and not any("NOT exact" in w for w in result.warnings)
-    assert "T: a0 : s0 uniform" in result.text and "O: a0 uniform" in result.text and "start: uniform" in result.text
+    assert "T: a0 : s0\nuniform\n" in result.text and "O: a0\nuniform\n" in result.text and "start: uniform" in result.text
     strict_check(result.text)
     back = loads(result.text)
     assert back.transition == model.transition and back.observation == model.observation
