@@ -9,7 +9,10 @@ Exit status (the contract scripts rely on):
   that raises it);
 - 3 an internal error, a bug: one line ``psrverify: internal error (a bug,
   please report it): <summary>``, then the traceback;
-- 130 interrupted (Ctrl-C); 141 standard output closed early (``| head``), quietly.
+- 130 interrupted (Ctrl-C); 141 standard output closed early (``| head``), quietly;
+- ``reproduce`` only: 143 terminated (SIGTERM); on 130, 143, or 1 for a sweep job that
+  failed (one line naming the job and its error), it first writes the report folder
+  with what finished, marked partial.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ if TYPE_CHECKING:
     from psrverify.pomdp import POMDP
     from psrverify.psr.model import LinearPSR
     from psrverify.pipeline import CheckRun
+    from psrverify.experiments import Reproduction
 
 __all__ = [
     "main",
@@ -46,10 +50,13 @@ __all__ = [
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
     "EXIT_BROKEN_PIPE",
+    "EXIT_TERMINATED",
 ]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 130, 141
+#: ``reproduce`` stopped by SIGTERM (128 + 15, as the shell reports it), after writing what finished.
+EXIT_TERMINATED = 143
 
 #: Seeds are 63-bit non-negative integers (numpy's SeedSequence takes any
 #: non-negative int; the bound keeps them portable to JSON and to other tools).
@@ -87,6 +94,9 @@ exit status:
   3    internal error: a bug, reported with its traceback
   130  interrupted (Ctrl-C)
   141  standard output closed early (e.g. piped into head)
+  143  reproduce: terminated (SIGTERM)
+  reproduce writes what finished, marked partial, before exiting 130, 143, or 1 when a sweep
+  job failed (a second Ctrl-C stops the writing; files written are whole)
 """
 
 
@@ -433,6 +443,7 @@ def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
 def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.experiments import run_reproduce
+    from psrverify.experiments.stopping import sigterm_as_interrupt
     from psrverify.io import check_folder
     from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
@@ -443,17 +454,47 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
     out, default = _report_folder(args, spec)
     check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
     workers = args.workers or os.cpu_count() or 1
-    with report.progress_bar(err, enabled=err.is_terminal) as progress:
-        result = run_reproduce(
-            spec,
-            seed=args.seed,
-            workers=workers,
-            progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
-            scheduler=args.scheduler,
-        )
-    report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
-    report.render_reproduce(console, result, out)
-    return EXIT_OK
+    with sigterm_as_interrupt():
+        with report.progress_bar(err, enabled=err.is_terminal) as progress:
+            result = run_reproduce(
+                spec,
+                seed=args.seed,
+                workers=workers,
+                progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
+                scheduler=args.scheduler,
+                reduced=args.quick,
+                keep_partial=True,
+            )
+        if result.stopped is None:
+            report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+            report.render_reproduce(console, result, out)
+            return EXIT_OK
+        return _write_partial(out, result, args, console)
+
+
+def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace, console: Console) -> int:
+    """``reproduce`` stopped early: say why (one line), write what finished, exit 130, 143 or 1."""
+    from psrverify import report
+
+    stopped = result.stopped
+    if stopped is None:
+        raise InvalidArgument("_write_partial needs a run that stopped early")
+    status = {"interrupted": EXIT_INTERRUPTED, "terminated": EXIT_TERMINATED}.get(stopped.reason, EXIT_FAILED)
+    if stopped.reason == "failed":
+        print(f"psrverify: error: {stopped.message}", file=sys.stderr)
+    else:
+        print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
+              file=sys.stderr)
+    try:
+        report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+    except KeyboardInterrupt:
+        print(f"psrverify: interrupted again while writing {out}/: the files there are whole, the rest absent",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    where = " (the worker's traceback is in results.json, stopped.traceback)" if stopped.traceback else ""
+    print(f"psrverify: wrote the finished part to {out}/, marked partial: {len(result.finished)} part(s) "
+          f"finished, {len(result.missing)} not{where}", file=sys.stderr)
+    return status
 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
@@ -593,7 +634,7 @@ def run() -> NoReturn:
     then kill itself with SIGINT (status -2) however the exception was handled.
     """
     status = main()
-    if status == EXIT_INTERRUPTED:
+    if status in (EXIT_INTERRUPTED, EXIT_TERMINATED):
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()

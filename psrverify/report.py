@@ -78,6 +78,7 @@ __all__ = [
     "reproduce_figures",
     "reproduce_markdown",
     "write_reproduce_folder",
+    "REPRODUCE_FILES",
     "render_reproduce",
 ]
 
@@ -373,9 +374,12 @@ def psrverify_version() -> str:
     return _distribution_version("psrverify") or __version__
 
 
-def provenance(*, command: str | None = None, reduced: bool = False, partial: bool = False) -> dict[str, object]:
-    """What a report needs to be regenerated and trusted: versions, command line, run size."""
-    return {
+def provenance(
+    *, command: str | None = None, reduced: bool = False, partial: bool = False, stopped: str | None = None
+) -> dict[str, object]:
+    """What a report needs to be regenerated and trusted: versions, command line, run size,
+    and for a partial run (``partial``) what stopped it (``stopped``, one line)."""
+    info: dict[str, object] = {
         "psrverify": psrverify_version(),
         "python": platform.python_version(),
         "dependencies": {name: _distribution_version(name) for name in DEPENDENCIES if _distribution_version(name)},
@@ -383,6 +387,9 @@ def provenance(*, command: str | None = None, reduced: bool = False, partial: bo
         "reduced": reduced,
         "partial": partial,
     }
+    if partial:
+        info["stopped"] = stopped
+    return info
 
 
 def _fallback_command() -> str:
@@ -404,7 +411,35 @@ def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
     if info["reduced"]:
         lines += ["", "**Reduced run** (`--quick`): fewer trials and episodes; verdicts are indicative only."]
     if info["partial"]:
-        lines += ["", "**Partial results**: the run was interrupted or a sweep failed; only finished parts are here."]
+        stopped = info.get("stopped")
+        why = f" ({stopped})" if stopped else ""
+        lines += ["", f"**Partial results**: the run was interrupted or a sweep failed{why}; only finished parts are here."]
+    return lines
+
+
+def _partial_markdown(result: Reproduction) -> list[str]:
+    """What a stopped run finished and what it did not (nothing for a complete run)."""
+    stopped = result.stopped
+    if stopped is None:
+        return []
+    lines = [
+        "",
+        "## Partial run",
+        "",
+        f"Stopped during {stopped.during}: {stopped.message}."
+        + (" The worker's traceback is in `results.json` (`stopped.traceback`)." if stopped.traceback else ""),
+        "Each table and figure below covers only what finished; a sweep setting counts once every trial of it "
+        "finished, and a figure or `.dat` table is written only when its whole sweep (and, for a figure, "
+        "the references) finished.",
+        "",
+        "Finished:",
+        "",
+        *([f"- {name}" for name in result.finished] or ["- nothing"]),
+        "",
+        "Not finished:",
+        "",
+        *[f"- {name}" for name in result.missing],
+    ]
     return lines
 
 
@@ -573,9 +608,9 @@ def reproduce_dat_files(result: Reproduction) -> dict[str, str]:
         for fig3 in result.similarity:
             files[f"simi_{fig3.fitness}.dat"] = _simi_dat(fig3)
     sweeps = result.sweeps
-    if sweeps is not None and sweeps.generations:
+    if sweeps is not None and sweeps.generations_complete:  # a sweep's table is whole or absent
         files["popcons.dat"] = _sweep_dat("I", sweeps.generations, "generations")
-    if sweeps is not None and sweeps.population:
+    if sweeps is not None and sweeps.population_complete:
         files["itercons.dat"] = _sweep_dat("P", sweeps.population, "population")
     return files
 
@@ -660,7 +695,8 @@ def _sweep_figure(
 
 
 def reproduce_figures(result: Reproduction) -> dict[str, bytes]:
-    """Figs. 3-5 as PNG and SVG (matplotlib, Agg backend); parts without data are skipped."""
+    """Figs. 3-5 as PNG and SVG (matplotlib, Agg backend); a figure whose sweep or references
+    did not all finish is skipped (a figure is whole or absent)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -670,16 +706,18 @@ def reproduce_figures(result: Reproduction) -> dict[str, bytes]:
     if result.similarity:
         _fig3(result, result.similarity[0], figures)
     sweeps = result.sweeps
-    if sweeps is not None and sweeps.generations:
+    if sweeps is not None and sweeps.generations_complete and sweeps.references_complete:
         _sweep_figure(result, sweeps.generations, "generations", f"population {sweeps.fixed_population} (Fig. 4)",
                       "fig4_generations", figures)
-    if sweeps is not None and sweeps.population:
+    if sweeps is not None and sweeps.population_complete and sweeps.references_complete:
         _sweep_figure(result, sweeps.population, "population", f"{sweeps.fixed_generations} generations (Fig. 5)",
                       "fig5_population", figures)
     return figures
 
 
-def _summary(value: TrialSummary) -> str:
+def _summary(value: TrialSummary | None) -> str:
+    if value is None:
+        return "not finished"
     lo, hi = value.ci95
     return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}]"
 
@@ -720,6 +758,7 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         f"`{sweeps.fitness}`.",
         "",
         *_provenance_markdown(info or provenance()),
+        *_partial_markdown(result),
         "",
         "## Claims of the paper against this run",
         "",
@@ -750,11 +789,14 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
                 ],
                 ["PBVI", _summary(sweeps.pbvi)],
                 ["random", _summary(sweeps.random)],
-                ["MDP bound (exact expected return)", f"{sweeps.mdp_expected_return:.2f}"],
+                ["MDP bound (exact expected return)",
+                 "not computed" if sweeps.mdp_expected_return is None else f"{sweeps.mdp_expected_return:.2f}"],
             ],
         ),
         "",
-        f"Algorithm 3 decision time: {sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep).",
+        "Algorithm 3 decision time: "
+        + ("not measured (no trial at the fixed setting finished)." if math.isnan(sweeps.decision_ms) else
+           f"{sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep)."),
         *(["", *[f"**Warning**: {w}" for w in result.warnings]] if result.warnings else []),
         "",
         f"## Fig. 4: return against generations (population {sweeps.fixed_population})",
@@ -806,35 +848,53 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
     return "\n".join(parts) + "\n"
 
 
+#: Every file ``write_reproduce_folder`` may write, as ``fnmatch`` patterns: an earlier
+#: run's are removed before a run's files are written, so the folder never mixes two runs.
+REPRODUCE_FILES = (
+    "report.md", "results.json", "simi.dat", "simi_*.dat", "popcons.dat", "itercons.dat",
+    "fig3_similarity.png", "fig3_similarity.svg", "fig4_generations.png", "fig4_generations.svg",
+    "fig5_population.png", "fig5_population.svg",
+)
+
+
 def write_reproduce_folder(
     folder: Path,
     result: Reproduction,
     *,
-    partial: bool = False,
+    partial: bool | None = None,
     command: str | None = None,
     reduced: bool = False,
 ) -> list[Path]:
     """Write ``report.md``, ``results.json``, the ``.dat`` tables and the PNG/SVG figures.
 
-    ``partial=True`` (an interrupted run, a failed sweep: the caller passes what
-    finished, with empty sweeps where none finished) marks the report and
-    ``results.json`` as partial and skips the figures without data.  ``command``
-    is the command line that made the run (``cli`` passes it), ``reduced``
-    whether it was ``--quick``.  Everything is rendered in memory first, then the
-    folder is created (its parent must exist) and each file written atomically,
-    so a failure leaves no half-written file.
+    A partial run (``result.stopped``, or ``partial=True``: an interrupted run, a failed
+    sweep) is marked in ``report.md`` and ``results.json``, which name what finished,
+    what did not and what stopped it; a table or figure whose sweep did not finish is
+    not written.  ``command`` is the command line that made the run (``cli`` passes
+    it), ``reduced`` whether it was ``--quick``.  Everything is rendered in memory
+    first, then the folder is created (its parent must exist), the report files of
+    an earlier run are removed (a symlink is kept and written through), and each
+    file is written atomically, ``results.json`` last: an interruption leaves whole
+    files of this run only, and ``results.json`` only once every other file is in place.
     """
-    info = provenance(command=command, reduced=reduced, partial=partial)
-    texts = {"report.md": reproduce_markdown(result, info), **reproduce_dat_files(result)}
-    results = json_text({**result.to_dict(), "provenance": info})
+    import fnmatch
+
+    is_partial = bool(result.stopped is not None if partial is None else partial)
+    stopped = result.stopped.message if result.stopped is not None else None
+    info = provenance(command=command, reduced=reduced, partial=is_partial, stopped=stopped)
+    texts = {**reproduce_dat_files(result), "report.md": reproduce_markdown(result, info)}
+    data = {**result.to_dict(), "provenance": info}
+    data["partial"] = is_partial
+    results = json_text(data)
     pictures = reproduce_figures(result)
     make_folder(folder, parents=True)
+    for old in sorted(folder.iterdir()):  # an earlier run's files: none may stand beside this run's
+        if any(fnmatch.fnmatchcase(old.name, p) for p in REPRODUCE_FILES) and old.is_file() and not old.is_symlink():
+            old.unlink()
     written = []
-    for name, text in {**texts, "results.json": results}.items():
-        write_text_atomic(folder / name, text)
-        written.append(folder / name)
-    for name, data in pictures.items():
-        write_bytes_atomic(folder / name, data)
+    files: list[tuple[str, str | bytes]] = [*pictures.items(), *texts.items(), ("results.json", results)]
+    for name, payload in files:
+        write_atomic(folder / name, payload)
         written.append(folder / name)
     return written
 

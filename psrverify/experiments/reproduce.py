@@ -7,6 +7,12 @@ computes the exact diagnostics and the claims table.  A run with fewer trials
 than the paper's (:data:`~psrverify.experiments.setup.PAPER_TRIALS`), or marked
 ``reduced`` (``--quick``), gives indicative verdicts: ``Reproduction.indicative``
 and every claim's ``indicative`` say so.
+
+With ``keep_partial=True`` an interrupt (Ctrl-C, SIGTERM) or a failed sweep job
+ends the run with what finished: the exact diagnostics (computed first, they take
+milliseconds), the fitness variants whose analyses finished, the sweeps' finished
+settings, and the claims those allow; ``Reproduction.stopped`` says what stopped
+it and ``finished``/``missing`` name the parts.
 """
 
 from __future__ import annotations
@@ -34,7 +40,8 @@ from psrverify.experiments.similarity import (
     similarity_by_state,
     validating_probabilities,
 )
-from psrverify.experiments.sweeps import Sweeps, TrialSummary, run_sweeps
+from psrverify.experiments.stopping import STOPS, Stopped, stop_workers
+from psrverify.experiments.sweeps import Sweeps, TrialSummary, run_sweeps, unstarted_sweeps
 from psrverify.planning.evaluation import Return
 from psrverify.transfer.genetic import FITNESS_VARIANTS
 
@@ -83,12 +90,15 @@ class Reproduction:
         claims: the claims table.
         indicative: a reduced run (``--quick`` or fewer trials than the paper's): the
             claims' verdicts are indicative only.
+        stopped: why the run ended early (None: it ran to the end); then ``start`` is None
+            if no fitness variant's analyses finished, and ``similarity``, ``by_variant``,
+            ``probabilities``, ``discriminability`` and the sweeps hold what finished.
     """
 
     spec_name: str
     seed: int
     similarity: tuple[SimilarityByState, ...]
-    start: StateSimilarity
+    start: StateSimilarity | None
     probe: StateSimilarity | None
     by_variant: tuple[tuple[str, StateSimilarity, StateSimilarity | None], ...]
     probabilities: tuple[ValidatingProbability, ...]
@@ -97,15 +107,49 @@ class Reproduction:
     seconds: float = field(default=0.0)
     discriminability: tuple[TaskDiscriminability, ...] = ()
     indicative: bool = False
+    stopped: Stopped | None = None
 
     @property
     def warnings(self) -> tuple[str, ...]:
         return discriminability_warnings(self.discriminability)
 
+    @property
+    def partial(self) -> bool:
+        """The run stopped before its end (:attr:`stopped`)."""
+        return self.stopped is not None
+
+    @property
+    def finished(self) -> tuple[str, ...]:
+        """The parts of the run that finished, by name (the sweeps' settings with all their trials)."""
+        out = []
+        if self.probabilities:
+            out.append("validating tests' exact probabilities")
+        if self.discriminability:
+            out.append("discriminability bounds")
+        out += [f"Fig. 3 and the decisions, {variant} fitness" for variant, _, _ in self.by_variant]
+        return (*out, *self.sweeps.finished)
+
+    @property
+    def missing(self) -> tuple[str, ...]:
+        """The parts that did not finish (empty for a complete run)."""
+        if self.stopped is None:
+            return ()
+        out = []
+        if not self.probabilities:
+            out.append("validating tests' exact probabilities")
+        if not self.discriminability:
+            out.append("discriminability bounds")
+        done = {variant for variant, _, _ in self.by_variant}
+        out += [f"Fig. 3 and the decisions, {v} fitness" for v in FITNESS_VARIANTS if v not in done]
+        return (*out, *self.sweeps.missing)
+
     def to_dict(self) -> dict[str, object]:
         """Everything as JSON-ready data."""
         data: dict[str, object] = {f.name: _data(getattr(self, f.name)) for f in fields(self)}
         data["warnings"] = list(self.warnings)
+        data["partial"] = self.partial
+        data["finished"] = list(self.finished)
+        data["missing"] = list(self.missing)
         return data
 
 
@@ -123,6 +167,7 @@ def run_reproduce(
     scheduler: str | None = None,
     executor: Executor | None = None,
     reduced: bool = False,
+    keep_partial: bool = False,
 ) -> Reproduction:
     """The paper's analyses and sweeps for a spec (``seed`` default: ``experiment.seed``).
 
@@ -130,7 +175,8 @@ def run_reproduce(
     use one Q-learning run of every task from the seed; the sweeps train their own,
     one per trial, on ``workers`` local processes or the Dask cluster at ``scheduler``
     (or ``executor``): the same result either way.  ``progress(done, total)`` counts
-    the sweeps' jobs.
+    the sweeps' jobs.  ``keep_partial``: an interrupt or a failed sweep job returns
+    what finished (module docstring) instead of propagating, once the spec is prepared.
     """
     t0 = time.perf_counter()
     if setup is None:
@@ -140,48 +186,67 @@ def run_reproduce(
     seed = setup.experiment.seed if seed is None else seed
     analysis_seq, sweep_seed = np.random.SeedSequence(seed).spawn(2)
     train_seq, search_seq = analysis_seq.spawn(2)
-    q = train_all(setup, np.random.default_rng(train_seq))
     target = setup.target
     probe_index = target.pomdp.states.index(setup.probe_state) if setup.probe_state else None
     labels = target.pomdp.state_labels or tuple(str(i + 1) for i in range(target.pomdp.n_states))
-    similarity = []
-    by_variant = []
-    for variant, variant_seq in zip(_variant_order(setup.genetic.fitness), search_seq.spawn(len(FITNESS_VARIANTS))):
-        params = replace(setup.genetic, fitness=variant)
-        rng = np.random.default_rng(variant_seq)
-        similarity.append(similarity_by_state(setup, q, rng, params=params))
-        at_start = similarity_at(setup, q, target.pomdp.start, rng, state="start", label="start", params=params)
-        at_probe = None
-        if probe_index is not None and setup.probe_state is not None:
-            at_probe = similarity_at(
-                setup,
-                q,
-                corner(target.pomdp, probe_index),
-                rng,
-                state=setup.probe_state,
-                label=labels[probe_index],
-                params=params,
-            )
-        by_variant.append((variant, at_start, at_probe))
-    sweeps = run_sweeps(
-        setup,
-        seed=int(sweep_seed.generate_state(1)[0]),
-        workers=workers,
-        scheduler=scheduler,
-        executor=executor,
-        progress=progress,
-    )
-    probabilities = validating_probabilities(setup)
-    bounds = discriminability(setup)
+    probabilities: tuple[ValidatingProbability, ...] = ()
+    bounds: tuple[TaskDiscriminability, ...] = ()
+    similarity: list[SimilarityByState] = []
+    by_variant: list[tuple[str, StateSimilarity, StateSimilarity | None]] = []
+    sweeps: Sweeps | None = None
+    stopped: Stopped | None = None
+    during = "the exact diagnostics"
+    try:
+        # Exact and deterministic, milliseconds: first, so that an early stop still has them.
+        probabilities = validating_probabilities(setup)
+        bounds = discriminability(setup)
+        during = "the analyses (Fig. 3 and the decisions)"
+        q = train_all(setup, np.random.default_rng(train_seq))
+        for variant, variant_seq in zip(_variant_order(setup.genetic.fitness), search_seq.spawn(len(FITNESS_VARIANTS))):
+            params = replace(setup.genetic, fitness=variant)
+            rng = np.random.default_rng(variant_seq)
+            fig3 = similarity_by_state(setup, q, rng, params=params)
+            at_start = similarity_at(setup, q, target.pomdp.start, rng, state="start", label="start", params=params)
+            at_probe = None
+            if probe_index is not None and setup.probe_state is not None:
+                at_probe = similarity_at(
+                    setup,
+                    q,
+                    corner(target.pomdp, probe_index),
+                    rng,
+                    state=setup.probe_state,
+                    label=labels[probe_index],
+                    params=params,
+                )
+            similarity.append(fig3)  # a variant counts once all three of its parts are done
+            by_variant.append((variant, at_start, at_probe))
+        during = "the sweeps"
+        sweeps = run_sweeps(
+            setup,
+            seed=int(sweep_seed.generate_state(1)[0]),
+            workers=workers,
+            scheduler=scheduler,
+            executor=executor,
+            progress=progress,
+            keep_partial=keep_partial,
+        )
+        stopped = sweeps.stopped
+    except STOPS as exc:
+        if not keep_partial:
+            raise
+        stopped = Stopped.of(exc, during=during)
+        stop_workers()
+    if sweeps is None:
+        sweeps = unstarted_sweeps(setup, stopped=stopped)
     indicative = reduced or setup.experiment.trials < PAPER_TRIALS
-    _, start, probe = by_variant[0]
+    start, probe = (by_variant[0][1], by_variant[0][2]) if by_variant else (None, None)
     claims = paper_claims(
         setup,
         start=start,
         probe=probe,
         probabilities=probabilities,
         sweeps=sweeps,
-        by_variant={v: (s, p) for v, s, p in by_variant},
+        by_variant={v: (s, p) for v, s, p in by_variant} or None,
         discriminability=bounds,
         reduced=indicative,
     )
@@ -198,4 +263,5 @@ def run_reproduce(
         seconds=time.perf_counter() - t0,
         discriminability=bounds,
         indicative=indicative,
+        stopped=stopped,
     )

@@ -19,20 +19,30 @@ about 3 s per episode of every setting.  Hence the defaults:
 setting (10 trials: 200 episodes per point), ``reference_episodes`` = 100 for
 the cheap references.  Set ``OPENBLAS_NUM_THREADS=1`` before numpy loads:
 worker processes inherit the parent's BLAS threads.
+
+Partial sweeps: the jobs are ordered setting by setting (every trial of the
+references, then of each setting, then of each control), so settings finish one
+after the other.  With ``keep_partial=True`` an interrupt or a failed job ends
+:func:`run_sweeps` with the settings all of whose trials finished
+(:attr:`Sweeps.finished`), the others named in :attr:`Sweeps.missing` and the
+reason in :attr:`Sweeps.stopped`; a setting with some of its trials is left out,
+so every number reported is over all ``trials``.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from contextlib import closing
 from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import stats
 
 from psrverify.errors import InvalidArgument
-from psrverify.executor import Executor, executor_for, run_jobs
+from psrverify.executor import Executor, executor_for
 from psrverify.experiments.setup import Progress, TransferSetup, train_all, trial_seeds
+from psrverify.experiments.stopping import STOPS, Stopped, stop_workers
 from psrverify.planning.bounds import PBVIController, mdp_bound, pbvi
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.transfer.genetic import FITNESS_VARIANTS
@@ -46,6 +56,7 @@ __all__ = [
     "sweep_jobs",
     "run_sweep_job",
     "run_sweeps",
+    "unstarted_sweeps",
 ]
 
 
@@ -101,18 +112,23 @@ class SweepPoint:
 
 @dataclass(frozen=True)
 class Sweeps:
-    """Figs. 4 and 5 with their references (returns in the target).
+    """Figs. 4 and 5 with their references (returns in the target), or the part of them that finished.
 
     Attributes:
         generations: return against generations at population ``fixed_population`` (Fig. 4).
         population: return against population at ``fixed_generations`` generations (Fig. 5).
         variants: validating-test transfer at the fixed setting for each fitness variant.
-        target_q_learning, core_test_projection, random, pbvi: the references.
+        target_q_learning, core_test_projection, random, pbvi: the references (None: not finished).
         controls: Algorithm 3 at the fixed setting with one part replaced (:data:`CONTROLS`).
-        mdp_expected_return: the MDP bound's exact expected return from the start.
+        mdp_expected_return: the MDP bound's exact expected return from the start (None: not computed).
         decision_ms: Algorithm 3's milliseconds per decision at the fixed setting (amortised
-            over the episodes run in lockstep; median over trials).
+            over the episodes run in lockstep; median over trials; NaN if none ran).
         workers, seconds, scheduler: how it was run (``workers`` 0: unknown, a Dask cluster).
+        generations_sweep, population_sweep: the sweeps' planned settings (``()``: the points
+            present are the whole sweep).
+        finished, missing: the settings all of whose trials finished, and the others (with how
+            many of their trials finished); ``missing`` is empty for a complete run.
+        stopped: why the sweeps ended early (None: they ran to the end).
     """
 
     fitness: str
@@ -121,18 +137,23 @@ class Sweeps:
     generations: tuple[SweepPoint, ...]
     population: tuple[SweepPoint, ...]
     variants: tuple[tuple[str, TrialSummary], ...]
-    target_q_learning: TrialSummary
-    core_test_projection: TrialSummary
-    random: TrialSummary
-    pbvi: TrialSummary
+    target_q_learning: TrialSummary | None
+    core_test_projection: TrialSummary | None
+    random: TrialSummary | None
+    pbvi: TrialSummary | None
     controls: tuple[tuple[str, TrialSummary], ...]
-    mdp_expected_return: float
+    mdp_expected_return: float | None
     decision_ms: float
     episodes: int
     trials: int
     workers: int
     seconds: float
     scheduler: str | None = None
+    generations_sweep: tuple[int, ...] = ()
+    population_sweep: tuple[int, ...] = ()
+    finished: tuple[str, ...] = ()
+    missing: tuple[str, ...] = ()
+    stopped: Stopped | None = None
 
     def at(self, population: int, generations: int, fitness: str | None = None) -> TrialSummary | None:
         """The result at one setting (in the sweeps' variant unless ``fitness`` is given), or None."""
@@ -145,6 +166,26 @@ class Sweeps:
             return dict(self.variants).get(fitness)
         return None
 
+    @property
+    def complete(self) -> bool:
+        """Every setting of every trial finished."""
+        return self.stopped is None and not self.missing
+
+    @property
+    def references_complete(self) -> bool:
+        return None not in (self.target_q_learning, self.core_test_projection, self.random, self.pbvi)
+
+    @property
+    def generations_complete(self) -> bool:
+        """Fig. 4 has every planned point (and at least one)."""
+        got = tuple(p.generations for p in self.generations)
+        return bool(got) and (not self.generations_sweep or got == self.generations_sweep)
+
+    @property
+    def population_complete(self) -> bool:
+        """Fig. 5 has every planned point (and at least one)."""
+        got = tuple(p.population for p in self.population)
+        return bool(got) and (not self.population_sweep or got == self.population_sweep)
 
 
 @dataclass(frozen=True)
@@ -222,27 +263,48 @@ def _settings(setup: TransferSetup) -> list[tuple[int, int, str]]:
     return list(dict.fromkeys(out))
 
 
+def _key(job: SweepJob) -> tuple[str, int, int, str, str]:
+    return (job.kind, job.population, job.generations, job.fitness, job.control)
+
+
+def _setting_name(key: tuple[str, int, int, str, str]) -> str:
+    kind, population, generations, fitness, control = key
+    if kind == "baselines":
+        return "references (target Q-learning, core-test projection, random, PBVI)"
+    where = f"{fitness} fitness, population {population}, {generations} generations"
+    return f"control {control} ({where})" if kind == "control" else f"Algorithm 3, {where}"
+
+
 def sweep_jobs(setup: TransferSetup, seed: int, *, controls: bool = True) -> list[SweepJob]:
-    """Every job of the sweeps, each with its own seeds (``trials`` x (1 + settings + controls))."""
+    """Every job of the sweeps, each with its own seeds (``trials`` x (1 + settings + controls)),
+    setting by setting: every trial of the references first, then of each setting, then of
+    each control (the order changes no seed: the seeds are drawn per trial)."""
     exp = setup.experiment
     if isinstance(exp.trials, bool) or not isinstance(exp.trials, int) or exp.trials < 1:
         raise InvalidArgument(f"the sweeps need at least 1 trial, got {exp.trials!r}")
     settings = _settings(setup)
     g = setup.genetic
-    jobs: list[SweepJob] = []
-    for t, trial_seq in enumerate(trial_seeds(seed, exp.trials)):
+    per_trial: list[list[tuple[str, int, int, str, np.random.SeedSequence, np.random.SeedSequence, str]]] = []
+    for trial_seq in trial_seeds(seed, exp.trials):
         train_seq, eval_seq = trial_seq.spawn(2)
         # Children are numbered: the controls' seeds come after the settings' and change none of them.
         eval_seqs = eval_seq.spawn(len(settings) + 1 + (len(CONTROLS) if controls else 0))
-        jobs.append(SweepJob(len(jobs), t, "baselines", g.population, g.generations, g.fitness, train_seq, eval_seqs[0]))
-        for j, (pop, gens, variant) in enumerate(settings):
-            jobs.append(SweepJob(len(jobs), t, "validating", pop, gens, variant, train_seq, eval_seqs[j + 1]))
+        slots = [("baselines", g.population, g.generations, g.fitness, train_seq, eval_seqs[0], "")]
+        slots += [
+            ("validating", pop, gens, variant, train_seq, eval_seqs[j + 1], "")
+            for j, (pop, gens, variant) in enumerate(settings)
+        ]
         if controls:
-            for k, name in enumerate(CONTROLS):
-                seq = eval_seqs[len(settings) + 1 + k]
-                jobs.append(
-                    SweepJob(len(jobs), t, "control", g.population, g.generations, g.fitness, train_seq, seq, name)
-                )
+            slots += [
+                ("control", g.population, g.generations, g.fitness, train_seq, eval_seqs[len(settings) + 1 + k], name)
+                for k, name in enumerate(CONTROLS)
+            ]
+        per_trial.append(slots)
+    jobs: list[SweepJob] = []
+    for slot in range(len(per_trial[0])):
+        for t, slots in enumerate(per_trial):
+            kind, pop, gens, variant, train, evaluate, control = slots[slot]
+            jobs.append(SweepJob(len(jobs), t, kind, pop, gens, variant, train, evaluate, control))
     return jobs
 
 
@@ -255,67 +317,118 @@ def run_sweeps(
     executor: Executor | None = None,
     progress: Progress | None = None,
     controls: bool = True,
+    keep_partial: bool = False,
 ) -> Sweeps:
     """Figs. 4 and 5 (module docstring): ``trials`` trials, each training every task's Q from its
     own seed and running ``episodes`` episodes per method and setting, on ``workers`` local
     processes, the Dask cluster at ``scheduler``, or ``executor``; ``progress(done, total)``
-    counts jobs over the whole sweep.  Same seed, same result, whatever runs it."""
+    counts jobs over the whole sweep.  Same seed, same result, whatever runs it.
+
+    ``keep_partial``: an interrupt or a failed job returns the settings that finished, with
+    :attr:`Sweeps.stopped` saying why (otherwise it propagates)."""
     t0 = time.perf_counter()
-    exp = setup.experiment
     jobs = sweep_jobs(setup, seed, controls=controls)
     runner = executor if executor is not None else executor_for(workers, scheduler)
-    outputs = run_jobs(run_sweep_job, setup, jobs, executor=runner, progress=progress)
-    results = list(zip(jobs, outputs))
-
-    def summary(
-        kind: str, key: str, setting: tuple[int, int, str] | None = None, control: str = ""
-    ) -> TrialSummary:
-        runs: list[Return] = [
-            values[key]  # type: ignore[misc]
-            for job, values in results
-            if job.kind == kind
-            and job.control == control
-            and (setting is None or (job.population, job.generations, job.fitness) == setting)
-        ]
-        episodes = exp.reference_episodes if kind == "baselines" else exp.episodes
-        return TrialSummary.from_trials([r.mean for r in runs], episodes, runs[0].returns if len(runs) == 1 else None)
-
-    g = setup.genetic
-    fixed = (g.population, g.generations, g.fitness)
-    latency = [
-        float(values["decision_ms"])  # type: ignore[arg-type]
-        for job, values in results
-        if job.kind == "validating" and (job.population, job.generations, job.fitness) == fixed
-    ]
     target = setup.target
     bound = mdp_bound(
         target.pomdp, rewards=target.rewards, terminal=target.terminal, horizon=setup.planning.episode_steps
     )
+    done: dict[int, dict[str, object]] = {}
+    stopped: Stopped | None = None
+    try:
+        # closing(): an interrupt in progress() must stop the workers now, not when the
+        # generator is garbage-collected.
+        with closing(runner.stream(run_sweep_job, setup, jobs)) as stream:
+            for index, values in stream:
+                done[index] = values
+                if progress is not None:
+                    progress(len(done), len(jobs))
+    except STOPS as exc:
+        if not keep_partial:
+            raise
+        stopped = Stopped.of(exc, during="the sweeps")
+        stop_workers()  # in case a second Ctrl-C cut the executor's own clean-up short
+    return _assemble(
+        setup,
+        jobs,
+        done,
+        mdp=bound.expected_return,
+        workers=runner.workers,
+        seconds=time.perf_counter() - t0,
+        scheduler=scheduler,
+        stopped=stopped,
+    )
+
+
+def unstarted_sweeps(setup: TransferSetup, *, controls: bool = True, stopped: Stopped | None = None) -> Sweeps:
+    """The sweeps of a run that stopped before any of their jobs finished: everything missing."""
+    return _assemble(setup, sweep_jobs(setup, 0, controls=controls), {}, mdp=None, workers=0, seconds=0.0,
+                     scheduler=None, stopped=stopped)
+
+
+def _assemble(
+    setup: TransferSetup,
+    jobs: Sequence[SweepJob],
+    done: dict[int, dict[str, object]],
+    *,
+    mdp: float | None,
+    workers: int,
+    seconds: float,
+    scheduler: str | None,
+    stopped: Stopped | None,
+) -> Sweeps:
+    """The :class:`Sweeps` of the finished jobs: a setting counts once all its trials finished."""
+    exp = setup.experiment
+    by_key: dict[tuple[str, int, int, str, str], list[SweepJob]] = {}
+    for job in jobs:
+        by_key.setdefault(_key(job), []).append(job)
+    complete = {key for key, group in by_key.items() if all(j.index in done for j in group)}
+
+    def summary(key: tuple[str, int, int, str, str], field: str) -> TrialSummary | None:
+        if key not in complete:
+            return None
+        runs: list[Return] = [done[j.index][field] for j in by_key[key]]  # type: ignore[misc]
+        episodes = exp.reference_episodes if key[0] == "baselines" else exp.episodes
+        return TrialSummary.from_trials([r.mean for r in runs], episodes, runs[0].returns if len(runs) == 1 else None)
+
+    def validating(population: int, generations: int, fitness: str) -> TrialSummary | None:
+        return summary(("validating", population, generations, fitness, ""), "validating")
+
+    g = setup.genetic
+    base = ("baselines", g.population, g.generations, g.fitness, "")
+    fixed = ("validating", g.population, g.generations, g.fitness, "")
+    latency = [float(done[j.index]["decision_ms"]) for j in by_key.get(fixed, []) if j.index in done]  # type: ignore[arg-type]
+    generations = [(n, validating(g.population, n, g.fitness)) for n in exp.generations_sweep]
+    population = [(p, validating(p, g.generations, g.fitness)) for p in exp.population_sweep]
+    variants = [(v, validating(g.population, g.generations, v)) for v in FITNESS_VARIANTS]
+    control_results = [(name, summary(("control", *fixed[1:4], name), "validating")) for name in CONTROLS]
+    has_controls = any(job.kind == "control" for job in jobs)
     return Sweeps(
         fitness=g.fitness,
         fixed_population=g.population,
         fixed_generations=g.generations,
-        generations=tuple(
-            SweepPoint(g.population, n, summary("validating", "validating", (g.population, n, g.fitness)))
-            for n in exp.generations_sweep
-        ),
-        population=tuple(
-            SweepPoint(p, g.generations, summary("validating", "validating", (p, g.generations, g.fitness)))
-            for p in exp.population_sweep
-        ),
-        variants=tuple(
-            (v, summary("validating", "validating", (g.population, g.generations, v))) for v in FITNESS_VARIANTS
-        ),
-        target_q_learning=summary("baselines", "target_q_learning"),
-        core_test_projection=summary("baselines", "core_test_projection"),
-        random=summary("baselines", "random"),
-        pbvi=summary("baselines", "pbvi"),
-        controls=tuple((name, summary("control", "validating", control=name)) for name in CONTROLS) if controls else (),
-        mdp_expected_return=bound.expected_return,
+        generations=tuple(SweepPoint(g.population, n, r) for n, r in generations if r is not None),
+        population=tuple(SweepPoint(p, g.generations, r) for p, r in population if r is not None),
+        variants=tuple((v, r) for v, r in variants if r is not None),
+        target_q_learning=summary(base, "target_q_learning"),
+        core_test_projection=summary(base, "core_test_projection"),
+        random=summary(base, "random"),
+        pbvi=summary(base, "pbvi"),
+        controls=tuple((name, r) for name, r in control_results if r is not None) if has_controls else (),
+        mdp_expected_return=mdp,
         decision_ms=float(np.median(latency)) if latency else float("nan"),
         episodes=exp.episodes,
         trials=exp.trials,
-        workers=runner.workers,
-        seconds=time.perf_counter() - t0,
+        workers=workers,
+        seconds=seconds,
         scheduler=scheduler,
+        generations_sweep=tuple(exp.generations_sweep),
+        population_sweep=tuple(exp.population_sweep),
+        finished=tuple(_setting_name(key) for key in by_key if key in complete),
+        missing=tuple(
+            f"{_setting_name(key)}: {sum(j.index in done for j in group)} of {len(group)} trials"
+            for key, group in by_key.items()
+            if key not in complete
+        ),
+        stopped=stopped,
     )

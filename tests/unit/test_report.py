@@ -40,6 +40,8 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path, monke
 
 def test_reproduce_folder_writes_nothing_when_rendering_fails(tmp_path, monkeypatch):
     class Broken:
+        stopped = None
+
         def to_dict(self):
             return {}
 
