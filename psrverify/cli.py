@@ -466,16 +466,30 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
                 keep_partial=True,
             )
         if result.stopped is None:
-            report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+            if not _write_report(out, result, args, "interrupted while writing"):
+                return EXIT_INTERRUPTED
             report.render_reproduce(console, result, out)
             return EXIT_OK
-        return _write_partial(out, result, args, console)
+        return _write_partial(out, result, args)
 
 
-def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace, console: Console) -> int:
-    """``reproduce`` stopped early: say why (one line), write what finished, exit 130, 143 or 1."""
+def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, what: str) -> bool:
+    """Write the report folder; False (after one line) if an interrupt stopped the writing."""
     from psrverify import report
 
+    try:
+        report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+    except KeyboardInterrupt:
+        done = (out / "results.json").exists()
+        print(f"psrverify: {what} {out}/: "
+              + ("report.md, results.json and the tables were written, the figures not all"
+                 if done else "nothing was written"), file=sys.stderr)
+        return False
+    return True
+
+
+def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) -> int:
+    """``reproduce`` stopped early: say why (one line), write what finished, exit 130, 143 or 1."""
     stopped = result.stopped
     if stopped is None:
         raise InvalidArgument("_write_partial needs a run that stopped early")
@@ -485,11 +499,7 @@ def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace, co
     else:
         print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
               file=sys.stderr)
-    try:
-        report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
-    except KeyboardInterrupt:
-        print(f"psrverify: interrupted again while writing {out}/: the files there are whole, the rest absent",
-              file=sys.stderr)
+    if not _write_report(out, result, args, "interrupted again while writing"):
         return EXIT_INTERRUPTED
     where = " (the worker's traceback is in results.json, stopped.traceback)" if stopped.traceback else ""
     print(f"psrverify: wrote the finished part to {out}/, marked partial: {len(result.finished)} part(s) "
@@ -628,7 +638,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 def run() -> NoReturn:
     """The ``psrverify`` script and ``python -m psrverify``: :func:`main`, then exit with its status.
 
-    After Ctrl-C the process ends with ``os._exit(130)``: a Ctrl-C that lands while a
+    After Ctrl-C (or ``reproduce``'s SIGTERM) the process ends with ``os._exit(130)``
+    (``143``): a Ctrl-C that lands while a
     C extension runs Python code during its import (``PyRun_String``) leaves
     CPython's "unhandled KeyboardInterrupt" flag set, and the interpreter would
     then kill itself with SIGINT (status -2) however the exception was handled.
@@ -640,7 +651,7 @@ def run() -> NoReturn:
                 stream.flush()
             except (OSError, ValueError):
                 pass
-        os._exit(EXIT_INTERRUPTED)
+        os._exit(status)
     sys.exit(status)
 
 

@@ -871,28 +871,42 @@ def write_reproduce_folder(
     sweep) is marked in ``report.md`` and ``results.json``, which name what finished,
     what did not and what stopped it; a table or figure whose sweep did not finish is
     not written.  ``command`` is the command line that made the run (``cli`` passes
-    it), ``reduced`` whether it was ``--quick``.  Everything is rendered in memory
-    first, then the folder is created (its parent must exist), the report files of
-    an earlier run are removed (a symlink is kept and written through), and each
-    file is written atomically, ``results.json`` last: an interruption leaves whole
-    files of this run only, and ``results.json`` only once every other file is in place.
-    """
-    import fnmatch
+    it), ``reduced`` whether it was ``--quick``.
 
+    Everything is rendered in memory first (a failure writes nothing), then the folder
+    is created (its parent must exist), the report files of an earlier run are removed
+    (a symlink is kept and written through), and each file is written atomically: the
+    tables, ``report.md``, ``results.json``, then the figures.  So an interruption
+    leaves whole files of this run only; one during the slow rendering of the figures
+    (seconds) still writes the text files, which take milliseconds, then re-raises.
+    """
     is_partial = bool(result.stopped is not None if partial is None else partial)
     stopped = result.stopped.message if result.stopped is not None else None
     info = provenance(command=command, reduced=reduced, partial=is_partial, stopped=stopped)
-    texts = {**reproduce_dat_files(result), "report.md": reproduce_markdown(result, info)}
     data = {**result.to_dict(), "provenance": info}
     data["partial"] = is_partial
-    results = json_text(data)
-    pictures = reproduce_figures(result)
+    texts: list[tuple[str, str | bytes]] = [
+        *reproduce_dat_files(result).items(),
+        ("report.md", reproduce_markdown(result, info)),
+        ("results.json", json_text(data)),
+    ]
+    try:
+        pictures = reproduce_figures(result)
+    except KeyboardInterrupt:
+        _replace_report_files(folder, texts)  # the numbers, at least
+        raise
+    return _replace_report_files(folder, [*texts, *pictures.items()])
+
+
+def _replace_report_files(folder: Path, files: Sequence[tuple[str, str | bytes]]) -> list[Path]:
+    """Create ``folder``, remove an earlier run's report files, write ``files`` in order."""
+    import fnmatch
+
     make_folder(folder, parents=True)
     for old in sorted(folder.iterdir()):  # an earlier run's files: none may stand beside this run's
         if any(fnmatch.fnmatchcase(old.name, p) for p in REPRODUCE_FILES) and old.is_file() and not old.is_symlink():
             old.unlink()
     written = []
-    files: list[tuple[str, str | bytes]] = [*pictures.items(), *texts.items(), ("results.json", results)]
     for name, payload in files:
         write_atomic(folder / name, payload)
         written.append(folder / name)

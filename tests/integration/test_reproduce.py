@@ -134,3 +134,164 @@ def _as_in_a_terminal() -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
+
+
+# ------------------------------------------------------- partial results
+#: ``reproduce`` whose sweep jobs from index FINISH on never end (they sleep), so that an
+#: interrupt lands after a known set of jobs finished; each finished job leaves a mark.
+STALLING = """
+import pathlib, sys, time
+import psrverify.experiments.sweeps as sweeps
+marks, finish = pathlib.Path(sys.argv[1]), int(sys.argv[2])
+original = sweeps.run_sweep_job
+def job(setup, j):
+    if j.index >= finish:
+        time.sleep(600)
+    out = original(setup, j)
+    (marks / f"done-{j.index}").touch()
+    return out
+sweeps.run_sweep_job = job
+sys.argv = ["psrverify", *sys.argv[3:]]
+from psrverify.cli import run
+run()
+"""
+#: Jobs that finish: the references and the first setting (Fig. 4 at 1 generation), 2 trials each.
+FINISH = 4
+
+
+def _stalled_reproduce(tmp_path: Path, out: Path) -> subprocess.Popen[str]:
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    proc = subprocess.Popen(
+        [sys.executable, "-c", STALLING, str(marks), str(FINISH), "reproduce", "specs/examples/tiny-maze.yaml",
+         "--quick", "--workers", "2", "--seed", "3", "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_as_in_a_terminal,
+    )
+    deadline = time.monotonic() + 120
+    while len(list(marks.iterdir())) < FINISH:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(f"the first {FINISH} sweep jobs never finished: {proc.communicate()}")
+        time.sleep(0.05)
+    time.sleep(1.0)  # their results reach the parent
+    return proc
+
+
+def _finish(proc: subprocess.Popen[str]) -> str:
+    try:
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    deadline = time.monotonic() + 5
+    while _group_members(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _group_members(proc.pid) == []  # no worker left behind
+    assert "Traceback" not in stderr, stderr
+    return stderr
+
+
+def _check_partial_folder(out: Path, reason: str, *, figures: bool = True) -> dict:
+    names = {p.name for p in out.iterdir()}
+    assert names <= FILES, names  # no temporary file
+    assert {"report.md", "results.json", "simi.dat"} <= names
+    if figures:
+        assert {"fig3_similarity.png", "fig3_similarity.svg"} <= names
+    # Fig. 4 has one of its two points, Fig. 5 none: neither figure nor table is written
+    assert not names & {"popcons.dat", "itercons.dat", "fig4_generations.png", "fig5_population.svg"}
+    data = json.loads((out / "results.json").read_text())
+    assert data["partial"] is True and data["provenance"]["partial"] is True
+    assert data["stopped"]["reason"] == reason and data["stopped"]["during"] == "the sweeps"
+    assert data["sweeps"]["target_q_learning"]["trials"] == 2
+    (point,) = data["sweeps"]["generations"]
+    assert (point["population"], point["generations"], point["result"]["trials"]) == (6, 1, 2)
+    assert data["sweeps"]["population"] == [] and data["sweeps"]["pbvi"] is not None
+    assert "references (target Q-learning, core-test projection, random, PBVI)" in data["finished"]
+    assert "Algorithm 3, product fitness, population 6, 1 generations" in data["finished"]
+    assert "Algorithm 3, product fitness, population 6, 3 generations: 0 of 2 trials" in data["missing"]
+    markdown = (out / "report.md").read_text()
+    assert "**Partial results**" in markdown and "## Partial run" in markdown
+    assert "| 1 | " in markdown.split("## Fig. 4")[1].split("##")[0]  # the finished point's row
+    return data
+
+
+def test_ctrl_c_mid_sweep_writes_what_finished(tmp_path):
+    out = tmp_path / "out"
+    proc = _stalled_reproduce(tmp_path, out)
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the parent and its workers
+    t0 = time.monotonic()
+    stderr = _finish(proc)
+    assert time.monotonic() - t0 < 30
+    assert proc.returncode == 130, stderr
+    assert "psrverify: interrupted (Ctrl-C); writing what finished to" in stderr
+    assert "wrote the finished part to" in stderr and "marked partial" in stderr
+    _check_partial_folder(out, "interrupted")
+
+
+def test_sigterm_mid_sweep_writes_what_finished_and_exits_143(tmp_path):
+    out = tmp_path / "out"
+    proc = _stalled_reproduce(tmp_path, out)
+    proc.send_signal(signal.SIGTERM)  # a batch scheduler's stop, to the parent only
+    stderr = _finish(proc)
+    assert proc.returncode == 143, stderr
+    assert "terminated (SIGTERM)" in stderr
+    _check_partial_folder(out, "terminated")
+
+
+def _whole(path: Path) -> bool:
+    data = path.read_bytes()
+    if path.suffix == ".png":
+        return data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82")
+    if path.suffix == ".svg":
+        return data.rstrip().endswith(b"</svg>")
+    if path.suffix == ".json":
+        return isinstance(json.loads(data), dict)
+    return data.endswith(b"\n") and len(data.splitlines()) >= 2
+
+
+@pytest.mark.parametrize("gap", [0.05, 0.4])
+def test_ctrl_c_twice_leaves_whole_files_and_no_workers(tmp_path, gap):
+    out = tmp_path / "out"
+    proc = _stalled_reproduce(tmp_path, out)
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(gap)
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+    stderr = _finish(proc)
+    assert proc.returncode == 130, stderr
+    names = [p.name for p in out.iterdir()] if out.exists() else []
+    assert set(names) <= FILES, names
+    assert all(_whole(out / name) for name in names), names
+    if "results.json" in names:  # the numbers are written before the (slow) figures
+        _check_partial_folder(out, "interrupted", figures=False)
+        assert "interrupted again while writing" in stderr or "wrote the finished part" in stderr
+
+
+def test_a_failed_sweep_job_writes_what_finished_and_exits_1(tmp_path, monkeypatch, capsys):
+    import psrverify.experiments.sweeps as sweeps
+    from psrverify.cli import main
+
+    original = sweeps.run_sweep_job
+
+    def job(setup, j):
+        if j.index == 5:  # the second setting's second trial
+            raise RuntimeError("a bug in trial 1")
+        return original(setup, j)
+
+    monkeypatch.setattr(sweeps, "run_sweep_job", job)
+    out = tmp_path / "out"
+    status = main(["reproduce", "specs/examples/tiny-maze.yaml", "--quick", "--workers", "1", "--seed", "3",
+                   "--out", str(out)])
+    stderr = capsys.readouterr().err
+    assert status == 1, stderr
+    first, second, *rest = stderr.splitlines()
+    assert first == "psrverify: error: sweep job 5 (trial 1, product P=6 G=3) failed: RuntimeError: a bug in trial 1"
+    assert second.startswith(f"psrverify: wrote the finished part to {out}/, marked partial")
+    assert "results.json, stopped.traceback" in second and rest == [] and "Traceback" not in stderr
+    data = json.loads((out / "results.json").read_text())
+    assert data["stopped"]["reason"] == "failed" and data["stopped"]["message"] == first[len("psrverify: error: "):]
+    assert "RuntimeError: a bug in trial 1" in data["stopped"]["traceback"]
+    assert "Algorithm 3, product fitness, population 6, 3 generations: 1 of 2 trials" in data["missing"]
+    assert len(data["sweeps"]["generations"]) == 1 and "popcons.dat" not in {p.name for p in out.iterdir()}

@@ -237,3 +237,20 @@ def test_a_partial_folder_replaces_an_earlier_runs_files(setup: Any, tmp_path: P
     assert data["partial"] is True and len(data["sweeps"]["generations"]) == 1  # G=1 finished, G=3 not
     assert data["sweeps"]["generations"][0]["result"] == complete.sweeps.generations[0].result.to_dict()
     assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_an_interrupt_while_drawing_the_figures_still_writes_the_numbers(
+    setup: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    stopped = run_reproduce(None, setup=setup, seed=SEED, executor=StopAfter(4, KeyboardInterrupt()), keep_partial=True)
+
+    def drawing_interrupted(result: Any) -> dict[str, bytes]:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "reproduce_figures", drawing_interrupted)
+    out = tmp_path / "r"
+    with pytest.raises(KeyboardInterrupt):
+        report.write_reproduce_folder(out, stopped, command="c")
+    names = {p.name for p in out.iterdir()}
+    assert "results.json" in names and "report.md" in names and not any(n.endswith((".png", ".svg")) for n in names)
+    assert json.loads((out / "results.json").read_text())["partial"] is True
