@@ -253,3 +253,17 @@ def test_a_solver_solves_the_exported_set2_target() -> None:
     # -1 a step, +10 at the pellet (then the start again): within [-1, 10] / (1 - 0.95).
     assert np.isfinite(value) and -20 <= value <= 200
 
+
+
+def test_tiger_explicit_exports_the_tiger_problem_the_reader_knows(pomdp_files: Path) -> None:
+    """Issue 12.2: the YAML tiger, exported, is read by pomdp-toolkit exactly as it reads the
+    original tiger.aaai.POMDP (T, O, R, start and discount)."""
+    spec = load_model(ROOT / "specs/examples/tiger-explicit.yaml").tasks[0].pomdp
+    ours, ours_discount = toolkit_read(export(spec).text)
+    theirs, theirs_discount = toolkit_read((pomdp_files / "tiger.aaai.POMDP").read_text())
+    assert ours_discount == theirs_discount == 0.75
+    assert (ours.state_labels, ours.action_labels, ours.observation_labels) == (
+        theirs.state_labels, theirs.action_labels, theirs.observation_labels,
+    )
+    for key, value in toolkit_arrays(theirs).items():
+        np.testing.assert_array_equal(toolkit_arrays(ours)[key], value, err_msg=key)
