@@ -94,9 +94,9 @@ exit status:
   3    internal error: a bug, reported with its traceback
   130  interrupted (Ctrl-C)
   141  standard output closed early (e.g. piped into head)
-  143  reproduce: terminated (SIGTERM)
-  reproduce writes what finished, marked partial, before exiting 130, 143, or 1 when a sweep
-  job failed (a second Ctrl-C stops the writing; files written are whole)
+  143  terminated (SIGTERM; reproduce only)
+  reproduce, stopped by Ctrl-C, SIGTERM or a failed sweep job (exit 1), first writes what
+  finished to its folder, marked partial
 """
 
 
