@@ -466,26 +466,29 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
                 keep_partial=True,
             )
         if result.stopped is None:
-            if not _write_report(out, result, args, "interrupted while writing"):
-                return EXIT_INTERRUPTED
+            stopped = _write_report(out, result, args, "while writing")
+            if stopped is not None:
+                return stopped
             report.render_reproduce(console, result, out)
             return EXIT_OK
         return _write_partial(out, result, args)
 
 
-def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, what: str) -> bool:
-    """Write the report folder; False (after one line) if an interrupt stopped the writing."""
+def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, when: str) -> int | None:
+    """Write the report folder; the exit status (after one line) if an interrupt stopped the writing."""
     from psrverify import report
+    from psrverify.experiments.stopping import Terminated
 
     try:
         report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
         done = (out / "results.json").exists()
-        print(f"psrverify: {what} {out}/: "
-              + ("report.md, results.json and the tables were written, the figures not all"
+        print(f"psrverify: {'terminated' if terminated else 'interrupted'} {when} {out}/: "
+              + ("report.md, results.json and the tables were written, not every figure"
                  if done else "nothing was written"), file=sys.stderr)
-        return False
-    return True
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+    return None
 
 
 def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) -> int:
@@ -499,8 +502,9 @@ def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) ->
     else:
         print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
               file=sys.stderr)
-    if not _write_report(out, result, args, "interrupted again while writing"):
-        return EXIT_INTERRUPTED
+    again = _write_report(out, result, args, "again while writing")
+    if again is not None:
+        return again
     where = " (the worker's traceback is in results.json, stopped.traceback)" if stopped.traceback else ""
     print(f"psrverify: wrote the finished part to {out}/, marked partial: {len(result.finished)} part(s) "
           f"finished, {len(result.missing)} not{where}", file=sys.stderr)
