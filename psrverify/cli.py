@@ -9,7 +9,10 @@ Exit status (the contract scripts rely on):
   that raises it);
 - 3 an internal error, a bug: one line ``psrverify: internal error (a bug,
   please report it): <summary>``, then the traceback;
-- 130 interrupted (Ctrl-C); 141 standard output closed early (``| head``), quietly.
+- 130 interrupted (Ctrl-C); 141 standard output closed early (``| head``), quietly;
+- ``reproduce`` only: 143 terminated (SIGTERM); on 130, 143, or 1 for a sweep job that
+  failed (one line naming the job and its error), it first writes the report folder
+  with what finished, marked partial.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ if TYPE_CHECKING:
     from psrverify.pomdp import POMDP
     from psrverify.psr.model import LinearPSR
     from psrverify.pipeline import CheckRun
+    from psrverify.experiments import Reproduction
 
 __all__ = [
     "main",
@@ -46,10 +50,13 @@ __all__ = [
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
     "EXIT_BROKEN_PIPE",
+    "EXIT_TERMINATED",
 ]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 130, 141
+#: ``reproduce`` stopped by SIGTERM (128 + 15, as the shell reports it), after writing what finished.
+EXIT_TERMINATED = 143
 
 #: Seeds are 63-bit non-negative integers (numpy's SeedSequence takes any
 #: non-negative int; the bound keeps them portable to JSON and to other tools).
@@ -87,6 +94,9 @@ exit status:
   3    internal error: a bug, reported with its traceback
   130  interrupted (Ctrl-C)
   141  standard output closed early (e.g. piped into head)
+  143  terminated (SIGTERM; reproduce only)
+  reproduce, stopped by Ctrl-C, SIGTERM or a failed sweep job (exit 1), first writes what
+  finished to its folder, marked partial
 """
 
 
@@ -433,6 +443,7 @@ def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
 def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.experiments import run_reproduce
+    from psrverify.experiments.stopping import sigterm_as_interrupt
     from psrverify.io import check_folder
     from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
@@ -443,17 +454,61 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
     out, default = _report_folder(args, spec)
     check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
     workers = args.workers or os.cpu_count() or 1
-    with report.progress_bar(err, enabled=err.is_terminal) as progress:
-        result = run_reproduce(
-            spec,
-            seed=args.seed,
-            workers=workers,
-            progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
-            scheduler=args.scheduler,
-        )
-    report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
-    report.render_reproduce(console, result, out)
-    return EXIT_OK
+    with sigterm_as_interrupt():
+        with report.progress_bar(err, enabled=err.is_terminal) as progress:
+            result = run_reproduce(
+                spec,
+                seed=args.seed,
+                workers=workers,
+                progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
+                scheduler=args.scheduler,
+                reduced=args.quick,
+                keep_partial=True,
+            )
+        if result.stopped is None:
+            stopped = _write_report(out, result, args, "while writing")
+            if stopped is not None:
+                return stopped
+            report.render_reproduce(console, result, out)
+            return EXIT_OK
+        return _write_partial(out, result, args)
+
+
+def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, when: str) -> int | None:
+    """Write the report folder; the exit status (after one line) if an interrupt stopped the writing."""
+    from psrverify import report
+    from psrverify.experiments.stopping import Terminated
+
+    try:
+        report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        done = (out / "results.json").exists()
+        print(f"psrverify: {'terminated' if terminated else 'interrupted'} {when} {out}/: "
+              + ("report.md, results.json and the tables were written, not every figure"
+                 if done else "nothing was written"), file=sys.stderr)
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+    return None
+
+
+def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) -> int:
+    """``reproduce`` stopped early: say why (one line), write what finished, exit 130, 143 or 1."""
+    stopped = result.stopped
+    if stopped is None:
+        raise InvalidArgument("_write_partial needs a run that stopped early")
+    status = {"interrupted": EXIT_INTERRUPTED, "terminated": EXIT_TERMINATED}.get(stopped.reason, EXIT_FAILED)
+    if stopped.reason == "failed":
+        print(f"psrverify: error: {stopped.message}", file=sys.stderr)
+    else:
+        print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
+              file=sys.stderr)
+    again = _write_report(out, result, args, "again while writing")
+    if again is not None:
+        return again
+    where = " (the worker's traceback is in results.json, stopped.traceback)" if stopped.traceback else ""
+    print(f"psrverify: wrote the finished part to {out}/, marked partial: {len(result.finished)} part(s) "
+          f"finished, {len(result.missing)} not{where}", file=sys.stderr)
+    return status
 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
@@ -587,19 +642,20 @@ def main(argv: Sequence[str] | None = None) -> int:
 def run() -> NoReturn:
     """The ``psrverify`` script and ``python -m psrverify``: :func:`main`, then exit with its status.
 
-    After Ctrl-C the process ends with ``os._exit(130)``: a Ctrl-C that lands while a
+    After Ctrl-C (or ``reproduce``'s SIGTERM) the process ends with ``os._exit(130)``
+    (``143``): a Ctrl-C that lands while a
     C extension runs Python code during its import (``PyRun_String``) leaves
     CPython's "unhandled KeyboardInterrupt" flag set, and the interpreter would
     then kill itself with SIGINT (status -2) however the exception was handled.
     """
     status = main()
-    if status == EXIT_INTERRUPTED:
+    if status in (EXIT_INTERRUPTED, EXIT_TERMINATED):
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
             except (OSError, ValueError):
                 pass
-        os._exit(EXIT_INTERRUPTED)
+        os._exit(status)
     sys.exit(status)
 
 
