@@ -47,7 +47,7 @@ from psrverify.linalg import (
 )
 from psrverify.numeric import short
 from psrverify.pomdp import POMDP, Encoded, simulate
-from psrverify.psr.equivalence import LinearAutomaton, automaton_of, equivalent
+from psrverify.psr.equivalence import LinearAutomaton, automaton_of, equivalent, psr_matches_pomdp
 from psrverify.psr.model import FloatPSR, LinearPSR
 
 __all__ = [
@@ -91,10 +91,24 @@ class CheckResult:
 
 # ------------------------------------------------------------------- the proof
 def check_psr_equals_pomdp(model: POMDP, psr: LinearPSR) -> CheckResult:
-    """Proof that the PSR predicts exactly what the POMDP predicts, for all lengths."""
-    result = equivalent(model, psr)
+    """Proof that the PSR predicts exactly what the POMDP predicts, for all lengths.
+
+    First from complete discovery's certified belief basis (no search:
+    :func:`~psrverify.psr.equivalence.psr_matches_pomdp`); when its identities do not
+    hold, by the search of :func:`~psrverify.psr.equivalence.equivalent`, which
+    decides either way and finds the shortest distinguishing pair.
+    """
+    fast = psr_matches_pomdp(model, psr)
+    result = fast if fast is not None else equivalent(model, psr)
     figures: dict[str, object] = dict(result.figures())
-    if result.equivalent:
+    if result.method == "belief_basis":
+        detail = (
+            f"proven for every test after every history, of every length: the belief span that complete "
+            f"discovery certified closed (dimension {result.dimension}, {result.letters} letters) maps "
+            f"onto the PSR's states, b0 U = P(Q|ε) and B M_ao [U | 1] = B U [M_ao | m_ao] for every "
+            f"letter (U: the core tests' outcome vectors), exactly"
+        )
+    elif result.equivalent:
         detail = (
             f"proven for every test after every history, of every length: the forward space of the "
             f"POMDP - PSR difference automaton (dimension {result.dimension}, {result.letters} letters, "

@@ -90,6 +90,9 @@ __all__ = [
     "solve",
     "float_rank",
     "float_tolerance",
+    "fraction_rows",
+    "integer_form",
+    "rational_over",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
@@ -606,3 +609,41 @@ def float_rank(matrix: np.ndarray, *, tol: float | None = None) -> int:
     sv = np.linalg.svd(matrix, compute_uv=False)
     threshold = float_tolerance(sv, matrix.shape) if tol is None else tol
     return int((sv > threshold).sum())
+
+
+_ZERO = Fraction(0)
+
+
+def fraction_rows(numerators: IntegerMatrix, denominator: int) -> tuple[tuple[Fraction, ...], ...]:
+    """Rows of Fractions ``numerators / denominator`` (``denominator`` > 0), each reduced
+    by one integer gcd; zeros share one object.  Faster than :func:`fractions_over`
+    when most entries are zero or small."""
+    make = _fraction
+    zero = _ZERO
+
+    def row_of(row: list[flint.fmpz]) -> tuple[Fraction, ...]:
+        out = []
+        for v in map(int, row):
+            if v:
+                g = gcd(v, denominator)
+                out.append(make(v // g, denominator // g))
+            else:
+                out.append(zero)
+        return tuple(out)
+
+    return tuple(row_of(row) for row in numerators.table())
+
+
+def integer_form(rows: Sequence[Sequence[Fraction]], ncols: int) -> tuple[IntegerMatrix, int]:
+    """``(N, d)`` with ``rows == N / d`` exactly: integer numerators over the least common
+    denominator, straight from Fractions (no rational matrix is formed)."""
+    dens = {x.denominator for row in rows for x in row}
+    d = lcm(*dens) if dens else 1
+    factor = {q: d // q for q in dens}
+    flat = [x.numerator * factor[x.denominator] if x else 0 for row in rows for x in row]
+    return flint.fmpz_mat(len(rows), ncols, flat), d
+
+
+def rational_over(numerators: IntegerMatrix, denominator: int) -> RationalMatrix:
+    """``numerators / denominator`` as an exact rational matrix, each entry in lowest terms."""
+    return flint.fmpq_mat(numerators) / denominator

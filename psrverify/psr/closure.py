@@ -124,6 +124,10 @@ class ExactBasis:
     belief_rows: IntegerMatrix
     outcome_rows: IntegerMatrix
     outcome_denominators: tuple[int, ...]
+    #: Every certified belief basis vector (rows as ``belief_rows``, in the order of
+    #: ``discovery.belief_histories``; row 0 is the scaled start belief): its row space
+    #: contains every reachable belief and is certified closed under every step.
+    belief_basis: IntegerMatrix | None = None
 
     @property
     def core_beliefs(self) -> RationalMatrix:
@@ -324,6 +328,7 @@ def _search_exact(model: POMDP) -> ExactBasis:
             belief_rows=vstack_integer([belief_rows[i] for i in hist_rows], n),
             outcome_rows=vstack_integer([test_rows[j] for j in test_cols], n),
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
+            belief_basis=b_int,
         )
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
 

@@ -85,7 +85,16 @@ from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import LinearPSR
 
-__all__ = ["MAX_DIMENSION", "LinearAutomaton", "Counterexample", "Equivalence", "automaton_of", "equivalent", "describe_steps"]
+__all__ = [
+    "MAX_DIMENSION",
+    "LinearAutomaton",
+    "Counterexample",
+    "Equivalence",
+    "automaton_of",
+    "equivalent",
+    "psr_matches_pomdp",
+    "describe_steps",
+]
 
 #: Largest n_A + n_B: :class:`~psrverify.linalg.EchelonMod` sums at most 2048 int64 products.
 MAX_DIMENSION = 2048
@@ -202,6 +211,10 @@ class Equivalence:
     rounds: int
     prime: int
     names: tuple[str, str] = ("A", "B")
+    #: ``"forward_space"`` (the search of :func:`equivalent`) or ``"belief_basis"``
+    #: (:func:`psr_matches_pomdp`: no search, complete discovery's certified basis;
+    #: ``prime`` is then 0 and ``rounds`` the discovery's).
+    method: str = "forward_space"
 
     def figures(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -210,6 +223,7 @@ class Equivalence:
             "dimension": self.dimension,
             "letters": self.letters,
             "rounds": self.rounds,
+            "method": self.method,
         }
         if self.counterexample is not None:
             out["counterexample_length"] = len(self.counterexample.history) + len(self.counterexample.test)
@@ -567,3 +581,61 @@ def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
         f"{', '.join(map(str, SMALL_PRIMES))} (each divides a denominator or failed its certificate)"
     )
 
+
+
+# ------------------------------------------------- the proof from the belief basis
+def psr_matches_pomdp(model: POMDP, psr: LinearPSR) -> Equivalence | None:
+    """A proof, with no search, that ``psr`` gives every sequence the probability ``model``
+    gives it, from the belief basis B that complete discovery certified
+    (:mod:`psrverify.psr.closure`: its row space holds b0 and is closed under every step).
+
+    With U the outcome vectors of the PSR's core tests, it checks exactly, in integers:
+    ``b0 U = P(Q|ε)``, ``P(Q|ε) · m_ε = 1`` and, for every letter,
+    ``B M_ao [U | 1] = (B U) [M_ao | m_ao]``.  Then by induction every reachable
+    belief ``b = b0 M_w`` (a combination of B's rows) has ``b U = P(Q|ε) M_w`` (the PSR's
+    unnormalised state) and ``b M_ao 1 = (b U) m_ao``: P(w) agrees for every word.
+
+    The identities are sufficient, not necessary (a PSR with other internal
+    coordinates can be equivalent too): None means "not proven this way", and the
+    caller decides with :func:`equivalent`, which also finds a counterexample.
+    """
+    from psrverify.linalg import integer_form
+    from psrverify.psr.certified import integer_steps, letter_images, outcomes
+    from psrverify.psr.closure import exact_basis
+
+    if psr.actions != model.actions or psr.observations != model.observations or psr.rank == 0:
+        return None
+    basis = exact_basis(model)
+    rows = basis.belief_basis
+    if rows is None or rows.nrows() == 0:
+        return None
+    r = psr.rank
+    start, start_den = integer_form([model.start], model.n_states)
+    # b0 lies in the span: B's first row is a positive multiple of it.
+    first = submatrix(rows, [0])
+    pivot = next(j for j, x in enumerate(start.entries()) if x != 0)
+    if first * start[0, pivot] != start * first[0, pivot]:
+        return None
+    tests = outcomes(model, psr.core_tests)
+    initial, initial_den = integer_form([psr.initial], r)
+    if start * tests.scaled * initial_den != initial * (start_den * tests.common):
+        return None  # b0 U = P(Q|ε), with U = scaled / common
+    if sum((x * y for x, y in zip(psr.initial, psr.m_test(()))), Fraction(0)) != 1:
+        return None
+    projected = rows * tests.scaled  # B U'
+    images = letter_images(model, rows, psr.core_tests)  # B S_ao [U' | L 1]
+    for image, (numerators, den), (_, step_den) in zip(images, psr.integer_letters, integer_steps(model)):
+        # B M_ao [U' | L 1] = (B U') [M_ao | m_ao], with M_ao = S_ao / s_ao and [M | m] = N / den.
+        if image * den != projected * numerators * step_den:
+            return None
+    return Equivalence(
+        equivalent=True,
+        proof=True,
+        dimension=rows.nrows(),
+        letters=len(model.pairs),
+        counterexample=None,
+        rounds=basis.discovery.rounds,
+        prime=0,
+        names=(model.name, psr.name),
+        method="belief_basis",
+    )

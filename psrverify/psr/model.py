@@ -127,6 +127,22 @@ class LinearPSR:
         """Eq. (2): P(t|h) = P(Q|h) · m_t, exactly."""
         return _dot(self.prediction_after(history), self.m_test(test))
 
+    @cached_property
+    def integer_letters(self) -> tuple[tuple[linalg.IntegerMatrix, int], ...]:
+        """``[M_ao | m_ao]`` of every letter (action-major, as ``POMDP.pairs``) as integer
+        numerators over one positive denominator ``(N, d)``, equal to the Fractions exactly.
+
+        :func:`build_psr` keeps the form it reduced the Fractions from (equal by
+        construction: each Fraction is its numerator and denominator over their gcd);
+        any other PSR derives it from its Fractions.
+        """
+        r = self.rank
+        return tuple(
+            linalg.integer_form([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])], r + 1)
+            for a in range(len(self.actions))
+            for o in range(len(self.observations))
+        )
+
     def to_float(self) -> FloatPSR:
         """The float64 PSR: each exact parameter rounded once (cached).
 
@@ -259,10 +275,14 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     Everything is integer until the last step: with U' = L U_Q over the common
     denominator L of the outcome vectors and a step M_ao = S_ao / s_ao,
     ``[M_ao | m_ao] = (B_H U')^{-1} B_H S_ao [U' | L 1] / s_ao``; the inverse is
-    one integer adjugate over a determinant, so each (a, o) costs two integer
-    products and one division, reduced once by flint.
+    one integer adjugate over a determinant, so each (a, o) costs integer products
+    and one division per entry.  The products ``B S_ao [U' | L 1]`` are taken over
+    the whole certified belief basis B (which holds B_H) and kept for the proof
+    (:func:`psrverify.psr.equivalence.psr_matches_pomdp`), which checks them
+    against the Fractions returned here.
     """
     from psrverify.psr.adl import adl_basis
+    from psrverify.psr.certified import integer_steps, letter_images, outcomes
     from psrverify.psr.closure import exact_basis
 
     if discovery == "complete":
@@ -275,23 +295,36 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     r, n = found.rank, model.n_states
     if r == 0:
         raise ModelError(f"task {model.name!r} has a system-dynamics matrix of rank 0")
-    beliefs = basis.belief_rows  # r x n, rows scaled by positive rationals (harmless: X^{-1} B_H is invariant)
-    common = lcm(*basis.outcome_denominators)
-    scaled = linalg.scale_rows(basis.outcome_rows, [common // d for d in basis.outcome_denominators])
-    outcomes = scaled.transpose()  # U' = L U_Q, n x r
-    extended = linalg.integer_hstack([outcomes, linalg.integer_matrix([[common]] * n)])  # n x (r + 1)
-    adjugate, determinant = linalg.integer_inverse(beliefs * outcomes)
+    # Rows scaled by positive rationals (harmless: X^{-1} B_H is invariant).
+    if basis.belief_basis is not None:
+        rows = basis.belief_basis
+        where = {h: i for i, h in enumerate(found.belief_histories)}
+        core = [where[h] for h in found.core_histories]
+    else:
+        rows, core = basis.belief_rows, list(range(r))
+    tests = outcomes(model, found.core_tests)
+    images = letter_images(model, rows, found.core_tests)
+    beliefs = linalg.submatrix(rows, core)
+    adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
+    # The adjugate with zero columns at the rows of B outside B_H picks B_H's images.
+    picking = linalg.zero_integer_matrix(r, rows.nrows())
+    for i, row in enumerate(core):
+        picking[i, row] = 1
+    adjugate = adjugate * picking
+    # [M_ao | m_ao] = N / d reduced to the least common denominator (by flint, entrywise).
+    solved = [
+        linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den))
+        for image, (_, step_den) in zip(images, integer_steps(model))
+    ]
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
-    for a, o in model.pairs:
-        step, step_den = linalg.integer_step(n, model.step_entries(a, o))
-        # B_H (S [U' | L 1]) has the small entries of the model; the adjugate multiplies last.
-        solved = linalg.fractions_over(adjugate * (beliefs * (step * extended)), determinant * step_den)
-        M[a][o] = tuple(row[:r] for row in solved)
-        m[a][o] = tuple(row[r] for row in solved)
+    for (a, o), (numerators, den) in zip(model.pairs, solved):
+        rows_ao = linalg.fraction_rows(numerators, den)
+        M[a][o] = tuple(row[:r] for row in rows_ao)
+        m[a][o] = tuple(row[r] for row in rows_ao)
     start = linalg.fmpq_matrix([model.start])
-    initial = linalg.fractions_of(start * linalg.rational_columns(outcomes, [common] * r))[0]
-    return LinearPSR(
+    initial = linalg.fractions_of(start * linalg.rational_columns(tests.scaled, [tests.common] * r))[0]
+    psr = LinearPSR(
         name=model.name,
         actions=model.actions,
         observations=model.observations,
@@ -303,6 +336,10 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
         discovery=discovery,
         source_fingerprint=model.fingerprint(),
     )
+    # The integer form the Fractions were reduced from (a frozen PSR's cached value:
+    # dataclasses.replace builds a new PSR, which derives its own from its Fractions).
+    psr.__dict__["integer_letters"] = tuple(solved)
+    return psr
 
 
 # ---------------------------------------------------------------- the saved form

@@ -1,0 +1,96 @@
+"""What complete discovery certified, reused: exact step matrices, outcome vectors of
+tests, and the images ``R S_ao [U' | L 1]`` of chosen belief rows under every step.
+
+Building the PSR (:func:`psrverify.psr.model.build_psr`) and proving it equal to its
+POMDP (:func:`psrverify.psr.equivalence.psr_matches_pomdp`) both need, for every letter
+(a, o), the product of belief rows, the step ``S_ao`` (integer numerators over
+``s_ao``) and the core tests' outcome vectors ``U' = L U_Q`` beside ``L 1``.  They are
+exact integer products of the model's own numbers, computed once per model and
+tests (kept while the model lives) and never a rational until one is needed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from math import lcm
+from weakref import WeakKeyDictionary
+
+from psrverify.linalg import IntegerMatrix, integer_hstack, integer_matrix, integer_step
+from psrverify.pomdp import POMDP, Encoded
+
+__all__ = ["Outcomes", "integer_steps", "outcomes", "letter_images", "clear_cache"]
+
+
+_STEPS: WeakKeyDictionary[POMDP, tuple[tuple[IntegerMatrix, int], ...]] = WeakKeyDictionary()
+_OUTCOMES: WeakKeyDictionary[POMDP, dict[tuple[Encoded, ...], Outcomes]] = WeakKeyDictionary()
+_IMAGES: WeakKeyDictionary[POMDP, list[tuple[tuple[Encoded, ...], IntegerMatrix, list[IntegerMatrix]]]] = WeakKeyDictionary()
+
+
+def clear_cache() -> None:
+    """Forget every cached product (benchmarks time from scratch)."""
+    _STEPS.clear()
+    _OUTCOMES.clear()
+    _IMAGES.clear()
+
+
+def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
+    """``(S_ao, s_ao)`` for every letter in ``model.pairs`` order: ``M_ao = S_ao / s_ao``."""
+    found = _STEPS.get(model)
+    if found is None:
+        n = model.n_states
+        found = _STEPS[model] = tuple(integer_step(n, model.step_entries(a, o)) for a, o in model.pairs)
+    return found
+
+
+@dataclass(frozen=True, eq=False)
+class Outcomes:
+    """The outcome vectors of ``tests`` over one denominator: ``u_t = scaled[:, j] / common``,
+    and ``extended = [scaled | common 1]`` (n x (r + 1))."""
+
+    tests: tuple[Encoded, ...]
+    scaled: IntegerMatrix
+    common: int
+    extended: IntegerMatrix
+
+
+def outcomes(model: POMDP, tests: Sequence[Encoded]) -> Outcomes:
+    """``u_t = M_{t1} ... M_{tk} 1`` of every test exactly, sharing common suffixes."""
+    key = tuple(tests)
+    per_model = _OUTCOMES.setdefault(model, {})
+    found = per_model.get(key)
+    if found is not None:
+        return found
+    n = model.n_states
+    steps = integer_steps(model)
+    index = {pair: i for i, pair in enumerate(model.pairs)}
+    known: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (integer_matrix([[1]] * n), 1)}
+
+    def column(test: Encoded) -> tuple[IntegerMatrix, int]:
+        if test not in known:
+            rest, den = column(test[1:])
+            step, step_den = steps[index[test[0]]]
+            known[test] = (step * rest, den * step_den)
+        return known[test]
+
+    columns = [column(t) for t in key]
+    common = lcm(*(den for _, den in columns)) if columns else 1
+    rows = [[int(x) * (common // den) for x in vector.entries()] for vector, den in columns]
+    scaled = integer_matrix(rows, n).transpose() if rows else integer_matrix([[]] * n, 0)
+    extended = integer_hstack([scaled, integer_matrix([[common]] * n)]) if rows else integer_matrix([[common]] * n)
+    found = per_model[key] = Outcomes(tests=key, scaled=scaled, common=common, extended=extended)
+    return found
+
+
+def letter_images(model: POMDP, rows: IntegerMatrix, tests: Sequence[Encoded]) -> list[IntegerMatrix]:
+    """``rows · S_ao · [U' | L 1]`` for every letter (``model.pairs`` order), each
+    ``rows.nrows()`` x (r + 1): the integer right-hand sides of Eq. (1)'s parameters."""
+    key = tuple(tests)
+    per_model = _IMAGES.setdefault(model, [])
+    for known_tests, known_rows, images in per_model:
+        if known_tests == key and (known_rows is rows or known_rows == rows):
+            return images
+    extended = outcomes(model, tests).extended
+    images = [rows * (step * extended) for step, _ in integer_steps(model)]
+    per_model.append((key, rows, images))
+    return images
