@@ -290,8 +290,10 @@ def _history_rows(
         new_frontier = []
         for pr in pairs:
             letter = pomdp_auto.letter(*pr)
-            child_b = rows_of(parents_b * pomdp_auto.steps[letter])
-            child_p = rows_of(parents_p * psr_auto.steps[letter])
+            # Integer numerators of the steps: rows are normalised below, so the
+            # steps' denominators would cancel.
+            child_b = rows_of(parents_b * pomdp_auto.integer_steps[letter][0])
+            child_p = rows_of(parents_p * psr_auto.integer_steps[letter][0])
             for j, parent in enumerate(frontier):
                 mass = sum(child_b[j], rational(0))
                 if mass == 0:
@@ -314,11 +316,16 @@ def _test_columns(
     """Non-empty tests breadth first (by prepending) with their columns ``S_t η``:
     u_t for a POMDP, ``[m_t; 0]`` (Eq. 2) for a PSR."""
     tests: list[Encoded] = [(pr,) for pr in pairs]
-    blocks = [hstack([automaton.steps[automaton.letter(*pr)] * automaton.final for pr in pairs])]
+
+    def step(pr: tuple[int, int], columns: RationalMatrix) -> RationalMatrix:
+        numerators, den = automaton.integer_steps[automaton.letter(*pr)]
+        return (numerators * columns) / den
+
+    blocks = [hstack([step(pr, automaton.final) for pr in pairs])]
     layer = blocks[0]
     layer_tests = list(tests)
     for _ in range(length - 1):
-        new = [automaton.steps[automaton.letter(*pr)] * layer for pr in pairs]
+        new = [step(pr, layer) for pr in pairs]
         layer_tests = [(pr,) + t for pr in pairs for t in layer_tests]
         layer = hstack(new)
         blocks.append(layer)
@@ -412,15 +419,20 @@ def _sampled_pairs(
     return out
 
 
+def _advance(auto: LinearAutomaton, vector: RationalMatrix, pr: tuple[int, int]) -> RationalMatrix:
+    numerators, den = auto.integer_steps[auto.letter(*pr)]
+    return (vector * numerators) / den
+
+
 def _pomdp_prediction(model: POMDP, test: Encoded, history: Encoded) -> Fraction:
     """P(t|h) = b0 M_h M_t 1 / b0 M_h 1 with flint vector-matrix products."""
     auto = automaton_of(model)
     vector = auto.initial
     for pr in history:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
     mass = fraction_of(rows_of(vector * auto.final)[0][0])
     for pr in test:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
     return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
 
 
@@ -435,12 +447,12 @@ def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction
     auto = automaton_of(psr)
     vector = auto.initial
     for pr in history:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
         if rows_of(vector * auto.final)[0][0] == 0:
             return None
     mass = fraction_of(rows_of(vector * auto.final)[0][0]) if history else Fraction(1)
     for pr in test:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
     return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
 
 
@@ -563,14 +575,15 @@ def _core_matrix(model: POMDP, psr: LinearPSR) -> np.ndarray:
 
     def belief(history: Encoded) -> RationalMatrix:
         if history not in beliefs:
-            beliefs[history] = belief(history[:-1]) * auto.steps[auto.letter(*history[-1])]
+            beliefs[history] = _advance(auto, belief(history[:-1]), history[-1])
         return beliefs[history]
 
     outcomes: dict[Encoded, RationalMatrix] = {(): auto.final}
 
     def outcome(test: Encoded) -> RationalMatrix:
         if test not in outcomes:
-            outcomes[test] = auto.steps[auto.letter(*test[0])] * outcome(test[1:])
+            numerators, den = auto.integer_steps[auto.letter(*test[0])]
+            outcomes[test] = (numerators * outcome(test[1:])) / den
         return outcomes[test]
 
     b = fmpq_matrix([rows_of(belief(h))[0] for h in psr.core_histories], model.n_states)

@@ -93,6 +93,7 @@ __all__ = [
     "fraction_rows",
     "integer_form",
     "rational_over",
+    "padded_rows",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
@@ -647,3 +648,9 @@ def integer_form(rows: Sequence[Sequence[Fraction]], ncols: int) -> tuple[Intege
 def rational_over(numerators: IntegerMatrix, denominator: int) -> RationalMatrix:
     """``numerators / denominator`` as an exact rational matrix, each entry in lowest terms."""
     return flint.fmpq_mat(numerators) / denominator
+
+
+def padded_rows(numerators: IntegerMatrix, nrows: int) -> IntegerMatrix:
+    """An integer matrix with zero rows below it, ``nrows`` rows in all (entries stay in flint)."""
+    extra = (nrows - numerators.nrows()) * numerators.ncols()
+    return flint.fmpz_mat(nrows, numerators.ncols(), numerators.entries() + [0] * extra)

@@ -73,10 +73,11 @@ from psrverify.linalg import (
     hstack,
     integer_matrix,
     is_zero,
+    padded_rows,
     rank_mod_p,
+    rational_over,
     residues_mod_p,
     rows_of,
-    sparse_fmpq_matrix,
     stack_integer_rows,
     solve,
     submatrix,
@@ -104,7 +105,9 @@ MAX_DIMENSION = 2048
 class LinearAutomaton:
     """``f(w) = initial · steps[w1] ... steps[wk] · final``; letter ``a·|O| + o`` is (a, o).
 
-    ``initial`` is 1 x n, each step n x n, ``final`` n x 1, all exact.
+    ``initial`` is 1 x n, ``final`` n x 1, exact; each step is kept as
+    ``integer_steps[l] = (numerators, denominator)`` (``steps[l]`` is their exact
+    quotient, formed when first used).
     """
 
     name: str
@@ -112,7 +115,7 @@ class LinearAutomaton:
     actions: tuple[str, ...]
     observations: tuple[str, ...]
     initial: RationalMatrix
-    steps: tuple[RationalMatrix, ...]
+    integer_steps: tuple[tuple[IntegerMatrix, int], ...]
     final: RationalMatrix
 
     @property
@@ -120,9 +123,9 @@ class LinearAutomaton:
         return self.initial.ncols()
 
     @cached_property
-    def integer_steps(self) -> tuple[tuple[IntegerMatrix, int], ...]:
-        """Each step as (integer numerators, common denominator)."""
-        return tuple(clear_denominators(step) for step in self.steps)
+    def steps(self) -> tuple[RationalMatrix, ...]:
+        """Each step as an exact rational matrix."""
+        return tuple(rational_over(numerators, den) for numerators, den in self.integer_steps)
 
     def letter(self, action: int, observation: int) -> int:
         return action * len(self.observations) + observation
@@ -140,6 +143,8 @@ _AUTOMATA: weakref.WeakKeyDictionary[object, LinearAutomaton] = weakref.WeakKeyD
 
 def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
     """The model as a linear automaton (module docstring); built once per model object."""
+    from psrverify.psr.certified import integer_steps
+
     if not isinstance(model, (POMDP, LinearPSR)):
         raise InvalidArgument(f"cannot compare a {type(model).__name__}: expected a POMDP or a LinearPSR")
     cached = _AUTOMATA.get(model)
@@ -153,25 +158,21 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             actions=model.actions,
             observations=model.observations,
             initial=fmpq_matrix([model.start]),
-            steps=tuple(sparse_fmpq_matrix(n, n, model.step_entries(a, o)) for a, o in model.pairs),
+            integer_steps=integer_steps(model),
             final=fmpq_matrix([[1]] * n),
         )
     else:
         r = model.rank
         m_empty = model.m_test(())
         start = sum((x * y for x, y in zip(model.initial, m_empty)), Fraction(0))
-        zero_row = [Fraction(0)] * (r + 1)
         built = LinearAutomaton(
             name=model.name,
             kind="PSR",
             actions=model.actions,
             observations=model.observations,
             initial=fmpq_matrix([list(model.initial) + [start]]),
-            steps=tuple(
-                fmpq_matrix([list(row) + [mv] for row, mv in zip(model.M[a][o], model.m[a][o])] + [zero_row])
-                for a in range(len(model.actions))
-                for o in range(len(model.observations))
-            ),
+            # [[M_ao, m_ao], [0, 0]] from the PSR's integer form (equal to its Fractions).
+            integer_steps=tuple((padded_rows(numerators, r + 1), den) for numerators, den in model.integer_letters),
             final=fmpq_matrix([[0]] * r + [[1]]),
         )
     _AUTOMATA[model] = built
@@ -418,7 +419,7 @@ def _certify(
     """Exact proof that ``span`` of the words' vectors is closed and orthogonal to the finals."""
     n_a, n_b = a.dimension, b.dimension
     n = n_a + n_b
-    identity = list(range(len(a.steps)))
+    identity = list(range(len(a.integer_steps)))
     if not words:
         return is_zero(a.initial) and is_zero(b.initial)
     rows_a = _exact_rows(a, words, identity)
@@ -527,7 +528,7 @@ def _counterexample(
     a: LinearAutomaton, b: LinearAutomaton, word: Encoded, letter_b: Sequence[int]
 ) -> Counterexample | None:
     """The exact pair for a word that differs modulo p (None if it does not differ exactly)."""
-    identity = list(range(len(a.steps)))
+    identity = list(range(len(a.integer_steps)))
     prefixes = [word[:k] for k in range(len(word) + 1)]
     rows_a = _exact_rows(a, prefixes, identity)
     rows_b = _exact_rows(b, prefixes, letter_b)

@@ -154,12 +154,30 @@ class LinearPSR:
 
     @cached_property
     def _float(self) -> FloatPSR:
-        return FloatPSR(
-            name=self.name,
-            M=self._float_array(self.M, "M"),
-            m=self._float_array(self.m, "m"),
-            initial=self._float_array(self.initial, "P(Q|ε)"),
-        )
+        r, n_a, n_o = self.rank, len(self.actions), len(self.observations)
+        try:
+            # int / int is correctly rounded, as float(Fraction) is: the same float64 values,
+            # without a Python call per entry.
+            if "integer_letters" in self.__dict__:
+                flat = [int(x) / d for numerators, d in self.integer_letters for x in numerators.entries()]
+            else:
+                flat = [
+                    x.numerator / x.denominator
+                    for per_o in zip(self.M, self.m)
+                    for mat, vec in zip(*per_o)
+                    for row, mv in zip(mat, vec)
+                    for x in (*row, mv)
+                ]
+            initial = np.array([x.numerator / x.denominator for x in self.initial], dtype=np.float64)
+        except OverflowError:
+            return FloatPSR(
+                name=self.name,
+                M=self._float_array(self.M, "M"),
+                m=self._float_array(self.m, "m"),
+                initial=self._float_array(self.initial, "P(Q|ε)"),
+            )
+        letters = np.array(flat, dtype=np.float64).reshape(n_a, n_o, r, r + 1)
+        return FloatPSR(name=self.name, M=letters[..., :r].copy(), m=letters[..., r].copy(), initial=initial)
 
     def _float_array(self, values: object, what: str) -> np.ndarray:
         try:
