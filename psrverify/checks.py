@@ -28,7 +28,7 @@ refused with the flag that raises it.
 from __future__ import annotations
 
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -90,16 +90,19 @@ class CheckResult:
 
 
 # ------------------------------------------------------------------- the proof
-def check_psr_equals_pomdp(model: POMDP, psr: LinearPSR) -> CheckResult:
+def check_psr_equals_pomdp(
+    model: POMDP, psr: LinearPSR, *, progress: Callable[[int, int], None] | None = None
+) -> CheckResult:
     """Proof that the PSR predicts exactly what the POMDP predicts, for all lengths.
 
     First from complete discovery's certified belief basis (no search:
     :func:`~psrverify.psr.equivalence.psr_matches_pomdp`); when its identities do not
     hold, by the search of :func:`~psrverify.psr.equivalence.equivalent`, which
-    decides either way and finds the shortest distinguishing pair.
+    decides either way and finds the shortest distinguishing pair.  ``progress(done,
+    total)`` follows the letters checked, then (if it runs) the search's rounds.
     """
-    fast = psr_matches_pomdp(model, psr)
-    result = fast if fast is not None else equivalent(model, psr)
+    fast = psr_matches_pomdp(model, psr, progress=progress)
+    result = fast if fast is not None else equivalent(model, psr, progress=progress)
     figures: dict[str, object] = dict(result.figures())
     if result.method == "belief_basis":
         detail = (
@@ -488,6 +491,7 @@ def check_psr_equals_pomdp_table(
     samples: int = 30,
     sample_history: int = 10,
     sample_test: int = 4,
+    progress: Callable[[int, int], None] | None = None,
 ) -> CheckResult:
     """PSR predictions equal the POMDP's exactly on the table and on sampled longer pairs.
 
@@ -510,11 +514,13 @@ def check_psr_equals_pomdp_table(
                         )
     sampled_bad = 0
     pairs = _sampled_pairs(model, rng, samples, sample_history, sample_test)
-    for history, test in pairs:
+    for done, (history, test) in enumerate(pairs, start=1):
         if _psr_prediction(psr, test, history) != _pomdp_prediction(model, test, history):
             sampled_bad += 1
             if not first:
                 first = f"sampled P({model.describe(test)} | {model.describe(history)}) differs"
+        if progress is not None:
+            progress(done, len(pairs))
     n_entries = len(table.histories) * len(table.tests)
     passed = mismatches == 0 and sampled_bad == 0
     detail = (

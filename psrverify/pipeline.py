@@ -67,14 +67,21 @@ class _Phases:
         self.seconds: dict[str, float] = {}
 
     def run(self, name: str, fn: Callable[[], _T]) -> _T:
+        return self.run_reporting(name, lambda _tick: fn())
+
+    def run_reporting(self, name: str, fn: Callable[[Callable[[int, int], None] | None], _T]) -> _T:
+        """:meth:`run` for a phase that reports its own ``(done, total)`` on the phase's bar:
+        ``fn`` gets the callback (None without a ``progress``)."""
         bar = name if self.prefix is None else self.prefix + name.replace("_", " ")
-        if self.progress is not None:
-            self.progress(bar, 0, 1)
+        progress = self.progress
+        tick = None if progress is None else (lambda done, total: progress(bar, done, total))
+        if progress is not None:
+            progress(bar, 0, 1)
         t0 = time.perf_counter()
-        value = fn()
+        value = fn(tick)
         self.seconds[name] = time.perf_counter() - t0
-        if self.progress is not None:
-            self.progress(bar, 1, 1)
+        if progress is not None:
+            progress(bar, 1, 1)
         return value
 
 
@@ -134,20 +141,20 @@ def verify_task(
     phase's time.
     """
     phases = _Phases(progress, prefix=f"{pomdp.name}: ")
-    timed = phases.run
+    timed, reporting = phases.run, phases.run_reporting
     found = timed("complete_discovery", lambda: discover(pomdp))
-    paper = timed("adl", lambda: adl(pomdp))
+    paper = reporting("adl", lambda tick: adl(pomdp, progress=tick))
     floating = timed("float_discovery", lambda: discover_float(pomdp))
-    psr = timed("build_psr", lambda: build_psr(pomdp))
-    proof = timed("proof", lambda: check_psr_equals_pomdp(pomdp, psr))
+    psr = reporting("build_psr", lambda tick: build_psr(pomdp, progress=tick))
+    proof = reporting("proof", lambda tick: check_psr_equals_pomdp(pomdp, psr, progress=tick))
 
-    def table_check() -> tuple[PredictionTable, CheckResult]:
+    def table_check(tick: Callable[[int, int], None] | None) -> tuple[PredictionTable, CheckResult]:
         table = prediction_table(
             pomdp, psr, history_length=history_length, test_length=test_length, strict=strict_lengths
         )
-        return table, check_psr_equals_pomdp_table(pomdp, psr, table, rng=rng, samples=samples)
+        return table, check_psr_equals_pomdp_table(pomdp, psr, table, rng=rng, samples=samples, progress=tick)
 
-    table, by_table = timed("table", table_check)
+    table, by_table = reporting("table", table_check)
     float_check = timed(
         "float_check", lambda: check_float_matches_exact(pomdp, psr, table, floating.rank, DEFAULT_FLOAT_TOLERANCE)
     )
@@ -460,5 +467,5 @@ def run_equivalent(
     timed = phases.run
     side_a = timed("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise, option="--task-a"))
     side_b = timed("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise, option="--task-b"))
-    result = timed("proof", lambda: equivalent(side_a.model, side_b.model))
+    result = phases.run_reporting("proof", lambda tick: equivalent(side_a.model, side_b.model, progress=tick))
     return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)

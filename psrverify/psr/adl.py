@@ -406,20 +406,26 @@ def _run_adl(
     possible: Callable[[list[Encoded]], list[Encoded]],
     *,
     max_rounds: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[int, list[Encoded], list[Encoded], tuple[ADLRound, ...]]:
-    """Algorithm 1's loop: extend the cores by one step while the rank of D grows."""
+    """Algorithm 1's loop: extend the cores by one step while the rank of D grows;
+    ``progress(rank, |S|)`` after each round (the rank of D is at most |S|)."""
     pairs = model.pairs
     histories = possible([(), *((pr,) for pr in pairs)])
     tests: list[Encoded] = [(pr,) for pr in pairs]
     rounds: list[ADLRound] = []
     rank, core_h, core_t = rank_round(histories, tests, None, None)
     rounds.append(ADLRound(len(histories), len(tests), rank))
+    if progress is not None:
+        progress(rank, model.n_states)
     limit = max_rounds if max_rounds is not None else model.n_states + 1
     while len(rounds) < limit:
         histories, tests = _extend(core_h, core_t, pairs)
         histories = possible(histories)
         new_rank, new_h, new_t = rank_round(histories, tests, core_h, core_t)
         rounds.append(ADLRound(len(histories), len(tests), new_rank))
+        if progress is not None:
+            progress(new_rank, model.n_states)
         if new_rank <= rank:  # the paper's stopping rule
             break
         rank, core_h, core_t = new_rank, new_h, new_t
@@ -455,18 +461,19 @@ def _result(
 _CACHE: WeakKeyDictionary[POMDP, tuple[ADLResult, _ExactSteps]] = WeakKeyDictionary()
 
 
-def _adl_exact(model: POMDP) -> tuple[ADLResult, _ExactSteps]:
+def _adl_exact(model: POMDP, progress: Callable[[int, int], None] | None = None) -> tuple[ADLResult, _ExactSteps]:
     cached = _CACHE.get(model)
     if cached is None:
         run = _ExactADL(model)
-        rank, core_h, core_t, rounds = _run_adl(model, run.rank_round, run.possible)
+        rank, core_h, core_t, rounds = _run_adl(model, run.rank_round, run.possible, progress=progress)
         cached = _CACHE[model] = (_result(rank, core_h, core_t, rounds, method="adl"), run.exact)
     return cached
 
 
-def adl(model: POMDP) -> ADLResult:
-    """Run Algorithm 1 exactly; its ``discovery.rank`` may be below the true rank."""
-    return _adl_exact(model)[0]
+def adl(model: POMDP, *, progress: Callable[[int, int], None] | None = None) -> ADLResult:
+    """Run Algorithm 1 exactly; its ``discovery.rank`` may be below the true rank.
+    ``progress(rank, |S|)`` is called after each round (cached runs report nothing)."""
+    return _adl_exact(model, progress)[0]
 
 
 def adl_basis(model: POMDP) -> ExactBasis:

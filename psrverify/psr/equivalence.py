@@ -50,7 +50,7 @@ Counterexample(history=(), test=((0, 0),), p_a=Fraction(1, 2), p_b=Fraction(1, 3
 from __future__ import annotations
 
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, partial
 from fractions import Fraction
@@ -304,8 +304,10 @@ def _search_mod_p(
     pairs: Sequence[tuple[int, int]],
     letter_b: Sequence[int],
     p: int,
+    progress: Callable[[int, int], None] | None = None,
 ) -> _Search | None:
-    """Breadth-first span of the difference automaton modulo p (None: p divides a denominator)."""
+    """Breadth-first span of the difference automaton modulo p (None: p divides a denominator);
+    ``progress(dimension so far, n_A + n_B)`` after each round."""
     parts = []
     for side, letters in ((a, range(len(pairs))), (b, letter_b)):
         initial = _residues(side.initial, p)
@@ -332,6 +334,8 @@ def _search_mod_p(
         new = basis.absorb(block)
         search.words.extend(labels[j] for j in new)
         search.pivots = list(basis.pivots)
+        if progress is not None:
+            progress(basis.size, basis.rows.shape[1])
         if not new or basis.size == basis.rows.shape[1]:
             break  # closed, or full (then orthogonality of the basis covers every extension)
         rows = block[new]
@@ -542,11 +546,14 @@ def _counterexample(
     return Counterexample((), word, values_a[-1], values_b[-1])
 
 
-def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
+def equivalent(
+    a: POMDP | LinearPSR, b: POMDP | LinearPSR, *, progress: Callable[[int, int], None] | None = None
+) -> Equivalence:
     """Whether ``a`` and ``b`` give every (action, observation) sequence the same probability.
 
     Either side may be a POMDP or a linear PSR; both must have the same action and
     observation names (matched by name).  Exact in both outcomes (module docstring).
+    ``progress(dimension spanned, n_A + n_B)`` is called after each breadth-first round.
     """
     auto_a, auto_b = automaton_of(a), automaton_of(b)
     letter_b = _letter_map(auto_a, auto_b)
@@ -558,7 +565,7 @@ def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
         )
     pairs = [(x, y) for x in range(len(auto_a.actions)) for y in range(len(auto_a.observations))]
     for p in SMALL_PRIMES:
-        search = _search_mod_p(auto_a, auto_b, pairs, letter_b, p)
+        search = _search_mod_p(auto_a, auto_b, pairs, letter_b, p, progress)
         if search is None:
             continue
         verdict = partial(
@@ -585,7 +592,9 @@ def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
 
 
 # ------------------------------------------------- the proof from the belief basis
-def psr_matches_pomdp(model: POMDP, psr: LinearPSR) -> Equivalence | None:
+def psr_matches_pomdp(
+    model: POMDP, psr: LinearPSR, *, progress: Callable[[int, int], None] | None = None
+) -> Equivalence | None:
     """A proof, with no search, that ``psr`` gives every sequence the probability ``model``
     gives it, from the belief basis B that complete discovery certified
     (:mod:`psrverify.psr.closure`: its row space holds b0 and is closed under every step).
@@ -599,6 +608,7 @@ def psr_matches_pomdp(model: POMDP, psr: LinearPSR) -> Equivalence | None:
     The identities are sufficient, not necessary (a PSR with other internal
     coordinates can be equivalent too): None means "not proven this way", and the
     caller decides with :func:`equivalent`, which also finds a counterexample.
+    ``progress(letters checked, letters)`` is called as the letters are checked.
     """
     from psrverify.linalg import integer_form
     from psrverify.psr.certified import integer_steps, letter_images, outcomes
@@ -625,10 +635,15 @@ def psr_matches_pomdp(model: POMDP, psr: LinearPSR) -> Equivalence | None:
         return None
     projected = rows * tests.scaled  # B U'
     images = letter_images(model, rows, psr.core_tests)  # B S_ao [U' | L 1]
-    for image, (numerators, den), (_, step_den) in zip(images, psr.integer_letters, integer_steps(model)):
+    letters = len(model.pairs)
+    for done, (image, (numerators, den), (_, step_den)) in enumerate(
+        zip(images, psr.integer_letters, integer_steps(model)), start=1
+    ):
         # B M_ao [U' | L 1] = (B U') [M_ao | m_ao], with M_ao = S_ao / s_ao and [M | m] = N / den.
         if image * den != projected * numerators * step_den:
             return None
+        if progress is not None:
+            progress(done, letters)
     return Equivalence(
         equivalent=True,
         proof=True,

@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import json
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
@@ -281,7 +281,9 @@ class FloatPSR:
         return float(self.prediction_after(history) @ self.m_test(test))
 
 
-def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
+def build_psr(
+    model: POMDP, *, discovery: str = "complete", progress: Callable[[int, int], None] | None = None
+) -> LinearPSR:
     """The exact linear PSR of ``model`` from its certified complete discovery
     (``discovery="complete"``, the default) or from the paper's ADL (``"adl"``).
 
@@ -297,7 +299,7 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     and one division per entry.  The products ``B S_ao [U' | L 1]`` are taken over
     the whole certified belief basis B (which holds B_H) and kept for the proof
     (:func:`psrverify.psr.equivalence.psr_matches_pomdp`), which checks them
-    against the Fractions returned here.
+    against the PSR returned here.  ``progress(letters done, letters)`` follows the solve.
     """
     from psrverify.psr.adl import adl_basis
     from psrverify.psr.certified import integer_steps, letter_images, outcomes
@@ -330,10 +332,11 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
         picking[i, row] = 1
     adjugate = adjugate * picking
     # [M_ao | m_ao] = N / d reduced to the least common denominator (by flint, entrywise).
-    solved = [
-        linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den))
-        for image, (_, step_den) in zip(images, integer_steps(model))
-    ]
+    solved = []
+    for image, (_, step_den) in zip(images, integer_steps(model)):
+        solved.append(linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den)))
+        if progress is not None:
+            progress(len(solved), len(images))
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     for (a, o), (numerators, den) in zip(model.pairs, solved):

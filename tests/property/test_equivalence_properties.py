@@ -1,4 +1,5 @@
-"""Random rational POMDPs: the equivalence proof agrees with brute force and with the bounded table.
+"""Random rational POMDPs: the equivalence proofs (the search and the belief-basis identities)
+agree with brute force and with the bounded table.
 
 Two automata of dimensions n_A and n_B that differ, differ on a word shorter
 than n_A + n_B (Tzeng 1992), so brute force over those lengths is a complete
@@ -16,9 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from psrverify import cassandra
-from psrverify.checks import check_psr_equals_pomdp_table, prediction_table
+from psrverify.checks import check_psr_equals_pomdp, check_psr_equals_pomdp_table, prediction_table
 from psrverify.pomdp import POMDP
-from psrverify.psr.equivalence import equivalent
+from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
 from psrverify.psr.model import LinearPSR, build_psr
 from psrverify.strategies import distributions, pomdps
 
@@ -133,3 +134,26 @@ def test_possible_histories_are_counted_exactly(model, length):
         if model.history_probability(word) > 0
     )
     assert possible_histories(model, length) == brute
+
+
+@settings(max_examples=25)
+@given(st.data())
+def test_the_belief_basis_proof_proves_the_psr_and_never_a_perturbed_or_short_one(data):
+    model = data.draw(pomdps(max_states=3, max_actions=2, max_observations=2))
+    psr = build_psr(model)
+    fast = psr_matches_pomdp(model, psr)
+    assert fast is not None and fast.method == "belief_basis" and fast.dimension == equivalent(model, psr).dimension
+    a = data.draw(st.integers(0, model.n_actions - 1))
+    o = data.draw(st.integers(0, model.n_observations - 1))
+    i = data.draw(st.integers(0, psr.rank - 1))
+    j = data.draw(st.integers(0, psr.rank - 1))
+    wrong = _perturb(psr, a, o, i, j, Fraction(data.draw(st.sampled_from([1, -1])), data.draw(st.integers(2, 10**6))))
+    for candidate in (wrong, build_psr(model, discovery="adl")):
+        longest = model.n_states + candidate.rank
+        witness = _first_difference(model.history_probability, lambda w: candidate.predict(w), _letters(model), longest)
+        if psr_matches_pomdp(model, candidate) is not None:
+            assert witness is None  # a proof is never wrong
+        check = check_psr_equals_pomdp(model, candidate)
+        assert check.passed == (witness is None)
+        if witness is not None:
+            assert check.figures["counterexample_length"] == len(witness)
