@@ -1,17 +1,25 @@
-"""The exact checks of ``check`` end to end, against the float-only path, as ratios in one run.
+"""The exact checks of ``check`` end to end, against the float-only path and against the
+release's slower exact paths, as ratios in one run.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_checks.py [--repeats 3]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_checks.py [--repeats 3] [--large] [--cli]
 
 Models:
 - hallway.POMDP (60 states, 5 actions, 21 observations, dimension 57);
 - an open 10x10 Pocman maze with sensors N, W (100 states, dimension 100);
-- a valid 2-state model with probabilities within 1e-999 of 0 and 1.
+- a generated 90-state, 30-action, 3-observation model (``models.generated``, as
+  ``bench_discovery``: the size of pomdp.org's aloha.30);
+- a valid 2-state model with probabilities within 1e-999 of 0 and 1;
+- with ``--large``: a 17x17 Pocman maze with 5 pillars (284 cells), sensors N, E, S, W.
 
 For each: median seconds of every phase of ``verify_task`` (what ``check
---no-planning`` does per task), of the equivalence proof alone (fresh model, so
-no cache helps), and of the float-only path on the same model: float discovery,
-a float PSR solved from the float core tests and histories, and the float
-predictions of the same exhaustive table.  Ratios = exact / float.
+--no-planning`` does per task, fresh model objects so no cache helps), and of the
+float-only path on the same model: float discovery, a float PSR solved from the float
+core tests and histories, and the float predictions of the same exhaustive table.
+Ratios: exact checks (proof + table + float check) / float path, the whole task / float
+path, ADL / complete discovery; the belief-basis proof / the forward-space search it
+replaced as the verdict (same PSR); the new ``build_psr`` / the release's per-letter solve.
+``--cli`` also times ``python -m psrverify check hallway.POMDP --no-planning`` as a
+subprocess (wall clock, import and parsing included).
 """
 
 from __future__ import annotations
@@ -19,20 +27,27 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import time
+from collections.abc import Callable
 from fractions import Fraction
+from math import lcm
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from psrverify import cassandra  # noqa: E402
-from psrverify.checks import choose_lengths  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from models import generated  # noqa: E402
+
+from psrverify import cassandra, linalg  # noqa: E402
+from psrverify.checks import check_psr_equals_pomdp, choose_lengths  # noqa: E402
 from psrverify.pipeline import PHASES, verify_task  # noqa: E402
 from psrverify.pocman import Maze, PocmanParams, build_pomdp  # noqa: E402
 from psrverify.pomdp import POMDP, from_arrays  # noqa: E402
-from psrverify.psr.closure import _discover_exact, discover_float  # noqa: E402
+from psrverify.psr.closure import discover_float, exact_basis  # noqa: E402
 from psrverify.psr.equivalence import equivalent  # noqa: E402
 from psrverify.psr.model import build_psr  # noqa: E402
 
@@ -56,6 +71,40 @@ def extreme() -> POMDP:
         [[[eps, 1 - eps], [1 - eps, eps]], [[Fraction(1, 2), Fraction(1, 2)], [1 - eps, eps]]],
         [Fraction(1, 2), Fraction(1, 2)],
     )
+
+
+def generated_90() -> POMDP:
+    return generated(90, np.random.default_rng(30), actions=30, observations=3)
+
+
+def maze_284() -> POMDP:
+    grid = [["."] * 17 for _ in range(17)]
+    for i, j in [(4, 4), (4, 12), (8, 8), (12, 4), (12, 12)]:
+        grid[i][j] = "#"
+    grid[0][0], grid[16][16] = "S", "P"
+    rows = tuple("".join(row) for row in grid)
+    return build_pomdp(Maze(rows), PocmanParams(sensors=("N", "E", "S", "W")), name="maze-284")
+
+
+def old_build(model: POMDP) -> None:
+    """The release's build_psr: per letter, the core histories' adjugate times B_H S_ao [U' | L 1],
+    reduced to Fractions by flint (discovery already cached)."""
+    basis = exact_basis(model)
+    r, n = basis.discovery.rank, model.n_states
+    common = lcm(*basis.outcome_denominators)
+    scaled = linalg.scale_rows(basis.outcome_rows, [common // d for d in basis.outcome_denominators])
+    outcomes = scaled.transpose()
+    extended = linalg.integer_hstack([outcomes, linalg.integer_matrix([[common]] * n)])
+    adjugate, determinant = linalg.integer_inverse(basis.belief_rows * outcomes)
+    for a, o in model.pairs:
+        step, step_den = linalg.integer_step(n, model.step_entries(a, o))
+        linalg.fractions_over(adjugate * (basis.belief_rows * (step * extended)), determinant * step_den)
+
+
+def seconds(fn: Callable[[], object]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def float_path(model: POMDP, history_length: int, test_length: int) -> float:
@@ -105,42 +154,61 @@ def float_path(model: POMDP, history_length: int, test_length: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--large", action="store_true", help="also the 284-cell maze (minutes)")
+    parser.add_argument("--cli", action="store_true", help="also time `check hallway.POMDP --no-planning`")
     args = parser.parse_args()
     print(f"median of {args.repeats} runs; OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
-    for make in (hallway, open_maze, extreme):
-        model = make()
-        psr = build_psr(model)
-        h, t = choose_lengths(model, psr)
+    makers: list[Callable[[], POMDP]] = [hallway, open_maze, generated_90, extreme]
+    if args.large:
+        makers.append(maze_284)
+    for make in makers:
+        repeats = 1 if make is maze_284 else args.repeats
         phases: dict[str, list[float]] = {p: [] for p in PHASES}
-        totals = []
-        for _ in range(args.repeats):
-            _discover_exact.cache_clear()
-            fresh = make()
+        totals, fast, search, new_build, release_build = [], [], [], [], []
+        for _ in range(repeats):
+            fresh = make()  # a new model object: no cached discovery, automaton or product
             t0 = time.perf_counter()
             result = verify_task(fresh, role=None, rng=np.random.default_rng(0))
             totals.append(time.perf_counter() - t0)
             for p in PHASES:
                 phases[p].append(result.seconds[p])
-        proof_times = []
-        for _ in range(args.repeats):
-            fresh = make()
-            fresh_psr = build_psr(fresh)  # fresh objects: no automaton is cached yet
-            t0 = time.perf_counter()
-            proof = equivalent(fresh, fresh_psr)
-            proof_times.append(time.perf_counter() - t0)
-        proof_s = statistics.median(proof_times)
-        float_s = statistics.median(float_path(model, h, t) for _ in range(args.repeats))
+            # The same PSR, proven both ways (the search's own automata are built inside its time).
+            fast.append(seconds(lambda: check_psr_equals_pomdp(fresh, result.psr)))
+            if make is not maze_284:
+                search.append(seconds(lambda: equivalent(fresh, result.psr)))
+            other = make()
+            exact_basis(other)
+            new_build.append(seconds(lambda: build_psr(other)))
+            release_build.append(seconds(lambda: old_build(other)))
+        model, psr = fresh, result.psr
+        h, t = choose_lengths(model, psr)
+        float_s = statistics.median(float_path(model, h, t) for _ in range(repeats))
+        med = {p: statistics.median(v) for p, v in phases.items()}
         total = statistics.median(totals)
-        print(f"\n{model.name}: {model.n_states} states, {model.n_actions * model.n_observations} letters, "
-              f"rank {psr.rank}, table {h}/{t}; verdicts {[c.passed for c in result.checks]}")
+        print(f"\n{model.name}: {model.n_states} states, {len(model.pairs)} letters, rank {psr.rank}, "
+              f"table {h}/{t}; verdicts {[c.passed for c in result.checks]}")
         for p in PHASES:
-            print(f"  {p:20s} {statistics.median(phases[p]):8.3f} s")
+            print(f"  {p:20s} {med[p]:8.3f} s")
         print(f"  {'verify_task total':20s} {total:8.3f} s")
-        print(f"  proof alone (fresh model and PSR, automata included): "
-              f"{proof_s:.3f} s (dimension {proof.dimension}, {proof.letters} letters, {proof.rounds} rounds)")
-        checks = sum(statistics.median(phases[p]) for p in ("proof", "table", "float_check"))
+        checks = med["proof"] + med["table"] + med["float_check"]
         print(f"  float-only path {float_s:.3f} s; exact checks / float path = {checks / float_s:.1f}x; "
-              f"whole verify_task / float path = {total / float_s:.1f}x")
+              f"whole task / float path = {total / float_s:.1f}x; ADL / complete discovery = "
+              f"{med['adl'] / med['complete_discovery']:.2f}x")
+        line = f"  proof: belief basis {statistics.median(fast):.3f} s"
+        if search:
+            line += f", forward-space search {statistics.median(search):.3f} s ({statistics.median(search) / statistics.median(fast):.1f}x)"
+        print(line)
+        print(f"  build_psr (discovery cached): new {statistics.median(new_build):.3f} s, release "
+              f"{statistics.median(release_build):.3f} s ({statistics.median(release_build) / statistics.median(new_build):.2f}x)")
+    if args.cli:
+        path = ROOT / "data" / "pomdp-files" / "hallway.POMDP"
+        walls = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "psrverify", "check", str(path), "--no-planning", "--json", os.devnull],
+                           check=False, capture_output=True, cwd=ROOT)
+            walls.append(time.perf_counter() - t0)
+        print(f"\ncheck hallway.POMDP --no-planning (subprocess, wall): median {statistics.median(walls):.2f} s")
 
 
 if __name__ == "__main__":

@@ -30,7 +30,9 @@ complete discovery).  D = B U^T, with B the rows b0 M_h and U the rows u_t.
    (a basis smaller than its kernel is certified by exact coefficients instead).
    The same for U (round 1 has only the one-step tests M_ao 1).  The modular
    core choice gives a lower bound on rank D; upper bounds, cheapest first:
-   n, the certified dim span B, the certified dim span U, and finally the
+   n, the rank of the whole system-dynamics matrix when complete discovery has
+   already certified it (D is a submatrix of it; ADL never runs it), the
+   certified dim span B, the certified dim span U, and finally the
    exact rank of the small integer matrix ``B_basis U_basis^T``; the round is
    certified when they meet.  Only basis and core vectors are ever computed
    exactly, each from its exact parent.
@@ -73,7 +75,7 @@ from psrverify.linalg import (
     zero_integer_matrix,
 )
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.psr.closure import Discovery, ExactBasis
+from psrverify.psr.closure import Discovery, ExactBasis, cached_basis
 
 __all__ = ["ADLRound", "ADLResult", "adl", "adl_basis", "adl_float"]
 
@@ -310,6 +312,8 @@ class _ExactADL:
         self.entries: _Entries = {pair: model.step_entries(*pair) for pair in model.pairs}
         self.exact = _ExactSteps(model, self.entries)
         self.primes = [p for p in SMALL_PRIMES if all(d % p for d in self.exact.denominators)]
+        complete = cached_basis(model)  # reused, never computed here
+        self.true_rank = None if complete is None else complete.discovery.rank
         self._modular: dict[int, _ModularRound] = {}
         self._supports = _Memo(
             np.array([v != 0 for v in model.start]),
@@ -362,9 +366,11 @@ class _ExactADL:
         rank = len(core_rows)  # a lower bound on the exact rank of D
         if len(core_cols) != rank:
             return None
-        # Upper bounds, cheapest first: rank D <= n; <= dim span B = |B basis| once
-        # certified; <= dim span U likewise; else the exact rank of B_basis U_basis^T.
-        if rank == n:
+        # Upper bounds, cheapest first: rank D <= n; <= the rank of the whole system-dynamics
+        # matrix, when complete discovery has certified it (D is a submatrix of it);
+        # <= dim span B = |B basis| once certified; <= dim span U likewise; else the
+        # exact rank of B_basis U_basis^T.
+        if rank == n or rank == self.true_rank:
             return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
         b_basis = vstack_integer([exact.belief(histories[i]) for i in b_idx], n)
         h_gen = vstack_integer([exact.belief(h) for h in (core_h or [()])], n)

@@ -68,6 +68,7 @@ __all__ = [
     "discover",
     "discover_float",
     "exact_basis",
+    "cached_basis",
     "clear_cache",
     "DEFAULT_FLOAT_TOLERANCE",
 ]
@@ -339,6 +340,11 @@ def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens: Itera
     for index, parent in enumerate(closure.parents):
         root.append(next(seed_dens) if parent is None else root[parent[0]])
     return [d * r for d, r in zip(dens, root)]
+
+
+def cached_basis(model: POMDP) -> ExactBasis | None:
+    """The certified complete discovery of ``model`` if it has already run, else None."""
+    return _CACHE.get(model)
 
 
 def exact_basis(model: POMDP) -> ExactBasis:

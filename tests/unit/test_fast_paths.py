@@ -183,3 +183,17 @@ def test_every_phase_reports_its_own_progress_the_proofs_letters_included(tiger)
     build = [c[1:] for c in calls if c[0] == f"{tiger.name}: build psr"]
     assert (letters, letters) in build
     assert any(total == tiger.n_states for _, _, total in (c for c in calls if c[0] == f"{tiger.name}: adl"))
+
+
+@pytest.mark.parametrize("name", ["4x3.95.POMDP", "4x4.95.POMDP", "cheese.95.POMDP", "floatreset.pomdp", "network.POMDP"])
+def test_adl_rounds_are_the_same_whether_complete_discovery_ran_first(pomdp_files, name):
+    # With complete discovery cached, a round whose modular rank reaches the certified
+    # true rank needs no span certificate; the rounds and cores must not change.
+    from psrverify.psr.adl import adl
+
+    load = lambda: cassandra.load(pomdp_files / name, renormalise=name in ("1d.POMDP", "4x4.95.POMDP"))  # noqa: E731
+    alone = adl(load())
+    model = load()
+    exact_basis(model)
+    after = adl(model)
+    assert after.rounds == alone.rounds and after.discovery == alone.discovery
