@@ -99,6 +99,7 @@ def old_build(model: POMDP) -> None:
     for a, o in model.pairs:
         step, step_den = linalg.integer_step(n, model.step_entries(a, o))
         linalg.fractions_over(adjugate * (basis.belief_rows * (step * extended)), determinant * step_den)
+    model.fingerprint()  # as build_psr records it
 
 
 def seconds(fn: Callable[[], object]) -> float:

@@ -94,6 +94,7 @@ __all__ = [
     "integer_form",
     "rational_over",
     "padded_rows",
+    "fraction_table",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
@@ -654,3 +655,11 @@ def padded_rows(numerators: IntegerMatrix, nrows: int) -> IntegerMatrix:
     """An integer matrix with zero rows below it, ``nrows`` rows in all (entries stay in flint)."""
     extra = (nrows - numerators.nrows()) * numerators.ncols()
     return flint.fmpz_mat(nrows, numerators.ncols(), numerators.entries() + [0] * extra)
+
+
+def fraction_table(matrix: RationalMatrix) -> tuple[tuple[Fraction, ...], ...]:
+    """Rows of Fractions from an exact rational matrix (as :func:`fractions_of`), its
+    zeros sharing one object: most entries of a PSR's M_ao are zero."""
+    make = _fraction
+    zero = _ZERO
+    return tuple(tuple([make(int(x.p), int(x.q)) if x else zero for x in row]) for row in matrix.table())

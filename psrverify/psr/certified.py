@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from math import lcm
 from weakref import WeakKeyDictionary
 
-from psrverify.linalg import IntegerMatrix, integer_hstack, integer_matrix, integer_step
+from psrverify.linalg import IntegerMatrix, integer_hstack, integer_matrix, integer_step, submatrix
 from psrverify.pomdp import POMDP, Encoded
 
-__all__ = ["Outcomes", "integer_steps", "outcomes", "letter_images", "clear_cache"]
+__all__ = ["Outcomes", "integer_steps", "outcomes", "letter_images", "belief_blocks", "clear_cache"]
 
 
 _STEPS: WeakKeyDictionary[POMDP, tuple[tuple[IntegerMatrix, int], ...]] = WeakKeyDictionary()
@@ -32,6 +32,7 @@ def clear_cache() -> None:
     _STEPS.clear()
     _OUTCOMES.clear()
     _IMAGES.clear()
+    _BLOCKS.clear()
 
 
 def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
@@ -94,3 +95,27 @@ def letter_images(model: POMDP, rows: IntegerMatrix, tests: Sequence[Encoded]) -
     images = [rows * (step * extended) for step, _ in integer_steps(model)]
     per_model.append((key, rows, images))
     return images
+
+
+_BLOCKS: WeakKeyDictionary[POMDP, tuple[IntegerMatrix, ...]] = WeakKeyDictionary()
+
+
+def belief_blocks(model: POMDP) -> tuple[IntegerMatrix, ...]:
+    """Complete discovery's certified belief basis as two blocks of rows: the core
+    histories' beliefs (equal to ``ExactBasis.belief_rows``, what :func:`build_psr` solves
+    with) and the other basis rows (possibly none), so that both share :func:`letter_images`."""
+    from psrverify.psr.closure import exact_basis
+
+    found = _BLOCKS.get(model)
+    if found is None:
+        basis = exact_basis(model)
+        rows = basis.belief_basis
+        if rows is None:
+            raise ValueError("the exact basis carries no belief basis")  # pragma: no cover - closure always sets it
+        where = {h: i for i, h in enumerate(basis.discovery.belief_histories)}
+        core = [where[h] for h in basis.discovery.core_histories]
+        others = sorted(set(range(rows.nrows())) - set(core))
+        # Both blocks are cut from the certified basis itself: together they are all its rows.
+        found = (submatrix(rows, core),) + ((submatrix(rows, others),) if others else ())
+        _BLOCKS[model] = found
+    return found

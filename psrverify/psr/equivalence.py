@@ -611,7 +611,7 @@ def psr_matches_pomdp(
     ``progress(letters checked, letters)`` is called as the letters are checked.
     """
     from psrverify.linalg import integer_form
-    from psrverify.psr.certified import integer_steps, letter_images, outcomes
+    from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes
     from psrverify.psr.closure import exact_basis
 
     if psr.actions != model.actions or psr.observations != model.observations or psr.rank == 0:
@@ -633,17 +633,18 @@ def psr_matches_pomdp(
         return None  # b0 U = P(Q|ε), with U = scaled / common
     if sum((x * y for x, y in zip(psr.initial, psr.m_test(()))), Fraction(0)) != 1:
         return None
-    projected = rows * tests.scaled  # B U'
-    images = letter_images(model, rows, psr.core_tests)  # B S_ao [U' | L 1]
+    # B's rows in blocks (the core beliefs, the rest): each block's products are shared with build_psr.
+    blocks = belief_blocks(model)
+    projected = [block * tests.scaled for block in blocks]  # B U'
+    images = [letter_images(model, block, psr.core_tests) for block in blocks]  # B S_ao [U' | L 1]
     letters = len(model.pairs)
-    for done, (image, (numerators, den), (_, step_den)) in enumerate(
-        zip(images, psr.integer_letters, integer_steps(model)), start=1
-    ):
+    for letter, ((numerators, den), (_, step_den)) in enumerate(zip(psr.integer_letters, integer_steps(model))):
         # B M_ao [U' | L 1] = (B U') [M_ao | m_ao], with M_ao = S_ao / s_ao and [M | m] = N / den.
-        if image * den != projected * numerators * step_den:
-            return None
+        for block_images, block_projected in zip(images, projected):
+            if block_images[letter] * den != block_projected * numerators * step_den:
+                return None
         if progress is not None:
-            progress(done, letters)
+            progress(letter + 1, letters)
     return Equivalence(
         equivalent=True,
         proof=True,

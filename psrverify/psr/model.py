@@ -296,13 +296,12 @@ def build_psr(
     denominator L of the outcome vectors and a step M_ao = S_ao / s_ao,
     ``[M_ao | m_ao] = (B_H U')^{-1} B_H S_ao [U' | L 1] / s_ao``; the inverse is
     one integer adjugate over a determinant, so each (a, o) costs integer products
-    and one division per entry.  The products ``B S_ao [U' | L 1]`` are taken over
-    the whole certified belief basis B (which holds B_H) and kept for the proof
+    and one division per entry.  The products ``B_H S_ao [U' | L 1]`` are kept for the proof
     (:func:`psrverify.psr.equivalence.psr_matches_pomdp`), which checks them
     against the PSR returned here.  ``progress(letters done, letters)`` follows the solve.
     """
     from psrverify.psr.adl import adl_basis
-    from psrverify.psr.certified import integer_steps, letter_images, outcomes
+    from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes
     from psrverify.psr.closure import exact_basis
 
     if discovery == "complete":
@@ -315,34 +314,26 @@ def build_psr(
     r, n = found.rank, model.n_states
     if r == 0:
         raise ModelError(f"task {model.name!r} has a system-dynamics matrix of rank 0")
-    # Rows scaled by positive rationals (harmless: X^{-1} B_H is invariant).
-    if basis.belief_basis is not None:
-        rows = basis.belief_basis
-        where = {h: i for i, h in enumerate(found.belief_histories)}
-        core = [where[h] for h in found.core_histories]
-    else:
-        rows, core = basis.belief_rows, list(range(r))
+    # Rows scaled by positive rationals (harmless: X^{-1} B_H is invariant).  Complete
+    # discovery's core beliefs are one block of its certified basis: their products are
+    # shared with the proof (psr_matches_pomdp), which checks every block.
+    beliefs = belief_blocks(model)[0] if discovery == "complete" else basis.belief_rows
     tests = outcomes(model, found.core_tests)
-    images = letter_images(model, rows, found.core_tests)
-    beliefs = linalg.submatrix(rows, core)
+    images = letter_images(model, beliefs, found.core_tests)
     adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
-    # The adjugate with zero columns at the rows of B outside B_H picks B_H's images.
-    picking = linalg.zero_integer_matrix(r, rows.nrows())
-    for i, row in enumerate(core):
-        picking[i, row] = 1
-    adjugate = adjugate * picking
-    # [M_ao | m_ao] = N / d reduced to the least common denominator (by flint, entrywise).
-    solved = []
-    for image, (_, step_den) in zip(images, integer_steps(model)):
-        solved.append(linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den)))
-        if progress is not None:
-            progress(len(solved), len(images))
+    # [M_ao | m_ao] = N / d, each entry reduced by flint, then as numerators over their least
+    # common denominator (kept for the proof) and as Fractions.
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
-    for (a, o), (numerators, den) in zip(model.pairs, solved):
-        rows_ao = linalg.fraction_rows(numerators, den)
+    solved = []
+    for (a, o), image, (_, step_den) in zip(model.pairs, images, integer_steps(model)):
+        reduced = linalg.rational_over(adjugate * image, determinant * step_den)
+        solved.append(linalg.clear_denominators(reduced))
+        rows_ao = linalg.fraction_table(reduced)
         M[a][o] = tuple(row[:r] for row in rows_ao)
         m[a][o] = tuple(row[r] for row in rows_ao)
+        if progress is not None:
+            progress(len(solved), len(images))
     start = linalg.fmpq_matrix([model.start])
     initial = linalg.fractions_of(start * linalg.rational_columns(tests.scaled, [tests.common] * r))[0]
     psr = LinearPSR(
