@@ -33,6 +33,7 @@ def clear_cache() -> None:
     _OUTCOMES.clear()
     _IMAGES.clear()
     _BLOCKS.clear()
+    _STEPPED.clear()
 
 
 def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
@@ -83,6 +84,19 @@ def outcomes(model: POMDP, tests: Sequence[Encoded]) -> Outcomes:
     return found
 
 
+_STEPPED: WeakKeyDictionary[POMDP, dict[tuple[Encoded, ...], list[IntegerMatrix]]] = WeakKeyDictionary()
+
+
+def _stepped(model: POMDP, tests: tuple[Encoded, ...]) -> list[IntegerMatrix]:
+    """``S_ao [U' | L 1]`` for every letter (n x (r + 1)), shared by every block of rows."""
+    per_model = _STEPPED.setdefault(model, {})
+    found = per_model.get(tests)
+    if found is None:
+        extended = outcomes(model, tests).extended
+        found = per_model[tests] = [step * extended for step, _ in integer_steps(model)]
+    return found
+
+
 def letter_images(model: POMDP, rows: IntegerMatrix, tests: Sequence[Encoded]) -> list[IntegerMatrix]:
     """``rows · S_ao · [U' | L 1]`` for every letter (``model.pairs`` order), each
     ``rows.nrows()`` x (r + 1): the integer right-hand sides of Eq. (1)'s parameters."""
@@ -91,8 +105,7 @@ def letter_images(model: POMDP, rows: IntegerMatrix, tests: Sequence[Encoded]) -
     for known_tests, known_rows, images in per_model:
         if known_tests == key and (known_rows is rows or known_rows == rows):
             return images
-    extended = outcomes(model, tests).extended
-    images = [rows * (step * extended) for step, _ in integer_steps(model)]
+    images = [rows * stepped for stepped in _stepped(model, key)]
     per_model.append((key, rows, images))
     return images
 
