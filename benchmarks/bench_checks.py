@@ -177,10 +177,13 @@ def main() -> None:
             fast.append(seconds(lambda: check_psr_equals_pomdp(fresh, result.psr)))
             if make is not maze_284:
                 search.append(seconds(lambda: equivalent(fresh, result.psr)))
-            other = make()
-            exact_basis(other)
-            new_build.append(seconds(lambda: build_psr(other)))
-            release_build.append(seconds(lambda: old_build(other)))
+            # Each build on its own model object (discovery cached, nothing else): no
+            # fingerprint, step matrix or product is shared between the two.
+            mine, theirs = make(), make()
+            exact_basis(mine)
+            exact_basis(theirs)
+            new_build.append(seconds(lambda: build_psr(mine)))
+            release_build.append(seconds(lambda: old_build(theirs)))
         model, psr = fresh, result.psr
         h, t = choose_lengths(model, psr)
         float_s = statistics.median(float_path(model, h, t) for _ in range(repeats))
