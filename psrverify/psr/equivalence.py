@@ -73,7 +73,6 @@ from psrverify.linalg import (
     hstack,
     integer_matrix,
     is_zero,
-    padded_rows,
     rank_mod_p,
     rational_over,
     residues_mod_p,
@@ -172,7 +171,7 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             observations=model.observations,
             initial=fmpq_matrix([list(model.initial) + [start]]),
             # [[M_ao, m_ao], [0, 0]] from the PSR's integer form (equal to its Fractions).
-            integer_steps=tuple((padded_rows(numerators, r + 1), den) for numerators, den in model.integer_letters),
+            integer_steps=model.integer_letters,
             final=fmpq_matrix([[0]] * r + [[1]]),
         )
     _AUTOMATA[model] = built
@@ -610,7 +609,7 @@ def psr_matches_pomdp(
     caller decides with :func:`equivalent`, which also finds a counterexample.
     ``progress(letters checked, letters)`` is called as the letters are checked.
     """
-    from psrverify.linalg import integer_form
+    from psrverify.linalg import integer_form, integer_hstack, zero_integer_matrix
     from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes
     from psrverify.psr.closure import exact_basis
 
@@ -635,7 +634,8 @@ def psr_matches_pomdp(
         return None
     # B's rows in blocks (the core beliefs, the rest): each block's products are shared with build_psr.
     blocks = belief_blocks(model)
-    projected = [block * tests.scaled for block in blocks]  # B U'
+    # B U' beside a zero column: times the step [[M, m], [0, 0]] it is (B U') [M | m].
+    projected = [integer_hstack([block * tests.scaled, zero_integer_matrix(block.nrows(), 1)]) for block in blocks]
     images = [letter_images(model, block, psr.core_tests) for block in blocks]  # B S_ao [U' | L 1]
     letters = len(model.pairs)
     for letter, ((numerators, den), (_, step_den)) in enumerate(zip(psr.integer_letters, integer_steps(model))):

@@ -129,16 +129,19 @@ class LinearPSR:
 
     @cached_property
     def integer_letters(self) -> tuple[tuple[linalg.IntegerMatrix, int], ...]:
-        """``[M_ao | m_ao]`` of every letter (action-major, as ``POMDP.pairs``) as integer
-        numerators over one positive denominator ``(N, d)``, equal to the Fractions exactly.
+        """``[[M_ao, m_ao], [0, 0]]`` of every letter (action-major, as ``POMDP.pairs``; the
+        step of the PSR as a linear automaton, :mod:`psrverify.psr.equivalence`) as
+        (r + 1) x (r + 1) integer numerators over one positive denominator ``(N, d)``,
+        equal to the Fractions exactly.
 
         :func:`build_psr` keeps the form it reduced the Fractions from (equal by
         construction: each Fraction is its numerator and denominator over their gcd);
         any other PSR derives it from its Fractions.
         """
         r = self.rank
+        zero = (Fraction(0),) * (r + 1)
         return tuple(
-            linalg.integer_form([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])], r + 1)
+            linalg.integer_form([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])] + [zero], r + 1)
             for a in range(len(self.actions))
             for o in range(len(self.observations))
         )
@@ -159,7 +162,9 @@ class LinearPSR:
             # int / int is correctly rounded, as float(Fraction) is: the same float64 values,
             # without a Python call per entry.
             if "integer_letters" in self.__dict__:
-                flat = [int(x) / d for numerators, d in self.integer_letters for x in numerators.entries()]
+                flat = [
+                    int(x) / d for numerators, d in self.integer_letters for x in numerators.entries()[: r * (r + 1)]
+                ]
             else:
                 flat = [
                     x.numerator / x.denominator
@@ -321,6 +326,8 @@ def build_psr(
     tests = outcomes(model, found.core_tests)
     images = letter_images(model, beliefs, found.core_tests)
     adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
+    # A zero row below the adjugate gives the automaton's step [[M, m], [0, 0]] directly.
+    adjugate = linalg.padded_rows(adjugate, r + 1)
     # [M_ao | m_ao] = N / d, each entry reduced by flint, then as numerators over their least
     # common denominator (kept for the proof) and as Fractions.
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
@@ -329,7 +336,7 @@ def build_psr(
     for (a, o), image, (_, step_den) in zip(model.pairs, images, integer_steps(model)):
         reduced = linalg.rational_over(adjugate * image, determinant * step_den)
         solved.append(linalg.clear_denominators(reduced))
-        rows_ao = linalg.fraction_table(reduced)
+        rows_ao = linalg.fraction_table(reduced)[:r]
         M[a][o] = tuple(row[:r] for row in rows_ao)
         m[a][o] = tuple(row[r] for row in rows_ao)
         if progress is not None:

@@ -73,11 +73,14 @@ def test_build_psr_gives_the_old_paths_psr_exactly(shipped):
     assert psr.initial == initial
     for a, o in model.pairs:
         assert psr.M[a][o] == M[a, o] and psr.m[a][o] == m[a, o]
-    # The kept integer form is the Fractions exactly (numerators over one denominator).
-    for (a, o), (numerators, den) in zip(model.pairs, psr.integer_letters):
+    # The kept integer form is the automaton's step [[M, m], [0, 0]] exactly (numerators
+    # over one denominator), as a PSR that is not built here derives it.
+    derived = dataclasses.replace(psr).integer_letters
+    for (a, o), (numerators, den), again in zip(model.pairs, psr.integer_letters, derived):
         rows = linalg.rows_of(numerators)
-        assert den > 0
+        assert den > 0 and len(rows) == psr.rank + 1 and not any(rows[-1])
         assert all(F(int(x), den) == y for row, mrow, mv in zip(rows, psr.M[a][o], psr.m[a][o]) for x, y in zip(row, mrow + (mv,)))
+        assert linalg.rational_over(numerators, den) == linalg.rational_over(*again)
 
 
 def test_the_float_psr_rounds_each_fraction_once(shipped):
