@@ -2,10 +2,12 @@
 
 - ``psr_equals_pomdp``: a *proof* that the PSR (Eq. 1 updates, Eq. 2 m_t) and the
   POMDP give every sequence of every length the same probability, hence the same
-  P(t|h) for every test and every possible history
-  (:mod:`psrverify.psr.equivalence`: Schützenberger / Tzeng's equivalence test,
-  certified exactly); on a mismatch, the shortest distinguishing (history, test)
-  with both exact probabilities;
+  P(t|h) for every test and every possible history (:mod:`psrverify.psr.equivalence`):
+  first from the belief basis complete discovery certified closed (a few exact
+  integer identities per letter, no search: ``method`` "belief_basis"), else by
+  Schützenberger / Tzeng's equivalence test, certified exactly (``method``
+  "forward_space"), which also gives, on a mismatch, the shortest distinguishing
+  (history, test) with both exact probabilities;
 - ``psr_equals_pomdp_table``: a second, independent check by enumeration: every
   test after every possible history up to bounded lengths, plus sampled longer
   pairs, exactly (flint matrices batched over histories and tests);

@@ -34,6 +34,14 @@ How it is computed, and why it is exact (the technique of complete discovery,
    ``x_w`` lies in ``V`` and every difference is 0.  A failed certificate (an unlucky
    prime) repeats the search with the next prime.
 
+For a POMDP and a PSR of it there is a shortcut with no search
+(:func:`psr_matches_pomdp`): complete discovery has already certified a basis B of
+the reachable beliefs' span, closed under every step; with U the outcome vectors of
+the PSR's core tests, ``b0 U = P(Q|ε)``, ``P(Q|ε)·m_ε = 1`` and
+``B M_ao [U | 1] = (B U) [M_ao | m_ao]`` for every letter (exact integer
+identities) prove the two equal on every word, by induction on its length.  The
+identities are sufficient, not necessary; when they fail, :func:`equivalent` decides.
+
 >>> from fractions import Fraction as F
 >>> from psrverify.pomdp import from_arrays
 >>> coin = from_arrays("coin", [[[1]]], [[[F(1, 2), F(1, 2)]]], [1])
