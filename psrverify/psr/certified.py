@@ -13,10 +13,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from math import lcm
+from math import gcd, lcm
 from weakref import WeakKeyDictionary
 
-from psrverify.linalg import IntegerMatrix, integer_hstack, integer_matrix, integer_step, submatrix
+from psrverify.linalg import IntegerMatrix, integer_hstack, integer_matrix, integer_step
 from psrverify.pomdp import POMDP, Encoded
 
 __all__ = ["Outcomes", "integer_steps", "outcomes", "letter_images", "belief_blocks", "clear_cache"]
@@ -115,8 +115,9 @@ _BLOCKS: WeakKeyDictionary[POMDP, tuple[IntegerMatrix, ...]] = WeakKeyDictionary
 
 def belief_blocks(model: POMDP) -> tuple[IntegerMatrix, ...]:
     """Complete discovery's certified belief basis as two blocks of rows: the core
-    histories' beliefs (equal to ``ExactBasis.belief_rows``, what :func:`build_psr` solves
-    with) and the other basis rows (possibly none), so that both share :func:`letter_images`."""
+    histories' beliefs (``ExactBasis.belief_rows`` up to positive row factors, what
+    :func:`build_psr` solves with) and the other basis rows (possibly none), so that both
+    share :func:`letter_images`."""
     from psrverify.psr.closure import exact_basis
 
     found = _BLOCKS.get(model)
@@ -128,7 +129,19 @@ def belief_blocks(model: POMDP) -> tuple[IntegerMatrix, ...]:
         where = {h: i for i, h in enumerate(basis.discovery.belief_histories)}
         core = [where[h] for h in basis.discovery.core_histories]
         others = sorted(set(range(rows.nrows())) - set(core))
-        # Both blocks are cut from the certified basis itself: together they are all its rows.
-        found = (submatrix(rows, core),) + ((submatrix(rows, others),) if others else ())
+        # Both blocks are cut from the certified basis itself: together they are all its rows,
+        # each divided by its positive content (the same span; smaller X = B_H U', adjugate and images).
+        found = (_primitive_rows(rows, core),) + ((_primitive_rows(rows, others),) if others else ())
         _BLOCKS[model] = found
     return found
+
+
+def _primitive_rows(matrix: IntegerMatrix, rows: list[int]) -> IntegerMatrix:
+    """The given rows of an integer matrix, each divided by the gcd of its entries."""
+    table = matrix.table()
+    out = []
+    for i in rows:
+        values = [int(x) for x in table[i]]
+        g = gcd(*values)
+        out.append([v // g for v in values] if g > 1 else values)
+    return integer_matrix(out, matrix.ncols())
