@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from math import gcd, lcm
 from weakref import WeakKeyDictionary
 
+from psrverify.errors import InvalidArgument
 from psrverify.linalg import IntegerMatrix, integer_hstack, integer_matrix, integer_step
 from psrverify.pomdp import POMDP, Encoded
 
@@ -125,7 +126,7 @@ def belief_blocks(model: POMDP) -> tuple[IntegerMatrix, ...]:
         basis = exact_basis(model)
         rows = basis.belief_basis
         if rows is None:
-            raise ValueError("the exact basis carries no belief basis")  # pragma: no cover - closure always sets it
+            raise InvalidArgument(f"the complete discovery of task {model.name!r} carries no belief basis")
         where = {h: i for i, h in enumerate(basis.discovery.belief_histories)}
         core = [where[h] for h in basis.discovery.core_histories]
         others = sorted(set(range(rows.nrows())) - set(core))

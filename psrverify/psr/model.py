@@ -322,7 +322,8 @@ def build_psr(
     # Rows scaled by positive rationals (harmless: X^{-1} B_H is invariant).  Complete
     # discovery's core beliefs are one block of its certified basis: their products are
     # shared with the proof (psr_matches_pomdp), which checks every block.
-    beliefs = belief_blocks(model)[0] if discovery == "complete" else basis.belief_rows
+    shared = discovery == "complete" and basis.belief_basis is not None
+    beliefs = belief_blocks(model)[0] if shared else basis.belief_rows
     tests = outcomes(model, found.core_tests)
     images = letter_images(model, beliefs, found.core_tests)
     adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
