@@ -2,10 +2,12 @@
 
 - ``psr_equals_pomdp``: a *proof* that the PSR (Eq. 1 updates, Eq. 2 m_t) and the
   POMDP give every sequence of every length the same probability, hence the same
-  P(t|h) for every test and every possible history
-  (:mod:`psrverify.psr.equivalence`: Schützenberger / Tzeng's equivalence test,
-  certified exactly); on a mismatch, the shortest distinguishing (history, test)
-  with both exact probabilities;
+  P(t|h) for every test and every possible history (:mod:`psrverify.psr.equivalence`):
+  first from the belief basis complete discovery certified closed (a few exact
+  integer identities per letter, no search: ``method`` "belief_basis"), else by
+  Schützenberger / Tzeng's equivalence test, certified exactly (``method``
+  "forward_space"), which also gives, on a mismatch, the shortest distinguishing
+  (history, test) with both exact probabilities;
 - ``psr_equals_pomdp_table``: a second, independent check by enumeration: every
   test after every possible history up to bounded lengths, plus sampled longer
   pairs, exactly (flint matrices batched over histories and tests);
@@ -28,7 +30,7 @@ refused with the flag that raises it.
 from __future__ import annotations
 
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -47,7 +49,7 @@ from psrverify.linalg import (
 )
 from psrverify.numeric import short
 from psrverify.pomdp import POMDP, Encoded, simulate
-from psrverify.psr.equivalence import LinearAutomaton, automaton_of, equivalent
+from psrverify.psr.equivalence import LinearAutomaton, automaton_of, equivalent, psr_matches_pomdp
 from psrverify.psr.model import FloatPSR, LinearPSR
 
 __all__ = [
@@ -90,11 +92,28 @@ class CheckResult:
 
 
 # ------------------------------------------------------------------- the proof
-def check_psr_equals_pomdp(model: POMDP, psr: LinearPSR) -> CheckResult:
-    """Proof that the PSR predicts exactly what the POMDP predicts, for all lengths."""
-    result = equivalent(model, psr)
+def check_psr_equals_pomdp(
+    model: POMDP, psr: LinearPSR, *, progress: Callable[[int, int], None] | None = None
+) -> CheckResult:
+    """Proof that the PSR predicts exactly what the POMDP predicts, for all lengths.
+
+    First from complete discovery's certified belief basis (no search:
+    :func:`~psrverify.psr.equivalence.psr_matches_pomdp`); when its identities do not
+    hold, by the search of :func:`~psrverify.psr.equivalence.equivalent`, which
+    decides either way and finds the shortest distinguishing pair.  ``progress(done,
+    total)`` follows the letters checked, then (if it runs) the search's rounds.
+    """
+    fast = psr_matches_pomdp(model, psr, progress=progress)
+    result = fast if fast is not None else equivalent(model, psr, progress=progress)
     figures: dict[str, object] = dict(result.figures())
-    if result.equivalent:
+    if result.method == "belief_basis":
+        detail = (
+            f"proven for every test after every history, of every length: the belief span that complete "
+            f"discovery certified closed (dimension {result.dimension}, {result.letters} letters) maps "
+            f"onto the PSR's states, b0 U = P(Q|ε) and B M_ao [U | 1] = B U [M_ao | m_ao] for every "
+            f"letter (U: the core tests' outcome vectors), exactly"
+        )
+    elif result.equivalent:
         detail = (
             f"proven for every test after every history, of every length: the forward space of the "
             f"POMDP - PSR difference automaton (dimension {result.dimension}, {result.letters} letters, "
@@ -276,8 +295,10 @@ def _history_rows(
         new_frontier = []
         for pr in pairs:
             letter = pomdp_auto.letter(*pr)
-            child_b = rows_of(parents_b * pomdp_auto.steps[letter])
-            child_p = rows_of(parents_p * psr_auto.steps[letter])
+            # Integer numerators of the steps: rows are normalised below, so the
+            # steps' denominators would cancel.
+            child_b = rows_of(parents_b * pomdp_auto.integer_steps[letter][0])
+            child_p = rows_of(parents_p * psr_auto.integer_steps[letter][0])
             for j, parent in enumerate(frontier):
                 mass = sum(child_b[j], rational(0))
                 if mass == 0:
@@ -300,11 +321,16 @@ def _test_columns(
     """Non-empty tests breadth first (by prepending) with their columns ``S_t η``:
     u_t for a POMDP, ``[m_t; 0]`` (Eq. 2) for a PSR."""
     tests: list[Encoded] = [(pr,) for pr in pairs]
-    blocks = [hstack([automaton.steps[automaton.letter(*pr)] * automaton.final for pr in pairs])]
+
+    def step(pr: tuple[int, int], columns: RationalMatrix) -> RationalMatrix:
+        numerators, den = automaton.integer_steps[automaton.letter(*pr)]
+        return (numerators * columns) / den
+
+    blocks = [hstack([step(pr, automaton.final) for pr in pairs])]
     layer = blocks[0]
     layer_tests = list(tests)
     for _ in range(length - 1):
-        new = [automaton.steps[automaton.letter(*pr)] * layer for pr in pairs]
+        new = [step(pr, layer) for pr in pairs]
         layer_tests = [(pr,) + t for pr in pairs for t in layer_tests]
         layer = hstack(new)
         blocks.append(layer)
@@ -398,15 +424,20 @@ def _sampled_pairs(
     return out
 
 
+def _advance(auto: LinearAutomaton, vector: RationalMatrix, pr: tuple[int, int]) -> RationalMatrix:
+    numerators, den = auto.integer_steps[auto.letter(*pr)]
+    return (vector * numerators) / den
+
+
 def _pomdp_prediction(model: POMDP, test: Encoded, history: Encoded) -> Fraction:
     """P(t|h) = b0 M_h M_t 1 / b0 M_h 1 with flint vector-matrix products."""
     auto = automaton_of(model)
     vector = auto.initial
     for pr in history:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
     mass = fraction_of(rows_of(vector * auto.final)[0][0])
     for pr in test:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
     return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
 
 
@@ -421,12 +452,12 @@ def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction
     auto = automaton_of(psr)
     vector = auto.initial
     for pr in history:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
         if rows_of(vector * auto.final)[0][0] == 0:
             return None
     mass = fraction_of(rows_of(vector * auto.final)[0][0]) if history else Fraction(1)
     for pr in test:
-        vector = vector * auto.steps[auto.letter(*pr)]
+        vector = _advance(auto, vector, pr)
     return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
 
 
@@ -462,6 +493,7 @@ def check_psr_equals_pomdp_table(
     samples: int = 30,
     sample_history: int = 10,
     sample_test: int = 4,
+    progress: Callable[[int, int], None] | None = None,
 ) -> CheckResult:
     """PSR predictions equal the POMDP's exactly on the table and on sampled longer pairs.
 
@@ -484,11 +516,13 @@ def check_psr_equals_pomdp_table(
                         )
     sampled_bad = 0
     pairs = _sampled_pairs(model, rng, samples, sample_history, sample_test)
-    for history, test in pairs:
+    for done, (history, test) in enumerate(pairs, start=1):
         if _psr_prediction(psr, test, history) != _pomdp_prediction(model, test, history):
             sampled_bad += 1
             if not first:
                 first = f"sampled P({model.describe(test)} | {model.describe(history)}) differs"
+        if progress is not None:
+            progress(done, len(pairs))
     n_entries = len(table.histories) * len(table.tests)
     passed = mismatches == 0 and sampled_bad == 0
     detail = (
@@ -549,14 +583,15 @@ def _core_matrix(model: POMDP, psr: LinearPSR) -> np.ndarray:
 
     def belief(history: Encoded) -> RationalMatrix:
         if history not in beliefs:
-            beliefs[history] = belief(history[:-1]) * auto.steps[auto.letter(*history[-1])]
+            beliefs[history] = _advance(auto, belief(history[:-1]), history[-1])
         return beliefs[history]
 
     outcomes: dict[Encoded, RationalMatrix] = {(): auto.final}
 
     def outcome(test: Encoded) -> RationalMatrix:
         if test not in outcomes:
-            outcomes[test] = auto.steps[auto.letter(*test[0])] * outcome(test[1:])
+            numerators, den = auto.integer_steps[auto.letter(*test[0])]
+            outcomes[test] = (numerators * outcome(test[1:])) / den
         return outcomes[test]
 
     b = fmpq_matrix([rows_of(belief(h))[0] for h in psr.core_histories], model.n_states)

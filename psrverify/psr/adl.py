@@ -30,7 +30,9 @@ complete discovery).  D = B U^T, with B the rows b0 M_h and U the rows u_t.
    (a basis smaller than its kernel is certified by exact coefficients instead).
    The same for U (round 1 has only the one-step tests M_ao 1).  The modular
    core choice gives a lower bound on rank D; upper bounds, cheapest first:
-   n, the certified dim span B, the certified dim span U, and finally the
+   n, the rank of the whole system-dynamics matrix when complete discovery has
+   already certified it (D is a submatrix of it; ADL never runs it), the
+   certified dim span B, the certified dim span U, and finally the
    exact rank of the small integer matrix ``B_basis U_basis^T``; the round is
    certified when they meet.  Only basis and core vectors are ever computed
    exactly, each from its exact parent.
@@ -73,7 +75,7 @@ from psrverify.linalg import (
     zero_integer_matrix,
 )
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.psr.closure import Discovery, ExactBasis
+from psrverify.psr.closure import Discovery, ExactBasis, cached_basis
 
 __all__ = ["ADLRound", "ADLResult", "adl", "adl_basis", "adl_float"]
 
@@ -310,6 +312,8 @@ class _ExactADL:
         self.entries: _Entries = {pair: model.step_entries(*pair) for pair in model.pairs}
         self.exact = _ExactSteps(model, self.entries)
         self.primes = [p for p in SMALL_PRIMES if all(d % p for d in self.exact.denominators)]
+        complete = cached_basis(model)  # reused, never computed here
+        self.true_rank = None if complete is None else complete.discovery.rank
         self._modular: dict[int, _ModularRound] = {}
         self._supports = _Memo(
             np.array([v != 0 for v in model.start]),
@@ -362,9 +366,11 @@ class _ExactADL:
         rank = len(core_rows)  # a lower bound on the exact rank of D
         if len(core_cols) != rank:
             return None
-        # Upper bounds, cheapest first: rank D <= n; <= dim span B = |B basis| once
-        # certified; <= dim span U likewise; else the exact rank of B_basis U_basis^T.
-        if rank == n:
+        # Upper bounds, cheapest first: rank D <= n; <= the rank of the whole system-dynamics
+        # matrix, when complete discovery has certified it (D is a submatrix of it);
+        # <= dim span B = |B basis| once certified; <= dim span U likewise; else the
+        # exact rank of B_basis U_basis^T.
+        if rank == n or rank == self.true_rank:
             return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
         b_basis = vstack_integer([exact.belief(histories[i]) for i in b_idx], n)
         h_gen = vstack_integer([exact.belief(h) for h in (core_h or [()])], n)
@@ -406,20 +412,26 @@ def _run_adl(
     possible: Callable[[list[Encoded]], list[Encoded]],
     *,
     max_rounds: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[int, list[Encoded], list[Encoded], tuple[ADLRound, ...]]:
-    """Algorithm 1's loop: extend the cores by one step while the rank of D grows."""
+    """Algorithm 1's loop: extend the cores by one step while the rank of D grows;
+    ``progress(rank, |S|)`` after each round (the rank of D is at most |S|)."""
     pairs = model.pairs
     histories = possible([(), *((pr,) for pr in pairs)])
     tests: list[Encoded] = [(pr,) for pr in pairs]
     rounds: list[ADLRound] = []
     rank, core_h, core_t = rank_round(histories, tests, None, None)
     rounds.append(ADLRound(len(histories), len(tests), rank))
+    if progress is not None:
+        progress(rank, model.n_states)
     limit = max_rounds if max_rounds is not None else model.n_states + 1
     while len(rounds) < limit:
         histories, tests = _extend(core_h, core_t, pairs)
         histories = possible(histories)
         new_rank, new_h, new_t = rank_round(histories, tests, core_h, core_t)
         rounds.append(ADLRound(len(histories), len(tests), new_rank))
+        if progress is not None:
+            progress(new_rank, model.n_states)
         if new_rank <= rank:  # the paper's stopping rule
             break
         rank, core_h, core_t = new_rank, new_h, new_t
@@ -455,18 +467,19 @@ def _result(
 _CACHE: WeakKeyDictionary[POMDP, tuple[ADLResult, _ExactSteps]] = WeakKeyDictionary()
 
 
-def _adl_exact(model: POMDP) -> tuple[ADLResult, _ExactSteps]:
+def _adl_exact(model: POMDP, progress: Callable[[int, int], None] | None = None) -> tuple[ADLResult, _ExactSteps]:
     cached = _CACHE.get(model)
     if cached is None:
         run = _ExactADL(model)
-        rank, core_h, core_t, rounds = _run_adl(model, run.rank_round, run.possible)
+        rank, core_h, core_t, rounds = _run_adl(model, run.rank_round, run.possible, progress=progress)
         cached = _CACHE[model] = (_result(rank, core_h, core_t, rounds, method="adl"), run.exact)
     return cached
 
 
-def adl(model: POMDP) -> ADLResult:
-    """Run Algorithm 1 exactly; its ``discovery.rank`` may be below the true rank."""
-    return _adl_exact(model)[0]
+def adl(model: POMDP, *, progress: Callable[[int, int], None] | None = None) -> ADLResult:
+    """Run Algorithm 1 exactly; its ``discovery.rank`` may be below the true rank.
+    ``progress(rank, |S|)`` is called after each round (cached runs report nothing)."""
+    return _adl_exact(model, progress)[0]
 
 
 def adl_basis(model: POMDP) -> ExactBasis:

@@ -68,6 +68,7 @@ __all__ = [
     "discover",
     "discover_float",
     "exact_basis",
+    "cached_basis",
     "clear_cache",
     "DEFAULT_FLOAT_TOLERANCE",
 ]
@@ -124,6 +125,10 @@ class ExactBasis:
     belief_rows: IntegerMatrix
     outcome_rows: IntegerMatrix
     outcome_denominators: tuple[int, ...]
+    #: Every certified belief basis vector (rows as ``belief_rows``, in the order of
+    #: ``discovery.belief_histories``; row 0 is the scaled start belief): its row space
+    #: contains every reachable belief and is certified closed under every step.
+    belief_basis: IntegerMatrix | None = None
 
     @property
     def core_beliefs(self) -> RationalMatrix:
@@ -324,6 +329,7 @@ def _search_exact(model: POMDP) -> ExactBasis:
             belief_rows=vstack_integer([belief_rows[i] for i in hist_rows], n),
             outcome_rows=vstack_integer([test_rows[j] for j in test_cols], n),
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
+            belief_basis=b_int,
         )
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
 
@@ -334,6 +340,11 @@ def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens: Itera
     for index, parent in enumerate(closure.parents):
         root.append(next(seed_dens) if parent is None else root[parent[0]])
     return [d * r for d, r in zip(dens, root)]
+
+
+def cached_basis(model: POMDP) -> ExactBasis | None:
+    """The certified complete discovery of ``model`` if it has already run, else None."""
+    return _CACHE.get(model)
 
 
 def exact_basis(model: POMDP) -> ExactBasis:

@@ -34,6 +34,14 @@ How it is computed, and why it is exact (the technique of complete discovery,
    ``x_w`` lies in ``V`` and every difference is 0.  A failed certificate (an unlucky
    prime) repeats the search with the next prime.
 
+For a POMDP and a PSR of it there is a shortcut with no search
+(:func:`psr_matches_pomdp`): complete discovery has already certified a basis B of
+the reachable beliefs' span, closed under every step; with U the outcome vectors of
+the PSR's core tests, ``b0 U = P(Q|ε)``, ``P(Q|ε)·m_ε = 1`` and
+``B M_ao [U | 1] = (B U) [M_ao | m_ao]`` for every letter (exact integer
+identities) prove the two equal on every word, by induction on its length.  The
+identities are sufficient, not necessary; when they fail, :func:`equivalent` decides.
+
 >>> from fractions import Fraction as F
 >>> from psrverify.pomdp import from_arrays
 >>> coin = from_arrays("coin", [[[1]]], [[[F(1, 2), F(1, 2)]]], [1])
@@ -50,7 +58,7 @@ Counterexample(history=(), test=((0, 0),), p_a=Fraction(1, 2), p_b=Fraction(1, 3
 from __future__ import annotations
 
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, partial
 from fractions import Fraction
@@ -74,9 +82,9 @@ from psrverify.linalg import (
     integer_matrix,
     is_zero,
     rank_mod_p,
+    rational_over,
     residues_mod_p,
     rows_of,
-    sparse_fmpq_matrix,
     stack_integer_rows,
     solve,
     submatrix,
@@ -85,7 +93,16 @@ from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import LinearPSR
 
-__all__ = ["MAX_DIMENSION", "LinearAutomaton", "Counterexample", "Equivalence", "automaton_of", "equivalent", "describe_steps"]
+__all__ = [
+    "MAX_DIMENSION",
+    "LinearAutomaton",
+    "Counterexample",
+    "Equivalence",
+    "automaton_of",
+    "equivalent",
+    "psr_matches_pomdp",
+    "describe_steps",
+]
 
 #: Largest n_A + n_B: :class:`~psrverify.linalg.EchelonMod` sums at most 2048 int64 products.
 MAX_DIMENSION = 2048
@@ -95,7 +112,9 @@ MAX_DIMENSION = 2048
 class LinearAutomaton:
     """``f(w) = initial · steps[w1] ... steps[wk] · final``; letter ``a·|O| + o`` is (a, o).
 
-    ``initial`` is 1 x n, each step n x n, ``final`` n x 1, all exact.
+    ``initial`` is 1 x n, ``final`` n x 1, exact; each step is kept as
+    ``integer_steps[l] = (numerators, denominator)`` (``steps[l]`` is their exact
+    quotient, formed when first used).
     """
 
     name: str
@@ -103,7 +122,7 @@ class LinearAutomaton:
     actions: tuple[str, ...]
     observations: tuple[str, ...]
     initial: RationalMatrix
-    steps: tuple[RationalMatrix, ...]
+    integer_steps: tuple[tuple[IntegerMatrix, int], ...]
     final: RationalMatrix
 
     @property
@@ -111,9 +130,9 @@ class LinearAutomaton:
         return self.initial.ncols()
 
     @cached_property
-    def integer_steps(self) -> tuple[tuple[IntegerMatrix, int], ...]:
-        """Each step as (integer numerators, common denominator)."""
-        return tuple(clear_denominators(step) for step in self.steps)
+    def steps(self) -> tuple[RationalMatrix, ...]:
+        """Each step as an exact rational matrix."""
+        return tuple(rational_over(numerators, den) for numerators, den in self.integer_steps)
 
     def letter(self, action: int, observation: int) -> int:
         return action * len(self.observations) + observation
@@ -131,6 +150,8 @@ _AUTOMATA: weakref.WeakKeyDictionary[object, LinearAutomaton] = weakref.WeakKeyD
 
 def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
     """The model as a linear automaton (module docstring); built once per model object."""
+    from psrverify.psr.certified import integer_steps
+
     if not isinstance(model, (POMDP, LinearPSR)):
         raise InvalidArgument(f"cannot compare a {type(model).__name__}: expected a POMDP or a LinearPSR")
     cached = _AUTOMATA.get(model)
@@ -144,25 +165,21 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             actions=model.actions,
             observations=model.observations,
             initial=fmpq_matrix([model.start]),
-            steps=tuple(sparse_fmpq_matrix(n, n, model.step_entries(a, o)) for a, o in model.pairs),
+            integer_steps=integer_steps(model),
             final=fmpq_matrix([[1]] * n),
         )
     else:
         r = model.rank
         m_empty = model.m_test(())
         start = sum((x * y for x, y in zip(model.initial, m_empty)), Fraction(0))
-        zero_row = [Fraction(0)] * (r + 1)
         built = LinearAutomaton(
             name=model.name,
             kind="PSR",
             actions=model.actions,
             observations=model.observations,
             initial=fmpq_matrix([list(model.initial) + [start]]),
-            steps=tuple(
-                fmpq_matrix([list(row) + [mv] for row, mv in zip(model.M[a][o], model.m[a][o])] + [zero_row])
-                for a in range(len(model.actions))
-                for o in range(len(model.observations))
-            ),
+            # [[M_ao, m_ao], [0, 0]] from the PSR's integer form (equal to its Fractions).
+            integer_steps=model.integer_letters,
             final=fmpq_matrix([[0]] * r + [[1]]),
         )
     _AUTOMATA[model] = built
@@ -202,6 +219,10 @@ class Equivalence:
     rounds: int
     prime: int
     names: tuple[str, str] = ("A", "B")
+    #: ``"forward_space"`` (the search of :func:`equivalent`) or ``"belief_basis"``
+    #: (:func:`psr_matches_pomdp`: no search, complete discovery's certified basis;
+    #: ``prime`` is then 0 and ``rounds`` the discovery's).
+    method: str = "forward_space"
 
     def figures(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -210,6 +231,7 @@ class Equivalence:
             "dimension": self.dimension,
             "letters": self.letters,
             "rounds": self.rounds,
+            "method": self.method,
         }
         if self.counterexample is not None:
             out["counterexample_length"] = len(self.counterexample.history) + len(self.counterexample.test)
@@ -289,8 +311,10 @@ def _search_mod_p(
     pairs: Sequence[tuple[int, int]],
     letter_b: Sequence[int],
     p: int,
+    progress: Callable[[int, int], None] | None = None,
 ) -> _Search | None:
-    """Breadth-first span of the difference automaton modulo p (None: p divides a denominator)."""
+    """Breadth-first span of the difference automaton modulo p (None: p divides a denominator);
+    ``progress(dimension so far, n_A + n_B)`` after each round."""
     parts = []
     for side, letters in ((a, range(len(pairs))), (b, letter_b)):
         initial = _residues(side.initial, p)
@@ -317,6 +341,8 @@ def _search_mod_p(
         new = basis.absorb(block)
         search.words.extend(labels[j] for j in new)
         search.pivots = list(basis.pivots)
+        if progress is not None:
+            progress(basis.size, basis.rows.shape[1])
         if not new or basis.size == basis.rows.shape[1]:
             break  # closed, or full (then orthogonality of the basis covers every extension)
         rows = block[new]
@@ -404,7 +430,7 @@ def _certify(
     """Exact proof that ``span`` of the words' vectors is closed and orthogonal to the finals."""
     n_a, n_b = a.dimension, b.dimension
     n = n_a + n_b
-    identity = list(range(len(a.steps)))
+    identity = list(range(len(a.integer_steps)))
     if not words:
         return is_zero(a.initial) and is_zero(b.initial)
     rows_a = _exact_rows(a, words, identity)
@@ -513,7 +539,7 @@ def _counterexample(
     a: LinearAutomaton, b: LinearAutomaton, word: Encoded, letter_b: Sequence[int]
 ) -> Counterexample | None:
     """The exact pair for a word that differs modulo p (None if it does not differ exactly)."""
-    identity = list(range(len(a.steps)))
+    identity = list(range(len(a.integer_steps)))
     prefixes = [word[:k] for k in range(len(word) + 1)]
     rows_a = _exact_rows(a, prefixes, identity)
     rows_b = _exact_rows(b, prefixes, letter_b)
@@ -527,11 +553,14 @@ def _counterexample(
     return Counterexample((), word, values_a[-1], values_b[-1])
 
 
-def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
+def equivalent(
+    a: POMDP | LinearPSR, b: POMDP | LinearPSR, *, progress: Callable[[int, int], None] | None = None
+) -> Equivalence:
     """Whether ``a`` and ``b`` give every (action, observation) sequence the same probability.
 
     Either side may be a POMDP or a linear PSR; both must have the same action and
     observation names (matched by name).  Exact in both outcomes (module docstring).
+    ``progress(dimension spanned, n_A + n_B)`` is called after each breadth-first round.
     """
     auto_a, auto_b = automaton_of(a), automaton_of(b)
     letter_b = _letter_map(auto_a, auto_b)
@@ -543,7 +572,7 @@ def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
         )
     pairs = [(x, y) for x in range(len(auto_a.actions)) for y in range(len(auto_a.observations))]
     for p in SMALL_PRIMES:
-        search = _search_mod_p(auto_a, auto_b, pairs, letter_b, p)
+        search = _search_mod_p(auto_a, auto_b, pairs, letter_b, p, progress)
         if search is None:
             continue
         verdict = partial(
@@ -567,3 +596,71 @@ def equivalent(a: POMDP | LinearPSR, b: POMDP | LinearPSR) -> Equivalence:
         f"{', '.join(map(str, SMALL_PRIMES))} (each divides a denominator or failed its certificate)"
     )
 
+
+
+# ------------------------------------------------- the proof from the belief basis
+def psr_matches_pomdp(
+    model: POMDP, psr: LinearPSR, *, progress: Callable[[int, int], None] | None = None
+) -> Equivalence | None:
+    """A proof, with no search, that ``psr`` gives every sequence the probability ``model``
+    gives it, from the belief basis B that complete discovery certified
+    (:mod:`psrverify.psr.closure`: its row space holds b0 and is closed under every step).
+
+    With U the outcome vectors of the PSR's core tests, it checks exactly, in integers:
+    ``b0 U = P(Q|ε)``, ``P(Q|ε) · m_ε = 1`` and, for every letter,
+    ``B M_ao [U | 1] = (B U) [M_ao | m_ao]``.  Then by induction every reachable
+    belief ``b = b0 M_w`` (a combination of B's rows) has ``b U = P(Q|ε) M_w`` (the PSR's
+    unnormalised state) and ``b M_ao 1 = (b U) m_ao``: P(w) agrees for every word.
+
+    The identities are sufficient, not necessary (a PSR with other internal
+    coordinates can be equivalent too): None means "not proven this way", and the
+    caller decides with :func:`equivalent`, which also finds a counterexample.
+    ``progress(letters checked, letters)`` is called as the letters are checked.
+    """
+    from psrverify.linalg import integer_form, integer_hstack, zero_integer_matrix
+    from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes
+    from psrverify.psr.closure import exact_basis
+
+    if psr.actions != model.actions or psr.observations != model.observations or psr.rank == 0:
+        return None
+    basis = exact_basis(model)
+    rows = basis.belief_basis
+    if rows is None or rows.nrows() == 0:
+        return None
+    r = psr.rank
+    start, start_den = integer_form([model.start], model.n_states)
+    # b0 lies in the span: B's first row is a positive multiple of it.
+    first = submatrix(rows, [0])
+    pivot = next(j for j, x in enumerate(start.entries()) if x != 0)
+    if first * start[0, pivot] != start * first[0, pivot]:
+        return None
+    tests = outcomes(model, psr.core_tests)
+    initial, initial_den = integer_form([psr.initial], r)
+    if start * tests.scaled * initial_den != initial * (start_den * tests.common):
+        return None  # b0 U = P(Q|ε), with U = scaled / common
+    if sum((x * y for x, y in zip(psr.initial, psr.m_test(()))), Fraction(0)) != 1:
+        return None
+    # B's rows in blocks (the core beliefs, the rest): each block's products are shared with build_psr.
+    blocks = belief_blocks(model)
+    # B U' beside a zero column: times the step [[M, m], [0, 0]] it is (B U') [M | m].
+    projected = [integer_hstack([block * tests.scaled, zero_integer_matrix(block.nrows(), 1)]) for block in blocks]
+    images = [letter_images(model, block, psr.core_tests) for block in blocks]  # B S_ao [U' | L 1]
+    letters = len(model.pairs)
+    for letter, ((numerators, den), (_, step_den)) in enumerate(zip(psr.integer_letters, integer_steps(model))):
+        # B M_ao [U' | L 1] = (B U') [M_ao | m_ao], with M_ao = S_ao / s_ao and [M | m] = N / den.
+        for block_images, block_projected in zip(images, projected):
+            if block_images[letter] * den != block_projected * numerators * step_den:
+                return None
+        if progress is not None:
+            progress(letter + 1, letters)
+    return Equivalence(
+        equivalent=True,
+        proof=True,
+        dimension=rows.nrows(),
+        letters=len(model.pairs),
+        counterexample=None,
+        rounds=basis.discovery.rounds,
+        prime=0,
+        names=(model.name, psr.name),
+        method="belief_basis",
+    )

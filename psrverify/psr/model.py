@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import json
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
@@ -127,6 +127,25 @@ class LinearPSR:
         """Eq. (2): P(t|h) = P(Q|h) · m_t, exactly."""
         return _dot(self.prediction_after(history), self.m_test(test))
 
+    @cached_property
+    def integer_letters(self) -> tuple[tuple[linalg.IntegerMatrix, int], ...]:
+        """``[[M_ao, m_ao], [0, 0]]`` of every letter (action-major, as ``POMDP.pairs``; the
+        step of the PSR as a linear automaton, :mod:`psrverify.psr.equivalence`) as
+        (r + 1) x (r + 1) integer numerators over one positive denominator ``(N, d)``,
+        equal to the Fractions exactly.
+
+        :func:`build_psr` keeps the form it reduced the Fractions from (equal by
+        construction: each Fraction is its numerator and denominator over their gcd);
+        any other PSR derives it from its Fractions.
+        """
+        r = self.rank
+        zero = (Fraction(0),) * (r + 1)
+        return tuple(
+            linalg.integer_form([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])] + [zero], r + 1)
+            for a in range(len(self.actions))
+            for o in range(len(self.observations))
+        )
+
     def to_float(self) -> FloatPSR:
         """The float64 PSR: each exact parameter rounded once (cached).
 
@@ -138,12 +157,32 @@ class LinearPSR:
 
     @cached_property
     def _float(self) -> FloatPSR:
-        return FloatPSR(
-            name=self.name,
-            M=self._float_array(self.M, "M"),
-            m=self._float_array(self.m, "m"),
-            initial=self._float_array(self.initial, "P(Q|ε)"),
-        )
+        r, n_a, n_o = self.rank, len(self.actions), len(self.observations)
+        try:
+            # int / int is correctly rounded, as float(Fraction) is: the same float64 values,
+            # without a Python call per entry.
+            if "integer_letters" in self.__dict__:
+                flat = [
+                    int(x) / d for numerators, d in self.integer_letters for x in numerators.entries()[: r * (r + 1)]
+                ]
+            else:
+                flat = [
+                    x.numerator / x.denominator
+                    for per_o in zip(self.M, self.m)
+                    for mat, vec in zip(*per_o)
+                    for row, mv in zip(mat, vec)
+                    for x in (*row, mv)
+                ]
+            initial = np.array([x.numerator / x.denominator for x in self.initial], dtype=np.float64)
+        except OverflowError:
+            return FloatPSR(
+                name=self.name,
+                M=self._float_array(self.M, "M"),
+                m=self._float_array(self.m, "m"),
+                initial=self._float_array(self.initial, "P(Q|ε)"),
+            )
+        letters = np.array(flat, dtype=np.float64).reshape(n_a, n_o, r, r + 1)
+        return FloatPSR(name=self.name, M=letters[..., :r].copy(), m=letters[..., r].copy(), initial=initial)
 
     def _float_array(self, values: object, what: str) -> np.ndarray:
         try:
@@ -247,7 +286,9 @@ class FloatPSR:
         return float(self.prediction_after(history) @ self.m_test(test))
 
 
-def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
+def build_psr(
+    model: POMDP, *, discovery: str = "complete", progress: Callable[[int, int], None] | None = None
+) -> LinearPSR:
     """The exact linear PSR of ``model`` from its certified complete discovery
     (``discovery="complete"``, the default) or from the paper's ADL (``"adl"``).
 
@@ -259,10 +300,13 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     Everything is integer until the last step: with U' = L U_Q over the common
     denominator L of the outcome vectors and a step M_ao = S_ao / s_ao,
     ``[M_ao | m_ao] = (B_H U')^{-1} B_H S_ao [U' | L 1] / s_ao``; the inverse is
-    one integer adjugate over a determinant, so each (a, o) costs two integer
-    products and one division, reduced once by flint.
+    one integer adjugate over a determinant, so each (a, o) costs integer products
+    and one division per entry.  The products ``B_H S_ao [U' | L 1]`` are kept for the proof
+    (:func:`psrverify.psr.equivalence.psr_matches_pomdp`), which checks them
+    against the PSR returned here.  ``progress(letters done, letters)`` follows the solve.
     """
     from psrverify.psr.adl import adl_basis
+    from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes
     from psrverify.psr.closure import exact_basis
 
     if discovery == "complete":
@@ -275,23 +319,32 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
     r, n = found.rank, model.n_states
     if r == 0:
         raise ModelError(f"task {model.name!r} has a system-dynamics matrix of rank 0")
-    beliefs = basis.belief_rows  # r x n, rows scaled by positive rationals (harmless: X^{-1} B_H is invariant)
-    common = lcm(*basis.outcome_denominators)
-    scaled = linalg.scale_rows(basis.outcome_rows, [common // d for d in basis.outcome_denominators])
-    outcomes = scaled.transpose()  # U' = L U_Q, n x r
-    extended = linalg.integer_hstack([outcomes, linalg.integer_matrix([[common]] * n)])  # n x (r + 1)
-    adjugate, determinant = linalg.integer_inverse(beliefs * outcomes)
+    # Rows scaled by positive rationals (harmless: X^{-1} B_H is invariant).  Complete
+    # discovery's core beliefs are one block of its certified basis: their products are
+    # shared with the proof (psr_matches_pomdp), which checks every block.
+    shared = discovery == "complete" and basis.belief_basis is not None
+    beliefs = belief_blocks(model)[0] if shared else basis.belief_rows
+    tests = outcomes(model, found.core_tests)
+    images = letter_images(model, beliefs, found.core_tests)
+    adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
+    # A zero row below the adjugate gives the automaton's step [[M, m], [0, 0]] directly.
+    adjugate = linalg.padded_rows(adjugate, r + 1)
+    # [M_ao | m_ao] = N / d, each entry reduced by flint, then as numerators over their least
+    # common denominator (kept for the proof) and as Fractions.
     M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
     m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
-    for a, o in model.pairs:
-        step, step_den = linalg.integer_step(n, model.step_entries(a, o))
-        # B_H (S [U' | L 1]) has the small entries of the model; the adjugate multiplies last.
-        solved = linalg.fractions_over(adjugate * (beliefs * (step * extended)), determinant * step_den)
-        M[a][o] = tuple(row[:r] for row in solved)
-        m[a][o] = tuple(row[r] for row in solved)
+    solved = []
+    for (a, o), image, (_, step_den) in zip(model.pairs, images, integer_steps(model)):
+        reduced = linalg.rational_over(adjugate * image, determinant * step_den)
+        solved.append(linalg.clear_denominators(reduced))
+        rows_ao = linalg.fraction_table(reduced)[:r]
+        M[a][o] = tuple(row[:r] for row in rows_ao)
+        m[a][o] = tuple(row[r] for row in rows_ao)
+        if progress is not None:
+            progress(len(solved), len(images))
     start = linalg.fmpq_matrix([model.start])
-    initial = linalg.fractions_of(start * linalg.rational_columns(outcomes, [common] * r))[0]
-    return LinearPSR(
+    initial = linalg.fractions_of(start * linalg.rational_columns(tests.scaled, [tests.common] * r))[0]
+    psr = LinearPSR(
         name=model.name,
         actions=model.actions,
         observations=model.observations,
@@ -303,6 +356,10 @@ def build_psr(model: POMDP, *, discovery: str = "complete") -> LinearPSR:
         discovery=discovery,
         source_fingerprint=model.fingerprint(),
     )
+    # The integer form the Fractions were reduced from (a frozen PSR's cached value:
+    # dataclasses.replace builds a new PSR, which derives its own from its Fractions).
+    psr.__dict__["integer_letters"] = tuple(solved)
+    return psr
 
 
 # ---------------------------------------------------------------- the saved form
