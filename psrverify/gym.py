@@ -110,7 +110,7 @@ class Dynamics:
         model = task.pomdp
         fm = model.to_float()
         absorbing = np.array(
-            [all(model.transition[a][s][s] == 1 for a in range(model.n_actions)) for s in range(model.n_states)]
+            [all(model.transition[a].get(s, s) == 1 for a in range(model.n_actions)) for s in range(model.n_states)]
         )
         pocman = task.rewards is not None
         return cls(

@@ -62,7 +62,7 @@ from psrverify import limits
 from psrverify.errors import SpecError, did_you_mean
 from psrverify.notation import observation_label
 from psrverify.numeric import to_float
-from psrverify.pomdp import POMDP
+from psrverify.pomdp import POMDP, Pairs, SparseRows
 
 __all__ = [
     "DIRECTIONS",
@@ -360,30 +360,29 @@ def build_pomdp(maze: Maze, params: PocmanParams, *, name: str, origin: str = ""
         start[index[cell]] = Fraction(1, len(maze.starts))
     slip = (1 - params.action_success) / 2
 
+    start_pairs = tuple((i, p) for i, p in enumerate(start) if p)
     transition = []
     for action in DIRECTIONS:
-        matrix = []
+        matrix: list[Pairs] = []
         for s, cell in enumerate(cells):
             if s == pellet:
-                matrix.append(tuple(start))
+                matrix.append(start_pairs)
                 continue
-            row = [Fraction(0)] * n
+            row: dict[int, Fraction] = {}
             moves = ((action, params.action_success),) + tuple((d, slip) for d in _PERPENDICULAR[action])
             for direction, p in moves:
                 if p:
-                    row[index[maze.neighbour(cell, direction)]] += p
-            matrix.append(tuple(row))
-        transition.append(tuple(matrix))
+                    j = index[maze.neighbour(cell, direction)]
+                    row[j] = row.get(j, Fraction(0)) + p
+            matrix.append(tuple(sorted(row.items())))
+        transition.append(SparseRows(matrix, n))
 
     k = params.n_readings
-    rows = []
+    rows: list[Pairs] = []
     for s, cell in enumerate(cells):
-        row = [Fraction(0)] * (2 * k)
         offset = k if s == pellet else 0
-        for reading, p in enumerate(params.reading_distribution(maze, cell)):
-            row[offset + reading] = p
-        rows.append(tuple(row))
-    observation = tuple(rows)
+        rows.append(tuple((offset + r, p) for r, p in enumerate(params.reading_distribution(maze, cell)) if p))
+    observation = SparseRows(rows, 2 * k)
 
     return POMDP(
         name=name,

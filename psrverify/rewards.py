@@ -143,14 +143,11 @@ class Rewards:
     def expected(self, model: POMDP, a: int, s: int) -> Fraction:
         """E[R | a, s] = sum over s', o of T(s'|s,a) O(o|a,s,s') R(a, s, s', o), exactly."""
         total = _ZERO
-        for s2, p in enumerate(model.transition[a][s]):
-            if not p:
-                continue
-            for o, q in enumerate(model.observation_row(a, s, s2)):
-                if q:
-                    r = self.reward(a, s, s2, o)
-                    if r:
-                        total += p * q * r
+        for s2, p in model.transition[a].row(s):
+            for o, q in model.observation_pairs(a, s, s2):
+                r = self.reward(a, s, s2, o)
+                if r:
+                    total += p * q * r
         return total
 
     def expected_array(self, model: POMDP) -> np.ndarray:

@@ -25,7 +25,7 @@ from __future__ import annotations
 from fractions import Fraction
 
 from psrverify.cassandra.lexer import is_token
-from psrverify.pomdp import POMDP
+from psrverify.pomdp import POMDP, Pairs, SparseRows
 from psrverify.rewards import Rewards, Rule
 
 __all__ = ["expand_overrides"]
@@ -43,20 +43,23 @@ def expand_overrides(model: POMDP, rewards: Rewards) -> tuple[POMDP, int]:
     base = list(range(n_s)) + [s2 for (_, _, s2) in keys]
     n = len(base)
 
-    def t_row(b: int, u: int) -> tuple[Fraction, ...]:
-        row = [_ZERO] * n
+    def t_row(b: int, u: int) -> Pairs:
+        row: dict[int, Fraction] = {}
         src = base[u]
-        for t, p in enumerate(model.transition[b][src]):
-            if p:
-                row[copy_of.get((b, src, t), t)] += p
-        return tuple(row)
+        for t, p in model.transition[b].row(src):
+            j = copy_of.get((b, src, t), t)
+            row[j] = row.get(j, _ZERO) + p
+        return tuple(sorted(row.items()))
 
-    transition = tuple(tuple(t_row(b, u) for u in range(n)) for b in range(model.n_actions))
-    overrides = dict(model.observation_overrides)
+    transition = tuple(SparseRows([t_row(b, u) for u in range(n)], n) for b in range(model.n_actions))
+    overrides = {key: tuple((o, v) for o, v in enumerate(row) if v) for key, row in model.observation_overrides}
     observation = tuple(
-        tuple(
-            overrides[keys[u - n_s]] if u >= n_s and keys[u - n_s][0] == b else model.observation[b][base[u]]
-            for u in range(n)
+        SparseRows(
+            [
+                overrides[keys[u - n_s]] if u >= n_s and keys[u - n_s][0] == b else model.observation[b].row(base[u])
+                for u in range(n)
+            ],
+            model.n_observations,
         )
         for b in range(model.n_actions)
     )

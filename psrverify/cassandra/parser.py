@@ -15,9 +15,9 @@ from psrverify import limits
 from psrverify.cassandra.cursor import Cursor, Refs, article, show
 from psrverify.cassandra.lexer import PREAMBLE, RESERVED, STATEMENTS, WHAT, Lexed, Tok, short
 from psrverify.cassandra.tables import ZERO as _ZERO
-from psrverify.cassandra.tables import Sizes, Table, Tables, check_dense_size
+from psrverify.cassandra.tables import Sizes, Table, Tables, check_dense_size, sparse_row
 from psrverify.errors import CassandraError, did_you_mean
-from psrverify.pomdp import POMDP
+from psrverify.pomdp import POMDP, Pairs
 
 __all__ = ["parse"]
 
@@ -310,10 +310,12 @@ def _row(
 
 def _square_rows(
     f: _File, key: str, word: str | None, n_rows: int, n_cols: int, line: int, here: Tok | None
-) -> list[tuple[tuple[Fraction, ...], int]]:
+) -> list[tuple[Pairs, int]]:
+    """The rows of a whole-matrix form, sparse: ``uniform`` (one shared row), ``identity``
+    (one entry a row) or ``n_rows x n_cols`` numbers."""
     cur = f.cur
     if here is not None and word == "uniform":
-        row = (Fraction(1, n_cols),) * n_cols
+        row = sparse_row((Fraction(1, n_cols),) * n_cols)
         return [(row, here.line)] * n_rows
     if here is not None and word == "identity":
         if n_rows != n_cols:
@@ -321,13 +323,7 @@ def _square_rows(
                 f"{key}: 'identity' needs as many observations as states ({n_rows} states, {n_cols} observations)",
                 here.line,
             )
-        zeros = [_ZERO] * n_cols
-        out = []
-        for i in range(n_rows):
-            zeros[i] = _ONE
-            out.append((tuple(zeros), here.line))
-            zeros[i] = _ZERO
-        return out
+        return [(((i, _ONE),), here.line) for i in range(n_rows)]
     shape = f"a {n_rows}x{n_cols} matrix ({n_rows * n_cols} probabilities)"
     toks = cur.expect_values(key, n_rows * n_cols, shape, line)
     assert f.refs is not None
@@ -335,7 +331,7 @@ def _square_rows(
     for r in range(n_rows):
         chunk = toks[r * n_cols : (r + 1) * n_cols]
         row_key = f"{key} (row {f.refs.label('states', r)})"
-        rows.append((tuple(cur.value(t, row_key, probability=True) for t in chunk), chunk[0].line))
+        rows.append((sparse_row(tuple(cur.value(t, row_key, probability=True) for t in chunk)), chunk[0].line))
     return rows
 
 

@@ -1,28 +1,38 @@
 """The exact tables a ``.POMDP`` file fills: rows, the line that last set each, closing, the POMDP.
 
-``T[a][s]`` and ``O[a][s']`` are rows; a row set by a whole-row or matrix form
-is a shared tuple (``O: * uniform`` over 3000 observations is one tuple, summed
-once), an entry line turns that one row into a private list.  Closing checks
-that every row sums to exactly 1 or, with ``renormalise``, divides it by its
-exact sum; a row never set is all zeros and an error.
+``T[a][s]`` and ``O[a][s']`` are sparse rows, never dense: a row set by a
+whole-row or matrix form is a shared tuple of its nonzero ``(column, value)``
+pairs (``O: * uniform`` over 3000 observations is one tuple, summed once), an
+entry line turns that one row into a private ``{column: value}`` dict.  Closing
+checks that every row sums to exactly 1 or, with ``renormalise``, divides it by
+its exact sum; a row never set is all zeros and an error.  The POMDP is built
+from the sparse rows (:class:`psrverify.pomdp.SparseRows`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from fractions import Fraction
+from typing import Union
 
 from psrverify import limits
 from psrverify.errors import CassandraError, ModelError
 from psrverify.numeric import short
-from psrverify.pomdp import POMDP
+from psrverify.pomdp import POMDP, Pairs, SparseRows
 from psrverify.rewards import RewardsBuilder
 
-__all__ = ["Sizes", "Table", "Tables", "check_dense_size", "ZERO"]
+__all__ = ["Sizes", "Table", "Tables", "check_dense_size", "sparse_row", "ZERO"]
 
 #: The one zero every table entry shares (the cursor maps a parsed 0 to it too).
 ZERO = _ZERO = Fraction(0)
-Row = Sequence[Fraction]
+#: A stored row: shared nonzero pairs, or a private dict once an entry line touched it.
+Row = Union[Pairs, dict[int, Fraction]]
+_EMPTY: Pairs = ()
+
+
+def sparse_row(row: Sequence[Fraction]) -> Pairs:
+    """The nonzero ``(column, value)`` pairs of a dense row read from the file."""
+    return tuple((j, v) for j, v in enumerate(row) if v is not _ZERO and v)
 
 
 class Sizes:
@@ -34,7 +44,9 @@ class Sizes:
 
 
 def check_dense_size(n_s: int, n_a: int, n_o: int, where: str) -> None:
-    """Refuse, before any table is built, a model whose dense exact T and O exceed ``max_entries``."""
+    """Refuse, before any table is built, a model whose *dense* T and O would exceed
+    ``max_entries``.  The tables are sparse, but the size of the model is what the later
+    phases scale with; raise the limit (``--max-entries``) for a large sparse model."""
     entries = n_a * n_s * n_s + n_a * n_s * n_o
     limits.require(
         "max_entries",
@@ -45,12 +57,11 @@ def check_dense_size(n_s: int, n_a: int, n_o: int, where: str) -> None:
 
 
 class Table:
-    """``rows[a][s]`` over ``n_cols`` columns, each with the line that last set it (0: never)."""
+    """``rows[a][s]`` over ``n_cols`` columns, sparse, each with the line that last set it (0: never)."""
 
     def __init__(self, n_a: int, n_s: int, n_cols: int) -> None:
-        zeros = (_ZERO,) * n_cols
         self.n_cols = n_cols
-        self.rows: list[list[Row]] = [[zeros] * n_s for _ in range(n_a)]
+        self.rows: list[list[Row]] = [[_EMPTY] * n_s for _ in range(n_a)]
         self.lines: list[list[int]] = [[0] * n_s for _ in range(n_a)]
 
     def set_entry(self, acts: Sequence[int], states: Sequence[int], cols: Sequence[int], p: Fraction, line: int) -> None:
@@ -58,23 +69,29 @@ class Table:
             rows, lines = self.rows[a], self.lines[a]
             for s in states:
                 row = rows[s]
-                if not isinstance(row, list):  # a shared tuple: copy it before setting entries
-                    row = list(row)
+                if not isinstance(row, dict):  # a shared tuple: copy it before setting entries
+                    row = dict(row)
                     rows[s] = row
-                for c in cols:
-                    row[c] = p
+                if p:
+                    for c in cols:
+                        row[c] = p
+                else:
+                    for c in cols:
+                        row.pop(c, None)
                 lines[s] = line
 
     def set_row(self, acts: Sequence[int], states: Sequence[int], row: tuple[Fraction, ...], line: int) -> None:
+        pairs = sparse_row(row)
         for a in acts:
             for s in states:
-                self.rows[a][s] = row
+                self.rows[a][s] = pairs
                 self.lines[a][s] = line
 
-    def set_matrix(self, acts: Sequence[int], matrix: Sequence[tuple[tuple[Fraction, ...], int]]) -> None:
+    def set_matrix(self, acts: Sequence[int], matrix: Sequence[tuple[Pairs, int]]) -> None:
+        """Every row of the actions ``acts`` from sparse rows (shared row objects stay shared)."""
         for a in acts:
-            for s, (row, line) in enumerate(matrix):
-                self.rows[a][s] = row
+            for s, (pairs, line) in enumerate(matrix):
+                self.rows[a][s] = pairs
                 self.lines[a][s] = line
 
 
@@ -85,15 +102,17 @@ class _Closer:
         self.renormalise = renormalise
         self.changed = 0
         self.bad: list[tuple[str, Fraction, int]] = []
-        self._done: dict[int, tuple[Row, tuple[Fraction, ...], Fraction]] = {}
+        self._done: dict[int, tuple[object, Pairs, Fraction]] = {}
 
-    def close(self, row: Row, what: str, line: int) -> tuple[Fraction, ...]:
+    def close(self, row: Row, what: str, line: int) -> Pairs:
         cached = self._done.get(id(row))
         if cached is not None and cached[0] is row:
             out, total = cached[1], cached[2]
         else:
-            total = sum((v for v in row if v is not _ZERO), _ZERO)  # zeros are the one _ZERO (fast)
-            out = tuple(row) if total == 1 or not (self.renormalise and total > 0) else tuple(v / total for v in row)
+            pairs = tuple(sorted(row.items())) if isinstance(row, dict) else row
+            total = sum((v for _, v in pairs), _ZERO)
+            renorm = total != 1 and self.renormalise and total > 0
+            out = tuple((j, v / total) for j, v in pairs) if renorm else pairs
             if isinstance(row, tuple):
                 self._done[id(row)] = (row, out, total)
         if total != 1:
@@ -102,6 +121,14 @@ class _Closer:
             else:
                 self.bad.append((what, total, line))
         return out
+
+    def close_dense(self, row: Sequence[Fraction], what: str, line: int) -> tuple[Fraction, ...]:
+        """:meth:`close` for a dense row (the start vector, ``OO:`` rows over observations)."""
+        n = len(row)
+        dense = [_ZERO] * n
+        for j, v in self.close(sparse_row(row), what, line):
+            dense[j] = v
+        return tuple(dense)
 
     def error(self, source: str, last_line: int) -> CassandraError | None:
         if not self.bad:
@@ -122,7 +149,6 @@ class _Closer:
             more = ", ..." if len(self.bad) > 4 else ""
             message += f" [{len(self.bad) - 1} more row(s) do not sum to 1: {others}{more}]"
         return CassandraError(message, where=f"{source}:{line or last_line}")
-
 
 class Tables:
     """Everything the sections of one file set; :meth:`model` closes the rows and builds the POMDP."""
@@ -158,13 +184,16 @@ class Tables:
         closer = _Closer(renormalise)
         labels = self.sizes.labels
         states, actions = labels["states"], labels["actions"]
-        start = closer.close(self.start, "the start vector (start:)", self.start_line)
+        start = closer.close_dense(self.start, "the start vector (start:)", self.start_line)
 
-        def close_table(letter: str, table: Table) -> tuple[tuple[tuple[Fraction, ...], ...], ...]:
+        def close_table(letter: str, table: Table) -> tuple[SparseRows, ...]:
             return tuple(
-                tuple(
-                    closer.close(row, f"{letter}: {actions[a]} : {states[s]}", table.lines[a][s])
-                    for s, row in enumerate(table.rows[a])
+                SparseRows(
+                    [
+                        closer.close(row, f"{letter}: {actions[a]} : {states[s]}", table.lines[a][s])
+                        for s, row in enumerate(table.rows[a])
+                    ],
+                    table.n_cols,
                 )
                 for a in range(len(actions))
             )
@@ -172,7 +201,7 @@ class Tables:
         transition = close_table("T", self.T)
         observation = close_table("O", self.O)
         overrides = tuple(
-            (key, closer.close(row, f"OO: {actions[key[0]]} : {states[key[1]]} : {states[key[2]]}", line))
+            (key, closer.close_dense(row, f"OO: {actions[key[0]]} : {states[key[1]]} : {states[key[2]]}", line))
             for key, (row, line) in sorted(self.OO.items())
         )
         error = closer.error(source, last_line)

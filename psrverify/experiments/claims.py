@@ -160,15 +160,12 @@ def shortest_to_pellet(task: TaskModel) -> int | None:
     """Fewest steps with positive probability from a start state to a terminal observation."""
     pomdp = task.pomdp
     starts = [s for s, p in enumerate(pomdp.start) if p]
-    steps = pomdp.step_matrices
     seen = set(starts)
     frontier = deque((s, 0) for s in starts)
     while frontier:
         s, d = frontier.popleft()
         for a, o in pomdp.pairs:
-            for s2, p in enumerate(steps[a][o][s]):
-                if not p:
-                    continue
+            for s2, _ in pomdp.step_rows(a, o)[s]:
                 if task.terminal[o]:
                     return d + 1
                 if s2 not in seen:
