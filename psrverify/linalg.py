@@ -90,6 +90,10 @@ __all__ = [
     "solve",
     "float_rank",
     "float_tolerance",
+    "SparseInteger",
+    "product_mod_p",
+    "nmod_to_numpy",
+    "minor_rank_mod_p",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
@@ -606,3 +610,89 @@ def float_rank(matrix: np.ndarray, *, tol: float | None = None) -> int:
     sv = np.linalg.svd(matrix, compute_uv=False)
     threshold = float_tolerance(sv, matrix.shape) if tol is None else tol
     return int((sv > threshold).sum())
+
+
+class SparseInteger:
+    """An exact integer matrix stored by its nonzero ``(row, col, value)`` entries, for
+    products with dense integer rows and matrices without forming it densely.
+
+    Large POMDPs have step matrices with a few nonzeros per row (the 870-state Tag
+    problem: 10 thousand over all 150 of them, against 114 million dense entries):
+    a product costs its nonzeros times the other side's columns, in Python integers.
+    """
+
+    __slots__ = ("n_rows", "n_cols", "entries")
+
+    def __init__(self, n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, int]]) -> None:
+        self.n_rows, self.n_cols = n_rows, n_cols
+        self.entries = tuple((i, j, int(x)) for i, j, x in entries if x)
+
+    @classmethod
+    def from_fractions(cls, n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, Fraction]]) -> tuple[SparseInteger, int]:
+        """``(S, d)`` with ``S / d`` the sparse rational matrix of ``(row, col, value)`` entries."""
+        denominator = lcm(*(v.denominator for _, _, v in entries)) if entries else 1
+        return cls(n_rows, n_cols, [(i, j, v.numerator * (denominator // v.denominator)) for i, j, v in entries]), denominator
+
+    def transpose(self) -> SparseInteger:
+        return SparseInteger(self.n_cols, self.n_rows, sorted((j, i, x) for i, j, x in self.entries))
+
+    def row_sums(self) -> IntegerMatrix:
+        """``S 1`` as a 1 x n_rows row."""
+        out = [0] * self.n_rows
+        for i, _, x in self.entries:
+            out[i] += x
+        return flint.fmpz_mat(1, self.n_rows, out)
+
+    def left(self, row: IntegerMatrix) -> IntegerMatrix:
+        """``row S`` for a 1 x n_rows integer row."""
+        v = row.entries()
+        out: list[flint.fmpz | int] = [0] * self.n_cols
+        for i, j, x in self.entries:
+            vi = v[i]
+            if vi:
+                out[j] += vi * x
+        return flint.fmpz_mat(1, self.n_cols, out)
+
+    def times(self, matrix: IntegerMatrix) -> IntegerMatrix:
+        """``S M`` for a dense n_cols x k integer matrix (rows of M combined, one per nonzero)."""
+        k = matrix.ncols()
+        table = matrix.table()
+        out: list[list[flint.fmpz | int]] = [[0] * k for _ in range(self.n_rows)]
+        for i, j, x in self.entries:
+            target, source = out[i], table[j]
+            for c in range(k):
+                target[c] += x * source[c]
+        return flint.fmpz_mat(self.n_rows, k, [x for row in out for x in row])
+
+    def residues(self, p: int) -> sparse.csr_matrix:
+        """The residues modulo ``p`` (< 2**31) as an int64 ``scipy.sparse`` CSR matrix."""
+        rows = np.array([i for i, _, _ in self.entries], dtype=np.int64)
+        cols = np.array([j for _, j, _ in self.entries], dtype=np.int64)
+        vals = np.array([x % p for _, _, x in self.entries], dtype=np.int64)
+        return sparse.csr_matrix((vals, (rows, cols)), shape=(self.n_rows, self.n_cols))
+
+    def dense(self) -> IntegerMatrix:
+        """The dense integer matrix (small matrices and tests only)."""
+        out = flint.fmpz_mat(self.n_rows, self.n_cols)
+        for i, j, x in self.entries:
+            out[i, j] = x
+        return out
+
+
+def product_mod_p(a: IntegerMatrix, b_transposed: IntegerMatrix, p: int) -> ModularMatrix:
+    """``a · bᵀ`` modulo ``p`` from the residues of both (never forming the exact product)."""
+    return flint.nmod_mat(a, p) * flint.nmod_mat(b_transposed, p).transpose()
+
+
+def nmod_to_numpy(matrix: ModularMatrix) -> np.ndarray:
+    """The entries of an ``nmod_mat`` (modulus below 2**63) as an int64 array of its shape."""
+    flat = np.array([int(x) for x in matrix.entries()], dtype=np.int64)
+    return flat.reshape(matrix.nrows(), matrix.ncols())
+
+
+def minor_rank_mod_p(matrix: ModularMatrix, rows: Sequence[int], cols: Sequence[int]) -> int:
+    """The rank of the submatrix ``matrix[rows, cols]`` of an ``nmod_mat``, modulo its modulus."""
+    entries = matrix.entries()
+    width = matrix.ncols()
+    picked = [int(entries[i * width + j]) for i in rows for j in cols]
+    return flint.nmod_mat(len(rows), len(cols), picked, matrix.modulus()).rank()

@@ -55,7 +55,10 @@ from psrverify.linalg import (
     rational_columns,
     rational_rows,
     residues_mod_p,
-    sparse_fmpq_matrix,
+    SparseInteger,
+    minor_rank_mod_p,
+    nmod_to_numpy,
+    product_mod_p,
     sparse_residues,
     submatrix,
     vstack_integer,
@@ -159,7 +162,7 @@ class _Closure:
 
 def _closure_mod_p(
     seeds: Sequence[tuple[Encoded, np.ndarray]],
-    steps: Sequence[np.ndarray],
+    steps: Sequence[sparse.csr_matrix],
     pairs: Sequence[tuple[int, int]],
     n: int,
     p: int,
@@ -170,45 +173,72 @@ def _closure_mod_p(
 
     Candidates of a round are ordered by (frontier position, ao); the earliest
     ones independent of the basis (and of each other) join it, and only they
-    are extended in the next round.
+    are extended in the next round.  A round is formed and absorbed in chunks of
+    about :data:`_CANDIDATES` rows, in order (greedy earliest-first picks the same
+    rows chunk by chunk as all at once), and stops once the span is full.
     """
     closure = _Closure(labels=[], parents=[], rounds=0)
     basis = EchelonMod(n, p)
-    block = np.array([row for _, row in seeds], dtype=np.int64)
+    seed_block = np.array([row for _, row in seeds], dtype=np.int64).reshape(len(seeds), n)
     frontier: list[int] = []  # basis indices extended in the current round; [] = the seeds
+    frontier_rows = np.zeros((0, n), dtype=np.int64)
     width = len(pairs)
-    while block.shape[0]:
+    per_chunk = max(1, _CANDIDATES // max(1, width))
+    while True:
         closure.rounds += 1
-        new = basis.absorb(block)
-        chosen = []
-        for j in new:
-            chosen.append(len(closure.labels))
-            if not frontier:
-                closure.labels.append(seeds[j][0])
-                closure.parents.append(None)
-            else:
-                # candidate j is frontier[j // width] extended by pairs[j % width]
-                parent, i = frontier[j // width], j % width
-                label = closure.labels[parent]
-                closure.labels.append(((pairs[i],) + label) if prepend else (label + (pairs[i],)))
-                closure.parents.append((parent, i))
-        if not new or basis.size == n:
+        chosen: list[int] = []
+        chosen_rows: list[np.ndarray] = []
+        if not frontier:
+            chunks: Iterable[tuple[int, np.ndarray]] = [(0, seed_block)]
+        else:
+            chunks = (
+                (lo * width, _candidates(frontier_rows[lo : lo + per_chunk], steps, p))
+                for lo in range(0, len(frontier), per_chunk)
+            )
+        for offset, block in chunks:
+            if not block.shape[0]:
+                continue
+            for local in basis.absorb(block):
+                j = offset + local
+                chosen.append(len(closure.labels))
+                chosen_rows.append(block[local])
+                if not frontier:
+                    closure.labels.append(seeds[j][0])
+                    closure.parents.append(None)
+                else:
+                    # candidate j is frontier[j // width] extended by pairs[j % width]
+                    parent, i = frontier[j // width], j % width
+                    label = closure.labels[parent]
+                    closure.labels.append(((pairs[i],) + label) if prepend else (label + (pairs[i],)))
+                    closure.parents.append((parent, i))
+            if basis.size == n:
+                break
+        if not chosen or basis.size == n:
             break  # an empty round, or a full-dimensional span: closed
         frontier = chosen
-        rows = block[new]
-        # steps are scipy.sparse residue matrices: exact int64 sums of few products.
-        block = np.stack([np.asarray(step.T @ rows.T).T % p for step in steps], axis=1).reshape(-1, n)
+        frontier_rows = np.array(chosen_rows, dtype=np.int64)
     return closure
+
+
+#: Candidate rows formed and absorbed at once (bounds a round's memory on large models).
+_CANDIDATES = 8192
+
+
+def _candidates(rows: np.ndarray, steps: Sequence[sparse.csr_matrix], p: int) -> np.ndarray:
+    """``rows[i] · steps[k]`` modulo p for every (i, k), in that order, one row each."""
+    n = rows.shape[1]
+    # steps are scipy.sparse residue matrices: exact int64 sums of few products.
+    return np.stack([np.asarray(step.T @ rows.T).T % p for step in steps], axis=1).reshape(-1, n)
 
 
 def _exact_vectors(
     closure: _Closure,
     seeds: Sequence[IntegerMatrix],
-    steps_int: Sequence[IntegerMatrix],
+    steps_int: Sequence[SparseInteger],
     denominators: Sequence[int],
 ) -> tuple[list[IntegerMatrix], list[int]]:
     """Each basis vector exactly, along the closure's parent links, as an integer row
-    and its denominator (vector = row / denominator): integer products only."""
+    and its denominator (vector = row / denominator): sparse integer products only."""
     rows: list[IntegerMatrix] = []
     dens: list[int] = []
     seed_iter = iter(seeds)
@@ -218,12 +248,12 @@ def _exact_vectors(
             dens.append(1)
         else:
             index, i = parent
-            rows.append(rows[index] * steps_int[i])
+            rows.append(steps_int[i].left(rows[index]))
             dens.append(dens[index] * denominators[i])
     return rows, dens
 
 
-def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[IntegerMatrix], p: int = PRIME) -> bool:
+def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p: int = PRIME) -> bool:
     """Exact proof that the row space of ``basis`` (full row rank) is closed under every step."""
     k, n = basis.nrows(), basis.ncols()
     if rank_mod_p(basis, p) != k:
@@ -235,7 +265,7 @@ def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[IntegerMatrix], p:
         return False
     if rank_mod_p(kernel, p) != nullity or not is_zero(basis * kernel):
         return False
-    return all(is_zero(basis * (step * kernel)) for step in steps_int)
+    return all(is_zero(basis * step.times(kernel)) for step in steps_int)
 
 
 def _earliest(matrix: np.ndarray, p: int) -> list[int]:
@@ -261,28 +291,26 @@ def _discover_exact(model: POMDP) -> ExactBasis:
 def _search_exact(model: POMDP) -> ExactBasis:
     pairs = model.pairs
     n = model.n_states
-    entries = [model.step_entries(a, o) for a, o in pairs]
-    steps = [sparse_fmpq_matrix(n, n, e) for e in entries]
-    split = [clear_denominators(m) for m in steps]
+    # Sparse throughout: no |S| x |S| matrix is formed, exact or modular.
+    split = [SparseInteger.from_fractions(n, n, model.step_entries(a, o)) for a, o in pairs]
     steps_int = [numer for numer, _ in split]
     steps_int_t = [m.transpose() for m in steps_int]
     step_dens = [den for _, den in split]
     start_int, _ = clear_denominators(fmpq_matrix([model.start]))
-    ones = integer_matrix([[1]] * n)
-    one_step = [(m * ones).transpose() for m in steps_int]  # d_ao u of each one-step test, as a row
+    one_step = [m.row_sums() for m in steps_int]  # d_ao u of each one-step test, as a row
     denominators = _denominators(model)
     for p in SMALL_PRIMES:
         if any(d % p == 0 for d in denominators):
             continue  # this prime cannot invert the model's numbers
-        residues = [sparse_residues(n, n, e, p) for e in entries]
+        residues = [_step_residues(m, d, p) for m, d in zip(steps_int, step_dens)]
         beliefs = _closure_mod_p(
             [((), sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0])],
-            [sparse.csr_matrix(r) for r in residues], pairs, n, p, prepend=False,
+            residues, pairs, n, p, prepend=False,
         )
         ones_p = np.ones(n, dtype=np.int64)
         tests = _closure_mod_p(
             [((pair,), r @ ones_p % p) for pair, r in zip(pairs, residues)],
-            [sparse.csr_matrix(r.T) for r in residues],
+            [r.T.tocsr() for r in residues],
             pairs, n, p, prepend=True,
         )
         seed_of = dict(zip(pairs, range(len(pairs))))
@@ -298,16 +326,10 @@ def _search_exact(model: POMDP) -> ExactBasis:
         u_int = vstack_integer(test_rows, n)  # tests as rows
         if not (_certify_closed(b_int, steps_int) and _certify_closed(u_int, steps_int_t)):
             continue
-        dynamics = b_int * u_int.transpose()  # D on the two bases, up to row/column scaling
-        rank = dynamics.rank()
-        d_p = residues_mod_p(dynamics, p)
-        test_cols = _earliest(d_p.T.copy(), p)
-        hist_rows = _earliest(d_p, p)
-        if len(test_cols) != rank or len(hist_rows) != rank:
+        found = _dynamics_rank(b_int, u_int, p)
+        if found is None:
             continue
-        if rank:
-            if rank_mod_p(submatrix(dynamics, hist_rows, test_cols), PRIME) != rank:
-                continue
+        rank, hist_rows, test_cols = found
         discovery = Discovery(
             rank=rank,
             core_tests=tuple(tests.labels[j] for j in test_cols),
@@ -326,6 +348,38 @@ def _search_exact(model: POMDP) -> ExactBasis:
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
         )
     raise DiscoveryError(f"could not certify the discovery of task {model.name!r} with any prime")
+
+
+def _step_residues(step: SparseInteger, denominator: int, p: int) -> sparse.csr_matrix:
+    """The residues of ``step / denominator`` modulo p, as a sparse int64 matrix."""
+    inverse = pow(denominator, -1, p)
+    r = step.residues(p)
+    r.data = r.data * inverse % p
+    return r
+
+
+def _dynamics_rank(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> tuple[int, list[int], list[int]] | None:
+    """``rank(D)`` of ``D = B Uᵀ`` (B, U of full row rank, proven), with the earliest core
+    rows and columns modulo ``p``, certified; None if this prime's choice fails.
+
+    D is formed modulo primes only: ``rank(D) <= min(|B|, |U|)``, and a rank modulo the
+    62-bit :data:`PRIME` reaching that bound proves it (a nonzero minor mod p is nonzero).
+    Only when it falls short is the exact integer product formed and ranked.
+    """
+    d_p = nmod_to_numpy(product_mod_p(b_int, u_int, p))
+    test_cols = _earliest(d_p.T.copy(), p)
+    hist_rows = _earliest(d_p, p)
+    bound = min(b_int.nrows(), u_int.nrows())
+    d_big = product_mod_p(b_int, u_int, PRIME)
+    if len(test_cols) == bound:
+        rank = bound
+    else:
+        rank = (b_int * u_int.transpose()).rank()
+    if len(test_cols) != rank or len(hist_rows) != rank:
+        return None
+    if rank and minor_rank_mod_p(d_big, hist_rows, test_cols) != rank:
+        return None
+    return rank, hist_rows, test_cols
 
 
 def _with_seed_denominators(closure: _Closure, dens: list[int], seed_dens: Iterator[int]) -> list[int]:
