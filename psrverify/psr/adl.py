@@ -494,7 +494,7 @@ def adl_float(model: POMDP, *, tol: float | None = None) -> ADLResult:
     def outcome(t: Encoded) -> np.ndarray:
         vector = ones
         for a, o in reversed(t):
-            vector = fm.steps[a, o] @ vector
+            vector = fm.step(a, o) @ vector
         return vector
 
     def possible(histories: list[Encoded]) -> list[Encoded]:

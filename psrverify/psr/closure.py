@@ -402,7 +402,7 @@ def discover(model: POMDP) -> Discovery:
 
 def _float_closure(
     seeds: Iterable[tuple[Encoded, np.ndarray]],
-    steps: Sequence[np.ndarray],
+    steps: Sequence[np.ndarray | sparse.spmatrix],
     pairs: Sequence[tuple[int, int]],
     tol: float,
     *,
@@ -432,7 +432,7 @@ def _float_closure(
         for index in frontier:
             for i, pair in enumerate(pairs):
                 new_label = ((pair,) + labels[index]) if prepend else (labels[index] + (pair,))
-                candidates.append((new_label, vectors[index] @ steps[i]))
+                candidates.append((new_label, np.asarray(vectors[index] @ steps[i]).ravel()))
     return labels, np.array(vectors), rounds
 
 
@@ -444,7 +444,7 @@ def discover_float(model: POMDP, *, tol: float = DEFAULT_FLOAT_TOLERANCE) -> Dis
     """
     fm = model.to_float()
     pairs = model.pairs
-    steps = [fm.steps[a, o] for a, o in pairs]
+    steps = [fm.step(a, o) for a, o in pairs]  # dense arrays, or scipy.sparse for a large model
     steps_t = [s.T for s in steps]
     ones = np.ones(model.n_states)
     b_labels, b_vectors, b_rounds = _float_closure([((), fm.start)], steps, pairs, tol, prepend=False)

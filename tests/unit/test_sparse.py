@@ -225,3 +225,18 @@ def test_exact_basis_on_a_sparse_ring_is_full_dimensional():
     # direction (with the rest, the all-ones vector): the longest core test has n-1 steps.
     assert found.belief_dimension == n and found.rank == n
     assert found.longest_core_test == n - 1
+
+
+@pytest.mark.parametrize("name", ["cheese.95.POMDP", "4x3.95.POMDP", "network.POMDP"])
+def test_float_discovery_on_the_sparse_mirror_agrees(monkeypatch, name):
+    from psrverify import pomdp as pomdp_module
+    from psrverify.psr.closure import discover_float
+
+    dense = cassandra.load(FILES / name)
+    dense.to_float()  # built (and cached) before the limit changes
+    monkeypatch.setattr(pomdp_module, "DENSE_FLOAT_LIMIT", 0)
+    sparse_model = cassandra.load(FILES / name)
+    assert sparse_model.to_float().is_sparse and not dense.to_float().is_sparse
+    x, y = discover_float(dense), discover_float(sparse_model)
+    assert (x.rank, x.core_tests, x.belief_dimension, x.test_dimension) == (
+        y.rank, y.core_tests, y.belief_dimension, y.test_dimension)
