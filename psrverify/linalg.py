@@ -94,6 +94,7 @@ __all__ = [
     "product_mod_p",
     "nmod_to_numpy",
     "minor_rank_mod_p",
+    "FreeColumnEchelonMod",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
@@ -696,3 +697,69 @@ def minor_rank_mod_p(matrix: ModularMatrix, rows: Sequence[int], cols: Sequence[
     width = matrix.ncols()
     picked = [int(entries[i * width + j]) for i in rows for j in cols]
     return flint.nmod_mat(len(rows), len(cols), picked, matrix.modulus()).rank()
+
+
+class FreeColumnEchelonMod(EchelonMod):
+    """:class:`EchelonMod` that reduces candidates on the free (non-pivot) columns only.
+
+    The basis is kept in *reduced* echelon form, so a reduced candidate is exactly 0 at
+    every pivot column: only the ``n - k`` other columns need the product, which costs
+    ``k (n - k)`` per candidate instead of ``k n``.  Near a full basis (Tag: 870 of 870)
+    most candidates are dependent and this is most of the discovery's time.  It chooses
+    the same rows as :class:`EchelonMod` (same arithmetic, the skipped entries are zeros).
+    """
+
+    def _reduce(self, work: np.ndarray, pivots: list[int], rows: np.ndarray) -> np.ndarray:
+        """``work - work[:, pivots] · rows`` mod p, for ``rows`` in reduced form on ``pivots``."""
+        n = work.shape[1]
+        mask = np.ones(n, dtype=bool)
+        mask[self.pivots] = False  # every pivot so far, the new ones included
+        free = np.flatnonzero(mask)
+        out = np.zeros_like(work)
+        if free.size:
+            out[:, free] = (work[:, free] - matmul_mod_p(work[:, pivots], rows[:, free], self.p)) % self.p
+        return out
+
+    def absorb(self, block: np.ndarray) -> list[int]:
+        p = self.p
+        work = block if block.size == 0 or (block.min() >= 0 and block.max() < p) else block % p
+        if self.pivots:
+            work = self._reduce(work, self.pivots, self.rows)
+        index = np.arange(work.shape[0])
+        chosen: list[int] = []
+        n = work.shape[1]
+        while len(self.pivots) < n and work.shape[0]:
+            alive = work.any(axis=1)
+            work, index = work[alive], index[alive]
+            if not work.shape[0]:
+                break
+            chunk, work, chunk_index, index = work[: self.CHUNK].copy(), work[self.CHUNK :], index[: self.CHUNK], index[self.CHUNK :]
+            new_rows: list[np.ndarray] = []
+            new_pivots: list[int] = []
+            for r in range(chunk.shape[0]):
+                row = chunk[r]
+                nonzero = np.flatnonzero(row)
+                if nonzero.size == 0 or len(self.pivots) + len(new_pivots) == n:
+                    continue
+                j = int(nonzero[0])
+                row = row * pow(int(row[j]), -1, p) % p
+                below = chunk[r + 1 :]
+                below -= np.outer(below[:, j], row) % p
+                below %= p
+                new_rows.append(row)
+                new_pivots.append(j)
+                chosen.append(int(chunk_index[r]))
+            if not new_pivots:
+                continue
+            pivots_block = np.array(new_rows, dtype=np.int64)
+            for k in range(len(new_rows) - 1, 0, -1):
+                above = pivots_block[:k]
+                above -= np.outer(above[:, new_pivots[k]], pivots_block[k]) % p
+                above %= p
+            if self.pivots:
+                self.rows = (self.rows - matmul_mod_p(self.rows[:, new_pivots], pivots_block, p)) % p
+            self.rows = np.vstack([self.rows, pivots_block])
+            self.pivots.extend(new_pivots)
+            if work.shape[0]:
+                work = self._reduce(work, new_pivots, pivots_block)
+        return chosen

@@ -43,6 +43,7 @@ from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
     EchelonMod,
+    FreeColumnEchelonMod,
     IntegerMatrix,
     RationalMatrix,
     clear_denominators,
@@ -178,7 +179,7 @@ def _closure_mod_p(
     rows chunk by chunk as all at once), and stops once the span is full.
     """
     closure = _Closure(labels=[], parents=[], rounds=0)
-    basis = EchelonMod(n, p)
+    basis = FreeColumnEchelonMod(n, p)
     seed_block = np.array([row for _, row in seeds], dtype=np.int64).reshape(len(seeds), n)
     frontier: list[int] = []  # basis indices extended in the current round; [] = the seeds
     frontier_rows = np.zeros((0, n), dtype=np.int64)
