@@ -288,11 +288,11 @@ class POMDP:
         checked: set[int] = set()  # ids of rows already checked (alive during this call)
         for a, name in enumerate(self.actions):
             for letter, matrix in (("T", self.transition[a]), ("O", self.observation[a])):
-                for s, row in enumerate(matrix.rows):
+                for s, pairs in enumerate(matrix.rows):
                     # Readers share one tuple between identical rows: check each object once.
-                    if id(row) not in checked:
-                        _check_pairs(row, f"task {task!r}: {letter}[{name}] row {self.states[s]!r}")
-                        checked.add(id(row))
+                    if id(pairs) not in checked:
+                        _check_pairs(pairs, f"task {task!r}: {letter}[{name}] row {self.states[s]!r}")
+                        checked.add(id(pairs))
         for (a, s, s2), row in self.observation_overrides:
             if not (0 <= a < n_a and 0 <= s < n_s and 0 <= s2 < n_s) or len(row) != n_o:
                 raise ModelError(f"task {task!r}: observation override {(a, s, s2)} is out of range")

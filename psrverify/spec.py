@@ -78,7 +78,7 @@ from psrverify.errors import NumericalError, PsrVerifyError, SpecError, did_you_
 from psrverify.notation import Steps, parse_sequence
 from psrverify.params import ExperimentParams, GeneticParams, QLearningParams
 from psrverify.pocman import DIRECTIONS, Maze, PocmanParams, build_pomdp, observation_rewards
-from psrverify.pomdp import POMDP
+from psrverify.pomdp import POMDP, SparseRows
 from psrverify.rewards import Rewards, Rule
 from psrverify.validation import check_bool
 from psrverify.yamlnodes import NodeReader, compose, is_null, key_path, kind, nearest_line, read_text
@@ -392,8 +392,8 @@ class _SpecReader(NodeReader):
             states=states,
             actions=actions,
             observations=observations,
-            transition=transition,
-            observation=observation,
+            transition=tuple(SparseRows.from_dense(m, n_s) for m in transition),
+            observation=tuple(SparseRows.from_dense(m, n_o) for m in observation),
             start=start,
             rewards=rewards,
             discount=discount,

@@ -21,7 +21,7 @@ except ImportError as exc:  # hypothesis is the test extra, not a dependency of 
     ) from exc
 
 from psrverify.errors import InvalidArgument
-from psrverify.pomdp import POMDP, Encoded
+from psrverify.pomdp import POMDP, Encoded, SparseRows
 
 __all__ = ["distributions", "pomdps", "steps_for", "histories_for"]
 
@@ -66,8 +66,8 @@ def pomdps(
         states=tuple(f"s{i}" for i in range(n_s)),
         actions=tuple(f"a{i}" for i in range(n_a)),
         observations=tuple(f"o{i}" for i in range(n_o)),
-        transition=transition,
-        observation=observation,
+        transition=tuple(SparseRows.from_dense(m) for m in transition),
+        observation=tuple(SparseRows.from_dense(m) for m in observation),
         start=start,
     )
 
