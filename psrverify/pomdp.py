@@ -28,11 +28,12 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
-from typing import Union, overload
+from typing import TYPE_CHECKING, Union, overload
+
+if TYPE_CHECKING:  # pragma: no cover - scipy is imported where it is used (reading a spec must not load it)
+    from scipy import sparse
 
 import numpy as np
-
-from scipy import sparse
 
 from psrverify import limits, numeric
 from psrverify.errors import InvalidArgument, ModelError, did_you_mean
@@ -193,6 +194,7 @@ class SparseRows(Sequence[Vector]):
 
     def to_scipy(self) -> sparse.csr_matrix:
         """The float64 ``scipy.sparse`` CSR matrix (each entry rounded once)."""
+        from scipy import sparse
         indptr = np.zeros(len(self.rows) + 1, dtype=np.int64)
         np.cumsum([len(r) for r in self.rows], out=indptr[1:])
         cols = np.fromiter((j for r in self.rows for j, _ in r), dtype=np.int64, count=int(indptr[-1]))
@@ -206,6 +208,17 @@ class SparseRows(Sequence[Vector]):
             if len(other) != len(self.rows):
                 return False
             return all(isinstance(o, Sequence) and self._dense_row(r) == tuple(o) for r, o in zip(self.rows, other))
+        return NotImplemented
+
+    def __add__(self, other: object) -> tuple[Vector, ...]:
+        """``m + rows`` as for a tuple of dense rows (the dense view, concatenated)."""
+        if isinstance(other, (tuple, SparseRows)):
+            return self.to_dense() + tuple(other)
+        return NotImplemented
+
+    def __radd__(self, other: object) -> tuple[Vector, ...]:
+        if isinstance(other, tuple):
+            return other + self.to_dense()
         return NotImplemented
 
     def __hash__(self) -> int:
@@ -610,7 +623,7 @@ def float_mirror(model: POMDP, *, sparse: bool) -> FloatPOMDP:
     return FloatPOMDP(steps=matrices, start=start)
 
 
-FloatSteps = Union[np.ndarray, Sequence[Sequence[sparse.csr_matrix]]]
+FloatSteps = Union[np.ndarray, Sequence[Sequence["sparse.csr_matrix"]]]
 
 
 class FloatPOMDP:
@@ -623,6 +636,8 @@ class FloatPOMDP:
     """
 
     def __init__(self, steps: FloatSteps, start: np.ndarray) -> None:
+        from scipy import sparse
+
         self.start = np.asarray(start, dtype=np.float64)
         if isinstance(steps, np.ndarray):
             self._dense: np.ndarray | None = steps
