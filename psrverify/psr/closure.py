@@ -18,9 +18,17 @@ How it is computed, and why it is exact:
    and a nonzero minor mod p is nonzero over Z); an exact integer kernel ``N`` with
    ``B N = 0`` and ``rank N = |S| - dim B`` spans exactly the annihilator of
    ``B``; and ``B M_ao N = 0`` for every (a, o) proves ``B`` is closed.  The
-   same for ``U`` with a left kernel.  Finally ``rank(D)`` is the exact rank of
-   the integer matrix ``B U``, and the chosen core submatrix is nonsingular
+   same for ``U`` with a left kernel.  Finally ``rank(D)``: D = B Uᵀ is formed
+   modulo primes only, and its rank modulo p reaching ``min(dim B, dim U)``
+   proves the rank (it can be no larger); only when it falls short is the exact
+   integer product formed and ranked.  The chosen core submatrix is nonsingular
    (nonzero determinant modulo the 62-bit :data:`~psrverify.linalg.PRIME`).
+
+Everything is sparse where the model is: the step matrices are
+:class:`~psrverify.linalg.SparseInteger` (exact) and ``scipy.sparse`` residues,
+so no ``|S| x |S|`` matrix per (a, o) is ever formed; a round of candidates is
+formed and absorbed in chunks (:data:`_CANDIDATES`), and stops when the span is
+full.  On the 870-state Tag problem: 15-40 s and 0.7 GB (``benchmarks/bench_large.py``).
 3. If any certificate fails (an unlucky prime), the search is repeated with
    another prime; a model whose denominators the prime divides is reduced with
    another prime too.
@@ -50,12 +58,10 @@ from psrverify.linalg import (
     float_rank,
     fmpq_matrix,
     integer_kernel,
-    integer_matrix,
     is_zero,
     rank_mod_p,
     rational_columns,
     rational_rows,
-    residues_mod_p,
     SparseInteger,
     minor_rank_mod_p,
     nmod_to_numpy,
