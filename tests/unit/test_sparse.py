@@ -240,3 +240,19 @@ def test_float_discovery_on_the_sparse_mirror_agrees(monkeypatch, name):
     x, y = discover_float(dense), discover_float(sparse_model)
     assert (x.rank, x.core_tests, x.belief_dimension, x.test_dimension) == (
         y.rank, y.core_tests, y.belief_dimension, y.test_dimension)
+
+
+@settings(max_examples=30)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 12), st.integers(1, 40), st.integers(1, 4))
+def test_free_column_echelon_chooses_the_rows_the_plain_one_chooses(seed, n, rows, blocks):
+    from psrverify.linalg import SMALL_PRIMES, EchelonMod, FreeColumnEchelonMod
+
+    rng = np.random.default_rng(seed)
+    p = SMALL_PRIMES[0]
+    rank = int(rng.integers(1, n + 1))
+    plain, free = EchelonMod(n, p), FreeColumnEchelonMod(n, p)
+    for _ in range(blocks):
+        # rows of a random rank-deficient span, with repeats: most candidates are dependent
+        block = rng.integers(0, 3, (rows, rank)) @ rng.integers(0, p, (rank, n)) % p
+        assert plain.absorb(block) == free.absorb(block)
+        assert plain.pivots == free.pivots and np.array_equal(plain.rows, free.rows)
