@@ -1,6 +1,6 @@
 """Large sparse models: seconds and peak memory per phase, and sparse vs the old dense path.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_large.py [--models tag rs44 rs57 maze]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_large.py [--models tag rs44 maze rs57]
         [--proof rs44] [--old-commit 96cc47a] [--repeats 3]
 
 Every model runs in its own child process, so each peak RSS (``ru_maxrss``) is that
@@ -121,8 +121,9 @@ def _old_tree(commit: str, folder: Path) -> Path:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    parser.add_argument("--models", nargs="*", default=["tag", "rs44", "rs57", "maze"],
-                        choices=["tag", "rs44", "rs57", "maze"])
+    parser.add_argument("--models", nargs="*", default=["tag", "rs44", "maze"],
+                        choices=["tag", "rs44", "rs57", "maze"],
+                        help="rs57 is not in the default: its discovery takes over 40 minutes")
     parser.add_argument("--proof", nargs="*", default=[], choices=["tag", "rs44", "rs57", "maze"],
                         help="models to build the PSR of and prove (rs44: ~10 minutes)")
     parser.add_argument("--maze-size", type=int, default=17)
