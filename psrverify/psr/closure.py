@@ -50,7 +50,6 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
-    EchelonMod,
     FreeColumnEchelonMod,
     IntegerMatrix,
     RationalMatrix,
@@ -276,7 +275,7 @@ def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p:
 
 
 def _earliest(matrix: np.ndarray, p: int) -> list[int]:
-    return EchelonMod(matrix.shape[1], p).absorb(matrix)
+    return FreeColumnEchelonMod(matrix.shape[1], p).absorb(matrix)
 
 
 #: Certified discoveries by model, dropped with the model (models are compared by identity).
