@@ -95,6 +95,11 @@ __all__ = [
     "rational_over",
     "padded_rows",
     "fraction_table",
+    "SparseInteger",
+    "product_mod_p",
+    "nmod_to_numpy",
+    "minor_rank_mod_p",
+    "FreeColumnEchelonMod",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
@@ -663,3 +668,155 @@ def fraction_table(matrix: RationalMatrix) -> tuple[tuple[Fraction, ...], ...]:
     make = _fraction
     zero = _ZERO
     return tuple(tuple([make(int(x.p), int(x.q)) if x else zero for x in row]) for row in matrix.table())
+
+
+class SparseInteger:
+    """An exact integer matrix stored by its nonzero ``(row, col, value)`` entries, for
+    products with dense integer rows and matrices without forming it densely.
+
+    Large POMDPs have step matrices with a few nonzeros per row (the 870-state Tag
+    problem: 10 thousand over all 150 of them, against 114 million dense entries):
+    a product costs its nonzeros times the other side's columns, in Python integers.
+    """
+
+    __slots__ = ("n_rows", "n_cols", "entries")
+
+    def __init__(self, n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, int]]) -> None:
+        self.n_rows, self.n_cols = n_rows, n_cols
+        self.entries = tuple((i, j, int(x)) for i, j, x in entries if x)
+
+    @classmethod
+    def from_fractions(cls, n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, Fraction]]) -> tuple[SparseInteger, int]:
+        """``(S, d)`` with ``S / d`` the sparse rational matrix of ``(row, col, value)`` entries."""
+        denominator = lcm(*(v.denominator for _, _, v in entries)) if entries else 1
+        return cls(n_rows, n_cols, [(i, j, v.numerator * (denominator // v.denominator)) for i, j, v in entries]), denominator
+
+    def transpose(self) -> SparseInteger:
+        return SparseInteger(self.n_cols, self.n_rows, sorted((j, i, x) for i, j, x in self.entries))
+
+    def row_sums(self) -> IntegerMatrix:
+        """``S 1`` as a 1 x n_rows row."""
+        out = [0] * self.n_rows
+        for i, _, x in self.entries:
+            out[i] += x
+        return flint.fmpz_mat(1, self.n_rows, out)
+
+    def left(self, row: IntegerMatrix) -> IntegerMatrix:
+        """``row S`` for a 1 x n_rows integer row."""
+        v = row.entries()
+        out: list[flint.fmpz | int] = [0] * self.n_cols
+        for i, j, x in self.entries:
+            vi = v[i]
+            if vi:
+                out[j] += vi * x
+        return flint.fmpz_mat(1, self.n_cols, out)
+
+    def times(self, matrix: IntegerMatrix) -> IntegerMatrix:
+        """``S M`` for a dense n_cols x k integer matrix (rows of M combined, one per nonzero)."""
+        k = matrix.ncols()
+        table = matrix.table()
+        out: list[list[flint.fmpz | int]] = [[0] * k for _ in range(self.n_rows)]
+        for i, j, x in self.entries:
+            target, source = out[i], table[j]
+            for c in range(k):
+                target[c] += x * source[c]
+        return flint.fmpz_mat(self.n_rows, k, [x for row in out for x in row])
+
+    def residues(self, p: int) -> sparse.csr_matrix:
+        """The residues modulo ``p`` (< 2**31) as an int64 ``scipy.sparse`` CSR matrix."""
+        rows = np.array([i for i, _, _ in self.entries], dtype=np.int64)
+        cols = np.array([j for _, j, _ in self.entries], dtype=np.int64)
+        vals = np.array([x % p for _, _, x in self.entries], dtype=np.int64)
+        return sparse.csr_matrix((vals, (rows, cols)), shape=(self.n_rows, self.n_cols))
+
+    def dense(self) -> IntegerMatrix:
+        """The dense integer matrix (small matrices and tests only)."""
+        out = flint.fmpz_mat(self.n_rows, self.n_cols)
+        for i, j, x in self.entries:
+            out[i, j] = x
+        return out
+
+
+def product_mod_p(a: IntegerMatrix, b_transposed: IntegerMatrix, p: int) -> ModularMatrix:
+    """``a · bᵀ`` modulo ``p`` from the residues of both (never forming the exact product)."""
+    return flint.nmod_mat(a, p) * flint.nmod_mat(b_transposed, p).transpose()
+
+
+def nmod_to_numpy(matrix: ModularMatrix) -> np.ndarray:
+    """The entries of an ``nmod_mat`` (modulus below 2**63) as an int64 array of its shape."""
+    flat = np.array([int(x) for x in matrix.entries()], dtype=np.int64)
+    return flat.reshape(matrix.nrows(), matrix.ncols())
+
+
+def minor_rank_mod_p(matrix: ModularMatrix, rows: Sequence[int], cols: Sequence[int]) -> int:
+    """The rank of the submatrix ``matrix[rows, cols]`` of an ``nmod_mat``, modulo its modulus."""
+    entries = matrix.entries()
+    width = matrix.ncols()
+    picked = [int(entries[i * width + j]) for i in rows for j in cols]
+    return flint.nmod_mat(len(rows), len(cols), picked, matrix.modulus()).rank()
+
+
+class FreeColumnEchelonMod(EchelonMod):
+    """:class:`EchelonMod` that reduces candidates on the free (non-pivot) columns only.
+
+    The basis is kept in *reduced* echelon form, so a reduced candidate is exactly 0 at
+    every pivot column: only the ``n - k`` other columns need the product, which costs
+    ``k (n - k)`` per candidate instead of ``k n``.  Near a full basis (Tag: 870 of 870)
+    most candidates are dependent and this is most of the discovery's time.  It chooses
+    the same rows as :class:`EchelonMod` (same arithmetic, the skipped entries are zeros).
+    """
+
+    def _reduce(self, work: np.ndarray, pivots: list[int], rows: np.ndarray) -> np.ndarray:
+        """``work - work[:, pivots] · rows`` mod p, for ``rows`` in reduced form on ``pivots``."""
+        n = work.shape[1]
+        mask = np.ones(n, dtype=bool)
+        mask[self.pivots] = False  # every pivot so far, the new ones included
+        free = np.flatnonzero(mask)
+        out = np.zeros_like(work)
+        if free.size:
+            out[:, free] = (work[:, free] - matmul_mod_p(work[:, pivots], rows[:, free], self.p)) % self.p
+        return out
+
+    def absorb(self, block: np.ndarray) -> list[int]:
+        p = self.p
+        work = block if block.size == 0 or (block.min() >= 0 and block.max() < p) else block % p
+        if self.pivots:
+            work = self._reduce(work, self.pivots, self.rows)
+        index = np.arange(work.shape[0])
+        chosen: list[int] = []
+        n = work.shape[1]
+        while len(self.pivots) < n and work.shape[0]:
+            alive = work.any(axis=1)
+            work, index = work[alive], index[alive]
+            if not work.shape[0]:
+                break
+            chunk, work, chunk_index, index = work[: self.CHUNK].copy(), work[self.CHUNK :], index[: self.CHUNK], index[self.CHUNK :]
+            new_rows: list[np.ndarray] = []
+            new_pivots: list[int] = []
+            for r in range(chunk.shape[0]):
+                row = chunk[r]
+                nonzero = np.flatnonzero(row)
+                if nonzero.size == 0 or len(self.pivots) + len(new_pivots) == n:
+                    continue
+                j = int(nonzero[0])
+                row = row * pow(int(row[j]), -1, p) % p
+                below = chunk[r + 1 :]
+                below -= np.outer(below[:, j], row) % p
+                below %= p
+                new_rows.append(row)
+                new_pivots.append(j)
+                chosen.append(int(chunk_index[r]))
+            if not new_pivots:
+                continue
+            pivots_block = np.array(new_rows, dtype=np.int64)
+            for k in range(len(new_rows) - 1, 0, -1):
+                above = pivots_block[:k]
+                above -= np.outer(above[:, new_pivots[k]], pivots_block[k]) % p
+                above %= p
+            if self.pivots:
+                self.rows = (self.rows - matmul_mod_p(self.rows[:, new_pivots], pivots_block, p)) % p
+            self.rows = np.vstack([self.rows, pivots_block])
+            self.pivots.extend(new_pivots)
+            if work.shape[0]:
+                work = self._reduce(work, new_pivots, pivots_block)
+        return chosen
