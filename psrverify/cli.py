@@ -111,6 +111,16 @@ def _positive(text: str) -> int:
     return value
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -231,6 +241,12 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
                            help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
     reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
+    reproduce.add_argument("--designs", metavar="FILE", default=None,
+                           help="design-sensitivity section from a JSON written by 'designs --json' (same spec)")
+    reproduce.add_argument("--design-box", type=_box, default=None, metavar="RxC",
+                           help="design-sensitivity section from a design sweep run here in this box")
+    reproduce.add_argument("--confirm", type=_count, default=None, metavar="N",
+                           help="with --design-box: designs confirmed with the real pipeline (default: 2, 1 with --quick)")
     model_options(reproduce)
 
     export = add("export", "write a task as a Cassandra .POMDP file")
@@ -258,6 +274,10 @@ def build_parser() -> argparse.ArgumentParser:
                          help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
     designs.add_argument("--max-listed", type=_positive, default=100, metavar="N",
                          help="designs listed one by one in the JSON (the summary counts all; default: 100)")
+    designs.add_argument("--confirm", type=_count, default=None, metavar="N",
+                         help="designs drawn uniformly and confirmed with the genetic search, Q-learning and the "
+                              "spec's trials (0: screen only; default: 10)")
+    seed_option(designs)
     model_options(designs)
 
     eq = add("equivalent", "prove two models equivalent, or print a shortest distinguishing (history, test)")
@@ -451,9 +471,42 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
             progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
             scheduler=args.scheduler,
         )
+        sensitivity = _design_sensitivity(args, spec, workers, progress)
+    if sensitivity is not None:
+        result = dataclasses.replace(result, designs=sensitivity)
     report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
     report.render_reproduce(console, result, out)
     return EXIT_OK
+
+
+def _design_sensitivity(
+    args: argparse.Namespace, spec: Spec, workers: int, progress: Callable[[str, int, int], None] | None
+) -> dict[str, object] | None:
+    """``reproduce``'s design-sensitivity section: from ``--designs FILE``, from a sweep in
+    ``--design-box``, or None (the report then says how to get one)."""
+    from psrverify.executor import executor_for
+    from psrverify.experiments.design_section import QUICK_CONFIRM, REPRODUCE_CONFIRM, design_section, read_designs
+    from psrverify.experiments.designs import enumerate_designs
+
+    if args.designs is not None and args.design_box is not None:
+        raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
+    if args.confirm is not None and args.design_box is None:
+        raise PsrVerifyError("--confirm needs --design-box (a designs JSON is confirmed when it is written)", where="--confirm")
+    if args.designs is not None:
+        return design_section(read_designs(args.designs, spec.name), source=args.designs)
+    if args.design_box is None:
+        return None
+    default = QUICK_CONFIRM if args.quick else REPRODUCE_CONFIRM
+    sweep = enumerate_designs(
+        spec,
+        box=args.design_box,
+        executor=executor_for(workers, args.scheduler),
+        progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
+        confirm=default if args.confirm is None else args.confirm,
+        seed=args.seed,
+        confirm_progress=None if progress is None else (lambda d, t: progress("confirm designs", d, t)),
+    )
+    return design_section(sweep.to_json(), source=f"--design-box {args.design_box[0]}x{args.design_box[1]}")
 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
@@ -483,7 +536,7 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
 def _cmd_designs(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.executor import executor_for
-    from psrverify.experiments.designs import enumerate_designs
+    from psrverify.experiments.designs import DEFAULT_CONFIRM, enumerate_designs
     from psrverify.spec import load_spec
 
     _check_outputs(args)
@@ -496,6 +549,9 @@ def _cmd_designs(args: argparse.Namespace, console: Console, err: Console) -> in
             executor=executor,
             progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
             max_listed=args.max_listed,
+            confirm=DEFAULT_CONFIRM if args.confirm is None else args.confirm,
+            seed=args.seed,
+            confirm_progress=None if progress is None else (lambda d, t: progress("confirm", d, t)),
         )
     data = sweep.to_json()
     report.render_designs(console, data)

@@ -79,6 +79,10 @@ __all__ = [
     "reproduce_markdown",
     "write_reproduce_folder",
     "render_reproduce",
+    "render_designs",
+    "representativeness",
+    "design_markdown",
+    "render_design_section",
 ]
 
 
@@ -724,12 +728,17 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         "## Claims of the paper against this run",
         "",
         _md_table(
-            ["claim", "paper", "measured", "holds", "note"],
+            ["claim", "paper", "measured", "holds", "note", *(["over designs"] if result.designs else [])],
             [
-                [c.name, c.paper_value, c.measured, {True: "yes", False: "**no**", None: "-"}[c.holds], c.note]
+                [
+                    c.name, c.paper_value, c.measured, {True: "yes", False: "**no**", None: "-"}[c.holds], c.note,
+                    *([representativeness(result.designs, c.name, c.key, c.holds)] if result.designs else []),
+                ]
                 for c in result.claims
             ],
         ),
+        "",
+        *design_markdown(result.designs),
         "",
         "## Returns in the target (mean of trial means [95% CI across trials])",
         "",
@@ -842,12 +851,15 @@ def write_reproduce_folder(
 def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:
     """The claims table and where the report went."""
     table = Table(title=f"{result.spec_name}: claims of the paper against this run")
-    for column in ("claim", "paper", "measured", "holds"):
+    for column in ("claim", "paper", "measured", "holds", *(["over designs"] if result.designs else [])):
         table.add_column(column, overflow="fold")
     for c in result.claims:
         verdict = {True: "[green]yes[/]", False: "[bold red]no[/]", None: "-"}[c.holds]
-        table.add_row(c.name, c.paper_value, c.measured, verdict)
+        extra = [representativeness(result.designs, c.name, c.key, c.holds)] if result.designs else []
+        table.add_row(c.name, c.paper_value, c.measured, verdict, *extra)
     console.print(table)
+    if result.designs:
+        render_design_section(console, result.designs)
     console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG and SVG figures)")
 
 
@@ -931,21 +943,173 @@ def render_designs(console: Console, data: Mapping[str, Any], *, mazes: int = 3)
         title=f"claims over {data['total_designs']} designs"
         + (f" (screen: {screen.get('offsets')}, fitness {screen.get('fitness')})" if screen.get("screened") else "")
     )
-    for column in ("claim", "holds in", "of", "share"):
+    conf = data.get("confirmation") or {}
+    for column in ("claim", "spec's design", "screen: holds in", "of", "share", "confirmed: holds in", "screen agrees"):
         claims.add_column(column, overflow="fold")
     for row in data["summary"]:
-        share = f"{100 * row['holds_in'] / row['of']:.1f} %" if row["of"] else "-"
-        claims.add_row(row["claim"], str(row["holds_in"]), str(row["of"]), share)
+        screened = row.get("screened", True)
+        share = f"{100 * row['holds_in'] / row['of']:.1f} %" if screened and row["of"] else "-"
+        claims.add_row(
+            row["claim"],
+            {True: "holds", False: "fails", None: "-"}[row.get("spec_design")],
+            str(row["holds_in"]) if screened else "not screened (needs episodes)",
+            str(row["of"]) if screened else "-",
+            share,
+            _count_or_dash(row.get("confirmed_holds_in"), row.get("confirmed_of")),
+            f"{row['agree']} of {row['compared']}" if row.get("compared") else "-",
+        )
     console.print(claims)
-    for d in data["designs"][:mazes]:
-        names = list(d["tasks"])
-        height = max(len(rows) for rows in d["tasks"].values())
-        width = {n: max(len(n), len(d["tasks"][n][0])) for n in names}
-        lines = ["   ".join(n.ljust(width[n]) for n in names)]
-        for i in range(height):
-            lines.append("   ".join((d["tasks"][n][i] if i < len(d["tasks"][n]) else "").ljust(width[n]) for n in names))
-        held = sum(1 for c in d["claims"] if c["holds"])
-        console.print(f"probe {d['probe_state']}: {held} of {len(d['claims'])} claims hold")
-        console.print("\n".join(lines), markup=False, highlight=False)
+    if conf:
+        console.print(
+            f"confirmed: {conf['sample']} designs drawn {conf['sampling']} (seed {conf['seed']}); "
+            f"{conf['offsets']} at population {conf['population']}, {conf['generations']} generations; "
+            f"{conf['source_policy']}; {conf['trials']} trials x {conf['episodes']} episodes"
+            + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else ""),
+            markup=False,
+        )
+    confirmed = [d for d in data["designs"] if d.get("confirmed")]
+    for d in (confirmed or data["designs"])[:mazes]:
+        key = "confirmed" if d.get("confirmed") else "claims"
+        held = sum(1 for c in d[key] if c["holds"])
+        console.print(
+            f"design {d.get('index', '?')}, probe {d['probe_state']}: {held} of {len(d[key])} "
+            f"{'confirmed' if key == 'confirmed' else 'screened'} claims hold"
+        )
+        console.print("\n".join(_mazes_side_by_side(d["tasks"])), markup=False, highlight=False)
     for line in data.get("not_done", ()):
         console.print(f"not done: {line}", markup=False)
+
+
+# ------------------------------------------------------- design sensitivity
+def _section_row(section: Mapping[str, Any], name: str, key: str = "") -> Mapping[str, Any] | None:
+    """The section's row for a claim of the claims table (by its ``paper:`` key, else its name)."""
+    wanted = section.get("keys", {}).get(key, name)
+    return next((r for r in section["claims"] if r["claim"] == wanted), None)
+
+
+def _share(k: object, n: object) -> str:
+    if not isinstance(k, int) or not isinstance(n, int) or not n:
+        return ""
+    return f"{k} of {n} ({100 * k / n:.1f} %)"
+
+
+def representativeness(section: Mapping[str, Any], name: str, key: str = "", holds: bool | None = None) -> str:
+    """How representative the spec's design is for one claim of the claims table: the table's
+    verdict on the spec's design and in how many designs the claim holds by the screen and by
+    the confirmation ("" when the design-sensitivity section has no such claim)."""
+    row = _section_row(section, name, key)
+    if row is None:
+        return ""
+    parts = []
+    if holds is not None:
+        parts.append(f"{'holds' if holds else 'fails'} in the spec's design")
+    screened = _share(row["holds_in"], row["of"])
+    if screened:
+        parts.append(f"screen: holds in {screened} designs")
+    elif not row["screened"]:
+        parts.append("not screened (needs episodes)")
+    confirmed = _share(row["confirmed_holds_in"], row["confirmed_of"])
+    if confirmed:
+        parts.append(f"confirmed: holds in {confirmed}")
+    return "; ".join(parts)
+
+
+def _mazes_side_by_side(tasks: Mapping[str, Sequence[str]]) -> list[str]:
+    names = list(tasks)
+    height = max(len(rows) for rows in tasks.values())
+    width = {n: max(len(n), max(len(r) for r in tasks[n])) for n in names}
+    lines = ["   ".join(n.ljust(width[n]) for n in names).rstrip()]
+    for i in range(height):
+        lines.append("   ".join((tasks[n][i] if i < len(tasks[n]) else "").ljust(width[n]) for n in names).rstrip())
+    return lines
+
+
+def _count_or_dash(k: object, n: object) -> str:
+    return _share(k, n) or "-"
+
+
+def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
+    """The design-sensitivity section of ``report.md`` (lines), or a line saying how to get one."""
+    if not section:
+        return [
+            "## Design sensitivity",
+            "",
+            "Not run: give `reproduce --designs FILE` (a JSON written by `designs --json`) or "
+            "`--design-box RxC` to report each claim over every design the spec's facts allow.",
+        ]
+    conf = section.get("confirmation") or {}
+    screen = section.get("screen") or {}
+    lines = [
+        "## Design sensitivity: each claim over every design the spec's facts allow",
+        "",
+        f"{section['total_designs']} designs in a {section['box']} box (from {section['source']}). "
+        f"Screen: {screen.get('offsets') or 'not run'}, {screen.get('source_policy') or ''}"
+        f"{', fitness ' + str(screen['fitness']) if screen.get('fitness') else ''}. "
+        + (
+            f"Confirmation: {conf['sample']} designs drawn {conf['sampling']} (seed {conf['seed']}), "
+            f"{conf['offsets']} (population {conf['population']}, {conf['generations']} generations), "
+            f"{conf['source_policy']}, {conf['trials']} trials x {conf['episodes']} episodes"
+            + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else "")
+            + "."
+            if conf
+            else "No design was confirmed."
+        ),
+        "",
+        _md_table(
+            ["claim", "spec's design (screen)", "screen: holds in", "confirmed: holds in", "screen agrees with confirmation"],
+            [
+                [
+                    r["claim"],
+                    {True: "holds", False: "fails", None: "-"}[r.get("spec_design")],
+                    _count_or_dash(r["holds_in"], r["of"]) if r["screened"] else "not screened (needs episodes)",
+                    _count_or_dash(r["confirmed_holds_in"], r["confirmed_of"]),
+                    f"{r['agree']} of {r['compared']}" if r.get("compared") else "-",
+                ]
+                for r in section["claims"]
+            ],
+        ),
+        "",
+        "Which fact eliminated how many candidates (the first failing fact, cheapest first):",
+        "",
+        _md_table(
+            ["task", "placed in the box", "consistent", "eliminated by"],
+            [
+                [
+                    task,
+                    n,
+                    section["consistent"].get(task, 0),
+                    "; ".join(
+                        f"{fact}: {k}"
+                        for fact, k in sorted(section["eliminated_by"].get(task, {}).items(), key=lambda x: -x[1])
+                    ),
+                ]
+                for task, n in section["enumerated"].items()
+            ],
+        ),
+    ]
+    drawn = {d["index"]: d for d in section.get("drawn", ())}
+    if drawn:
+        lines += ["", "Designs drawn as mazes, where a claim holds and where it fails:", ""]
+        for e in section.get("examples", ()):
+            refs = [f"{w} in design {e[w]}" for w in ("holds", "fails") if e[w] is not None]
+            lines.append(f"- {e['claim']}: {', '.join(refs)} (by the {e['judged_by']})")
+        for n, d in drawn.items():
+            lines += ["", f"Design {n} (probe state {d['probe_state']}):", "", "```", *_mazes_side_by_side(d["tasks"]), "```"]
+    for item in section.get("not_done", ()):
+        lines += ["", f"Not done: {item}."]
+    return lines
+
+
+def render_design_section(console: Console, section: Mapping[str, Any]) -> None:
+    """The design-sensitivity section on the console: per claim, the screen and confirmation counts."""
+    table = Table(title=f"each claim over {section['total_designs']} designs in a {section['box']} box ({section['source']})")
+    for column in ("claim", "spec's design", "screen: holds in", "confirmed: holds in"):
+        table.add_column(column, overflow="fold")
+    for r in section["claims"]:
+        table.add_row(
+            r["claim"],
+            {True: "holds", False: "fails", None: "-"}[r.get("spec_design")],
+            _count_or_dash(r["holds_in"], r["of"]) if r["screened"] else "not screened",
+            _count_or_dash(r["confirmed_holds_in"], r["confirmed_of"]),
+        )
+    console.print(table)

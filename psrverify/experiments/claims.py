@@ -86,6 +86,9 @@ class ClaimInputs:
     check: CheckTransfer | None = None
     by_variant: Mapping[str, tuple[StateSimilarity, StateSimilarity | None]] | None = None
     discriminability: Sequence[TaskDiscriminability] = ()
+    #: Returns measured elsewhere (a design's confirmation): ``q_learning``, ``core_test``,
+    #: ``random``, ``transfer``; used when neither ``sweeps`` nor ``check`` is given.
+    summaries: Mapping[str, TrialSummary] | None = None
 
     @property
     def paper(self) -> Mapping[str, object]:
@@ -103,23 +106,32 @@ class ClaimInputs:
     def at(self, belief: str) -> StateSimilarity | None:
         return self.start if belief == "start" else self.probe
 
+    def _given(self, key: str) -> TrialSummary | None:
+        return (self.summaries or {}).get(key)
+
     @property
     def q_learning(self) -> TrialSummary | Return | None:
-        return self.sweeps.target_q_learning if self.sweeps else (self.check.target_q_learning if self.check else None)
+        if self.sweeps:
+            return self.sweeps.target_q_learning
+        return self.check.target_q_learning if self.check else self._given("q_learning")
 
     @property
     def core_test(self) -> TrialSummary | Return | None:
-        return self.sweeps.core_test_projection if self.sweeps else (self.check.core_test_projection if self.check else None)
+        if self.sweeps:
+            return self.sweeps.core_test_projection
+        return self.check.core_test_projection if self.check else self._given("core_test")
 
     @property
     def random(self) -> TrialSummary | Return | None:
-        return self.sweeps.random if self.sweeps else (self.check.random if self.check else None)
+        if self.sweeps:
+            return self.sweeps.random
+        return self.check.random if self.check else self._given("random")
 
     @property
     def transfer(self) -> TrialSummary | Return | None:
         if self.sweeps:
             return self.sweeps.at(self.sweeps.fixed_population, self.sweeps.fixed_generations)
-        return self.check.validating_test_projection if self.check else None
+        return self.check.validating_test_projection if self.check else self._given("transfer")
 
 
 ClaimFunction = Callable[[ClaimInputs], "Claim | None"]
@@ -464,10 +476,12 @@ def paper_claims(
     discriminability: Sequence[TaskDiscriminability] = (),
     reduced: bool = False,
     claims: Sequence[ClaimFunction] = CLAIMS,
+    summaries: Mapping[str, TrialSummary] | None = None,
 ) -> tuple[Claim, ...]:
     """Every claim of ``claims`` that the spec's ``paper:`` block and the measurements allow;
-    with ``reduced``, verdicts are marked indicative."""
-    inputs = ClaimInputs(setup, start, probe, probabilities, sweeps, check, by_variant, discriminability)
+    with ``reduced``, verdicts are marked indicative; ``summaries``: returns measured without
+    sweeps or a check run (:attr:`ClaimInputs.summaries`)."""
+    inputs = ClaimInputs(setup, start, probe, probabilities, sweeps, check, by_variant, discriminability, summaries)
     out = []
     for function in claims:
         try:

@@ -31,8 +31,11 @@ carry checkable facts (:mod:`psrverify.facts`) and
    the *exhaustive* optimum offset up to ``experiment.exhaustive_length``
    steps (instead of the genetic search) and a *perfect* source policy (the
    exact MDP's Q-values weighted by the exact source belief after the offset,
-   QMDP, instead of source Q-learning).  Confirmation with the genetic search
-   and Q-learning at the paper's settings is not done here.
+   QMDP, instead of source Q-learning);
+5. confirms a uniform sample of the designs (``confirm``) with the real pipeline at the
+   spec's settings (:mod:`psrverify.experiments.confirm`: the genetic search, each
+   source's Q-learning, the returns over the spec's trials), which also measures the
+   return claims, which cannot be screened.
 
 The per-shape work (:func:`screen_shape`) and the per-source screen
 (:func:`screen_source`) are pure top-level functions of plain values, mapped
@@ -54,6 +57,8 @@ import numpy as np
 
 from psrverify.executor import Executor, executor_for, run_jobs
 from psrverify.errors import InvalidArgument, SpecError, did_you_mean
+from psrverify.experiments.confirm import ConfirmBase, confirm_designs, sample_indices
+from psrverify.experiments.setup import PAPER_TRIALS, prepare
 from psrverify.facts import (
     ExactMDP,
     Fact,
@@ -92,6 +97,7 @@ __all__ = [
     "target_view",
     "claim_grid",
     "map_jobs",
+    "DEFAULT_CONFIRM",
     "enumerate_designs",
     "screen_design",
 ]
@@ -763,6 +769,10 @@ class Design:
     tasks: tuple[tuple[str, tuple[str, ...]], ...]
     probe_state: str | None
     claims: tuple[DesignClaim, ...] = ()
+    #: Its number among all designs (the order of :attr:`DesignSweep.designs`), -1 if unknown.
+    index: int = -1
+    #: The confirmed claims (:mod:`psrverify.experiments.confirm`), None if not confirmed.
+    confirmed: tuple[DesignClaim, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -794,9 +804,64 @@ class DesignSweep:
     fitness: str = ""
     not_done: tuple[str, ...] = ()
     seconds: Mapping[str, float] = field(default_factory=dict)
+    #: How the sample was confirmed (empty: not confirmed); see :mod:`psrverify.experiments.confirm`.
+    confirmation: Mapping[str, object] = field(default_factory=dict)
+    #: The spec's own design, screened (None: not screened or not a maze spec).
+    spec_design: Design | None = None
+
+    def summary_rows(self) -> list[dict[str, object]]:
+        """Per claim: the screen over every design (``holds_in`` / ``of``, also as
+        ``screened_holds_in`` / ``screened_of``), the confirmation over the sample
+        (``confirmed_holds_in`` / ``confirmed_of``: designs where it was judged), in how many
+        confirmed designs the screen agreed (``agree`` of ``compared``), and the screen's verdict
+        on the spec's own design (``spec_design``).  Claims that cannot be screened (the return
+        claims) have ``screened: false`` and null screen counts."""
+        order = [name for name, _, _ in self.summary]
+        screen = {name: (k, n) for name, k, n in self.summary}
+        sample = [d for d in self.designs if d.confirmed is not None]
+        held: Counter[str] = Counter()
+        judged: Counter[str] = Counter()
+        agree: Counter[str] = Counter()
+        compared: Counter[str] = Counter()
+        for d in sample:
+            screened = {c.claim: c.holds for c in d.claims}
+            for c in d.confirmed or ():
+                if c.claim not in order:
+                    order.append(c.claim)
+                if c.holds is None:
+                    continue
+                judged[c.claim] += 1
+                held[c.claim] += int(c.holds)
+                if screened.get(c.claim) is not None:
+                    compared[c.claim] += 1
+                    agree[c.claim] += int(screened[c.claim] == c.holds)
+        own = {c.claim: c.holds for c in self.spec_design.claims} if self.spec_design else {}
+        rows: list[dict[str, object]] = []
+        for name in order:
+            k, n = screen.get(name, (None, None))
+            rows.append(
+                {
+                    "claim": name,
+                    "screened": name in screen,
+                    "holds_in": k,
+                    "of": n,
+                    "screened_holds_in": k,
+                    "screened_of": n,
+                    "confirmed_holds_in": held[name] if sample else None,
+                    "confirmed_of": judged[name] if sample else None,
+                    "agree": agree[name] if sample else None,
+                    "compared": compared[name] if sample else None,
+                    "spec_design": own.get(name),
+                }
+            )
+        return rows
 
     def to_json(self) -> dict[str, object]:
         """The JSON contract of ``python -m psrverify designs``."""
+
+        def claims(items: Iterable[DesignClaim]) -> list[dict[str, object]]:
+            return [{"claim": c.claim, "holds": c.holds, "measured": c.measured} for c in items]
+
         return {
             "spec": self.spec,
             "box": f"{self.box[0]}x{self.box[1]}",
@@ -807,13 +872,23 @@ class DesignSweep:
             "listed_designs": len(self.designs),
             "designs": [
                 {
+                    "index": d.index,
                     "tasks": {name: list(rows) for name, rows in d.tasks},
                     "probe_state": d.probe_state,
-                    "claims": [{"claim": c.claim, "holds": c.holds, "measured": c.measured} for c in d.claims],
+                    "claims": claims(d.claims),
+                    "confirmed": None if d.confirmed is None else claims(d.confirmed),
                 }
                 for d in self.designs
             ],
-            "summary": [{"claim": c, "holds_in": k, "of": n} for c, k, n in self.summary],
+            "summary": self.summary_rows(),
+            "confirmation": dict(self.confirmation) or None,
+            "spec_design": None
+            if self.spec_design is None
+            else {
+                "tasks": {name: list(rows) for name, rows in self.spec_design.tasks},
+                "probe_state": self.spec_design.probe_state,
+                "claims": claims(self.spec_design.claims),
+            },
             "screen": {
                 "screened": self.screened,
                 "offsets": f"exhaustive optimum up to {self.exhaustive_length} steps" if self.screened else None,
@@ -1084,6 +1159,10 @@ class _Tally:
     judged: Counter[str] = field(default_factory=Counter)
     order: list[str] = field(default_factory=list)
     listed: list[Design] = field(default_factory=list)
+    #: Design numbers to keep besides the listed ones (the confirmation sample), and those kept
+    #: with the target's optimal actions at the start (and the probe).
+    wanted: frozenset[int] = frozenset()
+    sampled: dict[int, tuple[Design, tuple[tuple[str, ...], ...]]] = field(default_factory=dict)
 
 
 def _tally_probe(
@@ -1097,9 +1176,11 @@ def _tally_probe(
     offset: int,
     decisions: Decisions | None,
     max_listed: int,
+    base: int = 0,
 ) -> None:
     """The claims of target candidate ``tc`` at ``probe`` with every compatible source pick;
-    ``offset`` is the index of the target's first configuration in the screens."""
+    ``offset`` is the index of the target's first configuration in the screens, ``base`` the
+    number of the first of these designs (they are numbered in ``itertools.product`` order)."""
     sources = combined.sources
     names = [s.name for s in sources]
     k = view.configs.index(probe) if probe is not None else None
@@ -1115,15 +1196,25 @@ def _tally_probe(
             tally.order.append(name)
         tally.holds[name] += int(values.sum())
         tally.judged[name] += values.size
-    for picks in itertools.product(*(range(len(c)) for c in lists)):
-        if len(tally.listed) >= max_listed:
-            break
+    shape = tuple(len(c) for c in lists)
+    size = int(np.prod(shape))
+
+    def one(picks: tuple[int, ...], number: int) -> Design:
         one_start = [_pick(side, p) for side, p in zip(start_sides, picks)]
         one_probe = [_pick(side, p) for side, p in zip(probe_sides, picks)] if probe_sides else None
         text = _measured(names, view, one_start, one_probe, k)
         claims = tuple(DesignClaim(name, bool(values[picks]), text[name]) for name, values in grid.items())
         rows = [combined.found[s.name][c[p]].rows for s, c, p in zip(sources, lists, picks)]
-        tally.listed.append(_design(sources, rows, combined.target_space, tc, probe, claims))  # type: ignore[arg-type]
+        return replace(_design(sources, rows, combined.target_space, tc, probe, claims), index=number)  # type: ignore[arg-type]
+
+    for i, picks in enumerate(itertools.product(*(range(n) for n in shape))):
+        if len(tally.listed) >= max_listed:
+            break
+        tally.listed.append(one(picks, base + i))
+    optimal = (view.optimal[0],) + ((view.optimal[k],) if k is not None else ())
+    for number in sorted(n for n in tally.wanted if base <= n < base + size):
+        picks = tuple(int(x) for x in np.unravel_index(number - base, shape))
+        tally.sampled[number] = (one(picks, number), optimal)
 
 
 def _tally_claims(
@@ -1132,35 +1223,48 @@ def _tally_claims(
     screens: dict[str, list[SourceScreen]],
     decisions: Decisions | None,
     max_listed: int,
+    wanted: Iterable[int] = (),
 ) -> _Tally:
-    """Every claim over every design, and the first ``max_listed`` designs one by one."""
-    tally = _Tally()
+    """Every claim over every design, the first ``max_listed`` designs one by one, and (screened
+    designs only) those numbered in ``wanted``."""
+    tally = _Tally(wanted=frozenset(wanted))
     sources = combined.sources
     offset = 0  # index of a target's first configuration in the screens' ``chis``
+    number = 0  # of the next design
     for ti, tc in enumerate(combined.targets if sources else []):
         lists = [combined.compatible[s.name][ti] for s in sources]
         count = int(np.prod([len(c) for c in lists]))
         probes: tuple[str | None, ...] = tc.probes or (None,)
         if count and screens:
             for probe in probes:
-                _tally_probe(tally, combined, tc, lists, views[ti], screens, probe, offset, decisions, max_listed)
+                _tally_probe(tally, combined, tc, lists, views[ti], screens, probe, offset, decisions, max_listed, number)
+                number += count
         elif count:
             for picks in itertools.product(*lists):
                 for probe in probes:
                     if len(tally.listed) < max_listed:
                         rows = [combined.found[s.name][p].rows for s, p in zip(sources, picks)]
-                        tally.listed.append(_design(sources, rows, combined.target_space, tc, probe, ()))  # type: ignore[arg-type]
+                        design = _design(sources, rows, combined.target_space, tc, probe, ())  # type: ignore[arg-type]
+                        tally.listed.append(replace(design, index=number))
+                    number += 1
         if views:
             offset += len(views[ti].configs)
     return tally
 
 
-_NOT_DONE = (
-    "claims are screened with exhaustive offsets and a perfect (QMDP) source policy; "
-    "confirmation with the genetic search and source Q-learning at the paper's settings is not run",
-    "the return claim (transfer converges to the Q-learning return) needs episodes and is not screened",
-    "one start cell per maze (the maze syntax allows several)",
+_NOT_CONFIRMED = (
+    "claims are screened with exhaustive offsets and a perfect (QMDP) source policy on every design; "
+    "confirmation with the genetic search and source Q-learning at the paper's settings was not run (--confirm 0)"
 )
+_RETURNS_NOT_SCREENED = (
+    "the return claims (transfer converges to the Q-learning return; core-test projection does not work well) "
+    "need episodes: they are not screened, only measured on the confirmed sample"
+)
+_ONE_START = "one start cell per maze (the maze syntax allows several)"
+
+#: Designs confirmed by default (``designs --confirm``): about a minute each for SET-2 at the
+#: paper's settings (10 trials) on one core.
+DEFAULT_CONFIRM = 10
 
 
 def enumerate_designs(
@@ -1174,13 +1278,24 @@ def enumerate_designs(
     screen: bool = True,
     decisions: Decisions | None = None,
     max_listed: int = 100,
+    confirm: int = 0,
+    seed: int | None = None,
+    confirm_progress: Progress | None = None,
 ) -> DesignSweep:
     """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
     (module docstring).  ``facts``: the facts to use (default: the spec's structured ones);
     ``decisions``: the paper's numbers to judge (default: those the spec's ``paper:`` block
     states, :func:`decisions_from_paper`; without them only the generic screens); ``max_listed``: designs
-    listed one by one (the summary counts all)."""
+    listed one by one (the summary counts all).  ``confirm``: designs drawn uniformly (from
+    ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
+    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
     _check_sweep_args(box, workers)
+    if isinstance(confirm, bool) or not isinstance(confirm, int) or confirm < 0:
+        raise InvalidArgument(f"confirm must be an integer >= 0 (designs to confirm), got {confirm!r}")
+    if seed is None:
+        seed = getattr(getattr(spec, "experiment", None), "seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise InvalidArgument(f"seed must be an integer in [0, 2^63), got {seed!r}")
     t0 = time.perf_counter()
     spaces = _spaces(spec, _spec_facts(spec, facts), box)
     enum = _enumerate_spaces(spaces, box, workers, executor, progress)
@@ -1197,8 +1312,51 @@ def enumerate_designs(
     if do_screen and total:
         views, screens = _screen_candidates(spec, combined, workers, executor, progress, enum.jobs)
     t3 = time.perf_counter()
-    tally = _tally_claims(combined, views, screens, decisions, max_listed)
+    sample_seq, jobs_seq = np.random.SeedSequence(seed).spawn(2)
+    wanted = sample_indices(total, confirm, np.random.default_rng(sample_seq)) if screens else ()
+    tally = _tally_claims(combined, views, screens, decisions, max_listed, wanted)
     t4 = time.perf_counter()
+    confirmed: dict[int, tuple[DesignClaim, ...]] = {}
+    if wanted:
+        sampled = [tally.sampled[n] for n in wanted]
+        base = ConfirmBase.from_spec(spec, prepare(spec))
+        results = confirm_designs(
+            base,
+            [(d.tasks, d.probe_state) for d, _ in sampled],
+            [optimal for _, optimal in sampled],
+            seed=jobs_seq,
+            screened={"start": CLAIM_START, "probe": CLAIM_PROBE},
+            workers=workers,
+            executor=executor,
+            progress=confirm_progress,
+        )
+        confirmed = {n: tuple(DesignClaim(*c) for c in r.claims) for n, r in zip(wanted, results)}
+    t5 = time.perf_counter()
+    designs = {d.index: d for d in tally.listed}
+    for n in wanted:
+        designs.setdefault(n, tally.sampled[n][0])
+    listed = tuple(replace(designs[n], confirmed=confirmed.get(n)) for n in sorted(designs))
+    confirmation: dict[str, object] = {}
+    if wanted:
+        exp, gen = spec.experiment, spec.genetic
+        confirmation = {
+            "sample": len(wanted),
+            "requested": confirm,
+            "seed": seed,
+            "sampling": "uniform over all designs, without replacement",
+            "trials": exp.trials,
+            "episodes": exp.episodes,
+            "reference_episodes": exp.reference_episodes,
+            "population": gen.population,
+            "generations": gen.generations,
+            "fitness": gen.fitness,
+            "source_policy": "each source's CMAC Q-learning",
+            "offsets": "the genetic search",
+            "indicative": exp.trials < PAPER_TRIALS,
+        }
+    not_done = [_RETURNS_NOT_SCREENED, _ONE_START]
+    if not wanted:
+        not_done.insert(0, _NOT_CONFIRMED if screens else "no claims screened, none confirmed")
     return DesignSweep(
         spec=str(spec.name),
         box=box,
@@ -1206,15 +1364,25 @@ def enumerate_designs(
         consistent=consistent,
         eliminated_by={k: dict(sorted(v.items())) for k, v in enum.eliminated.items()},
         total=total,
-        designs=tuple(tally.listed),
+        designs=listed,
         summary=tuple((name, tally.holds[name], tally.judged[name]) for name in tally.order),
         candidates={k: tuple(v) for k, v in combined.found.items()},
         screened=bool(screens),
         exhaustive_length=spec.experiment.exhaustive_length if screens else 0,
         fitness=spec.genetic.fitness if screens else "",
-        not_done=_NOT_DONE,
-        seconds={"enumerate": t1 - t0, "combine": t2 - t1, "screen": t3 - t2, "claims": t4 - t3},
+        not_done=tuple(not_done),
+        seconds={"enumerate": t1 - t0, "combine": t2 - t1, "screen": t3 - t2, "claims": t4 - t3, "confirm": t5 - t4},
+        confirmation=confirmation,
+        spec_design=_spec_design(spec, decisions) if screens else None,
     )
+
+
+def _spec_design(spec: Any, decisions: Decisions | None) -> Design | None:
+    """The spec's own design, screened, when every task is a maze (the claims table's reference)."""
+    try:
+        return screen_design(spec, decisions=decisions)
+    except SpecError:
+        return None
 
 
 def _pick(side: _Side, i: int) -> _Side:

@@ -12,6 +12,7 @@ and every claim's ``indicative`` say so.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from fractions import Fraction
 from typing import TYPE_CHECKING
@@ -83,6 +84,9 @@ class Reproduction:
         claims: the claims table.
         indicative: a reduced run (``--quick`` or fewer trials than the paper's): the
             claims' verdicts are indicative only.
+        designs: the design-sensitivity section (each claim over the designs the paper's
+            text allows), or None when ``reproduce`` was given neither ``--designs`` nor
+            ``--design-box``.
     """
 
     spec_name: str
@@ -97,6 +101,8 @@ class Reproduction:
     seconds: float = field(default=0.0)
     discriminability: tuple[TaskDiscriminability, ...] = ()
     indicative: bool = False
+    #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
+    designs: Mapping[str, object] | None = None
 
     @property
     def warnings(self) -> tuple[str, ...]:

@@ -1,0 +1,144 @@
+"""``reproduce``'s design-sensitivity section: each claim over the designs the paper's text allows.
+
+The section is built from the JSON of ``designs`` (:meth:`DesignSweep.to_json
+<psrverify.experiments.designs.DesignSweep.to_json>`), either read from a file
+(``reproduce --designs FILE``: a sweep is minutes to hours, so it is run once and reused)
+or from a sweep ``reproduce`` runs itself (``--design-box RxC``).  It keeps, per claim,
+the screen's and the confirmation's counts and whether the claim holds in the spec's own
+design; which fact eliminated how many candidates; and a few designs drawn as mazes,
+where a claim holds and where it fails (by the confirmation where one was run, else by
+the screen).  ``keys`` maps each ``paper:`` key of the claims table to the section's claim
+name, so the claims table can say how representative the spec's design is.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from psrverify.errors import PsrVerifyError
+from psrverify.experiments.confirm import SCREEN_NAMES
+
+__all__ = [
+    "REPRODUCE_CONFIRM",
+    "QUICK_CONFIRM",
+    "MAX_DRAWN",
+    "read_designs",
+    "design_section",
+]
+
+#: Designs ``reproduce --design-box`` confirms by default (``--quick``: :data:`QUICK_CONFIRM`).
+REPRODUCE_CONFIRM = 2
+QUICK_CONFIRM = 1
+#: Designs drawn as mazes in the section, at most.
+MAX_DRAWN = 6
+
+_KEYS = ("spec", "box", "enumerated", "consistent", "eliminated_by", "total_designs", "designs", "summary")
+
+
+def read_designs(path: str, spec_name: str) -> dict[str, Any]:
+    """The JSON ``designs --json`` wrote, checked: readable, the keys the section needs, and
+    written for the spec called ``spec_name`` (errors name ``--designs``)."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise PsrVerifyError(f"cannot read the designs JSON {path!r}: {err.strerror or err}", where="--designs") from None
+    try:
+        data = json.loads(text)
+    except ValueError as err:
+        raise PsrVerifyError(f"{path!r} is not JSON ({err}); expected what 'designs --json' writes", where="--designs") from None
+    if not isinstance(data, dict):
+        raise PsrVerifyError(f"{path!r} holds a {type(data).__name__}, not the object 'designs --json' writes", where="--designs")
+    missing = [k for k in _KEYS if k not in data]
+    if missing:
+        raise PsrVerifyError(
+            f"{path!r} lacks {', '.join(missing)}: expected the JSON 'designs --json' writes", where="--designs"
+        )
+    if data["spec"] != spec_name:
+        raise PsrVerifyError(
+            f"{path!r} was written for spec {data['spec']!r}, not {spec_name!r}; run 'designs' on this spec",
+            where="--designs",
+        )
+    return data
+
+
+def _row(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A summary row in today's shape (older files have only ``holds_in`` / ``of``)."""
+    screened = row.get("screened", True)
+    return {
+        "claim": row["claim"],
+        "screened": screened,
+        "holds_in": row.get("screened_holds_in", row.get("holds_in")) if screened else None,
+        "of": row.get("screened_of", row.get("of")) if screened else None,
+        "confirmed_holds_in": row.get("confirmed_holds_in"),
+        "confirmed_of": row.get("confirmed_of"),
+        "agree": row.get("agree"),
+        "compared": row.get("compared"),
+        "spec_design": row.get("spec_design"),
+    }
+
+
+def _verdicts(design: Mapping[str, Any], key: str) -> dict[str, bool | None]:
+    return {c["claim"]: c["holds"] for c in design.get(key) or ()}
+
+
+def _examples(designs: Sequence[Mapping[str, Any]], claims: Sequence[str]) -> list[dict[str, Any]]:
+    """Per claim the first design where it holds and the first where it fails, by the
+    confirmation if any design was confirmed for that claim, else by the screen."""
+    out = []
+    for claim in claims:
+        confirmed = [d for d in designs if _verdicts(d, "confirmed").get(claim) is not None]
+        key, pool = ("confirmed", confirmed) if confirmed else ("claims", list(designs))
+        found: dict[bool, int | None] = {True: None, False: None}
+        for d in pool:
+            verdict = _verdicts(d, key).get(claim)
+            if verdict is not None and found[verdict] is None:
+                found[verdict] = int(d.get("index", -1))
+        if found[True] is None and found[False] is None:
+            continue
+        out.append(
+            {
+                "claim": claim,
+                "holds": found[True],
+                "fails": found[False],
+                "judged_by": "confirmation" if key == "confirmed" else "screen",
+            }
+        )
+    return out
+
+
+def design_section(data: Mapping[str, Any], *, source: str) -> dict[str, Any]:
+    """The section from a designs JSON: counts per claim, eliminations, and the designs drawn
+    (at most :data:`MAX_DRAWN`, the examples' designs in claim order)."""
+    rows = [_row(r) for r in data["summary"]]
+    designs = list(data["designs"])
+    examples = _examples(designs, [str(r["claim"]) for r in rows])
+    by_index = {int(d.get("index", i)): d for i, d in enumerate(designs)}
+    drawn: list[int] = []
+    for e in examples:
+        for which in ("holds", "fails"):
+            n = e[which]
+            if n is not None and n not in drawn and len(drawn) < MAX_DRAWN:
+                drawn.append(n)
+    return {
+        "source": source,
+        "spec": data["spec"],
+        "box": data["box"],
+        "total_designs": data["total_designs"],
+        "enumerated": dict(data["enumerated"]),
+        "consistent": dict(data["consistent"]),
+        "eliminated_by": {t: dict(v) for t, v in data["eliminated_by"].items()},
+        "claims": rows,
+        "screen": data.get("screen"),
+        "confirmation": data.get("confirmation"),
+        "examples": examples,
+        "drawn": [
+            {"index": n, "tasks": by_index[n]["tasks"], "probe_state": by_index[n].get("probe_state")}
+            for n in drawn
+            if n in by_index
+        ],
+        "not_done": list(data.get("not_done", ())),
+        "keys": dict(SCREEN_NAMES),
+    }

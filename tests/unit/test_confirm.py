@@ -1,0 +1,196 @@
+"""Confirmation of design claims with the real pipeline (psrverify.experiments.confirm): a design
+where a claim holds and one where it fails, the same results on any executor, and the sweep's
+JSON (summary counts, confirmed designs) against the designs one by one."""
+
+
+import numpy as np
+import pytest
+
+from psrverify.errors import InvalidArgument
+from psrverify.executor import DaskExecutor, InProcessExecutor, LocalExecutor
+from psrverify.experiments.confirm import (
+    ConfirmBase,
+    confirm_designs,
+    confirm_jobs,
+    design_setup,
+    sample_indices,
+)
+from psrverify.experiments.designs import CLAIM_START, enumerate_designs
+from psrverify.experiments.setup import prepare
+from psrverify.facts import parse_fact
+from psrverify.spec import load_spec
+
+#: A 3-cell corridor source and target sensing W and E; small enough for a unit test.
+SPEC = """\
+name: corridor
+pocman: {sensors: [W, E]}
+tasks:
+  - name: source
+    role: source
+    maze: |
+      S.P
+  - name: target
+    role: target
+    maze: |
+      S.P
+validating_tests: ["(E3-1)", "(W1-1)"]
+probe_state: r1c2
+planning: {trajectories: 40, trajectory_length: 20, episodes: 10, episode_steps: 20}
+genetic: {population: 6, generations: 3, max_length: 3}
+experiment: {trials: 2, episodes: 4, reference_episodes: 10, exhaustive_length: 2, seed: 0}
+paper:
+  validating_test_projection: 1.9
+  core_test_projection: does not work well
+"""
+
+RETURN = "validating-test transfer converges to the Q-learning return"
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory):
+    path = tmp_path_factory.mktemp("confirm") / "corridor.yaml"
+    path.write_text(SPEC)
+    return load_spec(path)
+
+
+@pytest.fixture(scope="module")
+def base(spec):
+    return ConfirmBase.from_spec(spec, prepare(spec))
+
+
+SAME = ((("source", ("S.P",)), ("target", ("S.P",))), "r1c2")  # pellet east in both
+MIRRORED = ((("source", ("S.P",)), ("target", ("P.S",))), "r1c2")  # the target's pellet is west
+
+
+def _confirm(base, designs, executor):
+    optimal = [(("E",), ("E",)), (("W",), ("W",))][: len(designs)]
+    return confirm_designs(
+        base, designs, optimal, seed=np.random.SeedSequence(5), screened={"start": CLAIM_START, "probe": "probe"},
+        executor=executor,
+    )
+
+
+def test_claim_holds_in_one_design_and_fails_in_another(base):
+    same, mirrored = _confirm(base, [SAME, MIRRORED], InProcessExecutor())
+    a = {c: (h, m) for c, h, m in same.claims}
+    b = {c: (h, m) for c, h, m in mirrored.claims}
+    # The source goes east; east is optimal in the first target and wrong in the mirrored one.
+    assert a[CLAIM_START][0] is True and a[CLAIM_START][1].startswith("E from source")
+    assert b[CLAIM_START][0] is False and "target optimal W" in b[CLAIM_START][1]
+    # The return claim follows: transfer reaches the pellet in the first, never in the second
+    # (it pushes east into the wall for all 20 steps).
+    assert a[RETURN][0] is True
+    assert b[RETURN][0] is False
+    assert mirrored.returns["validating"].mean == -20.0
+    assert mirrored.returns["target_q_learning"].mean > 0
+    assert same.returns["validating"].trials == 2 and same.returns["validating"].episodes == 4
+
+
+def test_design_setup_replaces_mazes_and_checks_names(base):
+    setup = design_setup(base, MIRRORED[0], "r1c2")
+    assert setup.target.pomdp.n_states == 3 and setup.probe_state == "r1c2"
+    assert setup.target.pomdp is not base.setup.target.pomdp
+    assert setup.sources[0].pomdp.states == base.setup.sources[0].pomdp.states
+    with pytest.raises(InvalidArgument, match="tasks the spec does not have: nope"):
+        design_setup(base, (("nope", ("SP",)),), None)
+    with pytest.raises(InvalidArgument, match="probe state 'r9c9'"):
+        design_setup(base, MIRRORED[0], "r9c9")
+
+
+def test_jobs_have_their_own_seeds_and_sampling_is_uniform_without_replacement():
+    jobs = confirm_jobs([SAME, MIRRORED], 3, np.random.SeedSequence(1))
+    assert [(j.design, j.trial, j.decisions) for j in jobs] == [
+        (0, 0, True), (0, 1, False), (0, 2, False), (1, 0, True), (1, 1, False), (1, 2, False)
+    ]
+    states = {tuple(j.train.generate_state(2)) for j in jobs} | {tuple(j.evaluate.generate_state(2)) for j in jobs}
+    assert len(states) == 12
+    drawn = sample_indices(100, 7, np.random.default_rng(0))
+    assert len(set(drawn)) == 7 and list(drawn) == sorted(drawn) and all(0 <= i < 100 for i in drawn)
+    assert sample_indices(3, 10, np.random.default_rng(0)) == (0, 1, 2)
+    assert sample_indices(10, 0, np.random.default_rng(0)) == ()
+    with pytest.raises(InvalidArgument, match=">= 0"):
+        sample_indices(10, -1, np.random.default_rng(0))
+    with pytest.raises(InvalidArgument, match="at least 1 trial"):
+        confirm_jobs([SAME], 0, np.random.SeedSequence(1))
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as local:
+        yield local
+
+
+FACTS = [
+    {"free_cells": 3},
+    {"optimal_action": {"at": "start", "action": "E"}},
+]
+
+
+def _sweep(spec, executor, confirm=3, seed=2):
+    facts = [parse_fact({"sensors": ["W", "E"]}, "facts[0]")]
+    facts += [parse_fact(f, f"target.facts[{i}]", "target") for i, f in enumerate(FACTS)]
+    facts += [parse_fact({"free_cells": 3}, "source.facts[0]", "source")]
+    return enumerate_designs(spec, box=(2, 2), facts=facts, executor=executor, confirm=confirm, seed=seed)
+
+
+def test_confirmation_is_the_same_locally_and_on_dask(spec, cluster):
+    from distributed import Client
+
+    local = _sweep(spec, LocalExecutor(2)).to_json()
+    with Client(cluster.scheduler_address, set_as_default=False) as client:
+        remote = _sweep(spec, DaskExecutor(client=client)).to_json()
+    local.pop("seconds")
+    remote.pop("seconds")
+    assert local == remote
+    assert local["confirmation"]["sample"] == 3
+
+
+def test_sweep_json_counts_the_confirmed_designs(spec):
+    sweep = _sweep(spec, InProcessExecutor(), confirm=4)
+    data = sweep.to_json()
+    confirmed = [d for d in data["designs"] if d["confirmed"] is not None]
+    assert len(confirmed) == 4 == data["confirmation"]["sample"]
+    assert data["total_designs"] >= 4
+    assert len({d["index"] for d in data["designs"]}) == len(data["designs"])
+    rows = {r["claim"]: r for r in data["summary"]}
+    for claim, row in rows.items():
+        verdicts = [c["holds"] for d in confirmed for c in d["confirmed"] if c["claim"] == claim]
+        judged = [v for v in verdicts if v is not None]
+        assert row["confirmed_of"] == len(judged)
+        assert row["confirmed_holds_in"] == sum(judged)
+    assert rows[RETURN]["screened"] is False and rows[RETURN]["holds_in"] is None and rows[RETURN]["of"] is None
+    assert rows[CLAIM_START]["screened"] is True and rows[CLAIM_START]["of"] == data["total_designs"]
+    # The screen's verdict of each confirmed design is the one it has in the listed designs.
+    agree = sum(
+        next(c["holds"] for c in d["claims"] if c["claim"] == CLAIM_START)
+        == next(c["holds"] for c in d["confirmed"] if c["claim"] == CLAIM_START)
+        for d in confirmed
+    )
+    assert rows[CLAIM_START]["agree"] == agree and rows[CLAIM_START]["compared"] == 4
+    assert data["spec_design"]["tasks"] == {"source": ["S.P"], "target": ["S.P"]}
+    assert rows[CLAIM_START]["spec_design"] is True
+    # The sample depends on the seed, and --confirm 0 confirms nothing.
+    none = _sweep(spec, InProcessExecutor(), confirm=0).to_json()
+    assert none["confirmation"] is None and all(d["confirmed"] is None for d in none["designs"])
+    assert any("--confirm 0" in line for line in none["not_done"])
+    assert none["summary"][0]["confirmed_of"] is None
+
+
+def test_sampled_designs_beyond_the_listed_ones_are_reported(spec):
+    facts = [parse_fact({"free_cells": 3}, "f", "target"), parse_fact({"free_cells": 3}, "g", "source")]
+    data = enumerate_designs(
+        spec, box=(2, 2), facts=facts, executor=InProcessExecutor(), confirm=2, seed=3, max_listed=1
+    ).to_json()
+    assert data["total_designs"] > 3
+    assert data["designs"][0]["index"] == 0 and data["listed_designs"] in (2, 3)
+    assert [d["index"] for d in data["designs"]] == sorted(d["index"] for d in data["designs"])
+    assert sum(d["confirmed"] is not None for d in data["designs"]) == 2
+
+
+def test_bad_confirm_argument(spec):
+    with pytest.raises(InvalidArgument, match="confirm must be an integer >= 0"):
+        enumerate_designs(spec, box=(1, 3), confirm=-1)
+    with pytest.raises(InvalidArgument, match="seed"):
+        enumerate_designs(spec, box=(1, 3), confirm=1, seed=-2)
+
