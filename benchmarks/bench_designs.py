@@ -16,7 +16,11 @@ It measures, in one run (CPU seconds of this process, so a busy machine distorts
   shape of the box (what the full enumeration costs, extrapolated);
 * with ``--full``, the whole SET-2 sweep in the box (enumeration, screen, claims) with
   1 and ``--workers`` local processes: wall seconds, designs per second, and that both
-  give the same JSON (goal: the 4x4 box screened in under 10 minutes on 2 cores).
+  give the same JSON (goal: the 4x4 box screened in under 10 minutes on 2 cores);
+* with ``--confirm N``, confirmation throughput: N SET-2 designs of a 3x3 sweep confirmed
+  with the real pipeline (genetic search, Q-learning, ``--trials`` trials, default the
+  spec's 10) in this process and on ``--workers`` local processes: designs per second
+  (wall) and that both give the same claims.
 
 The structured SET-2 facts are read from ``tests/data/set2-facts.yaml`` (until the
 spec loader parses structured facts).  ``OPENBLAS_NUM_THREADS=1`` is set first.
@@ -57,6 +61,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=20)
     parser.add_argument("--full", action="store_true")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--confirm", type=int, default=0)
+    parser.add_argument("--trials", type=int, default=None)
     args = parser.parse_args()
     box = tuple(int(x) for x in args.box.split("x"))
     spec = load_spec(ROOT / "specs" / "set2.yaml")
@@ -118,6 +124,47 @@ def main() -> None:
                 f"{sweep.total} designs, {sweep.total / wall:.0f} designs/s"
             )
         print("same JSON for 1 and", args.workers, "workers:", results[1] == results[args.workers])
+
+    # 4. Confirmation throughput.
+    if args.confirm:
+        confirm_throughput(spec, facts, args.confirm, args.trials, args.workers)
+
+
+def confirm_throughput(spec: object, facts: list, n: int, trials: int | None, workers: int) -> None:
+    """N designs of SET-2's 3x3 space confirmed in-process and on ``workers`` local processes."""
+    import dataclasses
+
+    from psrverify.executor import InProcessExecutor, LocalExecutor
+    from psrverify.experiments.confirm import ConfirmBase, confirm_designs
+    from psrverify.experiments.designs import CLAIM_PROBE, CLAIM_START, target_view
+    from psrverify.experiments.setup import prepare
+
+    if trials is not None:
+        spec = dataclasses.replace(spec, experiment=dataclasses.replace(spec.experiment, trials=trials))  # type: ignore[type-var]
+    sweep = enumerate_designs(spec, box=(3, 3), facts=facts, max_listed=n)  # type: ignore[arg-type]
+    designs = [(d.tasks, d.probe_state) for d in sweep.designs[:n]]
+    target = spec.target  # type: ignore[attr-defined]
+    tests = tuple(spec.validating_tests)  # type: ignore[attr-defined]
+    optimal = []
+    for tasks, probe in designs:
+        view = target_view(dict(tasks)[target.name], (probe,) if probe else (), target.pocman, tests)
+        optimal.append(view.optimal)
+    base = ConfirmBase.from_spec(spec, prepare(spec))  # type: ignore[arg-type]
+    screened = {"start": CLAIM_START, "probe": CLAIM_PROBE}
+    out = {}
+    for label, executor in (("1 worker (in-process)", InProcessExecutor()), (f"{workers} local workers", LocalExecutor(workers))):
+        t0 = time.perf_counter()
+        results = confirm_designs(
+            base, designs, optimal, seed=np.random.SeedSequence(0), screened=screened, executor=executor
+        )
+        wall = time.perf_counter() - t0
+        out[label] = [r.claims for r in results]
+        print(
+            f"confirmation, {label}: {len(designs)} designs x {base.setup.experiment.trials} trials in {wall:.1f} s wall: "
+            f"{len(designs) / wall:.3f} designs/s ({wall / len(designs):.1f} s a design)"
+        )
+    first, second = out.values()
+    print("same confirmed claims for both:", first == second)
 
 
 if __name__ == "__main__":

@@ -463,6 +463,7 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
     out, default = _report_folder(args, spec)
     check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
     workers = args.workers or os.cpu_count() or 1
+    sensitivity = _designs_file(args, spec)  # a bad --designs file is refused before the run
     with report.progress_bar(err, enabled=err.is_terminal) as progress:
         result = run_reproduce(
             spec,
@@ -471,7 +472,8 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
             progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
             scheduler=args.scheduler,
         )
-        sensitivity = _design_sensitivity(args, spec, workers, progress)
+        if args.design_box is not None:
+            sensitivity = _design_sweep(args, spec, workers, progress)
     if sensitivity is not None:
         result = dataclasses.replace(result, designs=sensitivity)
     report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
@@ -479,23 +481,28 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
     return EXIT_OK
 
 
-def _design_sensitivity(
-    args: argparse.Namespace, spec: Spec, workers: int, progress: Callable[[str, int, int], None] | None
-) -> dict[str, object] | None:
-    """``reproduce``'s design-sensitivity section: from ``--designs FILE``, from a sweep in
-    ``--design-box``, or None (the report then says how to get one)."""
-    from psrverify.executor import executor_for
-    from psrverify.experiments.design_section import QUICK_CONFIRM, REPRODUCE_CONFIRM, design_section, read_designs
-    from psrverify.experiments.designs import enumerate_designs
+def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | None:
+    """``reproduce --designs FILE``: the design-sensitivity section from a JSON ``designs --json``
+    wrote (checked before the run), or None; also refuses conflicting flags."""
+    from psrverify.experiments.design_section import design_section, read_designs
 
     if args.designs is not None and args.design_box is not None:
         raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
     if args.confirm is not None and args.design_box is None:
-        raise PsrVerifyError("--confirm needs --design-box (a designs JSON is confirmed when it is written)", where="--confirm")
-    if args.designs is not None:
-        return design_section(read_designs(args.designs, spec.name), source=args.designs)
-    if args.design_box is None:
+        raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
+    if args.designs is None:
         return None
+    return design_section(read_designs(args.designs, spec.name), source=f"`{args.designs}`")
+
+
+def _design_sweep(
+    args: argparse.Namespace, spec: Spec, workers: int, progress: Callable[[str, int, int], None] | None
+) -> dict[str, object]:
+    """``reproduce --design-box RxC``: the design-sensitivity section from a sweep run here."""
+    from psrverify.executor import executor_for
+    from psrverify.experiments.design_section import QUICK_CONFIRM, REPRODUCE_CONFIRM, design_section
+    from psrverify.experiments.designs import enumerate_designs
+
     default = QUICK_CONFIRM if args.quick else REPRODUCE_CONFIRM
     sweep = enumerate_designs(
         spec,
@@ -506,7 +513,7 @@ def _design_sensitivity(
         seed=args.seed,
         confirm_progress=None if progress is None else (lambda d, t: progress("confirm designs", d, t)),
     )
-    return design_section(sweep.to_json(), source=f"--design-box {args.design_box[0]}x{args.design_box[1]}")
+    return design_section(sweep.to_json(), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")
 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:

@@ -961,7 +961,7 @@ def render_designs(console: Console, data: Mapping[str, Any], *, mazes: int = 3)
     console.print(claims)
     if conf:
         console.print(
-            f"confirmed: {conf['sample']} designs drawn {conf['sampling']} (seed {conf['seed']}); "
+            f"confirmed: {conf['sample']} design(s) drawn {conf['sampling']} (seed {conf['seed']}); "
             f"{conf['offsets']} at population {conf['population']}, {conf['generations']} generations; "
             f"{conf['source_policy']}; {conf['trials']} trials x {conf['episodes']} episodes"
             + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else ""),
@@ -1046,7 +1046,7 @@ def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
         f"Screen: {screen.get('offsets') or 'not run'}, {screen.get('source_policy') or ''}"
         f"{', fitness ' + str(screen['fitness']) if screen.get('fitness') else ''}. "
         + (
-            f"Confirmation: {conf['sample']} designs drawn {conf['sampling']} (seed {conf['seed']}), "
+            f"Confirmation: {conf['sample']} design(s) drawn {conf['sampling']} (seed {conf['seed']}), "
             f"{conf['offsets']} (population {conf['population']}, {conf['generations']} generations), "
             f"{conf['source_policy']}, {conf['trials']} trials x {conf['episodes']} episodes"
             + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else "")
@@ -1091,10 +1091,11 @@ def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
     if drawn:
         lines += ["", "Designs drawn as mazes, where a claim holds and where it fails:", ""]
         for e in section.get("examples", ()):
-            refs = [f"{w} in design {e[w]}" for w in ("holds", "fails") if e[w] is not None]
-            lines.append(f"- {e['claim']}: {', '.join(refs)} (by the {e['judged_by']})")
+            refs = [f"{w} in design {e[w]} (by the {e[w + '_judged_by']})" for w in ("holds", "fails") if e[w] is not None]
+            lines.append(f"- {e['claim']}: {'; '.join(refs)}")
         for n, d in drawn.items():
-            lines += ["", f"Design {n} (probe state {d['probe_state']}):", "", "```", *_mazes_side_by_side(d["tasks"]), "```"]
+            probe = f"probe state {d['probe_state']}" if d["probe_state"] else "no probe state"
+            lines += ["", f"Design {n} ({probe}):", "", "```", *_mazes_side_by_side(d["tasks"]), "```"]
     for item in section.get("not_done", ()):
         lines += ["", f"Not done: {item}."]
     return lines

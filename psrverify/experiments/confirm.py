@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from psrverify.planning.evaluation import RandomController, Return
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.psr.model import build_psr
 from psrverify.transfer.projection import core_test_projection_matrix, validating_matrix
+
+if TYPE_CHECKING:
+    from psrverify.spec import Spec
 
 __all__ = [
     "RETURN_CLAIMS",
@@ -102,9 +106,9 @@ class ConfirmBase:
     pocman: Mapping[str, PocmanParams]
 
     @classmethod
-    def from_spec(cls, spec: object, setup: TransferSetup) -> ConfirmBase:
-        pocman = {t.name: t.pocman for t in getattr(spec, "tasks") if t.pocman is not None}
-        return cls(setup, dict(pocman))
+    def from_spec(cls, spec: Spec, setup: TransferSetup) -> ConfirmBase:
+        """From a loaded spec and its :func:`~psrverify.experiments.setup.prepare` setup."""
+        return cls(setup, {t.name: t.pocman for t in spec.tasks if t.pocman is not None})
 
 
 @dataclass(frozen=True)

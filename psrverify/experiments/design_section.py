@@ -85,27 +85,22 @@ def _verdicts(design: Mapping[str, Any], key: str) -> dict[str, bool | None]:
 
 
 def _examples(designs: Sequence[Mapping[str, Any]], claims: Sequence[str]) -> list[dict[str, Any]]:
-    """Per claim the first design where it holds and the first where it fails, by the
-    confirmation if any design was confirmed for that claim, else by the screen."""
+    """Per claim the first design where it holds and the first where it fails: by the
+    confirmation where a confirmed design shows it, else by the screen (``judged_by`` per side)."""
     out = []
     for claim in claims:
-        confirmed = [d for d in designs if _verdicts(d, "confirmed").get(claim) is not None]
-        key, pool = ("confirmed", confirmed) if confirmed else ("claims", list(designs))
-        found: dict[bool, int | None] = {True: None, False: None}
-        for d in pool:
-            verdict = _verdicts(d, key).get(claim)
-            if verdict is not None and found[verdict] is None:
-                found[verdict] = int(d.get("index", -1))
-        if found[True] is None and found[False] is None:
-            continue
-        out.append(
-            {
-                "claim": claim,
-                "holds": found[True],
-                "fails": found[False],
-                "judged_by": "confirmation" if key == "confirmed" else "screen",
-            }
-        )
+        entry: dict[str, Any] = {"claim": claim}
+        for side, wanted in (("holds", True), ("fails", False)):
+            entry[side] = None
+            entry[f"{side}_judged_by"] = None
+            for key, by in (("confirmed", "confirmation"), ("claims", "screen")):
+                found = next((d for d in designs if _verdicts(d, key).get(claim) is wanted), None)
+                if found is not None:
+                    entry[side] = int(found.get("index", -1))
+                    entry[f"{side}_judged_by"] = by
+                    break
+        if entry["holds"] is not None or entry["fails"] is not None:
+            out.append(entry)
     return out
 
 
