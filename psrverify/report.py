@@ -961,7 +961,7 @@ def render_designs(console: Console, data: Mapping[str, Any], *, mazes: int = 3)
     console.print(claims)
     if conf:
         console.print(
-            f"confirmed: {conf['sample']} design(s) drawn {conf['sampling']} (seed {conf['seed']}); "
+            f"confirmed: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}); "
             f"{conf['offsets']} at population {conf['population']}, {conf['generations']} generations; "
             f"{conf['source_policy']}; {conf['trials']} trials x {conf['episodes']} episodes"
             + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else ""),
@@ -1046,7 +1046,7 @@ def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
         f"Screen: {screen.get('offsets') or 'not run'}, {screen.get('source_policy') or ''}"
         f"{', fitness ' + str(screen['fitness']) if screen.get('fitness') else ''}. "
         + (
-            f"Confirmation: {conf['sample']} design(s) drawn {conf['sampling']} (seed {conf['seed']}), "
+            f"Confirmation: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}), "
             f"{conf['offsets']} (population {conf['population']}, {conf['generations']} generations), "
             f"{conf['source_policy']}, {conf['trials']} trials x {conf['episodes']} episodes"
             + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else "")

@@ -1343,7 +1343,7 @@ def enumerate_designs(
             "sample": len(wanted),
             "requested": confirm,
             "seed": seed,
-            "sampling": "uniformly over all designs, without replacement",
+            "sampling": "uniform over all designs, without replacement",
             "trials": exp.trials,
             "episodes": exp.episodes,
             "reference_episodes": exp.reference_episodes,
