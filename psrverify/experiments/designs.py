@@ -1262,7 +1262,7 @@ _RETURNS_NOT_SCREENED = (
 )
 _ONE_START = "one start cell per maze (the maze syntax allows several)"
 
-#: Designs confirmed by default (``designs --confirm``): about a minute each for SET-2 at the
+#: Designs confirmed by default (``designs --confirm``): about 75 CPU seconds each for SET-2 at the
 #: paper's settings (10 trials) on one core.
 DEFAULT_CONFIRM = 10
 
