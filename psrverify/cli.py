@@ -121,6 +121,16 @@ def _positive(text: str) -> int:
     return value
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -241,6 +251,12 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
                            help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
     reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
+    reproduce.add_argument("--designs", metavar="FILE", default=None,
+                           help="design-sensitivity section from a JSON written by 'designs --json' (same spec)")
+    reproduce.add_argument("--design-box", type=_box, default=None, metavar="RxC",
+                           help="design-sensitivity section from a design sweep run here in this box")
+    reproduce.add_argument("--confirm", type=_count, default=None, metavar="N",
+                           help="with --design-box: designs confirmed with the real pipeline (default: 2, 1 with --quick)")
     model_options(reproduce)
 
     export = add("export", "write a task as a Cassandra .POMDP file")
@@ -268,6 +284,10 @@ def build_parser() -> argparse.ArgumentParser:
                          help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
     designs.add_argument("--max-listed", type=_positive, default=100, metavar="N",
                          help="designs listed one by one in the JSON (the summary counts all; default: 100)")
+    designs.add_argument("--confirm", type=_count, default=None, metavar="N",
+                         help="designs drawn uniformly and confirmed with the genetic search, Q-learning and the "
+                              "spec's trials (0: screen only; default: 10)")
+    seed_option(designs)
     model_options(designs)
 
     eq = add("equivalent", "prove two models equivalent, or print a shortest distinguishing (history, test)")
@@ -443,7 +463,7 @@ def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
 def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.experiments import run_reproduce
-    from psrverify.experiments.stopping import sigterm_as_interrupt
+    from psrverify.experiments.stopping import Stopped, sigterm_as_interrupt
     from psrverify.io import check_folder
     from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
@@ -454,6 +474,7 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
     out, default = _report_folder(args, spec)
     check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
     workers = args.workers or os.cpu_count() or 1
+    sensitivity = _designs_file(args, spec)  # a bad --designs file is refused before the run
     with sigterm_as_interrupt():
         with report.progress_bar(err, enabled=err.is_terminal) as progress:
             result = run_reproduce(
@@ -465,6 +486,13 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
                 reduced=args.quick,
                 keep_partial=True,
             )
+            if result.stopped is None and args.design_box is not None:
+                try:
+                    sensitivity = _design_sweep(args, spec, workers, progress)
+                except KeyboardInterrupt as exc:  # keep the reproduction: only the design section is missing
+                    result = dataclasses.replace(result, stopped=Stopped.of(exc, during="design sweep"))
+        if sensitivity is not None:
+            result = dataclasses.replace(result, designs=sensitivity)
         if result.stopped is None:
             stopped = _write_report(out, result, args, "while writing")
             if stopped is not None:
@@ -511,6 +539,41 @@ def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) ->
     return status
 
 
+def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | None:
+    """``reproduce --designs FILE``: the design-sensitivity section from a JSON ``designs --json``
+    wrote (checked before the run), or None; also refuses conflicting flags."""
+    from psrverify.experiments.design_section import design_section, read_designs
+
+    if args.designs is not None and args.design_box is not None:
+        raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
+    if args.confirm is not None and args.design_box is None:
+        raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
+    if args.designs is None:
+        return None
+    return design_section(read_designs(args.designs, spec.name), source=f"`{args.designs}`")
+
+
+def _design_sweep(
+    args: argparse.Namespace, spec: Spec, workers: int, progress: Callable[[str, int, int], None] | None
+) -> dict[str, object]:
+    """``reproduce --design-box RxC``: the design-sensitivity section from a sweep run here."""
+    from psrverify.executor import executor_for
+    from psrverify.experiments.design_section import QUICK_CONFIRM, REPRODUCE_CONFIRM, design_section
+    from psrverify.experiments.designs import enumerate_designs
+
+    default = QUICK_CONFIRM if args.quick else REPRODUCE_CONFIRM
+    sweep = enumerate_designs(
+        spec,
+        box=args.design_box,
+        executor=executor_for(workers, args.scheduler),
+        progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
+        confirm=default if args.confirm is None else args.confirm,
+        seed=args.seed,
+        confirm_progress=None if progress is None else (lambda d, t: progress("confirm designs", d, t)),
+    )
+    return design_section(sweep.to_json(), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")
+
+
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.cassandra import export
@@ -538,7 +601,7 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
 def _cmd_designs(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.executor import executor_for
-    from psrverify.experiments.designs import enumerate_designs
+    from psrverify.experiments.designs import DEFAULT_CONFIRM, enumerate_designs
     from psrverify.spec import load_spec
 
     _check_outputs(args)
@@ -551,6 +614,9 @@ def _cmd_designs(args: argparse.Namespace, console: Console, err: Console) -> in
             executor=executor,
             progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
             max_listed=args.max_listed,
+            confirm=DEFAULT_CONFIRM if args.confirm is None else args.confirm,
+            seed=args.seed,
+            confirm_progress=None if progress is None else (lambda d, t: progress("confirm", d, t)),
         )
     data = sweep.to_json()
     report.render_designs(console, data)

@@ -18,6 +18,7 @@ it and ``finished``/``missing`` name the parts.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from fractions import Fraction
 from typing import TYPE_CHECKING
@@ -93,6 +94,9 @@ class Reproduction:
         stopped: why the run ended early (None: it ran to the end); then ``start`` is None
             if no fitness variant's analyses finished, and ``similarity``, ``by_variant``,
             ``probabilities``, ``discriminability`` and the sweeps hold what finished.
+        designs: the design-sensitivity section (each claim over the designs the paper's
+            text allows), or None when ``reproduce`` was given neither ``--designs`` nor
+            ``--design-box``.
     """
 
     spec_name: str
@@ -108,6 +112,8 @@ class Reproduction:
     discriminability: tuple[TaskDiscriminability, ...] = ()
     indicative: bool = False
     stopped: Stopped | None = None
+    #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
+    designs: Mapping[str, object] | None = None
 
     @property
     def warnings(self) -> tuple[str, ...]:
