@@ -469,7 +469,7 @@ class EchelonMod:
         p = self.p
         work = block if block.size == 0 or (block.min() >= 0 and block.max() < p) else block % p
         if self.pivots:
-            work = (work - matmul_mod_p(work[:, self.pivots], self.rows, p)) % p
+            work = self._reduce(work, self.pivots, self.rows)
         index = np.arange(work.shape[0])
         chosen: list[int] = []
         n = work.shape[1]
@@ -507,8 +507,12 @@ class EchelonMod:
             self.rows = np.vstack([self.rows, pivots_block])
             self.pivots.extend(new_pivots)
             if work.shape[0]:
-                work = (work - matmul_mod_p(work[:, new_pivots], pivots_block, p)) % p
+                work = self._reduce(work, new_pivots, pivots_block)
         return chosen
+
+    def _reduce(self, work: np.ndarray, pivots: list[int], rows: np.ndarray) -> np.ndarray:
+        """``work - work[:, pivots] · rows`` mod p: the candidates reduced by basis rows."""
+        return (work - matmul_mod_p(work[:, pivots], rows, self.p)) % self.p
 
 
 def _check_backend(backend: str) -> None:
@@ -776,47 +780,3 @@ class FreeColumnEchelonMod(EchelonMod):
         if free.size:
             out[:, free] = (work[:, free] - matmul_mod_p(work[:, pivots], rows[:, free], self.p)) % self.p
         return out
-
-    def absorb(self, block: np.ndarray) -> list[int]:
-        p = self.p
-        work = block if block.size == 0 or (block.min() >= 0 and block.max() < p) else block % p
-        if self.pivots:
-            work = self._reduce(work, self.pivots, self.rows)
-        index = np.arange(work.shape[0])
-        chosen: list[int] = []
-        n = work.shape[1]
-        while len(self.pivots) < n and work.shape[0]:
-            alive = work.any(axis=1)
-            work, index = work[alive], index[alive]
-            if not work.shape[0]:
-                break
-            chunk, work, chunk_index, index = work[: self.CHUNK].copy(), work[self.CHUNK :], index[: self.CHUNK], index[self.CHUNK :]
-            new_rows: list[np.ndarray] = []
-            new_pivots: list[int] = []
-            for r in range(chunk.shape[0]):
-                row = chunk[r]
-                nonzero = np.flatnonzero(row)
-                if nonzero.size == 0 or len(self.pivots) + len(new_pivots) == n:
-                    continue
-                j = int(nonzero[0])
-                row = row * pow(int(row[j]), -1, p) % p
-                below = chunk[r + 1 :]
-                below -= np.outer(below[:, j], row) % p
-                below %= p
-                new_rows.append(row)
-                new_pivots.append(j)
-                chosen.append(int(chunk_index[r]))
-            if not new_pivots:
-                continue
-            pivots_block = np.array(new_rows, dtype=np.int64)
-            for k in range(len(new_rows) - 1, 0, -1):
-                above = pivots_block[:k]
-                above -= np.outer(above[:, new_pivots[k]], pivots_block[k]) % p
-                above %= p
-            if self.pivots:
-                self.rows = (self.rows - matmul_mod_p(self.rows[:, new_pivots], pivots_block, p)) % p
-            self.rows = np.vstack([self.rows, pivots_block])
-            self.pivots.extend(new_pivots)
-            if work.shape[0]:
-                work = self._reduce(work, new_pivots, pivots_block)
-        return chosen
