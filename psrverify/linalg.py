@@ -29,7 +29,7 @@ Float helpers state their tolerance: the default rank tolerance is numpy's,
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
 from math import gcd, lcm
 from typing import TYPE_CHECKING, NamedTuple, TypeAlias, overload
@@ -289,6 +289,17 @@ def submatrix(matrix: IntegerMatrix, rows: Sequence[int], cols: Sequence[int] | 
         table = matrix.table()
         return flint.fmpz_mat(len(rows), matrix.ncols(), [x for i in rows for x in table[i]])
     return flint.fmpz_mat(len(rows), len(cols), [matrix[i, j] for i in rows for j in cols])
+
+
+def as_rational(matrix: IntegerMatrix) -> RationalMatrix:
+    """An integer matrix as an exact rational matrix (for ``rref``, solves, divisions)."""
+    return flint.fmpq_mat(matrix)
+
+
+def rational_submatrix_columns(matrix: RationalMatrix, cols: Sequence[int]) -> RationalMatrix:
+    """The given columns of a rational matrix, in the given order."""
+    table = matrix.table()
+    return flint.fmpq_mat(matrix.nrows(), len(cols), [row[j] for row in table for j in cols])
 
 
 def clear_denominators(matrix: RationalMatrix) -> tuple[IntegerMatrix, int]:
@@ -629,10 +640,16 @@ def fraction_rows(numerators: IntegerMatrix, denominator: int) -> tuple[tuple[Fr
     """Rows of Fractions ``numerators / denominator`` (``denominator`` > 0), each reduced
     by one integer gcd; zeros share one object.  Faster than :func:`fractions_over`
     when most entries are zero or small."""
+    return fractions_of_rows(numerators.table(), denominator)
+
+
+def fractions_of_rows(rows: Iterable[Sequence[flint.fmpz | int]], denominator: int) -> tuple[tuple[Fraction, ...], ...]:
+    """:func:`fraction_rows` of integer rows already read out of a matrix (e.g. a slice of
+    its ``table()``)."""
     make = _fraction
     zero = _ZERO
 
-    def row_of(row: list[flint.fmpz]) -> tuple[Fraction, ...]:
+    def row_of(row: Sequence[flint.fmpz | int]) -> tuple[Fraction, ...]:
         out = []
         for v in map(int, row):
             if v:
@@ -642,7 +659,7 @@ def fraction_rows(numerators: IntegerMatrix, denominator: int) -> tuple[tuple[Fr
                 out.append(zero)
         return tuple(out)
 
-    return tuple(row_of(row) for row in numerators.table())
+    return tuple(row_of(row) for row in rows)
 
 
 def integer_form(rows: Sequence[Sequence[Fraction]], ncols: int) -> tuple[IntegerMatrix, int]:

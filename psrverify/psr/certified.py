@@ -17,7 +17,16 @@ from math import gcd, lcm
 from weakref import WeakKeyDictionary
 
 from psrverify.errors import InvalidArgument
-from psrverify.linalg import IntegerMatrix, integer_hstack, integer_matrix, integer_step
+from psrverify.linalg import (
+    IntegerMatrix,
+    RationalMatrix,
+    integer_hstack,
+    integer_matrix,
+    integer_step,
+    as_rational,
+    rational_submatrix_columns,
+    submatrix,
+)
 from psrverify.pomdp import POMDP, Encoded
 
 __all__ = ["Outcomes", "integer_steps", "outcomes", "letter_images", "belief_blocks", "clear_cache"]
@@ -115,10 +124,16 @@ _BLOCKS: WeakKeyDictionary[POMDP, tuple[IntegerMatrix, ...]] = WeakKeyDictionary
 
 
 def belief_blocks(model: POMDP) -> tuple[IntegerMatrix, ...]:
-    """Complete discovery's certified belief basis as two blocks of rows: the core
-    histories' beliefs (``ExactBasis.belief_rows`` up to positive row factors, what
-    :func:`build_psr` solves with) and the other basis rows (possibly none), so that both
-    share :func:`letter_images`."""
+    """Complete discovery's certified belief basis as two blocks of rows with the same span:
+    the reduced row echelon form of the core histories' beliefs (what :func:`build_psr`
+    solves with) and the other basis rows reduced against it (possibly none), so that
+    both share :func:`letter_images`.
+
+    Any basis of the core beliefs' span gives the same ``M_ao = (G U')^{-1} G S_ao U'``
+    (a change of basis G -> C G cancels), and the echelon form's entries are far smaller
+    than the beliefs' (hallway: 6-bit against 75-bit rows), so X = G U', its adjugate and
+    every product shrink with it.
+    """
     from psrverify.psr.closure import exact_basis
 
     found = _BLOCKS.get(model)
@@ -130,19 +145,33 @@ def belief_blocks(model: POMDP) -> tuple[IntegerMatrix, ...]:
         where = {h: i for i, h in enumerate(basis.discovery.belief_histories)}
         core = [where[h] for h in basis.discovery.core_histories]
         others = sorted(set(range(rows.nrows())) - set(core))
-        # Both blocks are cut from the certified basis itself: together they are all its rows,
-        # each divided by its positive content (the same span; smaller X = B_H U', adjugate and images).
-        found = (_primitive_rows(rows, core),) + ((_primitive_rows(rows, others),) if others else ())
+        found = reduced_blocks(rows, core, others)
         _BLOCKS[model] = found
     return found
 
 
-def _primitive_rows(matrix: IntegerMatrix, rows: list[int]) -> IntegerMatrix:
-    """The given rows of an integer matrix, each divided by the gcd of its entries."""
-    table = matrix.table()
+def reduced_blocks(rows: IntegerMatrix, core: Sequence[int], others: Sequence[int]) -> tuple[IntegerMatrix, ...]:
+    """``(E,)`` or ``(E, F)``: E the reduced row echelon form of the ``core`` rows (independent),
+    F the ``others`` minus their combination of E's rows on E's pivot columns; every row
+    divided by its content.  Together they span exactly what all the rows span."""
+    echelon, rank = as_rational(submatrix(rows, list(core))).rref()
+    if rank != len(core):
+        raise InvalidArgument(f"the core belief rows are not independent (rank {rank} of {len(core)})")
+    blocks = [echelon]
+    if others:
+        rest = as_rational(submatrix(rows, list(others)))
+        pivots = [next(j for j, x in enumerate(row) if x != 0) for row in echelon.table()]
+        blocks.append(rest - rational_submatrix_columns(rest, pivots) * echelon)
+    return tuple(_primitive(block) for block in blocks)
+
+
+def _primitive(block: RationalMatrix) -> IntegerMatrix:
+    """Each row of a rational matrix times the positive rational that makes it a primitive
+    integer row (a zero row stays zero)."""
     out = []
-    for i in rows:
-        values = [int(x) for x in table[i]]
+    for row in block.table():
+        den = lcm(*(int(x.q) for x in row))
+        values = [int(x.p) * (den // int(x.q)) for x in row]
         g = gcd(*values)
         out.append([v // g for v in values] if g > 1 else values)
-    return integer_matrix(out, matrix.ncols())
+    return integer_matrix(out, block.ncols())

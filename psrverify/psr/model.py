@@ -55,6 +55,89 @@ def _dot(u: Vector, v: Vector) -> Fraction:
     return sum((x * y for x, y in zip(u, v) if x and y), Fraction(0))
 
 
+class _Letters:
+    """The Fractions of every letter's ``[M_ao | m_ao]`` from the PSR's integer form,
+    each letter reduced on first use (a large PSR's millions of exact entries are never
+    all made when only products of its integer form are needed)."""
+
+    __slots__ = ("letters", "n_o", "r", "_M", "_m")
+
+    def __init__(self, letters: Sequence[tuple[linalg.IntegerMatrix, int]], n_o: int, r: int) -> None:
+        self.letters, self.n_o, self.r = letters, n_o, r
+        self._M: dict[int, Matrix] = {}
+        self._m: dict[int, Vector] = {}
+
+    def matrix(self, letter: int) -> Matrix:
+        found = self._M.get(letter)
+        if found is None:
+            numerators, d = self.letters[letter]
+            r = self.r
+            found = self._M[letter] = linalg.fractions_of_rows((row[:r] for row in numerators.table()[:r]), d)
+        return found
+
+    def vector(self, letter: int) -> Vector:
+        found = self._m.get(letter)
+        if found is None:
+            numerators, d = self.letters[letter]
+            r = self.r
+            found = self._m[letter] = linalg.fractions_of_rows([[row[r] for row in numerators.table()[:r]]], d)[0]
+        return found
+
+
+class _LazyTable(Sequence):  # type: ignore[type-arg]
+    """``M`` (``part="M"``) or ``m`` of a :class:`LinearPSR` indexed ``[a][o]`` like the
+    nested tuples it stands for, and equal to them; see :class:`_Letters`."""
+
+    __slots__ = ("source", "part", "n_a")
+
+    def __init__(self, source: _Letters, part: str, n_a: int) -> None:
+        self.source, self.part, self.n_a = source, part, n_a
+
+    def __len__(self) -> int:
+        return self.n_a
+
+    def __getitem__(self, a):  # type: ignore[no-untyped-def]
+        if isinstance(a, slice):
+            return tuple(self[i] for i in range(self.n_a)[a])
+        if not -self.n_a <= a < self.n_a:
+            raise IndexError(a)
+        return _LazyRow(self.source, self.part, a % self.n_a)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Sequence) or len(other) != self.n_a:
+            return False
+        return all(tuple(mine) == tuple(theirs) for mine, theirs in zip(self, other))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"<{self.part} of {self.n_a} x {self.source.n_o} letters, made on use>"
+
+
+class _LazyRow(Sequence):  # type: ignore[type-arg]
+    __slots__ = ("source", "part", "a")
+
+    def __init__(self, source: _Letters, part: str, a: int) -> None:
+        self.source, self.part, self.a = source, part, a
+
+    def __len__(self) -> int:
+        return self.source.n_o
+
+    def __getitem__(self, o):  # type: ignore[no-untyped-def]
+        n_o = self.source.n_o
+        if isinstance(o, slice):
+            return tuple(self[i] for i in range(n_o)[o])
+        if not -n_o <= o < n_o:
+            raise IndexError(o)
+        letter = self.a * n_o + o % n_o
+        return self.source.matrix(letter) if self.part == "M" else self.source.vector(letter)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Sequence) and len(other) == len(self) and all(x == y for x, y in zip(self, other))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 @dataclass(frozen=True, eq=False)
 class LinearPSR:
     """An exact linear PSR.
@@ -77,8 +160,8 @@ class LinearPSR:
     observations: tuple[str, ...]
     core_tests: tuple[Encoded, ...]
     core_histories: tuple[Encoded, ...]
-    M: tuple[tuple[Matrix, ...], ...]
-    m: tuple[tuple[Vector, ...], ...]
+    M: Sequence[Sequence[Matrix]]
+    m: Sequence[Sequence[Vector]]
     initial: Vector
     discovery: str = "complete"
     source_fingerprint: str | None = None
@@ -185,6 +268,8 @@ class LinearPSR:
         return FloatPSR(name=self.name, M=letters[..., :r].copy(), m=letters[..., r].copy(), initial=initial)
 
     def _float_array(self, values: object, what: str) -> np.ndarray:
+        if isinstance(values, _LazyTable):
+            values = tuple(tuple(per_o) for per_o in values)
         try:
             return np.array(values, dtype=np.float64)
         except OverflowError:
@@ -228,7 +313,7 @@ class LinearPSR:
 
 def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction | int]]:
     """The exact leaves of nested tuples, each with its ``[i][j]...`` index."""
-    if isinstance(values, tuple):
+    if isinstance(values, Sequence):
         for i, v in enumerate(values):
             yield from _entries(v, f"{index}[{i}]")
     else:
@@ -329,19 +414,15 @@ def build_psr(
     adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
     # A zero row below the adjugate gives the automaton's step [[M, m], [0, 0]] directly.
     adjugate = linalg.padded_rows(adjugate, r + 1)
-    # [M_ao | m_ao] = N / d, each entry reduced by flint, then as numerators over their least
-    # common denominator (kept for the proof) and as Fractions.
-    M: list[list[Matrix]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
-    m: list[list[Vector]] = [[() for _ in range(model.n_observations)] for _ in range(model.n_actions)]
+    # [M_ao | m_ao] = N / d, each entry reduced by flint, kept as numerators over their least
+    # common denominator (what the proof and the float PSR read); Fractions are made per
+    # letter only when asked for (LinearPSR.M, .m).
     solved = []
-    for (a, o), image, (_, step_den) in zip(model.pairs, images, integer_steps(model)):
-        reduced = linalg.rational_over(adjugate * image, determinant * step_den)
-        solved.append(linalg.clear_denominators(reduced))
-        rows_ao = linalg.fraction_table(reduced)[:r]
-        M[a][o] = tuple(row[:r] for row in rows_ao)
-        m[a][o] = tuple(row[r] for row in rows_ao)
+    for image, (_, step_den) in zip(images, integer_steps(model)):
+        solved.append(linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den)))
         if progress is not None:
             progress(len(solved), len(images))
+    letters = _Letters(tuple(solved), model.n_observations, r)
     start = linalg.fmpq_matrix([model.start])
     initial = linalg.fractions_of(start * linalg.rational_columns(tests.scaled, [tests.common] * r))[0]
     psr = LinearPSR(
@@ -350,8 +431,8 @@ def build_psr(
         observations=model.observations,
         core_tests=found.core_tests,
         core_histories=found.core_histories,
-        M=tuple(tuple(per_o) for per_o in M),
-        m=tuple(tuple(per_o) for per_o in m),
+        M=_LazyTable(letters, "M", model.n_actions),
+        m=_LazyTable(letters, "m", model.n_actions),
         initial=initial,
         discovery=discovery,
         source_fingerprint=model.fingerprint(),
