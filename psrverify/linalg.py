@@ -283,6 +283,14 @@ def integer_step(n: int, entries: Sequence[tuple[int, int, Fraction]]) -> tuple[
     return numerators, denominator
 
 
+def integer_entries(n_rows: int, n_cols: int, entries: Iterable[tuple[int, int, int]]) -> IntegerMatrix:
+    """A dense integer matrix from its nonzero ``(row, col, value)`` entries."""
+    out = flint.fmpz_mat(n_rows, n_cols)
+    for i, j, x in entries:
+        out[i, j] = x
+    return out
+
+
 def submatrix(matrix: IntegerMatrix, rows: Sequence[int], cols: Sequence[int] | None = None) -> IntegerMatrix:
     """The given rows (and columns, default all) of an integer matrix, in the given order."""
     if cols is None:

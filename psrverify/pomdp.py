@@ -28,6 +28,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
+from math import gcd, lcm
 from typing import TYPE_CHECKING, Union, overload
 
 if TYPE_CHECKING:  # pragma: no cover - scipy is imported where it is used (reading a spec must not load it)
@@ -393,6 +394,53 @@ class POMDP:
 
     @cached_property
     def _step_cache(self) -> dict[int, tuple[tuple[Pairs, ...], ...]]:
+        return {}
+
+    def integer_step_entries(self, action: int, observation: int) -> tuple[tuple[tuple[int, int, int], ...], int]:
+        """``(entries, d)``: the nonzero ``(s, s', N)`` of the step matrix with
+        ``P(s', o | s, a) = N / d``, in :meth:`step_entries` order, in lowest terms (``d``
+        and the ``N`` share no factor: ``d`` is the least common denominator of the step's
+        entries).  Made with integer products only: no Fraction is formed."""
+        return self._integer_action_steps(action)[observation]
+
+    def _integer_action_steps(self, a: int) -> tuple[tuple[tuple[tuple[int, int, int], ...], int], ...]:
+        cache = self._integer_step_cache
+        found = cache.get(a)
+        if found is None:
+            t_rows = self.transition[a].rows
+            o_rows = self.observation[a].rows
+            overrides = {key: row for key, row in self._override_pairs.items() if key[0] == a}
+            t_den = lcm(*(p.denominator for row in t_rows for _, p in row))
+            o_den = lcm(
+                *(q.denominator for row in o_rows for _, q in row),
+                *(q.denominator for row in overrides.values() for _, q in row),
+            )
+            t_int = [[(s2, p.numerator * (t_den // p.denominator)) for s2, p in row] for row in t_rows]
+            o_cache: dict[int, list[tuple[int, int]]] = {}
+
+            def o_int(pairs: Pairs) -> list[tuple[int, int]]:
+                key = id(pairs)
+                got = o_cache.get(key)
+                if got is None:
+                    got = o_cache[key] = [(o, q.numerator * (o_den // q.denominator)) for o, q in pairs]
+                return got
+
+            per_o: list[list[tuple[int, int, int]]] = [[] for _ in range(self.n_observations)]
+            for s, row in enumerate(t_int):
+                for s2, p in row:
+                    pairs = overrides.get((a, s, s2)) if overrides else None
+                    for o, q in o_int(pairs if pairs is not None else o_rows[s2]):
+                        per_o[o].append((s, s2, p * q))
+            out = []
+            for entries in per_o:
+                den = t_den * o_den
+                g = gcd(den, *(x for _, _, x in entries))
+                out.append((tuple((s, s2, x // g) for s, s2, x in entries) if g > 1 else tuple(entries), den // g))
+            found = cache[a] = tuple(out)
+        return found
+
+    @cached_property
+    def _integer_step_cache(self) -> dict[int, tuple[tuple[tuple[tuple[int, int, int], ...], int], ...]]:
         return {}
 
     def step_rows(self, action: int, observation: int) -> tuple[Pairs, ...]:

@@ -22,7 +22,7 @@ from psrverify.linalg import (
     RationalMatrix,
     integer_hstack,
     integer_matrix,
-    integer_step,
+    integer_entries,
     as_rational,
     rational_submatrix_columns,
     submatrix,
@@ -51,7 +51,9 @@ def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
     found = _STEPS.get(model)
     if found is None:
         n = model.n_states
-        found = _STEPS[model] = tuple(integer_step(n, model.step_entries(a, o)) for a, o in model.pairs)
+        found = _STEPS[model] = tuple(
+            (integer_entries(n, n, entries), den) for entries, den in map(model.integer_step_entries, *zip(*model.pairs))
+        )
     return found
 
 
@@ -115,7 +117,9 @@ def letter_images(model: POMDP, rows: IntegerMatrix, tests: Sequence[Encoded]) -
     for known_tests, known_rows, images in per_model:
         if known_tests == key and (known_rows is rows or known_rows == rows):
             return images
-    images = [rows * stepped for stepped in _stepped(model, key)]
+    stepped = _stepped(model, key)
+    # A full-dimensional belief span has the identity as its echelon basis: no product.
+    images = stepped if rows.is_square() and rows.is_one() else [rows * step for step in stepped]
     per_model.append((key, rows, images))
     return images
 

@@ -158,9 +158,9 @@ class ExactBasis:
 
 def _denominators(model: POMDP) -> set[int]:
     """Every denominator of the model's step matrices and start belief."""
+    # A step's least common denominator has the prime factors of all its entries' denominators.
     dens = {x.denominator for x in model.start}
-    for a, o in model.pairs:
-        dens.update(v.denominator for _, _, v in model.step_entries(a, o))
+    dens.update(model.integer_step_entries(a, o)[1] for a, o in model.pairs)
     return dens
 
 
@@ -303,8 +303,8 @@ def _search_exact(model: POMDP) -> ExactBasis:
     pairs = model.pairs
     n = model.n_states
     # Sparse throughout: no |S| x |S| matrix is formed, exact or modular.
-    split = [SparseInteger.from_fractions(n, n, model.step_entries(a, o)) for a, o in pairs]
-    steps_int = [numer for numer, _ in split]
+    split = [model.integer_step_entries(a, o) for a, o in pairs]
+    steps_int = [SparseInteger(n, n, entries) for entries, _ in split]
     steps_int_t = [m.transpose() for m in steps_int]
     step_dens = [den for _, den in split]
     start_int, _ = clear_denominators(fmpq_matrix([model.start]))

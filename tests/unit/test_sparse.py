@@ -119,6 +119,30 @@ def test_step_rows_come_from_sparse_t_and_o_with_overrides():
             assert dict(rows[s]) == {k: v for k, v in expected.items() if v}
 
 
+@pytest.mark.parametrize("name", ["floatreset.pomdp", "hallway.POMDP", "4x3.95.POMDP", "network.POMDP"])
+def test_integer_steps_are_the_lowest_terms_of_the_fraction_steps(name):
+    """The integer step (no Fraction formed) is the Fraction step over its least common
+    denominator, entry for entry and in the same order (floatreset has ``OO:`` overrides)."""
+    model = cassandra.load(FILES / name)
+    for a, o in model.pairs:
+        entries, den = model.integer_step_entries(a, o)
+        fractions = model.step_entries(a, o)
+        assert [(s, s2) for s, s2, _ in entries] == [(s, s2) for s, s2, _ in fractions]
+        assert all(F(x, den) == v for (_, _, x), (_, _, v) in zip(entries, fractions))
+        expected = SparseInteger.from_fractions(model.n_states, model.n_states, fractions)[1]
+        assert den == expected  # the least common denominator, not a multiple of it
+
+
+@given(pomdps(max_states=4, max_actions=2, max_observations=3))
+@settings(max_examples=25, deadline=None)
+def test_integer_steps_match_fraction_steps_on_random_models(model):
+    for a, o in model.pairs:
+        entries, den = model.integer_step_entries(a, o)
+        fractions = model.step_entries(a, o)
+        assert [F(x, den) for _, _, x in entries] == [v for _, _, v in fractions]
+        assert den == SparseInteger.from_fractions(model.n_states, model.n_states, fractions)[1]
+
+
 def test_chunked_rounds_choose_the_same_bases(monkeypatch):
     model = cassandra.load(FILES / "hallway.POMDP")
     whole = discover(model)
