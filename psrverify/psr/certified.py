@@ -29,7 +29,7 @@ from psrverify.linalg import (
 )
 from psrverify.pomdp import POMDP, Encoded
 
-__all__ = ["Outcomes", "integer_steps", "outcomes", "letter_images", "belief_blocks", "clear_cache"]
+__all__ = ["Outcomes", "integer_steps", "outcomes", "letter_images", "belief_blocks", "reduced_blocks", "clear_cache"]
 
 
 _STEPS: WeakKeyDictionary[POMDP, tuple[tuple[IntegerMatrix, int], ...]] = WeakKeyDictionary()

@@ -84,7 +84,7 @@ class _Letters:
         return found
 
 
-class _LazyTable(Sequence):  # type: ignore[type-arg]
+class _LazyTable(Sequence):
     """``M`` (``part="M"``) or ``m`` of a :class:`LinearPSR` indexed ``[a][o]`` like the
     nested tuples it stands for, and equal to them; see :class:`_Letters`."""
 
@@ -114,7 +114,7 @@ class _LazyTable(Sequence):  # type: ignore[type-arg]
         return f"<{self.part} of {self.n_a} x {self.source.n_o} letters, made on use>"
 
 
-class _LazyRow(Sequence):  # type: ignore[type-arg]
+class _LazyRow(Sequence):
     __slots__ = ("source", "part", "a")
 
     def __init__(self, source: _Letters, part: str, a: int) -> None:
@@ -147,8 +147,10 @@ class LinearPSR:
         actions, observations: the names, in the POMDP's order.
         core_tests: the tests Q (as index pairs), shortest first.
         core_histories: the histories H whose P(Q|H) is invertible.
-        M: ``M[a][o]`` is the |Q|x|Q| matrix whose column q is ``m_aoq``.
-        m: ``m[a][o]`` is the vector ``m_ao``.
+        M: ``M[a][o]`` is the |Q|x|Q| matrix whose column q is ``m_aoq`` (nested tuples of
+            Fractions; from :func:`build_psr`, a view that makes each letter's Fractions on
+            first use from the integer form, equal to the tuples it stands for).
+        m: ``m[a][o]`` is the vector ``m_ao`` (likewise).
         initial: the initial prediction vector P(Q|ε).
         discovery: which discovery built it ("complete" or "adl").
         source_fingerprint: :meth:`POMDP.fingerprint` of the model it was built
@@ -382,16 +384,18 @@ def build_psr(
     ``m_ao = X^{-1} B_H M_ao 1`` where B_H are the core histories' beliefs and
     U_Q the core tests' outcome vectors.
 
-    Everything is integer until the last step: with U' = L U_Q over the common
-    denominator L of the outcome vectors and a step M_ao = S_ao / s_ao,
-    ``[M_ao | m_ao] = (B_H U')^{-1} B_H S_ao [U' | L 1] / s_ao``; the inverse is
-    one integer adjugate over a determinant, so each (a, o) costs integer products
-    and one division per entry.  The products ``B_H S_ao [U' | L 1]`` are kept for the proof
-    (:func:`psrverify.psr.equivalence.psr_matches_pomdp`), which checks them
-    against the PSR returned here.  ``progress(letters done, letters)`` follows the solve.
+    Everything is integer: with U' = L U_Q over the common denominator L of the outcome
+    vectors, a step M_ao = S_ao / s_ao and E the reduced row echelon form of B_H (primitive
+    integer rows; any basis of B_H's span gives the same M_ao, and E's entries are far
+    smaller), ``[M_ao | m_ao] = (E U')^{-1} E S_ao [U' | L 1] / s_ao``: one integer adjugate
+    over a determinant, then per letter one integer product and one reduction.  The PSR
+    keeps these integer letters; each letter's Fractions (``M``, ``m``) are made when first
+    read.  The products ``E S_ao [U' | L 1]`` are kept for the proof
+    (:func:`psrverify.psr.equivalence.psr_matches_pomdp`), which checks them against the
+    PSR returned here.  ``progress(letters done, letters)`` follows the solve.
     """
     from psrverify.psr.adl import adl_basis
-    from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes
+    from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes, reduced_blocks
     from psrverify.psr.closure import exact_basis
 
     if discovery == "complete":
@@ -408,7 +412,7 @@ def build_psr(
     # discovery's core beliefs are one block of its certified basis: their products are
     # shared with the proof (psr_matches_pomdp), which checks every block.
     shared = discovery == "complete" and basis.belief_basis is not None
-    beliefs = belief_blocks(model)[0] if shared else basis.belief_rows
+    beliefs = belief_blocks(model)[0] if shared else reduced_blocks(basis.belief_rows, range(r), ())[0]
     tests = outcomes(model, found.core_tests)
     images = letter_images(model, beliefs, found.core_tests)
     adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
