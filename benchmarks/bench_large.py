@@ -1,14 +1,18 @@
 """Large sparse models: seconds and peak memory per phase, and sparse vs the old dense path.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_large.py [--models tag rs44 maze rs57]
-        [--proof rs44] [--old-commit 96cc47a] [--repeats 3]
+        [--proof rs44 maze] [--account tag] [--old-commit 96cc47a] [--repeats 3]
 
 Every model runs in its own child process, so each peak RSS (``ru_maxrss``) is that
 model's alone.  Phases: ``load`` (the ``.POMDP`` reader, or building the maze),
 ``discovery`` (complete discovery, exact, certified: mod-p closures, exact
 certificates), ``float`` (``discover_float`` on the float mirror) and, for the models
 named by ``--proof``, ``build_psr`` and ``proof`` (the exact equivalence proof of the
-PSR against the POMDP).  The peak after each phase is reported with it.
+PSR against the POMDP).  ``--account`` measures, instead, what the exact PSR would need:
+the matrix X = E U' its solve inverts (entry bits, density) and the bits of its exact
+determinant (the reduced inverse's n^2 entries have at most as many bits; RockSample(4,4):
+6,478 of 19,166).  The peak after each phase is reported
+with it.
 
 Models: Tag (870 states, 5 actions, 30 observations; Pineau et al. 2003),
 RockSample(4,4) (257 states) and RockSample(5,7) (3201 states; Smith & Simmons 2004),
@@ -69,6 +73,20 @@ with limits.using(limits.Limits(max_entries=10**10)):
                rounds=found.rounds, longest_core_test=found.longest_core_test)
     if spec.get("float"):
         out["float_rank"] = phase("float", lambda: discover_float(model)).rank
+    if spec.get("account"):
+        # What building the exact PSR would take: X = E U' (E the echelon basis of the core
+        # beliefs, U' the core tests' outcome vectors), its entries, density and determinant
+        # (each entry of the reduced inverse has at most as many bits: n^2 of them).
+        from psrverify.psr.certified import belief_blocks, outcomes
+        echelon = phase("echelon_basis", lambda: belief_blocks(model)[0])
+        tests = phase("outcomes", lambda: outcomes(model, found.core_tests))
+        X = tests.scaled if echelon.is_one() else echelon * tests.scaled
+        entries = X.entries()
+        out.update(echelon_is_identity=bool(echelon.is_one()), x_bits=max(int(abs(v)).bit_length() for v in entries),
+                   x_nonzero=round(sum(1 for v in entries if v) / len(entries), 4))
+        det = phase("determinant", lambda: X.det())
+        bits = int(abs(det)).bit_length()
+        out.update(det_bits=bits, inverse_gb_at_most=round(X.nrows() ** 2 * bits / 8 / 1e9, 1))
     if spec.get("proof"):
         from psrverify.psr.model import build_psr
         from psrverify.psr.equivalence import equivalent
@@ -126,6 +144,9 @@ def main() -> None:
                         help="rs57 is not in the default: its discovery takes over 40 minutes")
     parser.add_argument("--proof", nargs="*", default=[], choices=["tag", "rs44", "rs57", "maze"],
                         help="models to build the PSR of and prove (rs44: ~10 minutes)")
+    parser.add_argument("--account", nargs="*", default=[], choices=["tag", "rs44", "rs57", "maze"],
+                        help="models to measure what the exact PSR needs: X = E U', its determinant's bits, "
+                             "an upper bound on the exact inverse's size (tag: ~15 minutes)")
     parser.add_argument("--maze-size", type=int, default=17)
     parser.add_argument("--old-commit", default="96cc47a", help="the tree to compare on hallway ('' to skip)")
     parser.add_argument("--repeats", type=int, default=3)
@@ -147,7 +168,7 @@ def main() -> None:
                 path = folder / f"{name}.POMDP"
                 path.write_text(texts[name]())
                 spec = {"kind": "file", "path": str(path)}
-            spec.update(float=True, proof=name in args.proof)
+            spec.update(float=True, proof=name in args.proof, account=name in args.account)
             began = time.perf_counter()
             result = _run(_CHILD.format(here=str(HERE)), [json.dumps(spec)], ROOT, args.timeout)
             result["wall_seconds"] = round(time.perf_counter() - began, 1)
