@@ -10,9 +10,9 @@ certificates), ``float`` (``discover_float`` on the float mirror) and, for the m
 named by ``--proof``, ``build_psr`` and ``proof`` (the exact equivalence proof of the
 PSR against the POMDP).  ``--account`` measures, instead, what the exact PSR would need:
 the matrix X = E U' its solve inverts (entry bits, density) and the bits of its exact
-determinant (the reduced inverse's n^2 entries have at most as many bits; RockSample(4,4):
-6,478 of 19,166).  The peak after each phase is reported
-with it.
+determinant (the inverse's common denominator divides it; on RockSample(4,4) the inverse's
+numerators and denominator had 6,478 and 6,520 bits, the determinant 19,166).  The peak after
+each phase is reported with it.
 
 Models: Tag (870 states, 5 actions, 30 observations; Pineau et al. 2003),
 RockSample(4,4) (257 states) and RockSample(5,7) (3201 states; Smith & Simmons 2004),
@@ -76,7 +76,8 @@ with limits.using(limits.Limits(max_entries=10**10)):
     if spec.get("account"):
         # What building the exact PSR would take: X = E U' (E the echelon basis of the core
         # beliefs, U' the core tests' outcome vectors), its entries, density and determinant
-        # (each entry of the reduced inverse has at most as many bits: n^2 of them).
+        # (the inverse's common denominator has at most as many bits; its n^2 numerators had
+        # about as many on RockSample(4,4): 6,478 and 6,520 bits against 19,166).
         from psrverify.psr.certified import belief_blocks, outcomes
         echelon = phase("echelon_basis", lambda: belief_blocks(model)[0])
         tests = phase("outcomes", lambda: outcomes(model, found.core_tests))
@@ -86,7 +87,7 @@ with limits.using(limits.Limits(max_entries=10**10)):
                    x_nonzero=round(sum(1 for v in entries if v) / len(entries), 4))
         det = phase("determinant", lambda: X.det())
         bits = int(abs(det)).bit_length()
-        out.update(det_bits=bits, inverse_gb_at_most=round(X.nrows() ** 2 * bits / 8 / 1e9, 1))
+        out.update(det_bits=bits, inverse_gb_at_det_bits=round(X.nrows() ** 2 * bits / 8 / 1e9, 1))
     if spec.get("proof"):
         from psrverify.psr.model import build_psr
         from psrverify.psr.equivalence import equivalent
@@ -146,7 +147,7 @@ def main() -> None:
                         help="models to build the PSR of and prove (rs44: ~10 minutes)")
     parser.add_argument("--account", nargs="*", default=[], choices=["tag", "rs44", "rs57", "maze"],
                         help="models to measure what the exact PSR needs: X = E U', its determinant's bits, "
-                             "an upper bound on the exact inverse's size (tag: ~15 minutes)")
+                             "the size of the exact inverse were its entries that long (tag: ~15 minutes)")
     parser.add_argument("--maze-size", type=int, default=17)
     parser.add_argument("--old-commit", default="96cc47a", help="the tree to compare on hallway ('' to skip)")
     parser.add_argument("--repeats", type=int, default=3)
