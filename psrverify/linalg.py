@@ -283,6 +283,11 @@ def integer_step(n: int, entries: Sequence[tuple[int, int, Fraction]]) -> tuple[
     return numerators, denominator
 
 
+def integer_matrix_of(n_rows: int, n_cols: int, flat: Sequence[int | flint.fmpz]) -> IntegerMatrix:
+    """An integer matrix from its entries row by row."""
+    return flint.fmpz_mat(n_rows, n_cols, flat)
+
+
 def integer_entries(n_rows: int, n_cols: int, entries: Iterable[tuple[int, int, int]]) -> IntegerMatrix:
     """A dense integer matrix from its nonzero ``(row, col, value)`` entries."""
     out = flint.fmpz_mat(n_rows, n_cols)

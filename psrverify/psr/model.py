@@ -67,6 +67,15 @@ class _Letters:
         self._M: dict[int, Matrix] = {}
         self._m: dict[int, Vector] = {}
 
+    def __reduce__(self) -> tuple[object, ...]:
+        # flint matrices do not pickle: send their integer entries
+        flat = tuple((N.nrows(), N.ncols(), [int(x) for x in N.entries()], d) for N, d in self.letters)
+        return (_Letters._restore, (flat, self.n_o, self.r))
+
+    @staticmethod
+    def _restore(flat: Sequence[tuple[int, int, list[int], int]], n_o: int, r: int) -> _Letters:
+        return _Letters(tuple((linalg.integer_matrix_of(k, c, xs), d) for k, c, xs, d in flat), n_o, r)
+
     def matrix(self, letter: int) -> Matrix:
         found = self._M.get(letter)
         if found is None:
@@ -212,6 +221,10 @@ class LinearPSR:
         """Eq. (2): P(t|h) = P(Q|h) · m_t, exactly."""
         return _dot(self.prediction_after(history), self.m_test(test))
 
+    def __getstate__(self) -> dict[str, object]:
+        # Cached flint values do not pickle; they are derived again on use.
+        return {k: v for k, v in self.__dict__.items() if k not in ("integer_letters", "_float")}
+
     @cached_property
     def integer_letters(self) -> tuple[tuple[linalg.IntegerMatrix, int], ...]:
         """``[[M_ao, m_ao], [0, 0]]`` of every letter (action-major, as ``POMDP.pairs``; the
@@ -219,10 +232,13 @@ class LinearPSR:
         (r + 1) x (r + 1) integer numerators over one positive denominator ``(N, d)``,
         equal to the Fractions exactly.
 
-        :func:`build_psr` keeps the form it reduced the Fractions from (equal by
-        construction: each Fraction is its numerator and denominator over their gcd);
-        any other PSR derives it from its Fractions.
+        A PSR from :func:`build_psr` holds this form and makes its Fractions from it (equal
+        by construction); any other PSR (read from JSON, or ``dataclasses.replace``-d with
+        new M or m) derives it from its Fractions.
         """
+        source = self._integer_source
+        if source is not None:
+            return tuple(source.letters)
         r = self.rank
         zero = (Fraction(0),) * (r + 1)
         return tuple(
@@ -240,13 +256,21 @@ class LinearPSR:
         """
         return self._float
 
+    @property
+    def _integer_source(self) -> _Letters | None:
+        """The integer letters both ``M`` and ``m`` are made from, if they are."""
+        M, m = self.M, self.m
+        if isinstance(M, _LazyTable) and isinstance(m, _LazyTable) and M.source is m.source:
+            return M.source
+        return None
+
     @cached_property
     def _float(self) -> FloatPSR:
         r, n_a, n_o = self.rank, len(self.actions), len(self.observations)
         try:
             # int / int is correctly rounded, as float(Fraction) is: the same float64 values,
             # without a Python call per entry.
-            if "integer_letters" in self.__dict__:
+            if "integer_letters" in self.__dict__ or self._integer_source is not None:
                 flat = [
                     int(x) / d for numerators, d in self.integer_letters for x in numerators.entries()[: r * (r + 1)]
                 ]
@@ -441,9 +465,6 @@ def build_psr(
         discovery=discovery,
         source_fingerprint=model.fingerprint(),
     )
-    # The integer form the Fractions were reduced from (a frozen PSR's cached value:
-    # dataclasses.replace builds a new PSR, which derives its own from its Fractions).
-    psr.__dict__["integer_letters"] = tuple(solved)
     return psr
 
 

@@ -89,3 +89,19 @@ def test_reduced_blocks_refuse_dependent_core_rows():
     rows = linalg.integer_matrix([[1, 2, 3], [2, 4, 6], [0, 1, 1]])
     with pytest.raises(InvalidArgument, match="not independent"):
         reduced_blocks(rows, [0, 1], [2])
+
+
+def test_a_built_psr_pickles_and_keeps_its_values(model):
+    """Process pools and Dask send PSRs between processes: the integer form (flint) and the
+    caches travel as plain integers or are derived again."""
+    import pickle
+
+    psr = build_psr(model)
+    psr.to_float()
+    _ = psr.integer_letters
+    again = pickle.loads(pickle.dumps(psr))
+    assert again.M == psr.M and again.m == psr.m and again.initial == psr.initial
+    assert again.integer_letters == psr.integer_letters
+    assert np.array_equal(again.to_float().M, psr.to_float().M)
+    listen = model.pairs[:2]
+    assert again.predict(listen[:1], listen[1:]) == psr.predict(listen[:1], listen[1:])
