@@ -648,9 +648,13 @@ def psr_matches_pomdp(
     letters = len(model.pairs)
     for letter, ((numerators, den), (_, step_den)) in enumerate(zip(psr.integer_letters, integer_steps(model))):
         # B M_ao [U' | L 1] = (B U') [M_ao | m_ao], with M_ao = S_ao / s_ao and [M | m] = N / den.
-        for block_images, block_projected in zip(images, projected):
-            if block_images[letter] * den != block_projected * numerators * step_den:
+        if numerators.is_zero():  # an impossible letter: both sides must vanish (no product)
+            if not all(block_images[letter].is_zero() for block_images in images):
                 return None
+        else:
+            for block_images, block_projected in zip(images, projected):
+                if block_images[letter] * den != block_projected * numerators * step_den:
+                    return None
         if progress is not None:
             progress(letter + 1, letters)
     return Equivalence(

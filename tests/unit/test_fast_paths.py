@@ -200,3 +200,24 @@ def test_adl_rounds_are_the_same_whether_complete_discovery_ran_first(pomdp_file
     exact_basis(model)
     after = adl(model)
     assert after.rounds == alone.rounds and after.discovery == alone.discovery
+
+
+def test_impossible_letters_are_proven_and_a_possible_letter_zeroed_is_not(pomdp_files):
+    """network.POMDP has one letter of probability 0 after every history: its [M | m] is zero
+    and the proof skips its products.  A nonzero entry planted there fails the proof, and so
+    does a PSR that zeroes a letter the POMDP can emit."""
+    model = cassandra.load(pomdp_files / "network.POMDP")
+    psr = build_psr(model)
+    zero = [i for i, (numerators, _) in enumerate(psr.integer_letters) if numerators.is_zero()]
+    assert zero, "the file has an impossible letter"
+    assert psr_matches_pomdp(model, psr) is not None
+    a, o = model.pairs[zero[0]]
+    assert psr_matches_pomdp(model, _perturbed(psr, a, o, 0, 0, F(1, 10**9))) is None
+    # (not of action 0: its m_ao sum to m_ε, which the proof checks on its own)
+    b, q = next(pair for i, pair in enumerate(model.pairs) if i not in zero and pair[0] != 0)
+    M = [list(per_o) for per_o in psr.M]
+    m = [list(per_o) for per_o in psr.m]
+    M[b][q] = tuple((F(0),) * psr.rank for _ in range(psr.rank))
+    m[b][q] = (F(0),) * psr.rank
+    silenced = dataclasses.replace(psr, M=tuple(map(tuple, M)), m=tuple(map(tuple, m)))
+    assert psr_matches_pomdp(model, silenced) is None
