@@ -780,3 +780,102 @@ class FreeColumnEchelonMod(EchelonMod):
         if free.size:
             out[:, free] = (work[:, free] - matmul_mod_p(work[:, pivots], rows[:, free], self.p)) % self.p
         return out
+
+
+def primitive_kernel(matrix: IntegerMatrix) -> Kernel:
+    """:func:`integer_kernel` with each basis column divided by the gcd of its entries.
+
+    The columns span the same space (each is scaled by a positive rational), and on
+    structured models the entries shrink from thousands of bits to a few: the
+    fraction-free kernel carries a minor of ``matrix`` in every column.
+
+    >>> kernel = primitive_kernel(integer_matrix([[2, 4, 6]]))
+    >>> kernel.nullity, sorted(abs(int(x)) for x in kernel.basis.entries())
+    (2, [0, 0, 1, 1, 2, 3])
+    """
+    basis, nullity = integer_kernel(matrix)
+    if nullity == 0:
+        return Kernel(basis, 0)
+    columns = []
+    for column in basis.transpose().table():
+        g = flint.fmpz_poly(column).content()
+        columns.append(column if g <= 1 else [x // g for x in column])
+    return Kernel(flint.fmpz_mat(columns).transpose(), nullity)
+
+
+def primes_below(limit: int, count: int) -> list[int]:
+    """The ``count`` largest primes below ``limit``, largest first (pairwise coprime
+    moduli for a Chinese-remainder argument; primality is proven by flint)."""
+    out: list[int] = []
+    candidate = limit - 1
+    while len(out) < count and candidate > 2:
+        if flint.fmpz(candidate).is_prime():
+            out.append(candidate)
+        candidate -= 1
+    if len(out) < count:
+        raise ValueError(f"fewer than {count} primes below {limit}")
+    return out
+
+
+class BlockEchelonMod(EchelonMod):
+    """:class:`EchelonMod` that finds a block's new pivots by recursive halving.
+
+    The earliest independent rows of the top half are found first, the bottom half is
+    reduced by them in one product, then its own are found; so all the work is in
+    matrix products and no row is eliminated against the others one at a time.  It
+    chooses the same rows as :class:`EchelonMod` (greedy earliest-first is a property
+    of the rows, not of the method), much faster when most rows of a block are
+    independent.
+    """
+
+    def absorb(self, block: np.ndarray) -> list[int]:
+        p = self.p
+        n = block.shape[1]
+        if block.shape[0] == 0 or len(self.pivots) == n:
+            return []
+        work = block if block.min() >= 0 and block.max() < p else block % p
+        if self.pivots:
+            work = self._reduce(work, self.pivots, self.rows)
+        rows, pivots, chosen = self._profile(work, n - len(self.pivots))
+        if pivots:
+            if self.pivots:
+                self.rows = (self.rows - _product_mod_p(self.rows[:, pivots], rows, p)) % p
+            self.rows = np.vstack([self.rows, rows])
+            self.pivots.extend(pivots)
+        return chosen
+
+    def _profile(self, work: np.ndarray, room: int) -> tuple[np.ndarray, list[int], list[int]]:
+        """The earliest independent rows of ``work`` (already reduced by the basis), at
+        most ``room`` of them: their reduced echelon rows, pivot columns and indices."""
+        p = self.p
+        if work.shape[0] == 1:
+            nonzero = np.flatnonzero(work[0])
+            if nonzero.size == 0 or room == 0:
+                return work[:0], [], []
+            j = int(nonzero[0])
+            return work * pow(int(work[0, j]), -1, p) % p, [j], [0]
+        alive = np.flatnonzero(work.any(axis=1))
+        if alive.size == 0 or room == 0:
+            return work[:0], [], []
+        if alive.size < work.shape[0]:
+            rows, pivots, chosen = self._profile(work[alive], room)
+            return rows, pivots, [int(alive[i]) for i in chosen]
+        half = work.shape[0] // 2
+        top, pivots, chosen = self._profile(work[:half], room)
+        bottom = work[half:]
+        if pivots:
+            bottom = (bottom - _product_mod_p(bottom[:, pivots], top, p)) % p
+        low, low_pivots, low_chosen = self._profile(bottom, room - len(pivots))
+        if not low_pivots:
+            return top, pivots, chosen
+        if pivots:
+            top = (top - _product_mod_p(top[:, low_pivots], low, p)) % p
+        return np.vstack([top, low]), pivots + low_pivots, chosen + [half + i for i in low_chosen]
+
+
+def _product_mod_p(a: np.ndarray, b: np.ndarray, p: int) -> np.ndarray:
+    """``a @ b mod p`` for residues below ``p`` < 2**26: small products in int64 (exact:
+    at most 2048 terms below 2**52 each), larger ones by :func:`matmul_mod_p`."""
+    if a.shape[1] <= 2048 and a.shape[0] * a.shape[1] * b.shape[1] <= 1 << 16:
+        return (a @ b) % p
+    return matmul_mod_p(a, b, p)

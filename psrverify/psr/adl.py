@@ -14,7 +14,8 @@ otherwise); a history is impossible iff its belief's support is empty, which
 is decided exactly on supports.
 
 How each round's rank is computed, and why it is exact (the technique of
-complete discovery).  D = B U^T, with B the rows b0 M_h and U the rows u_t.
+complete discovery, incrementally across rounds).  D = B U^T, with B the rows
+b0 M_h and U the rows u_t.
 
 1. *Choice*, modulo a small prime p: the residues of every b_h and u_t are
    memoised across rounds (each new one is its parent times one step), bases
@@ -22,20 +23,39 @@ complete discovery).  D = B U^T, with B the rows b0 M_h and U the rows u_t.
    and columns are the earliest independent rows of ``B_basis U_basis^T`` and
    of its transpose (a row of D is independent of the rows before it only if
    its belief is, so greedy selection over the belief basis is greedy
-   selection over all of D's rows; likewise for tests).
+   selection over all of D's rows; likewise for tests).  Across rounds, a row
+   that modulo p was dependent on the rows before it in an earlier round, all
+   of which come before it again, is dependent again and is not reduced: each
+   round's histories are the previous ones reordered (the new core rows move
+   forward) plus the extensions of the new core rows, so a round reduces
+   little more than the previous basis and those extensions.  When one basis
+   is all of the n states, the core rows (or columns) are all of the other
+   basis, as the elimination would find.
 2. *Certificate*, exactly: a round's histories are G ∪ G·(a, o) for the
-   previous core histories G (G = {ε} in round 1), so an exact integer kernel
-   N of the chosen belief basis annihilates every row of B iff ``G N = 0`` and
-   ``G M_ao N = 0`` for every (a, o) — |G| x n products, not one per history
-   (a basis smaller than its kernel is certified by exact coefficients instead).
+   previous core histories G (G = {ε} in round 1).  That every row of B lies
+   in the span of the chosen basis S is proven by an exact integer kernel N
+   of S (``S N = 0``, rank N = n - |S|; its columns made primitive, which on
+   structured models leaves entries of a few bits) with ``v N = 0`` for every
+   row v still to prove: the extensions ``g M_ao`` of a generator g are
+   checked all at once as ``g M_ao N = 0``, never formed one history at a
+   time.  Rows proven in an earlier round need no proof again: once the rows X
+   of an earlier round are proven in the span of its basis S_j, and X is among
+   this round's rows, it is enough that S_j and the rows outside X lie in the
+   span of S — so a round proves the extensions of its new core rows only.
+   The products ``g M_ao N`` and ``v N`` are checked modulo pairwise coprime
+   primes whose product exceeds a bound on their integer entries
+   (``|g|_1 · max row |M|_1 · max |N|``), so a residue of 0 modulo all of them
+   is 0 over Z (Chinese remainders, a proof, not a sample); when the bound
+   needs too many primes, the exact integer products are formed instead.
    The same for U (round 1 has only the one-step tests M_ao 1).  The modular
    core choice gives a lower bound on rank D; upper bounds, cheapest first:
    n, the rank of the whole system-dynamics matrix when complete discovery has
    already certified it (D is a submatrix of it; ADL never runs it), the
-   certified dim span B, the certified dim span U, and finally the
-   exact rank of the small integer matrix ``B_basis U_basis^T``; the round is
-   certified when they meet.  Only basis and core vectors are ever computed
-   exactly, each from its exact parent.
+   certified dim span B, the certified dim span U, and finally the exact rank
+   of the small integer matrix ``B_basis U_basis^T``; the round is certified
+   when they meet, and only the spans the met bound needs are proven.  Only
+   basis, core and generator vectors are ever computed exactly, each from its
+   exact parent by a sparse product.
 3. If a certificate fails (an unlucky prime), the round is repeated with
    another prime.
 """
@@ -47,6 +67,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from fractions import Fraction
 from math import gcd, lcm
+from typing import NamedTuple
 from weakref import WeakKeyDictionary
 
 import numpy as np
@@ -55,22 +76,20 @@ from scipy import sparse
 from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     SMALL_PRIMES,
-    EchelonMod,
+    BlockEchelonMod,
     IntegerMatrix,
+    SparseInteger,
     clear_denominators,
     float_rank,
     fmpq_matrix,
-    integer_inverse,
-    integer_kernel,
     integer_matrix,
     is_zero,
     matmul_mod_p,
-    mod_p,
-    pivots_mod_p,
-    sparse_mod_p,
+    primes_below,
+    primitive_kernel,
     rank_mod_p,
+    sparse_mod_p,
     sparse_residues,
-    submatrix,
     vstack_integer,
     zero_integer_matrix,
 )
@@ -115,7 +134,7 @@ class _Memo:
         root: np.ndarray,
         beside: sparse.csr_matrix,
         pairs: Sequence[tuple[int, int]],
-        product: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        product: Callable[[np.ndarray, sparse.csr_matrix], np.ndarray],
         *,
         prepend: bool,
     ) -> None:
@@ -132,7 +151,8 @@ class _Memo:
         missing = {x for x in labels if x not in self._rows}
         for length in sorted({len(x) for x in missing}):
             self._fill([x for x in missing if len(x) == length])
-        return np.array([self._rows[x] for x in labels])
+        n = self._beside.shape[0]
+        return np.array([self._rows[x] for x in labels]).reshape(len(labels), n)
 
     def _fill(self, labels: list[Encoded]) -> None:
         parents = list(dict.fromkeys(self._split(x)[0] for x in labels))
@@ -144,29 +164,91 @@ class _Memo:
             self._rows[label] = images[where[parent], self._index[pair]]
 
 
+class _Steps:
+    """Integer step matrices (numerators over their denominators) of one direction, by
+    their nonzero entries: rows times ``M_ao`` for beliefs, times ``M_ao^T`` for tests.
+    Entry k is ``M_block[k][row[k], col[k]] = value[k]``."""
+
+    def __init__(self, n: int, pairs: Sequence[tuple[int, int]], block: np.ndarray, row: np.ndarray, col: np.ndarray, value: np.ndarray) -> None:
+        self.n = n
+        self.count = len(pairs)
+        self._pairs = {pair: i for i, pair in enumerate(pairs)}
+        self._block, self._row, self._col, self._value = block, row, col, value
+        self._offsets = np.searchsorted(block, np.arange(self.count + 1))  # entries sorted by block
+        self._sparse: dict[tuple[int, int], SparseInteger] = {}
+        self._residues: dict[int, sparse.csr_matrix] = {}
+        #: The largest row sum of |M| over every step: bounds |(v M)_j| by |v|_1 times it.
+        self.row_bound = _largest_sum(block * n + row, value)
+
+    def sparse(self, pair: tuple[int, int]) -> SparseInteger:
+        """The step of ``pair`` exactly, for products with single rows."""
+        if pair not in self._sparse:
+            i = self._pairs[pair]
+            lo, hi = self._offsets[i], self._offsets[i + 1]
+            self._sparse[pair] = SparseInteger(
+                self.n, self.n, list(zip(self._row[lo:hi].tolist(), self._col[lo:hi].tolist(), self._value[lo:hi].tolist()))
+            )
+        return self._sparse[pair]
+
+    def residues_beside(self, q: int, scale: np.ndarray | None = None) -> sparse.csr_matrix:
+        """Every step modulo ``q`` side by side (n x |steps|·n), as int64 sparse residues;
+        block i multiplied by ``scale[i]`` when given (residues below q)."""
+        if scale is None and q in self._residues:
+            return self._residues[q]
+        data = (self._value % q).astype(np.int64)
+        if scale is not None:
+            data = data * scale[self._block] % q
+        out = sparse.csr_matrix((data, (self._row, self._block * self.n + self._col)), shape=(self.n, self.count * self.n))
+        if scale is None:
+            self._residues[q] = out
+        return out
+
+    def pattern(self) -> sparse.csr_matrix:
+        """Where each step is nonzero, side by side (n x |steps|·n, 0/1)."""
+        ones = np.ones(len(self._row), dtype=np.int64)
+        return sparse.csr_matrix((ones, (self._row, self._block * self.n + self._col)), shape=(self.n, self.count * self.n))
+
+    @cached_property
+    def beside(self) -> IntegerMatrix:
+        """Every step side by side, exactly (n x |steps|·n; the fallback products only)."""
+        n = self.n
+        out = zero_integer_matrix(n, self.count * n)
+        for i, s, s2, x in zip(self._block.tolist(), self._row.tolist(), self._col.tolist(), self._value.tolist()):
+            out[s, i * n + s2] = x
+        return out
+
+
 class _ExactSteps:
     """The model's step matrices exactly, as integer matrices over their denominators."""
 
     def __init__(self, model: POMDP, entries: _Entries) -> None:
         n = model.n_states
-        self.ints: dict[tuple[int, int], IntegerMatrix] = {}
-        self.ints_t: dict[tuple[int, int], IntegerMatrix] = {}
-        self.dens: dict[tuple[int, int], int] = {}
+        pairs = list(entries)
         self.denominators = {x.denominator for x in model.start}
-        numerators: list[list[tuple[int, int, int]]] = []
-        for pair, step in entries.items():
-            den = lcm(*(v.denominator for _, _, v in step)) if step else 1
-            self.denominators.update(v.denominator for _, _, v in step)
-            ints = [(s, s2, v.numerator * (den // v.denominator)) for s, s2, v in step]
-            numerators.append(ints)
-            matrix, transposed = zero_integer_matrix(n, n), zero_integer_matrix(n, n)
-            for s, s2, x in ints:
-                matrix[s, s2] = x
-                transposed[s2, s] = x
-            self.ints[pair], self.ints_t[pair], self.dens[pair] = matrix, transposed, den
-        self.numerators = numerators  # (s, s', numerator) per pair, over self.dens
-        self.stacked = _StackedSteps(n, numerators)
-        self.stacked_t = _StackedSteps(n, [[(s2, s, x) for s, s2, x in ints] for ints in numerators])
+        dens: list[int] = []
+        block: list[int] = []
+        rows: list[int] = []
+        cols: list[int] = []
+        values: list[int] = []
+        for i, step in enumerate(entries.values()):
+            if not step:
+                dens.append(1)
+                continue
+            ss, ss2, vs = zip(*step)
+            step_dens = {v.denominator for v in vs}
+            den = lcm(*step_dens)
+            self.denominators |= step_dens
+            dens.append(den)
+            block.extend([i] * len(vs))
+            rows.extend(ss)
+            cols.extend(ss2)
+            values.extend([v.numerator * (den // v.denominator) for v in vs])
+        self.dens = dict(zip(pairs, dens))
+        self.step_dens = dens  # by pair index
+        b, r, c = (np.array(x, dtype=np.int64) for x in (block, rows, cols))
+        v = np.array(values, dtype=object)
+        self.forward = _Steps(n, pairs, b, r, c, v)
+        self.backward = _Steps(n, pairs, b, c, r, v)
         start, _ = clear_denominators(fmpq_matrix([model.start]))
         self._beliefs: dict[Encoded, IntegerMatrix] = {(): start}
         self._outcomes: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (integer_matrix([[1] * n]), 1)}
@@ -174,7 +256,7 @@ class _ExactSteps:
     def belief(self, history: Encoded) -> IntegerMatrix:
         """``b0 M_h`` scaled by a positive rational to a primitive integer row."""
         if history not in self._beliefs:
-            row = self.belief(history[:-1]) * self.ints[history[-1]]
+            row = self.forward.sparse(history[-1]).left(self.belief(history[:-1]))
             self._beliefs[history] = _divided(row, _content(row.entries()))
         return self._beliefs[history]
 
@@ -182,10 +264,26 @@ class _ExactSteps:
         """``u_t`` exactly, as a row of integers and their common denominator (in lowest terms)."""
         if test not in self._outcomes:
             row, den = self.outcome(test[1:])
-            row, den = row * self.ints_t[test[0]], den * self.dens[test[0]]
+            row, den = self.backward.sparse(test[0]).left(row), den * self.dens[test[0]]
             g = gcd(_content(row.entries()), den)
             self._outcomes[test] = (_divided(row, g), den // g)
         return self._outcomes[test]
+
+
+def _largest_sum(keys: np.ndarray, values: np.ndarray) -> int:
+    """The largest sum of ``|values|`` over entries sharing a key (exact; 0 for none)."""
+    if not len(values):
+        return 0
+    magnitudes = np.abs(values)
+    if max(magnitudes) < 1 << 40:  # int64 sums of fewer than 2**22 of them are exact
+        sums = np.zeros(int(keys.max()) + 1, dtype=np.int64)
+        np.add.at(sums, keys, magnitudes.astype(np.int64))
+        if len(values) < 1 << 22:
+            return int(sums.max())
+    totals: dict[int, int] = {}
+    for k, x in zip(keys.tolist(), magnitudes.tolist()):
+        totals[k] = totals.get(k, 0) + x
+    return max(totals.values())
 
 
 def _divided(row: IntegerMatrix, g: int) -> IntegerMatrix:
@@ -204,6 +302,72 @@ def _content(entries: list) -> int:
     return g
 
 
+class _Choice:
+    """Earliest-first bases modulo p of one side's rows, remembering the previous round.
+
+    A row found dependent on the rows before it, all of which come before it again, is
+    dependent again (the same residues) and is left out of the elimination.  When the
+    previous rows all come first and every dependent one is such a row, the previous
+    basis is chosen again whole (an independent set spanning them all) and only the
+    rows after them are reduced, on the previous echelon form.
+    """
+
+    def __init__(self, memo: _Memo, n: int, p: int) -> None:
+        self.memo = memo
+        self.n = n
+        self.p = p
+        self._last: tuple[list[Encoded], set[Encoded], BlockEchelonMod] | None = None
+
+    def _known(self, labels: list[Encoded], where: dict[Encoded, int]) -> tuple[set[int], bool]:
+        """Positions of the previous round's rows that are dependent again, and whether
+        every previous row is present and every dependent one among them."""
+        assert self._last is not None
+        old, chosen, _ = self._last
+        known: set[int] = set()
+        latest = -1  # the latest new position of the previous rows seen so far
+        complete = True
+        for x in old:
+            i = where.get(x)
+            if i is None:
+                return known, False  # a row gone: the old dependencies after it prove nothing
+            if x not in chosen:
+                if i > latest:
+                    known.add(i)
+                else:
+                    complete = False
+            latest = max(latest, i)
+        return known, complete
+
+    @property
+    def echelon(self) -> BlockEchelonMod:
+        """The reduced echelon form modulo p of the last basis chosen."""
+        assert self._last is not None
+        return self._last[2]
+
+    def basis(self, labels: list[Encoded]) -> tuple[list[int], np.ndarray]:
+        """Indices of the earliest rows independent of the rows before them, and their residues."""
+        where = {x: i for i, x in enumerate(labels)}
+        if self._last is not None:
+            old, chosen_old, echelon = self._last
+            known, complete = self._known(labels, where)
+            if complete and all(where[x] < len(old) for x in old):
+                # the previous basis again, then the new rows on its echelon form
+                kept = sorted(where[x] for x in chosen_old)
+                fresh = echelon.absorb(self.memo.rows(labels[len(old) :]))
+                chosen = kept + [len(old) + i for i in fresh]
+                self._last = (labels, {labels[i] for i in chosen}, echelon)
+                return chosen, self.memo.rows([labels[i] for i in chosen])
+            candidates = [i for i in range(len(labels)) if i not in known]
+        else:
+            candidates = list(range(len(labels)))
+        rows = self.memo.rows([labels[i] for i in candidates])
+        echelon = BlockEchelonMod(self.n, self.p)
+        local = echelon.absorb(rows)
+        chosen = [candidates[i] for i in local]
+        self._last = (labels, {labels[i] for i in chosen}, echelon)
+        return chosen, rows[local]
+
+
 class _ModularRound:
     """The residues modulo one small prime, memoised across rounds."""
 
@@ -211,96 +375,259 @@ class _ModularRound:
         n = model.n_states
         self.p = p
         pairs = model.pairs
-        beside = np.zeros((n, len(pairs) * n), dtype=np.int64)
-        for i, (pair, ints) in enumerate(zip(pairs, exact.numerators)):
-            inverse = pow(exact.dens[pair], -1, p)  # one inverse per step matrix
-            for s, s2, x in ints:
-                beside[s, i * n + s2] = x % p * inverse % p
-        beside_t = beside.reshape(n, len(pairs), n).transpose(2, 1, 0).reshape(n, -1)
+        inverses = np.array([pow(d, -1, p) for d in exact.step_dens], dtype=np.int64)  # one per step matrix
+        # block i of beside holds M_i, block i of beside_t holds M_i^T, over their denominators
+        beside = exact.forward.residues_beside(p, inverses)
+        beside_t = exact.backward.residues_beside(p, inverses)
         start = sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0]
 
         def product(rows: np.ndarray, m: sparse.csr_matrix) -> np.ndarray:
             return sparse_mod_p(rows, m, p)
 
-        beside, beside_t = sparse.csr_matrix(beside), sparse.csr_matrix(beside_t)
-
         self.beliefs = _Memo(start, beside, pairs, product, prepend=False)
         self.outcomes = _Memo(np.ones(n, dtype=np.int64), beside_t, pairs, product, prepend=True)
+        self.histories = _Choice(self.beliefs, n, p)
+        self.tests = _Choice(self.outcomes, n, p)
 
 
-def _certify_span(
-    basis: IntegerMatrix, generators: IntegerMatrix, steps: _StackedSteps, p: int, *, with_generators: bool
-) -> bool:
-    """Exact proof that every row of ``generators`` (if ``with_generators``) and of
-    ``generators · M`` for every step M lies in the row space of ``basis`` (full row rank).
+#: At most this many primes for a Chinese-remainder check; beyond it, exact products.
+_MAX_CRT_PRIMES = 40
 
-    A small basis (k <= (n - k) / 4) proves it by exact coefficients: with J the pivot
-    columns of a nonsingular k x k minor A (nonsingular mod p, hence over Q), every
-    row v must equal ``v_J A^{-1} basis``.  A large one by its exact kernel N: ``v N = 0``.
-    """
-    k, n = basis.nrows(), basis.ncols()
-    if k == n:
-        return True
-    if 4 * k <= n - k:  # the k x k adjugate is cheap next to an n x (n - k) kernel
-        rows = _images(generators, steps, with_generators=with_generators)
-        columns = pivots_mod_p(mod_p(basis, p))
-        if len(columns) != k:
-            return False
-        adjugate, determinant = integer_inverse(submatrix(basis, range(k), columns))
-        coefficients = submatrix(rows, range(rows.nrows()), columns) * adjugate
-        return coefficients * basis == rows * determinant
-    kernel, nullity = integer_kernel(basis)
-    if nullity != n - k or not is_zero(basis * kernel) or rank_mod_p(kernel) != nullity:
-        return False
-    if with_generators and not is_zero(generators * kernel):
-        return False
-    count = steps.count
-    if nullity < generators.nrows():  # every M N first (one product), then G times them side by side
-        images = (steps.above * kernel).entries()  # block i holds M_i N
-        side_by_side = integer_matrix(
-            [[x for i in range(count) for x in images[(i * n + s) * nullity : (i * n + s + 1) * nullity]] for s in range(n)],
-            ncols=count * nullity,
+
+class _Kernel(NamedTuple):
+    """An exact integer n x nullity matrix by its nonzero entries (``values`` are Python ints)."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    values: np.ndarray  # object array
+    n: int
+    nullity: int
+
+    @property
+    def largest(self) -> int:
+        return max((abs(v) for v in self.values), default=0)
+
+    def residues(self, q: int) -> sparse.csr_matrix:
+        return sparse.csr_matrix(((self.values % q).astype(np.int64), (self.rows, self.cols)), shape=(self.n, self.nullity))
+
+    def exact(self) -> IntegerMatrix:
+        out = zero_integer_matrix(self.n, self.nullity)
+        for i, j, v in zip(self.rows.tolist(), self.cols.tolist(), self.values.tolist()):
+            out[i, j] = v
+        return out
+
+    @classmethod
+    def of(cls, matrix: IntegerMatrix) -> _Kernel:
+        n, nullity = matrix.nrows(), matrix.ncols()
+        flat = matrix.entries()
+        where = [k for k, x in enumerate(flat) if x]
+        return cls(
+            np.array([k // nullity for k in where], dtype=np.int64),
+            np.array([k % nullity for k in where], dtype=np.int64),
+            np.array([int(flat[k]) for k in where], dtype=object),
+            n,
+            nullity,
         )
-        return is_zero(generators * side_by_side)
-    return is_zero(_images(generators, steps, with_generators=False) * kernel)
 
 
-def _images(generators: IntegerMatrix, steps: _StackedSteps, *, with_generators: bool) -> IntegerMatrix:
-    """The rows ``g M`` for every generator g and step M (and the generators themselves first)."""
-    n = generators.ncols()
-    rows = (generators * steps.beside).entries()  # row g, block i holds g M_i
-    blocks = [rows[i * n : (i + 1) * n] for i in range(len(rows) // n)]
-    if with_generators:
-        blocks = generators.table() + blocks
-    return integer_matrix(blocks, ncols=n)
+class _Rows:
+    """One side's exact rows (beliefs, or outcome numerators) by label, with their
+    1-norms and their residues modulo the certificate primes, memoised."""
 
+    def __init__(self, exact: _ExactSteps, side: str, n: int) -> None:
+        self._exact = exact
+        self._side = side
+        self.n = n
+        self._ints: dict[Encoded, np.ndarray] = {}
+        self._norms: dict[Encoded, int] = {}
+        self._residues: dict[tuple[Encoded, int], np.ndarray] = {}
 
-class _StackedSteps:
-    """Integer step matrices one above the other (|steps|·n x n) and side by side
-    (n x |steps|·n), filled from their nonzero entries when first used."""
+    def exact(self, label: Encoded) -> IntegerMatrix:
+        return self._exact.belief(label) if self._side == "b" else self._exact.outcome(label)[0]
 
-    def __init__(self, n: int, steps: Sequence[Sequence[tuple[int, int, int]]]) -> None:
-        self.count = len(steps)
-        self._n = n
-        self._steps = steps
+    def _int_row(self, label: Encoded) -> np.ndarray:
+        if label not in self._ints:
+            self._ints[label] = np.array([int(x) for x in self.exact(label).entries()], dtype=object)
+        return self._ints[label]
 
-    @cached_property
-    def above(self) -> IntegerMatrix:
-        n = self._n
-        out = zero_integer_matrix(self.count * n, n)
-        for i, entries in enumerate(self._steps):
-            for s, s2, x in entries:
-                out[i * n + s, s2] = x
+    def norm(self, labels: Sequence[Encoded]) -> int:
+        """The largest 1-norm of the rows of ``labels`` (0 for none)."""
+        for x in labels:
+            if x not in self._norms:
+                self._norms[x] = sum(abs(v) for v in self._int_row(x))
+        return max((self._norms[x] for x in labels), default=0)
+
+    def residues(self, labels: Sequence[Encoded], q: int) -> np.ndarray:
+        out = np.empty((len(labels), self.n), dtype=np.int64)
+        for i, x in enumerate(labels):
+            key = (x, q)
+            if key not in self._residues:
+                self._residues[key] = (self._int_row(x) % q).astype(np.int64)
+            out[i] = self._residues[key]
         return out
 
-    @cached_property
-    def beside(self) -> IntegerMatrix:
-        n = self._n
-        out = zero_integer_matrix(n, self.count * n)
-        for i, entries in enumerate(self._steps):
-            for s, s2, x in entries:
-                out[s, i * n + s2] = x
-        return out
+
+def _vanishes(kernel: _Kernel, generators: Sequence[Encoded], explicit: Sequence[Encoded], rows: _Rows, steps: _Steps) -> bool:
+    """Exact proof that ``g M N = 0`` for every generator g and step M, and ``v N = 0``
+    for every explicit row v (rows of ``rows``, ``N = kernel``).
+
+    Every entry of those integer products is at most ``bound`` in absolute value
+    (``|g|_1 · max row |M|_1 · max |N|``, resp. ``|v|_1 · max |N|``); they are
+    computed modulo primes q whose product exceeds ``bound``, so an entry that is 0
+    modulo every q is 0 (Chinese remainders).  Residue products are int64 sums of
+    at most n products below q², exact for q below 2**((62 - bits(n)) / 2).
+    """
+    n = rows.n
+    if kernel.nullity == 0 or not (generators or explicit):
+        return True
+    bound = max(rows.norm(generators) * steps.row_bound, rows.norm(explicit)) * kernel.largest
+    bits = min(26, (62 - n.bit_length()) // 2)
+    count = max(1, -(-bound.bit_length() // (bits - 1)))  # every prime exceeds 2**(bits - 1)
+    if count > _MAX_CRT_PRIMES:
+        return _vanishes_exactly(kernel.exact(), generators, explicit, rows, steps)
+    product = 1
+    for q in primes_below(1 << bits, count):
+        product *= q
+        kernel_q = kernel.residues(q)
+        if generators:
+            images = sparse_mod_p(rows.residues(generators, q), steps.residues_beside(q), q).reshape(-1, n)
+            if sparse_mod_p(images, kernel_q, q).any():
+                return False
+        if explicit and sparse_mod_p(rows.residues(explicit, q), kernel_q, q).any():
+            return False
+    return product > bound
+
+
+def _vanishes_exactly(
+    kernel: IntegerMatrix, generators: Sequence[Encoded], explicit: Sequence[Encoded], rows: _Rows, steps: _Steps
+) -> bool:
+    """:func:`_vanishes` with exact integer products (entries too large for a few primes)."""
+    n = rows.n
+    if generators:
+        images = (vstack_integer([rows.exact(g) for g in generators], n) * steps.beside).entries()  # row g, block i: g M_i
+        blocks = [images[i * n : (i + 1) * n] for i in range(len(images) // n)]
+        if not is_zero(integer_matrix(blocks, ncols=n) * kernel):
+            return False
+    return not explicit or is_zero(vstack_integer([rows.exact(x) for x in explicit], n) * kernel)
+
+
+#: Rational reconstruction modulo a prime p < 2**26 recovers a/b with |a|, b below this.
+_RECONSTRUCT = 4096
+
+
+def _rational(v: int, p: int) -> tuple[int, int] | None:
+    """(a, b) with a ≡ v b (mod p), |a| and 0 < b below :data:`_RECONSTRUCT`, if any
+    (the half-extended Euclidean algorithm: unique when 2 |a| b < p)."""
+    r0, r1, t0, t1 = p, v, 0, 1
+    while r1 >= _RECONSTRUCT:
+        quotient = r0 // r1
+        r0, r1 = r1, r0 - quotient * r1
+        t0, t1 = t1, t0 - quotient * t1
+    if t1 == 0 or abs(t1) >= _RECONSTRUCT:
+        return None
+    return (r1, t1) if t1 > 0 else (-r1, -t1)
+
+
+def _lifted_kernel(echelon: BlockEchelonMod) -> _Kernel | None:
+    """A candidate exact kernel of the rows behind a reduced echelon form modulo p: the
+    kernel modulo p (the identity on the free columns, minus the echelon rows on the
+    pivots), each entry lifted to the rational of smallest height, each column scaled
+    to primitive integers.  A proposal only: :meth:`_Spans._kernel_of` proves it."""
+    p, n = echelon.p, echelon.rows.shape[1]
+    pivots = np.array(echelon.pivots, dtype=np.int64)
+    mask = np.ones(n, dtype=bool)
+    mask[pivots] = False
+    free = np.flatnonzero(mask)
+    block = (-echelon.rows[:, free]) % p  # k x |free|: kernel column j is e_free[j] + block[:, j] on the pivots
+    where_i, where_j = np.nonzero(block)
+    residues = block[where_i, where_j]
+    columns: list[list[tuple[int, int, int]]] = [[(int(f), 1, 1)] for f in free]  # (row, numerator, denominator)
+    for i, j, v in zip(where_i.tolist(), where_j.tolist(), residues.tolist()):
+        if v < _RECONSTRUCT:
+            lifted: tuple[int, int] | None = (v, 1)
+        elif p - v < _RECONSTRUCT:
+            lifted = (v - p, 1)
+        else:
+            lifted = _rational(v, p)
+        if lifted is None:
+            return None
+        columns[j].append((int(pivots[i]), lifted[0], lifted[1]))
+    rows, cols, values = [], [], []
+    for j, column in enumerate(columns):
+        scale = lcm(*(b for _, _, b in column))
+        ints = [(s, a * (scale // b)) for s, a, b in column]
+        g = 0
+        for _, x in ints:
+            g = gcd(g, x)
+        for s, x in ints:
+            rows.append(s)
+            cols.append(j)
+            values.append(x // g)
+    return _Kernel(np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64), np.array(values, dtype=object), n, len(free))
+
+
+class _Spans:
+    """Exact proofs that one side's rows lie in the span of a chosen basis, carried
+    across rounds: the last proven rows X and their basis S_j."""
+
+    def __init__(self, exact: _ExactSteps, side: str, n: int) -> None:
+        self.side = side
+        self.n = n
+        self.rows = _Rows(exact, side, n)
+        self.steps = exact.forward if side == "b" else exact.backward
+        self._proven: tuple[frozenset[Encoded], tuple[Encoded, ...]] | None = None
+        self._kernel: tuple[tuple[Encoded, ...], _Kernel] | None = None
+
+    def _parent(self, label: Encoded) -> Encoded:
+        return label[:-1] if self.side == "b" else label[1:]
+
+    def certify(self, labels: list[Encoded], basis: list[Encoded], generators: Sequence[Encoded], echelon: BlockEchelonMod) -> bool:
+        """Exact proof that every row of ``labels`` (``generators`` extended by every
+        step, and possibly the generators themselves) lies in the row space of ``basis``,
+        whose reduced echelon form modulo p is ``echelon`` (so independent over Q)."""
+        present = frozenset(labels)
+        known: frozenset[Encoded] = frozenset()
+        known_basis: tuple[Encoded, ...] = ()
+        if self._proven is not None and self._proven[0] <= present:
+            known, known_basis = self._proven
+        in_basis = set(basis)
+        sources = set(generators)
+        extended: dict[Encoded, None] = {}
+        explicit: list[Encoded] = []
+        for x in labels:
+            if x in known or x in in_basis:
+                continue
+            if x and self._parent(x) in sources:
+                extended[self._parent(x)] = None  # x is one of its extensions, all checked at once
+            else:
+                explicit.append(x)
+        explicit += [x for x in known_basis if x not in in_basis]
+        if extended or explicit:
+            if len(basis) < self.n:
+                kernel = self._kernel_of(basis, echelon)
+                if kernel is None or not _vanishes(kernel, list(extended), explicit, self.rows, self.steps):
+                    return False
+        self._proven = (present, tuple(basis))
+        return True
+
+    def _kernel_of(self, basis: list[Encoded], echelon: BlockEchelonMod) -> _Kernel | None:
+        """An exact kernel N of the basis rows S, proven: ``S N = 0`` and rank N = n - |S|
+        (None if no proof).  First the lift of the kernel modulo p, whose identity on
+        the free columns proves its rank; else flint's fraction-free kernel."""
+        key = tuple(basis)
+        if self._kernel is not None and self._kernel[0] == key:
+            return self._kernel[1]
+        lifted = _lifted_kernel(echelon)
+        if lifted is not None and lifted.nullity == self.n - len(basis) and _vanishes(lifted, [], basis, self.rows, self.steps):
+            self._kernel = (key, lifted)
+            return lifted
+        exact = vstack_integer([self.rows.exact(x) for x in basis], self.n)
+        matrix, nullity = primitive_kernel(exact)
+        if nullity != self.n - len(basis) or not is_zero(exact * matrix) or rank_mod_p(matrix, echelon.p) != nullity:
+            return None
+        kernel = _Kernel.of(matrix)
+        self._kernel = (key, kernel)
+        return kernel
 
 
 class _ExactADL:
@@ -315,9 +642,10 @@ class _ExactADL:
         complete = cached_basis(model)  # reused, never computed here
         self.true_rank = None if complete is None else complete.discovery.rank
         self._modular: dict[int, _ModularRound] = {}
+        self._spans = {side: _Spans(self.exact, side, self.n) for side in ("b", "u")}
         self._supports = _Memo(
             np.array([v != 0 for v in model.start]),
-            sparse.csr_matrix(_support_beside(model, self.entries)),
+            self.exact.forward.pattern(),
             model.pairs,
             lambda rows, m: np.asarray((m.T @ rows.T.astype(np.int64)).T) > 0,
             prepend=False,
@@ -354,48 +682,40 @@ class _ExactADL:
         core_t: list[Encoded] | None,
     ) -> _Round | None:
         n, p, exact = self.n, mod.p, self.exact
-        b_p = mod.beliefs.rows(histories)
-        u_p = mod.outcomes.rows(tests)
-        b_idx = EchelonMod(n, p).absorb(b_p)
-        u_idx = EchelonMod(n, p).absorb(u_p)
+        b_idx, b_rows = mod.histories.basis(histories)
+        u_idx, u_rows = mod.tests.basis(tests)
         # A row of D is independent of the rows before it only if its belief is, so the
         # earliest independent rows of D are among the belief basis (chosen earliest first).
-        b_rows, u_rows = b_p[b_idx], u_p[u_idx]
-        core_rows = [b_idx[i] for i in EchelonMod(len(u_idx), p).absorb(matmul_mod_p(b_rows, u_rows.T.copy(), p))]
-        core_cols = [u_idx[j] for j in EchelonMod(len(b_idx), p).absorb(matmul_mod_p(u_rows, b_rows.T.copy(), p))]
+        # A basis of all n states is invertible: then every row of the other one is core.
+        core_rows, core_cols = list(b_idx), list(u_idx)
+        if len(b_idx) < n or len(u_idx) < n:
+            small = matmul_mod_p(b_rows, u_rows.T.copy(), p)
+            if len(u_idx) < n:
+                core_rows = [b_idx[i] for i in BlockEchelonMod(len(u_idx), p).absorb(small)]
+            if len(b_idx) < n:
+                core_cols = [u_idx[j] for j in BlockEchelonMod(len(b_idx), p).absorb(np.ascontiguousarray(small.T))]
         rank = len(core_rows)  # a lower bound on the exact rank of D
         if len(core_cols) != rank:
             return None
+        found = rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
         # Upper bounds, cheapest first: rank D <= n; <= the rank of the whole system-dynamics
         # matrix, when complete discovery has certified it (D is a submatrix of it);
         # <= dim span B = |B basis| once certified; <= dim span U likewise; else the
-        # exact rank of B_basis U_basis^T.
+        # exact rank of B_basis U_basis^T.  Only the spans the bound needs are proven.
         if rank == n or rank == self.true_rank:
-            return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
-        b_basis = vstack_integer([exact.belief(histories[i]) for i in b_idx], n)
-        h_gen = vstack_integer([exact.belief(h) for h in (core_h or [()])], n)
-        if not _certify_span(b_basis, h_gen, exact.stacked, p, with_generators=True):
+            return found
+        b_basis, u_basis = [histories[i] for i in b_idx], [tests[j] for j in u_idx]
+        if rank == len(b_idx):
+            return found if self._spans["b"].certify(histories, b_basis, core_h or [()], mod.histories.echelon) else None
+        if rank == len(u_idx):
+            return found if self._spans["u"].certify(tests, u_basis, core_t or [()], mod.tests.echelon) else None
+        if not (self._spans["b"].certify(histories, b_basis, core_h or [()], mod.histories.echelon) and self._spans["u"].certify(tests, u_basis, core_t or [()], mod.tests.echelon)):
             return None
-        if rank < len(b_idx):
-            u_basis = vstack_integer([exact.outcome(tests[j])[0] for j in u_idx], n)
-            t_gen = vstack_integer([exact.outcome(t)[0] for t in (core_t or [()])], n)
-            if not _certify_span(u_basis, t_gen, exact.stacked_t, p, with_generators=core_t is not None):
-                return None
-            if rank < len(u_idx) and (b_basis * u_basis.transpose()).rank() != rank:
-                return None  # the prime lost a dimension of D
-        return rank, [histories[i] for i in core_rows], [tests[j] for j in core_cols]
-
-
-def _support_beside(model: POMDP, entries: _Entries) -> np.ndarray:
-    """Where each step matrix is nonzero, side by side (n x |pairs|·n, 0/1)."""
-    n = model.n_states
-    pairs = model.pairs
-    out = np.zeros((n, len(pairs) * n), dtype=np.int64)
-    for i, step in enumerate(entries.values()):
-        for s, s2, _ in step:
-            out[s, i * n + s2] = 1
-    return out
-
+        b_exact = vstack_integer([exact.belief(h) for h in b_basis], n)
+        u_exact = vstack_integer([exact.outcome(t)[0] for t in u_basis], n)
+        if (b_exact * u_exact.transpose()).rank() != rank:
+            return None  # the prime lost a dimension of D
+        return found
 
 
 def _extend(
