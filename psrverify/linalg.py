@@ -820,13 +820,17 @@ def primes_below(limit: int, count: int) -> list[int]:
 class BlockEchelonMod(EchelonMod):
     """:class:`EchelonMod` that finds a block's new pivots by recursive halving.
 
-    The earliest independent rows of the top half are found first, the bottom half is
-    reduced by them in one product, then its own are found; so all the work is in
-    matrix products and no row is eliminated against the others one at a time.  It
+    The block is first reduced by the basis on the free (non-pivot) columns only (a
+    reduced candidate is 0 at every pivot), then the earliest independent rows of its
+    top half are found, the bottom half is reduced by them in one product, and its own
+    are found; only blocks of :attr:`BASE` rows are eliminated a row at a time.  It
     chooses the same rows as :class:`EchelonMod` (greedy earliest-first is a property
-    of the rows, not of the method), much faster when most rows of a block are
-    independent.
+    of the rows, not of the method), much faster when a block brings many pivots or
+    the basis is nearly full.
     """
+
+    #: Rows eliminated one at a time at the bottom of the recursion.
+    BASE = 4
 
     def absorb(self, block: np.ndarray) -> list[int]:
         p = self.p
@@ -835,42 +839,77 @@ class BlockEchelonMod(EchelonMod):
             return []
         work = block if block.min() >= 0 and block.max() < p else block % p
         if self.pivots:
-            work = self._reduce(work, self.pivots, self.rows)
-        rows, pivots, chosen = self._profile(work, n - len(self.pivots))
+            mask = np.ones(n, dtype=bool)
+            mask[self.pivots] = False
+            free = np.flatnonzero(mask)
+            work = (work[:, free] - _product_mod_p(work[:, self.pivots], self.rows[:, free], p)) % p
+        else:
+            free = np.arange(n)
+        local, pivots, chosen = self._profile(work)
         if pivots:
+            rows = np.zeros((len(pivots), n), dtype=np.int64)
+            rows[:, free] = local  # zero at the old pivots, as every reduced candidate
+            new_pivots = [int(free[j]) for j in pivots]
             if self.pivots:
-                self.rows = (self.rows - _product_mod_p(self.rows[:, pivots], rows, p)) % p
+                self.rows = (self.rows - _product_mod_p(self.rows[:, new_pivots], rows, p)) % p
             self.rows = np.vstack([self.rows, rows])
-            self.pivots.extend(pivots)
+            self.pivots.extend(new_pivots)
         return chosen
 
-    def _profile(self, work: np.ndarray, room: int) -> tuple[np.ndarray, list[int], list[int]]:
-        """The earliest independent rows of ``work`` (already reduced by the basis), at
-        most ``room`` of them: their reduced echelon rows, pivot columns and indices."""
+    def _profile(self, work: np.ndarray) -> tuple[np.ndarray, list[int], list[int]]:
+        """The earliest independent rows of ``work`` (already reduced by the basis):
+        their reduced echelon rows, pivot columns (of ``work``) and indices."""
         p = self.p
-        if work.shape[0] == 1:
-            nonzero = np.flatnonzero(work[0])
-            if nonzero.size == 0 or room == 0:
-                return work[:0], [], []
-            j = int(nonzero[0])
-            return work * pow(int(work[0, j]), -1, p) % p, [j], [0]
+        if work.shape[0] <= self.BASE:
+            return self._eliminate(work.copy())
         alive = np.flatnonzero(work.any(axis=1))
-        if alive.size == 0 or room == 0:
+        if alive.size == 0:
             return work[:0], [], []
         if alive.size < work.shape[0]:
-            rows, pivots, chosen = self._profile(work[alive], room)
+            rows, pivots, chosen = self._profile(work[alive])
             return rows, pivots, [int(alive[i]) for i in chosen]
         half = work.shape[0] // 2
-        top, pivots, chosen = self._profile(work[:half], room)
+        top, pivots, chosen = self._profile(work[:half])
         bottom = work[half:]
+        if len(pivots) == work.shape[1]:
+            return top, pivots, chosen  # full: every later row is dependent
         if pivots:
             bottom = (bottom - _product_mod_p(bottom[:, pivots], top, p)) % p
-        low, low_pivots, low_chosen = self._profile(bottom, room - len(pivots))
+        low, low_pivots, low_chosen = self._profile(bottom)
         if not low_pivots:
             return top, pivots, chosen
         if pivots:
             top = (top - _product_mod_p(top[:, low_pivots], low, p)) % p
         return np.vstack([top, low]), pivots + low_pivots, chosen + [half + i for i in low_chosen]
+
+    def _eliminate(self, chunk: np.ndarray) -> tuple[np.ndarray, list[int], list[int]]:
+        """:meth:`_profile` of a few rows, one at a time (``chunk`` is overwritten)."""
+        p = self.p
+        rows: list[np.ndarray] = []
+        pivots: list[int] = []
+        chosen: list[int] = []
+        for r in range(chunk.shape[0]):
+            row = chunk[r]  # already reduced by the earlier rows of the chunk
+            nonzero = np.flatnonzero(row)
+            if nonzero.size == 0:
+                continue
+            j = int(nonzero[0])
+            row = row * pow(int(row[j]), -1, p) % p
+            if r + 1 < chunk.shape[0]:
+                below = chunk[r + 1 :]
+                below -= np.outer(below[:, j], row) % p
+                below %= p
+            rows.append(row)
+            pivots.append(j)
+            chosen.append(r)
+        if not rows:
+            return chunk[:0], [], []
+        out = np.array(rows)
+        for k in range(len(rows) - 1, 0, -1):  # back-substitute: reduced at every pivot
+            above = out[:k]
+            above -= np.outer(above[:, pivots[k]], out[k]) % p
+            above %= p
+        return out, pivots, chosen
 
 
 def _product_mod_p(a: np.ndarray, b: np.ndarray, p: int) -> np.ndarray:

@@ -323,20 +323,15 @@ class _Choice:
         every previous row is present and every dependent one among them."""
         assert self._last is not None
         old, chosen, _ = self._last
-        known: set[int] = set()
-        latest = -1  # the latest new position of the previous rows seen so far
-        complete = True
-        for x in old:
-            i = where.get(x)
-            if i is None:
-                return known, False  # a row gone: the old dependencies after it prove nothing
-            if x not in chosen:
-                if i > latest:
-                    known.add(i)
-                else:
-                    complete = False
-            latest = max(latest, i)
-        return known, complete
+        positions = np.fromiter((where.get(x, -1) for x in old), dtype=np.int64, count=len(old))
+        dependent = np.fromiter((x not in chosen for x in old), dtype=bool, count=len(old))
+        gone = np.flatnonzero(positions < 0)
+        present = len(old) if gone.size == 0 else int(gone[0])  # after a row gone, old dependencies prove nothing
+        positions, dependent = positions[:present], dependent[:present]
+        before = np.maximum.accumulate(np.concatenate([[-1], positions]))[:-1]  # latest new position of the rows before
+        again = dependent & (positions > before)
+        complete = gone.size == 0 and bool(np.all(again == dependent))
+        return set(positions[again].tolist()), complete
 
     @property
     def echelon(self) -> BlockEchelonMod:
@@ -353,7 +348,7 @@ class _Choice:
             if complete and all(where[x] < len(old) for x in old):
                 # the previous basis again, then the new rows on its echelon form
                 kept = sorted(where[x] for x in chosen_old)
-                fresh = echelon.absorb(self.memo.rows(labels[len(old) :]))
+                fresh = [] if echelon.size == self.n else echelon.absorb(self.memo.rows(labels[len(old) :]))
                 chosen = kept + [len(old) + i for i in fresh]
                 self._last = (labels, {labels[i] for i in chosen}, echelon)
                 return chosen, self.memo.rows([labels[i] for i in chosen])
@@ -447,14 +442,14 @@ class _Rows:
 
     def _int_row(self, label: Encoded) -> np.ndarray:
         if label not in self._ints:
-            self._ints[label] = np.array([int(x) for x in self.exact(label).entries()], dtype=object)
+            self._ints[label] = np.array(list(map(int, self.exact(label).entries())), dtype=object)
         return self._ints[label]
 
     def norm(self, labels: Sequence[Encoded]) -> int:
         """The largest 1-norm of the rows of ``labels`` (0 for none)."""
         for x in labels:
             if x not in self._norms:
-                self._norms[x] = sum(abs(v) for v in self._int_row(x))
+                self._norms[x] = int(np.abs(self._int_row(x)).sum())
         return max((self._norms[x] for x in labels), default=0)
 
     def residues(self, labels: Sequence[Encoded], q: int) -> np.ndarray:
@@ -643,6 +638,7 @@ class _ExactADL:
         self.true_rank = None if complete is None else complete.discovery.rank
         self._modular: dict[int, _ModularRound] = {}
         self._spans = {side: _Spans(self.exact, side, self.n) for side in ("b", "u")}
+        self._alive: dict[Encoded, bool] = {}
         self._supports = _Memo(
             np.array([v != 0 for v in model.start]),
             self.exact.forward.pattern(),
@@ -653,10 +649,11 @@ class _ExactADL:
 
     def possible(self, histories: Sequence[Encoded]) -> list[Encoded]:
         """The histories of nonzero probability (a nonempty belief support), in order."""
-        if not histories:
-            return []
-        alive = np.flatnonzero(np.any(self._supports.rows(histories), axis=1))
-        return [histories[int(i)] for i in alive]
+        alive = self._alive
+        unseen = [h for h in histories if h not in alive]
+        if unseen:
+            alive.update(zip(unseen, np.any(self._supports.rows(unseen), axis=1).tolist()))
+        return [h for h in histories if alive[h]]
 
     def rank_round(
         self,
