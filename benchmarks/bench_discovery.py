@@ -1,11 +1,13 @@
 """Discovery and PSR building, as ratios measured in one run.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_discovery.py [--repeats 3] [--quick]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_discovery.py [--repeats 3] [--quick] [--no-build]
 
 For each model, median seconds of:
 
 - ``discover`` (complete discovery, exact, certified) and ``discover_float``;
-- ``adl`` (the paper's Algorithm 1, exact) — the ratio ADL / complete discovery;
+- ``adl`` (the paper's Algorithm 1, exact) with complete discovery's result cached, as
+  in ``check`` (a round reaching its certified rank needs no span certificate), and
+  ``adl alone`` with nothing cached — the ratios ADL / complete discovery (goal <= 3x);
 - ``build_psr`` (integer adjugate solve, Fractions only for the results) and the
   previous rational path (``fmpq`` inverse times ``fmpq`` products, Fractions
   normalised by Python), kept here as the reference: the ratio old / new.
@@ -81,6 +83,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="hallway only")
+    parser.add_argument("--no-build", action="store_true", help="discovery and ADL only (no PSR builds)")
     args = parser.parse_args()
     models = [cassandra.load(ROOT / "data" / "pomdp-files" / "hallway.POMDP")]
     if not args.quick:
@@ -91,8 +94,8 @@ def main() -> None:
         ]
     header = (
         f"{'model':<16}{'|S|':>5}{'|A|':>4}{'rank':>6}{'adl rank':>9}{'float rank':>11}"
-        f"{'discover s':>11}{'float s':>9}{'adl s':>8}{'adl/disc':>9}"
-        f"{'build s':>9}{'old build s':>12}{'old/new':>8}"
+        f"{'discover s':>11}{'float s':>9}{'adl s':>8}{'adl/disc':>9}{'alone s':>8}{'alone/disc':>11}"
+        + ("" if args.no_build else f"{'build s':>9}{'old build s':>12}{'old/new':>8}")
     )
     print(header)
     for model in models:
@@ -100,13 +103,22 @@ def main() -> None:
         _ = model.step_matrices
         exact_s, exact = median_seconds(lambda: discover(model), args.repeats, before=clear_cache)
         float_s, floating = median_seconds(lambda: discover_float(model), args.repeats)
+        alone_s, alone = median_seconds(
+            lambda: adl_module.adl(model), args.repeats, before=lambda: (clear_cache(), adl_module._CACHE.clear())
+        )
+        discover(model)  # complete discovery cached, as in `check` (and for both builds)
         adl_s, paper = median_seconds(lambda: adl_module.adl(model), args.repeats, before=adl_module._CACHE.clear)
-        discover(model)  # cached basis for both builds
-        if exact.rank > 150:  # type: ignore[attr-defined]
+        differs = "" if alone == paper else "  ADL DIFFERS ALONE"
+        adl_cells = (
+            f"{exact_s:>11.3f}{float_s:>9.3f}{adl_s:>8.3f}{adl_s / exact_s:>9.2f}{alone_s:>8.3f}{alone_s / exact_s:>11.2f}"
+        )
+        if exact.rank > 150 or args.no_build:  # type: ignore[attr-defined]
             print(
                 f"{model.name:<16}{model.n_states:>5}{model.n_actions:>4}{exact.rank:>6}"  # type: ignore[attr-defined]
                 f"{paper.discovery.rank:>9}{floating.rank:>11}"  # type: ignore[attr-defined]
-                f"{exact_s:>11.3f}{float_s:>9.3f}{adl_s:>8.3f}{adl_s / exact_s:>9.2f}{'(not built)':>20}"
+                + adl_cells
+                + ("" if args.no_build else f"{'(not built)':>20}")
+                + differs
             )
             continue
         build_s, psr = median_seconds(lambda: build_psr(model), args.repeats)
@@ -117,8 +129,8 @@ def main() -> None:
         print(
             f"{model.name:<16}{model.n_states:>5}{model.n_actions:>4}{exact.rank:>6}"  # type: ignore[attr-defined]
             f"{paper.discovery.rank:>9}{floating.rank:>11}"  # type: ignore[attr-defined]
-            f"{exact_s:>11.3f}{float_s:>9.3f}{adl_s:>8.3f}{adl_s / exact_s:>9.2f}"
-            f"{build_s:>9.3f}{old_s:>12.3f}{old_s / build_s:>8.2f}" + ("" if same else "  MISMATCH")
+            + adl_cells
+            + f"{build_s:>9.3f}{old_s:>12.3f}{old_s / build_s:>8.2f}" + ("" if same else "  MISMATCH") + differs
         )
 
 

@@ -82,6 +82,7 @@ from psrverify.linalg import (
     clear_denominators,
     float_rank,
     fmpq_matrix,
+    integer_inverse,
     integer_matrix,
     is_zero,
     matmul_mod_p,
@@ -90,6 +91,7 @@ from psrverify.linalg import (
     rank_mod_p,
     sparse_mod_p,
     sparse_residues,
+    submatrix,
     vstack_integer,
     zero_integer_matrix,
 )
@@ -180,7 +182,7 @@ class _Steps:
         #: The largest row sum of |M| over every step: bounds |(v M)_j| by |v|_1 times it.
         self.row_bound = _largest_sum(block * n + row, value)
 
-    def sparse(self, pair: tuple[int, int]) -> SparseInteger:
+    def step(self, pair: tuple[int, int]) -> SparseInteger:
         """The step of ``pair`` exactly, for products with single rows."""
         if pair not in self._sparse:
             i = self._pairs[pair]
@@ -256,7 +258,7 @@ class _ExactSteps:
     def belief(self, history: Encoded) -> IntegerMatrix:
         """``b0 M_h`` scaled by a positive rational to a primitive integer row."""
         if history not in self._beliefs:
-            row = self.forward.sparse(history[-1]).left(self.belief(history[:-1]))
+            row = self.forward.step(history[-1]).left(self.belief(history[:-1]))
             self._beliefs[history] = _divided(row, _content(row.entries()))
         return self._beliefs[history]
 
@@ -264,7 +266,7 @@ class _ExactSteps:
         """``u_t`` exactly, as a row of integers and their common denominator (in lowest terms)."""
         if test not in self._outcomes:
             row, den = self.outcome(test[1:])
-            row, den = self.backward.sparse(test[0]).left(row), den * self.dens[test[0]]
+            row, den = self.backward.step(test[0]).left(row), den * self.dens[test[0]]
             g = gcd(_content(row.entries()), den)
             self._outcomes[test] = (_divided(row, g), den // g)
         return self._outcomes[test]
@@ -598,17 +600,41 @@ class _Spans:
                 explicit.append(x)
         explicit += [x for x in known_basis if x not in in_basis]
         if extended or explicit:
-            if len(basis) < self.n:
-                kernel = self._kernel_of(basis, echelon)
-                if kernel is None or not _vanishes(kernel, list(extended), explicit, self.rows, self.steps):
-                    return False
+            if len(basis) < self.n and not self._prove(basis, list(extended), explicit, echelon):
+                return False
         self._proven = (present, tuple(basis))
         return True
 
-    def _kernel_of(self, basis: list[Encoded], echelon: BlockEchelonMod) -> _Kernel | None:
+    def _prove(self, basis: list[Encoded], generators: list[Encoded], explicit: list[Encoded], echelon: BlockEchelonMod) -> bool:
+        """Every ``g M`` (g a generator, M a step) and every explicit row lies in the
+        row space of the basis rows S.  By an exact kernel N of S when one is small
+        (the lifted kernel modulo p); else, for a small basis (k <= (n - k) / 4), by
+        exact coefficients: with J the pivot columns of S modulo p, A = S_J is
+        nonsingular and every row v must equal ``v_J A^{-1} S``; else by flint's kernel."""
+        kernel = self._kernel_of(basis, echelon, lifted_only=4 * len(basis) <= self.n - len(basis))
+        if kernel is not None:
+            return _vanishes(kernel, generators, explicit, self.rows, self.steps)
+        if 4 * len(basis) > self.n - len(basis):
+            return False
+        n = self.n
+        exact = vstack_integer([self.rows.exact(x) for x in basis], n)
+        parts = []
+        if generators:
+            images = (vstack_integer([self.rows.exact(g) for g in generators], n) * self.steps.beside).entries()
+            parts.append(integer_matrix([images[i * n : (i + 1) * n] for i in range(len(images) // n)], ncols=n))
+        if explicit:
+            parts.append(vstack_integer([self.rows.exact(x) for x in explicit], n))
+        rows = parts[0] if len(parts) == 1 else integer_matrix(parts[0].table() + parts[1].table(), ncols=n)
+        columns = list(echelon.pivots)
+        adjugate, determinant = integer_inverse(submatrix(exact, range(len(basis)), columns))
+        coefficients = submatrix(rows, range(rows.nrows()), columns) * adjugate
+        return coefficients * exact == rows * determinant
+
+    def _kernel_of(self, basis: list[Encoded], echelon: BlockEchelonMod, *, lifted_only: bool = False) -> _Kernel | None:
         """An exact kernel N of the basis rows S, proven: ``S N = 0`` and rank N = n - |S|
         (None if no proof).  First the lift of the kernel modulo p, whose identity on
-        the free columns proves its rank; else flint's fraction-free kernel."""
+        the free columns proves its rank; else (unless ``lifted_only``) flint's
+        fraction-free kernel, its columns made primitive."""
         key = tuple(basis)
         if self._kernel is not None and self._kernel[0] == key:
             return self._kernel[1]
@@ -616,6 +642,8 @@ class _Spans:
         if lifted is not None and lifted.nullity == self.n - len(basis) and _vanishes(lifted, [], basis, self.rows, self.steps):
             self._kernel = (key, lifted)
             return lifted
+        if lifted_only:
+            return None
         exact = vstack_integer([self.rows.exact(x) for x in basis], self.n)
         matrix, nullity = primitive_kernel(exact)
         if nullity != self.n - len(basis) or not is_zero(exact * matrix) or rank_mod_p(matrix, echelon.p) != nullity:

@@ -175,10 +175,15 @@ def test_carried_choice_equals_a_fresh_elimination(monkeypatch, pomdp_files, nam
         assert (residues == mod.beliefs.rows([labels[i] for i in expected])).all()
 
 
-def test_span_certificate_rejects_a_basis_that_misses_a_row(pomdp_files):
+@pytest.mark.parametrize("name", ["network.POMDP", "4x4.95.POMDP"])  # 4x4: a small basis, proven by coefficients
+@pytest.mark.parametrize("lift", [True, False], ids=["lifted-kernel", "coefficients-or-flint-kernel"])
+def test_span_certificate_rejects_a_basis_that_misses_a_row(monkeypatch, pomdp_files, lift, name):
     """Drop one basis row (and its echelon row): some row of the round is then outside the
-    span, and the exact certificate must say so, fresh and with a proven earlier round."""
-    model = cassandra.load(pomdp_files / "network.POMDP")
+    span, and the exact certificate must say so, fresh and with a proven earlier round,
+    by every route of proof."""
+    if not lift:
+        monkeypatch.setattr(adl_module, "_lifted_kernel", lambda echelon: None)
+    model = cassandra.load(pomdp_files / name, renormalise=name == "4x4.95.POMDP")
     run = adl_module._ExactADL(model)
     mod = adl_module._ModularRound(model, run.exact, P)
     pairs = model.pairs
@@ -203,6 +208,25 @@ def test_span_certificate_rejects_a_basis_that_misses_a_row(pomdp_files):
         full = BlockEchelonMod(model.n_states, P)
         full.absorb(mod.beliefs.rows(basis))
         assert adl_module._Spans(run.exact, "b", model.n_states).certify(labels, basis, generators, full)
+
+
+@pytest.mark.parametrize("lift", [True, False], ids=["lifted-kernel", "coefficients"])
+def test_test_span_certificate_rejects_a_small_basis_that_misses_a_row(monkeypatch, pomdp_files, lift):
+    """The same for the one-step tests of 4x4.95 (3 of 16 dimensions: without a lifted
+    kernel, a basis this small is proven by exact coefficients)."""
+    if not lift:
+        monkeypatch.setattr(adl_module, "_lifted_kernel", lambda echelon: None)
+    model = cassandra.load(pomdp_files / "4x4.95.POMDP", renormalise=True)
+    run = adl_module._ExactADL(model)
+    mod = adl_module._ModularRound(model, run.exact, P)
+    tests = [(pr,) for pr in model.pairs]
+    chosen, _ = mod.tests.basis(tests)
+    basis = [tests[i] for i in chosen]
+    assert 4 * len(basis) <= model.n_states - len(basis)
+    for kept, expected in ((basis[:-1], False), (basis, True)):
+        echelon = BlockEchelonMod(model.n_states, P)
+        echelon.absorb(mod.outcomes.rows(kept))
+        assert adl_module._Spans(run.exact, "u", model.n_states).certify(tests, kept, [()], echelon) is expected
 
 
 @pytest.mark.parametrize("name", ["network.POMDP", "shuttle.95.POMDP", "hallway.POMDP"])
