@@ -33,19 +33,26 @@ b0 M_h and U the rows u_t.
    basis, as the elimination would find.
 2. *Certificate*, exactly: a round's histories are G ∪ G·(a, o) for the
    previous core histories G (G = {ε} in round 1).  That every row of B lies
-   in the span of the chosen basis S is proven by an exact integer kernel N
-   of S (``S N = 0``, rank N = n - |S|; its columns made primitive, which on
-   structured models leaves entries of a few bits) with ``v N = 0`` for every
-   row v still to prove: the extensions ``g M_ao`` of a generator g are
-   checked all at once as ``g M_ao N = 0``, never formed one history at a
-   time.  Rows proven in an earlier round need no proof again: once the rows X
-   of an earlier round are proven in the span of its basis S_j, and X is among
-   this round's rows, it is enough that S_j and the rows outside X lie in the
-   span of S — so a round proves the extensions of its new core rows only.
+   in the span of the chosen basis S (independent modulo p, hence over Q) is
+   proven with an exact integer kernel N of S (``S N = 0`` and rank N =
+   n - |S|) by ``v N = 0`` for every row v still to prove: the extensions
+   ``g M_ao`` of a generator g are checked all at once as ``g M_ao N = 0``,
+   never formed one history at a time.  Rows proven in an earlier round need
+   no proof again: once the rows X of an earlier round are proven in the span
+   of its basis S_j, and X is among this round's rows, it is enough that S_j
+   and the rows outside X lie in the span of S — so a round proves the
+   extensions of its new core rows only.  N is first the kernel modulo p read
+   off S's echelon form (the identity on the free columns, which proves its
+   rank), each entry lifted to the rational of smallest height and each column
+   scaled to primitive integers; ``S N = 0`` then proves it exact.  On
+   structured models its entries have a few bits.  When it does not lift, a
+   small basis (|S| <= (n - |S|) / 4) is proven by exact coefficients instead
+   (with J the pivot columns, every row v must equal ``v_J S_J^{-1} S``), a
+   larger one with flint's fraction-free kernel, its columns made primitive.
    The products ``g M_ao N`` and ``v N`` are checked modulo pairwise coprime
    primes whose product exceeds a bound on their integer entries
    (``|g|_1 · max row |M|_1 · max |N|``), so a residue of 0 modulo all of them
-   is 0 over Z (Chinese remainders, a proof, not a sample); when the bound
+   is 0 over Z (Chinese remainders: a proof, not a sample); when the bound
    needs too many primes, the exact integer products are formed instead.
    The same for U (round 1 has only the one-step tests M_ao 1).  The modular
    core choice gives a lower bound on rank D; upper bounds, cheapest first:
@@ -54,8 +61,8 @@ b0 M_h and U the rows u_t.
    certified dim span B, the certified dim span U, and finally the exact rank
    of the small integer matrix ``B_basis U_basis^T``; the round is certified
    when they meet, and only the spans the met bound needs are proven.  Only
-   basis, core and generator vectors are ever computed exactly, each from its
-   exact parent by a sparse product.
+   the vectors of bases, cores and generators are ever computed exactly, each
+   from its exact parent by a sparse product.
 3. If a certificate fails (an unlucky prime), the round is repeated with
    another prime.
 """
@@ -389,6 +396,8 @@ class _ModularRound:
 
 #: At most this many primes for a Chinese-remainder check; beyond it, exact products.
 _MAX_CRT_PRIMES = 40
+#: Residues of generator images ``g M_ao`` formed at once (int64 entries).
+_IMAGES = 1 << 22
 
 
 class _Kernel(NamedTuple):
@@ -486,8 +495,10 @@ def _vanishes(kernel: _Kernel, generators: Sequence[Encoded], explicit: Sequence
     for q in primes_below(1 << bits, count):
         product *= q
         kernel_q = kernel.residues(q)
-        if generators:
-            images = sparse_mod_p(rows.residues(generators, q), steps.residues_beside(q), q).reshape(-1, n)
+        beside = steps.residues_beside(q)
+        chunk = max(1, _IMAGES // (steps.count * n))  # generators per product: bounded memory
+        for lo in range(0, len(generators), chunk):
+            images = sparse_mod_p(rows.residues(generators[lo : lo + chunk], q), beside, q).reshape(-1, n)
             if sparse_mod_p(images, kernel_q, q).any():
                 return False
         if explicit and sparse_mod_p(rows.residues(explicit, q), kernel_q, q).any():

@@ -287,3 +287,11 @@ def test_adl_is_algorithm_1_computed_in_fractions(model):
     assert result.discovery.rank == r
     assert list(result.discovery.core_histories) == core_h
     assert list(result.discovery.core_tests) == core_t
+
+
+def test_adl_is_the_same_with_generator_images_formed_one_at_a_time(monkeypatch, pomdp_files):
+    expected = PINNED["hallway.POMDP"]
+    monkeypatch.setattr(adl_module, "_IMAGES", 1)
+    result = adl(cassandra.load(pomdp_files / "hallway.POMDP"))
+    assert [[r.histories, r.tests, r.rank] for r in result.rounds] == expected["rounds"]
+    assert [[list(pair) for pair in t] for t in result.discovery.core_tests] == expected["core_tests"]
