@@ -810,3 +810,141 @@ class FreeColumnEchelonMod(EchelonMod):
         if free.size:
             out[:, free] = (work[:, free] - matmul_mod_p(work[:, pivots], rows[:, free], self.p)) % self.p
         return out
+
+
+def primitive_kernel(matrix: IntegerMatrix) -> Kernel:
+    """:func:`integer_kernel` with each basis column divided by the gcd of its entries.
+
+    The columns span the same space (each is scaled by a positive rational), and on
+    structured models the entries shrink from thousands of bits to a few: the
+    fraction-free kernel carries a minor of ``matrix`` in every column.
+
+    >>> kernel = primitive_kernel(integer_matrix([[2, 4, 6]]))
+    >>> kernel.nullity, sorted(abs(int(x)) for x in kernel.basis.entries())
+    (2, [0, 0, 1, 1, 2, 3])
+    """
+    basis, nullity = integer_kernel(matrix)
+    if nullity == 0:
+        return Kernel(basis, 0)
+    columns = []
+    for column in basis.transpose().table():
+        g = flint.fmpz_poly(column).content()
+        columns.append(column if g <= 1 else [x // g for x in column])
+    return Kernel(flint.fmpz_mat(columns).transpose(), nullity)
+
+
+def primes_below(limit: int, count: int) -> list[int]:
+    """The ``count`` largest primes below ``limit``, largest first (pairwise coprime
+    moduli for a Chinese-remainder argument; primality is proven by flint)."""
+    out: list[int] = []
+    candidate = limit - 1
+    while len(out) < count and candidate > 2:
+        if flint.fmpz(candidate).is_prime():
+            out.append(candidate)
+        candidate -= 1
+    if len(out) < count:
+        raise ValueError(f"fewer than {count} primes below {limit}")
+    return out
+
+
+class BlockEchelonMod(EchelonMod):
+    """:class:`EchelonMod` that finds a block's new pivots by recursive halving.
+
+    The block is first reduced by the basis on the free (non-pivot) columns only (a
+    reduced candidate is 0 at every pivot), then the earliest independent rows of its
+    top half are found, the bottom half is reduced by them in one product, and its own
+    are found; only blocks of :attr:`BASE` rows are eliminated a row at a time.  It
+    chooses the same rows as :class:`EchelonMod` (greedy earliest-first is a property
+    of the rows, not of the method), much faster when a block brings many pivots or
+    the basis is nearly full.
+    """
+
+    #: Rows eliminated one at a time at the bottom of the recursion.
+    BASE = 4
+
+    def absorb(self, block: np.ndarray) -> list[int]:
+        p = self.p
+        n = block.shape[1]
+        if block.shape[0] == 0 or len(self.pivots) == n:
+            return []
+        work = block if block.min() >= 0 and block.max() < p else block % p
+        if self.pivots:
+            mask = np.ones(n, dtype=bool)
+            mask[self.pivots] = False
+            free = np.flatnonzero(mask)
+            work = (work[:, free] - _product_mod_p(work[:, self.pivots], self.rows[:, free], p)) % p
+        else:
+            free = np.arange(n)
+        local, pivots, chosen = self._profile(work)
+        if pivots:
+            rows = np.zeros((len(pivots), n), dtype=np.int64)
+            rows[:, free] = local  # zero at the old pivots, as every reduced candidate
+            new_pivots = [int(free[j]) for j in pivots]
+            if self.pivots:
+                self.rows = (self.rows - _product_mod_p(self.rows[:, new_pivots], rows, p)) % p
+            self.rows = np.vstack([self.rows, rows])
+            self.pivots.extend(new_pivots)
+        return chosen
+
+    def _profile(self, work: np.ndarray) -> tuple[np.ndarray, list[int], list[int]]:
+        """The earliest independent rows of ``work`` (already reduced by the basis):
+        their reduced echelon rows, pivot columns (of ``work``) and indices."""
+        p = self.p
+        if work.shape[0] <= self.BASE:
+            return self._eliminate(work.copy())
+        alive = np.flatnonzero(work.any(axis=1))
+        if alive.size == 0:
+            return work[:0], [], []
+        if alive.size < work.shape[0]:
+            rows, pivots, chosen = self._profile(work[alive])
+            return rows, pivots, [int(alive[i]) for i in chosen]
+        half = work.shape[0] // 2
+        top, pivots, chosen = self._profile(work[:half])
+        bottom = work[half:]
+        if len(pivots) == work.shape[1]:
+            return top, pivots, chosen  # full: every later row is dependent
+        if pivots:
+            bottom = (bottom - _product_mod_p(bottom[:, pivots], top, p)) % p
+        low, low_pivots, low_chosen = self._profile(bottom)
+        if not low_pivots:
+            return top, pivots, chosen
+        if pivots:
+            top = (top - _product_mod_p(top[:, low_pivots], low, p)) % p
+        return np.vstack([top, low]), pivots + low_pivots, chosen + [half + i for i in low_chosen]
+
+    def _eliminate(self, chunk: np.ndarray) -> tuple[np.ndarray, list[int], list[int]]:
+        """:meth:`_profile` of a few rows, one at a time (``chunk`` is overwritten)."""
+        p = self.p
+        rows: list[np.ndarray] = []
+        pivots: list[int] = []
+        chosen: list[int] = []
+        for r in range(chunk.shape[0]):
+            row = chunk[r]  # already reduced by the earlier rows of the chunk
+            nonzero = np.flatnonzero(row)
+            if nonzero.size == 0:
+                continue
+            j = int(nonzero[0])
+            row = row * pow(int(row[j]), -1, p) % p
+            if r + 1 < chunk.shape[0]:
+                below = chunk[r + 1 :]
+                below -= np.outer(below[:, j], row) % p
+                below %= p
+            rows.append(row)
+            pivots.append(j)
+            chosen.append(r)
+        if not rows:
+            return chunk[:0], [], []
+        out = np.array(rows)
+        for k in range(len(rows) - 1, 0, -1):  # back-substitute: reduced at every pivot
+            above = out[:k]
+            above -= np.outer(above[:, pivots[k]], out[k]) % p
+            above %= p
+        return out, pivots, chosen
+
+
+def _product_mod_p(a: np.ndarray, b: np.ndarray, p: int) -> np.ndarray:
+    """``a @ b mod p`` for residues below ``p`` < 2**26: small products in int64 (exact:
+    at most 2048 terms below 2**52 each), larger ones by :func:`matmul_mod_p`."""
+    if a.shape[1] <= 2048 and a.shape[0] * a.shape[1] * b.shape[1] <= 1 << 16:
+        return (a @ b) % p
+    return matmul_mod_p(a, b, p)
