@@ -100,6 +100,14 @@ __all__ = [
     "nmod_to_numpy",
     "minor_rank_mod_p",
     "FreeColumnEchelonMod",
+    "BlockEchelonMod",
+    "primitive_kernel",
+    "primes_below",
+    "integer_matrix_of",
+    "integer_entries",
+    "as_rational",
+    "rational_submatrix_columns",
+    "fractions_of_rows",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
