@@ -271,8 +271,11 @@ class LinearPSR:
             # int / int is correctly rounded, as float(Fraction) is: the same float64 values,
             # without a Python call per entry.
             if "integer_letters" in self.__dict__ or self._integer_source is not None:
+                # (most entries are zero: they need no conversion)
                 flat = [
-                    int(x) / d for numerators, d in self.integer_letters for x in numerators.entries()[: r * (r + 1)]
+                    int(x) / d if x else 0.0
+                    for numerators, d in self.integer_letters
+                    for x in numerators.entries()[: r * (r + 1)]
                 ]
             else:
                 flat = [
