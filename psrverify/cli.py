@@ -68,7 +68,8 @@ PIPED_WIDTH = 160
 LIMIT_HELP = {
     "max_digits": "largest number of decimal digits in one exact number of a model (default: %(default)s)",
     "max_exponent": "largest decimal exponent in a model's numbers, as in 1e400 (default: %(default)s)",
-    "max_entries": "largest dense model, |A|*|S|^2 + |A|*|S|*|O| exact entries (default: %(default)s)",
+    "max_entries": "most exact entries a model stores: the nonzero entries of a .POMDP file's T and O "
+    "(a dense table, as a YAML matrix, counts every entry) (default: %(default)s)",
     "max_length": "most steps in one test or history after ^k repeats (default: %(default)s)",
     "max_predictions": "most exact probabilities one table or sampled check may compute (default: %(default)s)",
 }

@@ -34,7 +34,8 @@ class Limits:
     max_digits: int = 1000
     #: Magnitude of a decimal exponent (``1e999`` has exponent 999).
     max_exponent: int = 400
-    #: Exact entries of a dense model: |A|·|S|² (T) + |A|·|S|·|O| (O).
+    #: Exact entries a model's T and O store: their nonzero entries (sparse rows), the
+    #: dense size only where a dense table is formed (YAML matrices, dense step arrays).
     max_entries: int = 20_000_000
     #: Steps (a, o) in one test or history, after ``^k`` repeats are expanded.
     max_length: int = 200

@@ -31,9 +31,13 @@ Semantics worth knowing:
   observations, or ``R: a : s`` and a ``|S| x |O|`` matrix.  Rewards land in
   :attr:`POMDP.rewards` as a :class:`psrverify.rewards.Rewards` of ordered rules
   (later wins), never expanded: ``R: * : * : * : * 0`` costs nothing.
-- Sizes: the dense size ``|A|·|S|² + |A|·|S|·|O|`` is checked against the
-  ``max_entries`` limit (flag ``--max-entries``) as soon as the preamble
-  declares the three sets, before any table is built.
+- Sizes: the ``max_entries`` limit (flag ``--max-entries``) counts the nonzero
+  exact entries T, O and ``OO:`` rows store (a row shared by several places counts
+  once per place), not the dense ``|A|·|S|² + |A|·|S|·|O|``: ``T: * identity`` over
+  3000 states is 3000 entries an action.  The least the declared sizes need
+  (``2·|A|·|S|``, one nonzero a row) is checked as soon as the preamble declares
+  the three sets, and the running count while each line fills rows, so a line
+  that would store too many is refused at that line, not after building them.
 - Every problem is a :class:`~psrverify.errors.CassandraError` (or a
   :class:`~psrverify.errors.LimitExceeded`) whose ``where`` is ``source:line``.
 

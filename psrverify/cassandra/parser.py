@@ -2,8 +2,9 @@
 
 One pass over the tokens (:mod:`.lexer`) with a :class:`.cursor.Cursor`; each
 statement is one small function writing into :class:`.tables.Tables`.  The
-dense size ``|A|·|S|² + |A|·|S|·|O|`` is checked against ``max_entries`` as
-soon as the three sets are declared, before any table is built.
+``max_entries`` limit counts the nonzero entries the sparse tables store: the
+least the declared sizes need (one a row) is checked as soon as the three sets
+are declared, and the running count while each statement fills rows.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from psrverify import limits
 from psrverify.cassandra.cursor import Cursor, Refs, article, show
 from psrverify.cassandra.lexer import PREAMBLE, RESERVED, STATEMENTS, WHAT, Lexed, Tok, short
 from psrverify.cassandra.tables import ZERO as _ZERO
-from psrverify.cassandra.tables import Sizes, Table, Tables, check_dense_size, sparse_row
+from psrverify.cassandra.tables import Sizes, Table, Tables, check_declared_size, sparse_row
 from psrverify.errors import CassandraError, did_you_mean
 from psrverify.pomdp import POMDP, Pairs
 
@@ -95,7 +96,7 @@ def _preamble(f: _File, head: Tok) -> None:
         f.decl[word] = (_set(cur, word, head), head.line)
         if all(w in f.decl for w in _SETS):
             n_s, n_a, n_o = (_size(f, w) for w in _SETS)
-            check_dense_size(n_s, n_a, n_o, f"{cur.source}:{f.decl['states'][1]}")
+            check_declared_size(n_s, n_a, n_o, f"{cur.source}:{f.decl['states'][1]}")
 
 
 def _set(cur: Cursor, word: str, head: Tok) -> list[str] | int:
@@ -239,12 +240,12 @@ def _open_sections(f: _File, line: int | None) -> Tables:
     before = "before the first T:, O:, R: or OO: line" if line else "in the file"
     _ensure_declared(f, _SETS, line, before)
     n_s, n_a, n_o = (_size(f, w) for w in _SETS)
-    check_dense_size(n_s, n_a, n_o, f"{f.cur.source}:{f.decl['states'][1]}")
+    check_declared_size(n_s, n_a, n_o, f"{f.cur.source}:{f.decl['states'][1]}")
     f.refs = Refs(f.cur, {w: f.decl[w][0] for w in _SETS})
     sizes = Sizes({w: tuple(f.refs.label(w, i) for i in range(f.refs.n[w])) for w in _SETS})
     if f.start is None:
         f.start = (Fraction(1, n_s),) * n_s
-    f.tables = Tables(sizes, f.start, f.start_line)
+    f.tables = Tables(sizes, f.start, f.start_line, source=f.cur.source)
     return f.tables
 
 
@@ -346,19 +347,20 @@ def _OO(f: _File, tables: Tables, head: Tok) -> None:
             "or 'OO: action : state : next-state : observation' and one probability",
             head.line,
         )
-    keys = [
+    # A generator: a wildcard line is refused while its rows are stored (max_entries), not
+    # after listing |A|·|S|² keys.
+    keys = (
         (a, s, s2)
         for a in refs.span("actions", got[0])
         for s in refs.span("states", got[1])
         for s2 in refs.span("states", got[2])
-    ]
+    )
     if complete:
         p, line = _one_probability(cur, key, head.line)
         tables.set_oo_entry(keys, refs.span("observations", got[3]), p, line)
     else:
         row, line = _row(f, key, head.line, refs.n["observations"], ("uniform",), "observation")
-        for k in keys:
-            tables.OO[k] = (list(row), line)
+        tables.set_oo_row(keys, row, line)
     cur.check_end(key, head.line)
 
 

@@ -11,7 +11,7 @@ from the sparse rows (:class:`psrverify.pomdp.SparseRows`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from fractions import Fraction
 from typing import Union
 
@@ -21,7 +21,7 @@ from psrverify.numeric import short
 from psrverify.pomdp import POMDP, Pairs, SparseRows
 from psrverify.rewards import RewardsBuilder
 
-__all__ = ["Sizes", "Table", "Tables", "check_dense_size", "sparse_row", "ZERO"]
+__all__ = ["Sizes", "Table", "Tables", "EntryBudget", "check_declared_size", "sparse_row", "ZERO"]
 
 #: The one zero every table entry shares (the cursor maps a parsed 0 to it too).
 ZERO = _ZERO = Fraction(0)
@@ -43,32 +43,66 @@ class Sizes:
         self.n = {word: len(names) for word, names in labels.items()}
 
 
-def check_dense_size(n_s: int, n_a: int, n_o: int, where: str) -> None:
-    """Refuse, before any table is built, a model whose *dense* T and O would exceed
-    ``max_entries``.  The tables are sparse, but the size of the model is what the later
-    phases scale with; raise the limit (``--max-entries``) for a large sparse model."""
-    entries = n_a * n_s * n_s + n_a * n_s * n_o
+def check_declared_size(n_s: int, n_a: int, n_o: int, where: str) -> None:
+    """Refuse, before any table is built, sizes whose T and O cannot fit ``max_entries``.
+
+    The limit counts the nonzero entries the sparse tables store (:class:`EntryBudget`);
+    every row of T and of O sums to 1, so has at least one, and ``2·|A|·|S|`` is the
+    least any file of these sizes stores.  The dense size ``|A|·|S|² + |A|·|S|·|O|``
+    does not count: ``T: * identity`` over 3000 states stores 3000 entries an action.
+    """
+    least = 2 * n_a * n_s
     limits.require(
         "max_entries",
-        entries,
-        f"{n_s} states x {n_a} actions x {n_o} observations ({entries} exact T and O entries)",
+        least,
+        f"{n_s} states x {n_a} actions x {n_o} observations (T and O rows need at least one "
+        f"nonzero entry each: {least} exact entries)",
         where=where,
     )
 
 
-class Table:
-    """``rows[a][s]`` over ``n_cols`` columns, sparse, each with the line that last set it (0: never)."""
+class EntryBudget:
+    """The nonzero exact entries T, O and ``OO:`` rows store, against ``max_entries``.
 
-    def __init__(self, n_a: int, n_s: int, n_cols: int) -> None:
+    Counted as the rows change (a shared row counts once per place it fills, as
+    the phases that read it see it), and checked while a statement runs, so a
+    wildcard line such as ``T: * : * : * 0.01`` over many states is refused
+    after at most ``max_entries`` entries, not after building all of them.
+    """
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.bound = limits.current().max_entries
+        self.used = 0
+
+    def add(self, entries: int, line: int) -> None:
+        self.used += entries
+        if self.used > self.bound:
+            limits.require(
+                "max_entries",
+                self.used,
+                f"the T and O rows stored by this line ({self.used} nonzero exact entries)",
+                where=f"{self.source}:{line}",
+            )
+
+
+class Table:
+    """``rows[a][s]`` over ``n_cols`` columns, sparse, each with the line that last set it (0: never);
+    every change of a row's nonzero count goes into ``budget``."""
+
+    def __init__(self, n_a: int, n_s: int, n_cols: int, budget: EntryBudget) -> None:
         self.n_cols = n_cols
+        self.budget = budget
         self.rows: list[list[Row]] = [[_EMPTY] * n_s for _ in range(n_a)]
         self.lines: list[list[int]] = [[0] * n_s for _ in range(n_a)]
 
     def set_entry(self, acts: Sequence[int], states: Sequence[int], cols: Sequence[int], p: Fraction, line: int) -> None:
+        budget = self.budget
         for a in acts:
             rows, lines = self.rows[a], self.lines[a]
             for s in states:
                 row = rows[s]
+                before = len(row)
                 if not isinstance(row, dict):  # a shared tuple: copy it before setting entries
                     row = dict(row)
                     rows[s] = row
@@ -79,20 +113,31 @@ class Table:
                     for c in cols:
                         row.pop(c, None)
                 lines[s] = line
+                budget.add(len(row) - before, line)
 
     def set_row(self, acts: Sequence[int], states: Sequence[int], row: tuple[Fraction, ...], line: int) -> None:
         pairs = sparse_row(row)
+        size = len(pairs)
         for a in acts:
+            rows, lines = self.rows[a], self.lines[a]
+            change = 0
             for s in states:
-                self.rows[a][s] = pairs
-                self.lines[a][s] = line
+                change += size - len(rows[s])
+                rows[s] = pairs
+                lines[s] = line
+            self.budget.add(change, line)
 
     def set_matrix(self, acts: Sequence[int], matrix: Sequence[tuple[Pairs, int]]) -> None:
         """Every row of the actions ``acts`` from sparse rows (shared row objects stay shared)."""
         for a in acts:
+            rows, lines = self.rows[a], self.lines[a]
+            change = 0
             for s, (pairs, line) in enumerate(matrix):
-                self.rows[a][s] = pairs
-                self.lines[a][s] = line
+                change += len(pairs) - len(rows[s])
+                rows[s] = pairs
+                lines[s] = line
+            if matrix:
+                self.budget.add(change, matrix[-1][1])
 
 
 class _Closer:
@@ -153,22 +198,32 @@ class _Closer:
 class Tables:
     """Everything the sections of one file set; :meth:`model` closes the rows and builds the POMDP."""
 
-    def __init__(self, sizes: Sizes, start: tuple[Fraction, ...], start_line: int) -> None:
+    def __init__(self, sizes: Sizes, start: tuple[Fraction, ...], start_line: int, *, source: str = "") -> None:
         n_s, n_a, n_o = sizes.n["states"], sizes.n["actions"], sizes.n["observations"]
         self.sizes = sizes
         self.start, self.start_line = start, start_line
-        self.T = Table(n_a, n_s, n_s)
-        self.O = Table(n_a, n_s, n_o)
+        self.budget = EntryBudget(source)
+        self.T = Table(n_a, n_s, n_s, self.budget)
+        self.O = Table(n_a, n_s, n_o, self.budget)
         self.OO: dict[tuple[int, int, int], tuple[list[Fraction], int]] = {}
         self.rewards = RewardsBuilder()
 
-    def set_oo_entry(self, keys: list[tuple[int, int, int]], obs: Sequence[int], p: Fraction, line: int) -> None:
+    def set_oo_entry(self, keys: Iterable[tuple[int, int, int]], obs: Sequence[int], p: Fraction, line: int) -> None:
         n_o = self.sizes.n["observations"]
         for key in keys:
+            if key not in self.OO:
+                self.budget.add(n_o, line)  # an OO: row is stored dense
             row = self.OO.get(key, ([_ZERO] * n_o, 0))[0]
             for o in obs:
                 row[o] = p
             self.OO[key] = (row, line)
+
+    def set_oo_row(self, keys: Iterable[tuple[int, int, int]], row: Sequence[Fraction], line: int) -> None:
+        n_o = self.sizes.n["observations"]
+        for key in keys:
+            if key not in self.OO:
+                self.budget.add(n_o, line)
+            self.OO[key] = (list(row), line)
 
     def model(
         self,

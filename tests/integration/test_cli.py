@@ -286,6 +286,18 @@ def test_expensive_requests_are_refused_up_front_naming_the_flag(args, needles):
     assert time.monotonic() - started < 30
 
 
+def test_a_dense_pomdp_file_over_max_entries_is_refused_with_exit_2(tmp_path):
+    # 5000 states with uniform T rows store 25 million nonzero entries: over the default 20 million.
+    path = tmp_path / "dense.POMDP"
+    path.write_text("states: 5000\nactions: 1\nobservations: 2\nT: * uniform\nO: * uniform\n")
+    started = time.monotonic()
+    line = _one_error_line(run("check", str(path), "--no-planning"))
+    assert f"{path}:4:" in line and "25000000 nonzero exact entries" in line and "--max-entries" in line, line
+    assert time.monotonic() - started < 30
+    help_text = run("check", "--help").stdout
+    assert "nonzero entries" in " ".join(help_text.split())
+
+
 def test_raised_limit_lets_the_request_through():
     result = run("predict", "specs/set2.yaml", "--test", "(N0-1)^250", "--max-length", "300")
     assert result.returncode == 0, result.stderr

@@ -335,8 +335,10 @@ def test_errors_name_the_line_and_the_problem(text: str, line: int, message: str
 LIMITS = [
     ("huge exponent", PRE + VALID + "R: * : * : * : * 1e99999\n", 8, "max_exponent", "--max-exponent"),
     ("huge number", PRE + VALID + "R: * : * : * : * " + "1" * 5000 + "\n", 8, "max_digits", "--max-digits"),
-    ("too many states", "states: 200000 actions: 1 observations: 1\n", 1, "max_entries", "--max-entries"),
-    ("too large tables", "states: 50000 actions: 10 observations: 2 T: * identity", 1, "max_entries", "--max-entries"),
+    # T and O need one nonzero a row: 2 * 60 * 200000 = 24M stored entries at least.
+    ("too many states", "states: 200000 actions: 60 observations: 1\n", 1, "max_entries", "--max-entries"),
+    # uniform rows over 5000 states: 25M nonzero entries, refused at the T: line.
+    ("too large tables", "states: 5000 actions: 1 observations: 2\nT: * uniform", 2, "max_entries", "--max-entries"),
 ]
 
 
@@ -500,3 +502,72 @@ def test_dump_writes_atomically(tmp_path: Path, pomdp_files: Path) -> None:
         dump(tiger, tmp_path / "no" / "such" / "dir.POMDP")
     with pytest.raises(CassandraError, match="must be a psrverify.pomdp.POMDP"):
         dumps("tiger")  # type: ignore[arg-type]
+
+
+# ------------------------------------------- max_entries counts what is stored
+def _stored(model: POMDP) -> int:
+    """Nonzero entries of T and O, row by row (what ``max_entries`` counts)."""
+    return sum(
+        sum(1 for v in row if v)
+        for table in (model.transition, model.observation)
+        for per_action in table
+        for row in per_action
+    )
+
+
+def test_a_large_sparse_model_loads_under_the_default_entry_limit() -> None:
+    from psrverify import limits
+
+    n_s, n_a, n_o = 3000, 3, 3000
+    dense = n_a * n_s * n_s + n_a * n_s * n_o
+    assert dense > limits.Limits().max_entries  # the old dense count refused this file
+    model = loads(f"states: {n_s} actions: {n_a} observations: {n_o}\nT: * identity\nO: * identity\n")
+    assert (model.n_states, model.n_actions, model.n_observations) == (n_s, n_a, n_o)
+    assert model.transition[2].nnz == n_s and model.observation[0].nnz == n_s
+
+
+def test_the_entry_limit_counts_net_nonzero_entries_exactly() -> None:
+    from psrverify import limits
+
+    # 2 actions x 2 states: T identity (4 entries), then rows of 2 (8); O uniform over 2 (8):
+    # 16 at line 8; the zero entry line then removes one T entry: 15 stored in the end.
+    text = PRE + "T: * identity\nO: * uniform\nT: * : * uniform\nT: go : a : b 0\nT: go : a : a 1\n"
+    with limits.using(limits.Limits(max_entries=16)):
+        model = loads(text)  # overwritten rows are not counted twice
+    assert sum(t.nnz for t in model.transition) + sum(t.nnz for t in model.observation) == 15
+    with limits.using(limits.Limits(max_entries=15)):
+        with pytest.raises(LimitExceeded, match="max_entries = 15") as info:
+            loads(text)
+    assert info.value.where == "<string>:8"  # where the count first passes the limit
+
+
+def test_a_wildcard_line_over_the_entry_limit_is_refused_at_its_line() -> None:
+    from psrverify import limits
+
+    n = 3000  # T: * : * : * 1/3000 would store 9 million entries
+    text = f"states: {n} actions: 1 observations: 1\nO: * uniform\nT: * : * : * 1/{n}\n"
+    with limits.using(limits.Limits(max_entries=100_000)):
+        with pytest.raises(LimitExceeded, match="--max-entries") as info:
+            loads(text, source="wide.POMDP")
+    assert info.value.where == "wide.POMDP:3"
+    assert "nonzero exact entries" in info.value.what
+
+
+def test_oo_rows_count_against_the_entry_limit() -> None:
+    from psrverify import limits
+
+    # T identity 4, O uniform 8; then 2 x 2 x 2 OO rows, each 2 observations stored dense: 16.
+    text = PRE + VALID + "OO: * : * : * uniform\n"
+    with limits.using(limits.Limits(max_entries=4 + 8 + 16)):
+        assert len(loads(text).observation_overrides) == 8
+    with limits.using(limits.Limits(max_entries=4 + 8 + 15)):
+        with pytest.raises(LimitExceeded, match="max_entries") as info:
+            loads(text)
+    assert info.value.where == "<string>:8"
+
+
+def test_sizes_that_cannot_fit_are_refused_after_the_preamble() -> None:
+    # One nonzero a row at least: 2 * 2001 * 5000 > 20 million, whatever the tables say.
+    with pytest.raises(LimitExceeded, match="at least one nonzero entry each") as info:
+        loads("states: 5000 actions: 2001 observations: 1\nT: * identity\nO: * uniform\n", source="s.POMDP")
+    assert info.value.where == "s.POMDP:1"

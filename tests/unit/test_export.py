@@ -358,7 +358,7 @@ def test_long_but_allowed_numbers_are_shown_short() -> None:
 
 @pytest.mark.parametrize(
     ("sizes", "line"),
-    [("states: 3000 actions: 3 observations: 2", 1), ("states: 300 actions: 1\nobservations: 99000", 1),
+    [("states: 3000 actions: 4000 observations: 2", 1), ("states: 300 actions: 1\nobservations: 99000", 1),
      ("actions: 10\nobservations: 7000\nstates: 300", 3), ("states: 2 actions: 1 observations: 20000001", 1)],
 )
 def test_huge_declared_sizes_are_refused_at_once(sizes: str, line: int) -> None:
