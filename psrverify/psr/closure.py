@@ -39,6 +39,7 @@ tolerance; it proves nothing and is there to be compared.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from weakref import WeakKeyDictionary
@@ -493,6 +494,14 @@ def _greedy_independent(rows: np.ndarray, tol: float) -> list[int]:
     return [i for i, vector in enumerate(rows) if basis.extend(vector)]
 
 
+def _norm(vector: np.ndarray) -> float:
+    """``np.linalg.norm`` of a real float64 vector, bit for bit (it computes
+    ``sqrt(x.dot(x))`` of ``x.ravel(order="K")``), without its dispatch: the float
+    closures call it twice for every candidate."""
+    x = vector.ravel(order="K")
+    return math.sqrt(x.dot(x))
+
+
 class _OrthonormalBasis:
     """Gram-Schmidt with re-orthogonalisation: a vector is new when its residual
     exceeds ``tol`` times its norm."""
@@ -503,13 +512,13 @@ class _OrthonormalBasis:
         self._tol = tol
 
     def extend(self, vector: np.ndarray) -> bool:
-        norm = np.linalg.norm(vector)
+        norm = _norm(vector)
         if norm == 0.0 or self.size == self._q.shape[0]:
             return False
         q = self._q[: self.size]
         residual = vector - q.T @ (q @ vector)
         residual -= q.T @ (q @ residual)
-        rnorm = np.linalg.norm(residual)
+        rnorm = _norm(residual)
         if rnorm <= self._tol * norm:
             return False
         self._q[self.size] = residual / rnorm
