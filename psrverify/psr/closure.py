@@ -430,6 +430,10 @@ def _float_closure(
     and vectors kept (independent to relative residual ``tol``) and the rounds run."""
     labels: list[Encoded] = []
     n = steps[0].shape[0]
+    # ``v @ S`` for a scipy.sparse S is ``S.transpose() @ v`` (scipy's own __rmatmul__),
+    # which builds the transpose on every call: built once here, the same kernel on the
+    # same arrays gives the same floats, without that per-candidate cost.
+    transposed = [s.transpose() if sparse.issparse(s) else None for s in steps]
     basis = _OrthonormalBasis(n, tol)
     vectors: list[np.ndarray] = []
     candidates = list(seeds)
@@ -450,7 +454,9 @@ def _float_closure(
         for index in frontier:
             for i, pair in enumerate(pairs):
                 new_label = ((pair,) + labels[index]) if prepend else (labels[index] + (pair,))
-                candidates.append((new_label, np.asarray(vectors[index] @ steps[i]).ravel()))
+                right = transposed[i]
+                image = vectors[index] @ steps[i] if right is None else right @ vectors[index]
+                candidates.append((new_label, np.asarray(image).ravel()))
     return labels, np.array(vectors), rounds
 
 
