@@ -227,3 +227,32 @@ def test_a_psr_beyond_float_range_gives_an_infinite_float_error_not_a_crash(tige
     check = check_float_matches_exact(tiger, psr, table, psr.rank, 1e-10)
     assert check.figures["max_error_by_test_length"][1] == float("inf")
     assert check_psr_equals_pomdp_table(tiger, psr, table, rng=np.random.default_rng(0)).passed
+
+
+# ------------------------------------------------- the sampled pairs, exactly
+@pytest.mark.parametrize("reduce_bits", [0, 256, 10**9])
+def test_prefix_values_are_the_automatons_values_whatever_the_reduction(tiger, monkeypatch, reduce_bits):
+    from psrverify import checks
+    from psrverify.pomdp import simulate
+    from psrverify.psr.equivalence import automaton_of
+
+    monkeypatch.setattr(checks, "_REDUCE_BITS", reduce_bits)  # every step, the default, never
+    psr = build_psr(tiger)
+    word = simulate(tiger, 25, np.random.default_rng(5)).steps
+    for model in (tiger, psr):
+        auto = automaton_of(model)
+        values = checks._prefix_values(auto, word)
+        assert values == [auto.value(word[:k]) for k in range(len(word) + 1)]
+    assert checks._psr_prediction(psr, word[20:], word[:20]) == checks._pomdp_prediction(tiger, word[20:], word[:20])
+    assert checks._psr_prediction(psr, word[20:], word[:20]) == psr.predict(word[20:], word[:20])
+
+
+def test_a_sampled_history_the_psr_gives_probability_zero_has_no_prediction():
+    from psrverify import checks
+
+    model = _counter(3)  # states 0 -> 1 -> 2 -> 0; observation 1 only on entering state 2
+    psr = build_psr(model)
+    assert checks._psr_prediction(psr, ((0, 0),), ((0, 1),)) is None  # the first step cannot see 1
+    assert checks._psr_prediction(psr, ((0, 1),), ((0, 0),)) == 1
+    assert checks._pomdp_prediction(model, ((0, 1),), ((0, 0),)) == 1
+    assert checks._psr_prediction(psr, ((0, 1),), ((0, 0), (0, 1))) == 0
