@@ -18,8 +18,7 @@ core tests and histories, and the float predictions of the same exhaustive table
 Ratios: exact checks (proof + table + float check) / float path, the whole task / float
 path, ADL / complete discovery; the belief-basis proof / the forward-space search it
 replaced as the verdict (same PSR); the new ``build_psr`` / the release's per-letter solve;
-the table check's sampled pairs (integer rows) / the release's rational walk (same
-pairs, same Fractions); ``discover_float`` / the release's closure (``np.linalg.norm``
+``discover_float`` / the release's closure (``np.linalg.norm``
 and ``v @ S`` per candidate; same labels).
 ``--cli`` also times ``python -m psrverify check hallway.POMDP --no-planning`` as a
 subprocess (wall clock, import and parsing included).
@@ -46,14 +45,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from models import generated  # noqa: E402
 
 from psrverify import cassandra, linalg  # noqa: E402
-from psrverify import checks as checks_module  # noqa: E402
 from psrverify.checks import check_psr_equals_pomdp, choose_lengths  # noqa: E402
 from psrverify.pipeline import PHASES, verify_task  # noqa: E402
 from psrverify.pocman import Maze, PocmanParams, build_pomdp  # noqa: E402
 from psrverify.pomdp import POMDP, from_arrays  # noqa: E402
 from psrverify.psr import closure  # noqa: E402
 from psrverify.psr.closure import discover_float, exact_basis  # noqa: E402
-from psrverify.psr.equivalence import automaton_of, equivalent  # noqa: E402
+from psrverify.psr.equivalence import equivalent  # noqa: E402
 from psrverify.psr.model import build_psr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -105,32 +103,6 @@ def old_build(model: POMDP) -> None:
         step, step_den = linalg.integer_step(n, model.step_entries(a, o))
         linalg.fractions_over(adjugate * (basis.belief_rows * (step * extended)), determinant * step_den)
     model.fingerprint()  # as build_psr records it
-
-
-def release_sampled(model: POMDP, psr: object, pairs: list) -> list:
-    """The release's sampled-pair predictions: rational row times integer step over its
-    denominator, step by step (flint fmpq_mat products), for the PSR and the POMDP."""
-
-    def walk(auto, word):
-        vector, values = auto.initial, []
-        values.append(linalg.fraction_of(linalg.rows_of(vector * auto.final)[0][0]))
-        for pr in word:
-            numerators, den = auto.integer_steps[auto.letter(*pr)]
-            vector = (vector * numerators) / den
-            values.append(linalg.fraction_of(linalg.rows_of(vector * auto.final)[0][0]))
-        return values
-
-    out = []
-    for history, test in pairs:
-        p = walk(automaton_of(psr), history + test)
-        b = walk(automaton_of(model), history + test)
-        mass = p[len(history)] if history else Fraction(1)
-        out.append((p[-1] / mass if all(p[1 : len(history) + 1]) else None, b[-1] / b[len(history)]))
-    return out
-
-
-def new_sampled(model: POMDP, psr: object, pairs: list) -> list:
-    return [(checks_module._psr_prediction(psr, t, h), checks_module._pomdp_prediction(model, t, h)) for h, t in pairs]
 
 
 class _ReleaseBasis(closure._OrthonormalBasis):
@@ -287,16 +259,6 @@ def main() -> None:
         print(line)
         print(f"  build_psr (discovery cached): new {statistics.median(new_build):.3f} s, release "
               f"{statistics.median(release_build):.3f} s ({statistics.median(release_build) / statistics.median(new_build):.2f}x)")
-        # The table check's sampled pairs, both ways, alternating (same pairs as verify_task's).
-        samples, horizon, length = checks_module.fit_samples(model, psr, 30, 10, 4)
-        pairs = checks_module._sampled_pairs(model, np.random.default_rng(0), samples, horizon, length)
-        assert new_sampled(model, psr, pairs) == release_sampled(model, psr, pairs)
-        new_s, old_s = [], []
-        for _ in range(repeats):
-            new_s.append(seconds(lambda: new_sampled(model, psr, pairs)))
-            old_s.append(seconds(lambda: release_sampled(model, psr, pairs)))
-        print(f"  sampled pairs ({len(pairs)}): new {statistics.median(new_s):.3f} s, release "
-              f"{statistics.median(old_s):.3f} s ({statistics.median(old_s) / statistics.median(new_s):.2f}x)")
         new_f, old_f = [], []
         for _ in range(repeats):
             new_f.append(seconds(lambda: discover_float(model)))

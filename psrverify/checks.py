@@ -33,7 +33,6 @@ import weakref
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from math import gcd
 
 import numpy as np
 
@@ -42,7 +41,6 @@ from psrverify.errors import LimitExceeded, NumericalError
 from psrverify.linalg import (
     Rational,
     RationalMatrix,
-    clear_denominators,
     fmpq_matrix,
     fraction_of,
     hstack,
@@ -431,64 +429,36 @@ def _advance(auto: LinearAutomaton, vector: RationalMatrix, pr: tuple[int, int])
     return (vector * numerators) / den
 
 
-#: Bits a followed row's denominator may grow by before :func:`_prefix_values` reduces it.
-_REDUCE_BITS = 256
-
-
-def _prefix_values(auto: LinearAutomaton, word: Encoded) -> list[Fraction]:
-    """``f(w[:k]) = initial · S_{w1} ... S_{wk} · final`` for k = 0 .. len(w), exactly.
-
-    The row is followed as integer numerators over one denominator (an integer
-    product a step, not a rational one); once the denominator has grown by
-    :data:`_REDUCE_BITS` bits, the row and it are divided by their common factor,
-    so the numbers stay near the size of the reduced rationals without a gcd
-    every step (a PSR's steps add hundreds of bits each, a POMDP's a few).
-    """
-    row, den = clear_denominators(auto.initial)
-    final, final_den = clear_denominators(auto.final)
-
-    def value() -> Fraction:
-        return Fraction(int((row * final)[0, 0]), den * final_den)
-
-    values = [value()]
-    reduced = den.bit_length()
-    for pr in word:
-        numerators, d = auto.integer_steps[auto.letter(*pr)]
-        row = row * numerators
-        den *= d
-        if den.bit_length() > reduced + _REDUCE_BITS:
-            common = den
-            for x in row.entries():
-                if common == 1:
-                    break
-                common = gcd(common, int(x))
-            if common != 1:
-                row = row / common  # an exact division: common divides every entry
-                den //= common
-            reduced = den.bit_length()
-        values.append(value())
-    return values
-
-
 def _pomdp_prediction(model: POMDP, test: Encoded, history: Encoded) -> Fraction:
-    """P(t|h) = b0 M_h M_t 1 / b0 M_h 1, exactly."""
-    values = _prefix_values(automaton_of(model), history + test)
-    return values[-1] / values[len(history)]
+    """P(t|h) = b0 M_h M_t 1 / b0 M_h 1 with flint vector-matrix products."""
+    auto = automaton_of(model)
+    vector = auto.initial
+    for pr in history:
+        vector = _advance(auto, vector, pr)
+    mass = fraction_of(rows_of(vector * auto.final)[0][0])
+    for pr in test:
+        vector = _advance(auto, vector, pr)
+    return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
 
 
 def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction | None:
-    """P(t|h) from the PSR, exactly; None if a step has PSR probability 0.
+    """P(t|h) from the PSR with flint products; None if a step has PSR probability 0.
 
     Eq. (1) updates telescope: ``P(Q|h) = x0 M_h / f(h)`` with ``f(h)`` the product
     of the updates' denominators, which is the last coordinate of ``[x0, .] S_h``
     (the PSR's automaton, :mod:`psrverify.psr.equivalence`); so the history is
     followed unnormalised, and every prefix's denominator is checked nonzero.
     """
-    values = _prefix_values(automaton_of(psr), history + test)
-    if any(v == 0 for v in values[1 : len(history) + 1]):
-        return None
-    mass = values[len(history)] if history else Fraction(1)
-    return values[-1] / mass
+    auto = automaton_of(psr)
+    vector = auto.initial
+    for pr in history:
+        vector = _advance(auto, vector, pr)
+        if rows_of(vector * auto.final)[0][0] == 0:
+            return None
+    mass = fraction_of(rows_of(vector * auto.final)[0][0]) if history else Fraction(1)
+    for pr in test:
+        vector = _advance(auto, vector, pr)
+    return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
 
 
 def sample_cost(model: POMDP, psr: LinearPSR, samples: int, history_length: int, test_length: int) -> int:

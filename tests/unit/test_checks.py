@@ -230,21 +230,15 @@ def test_a_psr_beyond_float_range_gives_an_infinite_float_error_not_a_crash(tige
 
 
 # ------------------------------------------------- the sampled pairs, exactly
-@pytest.mark.parametrize("reduce_bits", [0, 256, 10**9])
-def test_prefix_values_are_the_automatons_values_whatever_the_reduction(tiger, monkeypatch, reduce_bits):
+def test_sampled_predictions_are_the_models_own(tiger):
     from psrverify import checks
     from psrverify.pomdp import simulate
-    from psrverify.psr.equivalence import automaton_of
 
-    monkeypatch.setattr(checks, "_REDUCE_BITS", reduce_bits)  # every step, the default, never
     psr = build_psr(tiger)
     word = simulate(tiger, 25, np.random.default_rng(5)).steps
-    for model in (tiger, psr):
-        auto = automaton_of(model)
-        values = checks._prefix_values(auto, word)
-        assert values == [auto.value(word[:k]) for k in range(len(word) + 1)]
-    assert checks._psr_prediction(psr, word[20:], word[:20]) == checks._pomdp_prediction(tiger, word[20:], word[:20])
-    assert checks._psr_prediction(psr, word[20:], word[:20]) == psr.predict(word[20:], word[:20])
+    history, test = word[:20], word[20:]
+    assert checks._psr_prediction(psr, test, history) == psr.predict(test, history)
+    assert checks._pomdp_prediction(tiger, test, history) == psr.predict(test, history)
 
 
 def test_a_sampled_history_the_psr_gives_probability_zero_has_no_prediction():
