@@ -39,6 +39,7 @@ tolerance; it proves nothing and is there to be compared.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from weakref import WeakKeyDictionary
@@ -429,6 +430,10 @@ def _float_closure(
     and vectors kept (independent to relative residual ``tol``) and the rounds run."""
     labels: list[Encoded] = []
     n = steps[0].shape[0]
+    # ``v @ S`` for a scipy.sparse S is ``S.transpose() @ v`` (scipy's own __rmatmul__),
+    # which builds the transpose on every call: built once here, the same kernel on the
+    # same arrays gives the same floats, without that per-candidate cost.
+    transposed = [s.transpose() if sparse.issparse(s) else None for s in steps]
     basis = _OrthonormalBasis(n, tol)
     vectors: list[np.ndarray] = []
     candidates = list(seeds)
@@ -449,7 +454,9 @@ def _float_closure(
         for index in frontier:
             for i, pair in enumerate(pairs):
                 new_label = ((pair,) + labels[index]) if prepend else (labels[index] + (pair,))
-                candidates.append((new_label, np.asarray(vectors[index] @ steps[i]).ravel()))
+                right = transposed[i]
+                image = vectors[index] @ steps[i] if right is None else right @ vectors[index]
+                candidates.append((new_label, np.asarray(image).ravel()))
     return labels, np.array(vectors), rounds
 
 
@@ -493,6 +500,14 @@ def _greedy_independent(rows: np.ndarray, tol: float) -> list[int]:
     return [i for i, vector in enumerate(rows) if basis.extend(vector)]
 
 
+def _norm(vector: np.ndarray) -> float:
+    """``np.linalg.norm`` of a real float64 vector, bit for bit (it computes
+    ``sqrt(x.dot(x))`` of ``x.ravel(order="K")``), without its dispatch: the float
+    closures call it twice for every candidate."""
+    x = vector.ravel(order="K")
+    return math.sqrt(x.dot(x))
+
+
 class _OrthonormalBasis:
     """Gram-Schmidt with re-orthogonalisation: a vector is new when its residual
     exceeds ``tol`` times its norm."""
@@ -503,13 +518,13 @@ class _OrthonormalBasis:
         self._tol = tol
 
     def extend(self, vector: np.ndarray) -> bool:
-        norm = np.linalg.norm(vector)
+        norm = _norm(vector)
         if norm == 0.0 or self.size == self._q.shape[0]:
             return False
         q = self._q[: self.size]
         residual = vector - q.T @ (q @ vector)
         residual -= q.T @ (q @ residual)
-        rnorm = np.linalg.norm(residual)
+        rnorm = _norm(residual)
         if rnorm <= self._tol * norm:
             return False
         self._q[self.size] = residual / rnorm
