@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from math import gcd, lcm
 from weakref import WeakKeyDictionary
 
+from psrverify import limits
 from psrverify.errors import InvalidArgument
 from psrverify.linalg import (
     IntegerMatrix,
@@ -51,6 +52,13 @@ def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
     found = _STEPS.get(model)
     if found is None:
         n = model.n_states
+        # The exact phases after discovery (building the PSR, the proof, the exhaustive
+        # table, the forward-space search) multiply dense per-letter steps: a model that
+        # loads sparsely under --max-entries is still refused here, before they are formed.
+        size = len(model.pairs) * n * n
+        limits.require(
+            "max_entries", size, f"the dense exact step matrices of task {model.name!r} ({size} entries, one |S| x |S| per letter)"
+        )
         found = _STEPS[model] = tuple(
             (integer_entries(n, n, entries), den) for entries, den in map(model.integer_step_entries, *zip(*model.pairs))
         )

@@ -280,3 +280,19 @@ def test_free_column_echelon_chooses_the_rows_the_plain_one_chooses(seed, n, row
         block = rng.integers(0, 3, (rows, rank)) @ rng.integers(0, p, (rank, n)) % p
         assert plain.absorb(block) == free.absorb(block)
         assert plain.pivots == free.pivots and np.array_equal(plain.rows, free.rows)
+
+
+def test_the_dense_exact_steps_are_bounded_by_max_entries():
+    """A model stored sparsely under --max-entries is still refused before the phases that
+    multiply dense |S| x |S| steps form them (the limit names the task and the size)."""
+    from psrverify.errors import LimitExceeded
+    from psrverify.psr import certified
+
+    model = cassandra.load(FILES / "4x3.95.POMDP")
+    dense = len(model.pairs) * model.n_states**2
+    with limits.using(limits.Limits(max_entries=dense - 1)):
+        fresh = cassandra.load(FILES / "4x3.95.POMDP")  # its stored rows fit
+        with pytest.raises(LimitExceeded, match=r"dense exact step matrices of task '4x3.95' \(%d entries" % dense):
+            certified.integer_steps(fresh)
+    with limits.using(limits.Limits(max_entries=dense)):
+        assert len(certified.integer_steps(fresh)) == len(model.pairs)
