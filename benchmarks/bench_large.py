@@ -8,7 +8,8 @@ model's alone.  Phases: ``load`` (the ``.POMDP`` reader, or building the maze),
 ``discovery`` (complete discovery, exact, certified: mod-p closures, exact
 certificates), ``float`` (``discover_float`` on the float mirror) and, for the models
 named by ``--proof``, ``build_psr`` and ``proof`` (the exact equivalence proof of the
-PSR against the POMDP).  ``--account`` measures, instead, what the exact PSR would need:
+PSR against the POMDP, as ``check`` gives it: the belief-basis proof, or the forward-space
+search where that does not apply).  ``--account`` measures, instead, what the exact PSR would need:
 the matrix X = E U' its solve inverts (entry bits, density) and the bits of its exact
 determinant (the inverse's common denominator divides it; on RockSample(4,4) the inverse's
 numerators and denominator had 6,478 and 6,520 bits, the determinant 19,166).  The peak after
@@ -90,10 +91,12 @@ with limits.using(limits.Limits(max_entries=10**10)):
         out.update(det_bits=bits, inverse_gb_at_det_bits=round(X.nrows() ** 2 * bits / 8 / 1e9, 1))
     if spec.get("proof"):
         from psrverify.psr.model import build_psr
-        from psrverify.psr.equivalence import equivalent
+        from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
         psr = phase("build_psr", lambda: build_psr(model))
-        verdict = phase("proof", lambda: equivalent(model, psr))
-        out.update(proof=verdict.proof, equivalent=verdict.equivalent, proof_dimension=verdict.dimension)
+        # check's verdict: the belief-basis proof, the forward-space search if it does not apply
+        verdict = phase("proof", lambda: psr_matches_pomdp(model, psr) or equivalent(model, psr))
+        out.update(proof=verdict.proof, equivalent=verdict.equivalent, proof_dimension=verdict.dimension,
+                   proof_method=verdict.method)
 print("RESULT " + json.dumps(out))
 """
 
