@@ -110,8 +110,8 @@ def check_psr_equals_pomdp(
         detail = (
             f"proven for every test after every history, of every length: the belief span that complete "
             f"discovery certified closed (dimension {result.dimension}, {result.letters} letters) maps "
-            f"onto the PSR's states, b0 U = P(Q|ε) and B M_ao [U | 1] = B U [M_ao | m_ao] for every "
-            f"letter (U: the core tests' outcome vectors), exactly"
+            f"onto the PSR's states, b0 U = P(Q|ε) and B T_ao [U | 1] = B U [M_ao | m_ao] for every "
+            f"letter (T_ao: the POMDP's step, U: the core tests' outcome vectors), exactly"
         )
     elif result.equivalent:
         detail = (
