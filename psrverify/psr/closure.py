@@ -50,7 +50,7 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
-    FreeColumnEchelonMod,
+    BlockEchelonMod,
     IntegerMatrix,
     RationalMatrix,
     clear_denominators,
@@ -187,10 +187,17 @@ def _closure_mod_p(
     are extended in the next round.  A round is formed and absorbed in chunks of
     about :data:`_CANDIDATES` rows, in order (greedy earliest-first picks the same
     rows chunk by chunk as all at once), and stops once the span is full.
+
+    Only the *distinct nonzero* candidates of a chunk reach the echelon
+    (:func:`_distinct_nonzero`): a zero row, or a nonzero multiple of an earlier row
+    of the chunk, lies in the span of the basis and the rows before it, so greedy
+    earliest-first never picks it, and leaving it out changes no other row's span.
+    On Tag 94% of the candidates are zero (the observation is impossible).
     """
     closure = _Closure(labels=[], parents=[], rounds=0)
-    basis = FreeColumnEchelonMod(n, p)
-    seed_block = np.array([row for _, row in seeds], dtype=np.int64).reshape(len(seeds), n)
+    basis = BlockEchelonMod(n, p)
+    stacked = _stacked_steps(steps)
+    seed_block = np.array([row for _, row in seeds], dtype=np.int64).reshape(len(seeds), n) % p
     frontier: list[int] = []  # basis indices extended in the current round; [] = the seeds
     frontier_rows = np.zeros((0, n), dtype=np.int64)
     width = len(pairs)
@@ -200,17 +207,21 @@ def _closure_mod_p(
         chosen: list[int] = []
         chosen_rows: list[np.ndarray] = []
         if not frontier:
-            chunks: Iterable[tuple[int, np.ndarray]] = [(0, seed_block)]
+            chunks: Iterable[tuple[int, np.ndarray, np.ndarray]] = [
+                (0, np.flatnonzero(seed_block.any(axis=1)), seed_block[seed_block.any(axis=1)])
+            ]
         else:
             chunks = (
-                (lo * width, _candidates(frontier_rows[lo : lo + per_chunk], steps, p))
+                (lo * width, *_candidates(frontier_rows[lo : lo + per_chunk], stacked, p))
                 for lo in range(0, len(frontier), per_chunk)
             )
-        for offset, block in chunks:
-            if not block.shape[0]:
+        for offset, index, block in chunks:
+            keep = _distinct_nonzero(block, p)
+            if not keep.size:
                 continue
+            block, index = block[keep], index[keep]
             for local in basis.absorb(block):
-                j = offset + local
+                j = offset + int(index[local])
                 chosen.append(len(closure.labels))
                 chosen_rows.append(block[local])
                 if not frontier:
@@ -235,11 +246,45 @@ def _closure_mod_p(
 _CANDIDATES = 8192
 
 
-def _candidates(rows: np.ndarray, steps: Sequence[sparse.csr_matrix], p: int) -> np.ndarray:
-    """``rows[i] · steps[k]`` modulo p for every (i, k), in that order, one row each."""
-    n = rows.shape[1]
-    # steps are scipy.sparse residue matrices: exact int64 sums of few products.
-    return np.stack([np.asarray(step.T @ rows.T).T % p for step in steps], axis=1).reshape(-1, n)
+def _stacked_steps(steps: Sequence[sparse.csr_matrix]) -> sparse.csr_matrix:
+    """``[steps[0]ᵀ; steps[1]ᵀ; ...]``: every step's transpose stacked, as one CSR matrix,
+    so a frontier is extended by all steps in one sparse product (:func:`_candidates`)."""
+    if not steps:
+        return sparse.csr_matrix((0, 0), dtype=np.int64)
+    return sparse.vstack([step.T for step in steps], format="csr", dtype=np.int64)
+
+
+def _candidates(rows: np.ndarray, stacked: sparse.csr_matrix, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """The nonzero ``rows[i] · steps[k]`` modulo p, in (i, k) order: their indices
+    ``i * len(steps) + k`` and the rows (``stacked`` is :func:`_stacked_steps` of the steps)."""
+    count, n = rows.shape
+    width = stacked.shape[0] // n if n else 0
+    # residues times sparse residue matrices: exact int64 sums of few products.
+    product = np.asarray(stacked @ rows.T)
+    product %= p
+    cube = product.reshape(width, n, count)  # cube[k, c, i] = (rows[i] · steps[k])[c]
+    index = np.flatnonzero(cube.any(axis=1).T)  # i * width + k, ascending: (i, k) order
+    return index, cube[index % width, :, index // width]
+
+
+def _distinct_nonzero(block: np.ndarray, p: int) -> np.ndarray:
+    """Indices, ascending, of the rows of ``block`` (residues mod p) that are nonzero and
+    not a multiple of an earlier row: the only ones greedy earliest-first can pick."""
+    alive = np.flatnonzero(block.any(axis=1))
+    if alive.size <= 1:
+        return alive
+    rows = block[alive]
+    lead = rows[np.arange(rows.shape[0]), (rows != 0).argmax(axis=1)]
+    inverse = np.array([pow(int(x), -1, p) for x in lead], dtype=np.int64)
+    normal = rows * inverse[:, None] % p  # leading entry 1: equal iff proportional
+    seen: set[bytes] = set()
+    keep: list[int] = []
+    for r in range(normal.shape[0]):
+        key = normal[r].tobytes()
+        if key not in seen:
+            seen.add(key)
+            keep.append(int(alive[r]))
+    return np.array(keep, dtype=np.int64)
 
 
 def _exact_vectors(
@@ -280,7 +325,7 @@ def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p:
 
 
 def _earliest(matrix: np.ndarray, p: int) -> list[int]:
-    return FreeColumnEchelonMod(matrix.shape[1], p).absorb(matrix)
+    return BlockEchelonMod(matrix.shape[1], p).absorb(matrix)
 
 
 #: Certified discoveries by model, dropped with the model (models are compared by identity).
