@@ -956,3 +956,29 @@ def _product_mod_p(a: np.ndarray, b: np.ndarray, p: int) -> np.ndarray:
     if a.shape[1] <= 2048 and a.shape[0] * a.shape[1] * b.shape[1] <= 1 << 16:
         return (a @ b) % p
     return matmul_mod_p(a, b, p)
+
+
+def earliest_columns_mod_p(matrix: ModularMatrix) -> list[int]:
+    """:func:`pivots_mod_p` (the earliest independent columns modulo p), reading the
+    reduced form entry by entry: at most ``rank + ncols`` entries, never all of them.
+
+    >>> earliest_columns_mod_p(flint.nmod_mat([[0, 2, 4, 1], [0, 1, 2, 3]], 7))
+    [1, 3]
+    """
+    reduced, rank_ = matrix.rref()
+    pivots: list[int] = []
+    col = 0
+    for i in range(rank_):
+        while int(reduced[i, col]) == 0:
+            col += 1
+        pivots.append(col)
+        col += 1
+    return pivots
+
+
+def rows_of_integer(matrix: IntegerMatrix, rows: Sequence[int]) -> IntegerMatrix:
+    """The given rows of an integer matrix, in order, as a new matrix (a plain copy when
+    they are all of them in order, the common case of a full-rank core)."""
+    if list(rows) == list(range(matrix.nrows())):
+        return flint.fmpz_mat(matrix)
+    return submatrix(matrix, rows)

@@ -54,6 +54,8 @@ from psrverify.linalg import (
     IntegerMatrix,
     RationalMatrix,
     clear_denominators,
+    earliest_columns_mod_p,
+    rows_of_integer,
     float_rank,
     fmpq_matrix,
     integer_kernel,
@@ -62,8 +64,6 @@ from psrverify.linalg import (
     rational_columns,
     rational_rows,
     SparseInteger,
-    minor_rank_mod_p,
-    nmod_to_numpy,
     product_mod_p,
     sparse_residues,
     submatrix,
@@ -324,10 +324,6 @@ def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p:
     return all(is_zero(basis * step.times(kernel)) for step in steps_int)
 
 
-def _earliest(matrix: np.ndarray, p: int) -> list[int]:
-    return BlockEchelonMod(matrix.shape[1], p).absorb(matrix)
-
-
 #: Certified discoveries by model, dropped with the model (models are compared by identity).
 _CACHE: WeakKeyDictionary[POMDP, ExactBasis] = WeakKeyDictionary()
 
@@ -399,8 +395,8 @@ def _search_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            belief_rows=vstack_integer([belief_rows[i] for i in hist_rows], n),
-            outcome_rows=vstack_integer([test_rows[j] for j in test_cols], n),
+            belief_rows=rows_of_integer(b_int, hist_rows),
+            outcome_rows=rows_of_integer(u_int, test_cols),
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
             belief_basis=b_int,
         )
@@ -423,18 +419,18 @@ def _dynamics_rank(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> tuple[
     62-bit :data:`PRIME` reaching that bound proves it (a nonzero minor mod p is nonzero).
     Only when it falls short is the exact integer product formed and ranked.
     """
-    d_p = nmod_to_numpy(product_mod_p(b_int, u_int, p))
-    test_cols = _earliest(d_p.T.copy(), p)
-    hist_rows = _earliest(d_p, p)
+    d_p = product_mod_p(b_int, u_int, p)
+    test_cols = earliest_columns_mod_p(d_p)  # rref pivots: greedy earliest-first columns
+    hist_rows = earliest_columns_mod_p(d_p.transpose())
     bound = min(b_int.nrows(), u_int.nrows())
-    d_big = product_mod_p(b_int, u_int, PRIME)
     if len(test_cols) == bound:
         rank = bound
     else:
         rank = (b_int * u_int.transpose()).rank()
     if len(test_cols) != rank or len(hist_rows) != rank:
         return None
-    if rank and minor_rank_mod_p(d_big, hist_rows, test_cols) != rank:
+    # The core minor D[hist_rows, test_cols] = B[hist_rows] U[test_cols]ᵀ, modulo PRIME.
+    if rank and product_mod_p(rows_of_integer(b_int, hist_rows), rows_of_integer(u_int, test_cols), PRIME).rank() != rank:
         return None
     return rank, hist_rows, test_cols
 
