@@ -202,6 +202,7 @@ def _closure_mod_p(
     frontier_rows = np.zeros((0, n), dtype=np.int64)
     width = len(pairs)
     per_chunk = max(1, _CANDIDATES // max(1, width))
+    sparse_next = False
     while True:
         closure.rounds += 1
         chosen: list[int] = []
@@ -212,10 +213,13 @@ def _closure_mod_p(
             ]
         else:
             chunks = (
-                (lo * width, *_candidates(frontier_rows[lo : lo + per_chunk], stacked, p))
+                (lo * width, *_candidates(frontier_rows[lo : lo + per_chunk], stacked, p, sparse_product=sparse_next))
                 for lo in range(0, len(frontier), per_chunk)
             )
         for offset, index, block in chunks:
+            if frontier:  # the density of this chunk chooses how the next is formed
+                formed = min(per_chunk, len(frontier) - offset // width) * width * n
+                sparse_next = np.count_nonzero(block) < _SPARSE_CANDIDATES * formed
             keep = _distinct_nonzero(block, p)
             if not keep.size:
                 continue
@@ -254,17 +258,38 @@ def _stacked_steps(steps: Sequence[sparse.csr_matrix]) -> sparse.csr_matrix:
     return sparse.vstack([step.T for step in steps], format="csr", dtype=np.int64)
 
 
-def _candidates(rows: np.ndarray, stacked: sparse.csr_matrix, p: int) -> tuple[np.ndarray, np.ndarray]:
+def _candidates(
+    rows: np.ndarray, stacked: sparse.csr_matrix, p: int, *, sparse_product: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """The nonzero ``rows[i] · steps[k]`` modulo p, in (i, k) order: their indices
-    ``i * len(steps) + k`` and the rows (``stacked`` is :func:`_stacked_steps` of the steps)."""
+    ``i * len(steps) + k`` and the rows (``stacked`` is :func:`_stacked_steps` of the steps).
+
+    The product is formed densely, or with ``sparse_product`` as a sparse product whose
+    nonzeros alone are scattered into the rows: much faster when most candidates are
+    zero (Tag: 94%), slower when few are.  Both give the same rows.
+    """
     count, n = rows.shape
     width = stacked.shape[0] // n if n else 0
     # residues times sparse residue matrices: exact int64 sums of few products.
-    product = np.asarray(stacked @ rows.T)
-    product %= p
-    cube = product.reshape(width, n, count)  # cube[k, c, i] = (rows[i] · steps[k])[c]
+    if sparse_product:
+        product = (stacked @ sparse.csc_matrix(rows.T)).tocoo()
+        values = product.data % p
+        live = values != 0
+        step, column = np.divmod(product.row[live], n)  # row k n + c of the product
+        index, slot = np.unique(product.col[live] * width + step, return_inverse=True)
+        block = np.zeros((index.size, n), dtype=np.int64)
+        block[slot, column] = values[live]
+        return index, block
+    dense = np.asarray(stacked @ rows.T)
+    dense %= p
+    cube = dense.reshape(width, n, count)  # cube[k, c, i] = (rows[i] · steps[k])[c]
     index = np.flatnonzero(cube.any(axis=1).T)  # i * width + k, ascending: (i, k) order
     return index, cube[index % width, :, index // width]
+
+
+#: Below this fraction of nonzero candidate entries, :func:`_candidates` forms the next
+#: chunk as a sparse product.
+_SPARSE_CANDIDATES = 1 / 16
 
 
 def _distinct_nonzero(block: np.ndarray, p: int) -> np.ndarray:
