@@ -255,7 +255,12 @@ def _stacked_steps(steps: Sequence[sparse.csr_matrix]) -> sparse.csr_matrix:
     so a frontier is extended by all steps in one sparse product (:func:`_candidates`)."""
     if not steps:
         return sparse.csr_matrix((0, 0), dtype=np.int64)
-    return sparse.vstack([step.T for step in steps], format="csr", dtype=np.int64)
+    n = steps[0].shape[0]
+    parts = [step.tocoo() for step in steps]
+    rows = np.concatenate([k * n + part.col for k, part in enumerate(parts)]).astype(np.int64)
+    cols = np.concatenate([part.row for part in parts]).astype(np.int64)
+    values = np.concatenate([part.data for part in parts]).astype(np.int64)
+    return sparse.csr_matrix((values, (rows, cols)), shape=(len(steps) * n, n))
 
 
 def _candidates(
@@ -300,8 +305,7 @@ def _distinct_nonzero(block: np.ndarray, p: int) -> np.ndarray:
         return alive
     rows = block[alive]
     lead = rows[np.arange(rows.shape[0]), (rows != 0).argmax(axis=1)]
-    inverse = np.array([pow(int(x), -1, p) for x in lead], dtype=np.int64)
-    normal = rows * inverse[:, None] % p  # leading entry 1: equal iff proportional
+    normal = rows * _inverse_mod_p(lead, p)[:, None] % p  # leading entry 1: equal iff proportional
     seen: set[bytes] = set()
     keep: list[int] = []
     for r in range(normal.shape[0]):
@@ -310,6 +314,20 @@ def _distinct_nonzero(block: np.ndarray, p: int) -> np.ndarray:
             seen.add(key)
             keep.append(int(alive[r]))
     return np.array(keep, dtype=np.int64)
+
+
+def _inverse_mod_p(values: np.ndarray, p: int) -> np.ndarray:
+    """``values ** (p - 2) mod p`` elementwise: the inverses of nonzero residues modulo the
+    prime ``p`` < 2**26 (int64 squares stay below 2**52)."""
+    out = np.ones_like(values)
+    power = values % p
+    e = p - 2
+    while e:
+        if e & 1:
+            out = out * power % p
+        power = power * power % p
+        e >>= 1
+    return out
 
 
 def _exact_vectors(
