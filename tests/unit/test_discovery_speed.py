@@ -1,0 +1,195 @@
+"""The fast paths of complete discovery choose exactly what the plain search chooses.
+
+A reference breadth-first closure (every candidate of a round, zeros and repeats
+included, absorbed one row at a time by :class:`EchelonMod`) is compared with
+``_closure_mod_p`` (stacked sparse products, dense or sparse candidates, only the
+distinct nonzero ones reaching :class:`BlockEchelonMod`, rounds in chunks), and the
+rref-pivot core choice with the greedy echelon one.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction as F
+
+import flint
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import sparse
+
+from psrverify import cassandra
+from psrverify.linalg import (
+    SMALL_PRIMES,
+    EchelonMod,
+    earliest_columns_mod_p,
+    integer_matrix,
+    pivots,
+    pivots_mod_p,
+    rows_of_integer,
+)
+from psrverify.psr import closure
+from psrverify.psr.closure import (
+    _candidates,
+    _closure_mod_p,
+    _distinct_nonzero,
+    _inverse_mod_p,
+    _stacked_steps,
+)
+
+P = SMALL_PRIMES[0]
+
+
+def random_steps(rng: np.random.Generator, n: int, width: int, density: float, values: int) -> list[sparse.csr_matrix]:
+    """Sparse residue matrices with small entries (so repeats and dependencies are common),
+    some of them zero (an impossible observation)."""
+    steps = []
+    for _ in range(width):
+        dense = rng.integers(1, values + 1, (n, n)) * (rng.random((n, n)) < density)
+        if rng.random() < 0.2:
+            dense[:] = 0
+        steps.append(sparse.csr_matrix(dense.astype(np.int64)))
+    return steps
+
+
+def reference_closure(seeds: list[np.ndarray], steps: list[sparse.csr_matrix], n: int, p: int) -> tuple[list, list, int]:
+    """The plain search: each round's candidates (frontier position, step) in order, one at a time."""
+    basis = EchelonMod(n, p)
+    parents: list = []
+    vectors: list[np.ndarray] = []
+    candidates = [(None, row % p) for row in seeds]
+    rounds = 0
+    while True:
+        rounds += 1
+        chosen = []
+        for parent, row in candidates:
+            if basis.size == n:
+                break
+            if basis.absorb(row.reshape(1, n).astype(np.int64)):
+                chosen.append(len(vectors))
+                vectors.append(row)
+                parents.append(parent)
+        if not chosen or basis.size == n:
+            return parents, vectors, rounds
+        candidates = [
+            ((index, k), np.asarray(vectors[index] @ step.toarray()).ravel() % p)
+            for index in chosen
+            for k, step in enumerate(steps)
+        ]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 14),
+    width=st.integers(1, 6),
+    density=st.sampled_from([0.05, 0.2, 0.5]),
+    values=st.sampled_from([1, 3, P - 1]),
+    chunk=st.sampled_from([1, 5, 8192]),
+    switch=st.sampled_from([0.0, 1 / 16, 2.0]),
+)
+def test_closure_chooses_what_the_plain_search_chooses(seed, n, width, density, values, chunk, switch):
+    # chunk: rounds in chunks of one frontier row, a few, or all at once; switch: never,
+    # sometimes, always the sparse candidate product after the first chunk.
+    rng = np.random.default_rng(seed)
+    steps = random_steps(rng, n, width, density, values)
+    seeds = [rng.integers(0, 3, n) * (rng.random(n) < 0.5) for _ in range(int(rng.integers(1, 4)))]
+    pairs = [(k, 0) for k in range(width)]
+    expected_parents, _, expected_rounds = reference_closure(seeds, steps, n, P)
+    old = closure._CANDIDATES, closure._SPARSE_CANDIDATES
+    closure._CANDIDATES, closure._SPARSE_CANDIDATES = chunk, switch
+    try:
+        found = _closure_mod_p([((i,), row.astype(np.int64)) for i, row in enumerate(seeds)], steps, pairs, n, P, prepend=False)
+    finally:
+        closure._CANDIDATES, closure._SPARSE_CANDIDATES = old
+    assert found.parents == expected_parents
+    assert found.rounds == expected_rounds
+    # labels follow the parent links: seed label, then one pair per step
+    for label, parent in zip(found.labels, found.parents):
+        if parent is not None:
+            assert label == found.labels[parent[0]] + (pairs[parent[1]],)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 12), width=st.integers(1, 5), count=st.integers(1, 7))
+def test_dense_and_sparse_candidates_are_the_nonzero_products_in_order(seed, n, width, count):
+    rng = np.random.default_rng(seed)
+    steps = random_steps(rng, n, width, 0.2, P - 1)
+    rows = rng.integers(0, P, (count, n)) * (rng.random((count, n)) < 0.4)
+    full = np.array([rows[i] @ steps[k].toarray() % P for i in range(count) for k in range(width)]).reshape(-1, n)
+    # Python integers: the reference cannot overflow
+    exact = np.array([[sum(int(rows[i, a]) * int(steps[k][a, c]) for a in range(n)) % P for c in range(n)]
+                      for i in range(count) for k in range(width)], dtype=np.int64).reshape(-1, n)
+    assert np.array_equal(full, exact)
+    index = np.flatnonzero(exact.any(axis=1))
+    stacked = _stacked_steps(steps)
+    for sparse_product in (False, True):
+        got_index, got_rows = _candidates(rows.astype(np.int64), stacked, P, sparse_product=sparse_product)
+        assert np.array_equal(got_index, index)
+        assert np.array_equal(got_rows, exact[index])
+
+
+def test_distinct_nonzero_drops_zeros_and_multiples_of_earlier_rows():
+    block = np.array([[0, 0, 0], [0, 2, 4], [1, 0, 0], [0, 1, 2], [0, 3, 6], [0, 1, 3], [0, 0, 0], [5, 0, 0]], dtype=np.int64)
+    assert _distinct_nonzero(block, P).tolist() == [1, 2, 5]
+    assert _distinct_nonzero(np.zeros((3, 2), dtype=np.int64), P).tolist() == []
+    assert _distinct_nonzero(np.zeros((0, 2), dtype=np.int64), P).tolist() == []
+    # proportional modulo p, not over the integers: (1, 2) and (p+1)/2 * (2, 4) ... = (1, 2) mod p
+    assert _distinct_nonzero(np.array([[2, 4], [1, 2], [P - 1, P - 2]], dtype=np.int64), P).tolist() == [0]
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), rows=st.integers(1, 40), cols=st.integers(1, 6))
+def test_leaving_out_what_distinct_nonzero_drops_changes_no_choice(seed, rows, cols):
+    rng = np.random.default_rng(seed)
+    base = rng.integers(0, 3, (max(1, rows // 3), cols))
+    block = (rng.integers(0, 3, (rows, 1)) * base[rng.integers(0, base.shape[0], rows)]) % P
+    block = block.astype(np.int64)
+    keep = _distinct_nonzero(block, P)
+    assert EchelonMod(cols, P).absorb(block) == [int(keep[i]) for i in EchelonMod(cols, P).absorb(block[keep])]
+
+
+def test_inverse_mod_p_inverts_every_nonzero_residue():
+    values = np.array([1, 2, 3, P - 1, P - 2, 12345, 2**25 + 7], dtype=np.int64)
+    inverse = _inverse_mod_p(values, P)
+    assert (values * inverse % P == 1).all()
+    assert inverse.tolist() == [pow(int(v), -1, P) for v in values]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), rows=st.integers(1, 12), cols=st.integers(1, 12), p=st.sampled_from([5, P]))
+def test_rref_pivots_are_the_greedy_earliest_columns(seed, rows, cols, p):
+    rng = np.random.default_rng(seed)
+    inner = int(rng.integers(1, min(rows, cols) + 1))
+    matrix = (rng.integers(0, 3, (rows, inner)) @ rng.integers(0, 3, (inner, cols))) % p
+    nmod = flint.nmod_mat(rows, cols, [int(x) for x in matrix.ravel()], p)
+    expected = EchelonMod(rows, p).absorb(matrix.T.copy().astype(np.int64))  # columns, greedy earliest-first
+    assert earliest_columns_mod_p(nmod) == expected == pivots_mod_p(nmod)
+    assert earliest_columns_mod_p(nmod.transpose()) == EchelonMod(cols, p).absorb(matrix.astype(np.int64))
+
+
+def test_rows_of_integer_copies_and_selects():
+    matrix = integer_matrix([[1, 2], [3, 4], [5, 6]])
+    whole = rows_of_integer(matrix, [0, 1, 2])
+    assert whole == matrix
+    whole[0, 0] = 9  # a copy: the source is untouched
+    assert matrix[0, 0] == 1
+    assert rows_of_integer(matrix, [2, 0]) == integer_matrix([[5, 6], [1, 2]])
+    assert rows_of_integer(matrix, []).nrows() == 0
+
+
+@pytest.mark.parametrize("name", ["hallway.POMDP", "4x3.95.POMDP", "shuttle.95.POMDP", "cheese.95.POMDP"])
+def test_core_histories_are_the_earliest_independent_rows_over_q(pomdp_files, name):
+    # D's rows depend on each other as D[:, core tests] = B U_coreᵀ's rows do (the core
+    # columns span D's columns), so the core histories are the earliest independent rows
+    # of that exact product: checked with exact rational pivots, no prime involved.
+    model = cassandra.load(pomdp_files / name)
+    basis = closure._search_exact(model)
+    found = basis.discovery
+    assert basis.belief_basis is not None
+    product = basis.belief_basis * basis.outcome_rows.transpose()
+    columns = [[F(int(x)) for x in column] for column in product.transpose().tolist()]
+    earliest_rows = pivots(columns, backend="fraction")
+    index = {label: i for i, label in enumerate(found.belief_histories)}
+    assert [index[h] for h in found.core_histories] == earliest_rows
+    assert len(earliest_rows) == found.rank
