@@ -19,15 +19,25 @@ RockSample(4,4) (257 states, 9 actions, written by ``large_models.py``; its PSR
 of rank 257 is not built here: ~270 s).
 Each model's own caches (step matrices) are warmed first, so every timing is
 the algorithm alone.
+
+With ``--previous hallway,maze,tag,rs57`` it then times complete discovery against the
+previous implementation (``closure.py`` of commit :data:`PREVIOUS`, read with ``git show``:
+FreeColumnEchelonMod, every candidate dense, zeros included), interleaved, alternating
+which runs first, and checks that both find the same discovery, belief basis and core
+rows: hallway, the 284-cell maze of ``bench_checks.py``, Tag (870 states) and
+RockSample(5,7) (3201 states; the previous takes ~6 min per run).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import dataclasses
 import statistics
+import subprocess
 import sys
 import time
+import types
 from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
@@ -38,10 +48,11 @@ import flint  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from large_models import rocksample_text  # noqa: E402
+from large_models import rocksample_text, tag_text  # noqa: E402
 from models import generated  # noqa: E402
 
-from psrverify import cassandra  # noqa: E402
+from psrverify import cassandra, limits  # noqa: E402
+from psrverify.psr import closure  # noqa: E402
 from psrverify.pomdp import POMDP  # noqa: E402
 from psrverify.psr import adl as adl_module  # noqa: E402
 from psrverify.psr.closure import clear_cache, discover, discover_float, exact_basis  # noqa: E402
@@ -79,12 +90,80 @@ def build_psr_rational(model: POMDP) -> tuple:
     return tuple(out)
 
 
+#: The commit whose closure.py is the "previous" complete discovery of ``--previous``.
+PREVIOUS = "852e362"
+
+
+def previous_closure() -> types.ModuleType:
+    """The previous ``psrverify.psr.closure`` (commit :data:`PREVIOUS`) as a module."""
+    text = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{PREVIOUS}:psrverify/psr/closure.py"], capture_output=True, text=True, check=True
+    ).stdout
+    module = types.ModuleType("closure_previous")
+    sys.modules[module.__name__] = module  # dataclasses look their module up
+    exec(compile(text, "closure_previous.py", "exec"), module.__dict__)
+    return module
+
+
+def previous_model(name: str) -> POMDP:
+    if name == "hallway":
+        return cassandra.load(ROOT / "data" / "pomdp-files" / "hallway.POMDP")
+    if name == "maze":
+        from bench_checks import maze_284
+
+        return maze_284()
+    if name == "tag":
+        return cassandra.loads(tag_text(), name="tag")
+    if name == "rs57":
+        return cassandra.loads(rocksample_text(5, 7), name="rocksample-5-7")
+    raise SystemExit(f"--previous: unknown model {name!r} (hallway, maze, tag, rs57)")
+
+
+def same_basis(a: object, b: object) -> bool:
+    """Whether two ExactBasis values (of either implementation) hold the same results."""
+    return bool(
+        dataclasses.astuple(a.discovery) == dataclasses.astuple(b.discovery)  # type: ignore[attr-defined]
+        and a.belief_basis == b.belief_basis  # type: ignore[attr-defined]
+        and a.belief_rows == b.belief_rows  # type: ignore[attr-defined]
+        and a.outcome_rows == b.outcome_rows  # type: ignore[attr-defined]
+        and a.outcome_denominators == b.outcome_denominators  # type: ignore[attr-defined]
+    )
+
+
+def compare_previous(names: list[str], repeats: int) -> None:
+    """Complete discovery, previous vs now, interleaved (medians of ``repeats``)."""
+    previous = previous_closure()
+    print(f"\ncomplete discovery, previous ({PREVIOUS}) vs now, interleaved, medians of {repeats}; load {os.getloadavg()[0]:.2f}")
+    print(f"{'model':<16}{'|S|':>5}{'rank':>6}{'previous s':>12}{'now s':>9}{'prev/now':>10}  results")
+    with limits.using(limits.Limits(max_entries=10**10)):
+        for name in names:
+            model = previous_model(name)
+            for a, o in model.pairs:
+                model.integer_step_entries(a, o)  # warm the model's own caches
+            times: dict[str, list[float]] = {"previous": [], "now": []}
+            found: dict[str, object] = {}
+            for r in range(repeats):
+                order = [("previous", previous._search_exact), ("now", closure._search_exact)]
+                for key, search in order if r % 2 == 0 else order[::-1]:
+                    start = time.perf_counter()
+                    found[key] = search(model)
+                    times[key].append(time.perf_counter() - start)
+            old_s, new_s = statistics.median(times["previous"]), statistics.median(times["now"])
+            same = "same" if same_basis(found["previous"], found["now"]) else "DIFFER"
+            rank = found["now"].discovery.rank  # type: ignore[attr-defined]
+            print(f"{model.name:<16}{model.n_states:>5}{rank:>6}{old_s:>12.3f}{new_s:>9.3f}{old_s / new_s:>10.2f}  {same}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="hallway only")
     parser.add_argument("--no-build", action="store_true", help="discovery and ADL only (no PSR builds)")
+    parser.add_argument("--previous", metavar="MODELS", help="only: complete discovery vs the previous, e.g. hallway,maze,tag")
     args = parser.parse_args()
+    if args.previous:
+        compare_previous(args.previous.split(","), args.repeats)
+        return
     models = [cassandra.load(ROOT / "data" / "pomdp-files" / "hallway.POMDP")]
     if not args.quick:
         models += [

@@ -219,7 +219,7 @@ def _closure_mod_p(
         for offset, index, block in chunks:
             if frontier:  # the density of this chunk chooses how the next is formed
                 formed = min(per_chunk, len(frontier) - offset // width) * width * n
-                sparse_next = np.count_nonzero(block) < _SPARSE_CANDIDATES * formed
+                sparse_next = bool(np.count_nonzero(block) < _SPARSE_CANDIDATES * formed)
             keep = _distinct_nonzero(block, p)
             if not keep.size:
                 continue
