@@ -982,3 +982,25 @@ def rows_of_integer(matrix: IntegerMatrix, rows: Sequence[int]) -> IntegerMatrix
     if list(rows) == list(range(matrix.nrows())):
         return flint.fmpz_mat(matrix)
     return submatrix(matrix, rows)
+
+
+def integer_matrix_of_sparse_rows(rows: Sequence[dict[int, int]], ncols: int) -> IntegerMatrix:
+    """Rows given as ``{column: value}`` (nonzeros only) stacked into one integer matrix,
+    entry by entry when they are sparse (no dense list of zeros is converted).
+
+    >>> integer_matrix_of_sparse_rows([{0: 2}, {}, {1: -3, 2: 5}], 3).tolist()
+    [[2, 0, 0], [0, 0, 0], [0, -3, 5]]
+    """
+    k = len(rows)
+    if sum(len(row) for row in rows) * 8 < k * ncols:
+        out = flint.fmpz_mat(k, ncols)
+        for i, row in enumerate(rows):
+            for j, x in row.items():
+                out[i, j] = x
+        return out
+    flat: list[int] = [0] * (k * ncols)
+    for i, row in enumerate(rows):
+        base = i * ncols
+        for j, x in row.items():
+            flat[base + j] = x
+    return flint.fmpz_mat(k, ncols, flat)

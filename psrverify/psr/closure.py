@@ -23,12 +23,17 @@ How it is computed, and why it is exact:
    proves the rank (it can be no larger); only when it falls short is the exact
    integer product formed and ranked.  The chosen core submatrix is nonsingular
    (nonzero determinant modulo the 62-bit :data:`~psrverify.linalg.PRIME`).
+   When both spans are all of Q^n, B and U are square and proven nonsingular, so
+   D is too and needs no product at all.
 
 Everything is sparse where the model is: the step matrices are
 :class:`~psrverify.linalg.SparseInteger` (exact) and ``scipy.sparse`` residues,
 so no ``|S| x |S|`` matrix per (a, o) is ever formed; a round of candidates is
-formed and absorbed in chunks (:data:`_CANDIDATES`), and stops when the span is
-full.  On the 870-state Tag problem: 15-40 s and 0.7 GB (``benchmarks/bench_large.py``).
+formed in chunks (:data:`_CANDIDATES`), by one product with every step stacked (a
+sparse product when most candidates are zero), and only its distinct nonzero
+candidates reach the echelon (:class:`~psrverify.linalg.BlockEchelonMod`, which
+chooses as a row-by-row elimination does); it stops when the span is full.  On the
+870-state Tag problem: TAG_SECONDS (``benchmarks/bench_discovery.py --previous tag``).
 3. If any certificate fails (an unlucky prime), the search is repeated with
    another prime; a model whose denominators the prime divides is reduced with
    another prime too.
@@ -59,6 +64,7 @@ from psrverify.linalg import (
     float_rank,
     fmpq_matrix,
     integer_kernel,
+    integer_matrix_of_sparse_rows,
     is_zero,
     rank_mod_p,
     rational_columns,
@@ -67,7 +73,6 @@ from psrverify.linalg import (
     product_mod_p,
     sparse_residues,
     submatrix,
-    vstack_integer,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -332,24 +337,40 @@ def _inverse_mod_p(values: np.ndarray, p: int) -> np.ndarray:
 
 def _exact_vectors(
     closure: _Closure,
-    seeds: Sequence[IntegerMatrix],
+    seeds: Sequence[dict[int, int]],
     steps_int: Sequence[SparseInteger],
     denominators: Sequence[int],
-) -> tuple[list[IntegerMatrix], list[int]]:
-    """Each basis vector exactly, along the closure's parent links, as an integer row
-    and its denominator (vector = row / denominator): sparse integer products only."""
-    rows: list[IntegerMatrix] = []
+) -> tuple[list[dict[int, int]], list[int]]:
+    """Each basis vector exactly, along the closure's parent links, as a sparse integer
+    row ``{state: value}`` and its denominator (vector = row / denominator): a product
+    visits only the row's nonzeros and, for each, the step's nonzeros in its row."""
+    successors: dict[int, list[list[tuple[int, int]]]] = {}  # per step used: row -> (col, value)
+    rows: list[dict[int, int]] = []
     dens: list[int] = []
     seed_iter = iter(seeds)
     for parent in closure.parents:
         if parent is None:
             rows.append(next(seed_iter))
             dens.append(1)
-        else:
-            index, i = parent
-            rows.append(steps_int[i].left(rows[index]))
-            dens.append(dens[index] * denominators[i])
+            continue
+        index, i = parent
+        step = successors.get(i)
+        if step is None:
+            step = successors[i] = [[] for _ in range(steps_int[i].n_rows)]
+            for r, c, x in steps_int[i].entries:
+                step[r].append((c, x))
+        out: dict[int, int] = {}
+        for state, v in rows[index].items():
+            for c, x in step[state]:
+                out[c] = out.get(c, 0) + v * x
+        rows.append({c: x for c, x in out.items() if x})
+        dens.append(dens[index] * denominators[i])
     return rows, dens
+
+
+def _sparse_row(row: IntegerMatrix) -> dict[int, int]:
+    """The nonzeros of a 1 x n integer row, ``{column: value}``."""
+    return {j: int(x) for j, x in enumerate(row.entries()) if x}
 
 
 def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p: int = PRIME) -> bool:
@@ -409,16 +430,16 @@ def _search_exact(model: POMDP) -> ExactBasis:
             pairs, n, p, prepend=True,
         )
         seed_of = dict(zip(pairs, range(len(pairs))))
-        belief_rows, _ = _exact_vectors(beliefs, [start_int], steps_int, step_dens)  # scaled beliefs: enough
+        belief_rows, _ = _exact_vectors(beliefs, [_sparse_row(start_int)], steps_int, step_dens)  # scaled beliefs: enough
         test_seed_index = [seed_of[label[0]] for label, parent in zip(tests.labels, tests.parents) if parent is None]
         test_rows, test_dens = _exact_vectors(
-            tests, [one_step[i] for i in test_seed_index], steps_int_t, step_dens
+            tests, [_sparse_row(one_step[i]) for i in test_seed_index], steps_int_t, step_dens
         )
         # The seeds' own denominators: a one-step test's row is d_ao u, the start's is d b0.
         seed_dens = iter(step_dens[i] for i in test_seed_index)
         test_dens = _with_seed_denominators(tests, test_dens, seed_dens)
-        b_int = vstack_integer(belief_rows, n)
-        u_int = vstack_integer(test_rows, n)  # tests as rows
+        b_int = integer_matrix_of_sparse_rows(belief_rows, n)
+        u_int = integer_matrix_of_sparse_rows(test_rows, n)  # tests as rows
         if not (_certify_closed(b_int, steps_int) and _certify_closed(u_int, steps_int_t)):
             continue
         found = _dynamics_rank(b_int, u_int, p)
@@ -461,7 +482,15 @@ def _dynamics_rank(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> tuple[
     D is formed modulo primes only: ``rank(D) <= min(|B|, |U|)``, and a rank modulo the
     62-bit :data:`PRIME` reaching that bound proves it (a nonzero minor mod p is nonzero).
     Only when it falls short is the exact integer product formed and ranked.
+
+    When both bases span all of Q^n (Tag, RockSample, the maze) no product is needed:
+    B and U are square and nonsingular (their full rank modulo PRIME is proven by
+    :func:`_certify_closed`), so D is nonsingular and every row and column is a core one,
+    the choice the greedy search makes too.
     """
+    n = b_int.ncols()
+    if b_int.nrows() == u_int.nrows() == n:
+        return n, list(range(n)), list(range(n))
     d_p = product_mod_p(b_int, u_int, p)
     test_cols = earliest_columns_mod_p(d_p)  # rref pivots: greedy earliest-first columns
     hist_rows = earliest_columns_mod_p(d_p.transpose())
