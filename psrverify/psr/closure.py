@@ -491,6 +491,12 @@ def _dynamics_rank(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> tuple[
     n = b_int.ncols()
     if b_int.nrows() == u_int.nrows() == n:
         return n, list(range(n)), list(range(n))
+    return _dynamics_rank_mod_p(b_int, u_int, p)
+
+
+def _dynamics_rank_mod_p(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> tuple[int, list[int], list[int]] | None:
+    """:func:`_dynamics_rank` from D's residues: the choice by rref pivots modulo ``p``,
+    the rank and the core minor certified modulo :data:`PRIME`."""
     d_p = product_mod_p(b_int, u_int, p)
     test_cols = earliest_columns_mod_p(d_p)  # rref pivots: greedy earliest-first columns
     hist_rows = earliest_columns_mod_p(d_p.transpose())

@@ -23,7 +23,9 @@ from psrverify.linalg import (
     SMALL_PRIMES,
     EchelonMod,
     earliest_columns_mod_p,
+    SparseInteger,
     integer_matrix,
+    integer_matrix_of_sparse_rows,
     pivots,
     pivots_mod_p,
     rows_of_integer,
@@ -193,3 +195,64 @@ def test_core_histories_are_the_earliest_independent_rows_over_q(pomdp_files, na
     index = {label: i for i, label in enumerate(found.belief_histories)}
     assert [index[h] for h in found.core_histories] == earliest_rows
     assert len(earliest_rows) == found.rank
+
+
+@pytest.mark.parametrize("name", ["network.POMDP", "cheese.95.POMDP", "floatreset.pomdp", "bridge-repair.POMDP"])
+def test_full_spans_need_no_product_and_choose_as_the_residues_do(pomdp_files, name):
+    # Both spans full: every row and column is a core one, as the residue computation
+    # says, and over Q D = B Uᵀ is nonsingular.
+    model = cassandra.load(pomdp_files / name)
+    basis = closure._search_exact(model)
+    b, u = basis.belief_basis, basis.outcome_rows
+    found, n = basis.discovery, model.n_states
+    assert b is not None
+    assert found.belief_dimension == found.test_dimension == found.rank == n
+    everything = (n, list(range(n)), list(range(n)))
+    assert closure._dynamics_rank(b, u, P) == closure._dynamics_rank_mod_p(b, u, P) == everything
+    assert (b * u.transpose()).rank() == n
+
+
+@pytest.mark.parametrize("name", ["hallway.POMDP", "shuttle.95.POMDP", "4x3.95.POMDP"])
+def test_spans_short_of_full_use_the_residues(pomdp_files, name, monkeypatch):
+    model = cassandra.load(pomdp_files / name)
+    calls = []
+    original = closure._dynamics_rank_mod_p
+    monkeypatch.setattr(closure, "_dynamics_rank_mod_p", lambda *a: calls.append(a) or original(*a))
+    closure._search_exact(model)
+    assert len(calls) == 1
+
+
+def test_exact_vectors_follow_the_parent_links_as_dense_products_do():
+    rng = np.random.default_rng(7)
+    n, width = 9, 4
+    steps = []
+    for _ in range(width):
+        entries = [(int(i), int(j), int(rng.integers(-5, 6))) for i in range(n) for j in range(n) if rng.random() < 0.3]
+        steps.append(SparseInteger(n, n, entries))
+    parents = [None, (0, 1), (1, 0), (0, 3), (2, 2), None, (5, 1), (4, 3), (6, 0)]
+    fake = closure._Closure(labels=[()] * len(parents), parents=list(parents), rounds=1)
+    seeds = [{0: 3, 4: -2}, {8: 7}]
+    rows, dens = closure._exact_vectors(fake, seeds, steps, [2, 3, 5, 7])
+    seed_rows = iter([integer_matrix([[s.get(j, 0) for j in range(n)]]) for s in seeds])
+    expected, expected_dens = [], []
+    for parent in parents:
+        if parent is None:
+            expected.append(next(seed_rows))
+            expected_dens.append(1)
+        else:
+            expected.append(expected[parent[0]] * steps[parent[1]].dense())
+            expected_dens.append(expected_dens[parent[0]] * [2, 3, 5, 7][parent[1]])
+    assert dens == expected_dens
+    assert [integer_matrix_of_sparse_rows([row], n) for row in rows] == expected
+    assert all(x != 0 for row in rows for x in row.values())  # zeros are not stored
+
+
+@pytest.mark.parametrize("density", [0.05, 0.9])
+def test_sparse_rows_stack_into_the_dense_matrix(density):
+    # both branches: entry by entry (sparse) and one flat list (dense)
+    rng = np.random.default_rng(3)
+    k, n = 6, 40
+    dense = [[int(rng.integers(-(2**62), 2**62)) * 2**40 if rng.random() < density else 0 for _ in range(n)] for _ in range(k)]
+    rows = [{j: int(x) for j, x in enumerate(row) if x} for row in dense]
+    assert integer_matrix_of_sparse_rows(rows, n) == integer_matrix(dense, n)
+    assert integer_matrix_of_sparse_rows([], n).nrows() == 0
