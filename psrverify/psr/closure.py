@@ -304,21 +304,48 @@ _SPARSE_CANDIDATES = 1 / 16
 
 def _distinct_nonzero(block: np.ndarray, p: int) -> np.ndarray:
     """Indices, ascending, of the rows of ``block`` (residues mod p) that are nonzero and
-    not a multiple of an earlier row: the only ones greedy earliest-first can pick."""
+    not a multiple of an earlier row: the only ones greedy earliest-first can pick.
+
+    Each row, scaled to leading entry 1, gets a fingerprint (a fixed weighted sum mod p):
+    proportional rows share it, so a row with a fingerprint of its own is distinct, and
+    only rows sharing one are compared entry by entry.
+    """
     alive = np.flatnonzero(block.any(axis=1))
     if alive.size <= 1:
         return alive
     rows = block[alive]
-    lead = rows[np.arange(rows.shape[0]), (rows != 0).argmax(axis=1)]
-    normal = rows * _inverse_mod_p(lead, p)[:, None] % p  # leading entry 1: equal iff proportional
+    count, n = rows.shape
+    inverse = _inverse_mod_p(rows[np.arange(count), (rows != 0).argmax(axis=1)], p)
+    fingerprint = _weighted_sums(rows, p) * inverse % p
+    order = np.argsort(fingerprint, kind="stable")
+    same = fingerprint[order[1:]] == fingerprint[order[:-1]]
+    if not same.any():
+        return alive
+    shared = np.zeros(count, dtype=bool)
+    shared[order[1:][same]] = True
+    shared[order[:-1][same]] = True
+    suspects = np.flatnonzero(shared)  # ascending: the earliest of equal rows is kept
+    normal = rows[suspects] * inverse[suspects, None] % p  # leading entry 1: equal iff proportional
     seen: set[bytes] = set()
-    keep: list[int] = []
-    for r in range(normal.shape[0]):
+    keep = np.ones(count, dtype=bool)
+    for r, index in enumerate(suspects):
         key = normal[r].tobytes()
-        if key not in seen:
+        if key in seen:
+            keep[index] = False
+        else:
             seen.add(key)
-            keep.append(int(alive[r]))
-    return np.array(keep, dtype=np.int64)
+    return alive[keep]
+
+
+def _weighted_sums(rows: np.ndarray, p: int) -> np.ndarray:
+    """``rows · w mod p`` for fixed pseudo-random weights ``w`` below 2**20, exactly: int64
+    sums of at most 2**16 products below 2**46 (longer rows are summed in pieces)."""
+    n = rows.shape[1]
+    weights = np.random.default_rng(20261218).integers(1, 1 << 20, n, dtype=np.int64)
+    out = np.zeros(rows.shape[0], dtype=np.int64)
+    for lo in range(0, n, 1 << 16):
+        out = (out + rows[:, lo : lo + (1 << 16)] @ weights[lo : lo + (1 << 16)]) % p
+    return out
 
 
 def _inverse_mod_p(values: np.ndarray, p: int) -> np.ndarray:

@@ -256,3 +256,27 @@ def test_sparse_rows_stack_into_the_dense_matrix(density):
     rows = [{j: int(x) for j, x in enumerate(row) if x} for row in dense]
     assert integer_matrix_of_sparse_rows(rows, n) == integer_matrix(dense, n)
     assert integer_matrix_of_sparse_rows([], n).nrows() == 0
+
+
+def reference_distinct(block: np.ndarray, p: int) -> list[int]:
+    kept: list[np.ndarray] = []
+    out = []
+    for i, row in enumerate(block % p):
+        if not row.any():
+            continue
+        lead = int(row[np.flatnonzero(row)[0]])
+        normal = row * pow(lead, -1, p) % p
+        if not any(np.array_equal(normal, k) for k in kept):
+            kept.append(normal)
+            out.append(i)
+    return out
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), rows=st.integers(0, 30), cols=st.integers(1, 5), p=st.sampled_from([5, 7, P]))
+def test_distinct_nonzero_is_the_brute_force_answer(seed, rows, cols, p):
+    # p = 5, 7: fingerprints collide often, so the entry-by-entry comparison decides
+    rng = np.random.default_rng(seed)
+    base = rng.integers(0, p, (max(1, rows // 2), cols))
+    block = (rng.integers(0, p, (rows, 1)) * base[rng.integers(0, base.shape[0], rows)]) % p
+    assert _distinct_nonzero(block.astype(np.int64), p).tolist() == reference_distinct(block, p)
