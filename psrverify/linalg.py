@@ -1004,3 +1004,43 @@ def integer_matrix_of_sparse_rows(rows: Sequence[dict[int, int]], ncols: int) ->
         for j, x in row.items():
             flat[base + j] = x
     return flint.fmpz_mat(k, ncols, flat)
+
+
+class SparseBlockEchelonMod(BlockEchelonMod):
+    """:class:`BlockEchelonMod` that reduces a *sparse* block by the basis with a sparse
+    product: ``block[:, pivots] · rows[:, free]`` costs the block's nonzeros at the pivot
+    columns times ``n - k``, not ``k (n - k)`` per row (Tag's candidates have ~25 nonzeros
+    of 870).  Dense blocks are reduced as :class:`BlockEchelonMod` does; the arithmetic is
+    the same exact residue arithmetic, so it chooses the same rows.
+    """
+
+    #: A block whose nonzeros at the pivot columns are below this fraction is sparse.
+    SPARSE = 1 / 8
+    #: Most nonzeros of a row in the sparse product: int64 sums of at most 2**11
+    #: products below 2**52 cannot overflow.
+    MAX_ROW_NONZEROS = 1 << 11
+
+    def absorb(self, block: np.ndarray) -> list[int]:
+        p = self.p
+        n = block.shape[1]
+        if block.shape[0] == 0 or len(self.pivots) == n or not self.pivots:
+            return super().absorb(block)
+        work = block if block.min() >= 0 and block.max() < p else block % p
+        at_pivots = work[:, self.pivots]
+        counts = np.count_nonzero(at_pivots, axis=1)
+        if counts.sum() >= self.SPARSE * at_pivots.size or counts.max() > self.MAX_ROW_NONZEROS:
+            return super().absorb(block)
+        mask = np.ones(n, dtype=bool)
+        mask[self.pivots] = False
+        free = np.flatnonzero(mask)
+        product = np.asarray(sparse.csr_matrix(at_pivots) @ self.rows[:, free])
+        work = (work[:, free] - product % p) % p
+        local, pivots, chosen = self._profile(work)
+        if pivots:
+            rows = np.zeros((len(pivots), n), dtype=np.int64)
+            rows[:, free] = local  # zero at the old pivots, as every reduced candidate
+            new_pivots = [int(free[j]) for j in pivots]
+            self.rows = (self.rows - _product_mod_p(self.rows[:, new_pivots], rows, p)) % p
+            self.rows = np.vstack([self.rows, rows])
+            self.pivots.extend(new_pivots)
+        return chosen

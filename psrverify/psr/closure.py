@@ -31,7 +31,7 @@ Everything is sparse where the model is: the step matrices are
 so no ``|S| x |S|`` matrix per (a, o) is ever formed; a round of candidates is
 formed in chunks (:data:`_CANDIDATES`), by one product with every step stacked (a
 sparse product when most candidates are zero), and only its distinct nonzero
-candidates reach the echelon (:class:`~psrverify.linalg.BlockEchelonMod`, which
+candidates reach the echelon (:class:`~psrverify.linalg.SparseBlockEchelonMod`, which
 chooses as a row-by-row elimination does); it stops when the span is full.  On the
 870-state Tag problem: TAG_SECONDS (``benchmarks/bench_discovery.py --previous tag``).
 3. If any certificate fails (an unlucky prime), the search is repeated with
@@ -55,7 +55,7 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
-    BlockEchelonMod,
+    SparseBlockEchelonMod,
     IntegerMatrix,
     RationalMatrix,
     clear_denominators,
@@ -200,7 +200,7 @@ def _closure_mod_p(
     On Tag 94% of the candidates are zero (the observation is impossible).
     """
     closure = _Closure(labels=[], parents=[], rounds=0)
-    basis = BlockEchelonMod(n, p)
+    basis = SparseBlockEchelonMod(n, p)
     stacked = _stacked_steps(steps)
     seed_block = np.array([row for _, row in seeds], dtype=np.int64).reshape(len(seeds), n) % p
     frontier: list[int] = []  # basis indices extended in the current round; [] = the seeds
