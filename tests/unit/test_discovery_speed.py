@@ -23,6 +23,7 @@ from psrverify.linalg import (
     SMALL_PRIMES,
     EchelonMod,
     earliest_columns_mod_p,
+    SparseBlockEchelonMod,
     SparseInteger,
     integer_matrix,
     integer_matrix_of_sparse_rows,
@@ -280,3 +281,38 @@ def test_distinct_nonzero_is_the_brute_force_answer(seed, rows, cols, p):
     base = rng.integers(0, p, (max(1, rows // 2), cols))
     block = (rng.integers(0, p, (rows, 1)) * base[rng.integers(0, base.shape[0], rows)]) % p
     assert _distinct_nonzero(block.astype(np.int64), p).tolist() == reference_distinct(block, p)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 30),
+    blocks=st.lists(st.integers(0, 25), min_size=1, max_size=5),
+    density=st.sampled_from([0.03, 0.1, 0.6]),
+    cap=st.sampled_from([1, 2, 1 << 11]),
+)
+def test_sparse_block_echelon_chooses_what_row_by_row_elimination_chooses(seed, n, blocks, density, cap):
+    # cap: the most nonzeros a row may have for the sparse product (1, 2: often dense)
+    rng = np.random.default_rng(seed)
+    reference, fast = EchelonMod(n, P), SparseBlockEchelonMod(n, P)
+    fast.MAX_ROW_NONZEROS = cap
+    low_rank = rng.integers(0, 3, (max(1, n // 2), n)) * (rng.random((max(1, n // 2), n)) < density)
+    for rows in blocks:
+        mixed = rng.integers(0, 2, (rows, low_rank.shape[0])) @ low_rank  # sparse, dependent rows
+        fresh = rng.integers(0, P, (rows, n)) * (rng.random((rows, n)) < density)
+        block = np.where(rng.random((rows, 1)) < 0.5, mixed, fresh).astype(np.int64) % P
+        assert fast.absorb(block) == reference.absorb(block)
+        assert fast.pivots == reference.pivots
+        assert np.array_equal(fast.rows, reference.rows)  # the same reduced echelon form
+
+
+def test_sparse_block_echelon_uses_the_sparse_product_on_sparse_blocks(monkeypatch):
+    calls = []
+    original = sparse.csr_matrix
+    monkeypatch.setattr(sparse, "csr_matrix", lambda *a, **k: calls.append(1) or original(*a, **k))
+    basis = SparseBlockEchelonMod(64, P)
+    basis.absorb(np.eye(32, 64, dtype=np.int64))  # 32 pivots
+    block = np.zeros((4, 64), dtype=np.int64)
+    block[0, 3] = block[1, 40] = block[2, 5] = block[3, 2] = 7
+    assert basis.absorb(block) == [1]
+    assert calls  # sparse path taken (and chose as the row-by-row elimination does)
