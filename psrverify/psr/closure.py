@@ -341,7 +341,7 @@ def _weighted_sums(rows: np.ndarray, p: int) -> np.ndarray:
     """``rows · w mod p`` for fixed pseudo-random weights ``w`` below 2**20, exactly: int64
     sums of at most 2**16 products below 2**46 (longer rows are summed in pieces)."""
     n = rows.shape[1]
-    weights = np.random.default_rng(20261218).integers(1, 1 << 20, n, dtype=np.int64)
+    weights: np.ndarray = np.random.default_rng(20261218).integers(1, 1 << 20, size=(n,), dtype=np.int64)
     out = np.zeros(rows.shape[0], dtype=np.int64)
     for lo in range(0, n, 1 << 16):
         out = (out + rows[:, lo : lo + (1 << 16)] @ weights[lo : lo + (1 << 16)]) % p
