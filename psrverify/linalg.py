@@ -956,3 +956,91 @@ def _product_mod_p(a: np.ndarray, b: np.ndarray, p: int) -> np.ndarray:
     if a.shape[1] <= 2048 and a.shape[0] * a.shape[1] * b.shape[1] <= 1 << 16:
         return (a @ b) % p
     return matmul_mod_p(a, b, p)
+
+
+def earliest_columns_mod_p(matrix: ModularMatrix) -> list[int]:
+    """:func:`pivots_mod_p` (the earliest independent columns modulo p), reading the
+    reduced form entry by entry: at most ``rank + ncols`` entries, never all of them.
+
+    >>> earliest_columns_mod_p(flint.nmod_mat([[0, 2, 4, 1], [0, 1, 2, 3]], 7))
+    [1, 3]
+    """
+    reduced, rank_ = matrix.rref()
+    pivots: list[int] = []
+    col = 0
+    for i in range(rank_):
+        while int(reduced[i, col]) == 0:
+            col += 1
+        pivots.append(col)
+        col += 1
+    return pivots
+
+
+def rows_of_integer(matrix: IntegerMatrix, rows: Sequence[int]) -> IntegerMatrix:
+    """The given rows of an integer matrix, in order, as a new matrix (a plain copy when
+    they are all of them in order, the common case of a full-rank core)."""
+    if list(rows) == list(range(matrix.nrows())):
+        return flint.fmpz_mat(matrix)
+    return submatrix(matrix, rows)
+
+
+def integer_matrix_of_sparse_rows(rows: Sequence[dict[int, int]], ncols: int) -> IntegerMatrix:
+    """Rows given as ``{column: value}`` (nonzeros only) stacked into one integer matrix,
+    entry by entry when they are sparse (no dense list of zeros is converted).
+
+    >>> integer_matrix_of_sparse_rows([{0: 2}, {}, {1: -3, 2: 5}], 3).tolist()
+    [[2, 0, 0], [0, 0, 0], [0, -3, 5]]
+    """
+    k = len(rows)
+    if sum(len(row) for row in rows) * 8 < k * ncols:
+        out = flint.fmpz_mat(k, ncols)
+        for i, row in enumerate(rows):
+            for j, x in row.items():
+                out[i, j] = x
+        return out
+    flat: list[int] = [0] * (k * ncols)
+    for i, row in enumerate(rows):
+        base = i * ncols
+        for j, x in row.items():
+            flat[base + j] = x
+    return flint.fmpz_mat(k, ncols, flat)
+
+
+class SparseBlockEchelonMod(BlockEchelonMod):
+    """:class:`BlockEchelonMod` that reduces a *sparse* block by the basis with a sparse
+    product: ``block[:, pivots] · rows[:, free]`` costs the block's nonzeros at the pivot
+    columns times ``n - k``, not ``k (n - k)`` per row (Tag's candidates have ~25 nonzeros
+    of 870).  Dense blocks are reduced as :class:`BlockEchelonMod` does; the arithmetic is
+    the same exact residue arithmetic, so it chooses the same rows.
+    """
+
+    #: A block whose nonzeros at the pivot columns are below this fraction is sparse.
+    SPARSE = 1 / 8
+    #: Most nonzeros of a row in the sparse product: int64 sums of at most 2**11
+    #: products below 2**52 cannot overflow.
+    MAX_ROW_NONZEROS = 1 << 11
+
+    def absorb(self, block: np.ndarray) -> list[int]:
+        p = self.p
+        n = block.shape[1]
+        if block.shape[0] == 0 or len(self.pivots) == n or not self.pivots:
+            return super().absorb(block)
+        work = block if block.min() >= 0 and block.max() < p else block % p
+        at_pivots = work[:, self.pivots]
+        counts = np.count_nonzero(at_pivots, axis=1)
+        if counts.sum() >= self.SPARSE * at_pivots.size or counts.max() > self.MAX_ROW_NONZEROS:
+            return super().absorb(block)
+        mask = np.ones(n, dtype=bool)
+        mask[self.pivots] = False
+        free = np.flatnonzero(mask)
+        product = np.asarray(sparse.csr_matrix(at_pivots) @ self.rows[:, free])
+        work = (work[:, free] - product % p) % p
+        local, pivots, chosen = self._profile(work)
+        if pivots:
+            rows = np.zeros((len(pivots), n), dtype=np.int64)
+            rows[:, free] = local  # zero at the old pivots, as every reduced candidate
+            new_pivots = [int(free[j]) for j in pivots]
+            self.rows = (self.rows - _product_mod_p(self.rows[:, new_pivots], rows, p)) % p
+            self.rows = np.vstack([self.rows, rows])
+            self.pivots.extend(new_pivots)
+        return chosen

@@ -23,12 +23,18 @@ How it is computed, and why it is exact:
    proves the rank (it can be no larger); only when it falls short is the exact
    integer product formed and ranked.  The chosen core submatrix is nonsingular
    (nonzero determinant modulo the 62-bit :data:`~psrverify.linalg.PRIME`).
+   When both spans are all of Q^n, B and U are square and proven nonsingular, so
+   D is too and needs no product at all.
 
 Everything is sparse where the model is: the step matrices are
 :class:`~psrverify.linalg.SparseInteger` (exact) and ``scipy.sparse`` residues,
 so no ``|S| x |S|`` matrix per (a, o) is ever formed; a round of candidates is
-formed and absorbed in chunks (:data:`_CANDIDATES`), and stops when the span is
-full.  On the 870-state Tag problem: 15-40 s and 0.7 GB (``benchmarks/bench_large.py``).
+formed in chunks (:data:`_CANDIDATES`), by one product with every step stacked (a
+sparse product when most candidates are zero), and only its distinct nonzero
+candidates reach the echelon (:class:`~psrverify.linalg.SparseBlockEchelonMod`, which
+chooses as a row-by-row elimination does); it stops when the span is full.  On the
+870-state Tag problem: 1.5 s, 10x faster than with every candidate reduced densely
+(``benchmarks/bench_discovery.py --previous tag``).
 3. If any certificate fails (an unlucky prime), the search is repeated with
    another prime; a model whose denominators the prime divides is reduced with
    another prime too.
@@ -51,24 +57,24 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
-    FreeColumnEchelonMod,
+    SparseBlockEchelonMod,
     IntegerMatrix,
     RationalMatrix,
     clear_denominators,
+    earliest_columns_mod_p,
     float_rank,
     fmpq_matrix,
     integer_kernel,
+    integer_matrix_of_sparse_rows,
     is_zero,
     rank_mod_p,
     rational_columns,
     rational_rows,
+    rows_of_integer,
     SparseInteger,
-    minor_rank_mod_p,
-    nmod_to_numpy,
     product_mod_p,
     sparse_residues,
     submatrix,
-    vstack_integer,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -188,30 +194,45 @@ def _closure_mod_p(
     are extended in the next round.  A round is formed and absorbed in chunks of
     about :data:`_CANDIDATES` rows, in order (greedy earliest-first picks the same
     rows chunk by chunk as all at once), and stops once the span is full.
+
+    Only the *distinct nonzero* candidates of a chunk reach the echelon
+    (:func:`_distinct_nonzero`): a zero row, or a nonzero multiple of an earlier row
+    of the chunk, lies in the span of the basis and the rows before it, so greedy
+    earliest-first never picks it, and leaving it out changes no other row's span.
+    On Tag 94% of the candidates are zero (the observation is impossible).
     """
     closure = _Closure(labels=[], parents=[], rounds=0)
-    basis = FreeColumnEchelonMod(n, p)
-    seed_block = np.array([row for _, row in seeds], dtype=np.int64).reshape(len(seeds), n)
+    basis = SparseBlockEchelonMod(n, p)
+    stacked = _stacked_steps(steps)
+    seed_block = np.array([row for _, row in seeds], dtype=np.int64).reshape(len(seeds), n) % p
     frontier: list[int] = []  # basis indices extended in the current round; [] = the seeds
     frontier_rows = np.zeros((0, n), dtype=np.int64)
     width = len(pairs)
     per_chunk = max(1, _CANDIDATES // max(1, width))
+    sparse_next = False
     while True:
         closure.rounds += 1
         chosen: list[int] = []
         chosen_rows: list[np.ndarray] = []
         if not frontier:
-            chunks: Iterable[tuple[int, np.ndarray]] = [(0, seed_block)]
+            chunks: Iterable[tuple[int, np.ndarray, np.ndarray]] = [
+                (0, np.flatnonzero(seed_block.any(axis=1)), seed_block[seed_block.any(axis=1)])
+            ]
         else:
             chunks = (
-                (lo * width, _candidates(frontier_rows[lo : lo + per_chunk], steps, p))
+                (lo * width, *_candidates(frontier_rows[lo : lo + per_chunk], stacked, p, sparse_product=sparse_next))
                 for lo in range(0, len(frontier), per_chunk)
             )
-        for offset, block in chunks:
-            if not block.shape[0]:
+        for offset, index, block in chunks:
+            if frontier:  # the density of this chunk chooses how the next is formed
+                formed = min(per_chunk, len(frontier) - offset // width) * width * n
+                sparse_next = bool(np.count_nonzero(block) < _SPARSE_CANDIDATES * formed)
+            keep = _distinct_nonzero(block, p)
+            if not keep.size:
                 continue
+            block, index = block[keep], index[keep]
             for local in basis.absorb(block):
-                j = offset + local
+                j = offset + int(index[local])
                 chosen.append(len(closure.labels))
                 chosen_rows.append(block[local])
                 if not frontier:
@@ -236,33 +257,149 @@ def _closure_mod_p(
 _CANDIDATES = 8192
 
 
-def _candidates(rows: np.ndarray, steps: Sequence[sparse.csr_matrix], p: int) -> np.ndarray:
-    """``rows[i] · steps[k]`` modulo p for every (i, k), in that order, one row each."""
+def _stacked_steps(steps: Sequence[sparse.csr_matrix]) -> sparse.csr_matrix:
+    """``[steps[0]ᵀ; steps[1]ᵀ; ...]``: every step's transpose stacked, as one CSR matrix,
+    so a frontier is extended by all steps in one sparse product (:func:`_candidates`)."""
+    if not steps:
+        return sparse.csr_matrix((0, 0), dtype=np.int64)
+    n = steps[0].shape[0]
+    parts = [step.tocoo() for step in steps]
+    rows = np.concatenate([k * n + part.col for k, part in enumerate(parts)]).astype(np.int64)
+    cols = np.concatenate([part.row for part in parts]).astype(np.int64)
+    values = np.concatenate([part.data for part in parts]).astype(np.int64)
+    return sparse.csr_matrix((values, (rows, cols)), shape=(len(steps) * n, n))
+
+
+def _candidates(
+    rows: np.ndarray, stacked: sparse.csr_matrix, p: int, *, sparse_product: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """The nonzero ``rows[i] · steps[k]`` modulo p, in (i, k) order: their indices
+    ``i * len(steps) + k`` and the rows (``stacked`` is :func:`_stacked_steps` of the steps).
+
+    The product is formed densely, or with ``sparse_product`` as a sparse product whose
+    nonzeros alone are scattered into the rows: much faster when most candidates are
+    zero (Tag: 94%), slower when few are.  Both give the same rows.
+    """
+    count, n = rows.shape
+    width = stacked.shape[0] // n if n else 0
+    # residues times sparse residue matrices: exact int64 sums of few products.
+    if sparse_product:
+        product = (stacked @ sparse.csc_matrix(rows.T)).tocoo()
+        values = product.data % p
+        live = values != 0
+        step, column = np.divmod(product.row[live], n)  # row k n + c of the product
+        index, slot = np.unique(product.col[live] * width + step, return_inverse=True)
+        block = np.zeros((index.size, n), dtype=np.int64)
+        block[slot, column] = values[live]
+        return index, block
+    dense = np.asarray(stacked @ rows.T)
+    dense %= p
+    cube = dense.reshape(width, n, count)  # cube[k, c, i] = (rows[i] · steps[k])[c]
+    index = np.flatnonzero(cube.any(axis=1).T)  # i * width + k, ascending: (i, k) order
+    return index, cube[index % width, :, index // width]
+
+
+#: Below this fraction of nonzero candidate entries, :func:`_candidates` forms the next
+#: chunk as a sparse product.
+_SPARSE_CANDIDATES = 1 / 16
+
+
+def _distinct_nonzero(block: np.ndarray, p: int) -> np.ndarray:
+    """Indices, ascending, of the rows of ``block`` (residues mod p) that are nonzero and
+    not a multiple of an earlier row: the only ones greedy earliest-first can pick.
+
+    Each row, scaled to leading entry 1, gets a fingerprint (a fixed weighted sum mod p):
+    proportional rows share it, so a row with a fingerprint of its own is distinct, and
+    only rows sharing one are compared entry by entry.
+    """
+    alive = np.flatnonzero(block.any(axis=1))
+    if alive.size <= 1:
+        return alive
+    rows = block[alive]
+    count, n = rows.shape
+    inverse = _inverse_mod_p(rows[np.arange(count), (rows != 0).argmax(axis=1)], p)
+    fingerprint = _weighted_sums(rows, p) * inverse % p
+    order = np.argsort(fingerprint, kind="stable")
+    same = fingerprint[order[1:]] == fingerprint[order[:-1]]
+    if not same.any():
+        return alive
+    shared = np.zeros(count, dtype=bool)
+    shared[order[1:][same]] = True
+    shared[order[:-1][same]] = True
+    suspects = np.flatnonzero(shared)  # ascending: the earliest of equal rows is kept
+    normal = rows[suspects] * inverse[suspects, None] % p  # leading entry 1: equal iff proportional
+    seen: set[bytes] = set()
+    keep = np.ones(count, dtype=bool)
+    for r, index in enumerate(suspects):
+        key = normal[r].tobytes()
+        if key in seen:
+            keep[index] = False
+        else:
+            seen.add(key)
+    return alive[keep]
+
+
+def _weighted_sums(rows: np.ndarray, p: int) -> np.ndarray:
+    """``rows · w mod p`` for fixed pseudo-random weights ``w`` below 2**20, exactly: int64
+    sums of at most 2**16 products below 2**46 (longer rows are summed in pieces)."""
     n = rows.shape[1]
-    # steps are scipy.sparse residue matrices: exact int64 sums of few products.
-    return np.stack([np.asarray(step.T @ rows.T).T % p for step in steps], axis=1).reshape(-1, n)
+    weights: np.ndarray = np.random.default_rng(20261218).integers(1, 1 << 20, size=(n,), dtype=np.int64)
+    out = np.zeros(rows.shape[0], dtype=np.int64)
+    for lo in range(0, n, 1 << 16):
+        out = (out + rows[:, lo : lo + (1 << 16)] @ weights[lo : lo + (1 << 16)]) % p
+    return out
+
+
+def _inverse_mod_p(values: np.ndarray, p: int) -> np.ndarray:
+    """``values ** (p - 2) mod p`` elementwise: the inverses of nonzero residues modulo the
+    prime ``p`` < 2**26 (int64 squares stay below 2**52)."""
+    out = np.ones_like(values)
+    power = values % p
+    e = p - 2
+    while e:
+        if e & 1:
+            out = out * power % p
+        power = power * power % p
+        e >>= 1
+    return out
 
 
 def _exact_vectors(
     closure: _Closure,
-    seeds: Sequence[IntegerMatrix],
+    seeds: Sequence[dict[int, int]],
     steps_int: Sequence[SparseInteger],
     denominators: Sequence[int],
-) -> tuple[list[IntegerMatrix], list[int]]:
-    """Each basis vector exactly, along the closure's parent links, as an integer row
-    and its denominator (vector = row / denominator): sparse integer products only."""
-    rows: list[IntegerMatrix] = []
+) -> tuple[list[dict[int, int]], list[int]]:
+    """Each basis vector exactly, along the closure's parent links, as a sparse integer
+    row ``{state: value}`` and its denominator (vector = row / denominator): a product
+    visits only the row's nonzeros and, for each, the step's nonzeros in its row."""
+    successors: dict[int, list[list[tuple[int, int]]]] = {}  # per step used: row -> (col, value)
+    rows: list[dict[int, int]] = []
     dens: list[int] = []
     seed_iter = iter(seeds)
     for parent in closure.parents:
         if parent is None:
             rows.append(next(seed_iter))
             dens.append(1)
-        else:
-            index, i = parent
-            rows.append(steps_int[i].left(rows[index]))
-            dens.append(dens[index] * denominators[i])
+            continue
+        index, i = parent
+        step = successors.get(i)
+        if step is None:
+            step = successors[i] = [[] for _ in range(steps_int[i].n_rows)]
+            for r, c, x in steps_int[i].entries:
+                step[r].append((c, x))
+        out: dict[int, int] = {}
+        for state, v in rows[index].items():
+            for c, x in step[state]:
+                out[c] = out.get(c, 0) + v * x
+        rows.append({c: x for c, x in out.items() if x})
+        dens.append(dens[index] * denominators[i])
     return rows, dens
+
+
+def _sparse_row(row: IntegerMatrix) -> dict[int, int]:
+    """The nonzeros of a 1 x n integer row, ``{column: value}``."""
+    return {j: int(x) for j, x in enumerate(row.entries()) if x}
 
 
 def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p: int = PRIME) -> bool:
@@ -278,10 +415,6 @@ def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p:
     if rank_mod_p(kernel, p) != nullity or not is_zero(basis * kernel):
         return False
     return all(is_zero(basis * step.times(kernel)) for step in steps_int)
-
-
-def _earliest(matrix: np.ndarray, p: int) -> list[int]:
-    return FreeColumnEchelonMod(matrix.shape[1], p).absorb(matrix)
 
 
 #: Certified discoveries by model, dropped with the model (models are compared by identity).
@@ -326,16 +459,16 @@ def _search_exact(model: POMDP) -> ExactBasis:
             pairs, n, p, prepend=True,
         )
         seed_of = dict(zip(pairs, range(len(pairs))))
-        belief_rows, _ = _exact_vectors(beliefs, [start_int], steps_int, step_dens)  # scaled beliefs: enough
+        belief_rows, _ = _exact_vectors(beliefs, [_sparse_row(start_int)], steps_int, step_dens)  # scaled beliefs: enough
         test_seed_index = [seed_of[label[0]] for label, parent in zip(tests.labels, tests.parents) if parent is None]
         test_rows, test_dens = _exact_vectors(
-            tests, [one_step[i] for i in test_seed_index], steps_int_t, step_dens
+            tests, [_sparse_row(one_step[i]) for i in test_seed_index], steps_int_t, step_dens
         )
         # The seeds' own denominators: a one-step test's row is d_ao u, the start's is d b0.
         seed_dens = iter(step_dens[i] for i in test_seed_index)
         test_dens = _with_seed_denominators(tests, test_dens, seed_dens)
-        b_int = vstack_integer(belief_rows, n)
-        u_int = vstack_integer(test_rows, n)  # tests as rows
+        b_int = integer_matrix_of_sparse_rows(belief_rows, n)
+        u_int = integer_matrix_of_sparse_rows(test_rows, n)  # tests as rows
         if not (_certify_closed(b_int, steps_int) and _certify_closed(u_int, steps_int_t)):
             continue
         found = _dynamics_rank(b_int, u_int, p)
@@ -355,8 +488,8 @@ def _search_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            belief_rows=vstack_integer([belief_rows[i] for i in hist_rows], n),
-            outcome_rows=vstack_integer([test_rows[j] for j in test_cols], n),
+            belief_rows=rows_of_integer(b_int, hist_rows),
+            outcome_rows=rows_of_integer(u_int, test_cols),
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
             belief_basis=b_int,
         )
@@ -378,19 +511,33 @@ def _dynamics_rank(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> tuple[
     D is formed modulo primes only: ``rank(D) <= min(|B|, |U|)``, and a rank modulo the
     62-bit :data:`PRIME` reaching that bound proves it (a nonzero minor mod p is nonzero).
     Only when it falls short is the exact integer product formed and ranked.
+
+    When both bases span all of Q^n (Tag, RockSample, the maze) no product is needed:
+    B and U are square and nonsingular (their full rank modulo PRIME is proven by
+    :func:`_certify_closed`), so D is nonsingular and every row and column is a core one,
+    the choice the greedy search makes too.
     """
-    d_p = nmod_to_numpy(product_mod_p(b_int, u_int, p))
-    test_cols = _earliest(d_p.T.copy(), p)
-    hist_rows = _earliest(d_p, p)
+    n = b_int.ncols()
+    if b_int.nrows() == u_int.nrows() == n:
+        return n, list(range(n)), list(range(n))
+    return _dynamics_rank_mod_p(b_int, u_int, p)
+
+
+def _dynamics_rank_mod_p(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> tuple[int, list[int], list[int]] | None:
+    """:func:`_dynamics_rank` from D's residues: the choice by rref pivots modulo ``p``,
+    the rank and the core minor certified modulo :data:`PRIME`."""
+    d_p = product_mod_p(b_int, u_int, p)
+    test_cols = earliest_columns_mod_p(d_p)  # rref pivots: greedy earliest-first columns
+    hist_rows = earliest_columns_mod_p(d_p.transpose())
     bound = min(b_int.nrows(), u_int.nrows())
-    d_big = product_mod_p(b_int, u_int, PRIME)
     if len(test_cols) == bound:
         rank = bound
     else:
         rank = (b_int * u_int.transpose()).rank()
     if len(test_cols) != rank or len(hist_rows) != rank:
         return None
-    if rank and minor_rank_mod_p(d_big, hist_rows, test_cols) != rank:
+    # The core minor D[hist_rows, test_cols] = B[hist_rows] U[test_cols]ᵀ, modulo PRIME.
+    if rank and product_mod_p(rows_of_integer(b_int, hist_rows), rows_of_integer(u_int, test_cols), PRIME).rank() != rank:
         return None
     return rank, hist_rows, test_cols
 
