@@ -108,6 +108,10 @@ __all__ = [
     "as_rational",
     "rational_submatrix_columns",
     "fractions_of_rows",
+    "SparseBlockEchelonMod",
+    "earliest_columns_mod_p",
+    "rows_of_integer",
+    "integer_matrix_of_sparse_rows",
 ]
 
 #: A modulus for certificates (nonzero minors): the largest prime below 2**62.
