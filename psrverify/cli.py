@@ -506,10 +506,16 @@ def _cmd_reproduce(args: argparse.Namespace, console: Console, err: Console) -> 
 def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, when: str) -> int | None:
     """Write the report folder; the exit status (after one line) if an interrupt stopped the writing."""
     from psrverify import report
-    from psrverify.experiments.stopping import Terminated
+    from psrverify.experiments.stopping import Terminated, interrupt_behind
 
     try:
-        report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+        try:
+            report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+        except Exception as error:  # an interrupt inside an import can come out as another error
+            interrupt = interrupt_behind(error)
+            if interrupt is None:
+                raise
+            raise interrupt from None
     except KeyboardInterrupt as exc:
         terminated = isinstance(exc, Terminated)
         done = (out / "results.json").exists()

@@ -21,7 +21,7 @@ from types import FrameType
 from psrverify.errors import InvalidArgument
 from psrverify.executor import TERMINATE_GRACE, JobFailed
 
-__all__ = ["Terminated", "Stopped", "STOPS", "sigterm_as_interrupt", "stop_workers"]
+__all__ = ["Terminated", "Stopped", "STOPS", "sigterm_as_interrupt", "stop_workers", "interrupt_behind"]
 
 #: What ends a run early but keeps what finished: an interrupt (Ctrl-C, SIGTERM) or a failed job.
 STOPS: tuple[type[BaseException], ...] = (KeyboardInterrupt, JobFailed)
@@ -34,6 +34,23 @@ REASONS = ("interrupted", "terminated", "failed")
 
 class Terminated(KeyboardInterrupt):
     """SIGTERM received while :func:`sigterm_as_interrupt` was active: stop as after a Ctrl-C."""
+
+
+def interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt an exception was raised while handling, if any.
+
+    A Ctrl-C that lands inside an import (matplotlib's, while the figures are written)
+    can come out as another error raised by the importing code; the chain of causes and
+    contexts still holds the KeyboardInterrupt (or :class:`Terminated`).
+    """
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
 
 
 @dataclass(frozen=True)

@@ -295,3 +295,39 @@ def test_a_failed_sweep_job_writes_what_finished_and_exits_1(tmp_path, monkeypat
     assert "RuntimeError: a bug in trial 1" in data["stopped"]["traceback"]
     assert "Algorithm 3, product fitness, population 6, 3 generations: 1 of 2 trials" in data["missing"]
     assert len(data["sweeps"]["generations"]) == 1 and "popcons.dat" not in {p.name for p in out.iterdir()}
+
+
+def test_an_interrupt_inside_an_import_while_writing_still_exits_130(tmp_path, monkeypatch, capsys):
+    """A Ctrl-C landing inside matplotlib's import while the figures are written can come out
+    as another error raised by the importing code; it is still an interrupt (exit 130, one
+    line), not an internal error (exit 3)."""
+    from psrverify import report
+    from psrverify.cli import main
+
+    def interrupted_import(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise RuntimeError("module 'matplotlib' partially initialised") from None  # as an import may
+
+    monkeypatch.setattr(report, "write_reproduce_folder", interrupted_import)
+    out = tmp_path / "out"
+    status = main(["reproduce", "specs/examples/tiny-maze.yaml", "--quick", "--workers", "1", "--seed", "3",
+                   "--out", str(out)])
+    stderr = capsys.readouterr().err
+    assert status == 130, stderr
+    assert stderr.strip().splitlines()[-1] == f"psrverify: interrupted while writing {out}/: nothing was written"
+    assert "Traceback" not in stderr
+
+
+def test_a_real_error_while_writing_is_not_taken_for_an_interrupt(tmp_path, monkeypatch):
+    from psrverify import report
+    from psrverify.cli import main
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a bug in the writer")
+
+    monkeypatch.setattr(report, "write_reproduce_folder", broken)
+    status = main(["reproduce", "specs/examples/tiny-maze.yaml", "--quick", "--workers", "1", "--seed", "3",
+                   "--out", str(tmp_path / "out")])
+    assert status not in (0, 130, 143)
