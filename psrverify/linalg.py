@@ -110,7 +110,6 @@ __all__ = [
     "fractions_of_rows",
     "SparseBlockEchelonMod",
     "earliest_columns_mod_p",
-    "rows_of_integer",
     "integer_matrix_of_sparse_rows",
 ]
 
@@ -289,10 +288,7 @@ def integer_inverse(matrix: IntegerMatrix) -> tuple[IntegerMatrix, int]:
 def integer_step(n: int, entries: Sequence[tuple[int, int, Fraction]]) -> tuple[IntegerMatrix, int]:
     """``(S, d)`` with ``S / d`` the sparse rational n x n matrix of ``(row, col, value)`` entries."""
     denominator = lcm(*(v.denominator for _, _, v in entries)) if entries else 1
-    numerators = flint.fmpz_mat(n, n)
-    for i, j, v in entries:
-        numerators[i, j] = v.numerator * (denominator // v.denominator)
-    return numerators, denominator
+    return integer_entries(n, n, ((i, j, v.numerator * (denominator // v.denominator)) for i, j, v in entries)), denominator
 
 
 def integer_matrix_of(n_rows: int, n_cols: int, flat: Sequence[int | flint.fmpz]) -> IntegerMatrix:
@@ -309,8 +305,11 @@ def integer_entries(n_rows: int, n_cols: int, entries: Iterable[tuple[int, int, 
 
 
 def submatrix(matrix: IntegerMatrix, rows: Sequence[int], cols: Sequence[int] | None = None) -> IntegerMatrix:
-    """The given rows (and columns, default all) of an integer matrix, in the given order."""
+    """The given rows (and columns, default all) of an integer matrix, in the given order
+    (a new matrix: a plain copy when they are all the rows in order, as a full-rank core's)."""
     if cols is None:
+        if len(rows) == matrix.nrows() and list(rows) == list(range(matrix.nrows())):
+            return flint.fmpz_mat(matrix)
         table = matrix.table()
         return flint.fmpz_mat(len(rows), matrix.ncols(), [x for i in rows for x in table[i]])
     return flint.fmpz_mat(len(rows), len(cols), [matrix[i, j] for i in rows for j in cols])
@@ -884,7 +883,7 @@ class BlockEchelonMod(EchelonMod):
             mask = np.ones(n, dtype=bool)
             mask[self.pivots] = False
             free = np.flatnonzero(mask)
-            work = (work[:, free] - _product_mod_p(work[:, self.pivots], self.rows[:, free], p)) % p
+            work = self._reduce_free(work, free)
         else:
             free = np.arange(n)
         local, pivots, chosen = self._profile(work)
@@ -897,6 +896,10 @@ class BlockEchelonMod(EchelonMod):
             self.rows = np.vstack([self.rows, rows])
             self.pivots.extend(new_pivots)
         return chosen
+
+    def _reduce_free(self, work: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """The block's residues reduced by the basis, on the free columns only."""
+        return (work[:, free] - _product_mod_p(work[:, self.pivots], self.rows[:, free], self.p)) % self.p
 
     def _profile(self, work: np.ndarray) -> tuple[np.ndarray, list[int], list[int]]:
         """The earliest independent rows of ``work`` (already reduced by the basis):
@@ -980,14 +983,6 @@ def earliest_columns_mod_p(matrix: ModularMatrix) -> list[int]:
     return pivots
 
 
-def rows_of_integer(matrix: IntegerMatrix, rows: Sequence[int]) -> IntegerMatrix:
-    """The given rows of an integer matrix, in order, as a new matrix (a plain copy when
-    they are all of them in order, the common case of a full-rank core)."""
-    if list(rows) == list(range(matrix.nrows())):
-        return flint.fmpz_mat(matrix)
-    return submatrix(matrix, rows)
-
-
 def integer_matrix_of_sparse_rows(rows: Sequence[dict[int, int]], ncols: int) -> IntegerMatrix:
     """Rows given as ``{column: value}`` (nonzeros only) stacked into one integer matrix,
     entry by entry when they are sparse (no dense list of zeros is converted).
@@ -1024,27 +1019,10 @@ class SparseBlockEchelonMod(BlockEchelonMod):
     #: products below 2**52 cannot overflow.
     MAX_ROW_NONZEROS = 1 << 11
 
-    def absorb(self, block: np.ndarray) -> list[int]:
-        p = self.p
-        n = block.shape[1]
-        if block.shape[0] == 0 or len(self.pivots) == n or not self.pivots:
-            return super().absorb(block)
-        work = block if block.min() >= 0 and block.max() < p else block % p
+    def _reduce_free(self, work: np.ndarray, free: np.ndarray) -> np.ndarray:
         at_pivots = work[:, self.pivots]
         counts = np.count_nonzero(at_pivots, axis=1)
         if counts.sum() >= self.SPARSE * at_pivots.size or counts.max() > self.MAX_ROW_NONZEROS:
-            return super().absorb(block)
-        mask = np.ones(n, dtype=bool)
-        mask[self.pivots] = False
-        free = np.flatnonzero(mask)
+            return super()._reduce_free(work, free)
         product = np.asarray(sparse.csr_matrix(at_pivots) @ self.rows[:, free])
-        work = (work[:, free] - product % p) % p
-        local, pivots, chosen = self._profile(work)
-        if pivots:
-            rows = np.zeros((len(pivots), n), dtype=np.int64)
-            rows[:, free] = local  # zero at the old pivots, as every reduced candidate
-            new_pivots = [int(free[j]) for j in pivots]
-            self.rows = (self.rows - _product_mod_p(self.rows[:, new_pivots], rows, p)) % p
-            self.rows = np.vstack([self.rows, rows])
-            self.pivots.extend(new_pivots)
-        return chosen
+        return (work[:, free] - product % self.p) % self.p

@@ -89,6 +89,7 @@ from psrverify.linalg import (
     clear_denominators,
     float_rank,
     fmpq_matrix,
+    integer_entries,
     integer_inverse,
     integer_matrix,
     is_zero,
@@ -100,7 +101,6 @@ from psrverify.linalg import (
     sparse_residues,
     submatrix,
     vstack_integer,
-    zero_integer_matrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.closure import Discovery, ExactBasis, cached_basis
@@ -221,10 +221,8 @@ class _Steps:
     def beside(self) -> IntegerMatrix:
         """Every step side by side, exactly (n x |steps|·n; the fallback products only)."""
         n = self.n
-        out = zero_integer_matrix(n, self.count * n)
-        for i, s, s2, x in zip(self._block.tolist(), self._row.tolist(), self._col.tolist(), self._value.tolist()):
-            out[s, i * n + s2] = x
-        return out
+        cols = (self._block * n + self._col).tolist()
+        return integer_entries(n, self.count * n, zip(self._row.tolist(), cols, self._value.tolist()))
 
 
 class _ExactSteps:
@@ -417,10 +415,7 @@ class _Kernel(NamedTuple):
         return sparse.csr_matrix(((self.values % q).astype(np.int64), (self.rows, self.cols)), shape=(self.n, self.nullity))
 
     def exact(self) -> IntegerMatrix:
-        out = zero_integer_matrix(self.n, self.nullity)
-        for i, j, v in zip(self.rows.tolist(), self.cols.tolist(), self.values.tolist()):
-            out[i, j] = v
-        return out
+        return integer_entries(self.n, self.nullity, zip(self.rows.tolist(), self.cols.tolist(), self.values.tolist()))
 
     @classmethod
     def of(cls, matrix: IntegerMatrix) -> _Kernel:

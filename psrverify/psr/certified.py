@@ -60,7 +60,8 @@ def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
             "max_entries", size, f"the dense exact step matrices of task {model.name!r} ({size} entries, one |S| x |S| per letter)"
         )
         found = _STEPS[model] = tuple(
-            (integer_entries(n, n, entries), den) for entries, den in map(model.integer_step_entries, *zip(*model.pairs))
+            (integer_entries(n, n, entries), den)
+            for entries, den in (model.integer_step_entries(a, o) for a, o in model.pairs)
         )
     return found
 

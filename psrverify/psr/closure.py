@@ -70,7 +70,6 @@ from psrverify.linalg import (
     rank_mod_p,
     rational_columns,
     rational_rows,
-    rows_of_integer,
     SparseInteger,
     product_mod_p,
     sparse_residues,
@@ -488,8 +487,8 @@ def _search_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            belief_rows=rows_of_integer(b_int, hist_rows),
-            outcome_rows=rows_of_integer(u_int, test_cols),
+            belief_rows=submatrix(b_int, hist_rows),
+            outcome_rows=submatrix(u_int, test_cols),
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
             belief_basis=b_int,
         )
@@ -537,7 +536,7 @@ def _dynamics_rank_mod_p(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> 
     if len(test_cols) != rank or len(hist_rows) != rank:
         return None
     # The core minor D[hist_rows, test_cols] = B[hist_rows] U[test_cols]ᵀ, modulo PRIME.
-    if rank and product_mod_p(rows_of_integer(b_int, hist_rows), rows_of_integer(u_int, test_cols), PRIME).rank() != rank:
+    if rank and product_mod_p(submatrix(b_int, hist_rows), submatrix(u_int, test_cols), PRIME).rank() != rank:
         return None
     return rank, hist_rows, test_cols
 

@@ -269,9 +269,16 @@ def test_ctrl_c_twice_leaves_whole_files_and_no_workers(tmp_path, gap):
         assert "interrupted again while writing" in stderr or "wrote the finished part" in stderr
 
 
+def _reproduce_tiny(out: Path) -> int:
+    """``reproduce`` of the tiny maze in this process (quick, one worker, seed 3) into ``out``."""
+    from psrverify.cli import main
+
+    return main(["reproduce", "specs/examples/tiny-maze.yaml", "--quick", "--workers", "1", "--seed", "3",
+                 "--out", str(out)])
+
+
 def test_a_failed_sweep_job_writes_what_finished_and_exits_1(tmp_path, monkeypatch, capsys):
     import psrverify.experiments.sweeps as sweeps
-    from psrverify.cli import main
 
     original = sweeps.run_sweep_job
 
@@ -282,8 +289,7 @@ def test_a_failed_sweep_job_writes_what_finished_and_exits_1(tmp_path, monkeypat
 
     monkeypatch.setattr(sweeps, "run_sweep_job", job)
     out = tmp_path / "out"
-    status = main(["reproduce", "specs/examples/tiny-maze.yaml", "--quick", "--workers", "1", "--seed", "3",
-                   "--out", str(out)])
+    status = _reproduce_tiny(out)
     stderr = capsys.readouterr().err
     assert status == 1, stderr
     first, second, *rest = stderr.splitlines()
@@ -302,7 +308,6 @@ def test_an_interrupt_inside_an_import_while_writing_still_exits_130(tmp_path, m
     as another error raised by the importing code; it is still an interrupt (exit 130, one
     line), not an internal error (exit 3)."""
     from psrverify import report
-    from psrverify.cli import main
 
     def interrupted_import(*args, **kwargs):
         try:
@@ -312,8 +317,7 @@ def test_an_interrupt_inside_an_import_while_writing_still_exits_130(tmp_path, m
 
     monkeypatch.setattr(report, "write_reproduce_folder", interrupted_import)
     out = tmp_path / "out"
-    status = main(["reproduce", "specs/examples/tiny-maze.yaml", "--quick", "--workers", "1", "--seed", "3",
-                   "--out", str(out)])
+    status = _reproduce_tiny(out)
     stderr = capsys.readouterr().err
     assert status == 130, stderr
     assert stderr.strip().splitlines()[-1] == f"psrverify: interrupted while writing {out}/: nothing was written"
@@ -322,12 +326,10 @@ def test_an_interrupt_inside_an_import_while_writing_still_exits_130(tmp_path, m
 
 def test_a_real_error_while_writing_is_not_taken_for_an_interrupt(tmp_path, monkeypatch):
     from psrverify import report
-    from psrverify.cli import main
 
     def broken(*args, **kwargs):
         raise RuntimeError("a bug in the writer")
 
     monkeypatch.setattr(report, "write_reproduce_folder", broken)
-    status = main(["reproduce", "specs/examples/tiny-maze.yaml", "--quick", "--workers", "1", "--seed", "3",
-                   "--out", str(tmp_path / "out")])
+    status = _reproduce_tiny(tmp_path / "out")
     assert status not in (0, 130, 143)

@@ -29,7 +29,7 @@ from psrverify.linalg import (
     integer_matrix_of_sparse_rows,
     pivots,
     pivots_mod_p,
-    rows_of_integer,
+    submatrix,
 )
 from psrverify.psr import closure
 from psrverify.psr.closure import (
@@ -171,14 +171,14 @@ def test_rref_pivots_are_the_greedy_earliest_columns(seed, rows, cols, p):
     assert earliest_columns_mod_p(nmod.transpose()) == EchelonMod(cols, p).absorb(matrix.astype(np.int64))
 
 
-def test_rows_of_integer_copies_and_selects():
+def test_submatrix_of_every_row_is_a_copy():
     matrix = integer_matrix([[1, 2], [3, 4], [5, 6]])
-    whole = rows_of_integer(matrix, [0, 1, 2])
+    whole = submatrix(matrix, [0, 1, 2])
     assert whole == matrix
     whole[0, 0] = 9  # a copy: the source is untouched
     assert matrix[0, 0] == 1
-    assert rows_of_integer(matrix, [2, 0]) == integer_matrix([[5, 6], [1, 2]])
-    assert rows_of_integer(matrix, []).nrows() == 0
+    assert submatrix(matrix, [2, 0]) == integer_matrix([[5, 6], [1, 2]])
+    assert submatrix(matrix, []).nrows() == 0
 
 
 @pytest.mark.parametrize("name", ["hallway.POMDP", "4x3.95.POMDP", "shuttle.95.POMDP", "cheese.95.POMDP"])
