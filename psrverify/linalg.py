@@ -724,11 +724,12 @@ class SparseInteger:
     a product costs its nonzeros times the other side's columns, in Python integers.
     """
 
-    __slots__ = ("n_rows", "n_cols", "entries")
+    __slots__ = ("n_rows", "n_cols", "entries", "_by_row")
 
     def __init__(self, n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, int]]) -> None:
         self.n_rows, self.n_cols = n_rows, n_cols
         self.entries = tuple((i, j, int(x)) for i, j, x in entries if x)
+        self._by_row: list[list[tuple[int, int]]] | None = None
 
     @classmethod
     def from_fractions(cls, n_rows: int, n_cols: int, entries: Sequence[tuple[int, int, Fraction]]) -> tuple[SparseInteger, int]:
@@ -756,6 +757,20 @@ class SparseInteger:
                 out[j] += vi * x
         return flint.fmpz_mat(1, self.n_cols, out)
 
+    def left_sparse(self, row: dict[int, int]) -> dict[int, int]:
+        """``row S`` for a sparse row ``{index: value}`` (nonzeros only), as one: the cost is
+        the row's nonzeros times the nonzeros of S in their rows."""
+        by_row = self._by_row
+        if by_row is None:
+            by_row = self._by_row = [[] for _ in range(self.n_rows)]
+            for i, j, x in self.entries:
+                by_row[i].append((j, x))
+        out: dict[int, int] = {}
+        for i, v in row.items():
+            for j, x in by_row[i]:
+                out[j] = out.get(j, 0) + v * x
+        return {j: x for j, x in out.items() if x}
+
     def times(self, matrix: IntegerMatrix) -> IntegerMatrix:
         """``S M`` for a dense n_cols x k integer matrix (rows of M combined, one per nonzero)."""
         k = matrix.ncols()
@@ -776,10 +791,7 @@ class SparseInteger:
 
     def dense(self) -> IntegerMatrix:
         """The dense integer matrix (small matrices and tests only)."""
-        out = flint.fmpz_mat(self.n_rows, self.n_cols)
-        for i, j, x in self.entries:
-            out[i, j] = x
-        return out
+        return integer_entries(self.n_rows, self.n_cols, self.entries)
 
 
 def product_mod_p(a: IntegerMatrix, b_transposed: IntegerMatrix, p: int) -> ModularMatrix:

@@ -372,7 +372,6 @@ def _exact_vectors(
     """Each basis vector exactly, along the closure's parent links, as a sparse integer
     row ``{state: value}`` and its denominator (vector = row / denominator): a product
     visits only the row's nonzeros and, for each, the step's nonzeros in its row."""
-    successors: dict[int, list[list[tuple[int, int]]]] = {}  # per step used: row -> (col, value)
     rows: list[dict[int, int]] = []
     dens: list[int] = []
     seed_iter = iter(seeds)
@@ -382,16 +381,7 @@ def _exact_vectors(
             dens.append(1)
             continue
         index, i = parent
-        step = successors.get(i)
-        if step is None:
-            step = successors[i] = [[] for _ in range(steps_int[i].n_rows)]
-            for r, c, x in steps_int[i].entries:
-                step[r].append((c, x))
-        out: dict[int, int] = {}
-        for state, v in rows[index].items():
-            for c, x in step[state]:
-                out[c] = out.get(c, 0) + v * x
-        rows.append({c: x for c, x in out.items() if x})
+        rows.append(steps_int[i].left_sparse(rows[index]))
         dens.append(dens[index] * denominators[i])
     return rows, dens
 

@@ -166,6 +166,10 @@ def test_sparse_integer_products_match_dense_flint():
     row = flint.fmpz_mat(1, 6, [int(x) for x in rng.integers(-50, 50, 6)])
     right = flint.fmpz_mat(5, 3, [int(x) for x in rng.integers(-50, 50, 15)])
     assert s.left(row) == row * dense
+    sparse_row = {j: int(x) for j, x in enumerate(row.entries()) if x and j != 2}  # one zero left out
+    product = s.left_sparse(sparse_row)
+    expected = (flint.fmpz_mat(1, 6, [sparse_row.get(j, 0) for j in range(6)]) * dense).entries()
+    assert product == {j: int(x) for j, x in enumerate(expected) if x} and 0 not in product.values()
     assert s.times(right) == dense * right
     assert s.transpose().dense() == dense.transpose()
     assert s.row_sums() == (dense * flint.fmpz_mat(5, 1, [1] * 5)).transpose()
