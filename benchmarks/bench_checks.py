@@ -18,8 +18,8 @@ core tests and histories, and the float predictions of the same exhaustive table
 Ratios: exact checks (proof + table + float check) / float path, the whole task / float
 path, ADL / complete discovery; the belief-basis proof / the forward-space search it
 replaced as the verdict (same PSR); the new ``build_psr`` / the release's per-letter solve;
-``discover_float`` / the release's closure (``np.linalg.norm``
-and ``v @ S`` per candidate; same labels).
+``discover_float`` / the release's (``closure.py`` of commit :data:`RELEASE`, read with
+``git show``; same result asserted).
 ``--cli`` also times ``python -m psrverify check hallway.POMDP --no-planning`` as a
 subprocess (wall clock, import and parsing included).
 """
@@ -27,6 +27,8 @@ subprocess (wall clock, import and parsing included).
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import os
 import statistics
 import subprocess
@@ -42,6 +44,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_discovery import previous_closure  # noqa: E402
 from models import generated  # noqa: E402
 
 from psrverify import cassandra, linalg  # noqa: E402
@@ -49,7 +52,6 @@ from psrverify.checks import check_psr_equals_pomdp, choose_lengths  # noqa: E40
 from psrverify.pipeline import PHASES, verify_task  # noqa: E402
 from psrverify.pocman import Maze, PocmanParams, build_pomdp  # noqa: E402
 from psrverify.pomdp import POMDP, from_arrays  # noqa: E402
-from psrverify.psr import closure  # noqa: E402
 from psrverify.psr.closure import discover_float, exact_basis  # noqa: E402
 from psrverify.psr.equivalence import equivalent  # noqa: E402
 from psrverify.psr.model import build_psr  # noqa: E402
@@ -105,56 +107,19 @@ def old_build(model: POMDP) -> None:
     model.fingerprint()  # as build_psr records it
 
 
-class _ReleaseBasis(closure._OrthonormalBasis):
-    def extend(self, vector: np.ndarray) -> bool:
-        norm = np.linalg.norm(vector)
-        if norm == 0.0 or self.size == self._q.shape[0]:
-            return False
-        q = self._q[: self.size]
-        residual = vector - q.T @ (q @ vector)
-        residual -= q.T @ (q @ residual)
-        rnorm = np.linalg.norm(residual)
-        if rnorm <= self._tol * norm:
-            return False
-        self._q[self.size] = residual / rnorm
-        self.size += 1
-        return True
+#: The release whose ``discover_float`` is timed against today's.
+RELEASE = "c63f888"
 
 
-def release_float_closure(seeds, steps, pairs, tol, *, prepend):
-    """The release's float closure: np.linalg.norm, and ``v @ S`` for every candidate."""
-    labels, vectors = [], []
-    n = steps[0].shape[0]
-    basis = _ReleaseBasis(n, tol)
-    candidates = list(seeds)
-    rounds = 0
-    while candidates:
-        rounds += 1
-        frontier = []
-        for label, vector in candidates:
-            if basis.extend(vector):
-                vectors.append(vector)
-                labels.append(label)
-                frontier.append(len(vectors) - 1)
-                if basis.size == n:
-                    break
-        if not frontier or basis.size == n:
-            break
-        candidates = []
-        for index in frontier:
-            for i, pair in enumerate(pairs):
-                new_label = ((pair,) + labels[index]) if prepend else (labels[index] + (pair,))
-                candidates.append((new_label, np.asarray(vectors[index] @ steps[i]).ravel()))
-    return labels, np.array(vectors), rounds
+@functools.cache
+def release_closure():
+    """The release's ``closure.py`` (read from git, as ``bench_discovery.py --previous``
+    reads its previous closure); loaded before anything is timed."""
+    return previous_closure(RELEASE)
 
 
 def release_discover_float(model: POMDP):
-    current = closure._float_closure
-    closure._float_closure = release_float_closure
-    try:
-        return discover_float(model)
-    finally:
-        closure._float_closure = current
+    return release_closure().discover_float(model)
 
 
 def seconds(fn: Callable[[], object]) -> float:
@@ -213,6 +178,7 @@ def main() -> None:
     parser.add_argument("--large", action="store_true", help="also the 284-cell maze (minutes)")
     parser.add_argument("--cli", action="store_true", help="also time `check hallway.POMDP --no-planning`")
     args = parser.parse_args()
+    release_closure()  # read and compiled before anything is timed
     print(f"median of {args.repeats} runs; OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     makers: list[Callable[[], POMDP]] = [hallway, open_maze, generated_90, extreme]
     if args.large:
@@ -263,7 +229,7 @@ def main() -> None:
         for _ in range(repeats):
             new_f.append(seconds(lambda: discover_float(model)))
             old_f.append(seconds(lambda: release_discover_float(model)))
-        same = discover_float(model) == release_discover_float(model)
+        same = dataclasses.astuple(discover_float(model)) == dataclasses.astuple(release_discover_float(model))
         print(f"  discover_float: new {statistics.median(new_f):.3f} s, release {statistics.median(old_f):.3f} s "
               f"({statistics.median(old_f) / statistics.median(new_f):.2f}x; same result: {same})")
     if args.cli:

@@ -94,12 +94,12 @@ def build_psr_rational(model: POMDP) -> tuple:
 PREVIOUS = "852e362"
 
 
-def previous_closure() -> types.ModuleType:
-    """The previous ``psrverify.psr.closure`` (commit :data:`PREVIOUS`) as a module."""
+def previous_closure(commit: str = PREVIOUS) -> types.ModuleType:
+    """The ``psrverify.psr.closure`` of ``commit`` (default :data:`PREVIOUS`) as a module."""
     text = subprocess.run(
-        ["git", "-C", str(ROOT), "show", f"{PREVIOUS}:psrverify/psr/closure.py"], capture_output=True, text=True, check=True
+        ["git", "-C", str(ROOT), "show", f"{commit}:psrverify/psr/closure.py"], capture_output=True, text=True, check=True
     ).stdout
-    module = types.ModuleType("closure_previous")
+    module = types.ModuleType(f"closure_{commit}")
     sys.modules[module.__name__] = module  # dataclasses look their module up
     exec(compile(text, "closure_previous.py", "exec"), module.__dict__)
     return module
