@@ -92,7 +92,7 @@ class Rewards:
     def from_entries(cls, entries: Mapping[Key, Fraction] | Iterable[tuple[Key, Fraction]]) -> Rewards:
         """From the old sparse ``((a, s, s', o), value)`` entries (zeros dropped, sorted)."""
         items = entries.items() if isinstance(entries, Mapping) else entries
-        rules = [(*key, Fraction(value)) for key, value in items if value]
+        rules: list[Rule] = [(a, s, t, o, Fraction(value)) for (a, s, t, o), value in items if value]
         return cls(tuple(sorted(rules, key=lambda r: r[:4])))
 
     @classmethod
