@@ -37,12 +37,10 @@ import numpy as np  # noqa: E402
 from psrverify.experiments import prepare, train_all  # noqa: E402
 from psrverify.pomdp import simulate  # noqa: E402
 from psrverify.spec import load_spec  # noqa: E402
-from psrverify.transfer.genetic import (  # noqa: E402
-    history_fitness,
-    population_fitness,
-    random_histories,
-    search_offsets,
-)
+from psrverify.transfer.fitness import history_fitness  # noqa: E402
+from psrverify.transfer.genetic import search_offsets  # noqa: E402
+from psrverify.transfer.offsets import population_fitness  # noqa: E402
+from psrverify.transfer.operators import random_histories  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -72,7 +72,8 @@ from psrverify.facts import (
 from psrverify.notation import Steps, format_paper, observation_label
 from psrverify.pocman import DIRECTIONS, FREE, PELLET, START, WALL, Cell, Maze, PocmanParams
 from psrverify.psr.model import build_psr
-from psrverify.transfer.genetic import GeneticParams, fitness_from_projections
+from psrverify.transfer.fitness import fitness_from_projections
+from psrverify.transfer.genetic import GeneticParams
 from psrverify.transfer.projection import encode_tests, validating_matrix
 
 __all__ = [

@@ -25,7 +25,8 @@ from psrverify.planning.qlearning import CMACQ, QLearningParams, train_q
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import FloatPSR, LinearPSR, build_psr
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
-from psrverify.transfer.genetic import GeneticParams, OffsetProblem
+from psrverify.transfer.genetic import GeneticParams
+from psrverify.transfer.offsets import OffsetProblem
 from psrverify.transfer.projection import action_map, core_test_projection_matrix, validating_matrix
 from psrverify.transfer.validating import (
     BatchedRun,

@@ -22,7 +22,8 @@ import numpy as np
 from psrverify.experiments.setup import TransferSetup
 from psrverify.planning.qlearning import CMACQ
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.transfer.genetic import GeneticParams, exhaustive_offset
+from psrverify.transfer.exhaustive import exhaustive_offset
+from psrverify.transfer.genetic import GeneticParams
 from psrverify.transfer.projection import correlation, encode_tests
 
 __all__ = [

@@ -278,12 +278,7 @@ def pbvi(
     immediate, _ = _model_terms(fm, rewards, terminal, gamma)
     _, term = task_arrays(fm.n_observations, rewards, terminal)
     if beliefs is None:
-        if rng is None:
-            raise InvalidArgument("pbvi needs an rng to gather belief points (or pass beliefs=)")
-        guide = mdp_bound(fm, rewards=rewards, terminal=terminal, horizon=horizon, gamma=gamma)
-        beliefs = belief_points(
-            fm, rng, count=points, max_steps=horizon, terminal=term, guide=guide, explore=explore
-        )
+        beliefs = _pbvi_points(fm, rewards, terminal, term, horizon, gamma, rng, points, explore)
     bel = np.asarray(beliefs, dtype=np.float64)
     live = np.flatnonzero(~term)  # terminal observations contribute no future value
     steps_live = gamma * fm.steps[:, live]  # [A, O', S, S']
@@ -316,6 +311,24 @@ def pbvi(
         horizon=horizon,
         gamma=gamma,
     )
+
+
+def _pbvi_points(
+    fm: FloatPOMDP,
+    rewards: np.ndarray,
+    terminal: np.ndarray,
+    term: np.ndarray,
+    horizon: int,
+    gamma: float,
+    rng: np.random.Generator | None,
+    points: int,
+    explore: float,
+) -> np.ndarray:
+    """:func:`pbvi`'s belief points: :func:`belief_points` guided by the MDP bound's QMDP actions."""
+    if rng is None:
+        raise InvalidArgument("pbvi needs an rng to gather belief points (or pass beliefs=)")
+    guide = mdp_bound(fm, rewards=rewards, terminal=terminal, horizon=horizon, gamma=gamma)
+    return belief_points(fm, rng, count=points, max_steps=horizon, terminal=term, guide=guide, explore=explore)
 
 
 class PBVIController(_BeliefFilter):

@@ -210,12 +210,7 @@ def train_q(
             raise InvalidArgument(f"QLearningParams.{name} must be a positive integer, got {value!r}")
     # Weights are drawn before any simulation so they do not depend on the trajectories.
     q = CMACQ.from_params(psr.rank, fm.n_actions, params, rng)
-    samples = []
-    for _ in range(params.trajectories):
-        trajectory = simulate(fm, params.trajectory_length, rng)
-        states = psr_states(psr, trajectory.steps)
-        samples.append((trajectory.steps, q._all_indices(states)))
-
+    samples = _replays(q, psr, fm, params, rng)
     total = params.epochs * params.trajectories
     done = 0
     updates = terminal_updates = 0
@@ -243,3 +238,15 @@ def train_q(
         collisions=q.coder.collisions,
     )
     return q
+
+
+def _replays(
+    q: CMACQ, psr: FloatPSR, fm: FloatPOMDP, params: QLearningParams, rng: np.random.Generator
+) -> list[tuple[Encoded, np.ndarray]]:
+    """:func:`train_q`'s trajectories, sampled once: their steps and tile slots (all actions, every step)."""
+    samples = []
+    for _ in range(params.trajectories):
+        trajectory = simulate(fm, params.trajectory_length, rng)
+        states = psr_states(psr, trajectory.steps)
+        samples.append((trajectory.steps, q._all_indices(states)))
+    return samples

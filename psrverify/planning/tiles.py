@@ -73,6 +73,21 @@ def _positive_int(name: str, value: object) -> int:
     return int(value)
 
 
+def _offsets_per_step(step: float, offset: float) -> int:
+    """How many tiling offsets fit in the tile width ``step``: a whole number, or an error."""
+    if not (isinstance(offset, (int, float)) and np.isfinite(offset) and offset > 0):
+        raise InvalidArgument(f"offset must be a positive number, got {offset!r}")
+    ratio = step / offset
+    per_step = round(ratio)
+    if per_step < 1 or abs(ratio - per_step) > 1e-9 * ratio:
+        near = step / max(per_step, 1)
+        raise InvalidArgument(
+            f"offset must divide the tile width {step:g} a whole number of times, "
+            f"got {offset!r} (width/offset = {ratio:.6g}); did you mean {near:.6g}?"
+        )
+    return per_step
+
+
 class TileCoder:
     """CMAC tile coder: ``indices(states, actions)`` gives the ``tilings`` active slots.
 
@@ -106,18 +121,7 @@ class TileCoder:
         self.levels = self.dims if levels is None else _positive_int("levels", levels)
         self.memory = _positive_int("memory", memory)
         self.step = 1.0 / self.levels
-        if offset is None:
-            offset = self.step / self.tilings
-        if not (isinstance(offset, (int, float)) and np.isfinite(offset) and offset > 0):
-            raise InvalidArgument(f"offset must be a positive number, got {offset!r}")
-        ratio = self.step / offset
-        per_step = round(ratio)
-        if per_step < 1 or abs(ratio - per_step) > 1e-9 * ratio:
-            near = self.step / max(per_step, 1)
-            raise InvalidArgument(
-                f"offset must divide the tile width {self.step:g} a whole number of times, "
-                f"got {offset!r} (width/offset = {ratio:.6g}); did you mean {near:.6g}?"
-            )
+        per_step = _offsets_per_step(self.step, self.step / self.tilings if offset is None else offset)
         #: Offsets per tile width: a component is quantised once to u = floor(x / offset).
         self._per_step = per_step
         self._shift = per_step.bit_length() - 1 if per_step & (per_step - 1) == 0 else None
@@ -138,20 +142,23 @@ class TileCoder:
         # keys() may use exact float products.
         self._float_sums = radix**self.dims < 1 << 53
         if self.exact_keys:
-            self._powers = np.array(
-                [radix ** (self.dims - 1 - j) for j in range(self.dims)], dtype=np.int64
-            )
-            self._powers_float = self._powers.astype(np.float64)
-            block = radix**self.dims
-            # _prefix[a, k] = (k * |A| + a) * R**d, gathered by action into [N, tilings].
-            self._prefix = np.ascontiguousarray(
-                (np.arange(self.tilings * self.n_actions, dtype=np.int64) * block)
-                .reshape(self.tilings, self.n_actions)
-                .T
-            )
+            self._exact_key_tables()
         self._keys = np.empty(0, dtype=np.int64)  # sorted stored keys
         self._slots = np.empty(0, dtype=np.int64)  # slot of each sorted key
         self.collisions = 0
+
+    def _exact_key_tables(self) -> None:
+        """The place values of exact mixed-radix keys (``exact_keys``)."""
+        radix = self.radix
+        self._powers = np.array([radix ** (self.dims - 1 - j) for j in range(self.dims)], dtype=np.int64)
+        self._powers_float = self._powers.astype(np.float64)
+        block = radix**self.dims
+        # _prefix[a, k] = (k * |A| + a) * R**d, gathered by action into [N, tilings].
+        self._prefix = np.ascontiguousarray(
+            (np.arange(self.tilings * self.n_actions, dtype=np.int64) * block)
+            .reshape(self.tilings, self.n_actions)
+            .T
+        )
 
     @property
     def size(self) -> int:

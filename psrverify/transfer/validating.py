@@ -34,14 +34,9 @@ from psrverify.planning.evaluation import EpisodeRules, Return, check_episodes
 from psrverify.planning.qlearning import CMACQ
 from psrverify.pomdp import POMDP, Encoded, FloatPOMDP
 from psrverify.psr.model import FloatPSR
-from psrverify.transfer.genetic import (
-    GeneticParams,
-    Offset,
-    OffsetGroup,
-    OffsetProblem,
-    exhaustive_offset,
-    search_offsets,
-)
+from psrverify.transfer.exhaustive import exhaustive_offset
+from psrverify.transfer.genetic import GeneticParams, search_offsets
+from psrverify.transfer.offsets import Offset, OffsetGroup, OffsetProblem
 
 __all__ = [
     "ValidatingSource",
@@ -245,44 +240,14 @@ def run_validating_episodes(
     check_episodes(episodes)
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise InvalidArgument(f"batch must be a positive integer, got {batch!r}")
-    fm, rew, term = rules.model, rules.rewards, rules.terminal
-    psr = controller.target
     returns: list[float] = []
     lengths: list[int] = []
     ended: list[bool] = []
-    decisions = 0
-    seconds = 0.0
-    chosen = np.zeros(len(controller.sources), dtype=np.int64)
+    tally = _Tally(chosen=np.zeros(len(controller.sources), dtype=np.int64))
     done = 0
     while done < episodes:
         b = min(batch, episodes - done)
-        states = fm.sample_start(rng, b)
-        prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (b, 1))
-        totals = np.zeros(b)
-        steps = np.zeros(b, dtype=np.int64)
-        alive = np.ones(b, dtype=bool)
-        for _ in range(rules.max_steps):
-            live = np.flatnonzero(alive)
-            if not live.size:
-                break
-            t0 = time.perf_counter()
-            actions, picked = _decide_batch(controller, prediction[live], rng)
-            chosen += picked
-            seconds += time.perf_counter() - t0
-            decisions += live.size
-            nxt, obs = fm.sample_steps(states[live], actions, rng)
-            states[live] = nxt
-            totals[live] += rew[obs]
-            steps[live] += 1
-            step_p = np.einsum("nr,nr->n", prediction[live], psr.m[actions, obs])
-            if np.any(step_p <= 0.0):
-                bad = int(np.flatnonzero(step_p <= 0.0)[0])
-                raise ModelError(
-                    f"step ({actions[bad]}, {obs[bad]}) has probability {step_p[bad]:.3g} "
-                    f"in the float PSR of {psr.name!r}"
-                )
-            prediction[live] = np.einsum("nr,nrs->ns", prediction[live], psr.M[actions, obs]) / step_p[:, None]
-            alive[live[term[obs]]] = False
+        totals, steps, alive = _run_batch(controller, rules, b, rng, tally)
         returns.extend(totals.tolist())
         lengths.extend(steps.tolist())
         ended.extend((~alive).tolist())
@@ -291,10 +256,60 @@ def run_validating_episodes(
             progress(done, episodes)
     return BatchedRun(
         result=Return.from_returns(returns, steps=lengths, terminated=ended),
-        decisions=decisions,
-        seconds=seconds,
-        sources_chosen=tuple(int(c) for c in chosen),
+        decisions=tally.decisions,
+        seconds=tally.seconds,
+        sources_chosen=tuple(int(c) for c in tally.chosen),
     )
+
+
+@dataclass
+class _Tally:
+    """What :func:`run_validating_episodes` counts across batches: decisions, seconds spent
+    deciding, and how often each source was chosen."""
+
+    chosen: np.ndarray
+    decisions: int = 0
+    seconds: float = 0.0
+
+
+def _run_batch(
+    controller: ValidatingTestProjectionController,
+    rules: EpisodeRules,
+    b: int,
+    rng: np.random.Generator,
+    tally: _Tally,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``b`` episodes in lockstep: their returns, lengths and which ended at a terminal."""
+    fm, rew, term = rules.model, rules.rewards, rules.terminal
+    psr = controller.target
+    states = fm.sample_start(rng, b)
+    prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (b, 1))
+    totals = np.zeros(b)
+    steps = np.zeros(b, dtype=np.int64)
+    alive = np.ones(b, dtype=bool)
+    for _ in range(rules.max_steps):
+        live = np.flatnonzero(alive)
+        if not live.size:
+            break
+        t0 = time.perf_counter()
+        actions, picked = _decide_batch(controller, prediction[live], rng)
+        tally.chosen += picked
+        tally.seconds += time.perf_counter() - t0
+        tally.decisions += live.size
+        nxt, obs = fm.sample_steps(states[live], actions, rng)
+        states[live] = nxt
+        totals[live] += rew[obs]
+        steps[live] += 1
+        step_p = np.einsum("nr,nr->n", prediction[live], psr.m[actions, obs])
+        if np.any(step_p <= 0.0):
+            bad = int(np.flatnonzero(step_p <= 0.0)[0])
+            raise ModelError(
+                f"step ({actions[bad]}, {obs[bad]}) has probability {step_p[bad]:.3g} "
+                f"in the float PSR of {psr.name!r}"
+            )
+        prediction[live] = np.einsum("nr,nrs->ns", prediction[live], psr.M[actions, obs]) / step_p[:, None]
+        alive[live[term[obs]]] = False
+    return totals, steps, alive
 
 
 def _decide_batch(

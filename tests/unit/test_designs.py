@@ -267,7 +267,8 @@ def test_screened_offsets_are_the_exhaustive_optimum():
 
     from psrverify.experiments.designs import screen_source, target_view
     from psrverify.psr.model import build_psr
-    from psrverify.transfer.genetic import OffsetProblem, exhaustive_offset
+    from psrverify.transfer.exhaustive import exhaustive_offset
+    from psrverify.transfer.offsets import OffsetProblem
     from psrverify.transfer.projection import correlation, validating_matrix
 
     spec = load_spec(ROOT / "specs" / "set2.yaml")

@@ -12,22 +12,11 @@ from psrverify.errors import InvalidArgument
 from psrverify.notation import parse_paper
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.psr.model import build_psr
-from psrverify.transfer.genetic import (
-    DOT_FLOOR,
-    FITNESS_VARIANTS,
-    GeneticParams,
-    OffsetGroup,
-    OffsetProblem,
-    _crossover,
-    _mutate,
-    exhaustive_offset,
-    fitness_from_projections,
-    history_fitness,
-    population_fitness,
-    random_histories,
-    search_offset,
-    search_offsets,
-)
+from psrverify.transfer.exhaustive import exhaustive_offset
+from psrverify.transfer.fitness import DOT_FLOOR, fitness_from_projections, history_fitness
+from psrverify.transfer.genetic import FITNESS_VARIANTS, GeneticParams, search_offset, search_offsets
+from psrverify.transfer.offsets import OffsetGroup, OffsetProblem, population_fitness
+from psrverify.transfer.operators import crossover, mutate, random_histories
 from psrverify.transfer.projection import validating_matrix
 
 SENSORS = PocmanParams(sensors=("N", "W"))
@@ -186,7 +175,7 @@ def test_crossover_is_x_head_plus_y_tail(source):
     y, ly = random_histories(problem, 400, rng)
     params = GeneticParams(crossover=1.0)
     u = rng.random((2, 400))
-    c1, l1, c2, l2 = _crossover(problem.group, x, lx, y, ly, params, u)
+    c1, l1, c2, l2 = crossover(problem.group, x, lx, y, ly, params, u)
     lo, hi = np.minimum(lx, ly), np.maximum(lx, ly)
     cuts_seen = set()
     for i in range(400):
@@ -212,7 +201,7 @@ def test_mutation_keeps_lengths_and_padding_in_bounds(source):
     steps, lengths = random_histories(problem, 2000, rng)
     before = steps.copy(), lengths.copy()
     limits = np.full(2000, problem.max_length)
-    _mutate(group, steps, lengths, limits, GeneticParams(mutation=1.0, append=0.0), rng.random((10, 2000)))
+    mutate(group, steps, lengths, limits, GeneticParams(mutation=1.0, append=0.0), rng.random((10, 2000)))
     assert np.all((0 <= lengths) & (lengths <= problem.max_length))
     for row, n in zip(steps, lengths):
         assert np.all(row[:n] < problem.pad) and np.all(row[n:] == problem.pad)
@@ -222,7 +211,7 @@ def test_mutation_keeps_lengths_and_padding_in_bounds(source):
     assert ((steps[tweaked] != before[0][tweaked]).sum(axis=1) == 1).all()  # one step changed
     # Appending: every history shorter than the limit grows by one step, a copy of its last or random.
     grown, grown_len = steps.copy(), lengths.copy()
-    _mutate(group, grown, grown_len, limits, GeneticParams(mutation=0.0, append=1.0), rng.random((10, 2000)))
+    mutate(group, grown, grown_len, limits, GeneticParams(mutation=0.0, append=1.0), rng.random((10, 2000)))
     np.testing.assert_array_equal(grown_len, np.minimum(lengths + 1, problem.max_length))
     added = np.flatnonzero((grown_len > lengths) & (lengths > 0))
     repeats = grown[added, lengths[added]] == grown[added, lengths[added] - 1]

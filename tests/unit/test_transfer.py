@@ -18,7 +18,7 @@ from psrverify.pomdp import from_arrays, simulate
 from psrverify.psr.model import build_psr
 from psrverify.spec import load_spec
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
-from psrverify.transfer.genetic import exhaustive_offset
+from psrverify.transfer.exhaustive import exhaustive_offset
 from psrverify.transfer.projection import (
     core_test_projection_matrix,
     correlation,
