@@ -231,7 +231,7 @@ def test_a_psr_beyond_float_range_gives_an_infinite_float_error_not_a_crash(tige
 
 # ------------------------------------------------- the sampled pairs, exactly
 def test_sampled_predictions_are_the_models_own(tiger):
-    from psrverify import checks
+    from psrverify.checks import table as checks
     from psrverify.pomdp import simulate
 
     psr = build_psr(tiger)
@@ -242,7 +242,7 @@ def test_sampled_predictions_are_the_models_own(tiger):
 
 
 def test_a_sampled_history_the_psr_gives_probability_zero_has_no_prediction():
-    from psrverify import checks
+    from psrverify.checks import table as checks
 
     model = _counter(3)  # states 0 -> 1 -> 2 -> 0; observation 1 only on entering state 2
     psr = build_psr(model)
