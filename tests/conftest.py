@@ -54,3 +54,36 @@ def pomdp_files() -> Path:
     if not POMDP_FILES.is_dir():
         pytest.fail(f"{POMDP_FILES} is missing: the tests read the shared .POMDP files")
     return POMDP_FILES
+
+
+#: A 3-cell corridor ``S.P`` as both source and target, sensing W and E: the smallest spec
+#: with a transfer to confirm (pellet east in both), small enough for a unit test.
+CORRIDOR_SPEC = """\
+name: corridor
+pocman: {sensors: [W, E]}
+tasks:
+  - name: source
+    role: source
+    maze: |
+      S.P
+  - name: target
+    role: target
+    maze: |
+      S.P
+validating_tests: ["(E3-1)", "(W1-1)"]
+probe_state: r1c2
+planning: {trajectories: 40, trajectory_length: 20, episodes: 10, episode_steps: 20}
+genetic: {population: 6, generations: 3, max_length: 3}
+experiment: {trials: 2, episodes: 4, reference_episodes: 10, exhaustive_length: 2, seed: 0}
+paper:
+  validating_test_projection: 1.9
+  core_test_projection: does not work well
+"""
+
+
+@pytest.fixture(scope="session")
+def corridor_spec(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """:data:`CORRIDOR_SPEC` written to a file (read it with ``load_spec``)."""
+    path = tmp_path_factory.mktemp("corridor") / "corridor.yaml"
+    path.write_text(CORRIDOR_SPEC)
+    return path

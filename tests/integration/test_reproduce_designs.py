@@ -72,31 +72,8 @@ def test_read_designs_checks_the_file(tmp_path):
         read_designs(str(bad), "x")
 
 
-CORRIDORS = """\
-name: corridors
-pocman: {sensors: [W, E]}
-tasks:
-  - name: source
-    role: source
-    maze: |
-      S.P
-  - name: target
-    role: target
-    maze: |
-      S.P
-validating_tests: ["(E3-1)", "(W1-1)"]
-planning: {trajectories: 40, trajectory_length: 20, episodes: 10, episode_steps: 20}
-genetic: {population: 6, generations: 3, max_length: 3}
-experiment: {trials: 2, episodes: 4, reference_episodes: 10, exhaustive_length: 2}
-paper:
-  validating_test_projection: 1.9
-"""
-
-
-def test_section_examples_counts_and_representativeness(tmp_path):
-    path = tmp_path / "corridors.yaml"
-    path.write_text(CORRIDORS)
-    spec = load_spec(path)
+def test_section_examples_counts_and_representativeness(corridor_spec):
+    spec = load_spec(corridor_spec)
     data = enumerate_designs(spec, box=(1, 3), confirm=4, seed=1).to_json()
     section = design_section(data, source="test")
     by_index = {d["index"]: d for d in data["designs"]}

@@ -20,37 +20,12 @@ from psrverify.experiments.setup import prepare
 from psrverify.facts import parse_fact
 from psrverify.spec import load_spec
 
-#: A 3-cell corridor source and target sensing W and E; small enough for a unit test.
-SPEC = """\
-name: corridor
-pocman: {sensors: [W, E]}
-tasks:
-  - name: source
-    role: source
-    maze: |
-      S.P
-  - name: target
-    role: target
-    maze: |
-      S.P
-validating_tests: ["(E3-1)", "(W1-1)"]
-probe_state: r1c2
-planning: {trajectories: 40, trajectory_length: 20, episodes: 10, episode_steps: 20}
-genetic: {population: 6, generations: 3, max_length: 3}
-experiment: {trials: 2, episodes: 4, reference_episodes: 10, exhaustive_length: 2, seed: 0}
-paper:
-  validating_test_projection: 1.9
-  core_test_projection: does not work well
-"""
-
 RETURN = "validating-test transfer converges to the Q-learning return"
 
 
 @pytest.fixture(scope="module")
-def spec(tmp_path_factory):
-    path = tmp_path_factory.mktemp("confirm") / "corridor.yaml"
-    path.write_text(SPEC)
-    return load_spec(path)
+def spec(corridor_spec):
+    return load_spec(corridor_spec)
 
 
 @pytest.fixture(scope="module")
