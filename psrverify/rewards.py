@@ -30,7 +30,7 @@ from psrverify import limits
 from psrverify.errors import InvalidArgument, ModelError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
-    from psrverify.pomdp import POMDP
+    from psrverify.pomdp.model import POMDP
 
 __all__ = ["Rule", "Pattern", "Key", "Rewards", "RewardsBuilder"]
 

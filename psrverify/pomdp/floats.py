@@ -1,5 +1,6 @@
 """The float64 mirror of an exact POMDP (:class:`FloatPOMDP`: each exact entry rounded once,
-nothing else) and the one simulation core (its ``sample_start`` / ``sample_step(s)``)."""
+nothing else; built by :func:`psrverify.pomdp.model.float_mirror`) and the one simulation
+core (its ``sample_start`` / ``sample_step(s)``)."""
 
 from __future__ import annotations
 
@@ -11,46 +12,12 @@ import numpy as np
 
 from psrverify import limits
 from psrverify.errors import ModelError
-from psrverify.pomdp.sparse import SparseRows
+from psrverify.pomdp.base import Encoded
 
 if TYPE_CHECKING:  # pragma: no cover - scipy is imported where it is used (reading a spec must not load it)
     from scipy import sparse
 
-    from psrverify.pomdp.model import Encoded, POMDP
-
-__all__ = ["DENSE_FLOAT_LIMIT", "FloatPOMDP", "float_mirror", "float_mirror_of"]
-
-#: Largest ``|A|·|O|·|S|²`` whose float mirror is a dense array (8 MB per million);
-#: larger models get ``scipy.sparse`` step matrices (same values, summed in another order).
-DENSE_FLOAT_LIMIT = 4_000_000
-
-
-def float_mirror_of(model: POMDP) -> FloatPOMDP:
-    """:func:`float_mirror` with dense step arrays up to :data:`DENSE_FLOAT_LIMIT` entries,
-    ``scipy.sparse`` beyond (what :meth:`POMDP.to_float <psrverify.pomdp.POMDP.to_float>` caches)."""
-    size = model.n_actions * model.n_observations * model.n_states**2
-    return float_mirror(model, sparse=size > DENSE_FLOAT_LIMIT)
-
-
-def float_mirror(model: POMDP, *, sparse: bool) -> FloatPOMDP:
-    """The float64 mirror of ``model`` with dense (``sparse=False``) or ``scipy.sparse`` step
-    matrices; :meth:`POMDP.to_float` chooses by size.  Every entry is ``float(exact)``."""
-    n_s = model.n_states
-    start = np.array([float(v) for v in model.start], dtype=np.float64)
-    if not sparse:
-        steps = np.zeros((model.n_actions, model.n_observations, n_s, n_s), dtype=np.float64)
-        for a in range(model.n_actions):
-            for o in range(model.n_observations):
-                for s, row in enumerate(model.step_rows(a, o)):
-                    for s2, v in row:
-                        steps[a, o, s, s2] = float(v)
-        return FloatPOMDP(steps=steps, start=start)
-    matrices = tuple(
-        tuple(SparseRows(model.step_rows(a, o), n_s).to_scipy() for o in range(model.n_observations))
-        for a in range(model.n_actions)
-    )
-    return FloatPOMDP(steps=matrices, start=start)
-
+__all__ = ["FloatPOMDP"]
 
 FloatSteps = Union[np.ndarray, Sequence[Sequence["sparse.csr_matrix"]]]
 

@@ -6,7 +6,8 @@ P(o | a, s'), the observation depending on the action and the *next* state.
 The optional ``observation_overrides`` hold the non-standard ``OO:`` rule of
 some ``.POMDP`` files: for a listed ``(a, s, s')`` the observation row is
 given for that transition alone.  Everything is an exact :class:`Fraction`;
-the float mirror (:class:`~psrverify.pomdp.floats.FloatPOMDP`) is derived, never the other way round.
+the float mirror (:class:`~psrverify.pomdp.floats.FloatPOMDP`, :func:`float_mirror`) is derived,
+never the other way round.
 
 The one object the rest of the toolkit uses is the *step matrix*
 ``M_ao[s][s'] = P(s', o | s, a)``: an unnormalised belief (a row vector)
@@ -23,6 +24,8 @@ the sparse T and O, and never form a dense ``|S| x |S|`` exact matrix.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -43,28 +46,29 @@ from psrverify.notation import (
     is_paper_label,
     split_observation_label,
 )
-from psrverify.pomdp.fingerprint import fingerprint
-from psrverify.pomdp.floats import FloatPOMDP, float_mirror_of
-from psrverify.pomdp.sparse import Matrix, Pairs, SparseRows, Vector
+from psrverify.pomdp.base import Encoded, Matrix, Pairs, Vector
+from psrverify.pomdp.floats import FloatPOMDP
+from psrverify.pomdp.sparse import SparseRows
 from psrverify.pomdp.steps import StepCache
-from psrverify.pomdp.validate import validate
+from psrverify.pomdp.validate import check_distribution, check_pairs, check_unique, sparse_matrices
 from psrverify.rewards import Key, Rewards
 
-__all__ = ["POMDP", "Encoded", "from_arrays"]
-
-#: A test or history as (action index, observation index) pairs of one model.
-Encoded = tuple[tuple[int, int], ...]
+__all__ = ["POMDP", "Encoded", "DENSE_FLOAT_LIMIT", "float_mirror", "from_arrays"]
 
 _ZERO = Fraction(0)
+
+#: Largest ``|A|·|O|·|S|²`` whose float mirror is a dense array (8 MB per million);
+#: larger models get ``scipy.sparse`` step matrices (same values, summed in another order).
+DENSE_FLOAT_LIMIT = 4_000_000
 
 
 @dataclass(frozen=True, eq=False)
 class POMDP:
     """An exact POMDP, validated when it is built (every row sums to exactly 1).
 
-    Validation is :func:`psrverify.pomdp.validate.validate`; the step matrices are built and
-    cached by :class:`psrverify.pomdp.steps.StepCache`; the float mirror is
-    :mod:`psrverify.pomdp.floats`.
+    Validation runs when it is built (the checks of :mod:`psrverify.pomdp.validate`); the
+    step matrices are built and cached by :class:`psrverify.pomdp.steps.StepCache`; the
+    float mirror is :func:`float_mirror`.
     """
 
     name: str
@@ -89,7 +93,7 @@ class POMDP:
     state_labels: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
-        validate(self)
+        _validate(self)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -122,7 +126,7 @@ class POMDP:
 
     @cached_property
     def _steps(self) -> StepCache:
-        return StepCache(self)
+        return StepCache(self.name, self.transition, self.observation, self.observation_overrides)
 
     def integer_step_entries(self, action: int, observation: int) -> tuple[tuple[tuple[int, int, int], ...], int]:
         """``(entries, d)``: the nonzero ``(s, s', N)`` of the step matrix with
@@ -287,7 +291,7 @@ class POMDP:
 
     @cached_property
     def _fingerprint(self) -> str:
-        return fingerprint(self)
+        return _fingerprint_of(self)
 
     # ----------------------------------------------------------- float mirror
     def to_float(self) -> FloatPOMDP:
@@ -300,7 +304,82 @@ class POMDP:
 
     @cached_property
     def _float_mirror(self) -> FloatPOMDP:
-        return float_mirror_of(self)
+        size = self.n_actions * self.n_observations * self.n_states**2
+        return float_mirror(self, sparse=size > DENSE_FLOAT_LIMIT)
+
+
+def _validate(model: POMDP) -> None:
+    """Check ``model`` and store its T and O as :class:`SparseRows` (the frozen dataclass's
+    ``__post_init__``: dense rows are accepted and converted here)."""
+    task = model.name
+    check_unique(model.states, "states", task)
+    check_unique(model.actions, "actions", task)
+    check_unique(model.observations, "observations", task)
+    n_s, n_a, n_o = len(model.states), len(model.actions), len(model.observations)
+    if len(model.transition) != n_a or len(model.observation) != n_a:
+        raise ModelError(f"task {task!r}: need one T and one O matrix per action ({n_a})")
+    object.__setattr__(model, "transition", sparse_matrices(task, model.actions, "T", model.transition, n_s, n_s))
+    object.__setattr__(model, "observation", sparse_matrices(task, model.actions, "O", model.observation, n_s, n_o))
+    checked: set[int] = set()  # ids of rows already checked (alive during this call)
+    for a, name in enumerate(model.actions):
+        for letter, matrix in (("T", model.transition[a]), ("O", model.observation[a])):
+            for s, pairs in enumerate(matrix.rows):
+                # Readers share one tuple between identical rows: check each object once.
+                if id(pairs) not in checked:
+                    check_pairs(pairs, f"task {task!r}: {letter}[{name}] row {model.states[s]!r}")
+                    checked.add(id(pairs))
+    for (a, s, s2), row in model.observation_overrides:
+        if not (0 <= a < n_a and 0 <= s < n_s and 0 <= s2 < n_s) or len(row) != n_o:
+            raise ModelError(f"task {task!r}: observation override {(a, s, s2)} is out of range")
+        check_distribution(
+            row,
+            f"task {task!r}: OO[{model.actions[a]}][{model.states[s]}][{model.states[s2]}]",
+        )
+    if len(model.start) != n_s:
+        raise ModelError(f"task {task!r}: start belief has {len(model.start)} entries, not {n_s}")
+    check_distribution(model.start, f"task {task!r}: start belief")
+    if model.state_labels and len(model.state_labels) != n_s:
+        raise ModelError(f"task {task!r}: {len(model.state_labels)} state labels for {n_s} states")
+
+
+def _fingerprint_of(model: POMDP) -> str:
+    """:meth:`POMDP.fingerprint`: the names, T, O, the ``OO:`` overrides and the start belief,
+    exactly, as canonical JSON hashed with sha256."""
+    def q(x: Fraction) -> str:
+        return f"{x.numerator}/{x.denominator}"
+
+    canonical = {
+        "format": "psrverify-pomdp-fingerprint/1",
+        "states": list(model.states),
+        "actions": list(model.actions),
+        "observations": list(model.observations),
+        "T": [[a, s, s2, q(v)] for a, m in enumerate(model.transition) for s, s2, v in m.entries()],
+        "O": [[a, s, o, q(v)] for a, m in enumerate(model.observation) for s, o, v in m.entries()],
+        "OO": sorted([[a, s, s2, [q(v) for v in row]] for (a, s, s2), row in model.observation_overrides]),
+        "start": [q(v) for v in model.start],
+    }
+    text = json.dumps(canonical, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def float_mirror(model: POMDP, *, sparse: bool) -> FloatPOMDP:
+    """The float64 mirror of ``model`` with dense (``sparse=False``) or ``scipy.sparse`` step
+    matrices; :meth:`POMDP.to_float` chooses by size.  Every entry is ``float(exact)``."""
+    n_s = model.n_states
+    start = np.array([float(v) for v in model.start], dtype=np.float64)
+    if not sparse:
+        steps = np.zeros((model.n_actions, model.n_observations, n_s, n_s), dtype=np.float64)
+        for a in range(model.n_actions):
+            for o in range(model.n_observations):
+                for s, row in enumerate(model.step_rows(a, o)):
+                    for s2, v in row:
+                        steps[a, o, s, s2] = float(v)
+        return FloatPOMDP(steps=steps, start=start)
+    matrices = tuple(
+        tuple(SparseRows(model.step_rows(a, o), n_s).to_scipy() for o in range(model.n_observations))
+        for a in range(model.n_actions)
+    )
+    return FloatPOMDP(steps=matrices, start=start)
 
 
 def _index(model: POMDP, name: str, names: tuple[str, ...], what: str, where: str | None) -> int:

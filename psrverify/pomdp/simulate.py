@@ -8,8 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from psrverify.pomdp.base import Encoded
 from psrverify.pomdp.floats import FloatPOMDP
-from psrverify.pomdp.model import POMDP, Encoded
+from psrverify.pomdp.model import POMDP
 
 __all__ = ["Trajectory", "simulate"]
 

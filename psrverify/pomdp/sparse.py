@@ -10,16 +10,12 @@ from typing import TYPE_CHECKING, overload
 import numpy as np
 
 from psrverify.errors import InvalidArgument, ModelError
+from psrverify.pomdp.base import Pairs, Vector
 
 if TYPE_CHECKING:  # pragma: no cover - scipy is imported where it is used (reading a spec must not load it)
     from scipy import sparse
 
-__all__ = ["Vector", "Matrix", "Pairs", "SparseRows"]
-
-Vector = tuple[Fraction, ...]
-Matrix = tuple[Vector, ...]
-#: One sparse row: its nonzero ``(column, value)`` pairs, columns increasing.
-Pairs = tuple[tuple[int, Fraction], ...]
+__all__ = ["SparseRows"]
 
 _ZERO = Fraction(0)
 

@@ -7,13 +7,10 @@ from __future__ import annotations
 
 from fractions import Fraction
 from math import gcd, lcm
-from typing import TYPE_CHECKING
 
 from psrverify import limits
-from psrverify.pomdp.sparse import Matrix, Pairs, SparseRows, Vector
-
-if TYPE_CHECKING:  # pragma: no cover - the model module imports this one
-    from psrverify.pomdp.model import POMDP
+from psrverify.pomdp.base import Matrix, Pairs, Vector
+from psrverify.pomdp.sparse import SparseRows
 
 __all__ = ["StepCache", "IntegerSteps"]
 
@@ -24,16 +21,25 @@ IntegerSteps = tuple[tuple[tuple[int, int, int], ...], int]
 
 
 class StepCache:
-    """The step matrices of one model, computed per action on first use, and its ``OO:``
-    overrides by ``(a, s, s')``: dense (``overrides``) and as nonzero pairs (``override_pairs``)."""
+    """The step matrices of one model (task ``name``, its sparse T and O and ``OO:`` overrides),
+    computed per action on first use, and the overrides by ``(a, s, s')``: dense
+    (``overrides``) and as nonzero pairs (``override_pairs``)."""
 
-    __slots__ = ("model", "overrides", "override_pairs", "_rows", "_integer")
+    __slots__ = ("name", "transition", "observation", "overrides", "override_pairs", "_rows", "_integer")
 
-    def __init__(self, model: POMDP) -> None:
-        self.model = model
-        self.overrides: dict[tuple[int, int, int], Vector] = dict(model.observation_overrides)
+    def __init__(
+        self,
+        name: str,
+        transition: tuple[SparseRows, ...],
+        observation: tuple[SparseRows, ...],
+        observation_overrides: tuple[tuple[tuple[int, int, int], Vector], ...],
+    ) -> None:
+        self.name = name
+        self.transition = transition
+        self.observation = observation
+        self.overrides: dict[tuple[int, int, int], Vector] = dict(observation_overrides)
         self.override_pairs: dict[tuple[int, int, int], Pairs] = {
-            key: tuple((o, v) for o, v in enumerate(row) if v) for key, row in model.observation_overrides
+            key: tuple((o, v) for o, v in enumerate(row) if v) for key, row in observation_overrides
         }
         self._rows: dict[int, tuple[tuple[Pairs, ...], ...]] = {}
         self._integer: dict[int, tuple[IntegerSteps, ...]] = {}
@@ -43,39 +49,37 @@ class StepCache:
         from the sparse T and O rows (cost: the nonzeros of T times those of O)."""
         found = self._rows.get(a)
         if found is None:
-            found = self._rows[a] = _action_rows(self.model, self.override_pairs, a)
+            found = self._rows[a] = _action_rows(self.transition[a], self.observation[a], self.override_pairs, a)
         return found
 
     def integer(self, a: int) -> tuple[IntegerSteps, ...]:
         """``[o]``: :meth:`~psrverify.pomdp.POMDP.integer_step_entries` of action ``a``."""
         found = self._integer.get(a)
         if found is None:
-            found = self._integer[a] = _integer_action_steps(self.model, self.override_pairs, a)
+            found = self._integer[a] = _integer_action_steps(self.transition[a], self.observation[a], self.override_pairs, a)
         return found
 
     def dense(self) -> tuple[tuple[Matrix, ...], ...]:
         """:attr:`~psrverify.pomdp.POMDP.step_matrices`: every step matrix densely (refused
         beyond ``max_entries``)."""
-        model = self.model
-        n_s = model.n_states
-        size = model.n_actions * model.n_observations * n_s * n_s
-        limits.require("max_entries", size, f"the dense exact step matrices of task {model.name!r} ({size} entries)")
+        n_a, (n_s, n_o) = len(self.transition), self.observation[0].shape
+        size = n_a * n_o * n_s * n_s
+        limits.require("max_entries", size, f"the dense exact step matrices of task {self.name!r} ({size} entries)")
         out = []
-        for a in range(model.n_actions):
+        for a in range(n_a):
             per_o = []
-            for o in range(model.n_observations):
+            for o in range(n_o):
                 per_o.append(SparseRows(self.rows(a)[o], n_s).to_dense())
             out.append(tuple(per_o))
         return tuple(out)
 
 
 def _action_rows(
-    model: POMDP, overrides: dict[tuple[int, int, int], Pairs], a: int
+    t: SparseRows, observation: SparseRows, overrides: dict[tuple[int, int, int], Pairs], a: int
 ) -> tuple[tuple[Pairs, ...], ...]:
-    n_s, n_o = model.n_states, model.n_observations
+    n_s, n_o = observation.shape
     per_o: list[dict[int, list[tuple[int, Fraction]]]] = [{} for _ in range(n_o)]
-    t = model.transition[a]
-    o_rows = model.observation[a].rows
+    o_rows = observation.rows
     for s in range(n_s):
         for s2, p in t.rows[s]:
             pairs = overrides.get((a, s, s2)) if overrides else None
@@ -85,10 +89,10 @@ def _action_rows(
 
 
 def _integer_action_steps(
-    model: POMDP, override_pairs: dict[tuple[int, int, int], Pairs], a: int
+    transition: SparseRows, observation: SparseRows, override_pairs: dict[tuple[int, int, int], Pairs], a: int
 ) -> tuple[IntegerSteps, ...]:
-    t_rows = model.transition[a].rows
-    o_rows = model.observation[a].rows
+    t_rows = transition.rows
+    o_rows = observation.rows
     overrides = {key: row for key, row in override_pairs.items() if key[0] == a}
     t_den = lcm(*(p.denominator for row in t_rows for _, p in row))
     o_den = lcm(
@@ -105,7 +109,7 @@ def _integer_action_steps(
             got = o_cache[key] = [(o, q.numerator * (o_den // q.denominator)) for o, q in pairs]
         return got
 
-    per_o: list[list[tuple[int, int, int]]] = [[] for _ in range(model.n_observations)]
+    per_o: list[list[tuple[int, int, int]]] = [[] for _ in range(observation.n_cols)]
     for s, row in enumerate(t_int):
         for s2, p in row:
             pairs = overrides.get((a, s, s2)) if overrides else None

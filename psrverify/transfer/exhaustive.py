@@ -9,9 +9,9 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.transfer.fitness import fitness_from_projections, history_fitness
-from psrverify.transfer.offsets import Offset, OffsetProblem, offset_of
+from psrverify.transfer.offsets import ExhaustiveTable, Offset, OffsetProblem, offset_of
 
-__all__ = ["Exhaustive", "ExhaustiveTable", "exhaustive_table", "exhaustive_offset"]
+__all__ = ["Exhaustive", "exhaustive_table", "exhaustive_offset"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,22 +27,6 @@ class Exhaustive:
     best: Offset
     length: int
     histories: int
-
-
-@dataclass(frozen=True, eq=False)
-class ExhaustiveTable:
-    """Every possible history of one source up to ``length`` steps, with what the fitness
-    needs (independent of the target: computed once, scored against any chi^T).
-
-    Rows in enumeration order: the empty history, then length 1, 2, ... (impossible
-    prefixes pruned: their extensions are impossible too).
-    """
-
-    histories: tuple[np.ndarray, ...]
-    probability: np.ndarray
-    prediction: np.ndarray
-    projection: np.ndarray
-    length: int
 
 
 def exhaustive_table(

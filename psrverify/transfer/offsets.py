@@ -1,5 +1,7 @@
 """One source's side of the offset search and its batched fitness: :class:`OffsetProblem`,
-the sources stacked as one :class:`OffsetGroup`, and the :class:`Offset` a search returns.
+the sources stacked as one :class:`OffsetGroup`, the :class:`Offset` a search returns, and
+the :class:`ExhaustiveTable` of every possible history that the exhaustive optimum
+(:mod:`psrverify.transfer.exhaustive`) caches on a problem.
 
 The fitness of a whole population is one batched computation
 (:meth:`OffsetGroup.evaluate`, :func:`population_fitness`): histories are padded
@@ -14,7 +16,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,13 +25,34 @@ from psrverify.pomdp import Encoded
 from psrverify.psr.model import FloatPSR
 from psrverify.transfer.fitness import fitness_from_projections
 
-if TYPE_CHECKING:  # pragma: no cover - the tables are built by psrverify.transfer.exhaustive
-    from psrverify.transfer.exhaustive import ExhaustiveTable
-
-__all__ = ["PREFIX_TABLE_LIMIT", "OffsetProblem", "OffsetGroup", "Offset", "population_fitness", "offset_of"]
+__all__ = [
+    "PREFIX_TABLE_LIMIT",
+    "OffsetProblem",
+    "OffsetGroup",
+    "ExhaustiveTable",
+    "Offset",
+    "population_fitness",
+    "offset_of",
+]
 
 #: Largest precomputed table of prefix prediction vectors (floats) per group of sources.
 PREFIX_TABLE_LIMIT = 1 << 20
+
+
+@dataclass(frozen=True, eq=False)
+class ExhaustiveTable:
+    """Every possible history of one source up to ``length`` steps, with what the fitness
+    needs (independent of the target: computed once, scored against any chi^T).
+
+    Rows in enumeration order: the empty history, then length 1, 2, ... (impossible
+    prefixes pruned: their extensions are impossible too).
+    """
+
+    histories: tuple[np.ndarray, ...]
+    probability: np.ndarray
+    prediction: np.ndarray
+    projection: np.ndarray
+    length: int
 
 
 @dataclass(frozen=True, eq=False)

@@ -257,7 +257,7 @@ def test_exact_basis_on_a_sparse_ring_is_full_dimensional():
 
 @pytest.mark.parametrize("name", ["cheese.95.POMDP", "4x3.95.POMDP", "network.POMDP"])
 def test_float_discovery_on_the_sparse_mirror_agrees(monkeypatch, name):
-    from psrverify.pomdp import floats as pomdp_module
+    from psrverify.pomdp import model as pomdp_module
     from psrverify.psr.closure import discover_float
 
     dense = cassandra.load(FILES / name)
