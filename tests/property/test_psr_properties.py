@@ -103,7 +103,7 @@ def test_rank_unchanged_by_permuting_or_duplicating_states(data):
 
 @given(st.data())
 def test_the_table_checks_flint_predictions_equal_the_fraction_updates(data):
-    from psrverify.checks import _pomdp_prediction, _psr_prediction
+    from psrverify.checks.table import _pomdp_prediction, _psr_prediction
 
     model = data.draw(pomdps())
     psr = build_psr(model)
