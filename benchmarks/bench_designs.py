@@ -10,7 +10,7 @@ It measures, in one run (CPU seconds of this process, so a busy machine distorts
   optimal actions at the start and at the probe by exact policy iteration, PSR
   dimension), fresh each time, with the PSR dimension by the modular certificate
   (:func:`psrverify.facts.rank_bounds`) and by exact complete discovery
-  (:func:`psrverify.psr.closure.discover`): medians and their ratio
+  (:func:`psrverify.psr.discovery.closure.discover`): medians and their ratio
   (goal: well under 0.5 s);
 * the enumeration's cost per candidate for each SET-2 task on every ``--sample``-th
   shape of the box (what the full enumeration costs, extrapolated);

@@ -52,11 +52,11 @@ from large_models import rocksample_text, tag_text  # noqa: E402
 from models import generated  # noqa: E402
 
 from psrverify import cassandra, limits  # noqa: E402
-from psrverify.psr import closure  # noqa: E402
+from psrverify.psr.discovery import closure  # noqa: E402
 from psrverify.pomdp import POMDP  # noqa: E402
-from psrverify.psr import adl as adl_module  # noqa: E402
-from psrverify.psr.closure import clear_cache, discover, discover_float, exact_basis  # noqa: E402
-from psrverify.psr.model import build_psr  # noqa: E402
+from psrverify.psr.discovery import adl as adl_module  # noqa: E402
+from psrverify.psr.discovery.closure import clear_cache, discover, discover_float, exact_basis  # noqa: E402
+from psrverify.psr.build import build_psr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -95,7 +95,7 @@ PREVIOUS = "852e362"
 
 
 def previous_closure(commit: str = PREVIOUS) -> types.ModuleType:
-    """The ``psrverify.psr.closure`` of ``commit`` (default :data:`PREVIOUS`) as a module."""
+    """The ``psrverify.psr.discovery.closure`` of ``commit`` (default :data:`PREVIOUS`) as a module."""
     text = subprocess.run(
         ["git", "-C", str(ROOT), "show", f"{commit}:psrverify/psr/closure.py"], capture_output=True, text=True, check=True
     ).stdout

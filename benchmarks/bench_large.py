@@ -68,7 +68,7 @@ with limits.using(limits.Limits(max_entries=10**10)):
         params = PocmanParams(sensors=("N", "E", "S", "W"))
         model = phase("load", lambda: build_pomdp(Maze(tuple(rows)), params, name="maze"))
     out.update(states=model.n_states, actions=model.n_actions, observations=model.n_observations)
-    from psrverify.psr.closure import discover, discover_float
+    from psrverify.psr.discovery.closure import discover, discover_float
     found = phase("discovery", lambda: discover(model))
     out.update(rank=found.rank, belief_dimension=found.belief_dimension, test_dimension=found.test_dimension,
                rounds=found.rounds, longest_core_test=found.longest_core_test)
@@ -79,7 +79,7 @@ with limits.using(limits.Limits(max_entries=10**10)):
         # beliefs, U' the core tests' outcome vectors), its entries, density and determinant
         # (the inverse's common denominator has at most as many bits; its n^2 numerators had
         # about as many on RockSample(4,4): 6,478 and 6,520 bits against 19,166).
-        from psrverify.psr.certified import belief_blocks, outcomes
+        from psrverify.psr.certify.integer_forms import belief_blocks, outcomes
         echelon = phase("echelon_basis", lambda: belief_blocks(model)[0])
         tests = phase("outcomes", lambda: outcomes(model, found.core_tests))
         X = tests.scaled if echelon.is_one() else echelon * tests.scaled
@@ -90,7 +90,7 @@ with limits.using(limits.Limits(max_entries=10**10)):
         bits = int(abs(det)).bit_length()
         out.update(det_bits=bits, inverse_gb_at_det_bits=round(X.nrows() ** 2 * bits / 8 / 1e9, 1))
     if spec.get("proof"):
-        from psrverify.psr.model import build_psr
+        from psrverify.psr.build import build_psr
         from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
         psr = phase("build_psr", lambda: build_psr(model))
         # check's verdict: the belief-basis proof, the forward-space search if it does not apply
@@ -103,7 +103,7 @@ print("RESULT " + json.dumps(out))
 _RATIO_CHILD = r"""
 import json, statistics, sys, time
 from psrverify import cassandra
-from psrverify.psr import closure
+from psrverify.psr.discovery import closure
 text = open(sys.argv[1]).read()
 load, disc, rank = [], [], None
 for _ in range(int(sys.argv[2])):

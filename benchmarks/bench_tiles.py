@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 from psrverify.planning.qlearning import QLearningParams, train_q  # noqa: E402
 from psrverify.planning.tiles import TileCoder  # noqa: E402
 from psrverify.pocman import Maze, PocmanParams, build_pomdp  # noqa: E402
-from psrverify.psr.model import build_psr  # noqa: E402
+from psrverify.psr.build import build_psr  # noqa: E402
 
 QUERIES, DIMS, ACTIONS = 10_000, 8, 4
 SET2_TARGET = "S..#\n.###\n...P"

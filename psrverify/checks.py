@@ -49,7 +49,8 @@ from psrverify.linalg import (
 )
 from psrverify.numeric import short
 from psrverify.pomdp import POMDP, Encoded, simulate
-from psrverify.psr.equivalence import LinearAutomaton, automaton_of, equivalent, psr_matches_pomdp
+from psrverify.psr.automaton import LinearAutomaton, automaton_of
+from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
 from psrverify.psr.model import FloatPSR, LinearPSR
 
 __all__ = [

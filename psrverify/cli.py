@@ -391,7 +391,7 @@ def _cmd_check(args: argparse.Namespace, console: Console, err: Console) -> int:
 def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.limits import require
-    from psrverify.psr.model import build_psr
+    from psrverify.psr.build import build_psr
     from psrverify.spec import load_model
 
     _check_outputs(args)

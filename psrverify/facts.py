@@ -11,7 +11,7 @@ is either prose (a note, never checked) or a one-key mapping ``{kind: args}``:
     the linear PSR dimension, exactly: settled by :func:`rank_bounds` when its bounds
     meet or exclude the value (a lower bound from closures modulo a prime, an upper bound
     from the cells the agent can reach), else by exact complete discovery
-    (:func:`psrverify.psr.closure.discover`).
+    (:func:`psrverify.psr.discovery.closure.discover`).
 ``optimal_action: {at: start | probe | r3c1, action: S, unique: false}``
     ``action`` is optimal at the start / at the spec's ``probe_state`` / at a
     named cell of the fully observable MDP (below); ``unique: true`` also
@@ -656,7 +656,7 @@ class MazeFacts:
 
     @cached_property
     def rank(self) -> int:
-        from psrverify.psr.closure import discover
+        from psrverify.psr.discovery.closure import discover
 
         return discover(self.pomdp).rank
 

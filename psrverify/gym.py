@@ -49,7 +49,8 @@ import numpy as np
 from psrverify.errors import InvalidArgument
 from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP
-from psrverify.psr.model import LinearPSR, build_psr
+from psrverify.psr.build import build_psr
+from psrverify.psr.model import LinearPSR
 from psrverify.rewards import Rewards
 from psrverify.spec import Task
 

@@ -26,10 +26,11 @@ from psrverify.checks import (
 from psrverify.facts import FactResult, check_facts
 from psrverify.planning.qlearning import QLearningParams
 from psrverify.pomdp import POMDP
-from psrverify.psr.adl import adl
-from psrverify.psr.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
+from psrverify.psr.discovery.adl import adl
+from psrverify.psr.discovery.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
 from psrverify.psr.equivalence import Equivalence, describe_steps, equivalent
-from psrverify.psr.model import LinearPSR, build_psr
+from psrverify.psr.build import build_psr
+from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
 
 __all__ = [

@@ -46,7 +46,7 @@ from psrverify.experiments.similarity import StateSimilarity, corner, similarity
 from psrverify.experiments.sweeps import TrialSummary
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 from psrverify.transfer.projection import core_test_projection_matrix, validating_matrix
 
 if TYPE_CHECKING:

@@ -71,7 +71,7 @@ from psrverify.facts import (
 )
 from psrverify.notation import Steps, format_paper, observation_label
 from psrverify.pocman import DIRECTIONS, FREE, PELLET, START, WALL, Cell, Maze, PocmanParams
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 from psrverify.transfer.genetic import GeneticParams, fitness_from_projections
 from psrverify.transfer.projection import encode_tests, validating_matrix
 

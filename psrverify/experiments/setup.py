@@ -23,7 +23,8 @@ from psrverify.planning.bounds import MDPBound, mdp_bound
 from psrverify.planning.evaluation import Controller, PSRGreedyController, Return, run_episodes
 from psrverify.planning.qlearning import CMACQ, QLearningParams, train_q
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.psr.model import FloatPSR, LinearPSR, build_psr
+from psrverify.psr.build import build_psr
+from psrverify.psr.model import FloatPSR, LinearPSR
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
 from psrverify.transfer.genetic import GeneticParams, OffsetProblem
 from psrverify.transfer.projection import action_map, core_test_projection_matrix, validating_matrix

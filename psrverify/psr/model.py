@@ -4,33 +4,28 @@ Row-vector convention: the prediction vector ``p = P(Q|h)`` is a row; the
 column of ``M_ao`` for core test ``q`` is ``m_aoq``, so ``P(aoQ|h) = p M_ao``
 and ``P(ao|h) = p · m_ao``.  The update of Eq. (1) is then
 ``P(Q|hao) = p M_ao / (p · m_ao)`` and Eq. (2) reads
-``m_t = M_{a1o1} M_{a2o2} ... m_{akok}``.
+``m_t = M_{a1o1} M_{a2o2} ... m_{akok}``.  (``M_ao`` and ``m_ao`` are the PSR's; the
+POMDP's step matrices are ``T_ao``.)  Built by :func:`psrverify.psr.build.build_psr`,
+saved and read by :mod:`psrverify.psr.io`.
 """
 
 from __future__ import annotations
 
-import io
-import json
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from math import lcm
-from pathlib import Path
 
 import numpy as np
 
 from psrverify import linalg
-from psrverify.errors import InvalidArgument, ModelError, NumericalError, PsrVerifyError
-from psrverify.notation import format_pairs, format_paper, is_paper_label
-from psrverify.numeric import parse_exact, to_float
+from psrverify.errors import ModelError, NumericalError
+from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP, Encoded
 
-__all__ = ["LinearPSR", "FloatPSR", "build_psr", "psr_to_json", "psr_from_json", "PSR_FORMAT"]
+__all__ = ["LinearPSR", "FloatPSR", "IntegerLetters", "LazyTable"]
 
-#: The ``"format"`` value of a saved PSR (:meth:`LinearPSR.save`).
-PSR_FORMAT = "psrverify-psr/1"
 
 Vector = tuple[Fraction, ...]
 Matrix = tuple[Vector, ...]
@@ -55,7 +50,7 @@ def _dot(u: Vector, v: Vector) -> Fraction:
     return sum((x * y for x, y in zip(u, v) if x and y), Fraction(0))
 
 
-class _Letters:
+class IntegerLetters:
     """The Fractions of every letter's ``[M_ao | m_ao]`` from the PSR's integer form,
     each letter reduced on first use (a large PSR's millions of exact entries are never
     all made when only products of its integer form are needed)."""
@@ -70,11 +65,11 @@ class _Letters:
     def __reduce__(self) -> tuple[object, ...]:
         # flint matrices do not pickle: send their integer entries
         flat = tuple((N.nrows(), N.ncols(), [int(x) for x in N.entries()], d) for N, d in self.letters)
-        return (_Letters._restore, (flat, self.n_o, self.r))
+        return (IntegerLetters._restore, (flat, self.n_o, self.r))
 
     @staticmethod
-    def _restore(flat: Sequence[tuple[int, int, list[int], int]], n_o: int, r: int) -> _Letters:
-        return _Letters(tuple((linalg.integer_matrix_of(k, c, xs), d) for k, c, xs, d in flat), n_o, r)
+    def _restore(flat: Sequence[tuple[int, int, list[int], int]], n_o: int, r: int) -> IntegerLetters:
+        return IntegerLetters(tuple((linalg.integer_matrix_of(k, c, xs), d) for k, c, xs, d in flat), n_o, r)
 
     def matrix(self, letter: int) -> Matrix:
         found = self._M.get(letter)
@@ -93,13 +88,13 @@ class _Letters:
         return found
 
 
-class _LazyTable(Sequence):
+class LazyTable(Sequence):
     """``M`` (``part="M"``) or ``m`` of a :class:`LinearPSR` indexed ``[a][o]`` like the
-    nested tuples it stands for, and equal to them; see :class:`_Letters`."""
+    nested tuples it stands for, and equal to them; see :class:`IntegerLetters`."""
 
     __slots__ = ("source", "part", "n_a")
 
-    def __init__(self, source: _Letters, part: str, n_a: int) -> None:
+    def __init__(self, source: IntegerLetters, part: str, n_a: int) -> None:
         self.source, self.part, self.n_a = source, part, n_a
 
     def __len__(self) -> int:
@@ -126,7 +121,7 @@ class _LazyTable(Sequence):
 class _LazyRow(Sequence):
     __slots__ = ("source", "part", "a")
 
-    def __init__(self, source: _Letters, part: str, a: int) -> None:
+    def __init__(self, source: IntegerLetters, part: str, a: int) -> None:
         self.source, self.part, self.a = source, part, a
 
     def __len__(self) -> int:
@@ -257,10 +252,10 @@ class LinearPSR:
         return self._float
 
     @property
-    def _integer_source(self) -> _Letters | None:
+    def _integer_source(self) -> IntegerLetters | None:
         """The integer letters both ``M`` and ``m`` are made from, if they are."""
         M, m = self.M, self.m
-        if isinstance(M, _LazyTable) and isinstance(m, _LazyTable) and M.source is m.source:
+        if isinstance(M, LazyTable) and isinstance(m, LazyTable) and M.source is m.source:
             return M.source
         return None
 
@@ -297,7 +292,7 @@ class LinearPSR:
         return FloatPSR(name=self.name, M=letters[..., :r].copy(), m=letters[..., r].copy(), initial=initial)
 
     def _float_array(self, values: object, what: str) -> np.ndarray:
-        if isinstance(values, _LazyTable):
+        if isinstance(values, LazyTable):
             values = tuple(tuple(per_o) for per_o in values)
         try:
             return np.array(values, dtype=np.float64)
@@ -314,30 +309,18 @@ class LinearPSR:
 
     # ------------------------------------------------------------ saving
     def save(self, path: str | os.PathLike[str], *, source: POMDP | None = None, arrays: bool = True) -> None:
-        """Write the exact PSR as JSON (format ``psrverify-psr/1``, see :func:`psr_to_json`)
-        and, with ``arrays``, its float64 arrays beside it (``path.with_suffix('.npz')``).
+        """Write the exact PSR as JSON and, with ``arrays``, its float64 arrays beside it:
+        :func:`psrverify.psr.io.save_psr`."""
+        from psrverify.psr.io import save_psr
 
-        ``source`` (the model it was built from) records its fingerprint when the
-        PSR does not carry one.  Nothing is written if the float arrays cannot be
-        formed (:class:`~psrverify.errors.NumericalError`; pass ``arrays=False``).
-        """
-        target = Path(path)
-        text = psr_to_json(self, source=source)
-        blob = _npz_bytes(self.to_float()) if arrays else None
-        _write_atomic(target, text)
-        if blob is not None:
-            _write_atomic(target.with_suffix(".npz"), blob)
+        save_psr(self, path, source=source, arrays=arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> LinearPSR:
-        """Read a PSR written by :meth:`save`, validating every key (shapes, names, numbers);
-        a bad file raises :class:`~psrverify.errors.ModelError` naming the file and key."""
-        target = Path(path)
-        try:
-            text = target.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            raise ModelError(f"cannot read the saved PSR: {err}", where=str(target)) from None
-        return psr_from_json(text, where=str(target))
+        """Read a PSR written by :meth:`save`: :func:`psrverify.psr.io.load_psr`."""
+        from psrverify.psr.io import load_psr
+
+        return load_psr(path)
 
 
 def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction | int]]:
@@ -399,260 +382,3 @@ class FloatPSR:
     def predict(self, test: Encoded, history: Encoded = ()) -> float:
         return float(self.prediction_after(history) @ self.m_test(test))
 
-
-def build_psr(
-    model: POMDP, *, discovery: str = "complete", progress: Callable[[int, int], None] | None = None
-) -> LinearPSR:
-    """The exact linear PSR of ``model`` from its certified complete discovery
-    (``discovery="complete"``, the default) or from the paper's ADL (``"adl"``).
-
-    With X = P(Q|H) (core histories x core tests, rows unnormalised),
-    m_t = X^{-1} P(t|H) (paper sec. 4.1); so ``M_ao = X^{-1} B_H M_ao U_Q`` and
-    ``m_ao = X^{-1} B_H M_ao 1`` where B_H are the core histories' beliefs and
-    U_Q the core tests' outcome vectors.
-
-    Everything is integer: with U' = L U_Q over the common denominator L of the outcome
-    vectors, a step M_ao = S_ao / s_ao and E the reduced row echelon form of B_H (primitive
-    integer rows; any basis of B_H's span gives the same M_ao, and E's entries are far
-    smaller), ``[M_ao | m_ao] = (E U')^{-1} E S_ao [U' | L 1] / s_ao``: one integer adjugate
-    over a determinant, then per letter one integer product and one reduction.  The PSR
-    keeps these integer letters; each letter's Fractions (``M``, ``m``) are made when first
-    read.  The products ``E S_ao [U' | L 1]`` are kept for the proof
-    (:func:`psrverify.psr.equivalence.psr_matches_pomdp`), which checks them against the
-    PSR returned here.  ``progress(letters done, letters)`` follows the solve.
-    """
-    from psrverify.psr.adl import adl_basis
-    from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes, reduced_blocks
-    from psrverify.psr.closure import exact_basis
-
-    if discovery == "complete":
-        basis = exact_basis(model)
-    elif discovery == "adl":
-        basis = adl_basis(model)
-    else:
-        raise InvalidArgument(f"discovery must be 'complete' or 'adl', got {discovery!r}")
-    found = basis.discovery
-    r, n = found.rank, model.n_states
-    if r == 0:
-        raise ModelError(f"task {model.name!r} has a system-dynamics matrix of rank 0")
-    # Rows scaled by positive rationals (harmless: X^{-1} B_H is invariant).  Complete
-    # discovery's core beliefs are one block of its certified basis: their products are
-    # shared with the proof (psr_matches_pomdp), which checks every block.
-    shared = discovery == "complete" and basis.belief_basis is not None
-    beliefs = belief_blocks(model)[0] if shared else reduced_blocks(basis.belief_rows, range(r), ())[0]
-    tests = outcomes(model, found.core_tests)
-    images = letter_images(model, beliefs, found.core_tests)
-    adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
-    # A zero row below the adjugate gives the automaton's step [[M, m], [0, 0]] directly.
-    adjugate = linalg.padded_rows(adjugate, r + 1)
-    # [M_ao | m_ao] = N / d, each entry reduced by flint, kept as numerators over their least
-    # common denominator (what the proof and the float PSR read); Fractions are made per
-    # letter only when asked for (LinearPSR.M, .m).
-    solved = []
-    for image, (_, step_den) in zip(images, integer_steps(model)):
-        solved.append(linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den)))
-        if progress is not None:
-            progress(len(solved), len(images))
-    letters = _Letters(tuple(solved), model.n_observations, r)
-    start = linalg.fmpq_matrix([model.start])
-    initial = linalg.fractions_of(start * linalg.rational_columns(tests.scaled, [tests.common] * r))[0]
-    psr = LinearPSR(
-        name=model.name,
-        actions=model.actions,
-        observations=model.observations,
-        core_tests=found.core_tests,
-        core_histories=found.core_histories,
-        M=_LazyTable(letters, "M", model.n_actions),
-        m=_LazyTable(letters, "m", model.n_actions),
-        initial=initial,
-        discovery=discovery,
-        source_fingerprint=model.fingerprint(),
-    )
-    return psr
-
-
-# ---------------------------------------------------------------- the saved form
-def _write_atomic(path: Path, data: str | bytes) -> None:
-    from psrverify.io import write_atomic  # the package's one atomic writer
-
-    write_atomic(path, data)
-
-
-def _npz_bytes(fpsr: FloatPSR) -> bytes:
-    buffer = io.BytesIO()
-    np.savez(buffer, M=fpsr.M, m=fpsr.m, initial=fpsr.initial)
-    return buffer.getvalue()
-
-
-def _q(x: Fraction) -> str:
-    return str(x)  # "p/q", or "p" for an integer
-
-
-def _uses_paper_notation(psr: LinearPSR) -> bool:
-    return all(a.isalpha() for a in psr.actions) and all(is_paper_label(o) for o in psr.observations)
-
-
-def psr_to_json(psr: LinearPSR, *, source: POMDP | None = None) -> str:
-    """The saved form of an exact PSR (format ``psrverify-psr/1``), as JSON text.
-
-    Keys: ``format``; ``name``; ``discovery`` ("complete" or "adl"); ``rank``;
-    ``source`` {``fingerprint``: sha256 of the model, :meth:`POMDP.fingerprint`, or
-    null}; ``actions``, ``observations`` (names, in order: they index M and m);
-    ``core_tests``, ``core_histories`` (lists of [action, observation] name pairs)
-    with ``core_tests_paper``/``core_histories_paper`` (the paper's notation, or
-    ``a:o`` pairs when the names do not fit it); ``initial`` = P(Q|ε) (r exact
-    numbers); ``M`` (``M[a][o]`` is r x r, column q is m_aoq, so P(aoQ|h) = P(Q|h) M_ao)
-    and ``m`` (``m[a][o]`` is m_ao, r numbers).  Every number is an exact rational
-    as a string, ``"p/q"`` or ``"p"``.
-    """
-    fingerprint = psr.source_fingerprint or (source.fingerprint() if source is not None else None)
-    describe = format_paper if _uses_paper_notation(psr) else format_pairs
-
-    def named(steps: Encoded) -> list[list[str]]:
-        return [[psr.actions[a], psr.observations[o]] for a, o in steps]
-
-    def text(steps: Encoded) -> str:
-        return describe(tuple((psr.actions[a], psr.observations[o]) for a, o in steps)) if steps else "ε"
-
-    document = {
-        "format": PSR_FORMAT,
-        "name": psr.name,
-        "discovery": psr.discovery,
-        "rank": psr.rank,
-        "source": {"fingerprint": fingerprint},
-        "actions": list(psr.actions),
-        "observations": list(psr.observations),
-        "core_tests": [named(t) for t in psr.core_tests],
-        "core_tests_paper": [text(t) for t in psr.core_tests],
-        "core_histories": [named(h) for h in psr.core_histories],
-        "core_histories_paper": [text(h) for h in psr.core_histories],
-        "initial": [_q(x) for x in psr.initial],
-        "M": [[[[_q(x) for x in row] for row in mat] for mat in per_o] for per_o in psr.M],
-        "m": [[[_q(x) for x in vec] for vec in per_o] for per_o in psr.m],
-    }
-    return json.dumps(document, ensure_ascii=False, indent=1) + "\n"
-
-
-class _Reader:
-    """Validation of a saved PSR: every error names the file and the key."""
-
-    def __init__(self, where: str) -> None:
-        self.where = where
-
-    def fail(self, key: str, what: str) -> ModelError:
-        return ModelError(f"{key}: {what}", where=self.where)
-
-    def get(self, doc: dict[str, object], key: str, kind: type) -> object:
-        if key not in doc:
-            raise self.fail(key, "missing")
-        value = doc[key]
-        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-            raise self.fail(key, f"expected {kind.__name__}, got {type(value).__name__}")
-        return value
-
-    def names(self, doc: dict[str, object], key: str) -> tuple[str, ...]:
-        values = self.get(doc, key, list)
-        assert isinstance(values, list)
-        if not values or not all(isinstance(v, str) for v in values):
-            raise self.fail(key, "expected a non-empty list of names")
-        if len(set(values)) != len(values):
-            raise self.fail(key, "a name is used twice")
-        return tuple(values)
-
-    def number(self, value: object, key: str) -> Fraction:
-        if not isinstance(value, str):
-            raise self.fail(key, f"expected an exact number as a string (\"p/q\"), got {value!r:.40}")
-        try:
-            return parse_exact(value, where=None, what="number", error=ModelError)
-        except PsrVerifyError as err:
-            raise self.fail(key, err.what) from None
-
-    def vector(self, value: object, size: int, key: str) -> Vector:
-        if not isinstance(value, list) or len(value) != size:
-            raise self.fail(key, f"expected a list of {size} numbers")
-        return tuple(self.number(x, f"{key}[{i}]") for i, x in enumerate(value))
-
-    def steps(self, value: object, key: str, actions: Sequence[str], observations: Sequence[str]) -> Encoded:
-        if not isinstance(value, list):
-            raise self.fail(key, "expected a list of [action, observation] pairs")
-        out = []
-        for i, pair in enumerate(value):
-            if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(x, str) for x in pair)):
-                raise self.fail(f"{key}[{i}]", "expected an [action, observation] pair of names")
-            if pair[0] not in actions:
-                raise self.fail(f"{key}[{i}]", f"unknown action {pair[0]!r}")
-            if pair[1] not in observations:
-                raise self.fail(f"{key}[{i}]", f"unknown observation {pair[1]!r}")
-            out.append((actions.index(pair[0]), observations.index(pair[1])))
-        return tuple(out)
-
-    def per_pair(self, value: object, key: str, n_a: int, n_o: int) -> list[list[object]]:
-        if not isinstance(value, list) or len(value) != n_a or not all(isinstance(v, list) and len(v) == n_o for v in value):
-            raise self.fail(key, f"expected {n_a} lists (one per action) of {n_o} entries (one per observation)")
-        return value
-
-
-def psr_from_json(text: str, *, where: str = "<string>") -> LinearPSR:
-    """A :class:`LinearPSR` from its saved form (:func:`psr_to_json`), fully validated."""
-    reader = _Reader(where)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ModelError(f"not JSON: {err}", where=where) from None
-    if not isinstance(doc, dict):
-        raise ModelError("expected a JSON object", where=where)
-    if doc.get("format") != PSR_FORMAT:
-        raise reader.fail("format", f"expected {PSR_FORMAT!r}, got {doc.get('format')!r:.60}")
-    name = reader.get(doc, "name", str)
-    discovery = reader.get(doc, "discovery", str)
-    if discovery not in ("complete", "adl"):
-        raise reader.fail("discovery", f"expected 'complete' or 'adl', got {discovery!r:.40}")
-    rank = reader.get(doc, "rank", int)
-    assert isinstance(rank, int)
-    if rank < 1:
-        raise reader.fail("rank", f"expected a positive rank, got {rank}")
-    source = reader.get(doc, "source", dict)
-    assert isinstance(source, dict)
-    fingerprint = source.get("fingerprint")
-    if fingerprint is not None and not (
-        isinstance(fingerprint, str) and len(fingerprint) == 64 and all(c in "0123456789abcdef" for c in fingerprint)
-    ):
-        raise reader.fail("source.fingerprint", "expected a sha256 as 64 hex digits, or null")
-    actions, observations = reader.names(doc, "actions"), reader.names(doc, "observations")
-    n_a, n_o = len(actions), len(observations)
-    found: dict[str, tuple[Encoded, ...]] = {}
-    for key in ("core_tests", "core_histories"):
-        value = reader.get(doc, key, list)
-        assert isinstance(value, list)
-        if len(value) != rank:
-            raise reader.fail(key, f"expected {rank} entries (the rank), got {len(value)}")
-        found[key] = tuple(reader.steps(x, f"{key}[{i}]", actions, observations) for i, x in enumerate(value))
-    core_tests, core_histories = found["core_tests"], found["core_histories"]
-    if any(not t for t in core_tests):
-        raise reader.fail("core_tests", "a core test is empty")
-    initial = reader.vector(doc.get("initial"), rank, "initial")
-    M_rows = reader.per_pair(doc.get("M"), "M", n_a, n_o)
-    m_rows = reader.per_pair(doc.get("m"), "m", n_a, n_o)
-    M = []
-    for a in range(n_a):
-        per_o = []
-        for o in range(n_o):
-            mat = M_rows[a][o]
-            key = f"M[{a}][{o}]"
-            if not isinstance(mat, list) or len(mat) != rank:
-                raise reader.fail(key, f"expected a {rank} x {rank} matrix")
-            per_o.append(tuple(reader.vector(row, rank, f"{key}[{i}]") for i, row in enumerate(mat)))
-        M.append(tuple(per_o))
-    m = tuple(tuple(reader.vector(m_rows[a][o], rank, f"m[{a}][{o}]") for o in range(n_o)) for a in range(n_a))
-    return LinearPSR(
-        name=str(name),
-        actions=actions,
-        observations=observations,
-        core_tests=core_tests,
-        core_histories=core_histories,
-        M=tuple(M),
-        m=m,
-        initial=initial,
-        discovery=str(discovery),
-        source_fingerprint=fingerprint,
-    )

@@ -12,7 +12,7 @@ column vectors as ``M^K_T P^K(Q|h)``.
 
 >>> from fractions import Fraction as F
 >>> from psrverify.pomdp import from_arrays
->>> from psrverify.psr.model import build_psr
+>>> from psrverify.psr.build import build_psr
 >>> coin = from_arrays("coin", [[[F(1, 2), F(1, 2)], [F(1, 2), F(1, 2)]]],
 ...                    [[[1, 0], [0, 1]]], [1, 0], actions=["flip"], observations=["h", "t"])
 >>> psr = build_psr(coin).to_float()

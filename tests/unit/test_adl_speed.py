@@ -10,7 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import psrverify.psr.adl as adl_module
+import psrverify.psr.discovery.adl as adl_module
+from psrverify.psr.certify import adl_rounds, adl_vectors
+from psrverify.psr.certify import spans as span_module
 from psrverify import cassandra
 from psrverify.linalg import (
     SMALL_PRIMES,
@@ -26,7 +28,7 @@ from psrverify.linalg import (
     rank_mod_p,
 )
 from psrverify.pomdp import from_arrays
-from psrverify.psr.adl import adl
+from psrverify.psr.discovery.adl import adl
 from psrverify.strategies import pomdps
 
 P = SMALL_PRIMES[0]
@@ -88,15 +90,15 @@ def test_primes_below_are_distinct_primes_largest_first():
 def test_rational_reconstruction(a, b, v):
     """Small fractions come back in lowest terms (they are unique); any answer is congruent."""
     g = int(np.gcd(a, b))
-    assert adl_module._rational(a * pow(b, -1, P) % P, P) == (a // g, b // g)
-    found = adl_module._rational(v, P)
+    assert span_module._rational(a * pow(b, -1, P) % P, P) == (a // g, b // g)
+    found = span_module._rational(v, P)
     if found is not None:
         x, y = found
         assert (x - v * y) % P == 0 and abs(x) < 4096 and 0 < y < 4096
 
 
 def _rows(exact, side, n):
-    return adl_module._Rows(exact, side, n)
+    return span_module._Rows(exact, side, n)
 
 
 def _tiger_like():
@@ -114,33 +116,33 @@ def test_vanishes_needs_enough_primes_for_its_bound():
     """A nonzero product divisible by the first primes is not zero: the count of primes
     comes from the bound on the entries, so a later prime sees it."""
     model = _tiger_like()
-    exact = adl_module._ExactSteps(model, {pair: model.step_entries(*pair) for pair in model.pairs})
+    exact = adl_vectors.ExactSteps(model, {pair: model.step_entries(*pair) for pair in model.pairs})
     rows = _rows(exact, "b", 3)
     q1, q2 = primes_below(1 << 26, 2)
     planted, zero = ((9, 9),), ((9, 8),)  # labels of no real history
     exact._beliefs[planted] = integer_matrix([[q1 * q2, 0, 0]])  # v N = q1 q2 != 0, 0 modulo q1 and q2
     exact._beliefs[zero] = integer_matrix([[0, 5, 0]])
-    unit = adl_module._Kernel(np.array([0]), np.array([0]), np.array([1], dtype=object), 3, 1)  # N = e_0
-    assert not adl_module._vanishes(unit, [], [planted], rows, exact.forward)
-    assert adl_module._vanishes(unit, [], [zero], rows, exact.forward)
-    monkey = adl_module._MAX_CRT_PRIMES
+    unit = span_module._Kernel(np.array([0]), np.array([0]), np.array([1], dtype=object), 3, 1)  # N = e_0
+    assert not span_module._vanishes(unit, [], [planted], rows, exact.forward)
+    assert span_module._vanishes(unit, [], [zero], rows, exact.forward)
+    monkey = span_module._MAX_CRT_PRIMES
     try:  # the exact fallback agrees
-        adl_module._MAX_CRT_PRIMES = 0
-        assert not adl_module._vanishes(unit, [], [planted], rows, exact.forward)
-        assert adl_module._vanishes(unit, [], [zero], rows, exact.forward)
+        span_module._MAX_CRT_PRIMES = 0
+        assert not span_module._vanishes(unit, [], [planted], rows, exact.forward)
+        assert span_module._vanishes(unit, [], [zero], rows, exact.forward)
     finally:
-        adl_module._MAX_CRT_PRIMES = monkey
+        span_module._MAX_CRT_PRIMES = monkey
 
 
 def test_vanishes_checks_every_step_of_a_generator():
     model = _tiger_like()
-    exact = adl_module._ExactSteps(model, {pair: model.step_entries(*pair) for pair in model.pairs})
+    exact = adl_vectors.ExactSteps(model, {pair: model.step_entries(*pair) for pair in model.pairs})
     rows = _rows(exact, "b", 3)
     # b0 = e_0: b0 M_(0,0) = (1/2, 1/6, 0) and b0 M_(0,1) = (0, 1/3, 0)
-    kills = adl_module._Kernel(np.array([2]), np.array([0]), np.array([1], dtype=object), 3, 1)  # e_2
-    first_only = adl_module._Kernel(np.array([0, 1]), np.array([0, 0]), np.array([1, -3], dtype=object), 3, 1)
-    assert adl_module._vanishes(kills, [()], [], rows, exact.forward)
-    assert not adl_module._vanishes(first_only, [()], [], rows, exact.forward)  # (1, -3, 0) misses the second
+    kills = span_module._Kernel(np.array([2]), np.array([0]), np.array([1], dtype=object), 3, 1)  # e_2
+    first_only = span_module._Kernel(np.array([0, 1]), np.array([0, 0]), np.array([1, -3], dtype=object), 3, 1)
+    assert span_module._vanishes(kills, [()], [], rows, exact.forward)
+    assert not span_module._vanishes(first_only, [()], [], rows, exact.forward)  # (1, -3, 0) misses the second
 
 
 @pytest.mark.parametrize("name", ["hallway.POMDP", "4x4.95.POMDP", "shuttle.95.POMDP"])
@@ -148,16 +150,16 @@ def test_carried_choice_equals_a_fresh_elimination(monkeypatch, pomdp_files, nam
     """_Choice reuses the previous round's echelon form: on ADL's own rounds and on
     reordered or shortened lists it must choose what a fresh elimination chooses."""
     model = cassandra.load(pomdp_files / name, renormalise=name == "4x4.95.POMDP")
-    run = adl_module._ExactADL(model)
-    mod = adl_module._ModularRound(model, run.exact, P)
+    run = adl_rounds.ExactADL(model)
+    mod = adl_rounds._ModularRound(model, run.exact, P)
     lists = []
-    original = adl_module._ExactADL._round
+    original = adl_rounds.ExactADL._round
 
     def record(self, m, histories, tests, core_h, core_t):
         lists.append(histories)
         return original(self, m, histories, tests, core_h, core_t)
 
-    monkeypatch.setattr(adl_module._ExactADL, "_round", record)
+    monkeypatch.setattr(adl_rounds.ExactADL, "_round", record)
     adl_module._run_adl(model, run.rank_round, run.possible)
     assert len(lists) >= 2
     rng = np.random.default_rng(0)
@@ -167,7 +169,7 @@ def test_carried_choice_equals_a_fresh_elimination(monkeypatch, pomdp_files, nam
         shuffled = list(labels)
         rng.shuffle(shuffled)
         variants += [shuffled, labels[: len(labels) // 2], labels[::-1], labels]
-    choice = adl_module._Choice(mod.beliefs, model.n_states, P)
+    choice = adl_rounds._Choice(mod.beliefs, model.n_states, P)
     for labels in variants:
         chosen, residues = choice.basis(labels)
         expected = EchelonMod(model.n_states, P).absorb(mod.beliefs.rows(labels))
@@ -182,10 +184,10 @@ def test_span_certificate_rejects_a_basis_that_misses_a_row(monkeypatch, pomdp_f
     span, and the exact certificate must say so, fresh and with a proven earlier round,
     by every route of proof."""
     if not lift:
-        monkeypatch.setattr(adl_module, "_lifted_kernel", lambda echelon: None)
+        monkeypatch.setattr(span_module, "_lifted_kernel", lambda echelon: None)
     model = cassandra.load(pomdp_files / name, renormalise=name == "4x4.95.POMDP")
-    run = adl_module._ExactADL(model)
-    mod = adl_module._ModularRound(model, run.exact, P)
+    run = adl_rounds.ExactADL(model)
+    mod = adl_rounds._ModularRound(model, run.exact, P)
     pairs = model.pairs
     first = run.possible([(), *((pr,) for pr in pairs)])
     rank1, core1, _ = run.rank_round(first, [(pr,) for pr in pairs], None, None)
@@ -193,7 +195,7 @@ def test_span_certificate_rejects_a_basis_that_misses_a_row(monkeypatch, pomdp_f
     for labels, generators in ((first, [()]), (second, core1)):
         chosen, _ = mod.histories.basis(labels)
         basis = [labels[i] for i in chosen]
-        spans = adl_module._Spans(run.exact, "b", model.n_states)
+        spans = span_module.Spans(run.exact, "b", model.n_states)
         if labels is second:  # prove round 1 first: round 2 is then proven incrementally
             round1 = [first[i] for i in EchelonMod(model.n_states, P).absorb(mod.beliefs.rows(first))]
             echelon1 = BlockEchelonMod(model.n_states, P)
@@ -201,13 +203,13 @@ def test_span_certificate_rejects_a_basis_that_misses_a_row(monkeypatch, pomdp_f
             assert spans.certify(first, round1, [()], echelon1)
         short = BlockEchelonMod(model.n_states, P)
         short.absorb(mod.beliefs.rows(basis[:-1]))
-        fresh = adl_module._Spans(run.exact, "b", model.n_states)
+        fresh = span_module.Spans(run.exact, "b", model.n_states)
         assert not fresh.certify(labels, basis[:-1], generators, short)
         if labels is second:
             assert not spans.certify(labels, basis[:-1], generators, short)
         full = BlockEchelonMod(model.n_states, P)
         full.absorb(mod.beliefs.rows(basis))
-        assert adl_module._Spans(run.exact, "b", model.n_states).certify(labels, basis, generators, full)
+        assert span_module.Spans(run.exact, "b", model.n_states).certify(labels, basis, generators, full)
 
 
 @pytest.mark.parametrize("lift", [True, False], ids=["lifted-kernel", "coefficients"])
@@ -215,10 +217,10 @@ def test_test_span_certificate_rejects_a_small_basis_that_misses_a_row(monkeypat
     """The same for the one-step tests of 4x4.95 (3 of 16 dimensions: without a lifted
     kernel, a basis this small is proven by exact coefficients)."""
     if not lift:
-        monkeypatch.setattr(adl_module, "_lifted_kernel", lambda echelon: None)
+        monkeypatch.setattr(span_module, "_lifted_kernel", lambda echelon: None)
     model = cassandra.load(pomdp_files / "4x4.95.POMDP", renormalise=True)
-    run = adl_module._ExactADL(model)
-    mod = adl_module._ModularRound(model, run.exact, P)
+    run = adl_rounds.ExactADL(model)
+    mod = adl_rounds._ModularRound(model, run.exact, P)
     tests = [(pr,) for pr in model.pairs]
     chosen, _ = mod.tests.basis(tests)
     basis = [tests[i] for i in chosen]
@@ -226,7 +228,7 @@ def test_test_span_certificate_rejects_a_small_basis_that_misses_a_row(monkeypat
     for kept, expected in ((basis[:-1], False), (basis, True)):
         echelon = BlockEchelonMod(model.n_states, P)
         echelon.absorb(mod.outcomes.rows(kept))
-        assert adl_module._Spans(run.exact, "u", model.n_states).certify(tests, kept, [()], echelon) is expected
+        assert span_module.Spans(run.exact, "u", model.n_states).certify(tests, kept, [()], echelon) is expected
 
 
 @pytest.mark.parametrize("name", ["network.POMDP", "shuttle.95.POMDP", "hallway.POMDP"])
@@ -234,9 +236,9 @@ def test_adl_is_the_same_through_every_fallback(monkeypatch, pomdp_files, name):
     """Exact products instead of Chinese remainders, flint kernels instead of lifted
     ones, fresh eliminations instead of carried ones: the same pinned results."""
     expected = PINNED[name]
-    monkeypatch.setattr(adl_module, "_MAX_CRT_PRIMES", 0)
-    monkeypatch.setattr(adl_module, "_lifted_kernel", lambda echelon: None)
-    monkeypatch.setattr(adl_module._Choice, "_known", lambda self, labels, where: (set(), False))
+    monkeypatch.setattr(span_module, "_MAX_CRT_PRIMES", 0)
+    monkeypatch.setattr(span_module, "_lifted_kernel", lambda echelon: None)
+    monkeypatch.setattr(adl_rounds._Choice, "_known", lambda self, labels, where: (set(), False))
     result = adl(cassandra.load(pomdp_files / name))
     assert [[r.histories, r.tests, r.rank] for r in result.rounds] == expected["rounds"]
     assert [[list(pair) for pair in t] for t in result.discovery.core_tests] == expected["core_tests"]
@@ -291,7 +293,7 @@ def test_adl_is_algorithm_1_computed_in_fractions(model):
 
 def test_adl_is_the_same_with_generator_images_formed_one_at_a_time(monkeypatch, pomdp_files):
     expected = PINNED["hallway.POMDP"]
-    monkeypatch.setattr(adl_module, "_IMAGES", 1)
+    monkeypatch.setattr(span_module, "_IMAGES", 1)
     result = adl(cassandra.load(pomdp_files / "hallway.POMDP"))
     assert [[r.histories, r.tests, r.rank] for r in result.rounds] == expected["rounds"]
     assert [[list(pair) for pair in t] for t in result.discovery.core_tests] == expected["core_tests"]

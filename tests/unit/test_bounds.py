@@ -29,7 +29,7 @@ from psrverify.planning.evaluation import (
 from psrverify.planning.qlearning import QLearningParams, train_q
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import POMDP, from_arrays
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 
 EPISODES = 200
 MAX_STEPS = 100

@@ -24,7 +24,7 @@ from psrverify.checks import (
 from psrverify.errors import LimitExceeded
 from psrverify.pipeline import PHASES, load_equivalence_side, run_check, run_equivalent, split_model_argument, verify_task
 from psrverify.pomdp import from_arrays
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 from psrverify.spec import load_spec
 
 F = Fraction

@@ -266,7 +266,7 @@ def test_screened_offsets_are_the_exhaustive_optimum():
     import numpy as np
 
     from psrverify.experiments.designs import screen_source, target_view
-    from psrverify.psr.model import build_psr
+    from psrverify.psr.build import build_psr
     from psrverify.transfer.genetic import OffsetProblem, exhaustive_offset
     from psrverify.transfer.projection import correlation, validating_matrix
 

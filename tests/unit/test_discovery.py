@@ -14,9 +14,9 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import rank
 from psrverify.pipeline import verify_task
 from psrverify.pomdp import from_arrays
-from psrverify.psr.adl import adl, adl_float
-from psrverify.psr.closure import discover, discover_float
-from psrverify.psr.model import build_psr
+from psrverify.psr.discovery.adl import adl, adl_float
+from psrverify.psr.discovery.closure import discover, discover_float
+from psrverify.psr.build import build_psr
 from psrverify.strategies import pomdps
 
 # (file, |S|, |A|, |O|, dimension) from data/pomdp-files/SOURCES.md
@@ -160,24 +160,24 @@ def test_rank_oracle_explicit_system_dynamics_matrix(model):
 
 
 def test_adl_retries_with_another_prime(monkeypatch, pomdp_files):
-    import psrverify.psr.adl as adl_module
+    import psrverify.psr.certify.adl_rounds as adl_module
 
     model = cassandra.load(pomdp_files / "network.POMDP")
     expected = PINNED["network.POMDP"]
-    original = adl_module._ExactADL._round
+    original = adl_module.ExactADL._round
     used: list[int] = []
 
     def unlucky_first(self, mod, *args):
         used.append(mod.p)
         return None if mod.p == self.primes[0] else original(self, mod, *args)
 
-    monkeypatch.setattr(adl_module._ExactADL, "_round", unlucky_first)
+    monkeypatch.setattr(adl_module.ExactADL, "_round", unlucky_first)
     result = adl(model)
     assert result.discovery.rank == expected["rank"]
     assert [[list(pair) for pair in t] for t in result.discovery.core_tests] == expected["core_tests"]
     assert len(set(used)) == 2  # the first prime failed every round, the second certified them
 
-    monkeypatch.setattr(adl_module._ExactADL, "_round", lambda self, mod, *args: None)
+    monkeypatch.setattr(adl_module.ExactADL, "_round", lambda self, mod, *args: None)
     with pytest.raises(DiscoveryError, match="could not certify an ADL round"):
         adl(cassandra.load(pomdp_files / "network.POMDP"))
 

@@ -31,14 +31,15 @@ from psrverify.linalg import (
     pivots_mod_p,
     submatrix,
 )
-from psrverify.psr import closure
-from psrverify.psr.closure import (
+from psrverify.psr.certify import closure as modular
+from psrverify.psr.certify.closure import (
     _candidates,
-    _closure_mod_p,
+    closure_mod_p,
     _distinct_nonzero,
     _inverse_mod_p,
     _stacked_steps,
 )
+from psrverify.psr.discovery import closure
 
 P = SMALL_PRIMES[0]
 
@@ -99,12 +100,12 @@ def test_closure_chooses_what_the_plain_search_chooses(seed, n, width, density, 
     seeds = [rng.integers(0, 3, n) * (rng.random(n) < 0.5) for _ in range(int(rng.integers(1, 4)))]
     pairs = [(k, 0) for k in range(width)]
     expected_parents, _, expected_rounds = reference_closure(seeds, steps, n, P)
-    old = closure._CANDIDATES, closure._SPARSE_CANDIDATES
-    closure._CANDIDATES, closure._SPARSE_CANDIDATES = chunk, switch
+    old = modular._CANDIDATES, modular._SPARSE_CANDIDATES
+    modular._CANDIDATES, modular._SPARSE_CANDIDATES = chunk, switch
     try:
-        found = _closure_mod_p([((i,), row.astype(np.int64)) for i, row in enumerate(seeds)], steps, pairs, n, P, prepend=False)
+        found = closure_mod_p([((i,), row.astype(np.int64)) for i, row in enumerate(seeds)], steps, pairs, n, P, prepend=False)
     finally:
-        closure._CANDIDATES, closure._SPARSE_CANDIDATES = old
+        modular._CANDIDATES, modular._SPARSE_CANDIDATES = old
     assert found.parents == expected_parents
     assert found.rounds == expected_rounds
     # labels follow the parent links: seed label, then one pair per step
@@ -209,7 +210,7 @@ def test_full_spans_need_no_product_and_choose_as_the_residues_do(pomdp_files, n
     assert b is not None
     assert found.belief_dimension == found.test_dimension == found.rank == n
     everything = (n, list(range(n)), list(range(n)))
-    assert closure._dynamics_rank(b, u, P) == closure._dynamics_rank_mod_p(b, u, P) == everything
+    assert modular.dynamics_rank(b, u, P) == modular._dynamics_rank_mod_p(b, u, P) == everything
     assert (b * u.transpose()).rank() == n
 
 
@@ -217,8 +218,8 @@ def test_full_spans_need_no_product_and_choose_as_the_residues_do(pomdp_files, n
 def test_spans_short_of_full_use_the_residues(pomdp_files, name, monkeypatch):
     model = cassandra.load(pomdp_files / name)
     calls = []
-    original = closure._dynamics_rank_mod_p
-    monkeypatch.setattr(closure, "_dynamics_rank_mod_p", lambda *a: calls.append(a) or original(*a))
+    original = modular._dynamics_rank_mod_p
+    monkeypatch.setattr(modular, "_dynamics_rank_mod_p", lambda *a: calls.append(a) or original(*a))
     closure._search_exact(model)
     assert len(calls) == 1
 
@@ -231,9 +232,9 @@ def test_exact_vectors_follow_the_parent_links_as_dense_products_do():
         entries = [(int(i), int(j), int(rng.integers(-5, 6))) for i in range(n) for j in range(n) if rng.random() < 0.3]
         steps.append(SparseInteger(n, n, entries))
     parents = [None, (0, 1), (1, 0), (0, 3), (2, 2), None, (5, 1), (4, 3), (6, 0)]
-    fake = closure._Closure(labels=[()] * len(parents), parents=list(parents), rounds=1)
+    fake = modular.Closure(labels=[()] * len(parents), parents=list(parents), rounds=1)
     seeds = [{0: 3, 4: -2}, {8: 7}]
-    rows, dens = closure._exact_vectors(fake, seeds, steps, [2, 3, 5, 7])
+    rows, dens = modular.exact_vectors(fake, seeds, steps, [2, 3, 5, 7])
     seed_rows = iter([integer_matrix([[s.get(j, 0) for j in range(n)]]) for s in seeds])
     expected, expected_dens = [], []
     for parent in parents:

@@ -12,7 +12,8 @@ from psrverify import cassandra
 from psrverify.errors import PsrVerifyError
 from psrverify.pomdp import POMDP, from_arrays
 from psrverify.psr.equivalence import equivalent
-from psrverify.psr.model import LinearPSR, build_psr
+from psrverify.psr.build import build_psr
+from psrverify.psr.model import LinearPSR
 
 F = Fraction
 
@@ -172,23 +173,24 @@ def test_the_exact_certificate_rejects_a_wrong_psr_even_when_the_modular_search_
     # Hand the certificate the basis the search chose for the right PSR, as an unlucky
     # prime would: closure or orthogonality must fail exactly.
     from psrverify.linalg import SMALL_PRIMES
-    from psrverify.psr import equivalence as eq
+    from psrverify.psr.automaton import automaton_of
+    from psrverify.psr.certify import equivalence as eq
 
     psr = build_psr(tiger)
     pairs = [(a, o) for a in range(tiger.n_actions) for o in range(tiger.n_observations)]
     letters = list(range(len(pairs)))
-    search = eq._search_mod_p(eq.automaton_of(tiger), eq.automaton_of(psr), pairs, letters, SMALL_PRIMES[0])
+    search = eq.search_mod_p(automaton_of(tiger), automaton_of(psr), pairs, letters, SMALL_PRIMES[0])
     assert search is not None and search.differing is None
-    assert eq._certify(eq.automaton_of(tiger), eq.automaton_of(psr), search.words, search.pivots, letters)
+    assert eq.certify(automaton_of(tiger), automaton_of(psr), search.words, search.pivots, letters)
     wrong = _perturbed(psr, *entry, F(1, 10**9))
-    assert not eq._certify(eq.automaton_of(tiger), eq.automaton_of(wrong), search.words, search.pivots, letters)
+    assert not eq.certify(automaton_of(tiger), automaton_of(wrong), search.words, search.pivots, letters)
     # The general kernel path: A's vectors alone are dependent, so pivots reach into B.
     coin = from_arrays("coin", [[[1]]], [[[F(1, 2), F(1, 2)]]], [1])
     half = [F(1, 2), F(1, 2)]
     split = from_arrays("split", [[half, half]], [[half, half]], [F(1, 3), F(2, 3)])
     pairs, letters = [(0, 0), (0, 1)], [0, 1]
-    search = eq._search_mod_p(eq.automaton_of(coin), eq.automaton_of(split), pairs, letters, SMALL_PRIMES[0])
+    search = eq.search_mod_p(automaton_of(coin), automaton_of(split), pairs, letters, SMALL_PRIMES[0])
     assert search is not None and search.differing is None and any(j >= 1 for j in search.pivots)
-    assert eq._certify(eq.automaton_of(coin), eq.automaton_of(split), search.words, search.pivots, letters)
+    assert eq.certify(automaton_of(coin), automaton_of(split), search.words, search.pivots, letters)
     skewed = from_arrays("skewed", [[half, half]], [[half, [F(1, 3), F(2, 3)]]], [F(1, 3), F(2, 3)])
-    assert not eq._certify(eq.automaton_of(coin), eq.automaton_of(skewed), search.words, search.pivots, letters)
+    assert not eq.certify(automaton_of(coin), automaton_of(skewed), search.words, search.pivots, letters)

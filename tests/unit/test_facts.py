@@ -27,7 +27,7 @@ from psrverify.facts import (
     solve_mdp,
 )
 from psrverify.pocman import DIRECTIONS, Maze, PocmanParams, build_pomdp
-from psrverify.psr.closure import discover
+from psrverify.psr.discovery.closure import discover
 from psrverify.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -24,9 +24,11 @@ from psrverify import cassandra, linalg
 from psrverify.checks import check_psr_equals_pomdp
 from psrverify.pipeline import verify_task
 from psrverify.pomdp import POMDP, from_arrays
-from psrverify.psr.closure import exact_basis
+from psrverify.psr.discovery.closure import exact_basis
 from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
-from psrverify.psr.model import LinearPSR, build_psr, psr_from_json, psr_to_json
+from psrverify.psr.build import build_psr
+from psrverify.psr.io import psr_from_json, psr_to_json
+from psrverify.psr.model import LinearPSR
 
 F = Fraction
 SHIPPED = [
@@ -192,7 +194,7 @@ def test_every_phase_reports_its_own_progress_the_proofs_letters_included(tiger)
 def test_adl_rounds_are_the_same_whether_complete_discovery_ran_first(pomdp_files, name):
     # With complete discovery cached, a round whose modular rank reaches the certified
     # true rank needs no span certificate; the rounds and cores must not change.
-    from psrverify.psr.adl import adl
+    from psrverify.psr.discovery.adl import adl
 
     load = lambda: cassandra.load(pomdp_files / name, renormalise=name in ("1d.POMDP", "4x4.95.POMDP"))  # noqa: E731
     alone = adl(load())

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import sparse
 
-from psrverify.psr import closure
+from psrverify.psr.discovery import closure
 
 
 @pytest.mark.parametrize("stride", [1, 3])

@@ -11,7 +11,7 @@ import pytest
 from psrverify.errors import InvalidArgument
 from psrverify.notation import parse_paper
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 from psrverify.transfer.genetic import (
     DOT_FLOOR,
     FITNESS_VARIANTS,

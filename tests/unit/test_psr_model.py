@@ -10,7 +10,9 @@ from psrverify import cassandra
 from psrverify.errors import InvalidArgument, ModelError, NumericalError
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import from_arrays
-from psrverify.psr.model import PSR_FORMAT, LinearPSR, build_psr, psr_from_json, psr_to_json
+from psrverify.psr.build import build_psr
+from psrverify.psr.io import PSR_FORMAT, psr_from_json, psr_to_json
+from psrverify.psr.model import LinearPSR
 
 HALF = F(1, 2)
 

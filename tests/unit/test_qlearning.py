@@ -10,7 +10,7 @@ from psrverify.planning.qlearning import CMACQ, QLearningParams, psr_states, tra
 from psrverify.planning.tiles import TileCoder
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import POMDP, from_arrays, simulate
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 
 #: Float PSR states along a trajectory agree with the exact ones to this absolute tolerance.
 STATE_TOLERANCE = 1e-9

@@ -15,10 +15,10 @@ from psrverify import cassandra, limits
 from psrverify.errors import InvalidArgument, ModelError
 from psrverify.linalg import SparseInteger
 from psrverify.pomdp import POMDP, SparseRows, float_mirror, from_arrays, simulate
-from psrverify.psr import closure
-from psrverify.psr.closure import discover, exact_basis
+from psrverify.psr.discovery import closure
+from psrverify.psr.discovery.closure import discover, exact_basis
 from psrverify.psr.equivalence import equivalent
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 from psrverify.strategies import pomdps
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -258,7 +258,7 @@ def test_exact_basis_on_a_sparse_ring_is_full_dimensional():
 @pytest.mark.parametrize("name", ["cheese.95.POMDP", "4x3.95.POMDP", "network.POMDP"])
 def test_float_discovery_on_the_sparse_mirror_agrees(monkeypatch, name):
     from psrverify import pomdp as pomdp_module
-    from psrverify.psr.closure import discover_float
+    from psrverify.psr.discovery.closure import discover_float
 
     dense = cassandra.load(FILES / name)
     dense.to_float()  # built (and cached) before the limit changes
@@ -290,7 +290,7 @@ def test_the_dense_exact_steps_are_bounded_by_max_entries():
     """A model stored sparsely under --max-entries is still refused before the phases that
     multiply dense |S| x |S| steps form them (the limit names the task and the size)."""
     from psrverify.errors import LimitExceeded
-    from psrverify.psr import certified
+    from psrverify.psr.certify import integer_forms as certified
 
     model = cassandra.load(FILES / "4x3.95.POMDP")
     dense = len(model.pairs) * model.n_states**2

@@ -15,7 +15,7 @@ from psrverify.notation import parse_paper
 from psrverify.planning.evaluation import PSRGreedyController, RandomController, run_episodes
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import from_arrays, simulate
-from psrverify.psr.model import build_psr
+from psrverify.psr.build import build_psr
 from psrverify.spec import load_spec
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
 from psrverify.transfer.genetic import exhaustive_offset

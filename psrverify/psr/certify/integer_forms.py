@@ -1,7 +1,7 @@
 """What complete discovery certified, reused: exact step matrices, outcome vectors of
 tests, and the images ``R S_ao [U' | L 1]`` of chosen belief rows under every step.
 
-Building the PSR (:func:`psrverify.psr.model.build_psr`) and proving it equal to its
+Building the PSR (:func:`psrverify.psr.build.build_psr`) and proving it equal to its
 POMDP (:func:`psrverify.psr.equivalence.psr_matches_pomdp`) both need, for every letter
 (a, o), the product of belief rows, the step ``S_ao`` (integer numerators over
 ``s_ao``) and the core tests' outcome vectors ``U' = L U_Q`` beside ``L 1``.  They are
@@ -147,7 +147,7 @@ def belief_blocks(model: POMDP) -> tuple[IntegerMatrix, ...]:
     than the beliefs' (hallway: 6-bit against 75-bit rows), so X = G U', its adjugate and
     every product shrink with it.
     """
-    from psrverify.psr.closure import exact_basis
+    from psrverify.psr.discovery.closure import exact_basis
 
     found = _BLOCKS.get(model)
     if found is None:

@@ -1,0 +1,113 @@
+"""Models as linear (weighted) automata over the letters (a, o).
+
+A POMDP is the automaton ``f(w) = b0 T_{w1} ... T_{wk} 1`` with its exact step
+matrices ``T_ao[s][s'] = P(s', o | s, a)`` (``OO:`` overrides included); ``f(w)``
+is P(w), the probability of seeing the observations of ``w`` when taking its
+actions.  A linear PSR computes ``P(w) = P(Q|ε) M_{w1} ... M_{w(k-1)} m_{wk}``
+(Eq. 2 from the empty history; Eq. 1 updates telescope to the same value), which
+is the automaton of dimension |Q| + 1 with initial row ``[P(Q|ε), P(Q|ε)·m_ε]``,
+steps ``[[M_ao, m_ao], [0, 0]]`` and final vector ``e_{|Q|+1}``: the extra
+coordinate carries ``p · m_ao`` of the last step, so every parameter the PSR
+predicts with is part of the proof (and ``f(ε) = P(Q|ε)·m_ε``, the PSR's
+P(ε | ε)).
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+from functools import cached_property
+from fractions import Fraction
+
+from psrverify.errors import InvalidArgument
+from psrverify.linalg import (
+    IntegerMatrix,
+    RationalMatrix,
+    fmpq_matrix,
+    fraction_of,
+    rational_over,
+    rows_of,
+)
+from psrverify.pomdp import POMDP, Encoded
+from psrverify.psr.model import LinearPSR
+
+__all__ = ["LinearAutomaton", "automaton_of"]
+
+
+@dataclass(frozen=True, eq=False)
+class LinearAutomaton:
+    """``f(w) = initial · steps[w1] ... steps[wk] · final``; letter ``a·|O| + o`` is (a, o).
+
+    ``initial`` is 1 x n, ``final`` n x 1, exact; each step is kept as
+    ``integer_steps[l] = (numerators, denominator)`` (``steps[l]`` is their exact
+    quotient, formed when first used).
+    """
+
+    name: str
+    kind: str
+    actions: tuple[str, ...]
+    observations: tuple[str, ...]
+    initial: RationalMatrix
+    integer_steps: tuple[tuple[IntegerMatrix, int], ...]
+    final: RationalMatrix
+
+    @property
+    def dimension(self) -> int:
+        return self.initial.ncols()
+
+    @cached_property
+    def steps(self) -> tuple[RationalMatrix, ...]:
+        """Each step as an exact rational matrix."""
+        return tuple(rational_over(numerators, den) for numerators, den in self.integer_steps)
+
+    def letter(self, action: int, observation: int) -> int:
+        return action * len(self.observations) + observation
+
+    def value(self, word: Encoded) -> Fraction:
+        """f(word), exactly."""
+        vector = self.initial
+        for a, o in word:
+            vector = vector * self.steps[self.letter(a, o)]
+        return fraction_of(rows_of(vector * self.final)[0][0])
+
+
+_AUTOMATA: weakref.WeakKeyDictionary[object, LinearAutomaton] = weakref.WeakKeyDictionary()
+
+
+def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
+    """The model as a linear automaton (module docstring); built once per model object."""
+    from psrverify.psr.certify.integer_forms import integer_steps
+
+    if not isinstance(model, (POMDP, LinearPSR)):
+        raise InvalidArgument(f"cannot compare a {type(model).__name__}: expected a POMDP or a LinearPSR")
+    cached = _AUTOMATA.get(model)
+    if cached is not None:
+        return cached
+    if isinstance(model, POMDP):
+        n = model.n_states
+        built = LinearAutomaton(
+            name=model.name,
+            kind="POMDP",
+            actions=model.actions,
+            observations=model.observations,
+            initial=fmpq_matrix([model.start]),
+            integer_steps=integer_steps(model),
+            final=fmpq_matrix([[1]] * n),
+        )
+    else:
+        r = model.rank
+        m_empty = model.m_test(())
+        start = sum((x * y for x, y in zip(model.initial, m_empty)), Fraction(0))
+        built = LinearAutomaton(
+            name=model.name,
+            kind="PSR",
+            actions=model.actions,
+            observations=model.observations,
+            initial=fmpq_matrix([list(model.initial) + [start]]),
+            # [[M_ao, m_ao], [0, 0]] from the PSR's integer form (equal to its Fractions).
+            integer_steps=model.integer_letters,
+            final=fmpq_matrix([[0]] * r + [[1]]),
+        )
+    _AUTOMATA[model] = built
+    return built
+
