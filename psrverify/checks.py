@@ -431,7 +431,7 @@ def _advance(auto: LinearAutomaton, vector: RationalMatrix, pr: tuple[int, int])
 
 
 def _pomdp_prediction(model: POMDP, test: Encoded, history: Encoded) -> Fraction:
-    """P(t|h) = b0 M_h M_t 1 / b0 M_h 1 with flint vector-matrix products."""
+    """P(t|h) = b0 T_h T_t 1 / b0 T_h 1 with flint vector-matrix products."""
     auto = automaton_of(model)
     vector = auto.initial
     for pr in history:
@@ -447,7 +447,7 @@ def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction
 
     Eq. (1) updates telescope: ``P(Q|h) = x0 M_h / f(h)`` with ``f(h)`` the product
     of the updates' denominators, which is the last coordinate of ``[x0, .] S_h``
-    (the PSR's automaton, :mod:`psrverify.psr.equivalence`); so the history is
+    (the PSR's automaton, :mod:`psrverify.psr.automaton`); so the history is
     followed unnormalised, and every prefix's denominator is checked nonzero.
     """
     auto = automaton_of(psr)

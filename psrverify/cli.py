@@ -424,20 +424,22 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
 
 def _save_psrs(path: str, run: CheckRun, err: Console) -> None:
     """``check --psr-out``: one file per task (``FILE`` itself for a single task)."""
+    from psrverify.psr.io import save_psr
+
     target = Path(path)
     if path == "-":
         raise PsrVerifyError("a saved PSR is a .json file with an .npz beside it; standard output cannot hold both", where="--psr-out")
     for verified in run.tasks:
         out = target if len(run.tasks) == 1 else target.with_name(f"{target.stem}-{verified.name}{target.suffix}")
-        verified.psr.save(out, source=verified.pomdp)
+        save_psr(verified.psr, out, source=verified.pomdp)
         err.print(f"saved the PSR of task {verified.name!r} to {out} (+ {out.with_suffix('.npz').name})")
 
 
 def _saved_psr(path: str, model: POMDP) -> LinearPSR:
     """A PSR saved by ``check --psr-out``, refused unless it was built from ``model``."""
-    from psrverify.psr.model import LinearPSR
+    from psrverify.psr.io import load_psr
 
-    psr = LinearPSR.load(path)
+    psr = load_psr(path)
     if psr.source_fingerprint is not None and psr.source_fingerprint != model.fingerprint():
         raise PsrVerifyError(
             f"the saved PSR was built from another model (fingerprint {psr.source_fingerprint[:12]}..., "

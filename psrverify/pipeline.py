@@ -28,8 +28,9 @@ from psrverify.planning.qlearning import QLearningParams
 from psrverify.pomdp import POMDP
 from psrverify.psr.discovery.adl import adl
 from psrverify.psr.discovery.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
-from psrverify.psr.equivalence import Equivalence, describe_steps, equivalent
 from psrverify.psr.build import build_psr
+from psrverify.psr.equivalence import Equivalence, describe_steps, equivalent
+from psrverify.psr.io import load_psr
 from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
 
@@ -447,7 +448,7 @@ def load_equivalence_side(
     if path.lower().endswith(".json"):
         if chosen is not None:
             raise PsrVerifyError("a saved PSR holds one model: it takes no task", where=argument)
-        psr = LinearPSR.load(path)
+        psr = load_psr(path)
         return EquivalenceSide(argument=argument, task=psr.name, model=psr)
     spec = load_model(path, renormalise=renormalise)
     picked = spec.task(chosen, option=option)

@@ -8,8 +8,8 @@ given for that transition alone.  Everything is an exact :class:`Fraction`;
 the float mirror (:class:`FloatPOMDP`) is derived, never the other way round.
 
 The one object the rest of the toolkit uses is the *step matrix*
-``M_ao[s][s'] = P(s', o | s, a)``: an unnormalised belief (a row vector)
-after history ``h = a1 o1 ... ak ok`` is ``b0 M_{a1o1} ... M_{akok}``, its sum
+``T_ao[s][s'] = P(s', o | s, a)``: an unnormalised belief (a row vector)
+after history ``h = a1 o1 ... ak ok`` is ``b0 T_{a1o1} ... T_{akok}``, its sum
 is ``P(h)``, and ``P(t | h) = P(ht) / P(h)``.
 
 Storage is sparse (:class:`SparseRows`: per row, the nonzero ``(column, Fraction)``
@@ -444,7 +444,7 @@ class POMDP:
         return {}
 
     def step_rows(self, action: int, observation: int) -> tuple[Pairs, ...]:
-        """Row ``s`` of the step matrix ``M_ao`` as its nonzero ``(s', P(s', o | s, a))`` pairs."""
+        """Row ``s`` of the step matrix ``T_ao`` as its nonzero ``(s', P(s', o | s, a))`` pairs."""
         return self._action_steps(action)[observation]
 
     def step_entries(self, action: int, observation: int) -> tuple[tuple[int, int, Fraction], ...]:
@@ -471,7 +471,7 @@ class POMDP:
 
     # --------------------------------------------------------- exact filtering
     def advance(self, belief: Sequence[Fraction], steps: Encoded) -> Vector:
-        """The unnormalised belief ``b M_{a1o1} ... M_{akok}`` (its sum is P(steps | b))."""
+        """The unnormalised belief ``b T_{a1o1} ... T_{akok}`` (its sum is P(steps | b))."""
         vector = list(belief)
         n_s = self.n_states
         for a, o in steps:
@@ -508,7 +508,7 @@ class POMDP:
         return sum(self.advance(after, test), Fraction(0))
 
     def outcome_vector(self, test: Encoded) -> Vector:
-        """u_t = M_{a1o1} ... M_{akok} 1, so that P(t | b) = b · u_t."""
+        """u_t = T_{a1o1} ... T_{akok} 1, so that P(t | b) = b · u_t."""
         vector = [Fraction(1)] * self.n_states
         for a, o in reversed(test):
             rows = self.step_rows(a, o)
@@ -724,7 +724,7 @@ class FloatPOMDP:
         return self._dense
 
     def step(self, action: int, observation: int) -> np.ndarray | sparse.csr_matrix:
-        """``M_ao`` in the stored form: a dense array, or a CSR matrix for a sparse mirror."""
+        """``T_ao`` in the stored form: a dense array, or a CSR matrix for a sparse mirror."""
         if self._sparse is not None:
             return self._sparse[action][observation]
         assert self._dense is not None

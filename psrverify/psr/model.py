@@ -6,12 +6,12 @@ and ``P(ao|h) = p · m_ao``.  The update of Eq. (1) is then
 ``P(Q|hao) = p M_ao / (p · m_ao)`` and Eq. (2) reads
 ``m_t = M_{a1o1} M_{a2o2} ... m_{akok}``.  (``M_ao`` and ``m_ao`` are the PSR's; the
 POMDP's step matrices are ``T_ao``.)  Built by :func:`psrverify.psr.build.build_psr`,
-saved and read by :mod:`psrverify.psr.io`.
+saved and read by :mod:`psrverify.psr.io` (:func:`~psrverify.psr.io.save_psr`,
+:func:`~psrverify.psr.io.load_psr`).
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -22,7 +22,7 @@ import numpy as np
 from psrverify import linalg
 from psrverify.errors import ModelError, NumericalError
 from psrverify.numeric import to_float
-from psrverify.pomdp import POMDP, Encoded
+from psrverify.pomdp import Encoded
 
 __all__ = ["LinearPSR", "FloatPSR", "IntegerLetters", "LazyTable"]
 
@@ -306,21 +306,6 @@ class LinearPSR:
                     f"the float64 PSR of task {self.name!r} cannot represent the model: {err.what}"
                 ) from None
         raise AssertionError("unreachable: some entry overflowed")  # pragma: no cover
-
-    # ------------------------------------------------------------ saving
-    def save(self, path: str | os.PathLike[str], *, source: POMDP | None = None, arrays: bool = True) -> None:
-        """Write the exact PSR as JSON and, with ``arrays``, its float64 arrays beside it:
-        :func:`psrverify.psr.io.save_psr`."""
-        from psrverify.psr.io import save_psr
-
-        save_psr(self, path, source=source, arrays=arrays)
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> LinearPSR:
-        """Read a PSR written by :meth:`save`: :func:`psrverify.psr.io.load_psr`."""
-        from psrverify.psr.io import load_psr
-
-        return load_psr(path)
 
 
 def _entries(values: object, index: str = "") -> Iterator[tuple[str, Fraction | int]]:

@@ -11,7 +11,7 @@ from psrverify.errors import InvalidArgument, ModelError, NumericalError
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import from_arrays
 from psrverify.psr.build import build_psr
-from psrverify.psr.io import PSR_FORMAT, psr_from_json, psr_to_json
+from psrverify.psr.io import PSR_FORMAT, load_psr, psr_from_json, psr_to_json, save_psr
 from psrverify.psr.model import LinearPSR
 
 HALF = F(1, 2)
@@ -87,8 +87,8 @@ def test_saved_psr_loads_equal_and_predicts_the_same_exact_numbers(tmp_path, pom
     model = cassandra.load(pomdp_files / name)
     psr = build_psr(model)
     path = tmp_path / "model.psr.json"
-    psr.save(path)
-    loaded = LinearPSR.load(path)
+    save_psr(psr, path)
+    loaded = load_psr(path)
     assert _fields(loaded) == _fields(psr)
     assert loaded.source_fingerprint == model.fingerprint()
     pairs = [(a, o) for a in range(model.n_actions) for o in range(model.n_observations)]
@@ -117,14 +117,14 @@ def test_extreme_psr_saves_exactly_without_arrays(tmp_path):
     psr = build_psr(_maze(F(1, 10**1000)))
     path = tmp_path / "x.json"
     with pytest.raises(NumericalError):
-        psr.save(path)
+        save_psr(psr, path)
     assert not path.exists()  # nothing half-written
-    psr.save(path, arrays=False)
+    save_psr(psr, path, arrays=False)
     assert not path.with_suffix(".npz").exists()
     from psrverify import limits
 
     with limits.using(limits.Limits(max_digits=5000, max_exponent=5000)):
-        assert _fields(LinearPSR.load(path)) == _fields(psr)
+        assert _fields(load_psr(path)) == _fields(psr)
 
 
 def _document() -> dict:
@@ -152,7 +152,7 @@ def test_load_names_the_file_and_the_key(tmp_path, edit, message):
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(doc))
     with pytest.raises(ModelError, match=message) as err:
-        LinearPSR.load(path)
+        load_psr(path)
     assert str(path) in str(err.value)
 
 
@@ -160,7 +160,7 @@ def test_load_refuses_what_is_not_a_saved_psr(tmp_path):
     path = tmp_path / "x.json"
     path.write_text("[1, 2")
     with pytest.raises(ModelError, match="not JSON"):
-        LinearPSR.load(path)
+        load_psr(path)
     with pytest.raises(ModelError, match="cannot read"):
-        LinearPSR.load(tmp_path / "missing.json")
+        load_psr(tmp_path / "missing.json")
     assert psr_from_json(psr_to_json(build_psr(_sensor(F(1, 3))))).rank == 2

@@ -15,6 +15,7 @@ from psrverify import cassandra, limits
 from psrverify.errors import InvalidArgument, ModelError
 from psrverify.linalg import SparseInteger
 from psrverify.pomdp import POMDP, SparseRows, float_mirror, from_arrays, simulate
+from psrverify.psr.certify import closure as modular
 from psrverify.psr.discovery import closure
 from psrverify.psr.discovery.closure import discover, exact_basis
 from psrverify.psr.equivalence import equivalent
@@ -146,7 +147,7 @@ def test_integer_steps_match_fraction_steps_on_random_models(model):
 def test_chunked_rounds_choose_the_same_bases(monkeypatch):
     model = cassandra.load(FILES / "hallway.POMDP")
     whole = discover(model)
-    monkeypatch.setattr(closure, "_CANDIDATES", 7)  # a round in chunks of one frontier row
+    monkeypatch.setattr(modular, "_CANDIDATES", 7)  # a round in chunks of one frontier row
     closure.clear_cache()
     try:
         chunked = discover(model)

@@ -139,7 +139,7 @@ class _ModularRound:
         self.p = p
         pairs = model.pairs
         inverses = np.array([pow(d, -1, p) for d in exact.step_dens], dtype=np.int64)  # one per step matrix
-        # block i of beside holds M_i, block i of beside_t holds M_i^T, over their denominators
+        # block i of beside holds T_i, block i of beside_t holds T_i^T, over their denominators
         beside = exact.forward.residues_beside(p, inverses)
         beside_t = exact.backward.residues_beside(p, inverses)
         start = sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0]

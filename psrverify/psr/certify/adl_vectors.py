@@ -29,7 +29,7 @@ Entries = dict[tuple[int, int], tuple[tuple[int, int, Fraction], ...]]
 
 
 class Memo:
-    """Row vectors along histories (``b0 M_h``, appended steps) or tests (``u_t`` as
+    """Row vectors along histories (``b0 T_h``, appended steps) or tests (``u_t`` as
     a row, prepended steps), memoised across rounds.  New ones are computed a length
     at a time: all parents times all steps side by side, in one matrix product."""
 
@@ -70,8 +70,8 @@ class Memo:
 
 class Steps:
     """Integer step matrices (numerators over their denominators) of one direction, by
-    their nonzero entries: rows times ``M_ao`` for beliefs, times ``M_ao^T`` for tests.
-    Entry k is ``M_block[k][row[k], col[k]] = value[k]``."""
+    their nonzero entries: rows times ``T_ao`` for beliefs, times ``T_ao^T`` for tests.
+    Entry k is ``T_block[k][row[k], col[k]] = value[k]``."""
 
     def __init__(self, n: int, pairs: Sequence[tuple[int, int]], block: np.ndarray, row: np.ndarray, col: np.ndarray, value: np.ndarray) -> None:
         self.n = n
@@ -81,7 +81,7 @@ class Steps:
         self._offsets = np.searchsorted(block, np.arange(self.count + 1))  # entries sorted by block
         self._sparse: dict[tuple[int, int], SparseInteger] = {}
         self._residues: dict[int, sparse.csr_matrix] = {}
-        #: The largest row sum of |M| over every step: bounds |(v M)_j| by |v|_1 times it.
+        #: The largest row sum of |T| over every step: bounds |(v T)_j| by |v|_1 times it.
         self.row_bound = _largest_sum(block * n + row, value)
 
     def step(self, pair: tuple[int, int]) -> SparseInteger:
@@ -156,7 +156,7 @@ class ExactSteps:
         self._outcomes: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (integer_matrix([[1] * n]), 1)}
 
     def belief(self, history: Encoded) -> IntegerMatrix:
-        """``b0 M_h`` scaled by a positive rational to a primitive integer row."""
+        """``b0 T_h`` scaled by a positive rational to a primitive integer row."""
         if history not in self._beliefs:
             row = self.forward.step(history[-1]).left(self.belief(history[:-1]))
             self._beliefs[history] = _divided(row, _content(row.entries()))

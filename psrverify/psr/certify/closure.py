@@ -80,7 +80,15 @@ class Closure:
     parents: list[tuple[int, int] | None]  # (parent basis index, ao index) or None for a seed
     rounds: int
 
-    def add(self, j: int, frontier: list[int], seeds: Sequence[tuple[Encoded, np.ndarray]], pairs: Sequence[tuple[int, int]], *, prepend: bool) -> None:
+    def add(
+        self,
+        j: int,
+        frontier: list[int],
+        seeds: Sequence[tuple[Encoded, np.ndarray]],
+        pairs: Sequence[tuple[int, int]],
+        *,
+        prepend: bool,
+    ) -> None:
         """Record candidate ``j`` of the round that extends ``frontier`` (the seeds when empty)."""
         if not frontier:
             self.labels.append(seeds[j][0])

@@ -48,7 +48,7 @@ def clear_cache() -> None:
 
 
 def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
-    """``(S_ao, s_ao)`` for every letter in ``model.pairs`` order: ``M_ao = S_ao / s_ao``."""
+    """``(S_ao, s_ao)`` for every letter in ``model.pairs`` order: ``T_ao = S_ao / s_ao``."""
     found = _STEPS.get(model)
     if found is None:
         n = model.n_states
@@ -78,7 +78,7 @@ class Outcomes:
 
 
 def outcomes(model: POMDP, tests: Sequence[Encoded]) -> Outcomes:
-    """``u_t = M_{t1} ... M_{tk} 1`` of every test exactly, sharing common suffixes."""
+    """``u_t = T_{t1} ... T_{tk} 1`` of every test exactly, sharing common suffixes."""
     key = tuple(tests)
     per_model = _OUTCOMES.setdefault(model, {})
     found = per_model.get(key)

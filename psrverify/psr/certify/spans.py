@@ -47,7 +47,7 @@ __all__ = ["Spans"]
 
 #: At most this many primes for a Chinese-remainder check; beyond it, exact products.
 _MAX_CRT_PRIMES = 40
-#: Residues of generator images ``g M_ao`` formed at once (int64 entries).
+#: Residues of generator images ``g T_ao`` formed at once (int64 entries).
 _IMAGES = 1 << 22
 
 
@@ -122,11 +122,11 @@ class _Rows:
 
 
 def _vanishes(kernel: _Kernel, generators: Sequence[Encoded], explicit: Sequence[Encoded], rows: _Rows, steps: Steps) -> bool:
-    """Exact proof that ``g M N = 0`` for every generator g and step M, and ``v N = 0``
+    """Exact proof that ``g T N = 0`` for every generator g and step T, and ``v N = 0``
     for every explicit row v (rows of ``rows``, ``N = kernel``).
 
     Every entry of those integer products is at most ``bound`` in absolute value
-    (``|g|_1 · max row |M|_1 · max |N|``, resp. ``|v|_1 · max |N|``); they are
+    (``|g|_1 · max row |T|_1 · max |N|``, resp. ``|v|_1 · max |N|``); they are
     computed modulo primes q whose product exceeds ``bound``, so an entry that is 0
     modulo every q is 0 (Chinese remainders).  Residue products are int64 sums of
     at most n products below q², exact for q below 2**((62 - bits(n)) / 2).
@@ -160,7 +160,7 @@ def _vanishes_exactly(
     """:func:`_vanishes` with exact integer products (entries too large for a few primes)."""
     n = rows.n
     if generators:
-        images = (vstack_integer([rows.exact(g) for g in generators], n) * steps.beside).entries()  # row g, block i: g M_i
+        images = (vstack_integer([rows.exact(g) for g in generators], n) * steps.beside).entries()  # row g, block i: g T_i
         blocks = [images[i * n : (i + 1) * n] for i in range(len(images) // n)]
         if not is_zero(integer_matrix(blocks, ncols=n) * kernel):
             return False
@@ -265,7 +265,7 @@ class Spans:
         return True
 
     def _prove(self, basis: list[Encoded], generators: list[Encoded], explicit: list[Encoded], echelon: BlockEchelonMod) -> bool:
-        """Every ``g M`` (g a generator, M a step) and every explicit row lies in the
+        """Every ``g T`` (g a generator, T a step) and every explicit row lies in the
         row space of the basis rows S.  By an exact kernel N of S when one is small
         (the lifted kernel modulo p); else, for a small basis (k <= (n - k) / 4), by
         exact coefficients: with J the pivot columns of S modulo p, A = S_J is

@@ -2,7 +2,7 @@
 
 A reference breadth-first closure (every candidate of a round, zeros and repeats
 included, absorbed one row at a time by :class:`EchelonMod`) is compared with
-``_closure_mod_p`` (stacked sparse products, dense or sparse candidates, only the
+``closure_mod_p`` (stacked sparse products, dense or sparse candidates, only the
 distinct nonzero ones reaching :class:`BlockEchelonMod`, rounds in chunks), and the
 rref-pivot core choice with the greedy echelon one.
 """

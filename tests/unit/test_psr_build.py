@@ -5,7 +5,7 @@ uses the echelon form of the core beliefs.
   stand for, and a letter's Fractions are made only when it is read;
 - :func:`reduced_blocks` keeps the span of the rows it reduces (both ways), gives an
   echelon block of primitive rows and refuses dependent core rows;
-(That the echelon solve gives the old PSR on every shipped file: ``test_fast_paths``.)
+(That the echelon solve gives the old PSR on every shipped file: ``test_psr_proof``.)
 """
 
 from __future__ import annotations
