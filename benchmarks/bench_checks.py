@@ -52,9 +52,9 @@ from psrverify.checks import check_psr_equals_pomdp, choose_lengths  # noqa: E40
 from psrverify.pipeline import PHASES, verify_task  # noqa: E402
 from psrverify.pocman import Maze, PocmanParams, build_pomdp  # noqa: E402
 from psrverify.pomdp import POMDP, from_arrays  # noqa: E402
+from psrverify.psr.build import build_psr  # noqa: E402
 from psrverify.psr.discovery.closure import discover_float, exact_basis  # noqa: E402
 from psrverify.psr.equivalence import equivalent  # noqa: E402
-from psrverify.psr.build import build_psr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -52,11 +52,11 @@ from large_models import rocksample_text, tag_text  # noqa: E402
 from models import generated  # noqa: E402
 
 from psrverify import cassandra, limits  # noqa: E402
-from psrverify.psr.discovery import closure  # noqa: E402
 from psrverify.pomdp import POMDP  # noqa: E402
-from psrverify.psr.discovery import adl as adl_module  # noqa: E402
-from psrverify.psr.discovery.closure import clear_cache, discover, discover_float, exact_basis  # noqa: E402
 from psrverify.psr.build import build_psr  # noqa: E402
+from psrverify.psr.discovery import adl as adl_module  # noqa: E402
+from psrverify.psr.discovery import closure  # noqa: E402
+from psrverify.psr.discovery.closure import clear_cache, discover, discover_float, exact_basis  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

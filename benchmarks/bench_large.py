@@ -103,7 +103,10 @@ print("RESULT " + json.dumps(out))
 _RATIO_CHILD = r"""
 import json, statistics, sys, time
 from psrverify import cassandra
-from psrverify.psr.discovery import closure
+try:
+    from psrverify.psr.discovery import closure
+except ImportError:  # the tree of --old-commit predates psr/discovery/
+    from psrverify.psr import closure
 text = open(sys.argv[1]).read()
 load, disc, rank = [], [], None
 for _ in range(int(sys.argv[2])):

@@ -26,9 +26,9 @@ from psrverify.checks import (
 from psrverify.facts import FactResult, check_facts
 from psrverify.planning.qlearning import QLearningParams
 from psrverify.pomdp import POMDP
+from psrverify.psr.build import build_psr
 from psrverify.psr.discovery.adl import adl
 from psrverify.psr.discovery.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
-from psrverify.psr.build import build_psr
 from psrverify.psr.equivalence import Equivalence, describe_steps, equivalent
 from psrverify.psr.io import load_psr
 from psrverify.psr.model import LinearPSR

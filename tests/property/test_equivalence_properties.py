@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 from psrverify import cassandra
 from psrverify.checks import check_psr_equals_pomdp, check_psr_equals_pomdp_table, prediction_table
 from psrverify.pomdp import POMDP
-from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
 from psrverify.psr.build import build_psr
+from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
 from psrverify.psr.model import LinearPSR
 from psrverify.strategies import distributions, pomdps
 

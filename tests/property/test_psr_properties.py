@@ -6,8 +6,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from psrverify.pomdp import POMDP
-from psrverify.psr.discovery.closure import discover
 from psrverify.psr.build import build_psr
+from psrverify.psr.discovery.closure import discover
 from psrverify.strategies import histories_for, pomdps, steps_for
 
 

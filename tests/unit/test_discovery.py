@@ -14,9 +14,9 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import rank
 from psrverify.pipeline import verify_task
 from psrverify.pomdp import from_arrays
+from psrverify.psr.build import build_psr
 from psrverify.psr.discovery.adl import adl, adl_float
 from psrverify.psr.discovery.closure import discover, discover_float
-from psrverify.psr.build import build_psr
 from psrverify.strategies import pomdps
 
 # (file, |S|, |A|, |O|, dimension) from data/pomdp-files/SOURCES.md

@@ -11,8 +11,8 @@ import pytest
 from psrverify import cassandra
 from psrverify.errors import PsrVerifyError
 from psrverify.pomdp import POMDP, from_arrays
-from psrverify.psr.equivalence import equivalent
 from psrverify.psr.build import build_psr
+from psrverify.psr.equivalence import equivalent
 from psrverify.psr.model import LinearPSR
 
 F = Fraction

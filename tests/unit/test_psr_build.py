@@ -19,8 +19,8 @@ import pytest
 
 from psrverify import cassandra, linalg
 from psrverify.errors import InvalidArgument
-from psrverify.psr.certify.integer_forms import reduced_blocks
 from psrverify.psr.build import build_psr
+from psrverify.psr.certify.integer_forms import reduced_blocks
 from psrverify.psr.io import psr_from_json, psr_to_json
 
 

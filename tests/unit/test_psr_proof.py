@@ -24,9 +24,9 @@ from psrverify import cassandra, linalg
 from psrverify.checks import check_psr_equals_pomdp
 from psrverify.pipeline import verify_task
 from psrverify.pomdp import POMDP, from_arrays
+from psrverify.psr.build import build_psr
 from psrverify.psr.discovery.closure import exact_basis
 from psrverify.psr.equivalence import equivalent, psr_matches_pomdp
-from psrverify.psr.build import build_psr
 from psrverify.psr.io import psr_from_json, psr_to_json
 from psrverify.psr.model import LinearPSR
 

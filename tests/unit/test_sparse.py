@@ -15,11 +15,11 @@ from psrverify import cassandra, limits
 from psrverify.errors import InvalidArgument, ModelError
 from psrverify.linalg import SparseInteger
 from psrverify.pomdp import POMDP, SparseRows, float_mirror, from_arrays, simulate
+from psrverify.psr.build import build_psr
 from psrverify.psr.certify import closure as modular
 from psrverify.psr.discovery import closure
 from psrverify.psr.discovery.closure import discover, exact_basis
 from psrverify.psr.equivalence import equivalent
-from psrverify.psr.build import build_psr
 from psrverify.strategies import pomdps
 
 ROOT = Path(__file__).resolve().parents[2]
