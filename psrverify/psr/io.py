@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from psrverify.errors import ModelError, PsrVerifyError
+from psrverify.io import write_atomic  # the package's one atomic writer
 from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.numeric import parse_exact
 from psrverify.pomdp import POMDP, Encoded
@@ -24,7 +25,9 @@ __all__ = ["PSR_FORMAT", "psr_to_json", "psr_from_json", "save_psr", "load_psr"]
 PSR_FORMAT = "psrverify-psr/1"
 
 
-def save_psr(psr: LinearPSR, path: str | os.PathLike[str], *, source: POMDP | None = None, arrays: bool = True) -> None:
+def save_psr(
+    psr: LinearPSR, path: str | os.PathLike[str], *, source: POMDP | None = None, arrays: bool = True
+) -> None:
     """Write the exact PSR as JSON (format ``psrverify-psr/1``, see :func:`psr_to_json`)
     and, with ``arrays``, its float64 arrays beside it (``path.with_suffix('.npz')``).
 
@@ -35,9 +38,9 @@ def save_psr(psr: LinearPSR, path: str | os.PathLike[str], *, source: POMDP | No
     target = Path(path)
     text = psr_to_json(psr, source=source)
     blob = _npz_bytes(psr.to_float()) if arrays else None
-    _write_atomic(target, text)
+    write_atomic(target, text)
     if blob is not None:
-        _write_atomic(target.with_suffix(".npz"), blob)
+        write_atomic(target.with_suffix(".npz"), blob)
 
 
 def load_psr(path: str | os.PathLike[str]) -> LinearPSR:
@@ -49,12 +52,6 @@ def load_psr(path: str | os.PathLike[str]) -> LinearPSR:
     except (OSError, UnicodeDecodeError) as err:
         raise ModelError(f"cannot read the saved PSR: {err}", where=str(target)) from None
     return psr_from_json(text, where=str(target))
-
-
-def _write_atomic(path: Path, data: str | bytes) -> None:
-    from psrverify.io import write_atomic  # the package's one atomic writer
-
-    write_atomic(path, data)
 
 
 def _npz_bytes(fpsr: FloatPSR) -> bytes:

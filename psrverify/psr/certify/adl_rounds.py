@@ -190,6 +190,9 @@ class ExactADL:
         core_h: list[Encoded] | None,
         core_t: list[Encoded] | None,
     ) -> _Round:
+        """The rank of D on ``histories`` x ``tests`` with its core histories and core tests,
+        certified (the rank oracle of :func:`psrverify.psr.discovery.adl._run_adl`; the
+        previous round's cores are None in round 1)."""
         for p in self.primes:
             if p not in self._modular:
                 self._modular[p] = _ModularRound(self.model, self.exact, p)

@@ -322,6 +322,7 @@ def certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p: 
         return False
     return all(is_zero(basis * step.times(kernel)) for step in steps_int)
 
+
 def step_residues(step: SparseInteger, denominator: int, p: int) -> sparse.csr_matrix:
     """The residues of ``step / denominator`` modulo p, as a sparse int64 matrix."""
     inverse = pow(denominator, -1, p)

@@ -140,6 +140,7 @@ class ExactBasis:
         dens = self.outcome_denominators
         return rational_columns(rows, dens)
 
+
 #: Certified discoveries by model, dropped with the model (models are compared by identity).
 _CACHE: WeakKeyDictionary[POMDP, ExactBasis] = WeakKeyDictionary()
 
