@@ -144,8 +144,8 @@ class _ModularRound:
         beside_t = exact.backward.residues_beside(p, inverses)
         start = sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0]
 
-        def product(rows: np.ndarray, m: sparse.csr_matrix) -> np.ndarray:
-            return sparse_mod_p(rows, m, p)
+        def product(rows: np.ndarray, beside: sparse.csr_matrix) -> np.ndarray:
+            return sparse_mod_p(rows, beside, p)
 
         self.beliefs = Memo(start, beside, pairs, product, prepend=False)
         self.outcomes = Memo(np.ones(n, dtype=np.int64), beside_t, pairs, product, prepend=True)
@@ -171,7 +171,7 @@ class ExactADL:
             np.array([v != 0 for v in model.start]),
             self.exact.forward.pattern(),
             model.pairs,
-            lambda rows, m: np.asarray((m.T @ rows.T.astype(np.int64)).T) > 0,
+            lambda rows, pattern: np.asarray((pattern.T @ rows.T.astype(np.int64)).T) > 0,
             prepend=False,
         )
 

@@ -166,10 +166,10 @@ class _IntegerSteps:
         n = model.n_states
         split = [model.integer_step_entries(a, o) for a, o in model.pairs]
         self.forward = [SparseInteger(n, n, entries) for entries, _ in split]
-        self.backward = [m.transpose() for m in self.forward]
+        self.backward = [step.transpose() for step in self.forward]
         self.dens = [den for _, den in split]
         self.start, _ = clear_denominators(fmpq_matrix([model.start]))
-        self.one_step = [m.row_sums() for m in self.forward]  # d_ao u of each one-step test, as a row
+        self.one_step = [step.row_sums() for step in self.forward]  # d_ao u of each one-step test, as a row
 
 
 def _search_exact(model: POMDP) -> ExactBasis:
@@ -212,7 +212,7 @@ def _search_exact(model: POMDP) -> ExactBasis:
 def _choose_mod_p(model: POMDP, steps: _IntegerSteps, p: int) -> tuple[Closure, Closure]:
     """The belief and test bases, chosen breadth first modulo ``p``."""
     pairs, n = model.pairs, model.n_states
-    residues = [step_residues(m, d, p) for m, d in zip(steps.forward, steps.dens)]
+    residues = [step_residues(step, d, p) for step, d in zip(steps.forward, steps.dens)]
     beliefs = closure_mod_p(
         [((), sparse_residues(1, n, [(0, s, v) for s, v in enumerate(model.start) if v], p)[0])],
         residues, pairs, n, p, prepend=False,
