@@ -12,7 +12,7 @@ import numpy as np
 from psrverify import limits
 from psrverify.errors import LimitExceeded
 from psrverify.pomdp import POMDP
-from psrverify.psr.equivalence import LinearAutomaton, automaton_of
+from psrverify.psr.automaton import LinearAutomaton, automaton_of
 from psrverify.psr.model import LinearPSR
 
 __all__ = [

@@ -10,7 +10,7 @@ from psrverify.checks.result import CheckResult
 from psrverify.checks.table import PredictionTable, advance
 from psrverify.linalg import RationalMatrix, fmpq_matrix, hstack, rows_of
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.psr.equivalence import automaton_of
+from psrverify.psr.automaton import automaton_of
 from psrverify.psr.model import LinearPSR
 
 __all__ = ["check_adl_complete", "check_float_matches_exact"]

@@ -72,7 +72,7 @@ class FloatPOMDP:
         return self._dense
 
     def step(self, action: int, observation: int) -> np.ndarray | sparse.csr_matrix:
-        """``M_ao`` in the stored form: a dense array, or a CSR matrix for a sparse mirror."""
+        """``T_ao`` in the stored form: a dense array, or a CSR matrix for a sparse mirror."""
         if self._sparse is not None:
             return self._sparse[action][observation]
         assert self._dense is not None

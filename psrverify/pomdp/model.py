@@ -10,8 +10,8 @@ the float mirror (:class:`~psrverify.pomdp.floats.FloatPOMDP`, :func:`float_mirr
 never the other way round.
 
 The one object the rest of the toolkit uses is the *step matrix*
-``M_ao[s][s'] = P(s', o | s, a)``: an unnormalised belief (a row vector)
-after history ``h = a1 o1 ... ak ok`` is ``b0 M_{a1o1} ... M_{akok}``, its sum
+``T_ao[s][s'] = P(s', o | s, a)``: an unnormalised belief (a row vector)
+after history ``h = a1 o1 ... ak ok`` is ``b0 T_{a1o1} ... T_{akok}``, its sum
 is ``P(h)``, and ``P(t | h) = P(ht) / P(h)``.
 
 Storage is sparse (:class:`~psrverify.pomdp.sparse.SparseRows`: per row, the nonzero
@@ -136,7 +136,7 @@ class POMDP:
         return self._steps.integer(action)[observation]
 
     def step_rows(self, action: int, observation: int) -> tuple[Pairs, ...]:
-        """Row ``s`` of the step matrix ``M_ao`` as its nonzero ``(s', P(s', o | s, a))`` pairs."""
+        """Row ``s`` of the step matrix ``T_ao`` as its nonzero ``(s', P(s', o | s, a))`` pairs."""
         return self._steps.rows(action)[observation]
 
     def step_entries(self, action: int, observation: int) -> tuple[tuple[int, int, Fraction], ...]:
@@ -154,7 +154,7 @@ class POMDP:
 
     # --------------------------------------------------------- exact filtering
     def advance(self, belief: Sequence[Fraction], steps: Encoded) -> Vector:
-        """The unnormalised belief ``b M_{a1o1} ... M_{akok}`` (its sum is P(steps | b))."""
+        """The unnormalised belief ``b T_{a1o1} ... T_{akok}`` (its sum is P(steps | b))."""
         vector = list(belief)
         n_s = self.n_states
         for a, o in steps:
@@ -191,7 +191,7 @@ class POMDP:
         return sum(self.advance(after, test), Fraction(0))
 
     def outcome_vector(self, test: Encoded) -> Vector:
-        """u_t = M_{a1o1} ... M_{akok} 1, so that P(t | b) = b · u_t."""
+        """u_t = T_{a1o1} ... T_{akok} 1, so that P(t | b) = b · u_t."""
         vector = [Fraction(1)] * self.n_states
         for a, o in reversed(test):
             rows = self.step_rows(a, o)

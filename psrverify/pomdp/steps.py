@@ -1,4 +1,4 @@
-"""The step matrices ``M_ao[s][s'] = P(s', o | s, a)`` of an exact POMDP, built per action from
+"""The step matrices ``T_ao[s][s'] = P(s', o | s, a)`` of an exact POMDP, built per action from
 the sparse T and O rows (and the ``OO:`` overrides) and cached: as exact sparse rows
 (:meth:`StepCache.rows`) and as integer numerators over one denominator
 (:meth:`StepCache.integer`)."""

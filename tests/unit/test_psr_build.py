@@ -5,7 +5,7 @@ uses the echelon form of the core beliefs.
   stand for, and a letter's Fractions are made only when it is read;
 - :func:`reduced_blocks` keeps the span of the rows it reduces (both ways), gives an
   echelon block of primitive rows and refuses dependent core rows;
-(That the echelon solve gives the old PSR on every shipped file: ``test_fast_paths``.)
+(That the echelon solve gives the old PSR on every shipped file: ``test_psr_proof``.)
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ import pytest
 
 from psrverify import cassandra, linalg
 from psrverify.errors import InvalidArgument
-from psrverify.psr.certified import reduced_blocks
-from psrverify.psr.model import build_psr, psr_from_json, psr_to_json
+from psrverify.psr.build import build_psr
+from psrverify.psr.certify.integer_forms import reduced_blocks
+from psrverify.psr.io import psr_from_json, psr_to_json
 
 
 @pytest.fixture()
