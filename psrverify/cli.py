@@ -303,10 +303,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # ----------------------------------------------------------------- helpers
-def _pick_task(spec: Spec, name: str | None) -> Task:
-    return spec.task(name, option="--task")
-
-
 def _parse_steps(text: str, where: str) -> Steps:
     """Parse a ``--test``/``--history`` string; errors say which flag was wrong."""
     from psrverify.notation import parse_sequence
@@ -392,11 +388,11 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
     from psrverify import report
     from psrverify.limits import require
     from psrverify.psr.model import build_psr
-    from psrverify.spec import load_model
+    from psrverify.spec import load_model, pick_task
 
     _check_outputs(args)
     spec = load_model(args.model, renormalise=args.renormalise)
-    task = _pick_task(spec, args.task)
+    task = pick_task(spec, args.task)
     model = task.pomdp
     history = model.encode(_parse_steps(args.history, "--history"), where="--history")
     test = model.encode(_parse_steps(args.test, "--test"), where="--test")
@@ -585,7 +581,7 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
     from psrverify import report
     from psrverify.cassandra import export
     from psrverify.numeric import parse_exact
-    from psrverify.spec import load_model
+    from psrverify.spec import load_model, pick_task
 
     _check_outputs(args)
     discount = None
@@ -594,7 +590,7 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
         if not 0 < discount <= 1:
             raise PsrVerifyError(f"expected a discount in (0, 1], got {args.discount!r}", where="--discount")
     spec = load_model(args.spec, renormalise=args.renormalise)
-    task = _pick_task(spec, args.task)
+    task = pick_task(spec, args.task)
     result = export(task.pomdp, discount=discount, decimals=args.decimals, keep_extensions=args.keep_extensions)
     report.write_text_atomic(args.output, result.text, flag="-o")
     for warning in result.warnings:

@@ -263,11 +263,10 @@ class PredictionObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64
 
 
 def _task(model: str | Path, task: str | None, renormalise: bool) -> Task:
-    from psrverify.cli import _pick_task  # one rule for "the target, else the only task"
-    from psrverify.spec import load_model
+    from psrverify.spec import load_model, pick_task
 
     spec = load_model(model, renormalise=renormalise)
-    return _pick_task(spec, task)
+    return pick_task(spec, task)
 
 
 def make(

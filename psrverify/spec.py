@@ -765,3 +765,9 @@ def load_model(path: str | os.PathLike[str], *, renormalise: bool = False) -> Sp
         facts=(),
         tasks=(Task(name=name, role=None, pomdp=model),),
     )
+
+
+def pick_task(spec: Spec, name: str | None) -> Task:
+    """The task named by ``--task``; without a name, the target, else the only task
+    (the one rule of ``predict``, ``export`` and the gym environments)."""
+    return spec.task(name, option="--task")
