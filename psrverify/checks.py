@@ -87,9 +87,6 @@ class CheckResult:
     def __post_init__(self) -> None:
         object.__setattr__(self, "figures", dict(self.figures))  # a copy: the caller's dict may change
 
-    def to_dict(self) -> dict[str, object]:
-        return {"name": self.name, "passed": self.passed, "detail": self.detail, "figures": dict(self.figures)}
-
 
 # ------------------------------------------------------------------- the proof
 def check_psr_equals_pomdp(

@@ -37,8 +37,7 @@ if TYPE_CHECKING:
     from psrverify.spec import Spec, Task
     from psrverify.pomdp import POMDP
     from psrverify.psr.model import LinearPSR
-    from psrverify.pipeline import CheckRun
-    from psrverify.experiments import Reproduction
+    from psrverify.results import CheckRun, Reproduction
 
 __all__ = [
     "main",
@@ -578,7 +577,7 @@ def _design_sweep(
 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
-    from psrverify import report
+    from psrverify.io import write_atomic
     from psrverify.cassandra import export
     from psrverify.numeric import parse_exact
     from psrverify.spec import load_model, pick_task
@@ -592,7 +591,7 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
     spec = load_model(args.spec, renormalise=args.renormalise)
     task = pick_task(spec, args.task)
     result = export(task.pomdp, discount=discount, decimals=args.decimals, keep_extensions=args.keep_extensions)
-    report.write_text_atomic(args.output, result.text, flag="-o")
+    write_atomic(args.output, result.text, flag="-o")
     for warning in result.warnings:
         print(f"psrverify: warning: {warning}", file=sys.stderr)
     if args.output != "-":

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from collections.abc import Callable
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -23,28 +22,31 @@ from psrverify.checks import (
     check_psr_equals_pomdp_table,
     prediction_table,
 )
-from psrverify.facts import FactResult, check_facts
-from psrverify.planning.qlearning import QLearningParams
+from psrverify.errors import InvalidArgument
+from psrverify.facts import check_facts
+from psrverify.params import QLearningParams
 from psrverify.pomdp import POMDP
 from psrverify.psr.adl import adl
-from psrverify.psr.closure import DEFAULT_FLOAT_TOLERANCE, Discovery, discover, discover_float
-from psrverify.psr.equivalence import Equivalence, describe_steps, equivalent
-from psrverify.psr.model import LinearPSR, build_psr
-from psrverify.spec import Spec
+from psrverify.psr.closure import DEFAULT_FLOAT_TOLERANCE, discover, discover_float
+from psrverify.psr.equivalence import equivalent
+from psrverify.psr.model import FloatPSR, LinearPSR, build_psr
+from psrverify.results import CheckRun, EquivalenceRun, EquivalenceSide, PlanningResult, TaskVerification
+from psrverify.spec import Spec, Task
+
+if TYPE_CHECKING:
+    from psrverify.experiments.check_run import CheckTransfer
+    from psrverify.planning.bounds import MDPBound, PBVIPolicy
+    from psrverify.planning.evaluation import Controller
+    from psrverify.planning.qlearning import CMACQ
 
 __all__ = [
-    "TaskVerification",
     "verify_task",
-    "PlanningResult",
     "plan_task",
-    "CheckRun",
     "run_check",
     "quick_spec",
     "quick_reproduce_spec",
     "Progress",
     "PHASES",
-    "EquivalenceSide",
-    "EquivalenceRun",
     "split_model_argument",
     "load_equivalence_side",
     "run_equivalent",
@@ -83,30 +85,6 @@ class _Phases:
         if progress is not None:
             progress(bar, 1, 1)
         return value
-
-
-@dataclass(frozen=True, eq=False)
-class TaskVerification:
-    """Everything ``check`` established about one task's PSR."""
-
-    name: str
-    role: str | None
-    pomdp: POMDP
-    discovery: Discovery
-    adl_rank: int
-    adl_rounds: int
-    float_rank: int
-    psr: LinearPSR
-    checks: tuple[CheckResult, ...]
-    seconds: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
-
-    @property
-    def core_tests(self) -> tuple[str, ...]:
-        return tuple(self.pomdp.describe(t) for t in self.psr.core_tests)
 
 
 #: The phases of :func:`verify_task`, in order (the keys of ``TaskVerification.seconds``).
@@ -173,41 +151,25 @@ def verify_task(
 
 
 # ------------------------------------------------------------------ planning
-@dataclass(frozen=True, eq=False)
-class PlanningResult:
-    """Returns of CMAC Q-learning beside its floor and ceiling, for one task.
-
-    ``returns`` maps policy name (random, cmac_q, qmdp, pbvi, mdp) to a
-    :class:`~psrverify.planning.evaluation.Return`; ``mdp_expected`` is the MDP
-    bound's exact expected return and ``pbvi_bound`` PBVI's value at the start.
-    """
-
-    returns: dict[str, Any]
-    mdp_expected: float
-    pbvi_bound: float
-    training_seconds: float
-    updates: int
-    episodes: int
-    max_steps: int
-
-
 def plan_task(
-    task: Any,
+    task: Task,
     psr: LinearPSR,
     params: QLearningParams,
     rng: np.random.Generator,
     *,
     episodes: int | None = None,
     progress: Progress | None = None,
-) -> tuple[PlanningResult, Any]:
+) -> tuple[PlanningResult, CMACQ]:
     """Train CMAC Q-learning on the task (paper sec. 5) and evaluate it beside the reference policies.
 
     Returns the result and the trained Q-function (transfer reuses a source's).
     """
-    from psrverify.planning.bounds import MDPController, PBVIController, QMDPController, mdp_bound, pbvi
-    from psrverify.planning.evaluation import PSRGreedyController, RandomController, run_episodes
+    from psrverify.planning.bounds import mdp_bound, pbvi
+    from psrverify.planning.evaluation import run_episodes
     from psrverify.planning.qlearning import train_q
 
+    if task.rewards is None or task.terminal is None:
+        raise InvalidArgument(f"plan_task needs a task with rewards (a Pocman task), not {task.name!r}")
     rewards = np.asarray(task.rewards, dtype=np.float64)
     terminal = np.asarray(task.terminal, dtype=bool)
     fpsr = psr.to_float()
@@ -221,13 +183,6 @@ def plan_task(
     training = time.perf_counter() - t0
     bound = mdp_bound(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps)
     belief_policy = pbvi(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps, rng=rng)
-    controllers: dict[str, Any] = {
-        "random": RandomController(task.pomdp.n_actions),
-        "cmac_q": PSRGreedyController(fpsr, q),
-        "qmdp": QMDPController(task.pomdp, bound),
-        "pbvi": PBVIController(task.pomdp, belief_policy),
-        "mdp": MDPController(bound),
-    }
     returns = {
         name: run_episodes(
             task.pomdp,
@@ -239,16 +194,16 @@ def plan_task(
             rng=rng,
             progress=bar(f"evaluating {name}"),
         )
-        for name, controller in controllers.items()
+        for name, controller in _policies(task.pomdp, fpsr, q, bound, belief_policy).items()
     }
-    stats = getattr(q, "training", None)
+    stats = q.training
     return (
         PlanningResult(
             returns=returns,
             mdp_expected=bound.expected_return,
             pbvi_bound=belief_policy.lower_bound,
             training_seconds=training,
-            updates=int(getattr(stats, "updates", params.trajectories * params.trajectory_length * params.epochs)),
+            updates=stats.updates if stats is not None else params.trajectories * params.trajectory_length * params.epochs,
             episodes=n_episodes,
             max_steps=params.episode_steps,
         ),
@@ -256,12 +211,26 @@ def plan_task(
     )
 
 
+def _policies(pomdp: POMDP, psr: FloatPSR, q: CMACQ, bound: MDPBound, belief_policy: PBVIPolicy) -> dict[str, Controller]:
+    """CMAC Q-learning's controller between its floor (random) and its ceilings, by policy name."""
+    from psrverify.planning.bounds import MDPController, PBVIController, QMDPController
+    from psrverify.planning.evaluation import PSRGreedyController, RandomController
+
+    return {
+        "random": RandomController(pomdp.n_actions),
+        "cmac_q": PSRGreedyController(psr, q),
+        "qmdp": QMDPController(pomdp, bound),
+        "pbvi": PBVIController(pomdp, belief_policy),
+        "mdp": MDPController(bound),
+    }
+
+
 # --------------------------------------------------------------------- check
 #: ``--quick``: evaluation episodes for planning and for the slow validating-test transfer.
 QUICK_EPISODES, QUICK_TRANSFER_EPISODES = 30, 10
 
 
-def quick_spec(spec: Any) -> Any:
+def quick_spec(spec: Spec) -> Spec:
     """The spec with fewer evaluation episodes (``--quick``); training is unchanged."""
     planning = dataclasses.replace(spec.planning, episodes=min(spec.planning.episodes, QUICK_EPISODES))
     experiment = dataclasses.replace(
@@ -270,7 +239,7 @@ def quick_spec(spec: Any) -> Any:
     return dataclasses.replace(spec, planning=planning, experiment=experiment)
 
 
-def quick_reproduce_spec(spec: Any) -> Any:
+def quick_reproduce_spec(spec: Spec) -> Spec:
     """``reproduce --quick``: two trials of tiny sweeps, for smoke tests (not for conclusions)."""
     experiment = dataclasses.replace(
         spec.experiment,
@@ -285,28 +254,8 @@ def quick_reproduce_spec(spec: Any) -> Any:
     return dataclasses.replace(spec, experiment=experiment, genetic=genetic)
 
 
-@dataclass(frozen=True, eq=False)
-class CheckRun:
-    """The whole ``check`` of a spec: every task verified, planned and the transfer compared."""
-
-    source: str
-    spec: Any
-    seed: int
-    tasks: tuple[TaskVerification, ...]
-    planning: dict[str, PlanningResult]
-    transfer: Any | None
-    #: The trained CMAC Q-functions by task name (transfer reuses the sources').
-    q_functions: Mapping[str, Any] = field(default_factory=dict)
-    #: The spec's machine-checked facts (:func:`psrverify.facts.check_facts`), each verified exactly.
-    facts: tuple[FactResult, ...] = ()
-
-    @property
-    def passed(self) -> bool:
-        return all(t.passed for t in self.tasks) and all(f.holds for f in self.facts)
-
-
 def run_check(
-    spec: Any,
+    spec: Spec,
     *,
     seed: int | None = None,
     quick: bool = False,
@@ -321,7 +270,7 @@ def run_check(
         spec = quick_spec(spec)
     # Facts first: they are cheap, and a fact of an unknown kind is bad input to report
     # before minutes of work.
-    facts = check_facts(spec) if isinstance(spec, Spec) else ()
+    facts = check_facts(spec)
     # Independent streams: the sampled checks never change training, and --quick
     # (fewer samples and episodes) leaves every Q-learning weight as it was.
     checks_root, training_root, transfer_root = np.random.SeedSequence(seed).spawn(3)
@@ -329,16 +278,17 @@ def run_check(
     training_seeds = training_root.spawn(len(spec.tasks))
     verified = []
     plans: dict[str, PlanningResult] = {}
-    q_functions: dict[str, Any] = {}
+    q_functions: dict[str, CMACQ] = {}
     for i, task in enumerate(spec.tasks):
         if progress is not None:
             progress("verifying PSRs", i, len(spec.tasks))
+        check_length = length if length is not None else spec.experiment.check_length
         result = verify_task(
             task.pomdp,
             role=task.role,
             rng=np.random.default_rng(check_seeds[i]),
-            history_length=length if length is not None else spec.experiment.check_length,
-            test_length=length if length is not None else spec.experiment.check_length,
+            history_length=check_length,
+            test_length=check_length,
             samples=10 if quick else 30,
             strict_lengths=length is not None,
             progress=progress,
@@ -346,26 +296,13 @@ def run_check(
         verified.append(result)
         if planning and task.rewards is not None:
             plans[task.name], q_functions[task.name] = plan_task(
-                task,
-                result.psr,
-                spec.planning,
-                np.random.default_rng(training_seeds[i]),
-                progress=progress,
+                task, result.psr, spec.planning, np.random.default_rng(training_seeds[i]), progress=progress
             )
     if progress is not None:
         progress("verifying PSRs", len(spec.tasks), len(spec.tasks))
     transfer = None
     if planning and spec.target is not None and spec.sources and spec.target.rewards is not None:
-        from psrverify.experiments import prepare, run_check_transfer
-
-        transfer = run_check_transfer(
-            spec,
-            np.random.default_rng(transfer_root),
-            setup=prepare(spec, {t.name: t.psr for t in verified}),
-            q=q_functions,
-            progress=None if progress is None else (lambda d, t: progress("transfer in the target", d, t)),
-            reduced=quick,
-        )
+        transfer = _check_transfer(spec, verified, q_functions, np.random.default_rng(transfer_root), quick, progress)
     return CheckRun(
         facts=facts,
         source=str(spec.path),
@@ -378,43 +315,28 @@ def run_check(
     )
 
 
+def _check_transfer(
+    spec: Spec,
+    verified: list[TaskVerification],
+    q_functions: dict[str, CMACQ],
+    rng: np.random.Generator,
+    quick: bool,
+    progress: Progress | None,
+) -> CheckTransfer:
+    """Both transfer algorithms in the target, reusing the PSRs and Q-functions of the check."""
+    from psrverify.experiments import prepare, run_check_transfer
+
+    return run_check_transfer(
+        spec,
+        rng,
+        setup=prepare(spec, {t.name: t.psr for t in verified}),
+        q=q_functions,
+        progress=None if progress is None else (lambda d, t: progress("transfer in the target", d, t)),
+        reduced=quick,
+    )
+
+
 # --------------------------------------------------------------- equivalent
-@dataclass(frozen=True, eq=False)
-class EquivalenceSide:
-    """One model of ``equivalent``: what the user named, and the model read from it."""
-
-    argument: str
-    task: str
-    model: POMDP | LinearPSR
-
-    @property
-    def kind(self) -> str:
-        return "POMDP" if isinstance(self.model, POMDP) else "PSR"
-
-    @property
-    def size(self) -> int:
-        """States of a POMDP, core tests of a PSR."""
-        return self.model.n_states if isinstance(self.model, POMDP) else self.model.rank
-
-
-@dataclass(frozen=True, eq=False)
-class EquivalenceRun:
-    """``psrverify equivalent A B``: both models, the verdict, and where the time went."""
-
-    a: EquivalenceSide
-    b: EquivalenceSide
-    result: Equivalence
-    seconds: Mapping[str, float]
-
-    @property
-    def passed(self) -> bool:
-        return self.result.equivalent
-
-    def describe(self, steps: Any) -> str:
-        """A history or test of the counterexample (indices of model A) in A's names."""
-        return describe_steps(steps, self.a.model.actions, self.a.model.observations)
-
-
 def split_model_argument(argument: str) -> tuple[str, str | None]:
     """``spec.yaml:task`` -> (``spec.yaml``, ``task``); anything else -> (argument, None).
 

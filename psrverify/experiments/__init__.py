@@ -15,7 +15,7 @@
 
 from psrverify.experiments.check_run import CheckTransfer, control_episodes, run_check_transfer
 from psrverify.experiments.claims import CLAIMS, Claim, ClaimInputs, paper_claims
-from psrverify.experiments.reproduce import Reproduction, run_reproduce
+from psrverify.experiments.reproduce import run_reproduce
 from psrverify.experiments.setup import (
     PAPER_TRIALS,
     SOURCE_POLICIES,
@@ -75,6 +75,5 @@ __all__ = [
     "ClaimInputs",
     "CLAIMS",
     "paper_claims",
-    "Reproduction",
     "run_reproduce",
 ]

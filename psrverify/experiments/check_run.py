@@ -72,30 +72,6 @@ class CheckTransfer:
     def warnings(self) -> tuple[str, ...]:
         return discriminability_warnings(self.discriminability)
 
-    def to_dict(self) -> dict[str, object]:
-        """The ``"transfer"`` object of the ``check --json`` output (DESIGN.md)."""
-        return {
-            "target_q_learning": self.target_q_learning.to_dict(),
-            "core_test_projection": self.core_test_projection.to_dict(),
-            "validating_test_projection": self.validating_test_projection.to_dict(),
-            "random": self.random.to_dict(),
-            "decision_ms": self.decision_ms,
-            "fitness": self.fitness,
-            "sources_chosen": dict(self.sources_chosen),
-            "controls": {name: r.to_dict() for name, r in self.controls.items()},
-            "discriminability": [
-                {
-                    "task": d.task,
-                    "role": d.role,
-                    "bounds": [{"test": b.test, "bound": str(b.bound), "value": b.value, "state": b.state} for b in d.bounds],
-                    "warning": d.warning,
-                }
-                for d in self.discriminability
-            ],
-            "warnings": list(self.warnings),
-            "indicative": self.indicative,
-        }
-
 
 def run_check_transfer(
     spec: Spec | None,

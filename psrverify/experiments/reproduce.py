@@ -18,19 +18,16 @@ it and ``finished``/``missing`` name the parts.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, is_dataclass, replace
-from fractions import Fraction
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.executor import Executor
-from psrverify.experiments.claims import Claim, paper_claims
+from psrverify.experiments.claims import paper_claims
 from psrverify.experiments.setup import PAPER_TRIALS, Progress, TransferSetup, prepare, train_all
 from psrverify.experiments.similarity import (
-    discriminability_warnings,
     SimilarityByState,
     StateSimilarity,
     TaskDiscriminability,
@@ -42,121 +39,14 @@ from psrverify.experiments.similarity import (
     validating_probabilities,
 )
 from psrverify.experiments.stopping import STOPS, Stopped, stop_workers
-from psrverify.experiments.sweeps import Sweeps, TrialSummary, run_sweeps, unstarted_sweeps
-from psrverify.planning.evaluation import Return
+from psrverify.experiments.sweeps import Sweeps, run_sweeps, unstarted_sweeps
+from psrverify.results import Reproduction
 from psrverify.transfer.genetic import FITNESS_VARIANTS
 
 if TYPE_CHECKING:
     from psrverify.spec import Spec
 
-__all__ = ["Reproduction", "run_reproduce"]
-
-
-def _data(value: object) -> object:
-    """Result values as plain data: dataclasses as dicts (with their ``gap``/``value``
-    properties), Fractions as exact text, tuples as lists, numpy scalars as Python numbers;
-    :class:`Return` and :class:`TrialSummary` in their ``to_dict`` shape.  (Non-finite floats
-    are left to the report's JSON writer.)"""
-    if isinstance(value, (Return, TrialSummary)):
-        return value.to_dict()
-    if isinstance(value, Fraction):
-        return str(value)
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, dict):
-        return {str(k): _data(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_data(v) for v in value]
-    if is_dataclass(value) and not isinstance(value, type):
-        out = {f.name: _data(getattr(value, f.name)) for f in fields(value)}
-        for name in ("gap", "value"):
-            if isinstance(getattr(type(value), name, None), property):
-                out[name] = _data(getattr(value, name))
-        return out
-    return value
-
-
-@dataclass(frozen=True)
-class Reproduction:
-    """Everything ``reproduce`` measures for one spec.
-
-    Attributes:
-        similarity: Fig. 3 in each fitness variant (the spec's variant first).
-        start, probe: the decisions at the start belief and at the probe state
-            (the paper's red dot), in the spec's variant.
-        by_variant: the same two decisions in every variant.
-        probabilities: the validating tests' exact probabilities from each task's start.
-        discriminability: max_s P(v | s) per task and validating test, with warnings.
-        sweeps: Figs. 4 and 5 with references and controls.
-        claims: the claims table.
-        indicative: a reduced run (``--quick`` or fewer trials than the paper's): the
-            claims' verdicts are indicative only.
-        stopped: why the run ended early (None: it ran to the end); then ``start`` is None
-            if no fitness variant's analyses finished, and ``similarity``, ``by_variant``,
-            ``probabilities``, ``discriminability`` and the sweeps hold what finished.
-        designs: the design-sensitivity section (each claim over the designs the paper's
-            text allows), or None when ``reproduce`` was given neither ``--designs`` nor
-            ``--design-box``.
-    """
-
-    spec_name: str
-    seed: int
-    similarity: tuple[SimilarityByState, ...]
-    start: StateSimilarity | None
-    probe: StateSimilarity | None
-    by_variant: tuple[tuple[str, StateSimilarity, StateSimilarity | None], ...]
-    probabilities: tuple[ValidatingProbability, ...]
-    sweeps: Sweeps
-    claims: tuple[Claim, ...]
-    seconds: float = field(default=0.0)
-    discriminability: tuple[TaskDiscriminability, ...] = ()
-    indicative: bool = False
-    stopped: Stopped | None = None
-    #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
-    designs: Mapping[str, object] | None = None
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        return discriminability_warnings(self.discriminability)
-
-    @property
-    def partial(self) -> bool:
-        """The run stopped before its end (:attr:`stopped`)."""
-        return self.stopped is not None
-
-    @property
-    def finished(self) -> tuple[str, ...]:
-        """The parts of the run that finished, by name (the sweeps' settings with all their trials)."""
-        out = []
-        if self.probabilities:
-            out.append("validating tests' exact probabilities")
-        if self.discriminability:
-            out.append("discriminability bounds")
-        out += [f"Fig. 3 and the decisions, {variant} fitness" for variant, _, _ in self.by_variant]
-        return (*out, *self.sweeps.finished)
-
-    @property
-    def missing(self) -> tuple[str, ...]:
-        """The parts that did not finish (empty for a complete run)."""
-        if self.stopped is None:
-            return ()
-        out = []
-        if not self.probabilities:
-            out.append("validating tests' exact probabilities")
-        if not self.discriminability:
-            out.append("discriminability bounds")
-        done = {variant for variant, _, _ in self.by_variant}
-        out += [f"Fig. 3 and the decisions, {v} fitness" for v in FITNESS_VARIANTS if v not in done]
-        return (*out, *self.sweeps.missing)
-
-    def to_dict(self) -> dict[str, object]:
-        """Everything as JSON-ready data."""
-        data: dict[str, object] = {f.name: _data(getattr(self, f.name)) for f in fields(self)}
-        data["warnings"] = list(self.warnings)
-        data["partial"] = self.partial
-        data["finished"] = list(self.finished)
-        data["missing"] = list(self.missing)
-        return data
+__all__ = ["run_reproduce"]
 
 
 def _variant_order(default: str) -> tuple[str, ...]:

@@ -91,15 +91,6 @@ class TrialSummary:
         half = float(stats.t.ppf(0.975, n - 1)) * sd / np.sqrt(n) if sd > 0 else 0.0
         return cls(mean, (float(mean - half), float(mean + half)), n, episodes, tuple(values.tolist()))
 
-    def to_dict(self) -> dict[str, object]:
-        return {
-            "mean": self.mean,
-            "ci95": [self.ci95[0], self.ci95[1]],
-            "episodes": self.episodes * self.trials,
-            "trials": self.trials,
-            "trial_means": list(self.trial_means),
-        }
-
 
 @dataclass(frozen=True)
 class SweepPoint:

@@ -45,7 +45,7 @@ class Return:
     whether it reached a terminal observation (the pellet) rather than being cut
     at ``max_steps`` (empty when the runner did not say).
 
-    >>> Return.from_returns([1.0, 3.0]).to_dict()["mean"]
+    >>> Return.from_returns([1.0, 3.0]).mean
     2.0
     """
 
@@ -97,10 +97,6 @@ class Return:
     def reached(self) -> int:
         """Episodes that reached a terminal observation (the pellet)."""
         return sum(self.terminated)
-
-    def to_dict(self) -> dict[str, object]:
-        """The JSON shape of DESIGN.md: ``{"mean", "ci95": [lo, hi], "episodes"}``."""
-        return {"mean": self.mean, "ci95": [self.ci95[0], self.ci95[1]], "episodes": self.episodes}
 
 
 @dataclass(frozen=True, eq=False)

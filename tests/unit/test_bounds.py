@@ -28,6 +28,7 @@ from psrverify.planning.evaluation import (
 )
 from psrverify.planning.qlearning import QLearningParams, train_q
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
+from psrverify.report.json import return_json
 from psrverify.pomdp import POMDP, from_arrays
 from psrverify.psr.model import build_psr
 
@@ -70,7 +71,7 @@ def test_return_uses_the_t_interval() -> None:
     # scipy's t quantile is accurate to ~1e-11 (1.11-1.16 give 4.3026527297, 1.17 4.30265272975):
     # 1e-9 still tells the t interval from the normal one (1.96) by eight orders of magnitude.
     assert r.ci95 == pytest.approx((2.0 - half, 2.0 + half), abs=1e-9)
-    assert json.loads(json.dumps(r.to_dict())) == {"mean": 2.0, "ci95": list(r.ci95), "episodes": 3}
+    assert json.loads(json.dumps(return_json(r))) == {"mean": 2.0, "ci95": list(r.ci95), "episodes": 3}
     assert Return.from_returns([4.0, 4.0]).ci95 == (4.0, 4.0)
     with pytest.raises(InvalidArgument, match="2 episodes"):
         Return.from_returns([1.0])

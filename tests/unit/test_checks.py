@@ -23,6 +23,7 @@ from psrverify.checks import (
 )
 from psrverify.errors import LimitExceeded
 from psrverify.pipeline import PHASES, load_equivalence_side, run_check, run_equivalent, split_model_argument, verify_task
+from psrverify.report.json import check_result_json
 from psrverify.pomdp import from_arrays
 from psrverify.psr.model import build_psr
 from psrverify.spec import load_spec
@@ -196,7 +197,7 @@ def test_check_result_keeps_a_copy_of_its_figures():
     figures = {"proof": True}
     check = dataclasses.replace(check_psr_equals_pomdp(_counter(2), build_psr(_counter(2))), figures=figures)
     figures["proof"] = False
-    assert check.to_dict()["figures"]["proof"] is True
+    assert check_result_json(check)["figures"]["proof"] is True
 
 
 def test_a_spec_length_is_cut_down_to_the_budget_while_a_typed_length_is_refused():

@@ -26,6 +26,7 @@ from psrverify.experiments import (
     train_all,
     validating_probabilities,
 )
+from psrverify.report.json import reproduction_json, transfer_json, trial_summary_json
 from psrverify.spec import load_spec
 
 L_MAZE = ("S.", "#.", "#P")
@@ -166,7 +167,7 @@ def test_trial_summary_by_hand():
     s = TrialSummary.from_trials([1.0, 2.0, 6.0], episodes=5)
     half = stats.t.ppf(0.975, 2) * np.std([1.0, 2.0, 6.0], ddof=1) / np.sqrt(3)
     assert s.mean == 3.0 and s.ci95 == pytest.approx((3.0 - half, 3.0 + half))
-    assert s.to_dict()["episodes"] == 15 and s.to_dict()["trials"] == 3
+    assert trial_summary_json(s)["episodes"] == 15 and trial_summary_json(s)["trials"] == 3
     one = TrialSummary.from_trials([2.0], episodes=2, returns=[1.0, 3.0])
     assert one.ci95[0] < 2.0 < one.ci95[1]
 
@@ -195,7 +196,7 @@ def test_sweeps_do_not_depend_on_the_number_of_workers(specs):
 def test_check_run_on_a_copy(specs):
     spec = load_spec(specs["copy"])
     result = run_check_transfer(spec, np.random.default_rng(0))
-    shape = result.to_dict()
+    shape = transfer_json(result)
     for key in ("target_q_learning", "core_test_projection", "validating_test_projection"):
         assert set(shape[key]) == {"mean", "ci95", "episodes"}
     assert shape["validating_test_projection"]["episodes"] == spec.experiment.check_episodes
@@ -294,7 +295,7 @@ def test_reproduce_on_a_small_spec_is_json_ready(specs):
     assert [s.fitness for s in result.similarity] == ["product", "paper", "cosine", "distance"]  # spec's first
     assert [v for v, _, _ in result.by_variant] == ["product", "paper", "cosine", "distance"]
     assert result.probe is not None and result.probe.state == "r2c2"
-    data = json.loads(json.dumps(result.to_dict()))
+    data = json.loads(json.dumps(reproduction_json(result)))
     assert data["sweeps"]["target_q_learning"]["trials"] == 2
     probs = {(p["task"], p["test"]): p["probability"] for p in data["probabilities"]}
     assert Fraction(probs[("target", "(E2-1)")]) == Fraction(9, 10) * Fraction(19, 20) ** 2 + Fraction(1, 10) * Fraction(1, 20) ** 2

@@ -25,6 +25,7 @@ from psrverify.experiments.setup import prepare, trial_seeds
 from psrverify.experiments.stopping import Stopped, Terminated, sigterm_as_interrupt, stop_workers
 from psrverify.experiments.sweeps import CONTROLS, _settings, run_sweeps, sweep_jobs, unstarted_sweeps
 from psrverify.pipeline import quick_reproduce_spec
+from psrverify.report.json import trial_summary_json
 from psrverify.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -235,7 +236,7 @@ def test_a_partial_folder_replaces_an_earlier_runs_files(setup: Any, tmp_path: P
     assert {"notes.txt", "report.md", "results.json", "simi.dat", "fig3_similarity.png"} <= names
     data = json.loads((out / "results.json").read_text())
     assert data["partial"] is True and len(data["sweeps"]["generations"]) == 1  # G=1 finished, G=3 not
-    assert data["sweeps"]["generations"][0]["result"] == complete.sweeps.generations[0].result.to_dict()
+    assert data["sweeps"]["generations"][0]["result"] == trial_summary_json(complete.sweeps.generations[0].result)
     assert (out / "notes.txt").read_text() == "mine"
 
 
@@ -247,7 +248,7 @@ def test_an_interrupt_while_drawing_the_figures_still_writes_the_numbers(
     def drawing_interrupted(result: Any) -> dict[str, bytes]:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(report, "reproduce_figures", drawing_interrupted)
+    monkeypatch.setattr(report.folders, "reproduce_figures", drawing_interrupted)
     out = tmp_path / "r"
     with pytest.raises(KeyboardInterrupt):
         report.write_reproduce_folder(out, stopped, command="c")

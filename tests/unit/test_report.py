@@ -8,6 +8,7 @@ import pytest
 
 from psrverify import io as io_module
 from psrverify import report
+from psrverify.report import figures, folders
 from psrverify.errors import PsrVerifyError
 
 
@@ -33,7 +34,7 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path, monke
 
     monkeypatch.setattr(io_module.os, "replace", broken_replace)
     with pytest.raises(PsrVerifyError, match="report.md: cannot write: disk full"):
-        report.write_text_atomic(path, "new")
+        io_module.write_atomic(path, "new")
     assert path.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["report.md"]
 
@@ -42,15 +43,13 @@ def test_reproduce_folder_writes_nothing_when_rendering_fails(tmp_path, monkeypa
     class Broken:
         stopped = None
 
-        def to_dict(self):
-            return {}
-
     def boom(result):
         raise RuntimeError("matplotlib failed")
 
-    monkeypatch.setattr(report, "reproduce_markdown", lambda result, info: "# x\n")
-    monkeypatch.setattr(report, "reproduce_dat_files", lambda result: {"simi.dat": "S $A$\n"})
-    monkeypatch.setattr(report, "reproduce_figures", boom)
+    monkeypatch.setattr(folders, "reproduction_json", lambda result: {})
+    monkeypatch.setattr(folders, "reproduce_markdown", lambda result, info: "# x\n")
+    monkeypatch.setattr(folders, "reproduce_dat_files", lambda result: {"simi.dat": "S $A$\n"})
+    monkeypatch.setattr(folders, "reproduce_figures", boom)
     with pytest.raises(RuntimeError):
         report.write_reproduce_folder(tmp_path / "out", Broken())
     assert not (tmp_path / "out").exists()
@@ -105,4 +104,4 @@ def test_partial_reproduce_folder_is_marked_and_skips_missing_sweeps(tmp_path, t
 
 
 def test_log_scale_only_across_orders_of_magnitude():
-    assert report._log_scale_wanted([1.0, 0.001]) and not report._log_scale_wanted([1.0, 0.5, 0.0])
+    assert figures._log_scale_wanted([1.0, 0.001]) and not figures._log_scale_wanted([1.0, 0.5, 0.0])

@@ -1,0 +1,343 @@
+"""The console: rich tables of every command's results, and the progress bars."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from fractions import Fraction
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from psrverify.report.text import (
+    CONTROL_TITLES,
+    POLICIES,
+    POLICY_TITLES,
+    TRANSFER_TITLES,
+    count_or_dash,
+    format_return_short,
+    mazes_side_by_side,
+    representativeness,
+)
+
+if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+    from psrverify.experiments.check_run import CheckTransfer
+    from psrverify.facts import FactResult
+    from psrverify.planning.evaluation import Return
+    from psrverify.pomdp import POMDP
+    from psrverify.results import CheckRun, EquivalenceRun, Prediction, Reproduction, TaskVerification
+
+__all__ = [
+    "ProgressCallback",
+    "progress_bar",
+    "render_models",
+    "render_tasks",
+    "render_checks",
+    "render_prediction",
+    "render_planning",
+    "render_check_run",
+    "render_transfer",
+    "render_reproduce",
+    "render_equivalence",
+    "render_facts",
+    "render_designs",
+    "render_design_section",
+]
+
+
+#: ``progress(description, done, total)``: what the commands pass to the pipeline.
+ProgressCallback = Callable[[str, int, int], None]
+
+
+
+@contextmanager
+def progress_bar(console: Console, *, enabled: bool = True) -> Iterator[ProgressCallback | None]:
+    """A ``progress(description, done, total)`` callback drawing rich bars (on stderr)."""
+    if not enabled:
+        yield None
+        return
+    bars = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+    tasks: dict[str, TaskID] = {}
+
+    def update(description: str, done: int, total: int) -> None:
+        if description not in tasks:
+            tasks[description] = bars.add_task(description, total=total)
+        bars.update(tasks[description], completed=done, total=total)
+
+    with bars:
+        yield update
+
+
+
+def render_models(console: Console, models: Sequence[POMDP], roles: Sequence[str | None]) -> None:
+    """Table of the tasks' POMDPs: sizes and start belief."""
+    table = Table(title="Tasks")
+    table.add_column("task", no_wrap=True)
+    table.add_column("role", no_wrap=True)
+    for column in ("states", "actions", "observations", "start belief"):
+        table.add_column(column, overflow="fold")
+    for model, role in zip(models, roles):
+        support = [(model.states[i], p) for i, p in enumerate(model.start) if p]
+        if len(support) == 1:
+            start = f"{support[0][0]} (certain)"
+        elif len(set(p for _, p in support)) == 1:
+            start = f"uniform over {len(support)} of {model.n_states} states"
+        else:
+            start = ", ".join(f"{s}: {p}" for s, p in support[:4]) + (" ..." if len(support) > 4 else "")
+        table.add_row(model.name, role or "-", str(model.n_states), str(model.n_actions), str(model.n_observations), start)
+    console.print(table)
+
+
+
+def render_tasks(console: Console, results: Sequence[TaskVerification]) -> None:
+    """Table of discovered PSRs: exact, ADL and float ranks and the core tests."""
+    table = Table(title="Linear PSRs")
+    table.add_column("task", no_wrap=True)
+    for column in ("role", "|S|", "|A|", "|O|", "rank", "ADL rank", "float rank", "core tests"):
+        table.add_column(column, overflow="fold")
+    for r in results:
+        tests = ", ".join(r.core_tests)
+        table.add_row(
+            r.name,
+            r.role or "-",
+            str(r.pomdp.n_states),
+            str(r.pomdp.n_actions),
+            str(r.pomdp.n_observations),
+            str(r.discovery.rank),
+            _mark(str(r.adl_rank), r.adl_rank == r.discovery.rank),
+            _mark(str(r.float_rank), r.float_rank == r.discovery.rank),
+            tests if len(tests) <= 300 else tests[:300] + " ...",
+        )
+    console.print(table)
+
+
+
+def _mark(text: str, ok: bool) -> str:
+    return text if ok else f"[bold red]{text}[/]"
+
+
+
+def render_checks(console: Console, results: Sequence[TaskVerification]) -> None:
+    """Every check of every task with PASS/FAIL and its figures."""
+    table = Table(title="Checks")
+    table.add_column("task", no_wrap=True)
+    table.add_column("check", overflow="fold")
+    table.add_column("result", no_wrap=True)
+    table.add_column("detail", overflow="fold")
+    for r in results:
+        for check in r.checks:
+            verdict = "[green]PASS[/]" if check.passed else "[bold red]FAIL[/]"
+            table.add_row(r.name, check.name, verdict, check.detail)
+    console.print(table)
+
+
+
+def _approx(value: Fraction) -> str:
+    from psrverify.numeric import to_float
+
+    return f"{to_float(value, what='a probability'):.6g}"
+
+
+
+def render_prediction(console: Console, prediction: Prediction) -> None:
+    """``predict``: one row per source of the answer (POMDP, PSR), exact."""
+    table = Table(title=f"Prediction: P({prediction.test} | {prediction.history})")
+    table.add_column("model", no_wrap=True)
+    table.add_column("P(test | history)", overflow="fold")
+    table.add_column("≈", no_wrap=True)
+    table.add_row(f"POMDP {prediction.task}", str(prediction.pomdp), _approx(prediction.pomdp))
+    table.add_row(f"PSR (rank {prediction.rank})", str(prediction.psr), _approx(prediction.psr))
+    console.print(table)
+
+
+
+def render_planning(console: Console, run: CheckRun) -> None:
+    """Per task: return of random / CMAC Q-learning / QMDP / PBVI / MDP bound with 95% CIs."""
+    if not run.planning:
+        return
+    table = Table(
+        title="Planning: mean return ± 95% CI (random = floor, MDP with the state visible = ceiling)"
+    )
+    # Names never wrap; numbers wrap at their spaces ("-12.93 ±" / "5.38") on narrow terminals.
+    table.add_column("task", no_wrap=True)
+    for name in POLICIES:
+        table.add_column(POLICY_TITLES[name], min_width=6)
+    table.add_column("MDP exact", min_width=5)
+    for name, plan in run.planning.items():
+        table.add_row(name, *(format_return_short(plan.returns[p]) for p in POLICIES), f"{plan.mdp_expected:.2f}")
+    table.caption = "episodes and Q-learning training seconds: " + "; ".join(
+        f"{name} {plan.episodes}, {plan.training_seconds:.2f} s" for name, plan in run.planning.items()
+    )
+    console.print(table)
+
+
+
+def render_check_run(console: Console, run: CheckRun) -> None:
+    """Everything ``check`` prints after the task table."""
+    render_tasks(console, run.tasks)
+    render_checks(console, run.tasks)
+    if run.facts:
+        render_facts(console, run.facts)
+    render_planning(console, run)
+    if run.transfer is not None:
+        render_transfer(console, run.transfer)
+    verdict = "[green]all checks passed[/]" if run.passed else "[bold red]a check failed[/]"
+    console.print(f"{run.source}: {verdict}")
+
+
+
+def render_transfer(console: Console, transfer: CheckTransfer) -> None:
+    """Transfer returns in the target beside the target's own Q-learning."""
+    table = Table(title=f"Transfer in the target (fitness: {transfer.fitness})")
+    table.add_column("method", no_wrap=True)
+    table.add_column("mean return ± 95% CI", overflow="fold")
+    table.add_column("episodes", overflow="fold")
+    for key, title in TRANSFER_TITLES.items():
+        value: Return = getattr(transfer, key)
+        table.add_row(title, format_return_short(value), str(value.episodes))
+    for key, value in transfer.controls.items():
+        table.add_row(f"  control: {CONTROL_TITLES.get(key, key)}", format_return_short(value), str(value.episodes))
+    console.print(table)
+    console.print(
+        f"Algorithm 3: {transfer.decision_ms:.1f} ms per decision, amortised over the episodes run in "
+        "lockstep (one decision alone: benchmarks/bench_transfer.py)"
+        + ("; indicative: reduced run (--quick)" if transfer.indicative else "")
+    )
+    for warning in transfer.warnings:
+        console.print(f"[yellow]warning[/]: {warning}")
+
+
+
+def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:
+    """The claims table and where the report went."""
+    table = Table(title=f"{result.spec_name}: claims of the paper against this run")
+    for column in ("claim", "paper", "measured", "holds", *(["over designs"] if result.designs else [])):
+        table.add_column(column, overflow="fold")
+    for c in result.claims:
+        verdict = {True: "[green]yes[/]", False: "[bold red]no[/]", None: "-"}[c.holds]
+        extra = [representativeness(result.designs, c.name, c.key, c.holds)] if result.designs else []
+        table.add_row(c.name, c.paper_value, c.measured, verdict, *extra)
+    console.print(table)
+    if result.designs:
+        render_design_section(console, result.designs)
+    console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG and SVG figures)")
+
+
+
+def render_equivalence(console: Console, run: EquivalenceRun) -> None:
+    """``equivalent A B``: the two models, then the verdict of the proof or the distinguishing pair."""
+    from psrverify.numeric import short
+
+    table = Table(title="Models")
+    for column in ("", "argument", "task", "kind", "states / core tests", "actions", "observations"):
+        table.add_column(column, overflow="fold")
+    for label, side in (("A", run.a), ("B", run.b)):
+        model = side.model
+        table.add_row(label, side.argument, side.task, side.kind, str(side.size), str(len(model.actions)), str(len(model.observations)))
+    console.print(table)
+    result = run.result
+    if result.equivalent:
+        console.print(
+            f"[green]equivalent[/]: A and B give every sequence of every length the same probability "
+            f"(proof: forward space of dimension {result.dimension} over {result.letters} letters, "
+            f"{result.rounds} rounds, certified exactly)"
+        )
+    else:
+        found = result.counterexample
+        assert found is not None, "a verdict of not equivalent always carries its counterexample"
+        console.print(
+            f"[bold red]not equivalent[/]: P({run.describe(found.test)} | {run.describe(found.history)}) "
+            f"= {short(found.p_a)} in A but {short(found.p_b)} in B "
+            f"(a shortest distinguishing sequence: {len(found.history) + len(found.test)} steps)"
+        )
+
+
+
+def render_facts(console: Console, results: Sequence[FactResult]) -> None:
+    """The checked facts of a spec (:func:`psrverify.facts.check_facts`), one row each."""
+    table = Table(title="Facts")
+    for column in ("task", "fact", "holds", "detail"):
+        table.add_column(column, overflow="fold")
+    for r in results:
+        table.add_row(r.task or "", r.fact, "[green]yes[/]" if r.holds else "[bold red]no[/]", r.detail)
+    console.print(table)
+
+
+
+def render_designs(console: Console, data: Mapping[str, Any], *, mazes: int = 3) -> None:
+    """The design space of ``designs --json`` data (:meth:`DesignSweep.to_json`): per task the
+    mazes placed and consistent and what eliminated them, per claim in how many designs it
+    holds, and the first designs drawn as mazes."""
+    tasks = Table(title=f"{data['spec']}: every maze in a {data['box']} box against each task's facts")
+    for column in ("task", "enumerated", "consistent", "eliminated by (first failing fact: candidates)"):
+        tasks.add_column(column, overflow="fold")
+    for name, n in data["enumerated"].items():
+        eliminated = "; ".join(f"{fact}: {k}" for fact, k in sorted(data["eliminated_by"].get(name, {}).items(), key=lambda x: -x[1]))
+        tasks.add_row(name, str(n), str(data["consistent"].get(name, 0)), eliminated)
+    console.print(tasks)
+    screen = data.get("screen", {})
+    claims = Table(
+        title=f"claims over {data['total_designs']} designs"
+        + (f" (screen: {screen.get('offsets')}, fitness {screen.get('fitness')})" if screen.get("screened") else "")
+    )
+    conf = data.get("confirmation") or {}
+    for column in ("claim", "spec's design", "screen: holds in", "of", "share", "confirmed: holds in", "screen agrees"):
+        claims.add_column(column, overflow="fold")
+    for row in data["summary"]:
+        screened = row.get("screened", True)
+        share = f"{100 * row['holds_in'] / row['of']:.1f} %" if screened and row["of"] else "-"
+        claims.add_row(
+            row["claim"],
+            {True: "holds", False: "fails", None: "-"}[row.get("spec_design")],
+            str(row["holds_in"]) if screened else "not screened (needs episodes)",
+            str(row["of"]) if screened else "-",
+            share,
+            count_or_dash(row.get("confirmed_holds_in"), row.get("confirmed_of")),
+            f"{row['agree']} of {row['compared']}" if row.get("compared") else "-",
+        )
+    console.print(claims)
+    if conf:
+        console.print(
+            f"confirmed: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}); "
+            f"{conf['offsets']} at population {conf['population']}, {conf['generations']} generations; "
+            f"{conf['source_policy']}; {conf['trials']} trials x {conf['episodes']} episodes"
+            + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else ""),
+            markup=False,
+        )
+    confirmed = [d for d in data["designs"] if d.get("confirmed")]
+    for d in (confirmed or data["designs"])[:mazes]:
+        key = "confirmed" if d.get("confirmed") else "claims"
+        held = sum(1 for c in d[key] if c["holds"])
+        console.print(
+            f"design {d.get('index', '?')}, probe {d['probe_state']}: {held} of {len(d[key])} "
+            f"{'confirmed' if key == 'confirmed' else 'screened'} claims hold"
+        )
+        console.print("\n".join(mazes_side_by_side(d["tasks"])), markup=False, highlight=False)
+    for line in data.get("not_done", ()):
+        console.print(f"not done: {line}", markup=False)
+
+
+
+def render_design_section(console: Console, section: Mapping[str, Any]) -> None:
+    """The design-sensitivity section on the console: per claim, the screen and confirmation counts."""
+    table = Table(title=f"each claim over {section['total_designs']} designs in a {section['box']} box ({section['source']})")
+    for column in ("claim", "spec's design", "screen: holds in", "confirmed: holds in"):
+        table.add_column(column, overflow="fold")
+    for r in section["claims"]:
+        table.add_row(
+            r["claim"],
+            {True: "holds", False: "fails", None: "-"}[r.get("spec_design")],
+            count_or_dash(r["holds_in"], r["of"]) if r["screened"] else "not screened",
+            count_or_dash(r["confirmed_holds_in"], r["confirmed_of"]),
+        )
+    console.print(table)

@@ -1,0 +1,103 @@
+"""The report folders of ``check --out`` and ``reproduce``, every file written atomically.
+
+A temporary file in the same folder, then ``os.replace`` (:func:`psrverify.io.write_atomic`):
+an interrupted run leaves either the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from psrverify.io import make_folder, write_atomic
+from psrverify.report.dat import reproduce_dat_files
+from psrverify.report.figures import reproduce_figures
+from psrverify.report.json import json_text, reproduction_json, write_json_atomic
+from psrverify.report.markdown import check_markdown, reproduce_markdown
+from psrverify.report.provenance import provenance
+
+if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+    from psrverify.results import CheckRun, Reproduction
+
+__all__ = ["write_check_folder", "REPRODUCE_FILES", "write_reproduce_folder"]
+
+
+def write_check_folder(
+    folder: Path, run: CheckRun, data: Mapping[str, object], *, command: str | None = None, reduced: bool = False
+) -> None:
+    """``check --out DIR``: results.json and a Markdown summary, each written atomically.
+
+    ``DIR`` is created if missing; its parent must exist.
+    """
+    make_folder(folder, flag="--out")
+    write_json_atomic(folder / "results.json", data)
+    write_atomic(folder / "report.md", check_markdown(run, provenance(command=command, reduced=reduced)))
+
+
+
+#: Every file ``write_reproduce_folder`` may write, as ``fnmatch`` patterns: an earlier
+#: run's are removed before a run's files are written, so the folder never mixes two runs.
+REPRODUCE_FILES = (
+    "report.md", "results.json", "simi.dat", "simi_*.dat", "popcons.dat", "itercons.dat",
+    "fig3_similarity.png", "fig3_similarity.svg", "fig4_generations.png", "fig4_generations.svg",
+    "fig5_population.png", "fig5_population.svg",
+)
+
+
+
+def write_reproduce_folder(
+    folder: Path,
+    result: Reproduction,
+    *,
+    partial: bool | None = None,
+    command: str | None = None,
+    reduced: bool = False,
+) -> list[Path]:
+    """Write ``report.md``, ``results.json``, the ``.dat`` tables and the PNG/SVG figures.
+
+    A partial run (``result.stopped``, or ``partial=True``: an interrupted run, a failed
+    sweep) is marked in ``report.md`` and ``results.json``, which name what finished,
+    what did not and what stopped it; a table or figure whose sweep did not finish is
+    not written.  ``command`` is the command line that made the run (``cli`` passes
+    it), ``reduced`` whether it was ``--quick``.
+
+    Everything is rendered in memory first (a failure writes nothing), then the folder
+    is created (its parent must exist), the report files of an earlier run are removed
+    (a symlink is kept and written through), and each file is written atomically: the
+    tables, ``report.md``, ``results.json``, then the figures.  So an interruption
+    leaves whole files of this run only; one during the slow rendering of the figures
+    (seconds) still writes the text files, which take milliseconds, then re-raises.
+    """
+    is_partial = bool(result.stopped is not None if partial is None else partial)
+    stopped = result.stopped.message if result.stopped is not None else None
+    info = provenance(command=command, reduced=reduced, partial=is_partial, stopped=stopped)
+    data = {**reproduction_json(result), "provenance": info}
+    data["partial"] = is_partial
+    texts: list[tuple[str, str | bytes]] = [
+        *reproduce_dat_files(result).items(),
+        ("report.md", reproduce_markdown(result, info)),
+        ("results.json", json_text(data)),
+    ]
+    try:
+        pictures = reproduce_figures(result)
+    except KeyboardInterrupt:
+        _replace_report_files(folder, texts)  # the numbers, at least
+        raise
+    return _replace_report_files(folder, [*texts, *pictures.items()])
+
+
+
+def _replace_report_files(folder: Path, files: Sequence[tuple[str, str | bytes]]) -> list[Path]:
+    """Create ``folder``, remove an earlier run's report files, write ``files`` in order."""
+    import fnmatch
+
+    make_folder(folder, parents=True)
+    for old in sorted(folder.iterdir()):  # an earlier run's files: none may stand beside this run's
+        if any(fnmatch.fnmatchcase(old.name, p) for p in REPRODUCE_FILES) and old.is_file() and not old.is_symlink():
+            old.unlink()
+    written = []
+    for name, payload in files:
+        write_atomic(folder / name, payload)
+        written.append(folder / name)
+    return written

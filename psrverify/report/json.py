@@ -1,0 +1,254 @@
+"""The whole JSON contract: every document psrverify writes, shaped from the result values.
+
+``check --json`` (DESIGN.md's contract, plus figures and ``provenance``), ``predict --json``,
+``equivalent --json`` and ``reproduce``'s ``results.json``.  (The facts' entries and the
+``designs --json`` document are still shaped by ``FactResult.to_dict`` and
+``DesignSweep.to_json``.)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import fields, is_dataclass
+from fractions import Fraction
+from typing import TYPE_CHECKING
+
+from psrverify.io import write_atomic
+from psrverify.report.provenance import provenance
+from psrverify.report.text import POLICIES
+
+if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+    from psrverify.checks import CheckResult
+    from psrverify.experiments.check_run import CheckTransfer
+    from psrverify.experiments.sweeps import TrialSummary
+    from psrverify.planning.evaluation import Return
+    from psrverify.results import CheckRun, EquivalenceRun, PlanningResult, Prediction, Reproduction, TaskVerification
+
+__all__ = [
+    "json_text",
+    "write_json_atomic",
+    "check_result_json",
+    "return_json",
+    "trial_summary_json",
+    "task_json",
+    "planning_json",
+    "transfer_json",
+    "check_json",
+    "prediction_json",
+    "equivalence_json",
+    "reproduction_json",
+]
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return _jsonable(value.item())
+    return value
+
+
+
+def json_text(data: Mapping[str, object]) -> str:
+    """The JSON text psrverify writes: indented, non-finite floats as strings, numpy scalars as numbers."""
+    return json.dumps(_jsonable(data), indent=2) + "\n"
+
+
+
+def write_json_atomic(path: str | os.PathLike[str], data: Mapping[str, object], *, flag: str | None = None) -> None:
+    """Write ``data`` as JSON to ``path`` atomically (``-`` is standard output)."""
+    write_atomic(path, json_text(data), flag=flag)
+
+
+
+def prediction_json(prediction: Prediction) -> dict[str, object]:
+    """``predict --json``: exact values as ``"p/q"`` strings beside their floats."""
+    from psrverify.numeric import to_float
+
+    return {
+        "model": prediction.model,
+        "task": prediction.task,
+        "history": prediction.history,
+        "test": prediction.test,
+        "pomdp": {"exact": str(prediction.pomdp), "float": to_float(prediction.pomdp, what="a probability")},
+        "psr": {"exact": str(prediction.psr), "float": to_float(prediction.psr, what="a probability"), "rank": prediction.rank},
+        "equal": prediction.equal,
+    }
+
+
+
+def check_result_json(check: CheckResult) -> dict[str, object]:
+    """One check of a task: its name, verdict, detail and the figures it rests on."""
+    return {"name": check.name, "passed": check.passed, "detail": check.detail, "figures": dict(check.figures)}
+
+
+def return_json(value: Return) -> dict[str, object]:
+    """The JSON shape of DESIGN.md: ``{"mean", "ci95": [lo, hi], "episodes"}``."""
+    return {"mean": value.mean, "ci95": [value.ci95[0], value.ci95[1]], "episodes": value.episodes}
+
+
+def trial_summary_json(value: TrialSummary) -> dict[str, object]:
+    """A return over trials: :func:`return_json`'s keys (episodes over all trials), the trials and their means."""
+    return {
+        "mean": value.mean,
+        "ci95": [value.ci95[0], value.ci95[1]],
+        "episodes": value.episodes * value.trials,
+        "trials": value.trials,
+        "trial_means": list(value.trial_means),
+    }
+
+
+def task_json(r: TaskVerification) -> dict[str, object]:
+    """One task's entry in the ``check --json`` contract (DESIGN.md)."""
+    return {
+        "name": r.name,
+        "role": r.role,
+        "states": r.pomdp.n_states,
+        "actions": r.pomdp.n_actions,
+        "observations": r.pomdp.n_observations,
+        "rank": r.discovery.rank,
+        "adl_rank": r.adl_rank,
+        "float_rank": r.float_rank,
+        "core_tests": list(r.core_tests),
+        "core_histories": [r.pomdp.describe(h) for h in r.psr.core_histories],
+        "longest_core_test": r.discovery.longest_core_test,
+        "belief_dimension": r.discovery.belief_dimension,
+        "test_dimension": r.discovery.test_dimension,
+        "checks": [check_result_json(c) for c in r.checks],
+        "seconds": dict(r.seconds),
+    }
+
+
+
+def planning_json(plan: PlanningResult) -> dict[str, object]:
+    out: dict[str, object] = {name: return_json(plan.returns[name]) for name in POLICIES}
+    out.update(
+        mdp_expected=plan.mdp_expected,
+        pbvi_bound=plan.pbvi_bound,
+        training_seconds=plan.training_seconds,
+        updates=plan.updates,
+        max_steps=plan.max_steps,
+    )
+    return out
+
+
+
+def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = False) -> dict[str, object]:
+    """The ``check --json`` document (DESIGN.md's contract, plus figures and ``provenance``)."""
+    tasks = []
+    for result in run.tasks:
+        entry = task_json(result)
+        entry["facts"] = [f.to_dict() for f in run.facts if f.task == result.name]
+        if result.name in run.planning:
+            entry["planning"] = planning_json(run.planning[result.name])
+        tasks.append(entry)
+    data: dict[str, object] = {
+        "source": run.source,
+        "passed": run.passed,
+        "seed": run.seed,
+        "tasks": tasks,
+        "facts": [f.to_dict() for f in run.facts],
+    }
+    if run.transfer is not None:
+        data["transfer"] = transfer_json(run.transfer)
+    data["provenance"] = provenance(command=command, reduced=reduced)
+    return data
+
+
+
+def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
+    """The ``"transfer"`` object of the ``check --json`` output (DESIGN.md)."""
+    return {
+        "target_q_learning": return_json(transfer.target_q_learning),
+        "core_test_projection": return_json(transfer.core_test_projection),
+        "validating_test_projection": return_json(transfer.validating_test_projection),
+        "random": return_json(transfer.random),
+        "decision_ms": transfer.decision_ms,
+        "fitness": transfer.fitness,
+        "sources_chosen": dict(transfer.sources_chosen),
+        "controls": {name: return_json(r) for name, r in transfer.controls.items()},
+        "discriminability": [
+            {
+                "task": d.task,
+                "role": d.role,
+                "bounds": [{"test": b.test, "bound": str(b.bound), "value": b.value, "state": b.state} for b in d.bounds],
+                "warning": d.warning,
+            }
+            for d in transfer.discriminability
+        ],
+        "warnings": list(transfer.warnings),
+        "indicative": transfer.indicative,
+    }
+
+
+
+def equivalence_json(run: EquivalenceRun) -> dict[str, object]:
+    """The ``equivalent --json`` document."""
+    result = run.result
+    found = result.counterexample
+    return {
+        "a": {"argument": run.a.argument, "task": run.a.task, "kind": run.a.kind, "size": run.a.size},
+        "b": {"argument": run.b.argument, "task": run.b.task, "kind": run.b.kind, "size": run.b.size},
+        "equivalent": result.equivalent,
+        "proof": result.proof,
+        "dimension": result.dimension,
+        "letters": result.letters,
+        "rounds": result.rounds,
+        "counterexample": None
+        if found is None
+        else {
+            "history": run.describe(found.history),
+            "test": run.describe(found.test),
+            "p_a": str(found.p_a),
+            "p_b": str(found.p_b),
+        },
+        "seconds": dict(run.seconds),
+    }
+
+
+def _data(value: object) -> object:
+    """Result values as plain data: dataclasses as dicts (with their ``gap``/``value``
+    properties), Fractions as exact text, tuples as lists, numpy scalars as Python numbers;
+    a :class:`Return` and a :class:`TrialSummary` in their own shapes.  (Non-finite floats
+    are left to :func:`json_text`.)"""
+    import numpy as np
+
+    from psrverify.experiments.sweeps import TrialSummary
+    from psrverify.planning.evaluation import Return
+
+    if isinstance(value, Return):
+        return return_json(value)
+    if isinstance(value, TrialSummary):
+        return trial_summary_json(value)
+    if isinstance(value, Fraction):
+        return str(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {str(k): _data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_data(v) for v in value]
+    if is_dataclass(value) and not isinstance(value, type):
+        out = {f.name: _data(getattr(value, f.name)) for f in fields(value)}
+        for name in ("gap", "value"):
+            if isinstance(getattr(type(value), name, None), property):
+                out[name] = _data(getattr(value, name))
+        return out
+    return value
+
+
+def reproduction_json(result: Reproduction) -> dict[str, object]:
+    """``reproduce``'s results as JSON-ready data (``results.json`` adds its provenance)."""
+    data: dict[str, object] = {f.name: _data(getattr(result, f.name)) for f in fields(result)}
+    data["warnings"] = list(result.warnings)
+    data["partial"] = result.partial
+    data["finished"] = list(result.finished)
+    data["missing"] = list(result.missing)
+    return data

@@ -1,0 +1,342 @@
+"""The Markdown reports: ``report.md`` of ``check --out`` and of ``reproduce``."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+from psrverify.numeric import short
+from psrverify.report.provenance import provenance
+from psrverify.report.text import (
+    CONTROL_TITLES,
+    POLICIES,
+    POLICY_TITLES,
+    TRANSFER_TITLES,
+    count_or_dash,
+    format_return,
+    mazes_side_by_side,
+    representativeness,
+)
+
+if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+    from psrverify.experiments.similarity import StateSimilarity
+    from psrverify.experiments.sweeps import TrialSummary
+    from psrverify.results import CheckRun, Reproduction
+
+__all__ = ["md_table", "check_markdown", "DECISION_HEADER", "reproduce_markdown", "design_markdown"]
+
+
+def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
+    deps = info["dependencies"]
+    assert isinstance(deps, Mapping)
+    lines = [
+        f"psrverify {info['psrverify']}, Python {info['python']}; "
+        + ", ".join(f"{k} {v}" for k, v in deps.items())
+        + ".",
+        "",
+        f"Regenerate with `{info['command']}` (from the folder it was run in).",
+    ]
+    if info["reduced"]:
+        lines += ["", "**Reduced run** (`--quick`): fewer trials and episodes; verdicts are indicative only."]
+    if info["partial"]:
+        stopped = info.get("stopped")
+        why = f" ({stopped})" if stopped else ""
+        lines += ["", f"**Partial results**: the run was interrupted or a sweep failed{why}; only finished parts are here."]
+    return lines
+
+
+
+def _partial_markdown(result: Reproduction) -> list[str]:
+    """What a stopped run finished and what it did not (nothing for a complete run)."""
+    stopped = result.stopped
+    if stopped is None:
+        return []
+    lines = [
+        "",
+        "## Partial run",
+        "",
+        f"Stopped during {stopped.during}: {stopped.message}."
+        + (" The worker's traceback is in `results.json` (`stopped.traceback`)." if stopped.traceback else ""),
+        "Each table and figure below covers only what finished; a sweep setting counts once every trial of it "
+        "finished, and a figure or `.dat` table is written only when its whole sweep (and, for a figure, "
+        "the references) finished.",
+        "",
+        "Finished:",
+        "",
+        *([f"- {name}" for name in result.finished] or ["- nothing"]),
+        "",
+        "Not finished:",
+        "",
+        *[f"- {name}" for name in result.missing],
+    ]
+    return lines
+
+
+
+def _md_cell(value: object) -> str:
+    return str(value).replace("|", "\\|")
+
+
+
+def md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
+    lines = ["| " + " | ".join(map(_md_cell, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(_md_cell, row)) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+
+def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> str:
+    """``report.md`` of ``check --out``."""
+    parts = [f"# psrverify check: {run.source}", "", f"Seed {run.seed}. Verdict: {'PASS' if run.passed else 'FAIL'}.", ""]
+    parts += [*_provenance_markdown(info or provenance()), ""]
+    parts.append(
+        md_table(
+            ["task", "role", "|S|", "|A|", "|O|", "rank", "ADL rank", "float rank", "core tests"],
+            [
+                [r.name, r.role or "-", r.pomdp.n_states, r.pomdp.n_actions, r.pomdp.n_observations,
+                 r.discovery.rank, r.adl_rank, r.float_rank, ", ".join(r.core_tests)]
+                for r in run.tasks
+            ],
+        )
+    )
+    parts += ["", "## Checks", ""]
+    parts.append(
+        md_table(
+            ["task", "check", "result", "detail"],
+            [[r.name, c.name, "PASS" if c.passed else "FAIL", c.detail] for r in run.tasks for c in r.checks],
+        )
+    )
+    if run.planning:
+        parts += ["", "## Planning (mean return [95% CI])", ""]
+        parts.append(
+            md_table(
+                ["task", *(POLICY_TITLES[p] for p in POLICIES), "MDP exact"],
+                [
+                    [name, *(format_return(plan.returns[p]) for p in POLICIES), f"{plan.mdp_expected:.2f}"]
+                    for name, plan in run.planning.items()
+                ],
+            )
+        )
+    if run.transfer is not None:
+        parts += ["", "## Transfer (mean return [95% CI])", ""]
+        parts.append(
+            md_table(["method", "return"], [[key, format_return(getattr(run.transfer, key))] for key in TRANSFER_TITLES])
+        )
+    return "\n".join(parts) + "\n"
+
+
+
+def _summary(value: TrialSummary | None) -> str:
+    if value is None:
+        return "not finished"
+    lo, hi = value.ci95
+    return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+
+def _decision_rows(decision: StateSimilarity) -> list[list[object]]:
+    return [
+        [
+            decision.label,
+            m.source,
+            m.offset,
+            f"{m.similarity:.4g}",
+            f"{m.probability:.4g}",
+            f"{m.dot:.4g}",
+            f"{m.correlation:.3f}",
+            f"{m.cosine:.3f}",
+            m.action,
+            f"{m.exhaustive_offset} ({m.exhaustive_similarity:.4g})",
+            "*" if m.source == decision.chosen else "",
+        ]
+        for m in decision.matches
+    ]
+
+
+
+DECISION_HEADER = [
+    "state", "source", "history offset", "similarity", "P(offset)", "dot", "correlation", "cosine",
+    "action", "exhaustive optimum (similarity)", "chosen",
+]
+
+
+
+def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None = None) -> str:
+    """``report.md`` of ``reproduce``: the claims table first, then every figure's numbers."""
+    sweeps = result.sweeps
+    parts = [
+        f"# psrverify reproduce: {result.spec_name}",
+        "",
+        f"Seed {result.seed}; {sweeps.trials} trials x {sweeps.episodes} episodes per setting; "
+        f"{sweeps.workers} worker(s); {result.seconds:.0f} s. Fitness variant of the sweeps: "
+        f"`{sweeps.fitness}`.",
+        "",
+        *_provenance_markdown(info or provenance()),
+        *_partial_markdown(result),
+        "",
+        "## Claims of the paper against this run",
+        "",
+        md_table(
+            ["claim", "paper", "measured", "holds", "note", *(["over designs"] if result.designs else [])],
+            [
+                [
+                    c.name, c.paper_value, c.measured, {True: "yes", False: "**no**", None: "-"}[c.holds], c.note,
+                    *([representativeness(result.designs, c.name, c.key, c.holds)] if result.designs else []),
+                ]
+                for c in result.claims
+            ],
+        ),
+        "",
+        *design_markdown(result.designs),
+        "",
+        "## Returns in the target (mean of trial means [95% CI across trials])",
+        "",
+        md_table(
+            ["method", "return"],
+            [
+                ["target CMAC Q-learning", _summary(sweeps.target_q_learning)],
+                ["core-test projection (Alg. 2)", _summary(sweeps.core_test_projection)],
+                *[
+                    [f"validating-test projection (Alg. 3), {v} fitness, P={sweeps.fixed_population}, "
+                     f"G={sweeps.fixed_generations}", _summary(s)]
+                    for v, s in sweeps.variants
+                ],
+                *[
+                    [f"control: {CONTROL_TITLES.get(name, name)} ({sweeps.fitness}, P={sweeps.fixed_population}, "
+                     f"G={sweeps.fixed_generations})", _summary(value)]
+                    for name, value in sweeps.controls
+                ],
+                ["PBVI", _summary(sweeps.pbvi)],
+                ["random", _summary(sweeps.random)],
+                ["MDP bound (exact expected return)",
+                 "not computed" if sweeps.mdp_expected_return is None else f"{sweeps.mdp_expected_return:.2f}"],
+            ],
+        ),
+        "",
+        "Algorithm 3 decision time: "
+        + ("not measured (no trial at the fixed setting finished)." if math.isnan(sweeps.decision_ms) else
+           f"{sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep)."),
+        *(["", *[f"**Warning**: {w}" for w in result.warnings]] if result.warnings else []),
+        "",
+        f"## Fig. 4: return against generations (population {sweeps.fixed_population})",
+        "",
+        md_table(["generations", "return"], [[p.generations, _summary(p.result)] for p in sweeps.generations]),
+        "",
+        f"## Fig. 5: return against population ({sweeps.fixed_generations} generations)",
+        "",
+        md_table(["population", "return"], [[p.population, _summary(p.result)] for p in sweeps.population]),
+        "",
+        "## Decisions at the start and at the probe state (the paper's red dot)",
+    ]
+    for variant, start, probe in result.by_variant:
+        parts += ["", f"Fitness `{variant}`:", ""]
+        rows = _decision_rows(start) + (_decision_rows(probe) if probe is not None else [])
+        parts.append(md_table(DECISION_HEADER, rows))
+    for fig3 in result.similarity:
+        parts += ["", f"## Fig. 3: similarity by target state (`{fig3.fitness}` fitness)", ""]
+        parts.append(
+            md_table(
+                ["state", "cell", *fig3.sources, "chosen", "action"],
+                [
+                    [s.label, s.state, *(f"{m.similarity:.4g}" for m in s.matches), s.chosen, s.action]
+                    for s in fig3.states
+                ],
+            )
+        )
+    if result.discriminability:
+        parts += [
+            "",
+            "## Discriminability: max over beliefs of P(v | b) = max over states (exact; DESIGN gap 5)",
+            "",
+            md_table(
+                ["task", "role", "test", "bound", "≈", "at state"],
+                [
+                    [d.task, d.role or "-", b.test, short(b.bound), f"{b.value:.4g}", b.state]
+                    for d in result.discriminability
+                    for b in d.bounds
+                ],
+            ),
+        ]
+    parts += ["", "## Validating tests: exact probability from each task's start", ""]
+    parts.append(
+        md_table(
+            ["test", "task", "probability", "≈"],
+            [[p.test, p.task, str(p.probability), f"{p.value:.4g}"] for p in result.probabilities],
+        )
+    )
+    return "\n".join(parts) + "\n"
+
+
+
+def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
+    """The design-sensitivity section of ``report.md`` (lines), or a line saying how to get one."""
+    if not section:
+        return [
+            "## Design sensitivity",
+            "",
+            "Not run: give `reproduce --designs FILE` (a JSON written by `designs --json`) or "
+            "`--design-box RxC` to report each claim over every design the spec's facts allow.",
+        ]
+    conf = section.get("confirmation") or {}
+    screen = section.get("screen") or {}
+    lines = [
+        "## Design sensitivity: each claim over every design the spec's facts allow",
+        "",
+        f"{section['total_designs']} designs in a {section['box']} box (from {section['source']}). "
+        f"Screen: {screen.get('offsets') or 'not run'}, {screen.get('source_policy') or ''}"
+        f"{', fitness ' + str(screen['fitness']) if screen.get('fitness') else ''}. "
+        + (
+            f"Confirmation: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}), "
+            f"{conf['offsets']} (population {conf['population']}, {conf['generations']} generations), "
+            f"{conf['source_policy']}, {conf['trials']} trials x {conf['episodes']} episodes"
+            + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else "")
+            + "."
+            if conf
+            else "No design was confirmed."
+        ),
+        "",
+        md_table(
+            ["claim", "spec's design (screen)", "screen: holds in", "confirmed: holds in", "screen agrees with confirmation"],
+            [
+                [
+                    r["claim"],
+                    {True: "holds", False: "fails", None: "-"}[r.get("spec_design")],
+                    count_or_dash(r["holds_in"], r["of"]) if r["screened"] else "not screened (needs episodes)",
+                    count_or_dash(r["confirmed_holds_in"], r["confirmed_of"]),
+                    f"{r['agree']} of {r['compared']}" if r.get("compared") else "-",
+                ]
+                for r in section["claims"]
+            ],
+        ),
+        "",
+        "Which fact eliminated how many candidates (the first failing fact, cheapest first):",
+        "",
+        md_table(
+            ["task", "placed in the box", "consistent", "eliminated by"],
+            [
+                [
+                    task,
+                    n,
+                    section["consistent"].get(task, 0),
+                    "; ".join(
+                        f"{fact}: {k}"
+                        for fact, k in sorted(section["eliminated_by"].get(task, {}).items(), key=lambda x: -x[1])
+                    ),
+                ]
+                for task, n in section["enumerated"].items()
+            ],
+        ),
+    ]
+    drawn = {d["index"]: d for d in section.get("drawn", ())}
+    if drawn:
+        lines += ["", "Designs drawn as mazes, where a claim holds and where it fails:", ""]
+        for e in section.get("examples", ()):
+            refs = [f"{w} in design {e[w]} (by the {e[w + '_judged_by']})" for w in ("holds", "fails") if e[w] is not None]
+            lines.append(f"- {e['claim']}: {'; '.join(refs)}")
+        for n, d in drawn.items():
+            probe = f"probe state {d['probe_state']}" if d["probe_state"] else "no probe state"
+            lines += ["", f"Design {n} ({probe}):", "", "```", *mazes_side_by_side(d["tasks"]), "```"]
+    for item in section.get("not_done", ()):
+        lines += ["", f"Not done: {item}."]
+    return lines

@@ -1,0 +1,130 @@
+"""Words and numbers the console and the Markdown report share: returns, titles, design counts."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+__all__ = [
+    "Summary",
+    "format_return",
+    "format_return_short",
+    "POLICIES",
+    "POLICY_TITLES",
+    "TRANSFER_TITLES",
+    "CONTROL_TITLES",
+    "share",
+    "count_or_dash",
+    "mazes_side_by_side",
+    "representativeness",
+]
+
+
+class Summary(Protocol):
+    """A mean return with its 95 % interval (``Return``, ``TrialSummary``)."""
+
+    @property
+    def mean(self) -> float: ...
+
+    @property
+    def ci95(self) -> tuple[float, float]: ...
+
+    @property
+    def episodes(self) -> int: ...
+
+
+
+def format_return(value: Summary) -> str:
+    """``mean [lo, hi] (n=episodes)``, for Markdown and wide output."""
+    lo, hi = value.ci95
+    return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}] (n={value.episodes})"
+
+
+
+def format_return_short(value: Summary) -> str:
+    """``mean ± half-width`` of the 95% CI, for console tables."""
+    lo, hi = value.ci95
+    return f"{value.mean:.2f} ± {(hi - lo) / 2:.2f}"
+
+
+
+POLICIES = ("random", "cmac_q", "qmdp", "pbvi", "mdp")
+
+
+
+POLICY_TITLES = {
+    "random": "random",
+    "cmac_q": "CMAC-Q",
+    "qmdp": "QMDP",
+    "pbvi": "PBVI",
+    "mdp": "MDP",
+}
+
+
+
+TRANSFER_TITLES = {
+    "target_q_learning": "target CMAC Q-learning",
+    "core_test_projection": "core-test projection (Alg. 2)",
+    "validating_test_projection": "validating-test projection (Alg. 3)",
+    "random": "random",
+}
+
+
+
+#: The controls of ``check``'s transfer run: Algorithm 3 with one part replaced.
+CONTROL_TITLES = {
+    "qmdp_source": "Alg. 3, QMDP on the source instead of its Q-learning",
+    "exhaustive_offsets": "Alg. 3, exhaustive optimum offsets instead of the GA",
+}
+
+
+
+def share(k: object, n: object) -> str:
+    if not isinstance(k, int) or not isinstance(n, int) or not n:
+        return ""
+    return f"{k} of {n} ({100 * k / n:.1f} %)"
+
+
+
+def count_or_dash(k: object, n: object) -> str:
+    return share(k, n) or "-"
+
+
+
+def mazes_side_by_side(tasks: Mapping[str, Sequence[str]]) -> list[str]:
+    names = list(tasks)
+    height = max(len(rows) for rows in tasks.values())
+    width = {n: max(len(n), max(len(r) for r in tasks[n])) for n in names}
+    lines = ["   ".join(n.ljust(width[n]) for n in names).rstrip()]
+    for i in range(height):
+        lines.append("   ".join((tasks[n][i] if i < len(tasks[n]) else "").ljust(width[n]) for n in names).rstrip())
+    return lines
+
+
+
+def _section_row(section: Mapping[str, Any], name: str, key: str = "") -> Mapping[str, Any] | None:
+    """The section's row for a claim of the claims table (by its ``paper:`` key, else its name)."""
+    wanted = section.get("keys", {}).get(key, name)
+    return next((r for r in section["claims"] if r["claim"] == wanted), None)
+
+
+
+def representativeness(section: Mapping[str, Any], name: str, key: str = "", holds: bool | None = None) -> str:
+    """How representative the spec's design is for one claim of the claims table: the table's
+    verdict on the spec's design and in how many designs the claim holds by the screen and by
+    the confirmation ("" when the design-sensitivity section has no such claim)."""
+    row = _section_row(section, name, key)
+    if row is None:
+        return ""
+    parts = []
+    if holds is not None:
+        parts.append(f"{'holds' if holds else 'fails'} in the spec's design")
+    screened = share(row["holds_in"], row["of"])
+    if screened:
+        parts.append(f"screen: holds in {screened} designs")
+    elif not row["screened"]:
+        parts.append("not screened (needs episodes)")
+    confirmed = share(row["confirmed_holds_in"], row["confirmed_of"])
+    if confirmed:
+        parts.append(f"confirmed: holds in {confirmed}")
+    return "; ".join(parts)

@@ -1,0 +1,247 @@
+"""The results of the commands, as typed values: what ``check``, ``predict``, ``equivalent``
+and ``reproduce`` established, before :mod:`psrverify.report` turns it into output.
+
+The values they are made of are defined beside the code that computes them:
+:class:`~psrverify.checks.CheckResult`, :class:`~psrverify.facts.FactResult`,
+:class:`~psrverify.planning.evaluation.Return`, the transfer run of ``check``
+(:class:`~psrverify.experiments.check_run.CheckTransfer`), the sweeps
+(:class:`~psrverify.experiments.sweeps.Sweeps`, :class:`~psrverify.experiments.sweeps.TrialSummary`),
+the claims (:class:`~psrverify.experiments.claims.Claim`) and the design sweep of ``designs``
+(:class:`~psrverify.experiments.designs.DesignSweep`).  The values here name only their types,
+so that reading a result does not load the code that computes one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import TYPE_CHECKING
+
+from psrverify.checks import CheckResult
+from psrverify.facts import FactResult
+from psrverify.params import FITNESS_VARIANTS
+from psrverify.pomdp import POMDP, Encoded
+from psrverify.psr.closure import Discovery
+from psrverify.psr.equivalence import Equivalence, describe_steps
+from psrverify.psr.model import LinearPSR
+from psrverify.spec import Spec
+
+if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
+    from psrverify.experiments.check_run import CheckTransfer
+    from psrverify.experiments.claims import Claim
+    from psrverify.experiments.similarity import (
+        SimilarityByState,
+        StateSimilarity,
+        TaskDiscriminability,
+        ValidatingProbability,
+    )
+    from psrverify.experiments.stopping import Stopped
+    from psrverify.experiments.sweeps import Sweeps
+    from psrverify.planning.evaluation import Return
+    from psrverify.planning.qlearning import CMACQ
+
+__all__ = [
+    "TaskVerification",
+    "PlanningResult",
+    "CheckRun",
+    "Prediction",
+    "EquivalenceSide",
+    "EquivalenceRun",
+    "Reproduction",
+]
+
+
+# --------------------------------------------------------------------- check
+@dataclass(frozen=True, eq=False)
+class TaskVerification:
+    """Everything ``check`` established about one task's PSR."""
+
+    name: str
+    role: str | None
+    pomdp: POMDP
+    discovery: Discovery
+    adl_rank: int
+    adl_rounds: int
+    float_rank: int
+    psr: LinearPSR
+    checks: tuple[CheckResult, ...]
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    @property
+    def core_tests(self) -> tuple[str, ...]:
+        return tuple(self.pomdp.describe(t) for t in self.psr.core_tests)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanningResult:
+    """Returns of CMAC Q-learning beside its floor and ceiling, for one task.
+
+    ``returns`` maps policy name (random, cmac_q, qmdp, pbvi, mdp) to a
+    :class:`~psrverify.planning.evaluation.Return`; ``mdp_expected`` is the MDP
+    bound's exact expected return and ``pbvi_bound`` PBVI's value at the start.
+    """
+
+    returns: dict[str, Return]
+    mdp_expected: float
+    pbvi_bound: float
+    training_seconds: float
+    updates: int
+    episodes: int
+    max_steps: int
+
+
+@dataclass(frozen=True, eq=False)
+class CheckRun:
+    """The whole ``check`` of a spec: every task verified, planned and the transfer compared."""
+
+    source: str
+    spec: Spec
+    seed: int
+    tasks: tuple[TaskVerification, ...]
+    planning: dict[str, PlanningResult]
+    transfer: CheckTransfer | None
+    #: The trained CMAC Q-functions by task name (transfer reuses the sources').
+    q_functions: Mapping[str, CMACQ] = field(default_factory=dict)
+    #: The spec's machine-checked facts (:func:`psrverify.facts.check_facts`), each verified exactly.
+    facts: tuple[FactResult, ...] = ()
+
+    @property
+    def passed(self) -> bool:
+        return all(t.passed for t in self.tasks) and all(f.holds for f in self.facts)
+
+
+# ------------------------------------------------------------------- predict
+@dataclass(frozen=True)
+class Prediction:
+    """The answer of ``predict``: P(test | history) from the POMDP and from its PSR, exactly."""
+
+    model: str
+    task: str
+    history: str
+    test: str
+    pomdp: Fraction
+    psr: Fraction
+    rank: int
+
+    @property
+    def equal(self) -> bool:
+        return self.pomdp == self.psr
+
+
+# ---------------------------------------------------------------- equivalent
+@dataclass(frozen=True, eq=False)
+class EquivalenceSide:
+    """One model of ``equivalent``: what the user named, and the model read from it."""
+
+    argument: str
+    task: str
+    model: POMDP | LinearPSR
+
+    @property
+    def kind(self) -> str:
+        return "POMDP" if isinstance(self.model, POMDP) else "PSR"
+
+    @property
+    def size(self) -> int:
+        """States of a POMDP, core tests of a PSR."""
+        return self.model.n_states if isinstance(self.model, POMDP) else self.model.rank
+
+
+@dataclass(frozen=True, eq=False)
+class EquivalenceRun:
+    """``psrverify equivalent A B``: both models, the verdict, and where the time went."""
+
+    a: EquivalenceSide
+    b: EquivalenceSide
+    result: Equivalence
+    seconds: Mapping[str, float]
+
+    @property
+    def passed(self) -> bool:
+        return self.result.equivalent
+
+    def describe(self, steps: Encoded) -> str:
+        """A history or test of the counterexample (indices of model A) in A's names."""
+        return describe_steps(steps, self.a.model.actions, self.a.model.observations)
+
+
+# ----------------------------------------------------------------- reproduce
+@dataclass(frozen=True)
+class Reproduction:
+    """Everything ``reproduce`` measures for one spec.
+
+    Attributes:
+        similarity: Fig. 3 in each fitness variant (the spec's variant first).
+        start, probe: the decisions at the start belief and at the probe state
+            (the paper's red dot), in the spec's variant.
+        by_variant: the same two decisions in every variant.
+        probabilities: the validating tests' exact probabilities from each task's start.
+        discriminability: max_s P(v | s) per task and validating test, with warnings.
+        sweeps: Figs. 4 and 5 with references and controls.
+        claims: the claims table.
+        indicative: a reduced run (``--quick`` or fewer trials than the paper's): the
+            claims' verdicts are indicative only.
+        stopped: why the run ended early (None: it ran to the end); then ``start`` is None
+            if no fitness variant's analyses finished, and ``similarity``, ``by_variant``,
+            ``probabilities``, ``discriminability`` and the sweeps hold what finished.
+        designs: the design-sensitivity section (each claim over the designs the paper's
+            text allows), or None when ``reproduce`` was given neither ``--designs`` nor
+            ``--design-box``.
+    """
+
+    spec_name: str
+    seed: int
+    similarity: tuple[SimilarityByState, ...]
+    start: StateSimilarity | None
+    probe: StateSimilarity | None
+    by_variant: tuple[tuple[str, StateSimilarity, StateSimilarity | None], ...]
+    probabilities: tuple[ValidatingProbability, ...]
+    sweeps: Sweeps
+    claims: tuple[Claim, ...]
+    seconds: float = field(default=0.0)
+    discriminability: tuple[TaskDiscriminability, ...] = ()
+    indicative: bool = False
+    stopped: Stopped | None = None
+    #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
+    designs: Mapping[str, object] | None = None
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        from psrverify.experiments.similarity import discriminability_warnings
+
+        return discriminability_warnings(self.discriminability)
+
+    @property
+    def partial(self) -> bool:
+        """The run stopped before its end (:attr:`stopped`)."""
+        return self.stopped is not None
+
+    @property
+    def finished(self) -> tuple[str, ...]:
+        """The parts of the run that finished, by name (the sweeps' settings with all their trials)."""
+        out = []
+        if self.probabilities:
+            out.append("validating tests' exact probabilities")
+        if self.discriminability:
+            out.append("discriminability bounds")
+        out += [f"Fig. 3 and the decisions, {variant} fitness" for variant, _, _ in self.by_variant]
+        return (*out, *self.sweeps.finished)
+
+    @property
+    def missing(self) -> tuple[str, ...]:
+        """The parts that did not finish (empty for a complete run)."""
+        if self.stopped is None:
+            return ()
+        out = []
+        if not self.probabilities:
+            out.append("validating tests' exact probabilities")
+        if not self.discriminability:
+            out.append("discriminability bounds")
+        done = {variant for variant, _, _ in self.by_variant}
+        out += [f"Fig. 3 and the decisions, {v} fitness" for v in FITNESS_VARIANTS if v not in done]
+        return (*out, *self.sweeps.missing)
