@@ -621,7 +621,7 @@ def _cmd_designs(args: argparse.Namespace, console: Console, err: Console) -> in
             confirm_progress=None if progress is None else (lambda d, t: progress("confirm", d, t)),
         )
     data = sweep.to_json()
-    report.render_designs(console, data)
+    report.render_designs(console, sweep)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")
     return EXIT_OK

@@ -25,6 +25,7 @@ from psrverify.report.text import (
 
 if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
     from psrverify.experiments.check_run import CheckTransfer
+    from psrverify.experiments.designs import DesignSweep
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.pomdp import POMDP
@@ -274,38 +275,19 @@ def render_facts(console: Console, results: Sequence[FactResult]) -> None:
 
 
 
-def render_designs(console: Console, data: Mapping[str, Any], *, mazes: int = 3) -> None:
-    """The design space of ``designs --json`` data (:meth:`DesignSweep.to_json`): per task the
-    mazes placed and consistent and what eliminated them, per claim in how many designs it
-    holds, and the first designs drawn as mazes."""
-    tasks = Table(title=f"{data['spec']}: every maze in a {data['box']} box against each task's facts")
+def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> None:
+    """The design space of ``designs``: per task the mazes placed and consistent and what
+    eliminated them, per claim in how many designs it holds, and the first designs drawn as mazes."""
+    box = f"{sweep.box[0]}x{sweep.box[1]}"
+    tasks = Table(title=f"{sweep.spec}: every maze in a {box} box against each task's facts")
     for column in ("task", "enumerated", "consistent", "eliminated by (first failing fact: candidates)"):
         tasks.add_column(column, overflow="fold")
-    for name, n in data["enumerated"].items():
-        eliminated = "; ".join(f"{fact}: {k}" for fact, k in sorted(data["eliminated_by"].get(name, {}).items(), key=lambda x: -x[1]))
-        tasks.add_row(name, str(n), str(data["consistent"].get(name, 0)), eliminated)
+    for name, n in sweep.enumerated.items():
+        eliminated = "; ".join(f"{fact}: {k}" for fact, k in sorted(sweep.eliminated_by.get(name, {}).items(), key=lambda x: -x[1]))
+        tasks.add_row(name, str(n), str(sweep.consistent.get(name, 0)), eliminated)
     console.print(tasks)
-    screen = data.get("screen", {})
-    claims = Table(
-        title=f"claims over {data['total_designs']} designs"
-        + (f" (screen: {screen.get('offsets')}, fitness {screen.get('fitness')})" if screen.get("screened") else "")
-    )
-    conf = data.get("confirmation") or {}
-    for column in ("claim", "spec's design", "screen: holds in", "of", "share", "confirmed: holds in", "screen agrees"):
-        claims.add_column(column, overflow="fold")
-    for row in data["summary"]:
-        screened = row.get("screened", True)
-        share = f"{100 * row['holds_in'] / row['of']:.1f} %" if screened and row["of"] else "-"
-        claims.add_row(
-            row["claim"],
-            {True: "holds", False: "fails", None: "-"}[row.get("spec_design")],
-            str(row["holds_in"]) if screened else "not screened (needs episodes)",
-            str(row["of"]) if screened else "-",
-            share,
-            count_or_dash(row.get("confirmed_holds_in"), row.get("confirmed_of")),
-            f"{row['agree']} of {row['compared']}" if row.get("compared") else "-",
-        )
-    console.print(claims)
+    console.print(_design_claims_table(sweep))
+    conf = sweep.confirmation
     if conf:
         console.print(
             f"confirmed: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}); "
@@ -314,18 +296,39 @@ def render_designs(console: Console, data: Mapping[str, Any], *, mazes: int = 3)
             + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else ""),
             markup=False,
         )
-    confirmed = [d for d in data["designs"] if d.get("confirmed")]
-    for d in (confirmed or data["designs"])[:mazes]:
-        key = "confirmed" if d.get("confirmed") else "claims"
-        held = sum(1 for c in d[key] if c["holds"])
+    confirmed = [d for d in sweep.designs if d.confirmed]
+    for d in (confirmed or list(sweep.designs))[:mazes]:
+        claims = d.confirmed or d.claims
+        held = sum(1 for c in claims if c.holds)
         console.print(
-            f"design {d.get('index', '?')}, probe {d['probe_state']}: {held} of {len(d[key])} "
-            f"{'confirmed' if key == 'confirmed' else 'screened'} claims hold"
+            f"design {d.index}, probe {d.probe_state}: {held} of {len(claims)} "
+            f"{'confirmed' if d.confirmed else 'screened'} claims hold"
         )
-        console.print("\n".join(mazes_side_by_side(d["tasks"])), markup=False, highlight=False)
-    for line in data.get("not_done", ()):
+        console.print("\n".join(mazes_side_by_side(dict(d.tasks))), markup=False, highlight=False)
+    for line in sweep.not_done:
         console.print(f"not done: {line}", markup=False)
 
+
+def _design_claims_table(sweep: DesignSweep) -> Table:
+    """Per claim of the design sweep: the spec's design, the screen's and the confirmation's counts."""
+    screened = f" (screen: exhaustive optimum up to {sweep.exhaustive_length} steps, fitness {sweep.fitness or None})"
+    claims = Table(title=f"claims over {sweep.total} designs" + (screened if sweep.screened else ""))
+    for column in ("claim", "spec's design", "screen: holds in", "of", "share", "confirmed: holds in", "screen agrees"):
+        claims.add_column(column, overflow="fold")
+    for row in sweep.summary_rows():
+        screened_row = row.get("screened", True)
+        k, n = row["holds_in"], row["of"]
+        share = f"{100 * k / n:.1f} %" if screened_row and isinstance(k, int) and isinstance(n, int) and n else "-"
+        claims.add_row(
+            str(row["claim"]),
+            {True: "holds", False: "fails", None: "-"}[row.get("spec_design")],  # type: ignore[index]
+            str(k) if screened_row else "not screened (needs episodes)",
+            str(n) if screened_row else "-",
+            share,
+            count_or_dash(row.get("confirmed_holds_in"), row.get("confirmed_of")),
+            f"{row['agree']} of {row['compared']}" if row.get("compared") else "-",
+        )
+    return claims
 
 
 def render_design_section(console: Console, section: Mapping[str, Any]) -> None:

@@ -70,7 +70,7 @@ def test_sweep_of_a_spec_file(tmp_path):
     assert data["total_designs"] == len(data["designs"]) > 0
     console = Console(record=True, width=160)
     render_facts(console, check_facts(spec, facts))
-    render_designs(console, data)
+    render_designs(console, sweep)
     text = console.export_text()
     assert "every maze in a 2x3 box" in text
     assert f"claims over {data['total_designs']} designs" in text
