@@ -113,15 +113,8 @@ def run_check_transfer(
     core = setup.run(setup.core_controller(q), cheap, rng, tick(cheap))
     rand = setup.run(RandomController(setup.target.pomdp.n_actions), cheap, rng, tick(2 * cheap))
     validating = setup.run_validating(q, slow, rng, progress=tick(3 * cheap))
-    control_runs: dict[str, Return] = {}
-    if controls:
-        base = 3 * cheap + slow
-        control_runs["qmdp_source"] = setup.run_validating(
-            q, extra, rng, progress=tick(base), source_policy="qmdp"
-        ).result
-        control_runs["exhaustive_offsets"] = setup.run_validating(
-            q, extra, rng, progress=tick(base + extra), exhaustive_length=setup.experiment.exhaustive_length
-        ).result
+    base = 3 * cheap + slow
+    control_runs = _controls(setup, q, extra, rng, tick(base), tick(base + extra)) if controls else {}
     return CheckTransfer(
         target_q_learning=target_q,
         core_test_projection=core,
@@ -134,3 +127,20 @@ def run_check_transfer(
         discriminability=discriminability(setup),
         indicative=reduced,
     )
+
+
+def _controls(
+    setup: TransferSetup,
+    q: Mapping[str, CMACQ],
+    episodes: int,
+    rng: np.random.Generator,
+    qmdp_progress: Progress | None,
+    exhaustive_progress: Progress | None,
+) -> dict[str, Return]:
+    """Algorithm 3 with QMDP on the source, then with the exhaustive optimum offsets (module docstring)."""
+    return {
+        "qmdp_source": setup.run_validating(q, episodes, rng, progress=qmdp_progress, source_policy="qmdp").result,
+        "exhaustive_offsets": setup.run_validating(
+            q, episodes, rng, progress=exhaustive_progress, exhaustive_length=setup.experiment.exhaustive_length
+        ).result,
+    }

@@ -18,7 +18,8 @@ it and ``finished``/``missing`` name the parts.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -44,6 +45,7 @@ from psrverify.results import Reproduction
 from psrverify.transfer.genetic import FITNESS_VARIANTS
 
 if TYPE_CHECKING:
+    from psrverify.planning.qlearning import CMACQ
     from psrverify.spec import Spec
 
 __all__ = ["run_reproduce"]
@@ -51,6 +53,19 @@ __all__ = ["run_reproduce"]
 
 def _variant_order(default: str) -> tuple[str, ...]:
     return (default, *(v for v in FITNESS_VARIANTS if v != default))
+
+
+@dataclass
+class _Finished:
+    """What a run of :func:`run_reproduce` has finished so far (an early stop keeps it), and
+    what it is doing (``during``)."""
+
+    probabilities: tuple[ValidatingProbability, ...] = ()
+    bounds: tuple[TaskDiscriminability, ...] = ()
+    similarity: list[SimilarityByState] = field(default_factory=list)
+    by_variant: list[tuple[str, StateSimilarity, StateSimilarity | None]] = field(default_factory=list)
+    sweeps: Sweeps | None = None
+    during: str = "the exact diagnostics"
 
 
 def run_reproduce(
@@ -82,42 +97,16 @@ def run_reproduce(
     seed = setup.experiment.seed if seed is None else seed
     analysis_seq, sweep_seed = np.random.SeedSequence(seed).spawn(2)
     train_seq, search_seq = analysis_seq.spawn(2)
-    target = setup.target
-    probe_index = target.pomdp.states.index(setup.probe_state) if setup.probe_state else None
-    labels = target.pomdp.state_labels or tuple(str(i + 1) for i in range(target.pomdp.n_states))
-    probabilities: tuple[ValidatingProbability, ...] = ()
-    bounds: tuple[TaskDiscriminability, ...] = ()
-    similarity: list[SimilarityByState] = []
-    by_variant: list[tuple[str, StateSimilarity, StateSimilarity | None]] = []
-    sweeps: Sweeps | None = None
+    done = _Finished()
     stopped: Stopped | None = None
-    during = "the exact diagnostics"
     try:
         # Exact and deterministic, milliseconds: first, so that an early stop still has them.
-        probabilities = validating_probabilities(setup)
-        bounds = discriminability(setup)
-        during = "the analyses (Fig. 3 and the decisions)"
-        q = train_all(setup, np.random.default_rng(train_seq))
-        for variant, variant_seq in zip(_variant_order(setup.genetic.fitness), search_seq.spawn(len(FITNESS_VARIANTS))):
-            params = replace(setup.genetic, fitness=variant)
-            rng = np.random.default_rng(variant_seq)
-            fig3 = similarity_by_state(setup, q, rng, params=params)
-            at_start = similarity_at(setup, q, target.pomdp.start, rng, state="start", label="start", params=params)
-            at_probe = None
-            if probe_index is not None and setup.probe_state is not None:
-                at_probe = similarity_at(
-                    setup,
-                    q,
-                    corner(target.pomdp, probe_index),
-                    rng,
-                    state=setup.probe_state,
-                    label=labels[probe_index],
-                    params=params,
-                )
-            similarity.append(fig3)  # a variant counts once all three of its parts are done
-            by_variant.append((variant, at_start, at_probe))
-        during = "the sweeps"
-        sweeps = run_sweeps(
+        done.probabilities = validating_probabilities(setup)
+        done.bounds = discriminability(setup)
+        done.during = "the analyses (Fig. 3 and the decisions)"
+        _analyses(setup, train_all(setup, np.random.default_rng(train_seq)), search_seq, done)
+        done.during = "the sweeps"
+        done.sweeps = run_sweeps(
             setup,
             seed=int(sweep_seed.generate_state(1)[0]),
             workers=workers,
@@ -126,38 +115,71 @@ def run_reproduce(
             progress=progress,
             keep_partial=keep_partial,
         )
-        stopped = sweeps.stopped
+        stopped = done.sweeps.stopped
     except STOPS as exc:
         if not keep_partial:
             raise
-        stopped = Stopped.of(exc, during=during)
+        stopped = Stopped.of(exc, during=done.during)
         stop_workers()
-    if sweeps is None:
-        sweeps = unstarted_sweeps(setup, stopped=stopped)
+    return _reproduction(setup, seed, done, stopped, reduced=reduced, t0=t0)
+
+
+def _analyses(setup: TransferSetup, q: Mapping[str, CMACQ], search_seq: np.random.SeedSequence, done: _Finished) -> None:
+    """Fig. 3 and the decisions at the start and at the probe state, in every fitness variant
+    (the spec's first), each appended to ``done`` once all three of its parts are done."""
+    target = setup.target
+    probe_index = target.pomdp.states.index(setup.probe_state) if setup.probe_state else None
+    labels = target.pomdp.state_labels or tuple(str(i + 1) for i in range(target.pomdp.n_states))
+    for variant, variant_seq in zip(_variant_order(setup.genetic.fitness), search_seq.spawn(len(FITNESS_VARIANTS))):
+        params = replace(setup.genetic, fitness=variant)
+        rng = np.random.default_rng(variant_seq)
+        fig3 = similarity_by_state(setup, q, rng, params=params)
+        at_start = similarity_at(setup, q, target.pomdp.start, rng, state="start", label="start", params=params)
+        at_probe = None
+        if probe_index is not None and setup.probe_state is not None:
+            at_probe = similarity_at(
+                setup,
+                q,
+                corner(target.pomdp, probe_index),
+                rng,
+                state=setup.probe_state,
+                label=labels[probe_index],
+                params=params,
+            )
+        done.similarity.append(fig3)
+        done.by_variant.append((variant, at_start, at_probe))
+
+
+def _reproduction(
+    setup: TransferSetup, seed: int, done: _Finished, stopped: Stopped | None, *, reduced: bool, t0: float
+) -> Reproduction:
+    """The :class:`Reproduction` of what finished, with the claims it allows."""
+    sweeps = done.sweeps if done.sweeps is not None else unstarted_sweeps(setup, stopped=stopped)
     indicative = reduced or setup.experiment.trials < PAPER_TRIALS
+    by_variant = done.by_variant
     start, probe = (by_variant[0][1], by_variant[0][2]) if by_variant else (None, None)
     claims = paper_claims(
         setup,
         start=start,
         probe=probe,
-        probabilities=probabilities,
+        probabilities=done.probabilities,
         sweeps=sweeps,
         by_variant={v: (s, p) for v, s, p in by_variant} or None,
-        discriminability=bounds,
+        discriminability=done.bounds,
         reduced=indicative,
     )
     return Reproduction(
         spec_name=setup.spec_name,
         seed=seed,
-        similarity=tuple(similarity),
+        similarity=tuple(done.similarity),
         start=start,
         probe=probe,
         by_variant=tuple(by_variant),
-        probabilities=probabilities,
+        probabilities=done.probabilities,
         sweeps=sweeps,
         claims=claims,
         seconds=time.perf_counter() - t0,
-        discriminability=bounds,
+        discriminability=done.bounds,
         indicative=indicative,
         stopped=stopped,
     )

@@ -32,7 +32,7 @@ so every number reported is over all ``trials``.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import closing
 from dataclasses import dataclass, replace
 
@@ -370,9 +370,7 @@ def _assemble(
 ) -> Sweeps:
     """The :class:`Sweeps` of the finished jobs: a setting counts once all its trials finished."""
     exp = setup.experiment
-    by_key: dict[tuple[str, int, int, str, str], list[SweepJob]] = {}
-    for job in jobs:
-        by_key.setdefault(_key(job), []).append(job)
+    by_key = _by_setting(jobs)
     complete = {key for key, group in by_key.items() if all(j.index in done for j in group)}
 
     def summary(key: tuple[str, int, int, str, str], field: str) -> TrialSummary | None:
@@ -416,10 +414,27 @@ def _assemble(
         generations_sweep=tuple(exp.generations_sweep),
         population_sweep=tuple(exp.population_sweep),
         finished=tuple(_setting_name(key) for key in by_key if key in complete),
-        missing=tuple(
-            f"{_setting_name(key)}: {sum(j.index in done for j in group)} of {len(group)} trials"
-            for key, group in by_key.items()
-            if key not in complete
-        ),
+        missing=_missing(by_key, done, complete),
         stopped=stopped,
+    )
+
+
+def _by_setting(jobs: Sequence[SweepJob]) -> dict[tuple[str, int, int, str, str], list[SweepJob]]:
+    """The jobs grouped by setting (one job per trial), in the order of their first job."""
+    by_key: dict[tuple[str, int, int, str, str], list[SweepJob]] = {}
+    for job in jobs:
+        by_key.setdefault(_key(job), []).append(job)
+    return by_key
+
+
+def _missing(
+    by_key: Mapping[tuple[str, int, int, str, str], Sequence[SweepJob]],
+    done: Mapping[int, object],
+    complete: set[tuple[str, int, int, str, str]],
+) -> tuple[str, ...]:
+    """The settings some of whose trials did not finish, with how many did."""
+    return tuple(
+        f"{_setting_name(key)}: {sum(j.index in done for j in group)} of {len(group)} trials"
+        for key, group in by_key.items()
+        if key not in complete
     )

@@ -53,7 +53,6 @@ __all__ = [
 ProgressCallback = Callable[[str, int, int], None]
 
 
-
 @contextmanager
 def progress_bar(console: Console, *, enabled: bool = True) -> Iterator[ProgressCallback | None]:
     """A ``progress(description, done, total)`` callback drawing rich bars (on stderr)."""
@@ -79,7 +78,6 @@ def progress_bar(console: Console, *, enabled: bool = True) -> Iterator[Progress
         yield update
 
 
-
 def render_models(console: Console, models: Sequence[POMDP], roles: Sequence[str | None]) -> None:
     """Table of the tasks' POMDPs: sizes and start belief."""
     table = Table(title="Tasks")
@@ -97,7 +95,6 @@ def render_models(console: Console, models: Sequence[POMDP], roles: Sequence[str
             start = ", ".join(f"{s}: {p}" for s, p in support[:4]) + (" ..." if len(support) > 4 else "")
         table.add_row(model.name, role or "-", str(model.n_states), str(model.n_actions), str(model.n_observations), start)
     console.print(table)
-
 
 
 def render_tasks(console: Console, results: Sequence[TaskVerification]) -> None:
@@ -122,10 +119,8 @@ def render_tasks(console: Console, results: Sequence[TaskVerification]) -> None:
     console.print(table)
 
 
-
 def _mark(text: str, ok: bool) -> str:
     return text if ok else f"[bold red]{text}[/]"
-
 
 
 def render_checks(console: Console, results: Sequence[TaskVerification]) -> None:
@@ -142,12 +137,10 @@ def render_checks(console: Console, results: Sequence[TaskVerification]) -> None
     console.print(table)
 
 
-
 def _approx(value: Fraction) -> str:
     from psrverify.numeric import to_float
 
     return f"{to_float(value, what='a probability'):.6g}"
-
 
 
 def render_prediction(console: Console, prediction: Prediction) -> None:
@@ -159,7 +152,6 @@ def render_prediction(console: Console, prediction: Prediction) -> None:
     table.add_row(f"POMDP {prediction.task}", str(prediction.pomdp), _approx(prediction.pomdp))
     table.add_row(f"PSR (rank {prediction.rank})", str(prediction.psr), _approx(prediction.psr))
     console.print(table)
-
 
 
 def render_planning(console: Console, run: CheckRun) -> None:
@@ -182,7 +174,6 @@ def render_planning(console: Console, run: CheckRun) -> None:
     console.print(table)
 
 
-
 def render_check_run(console: Console, run: CheckRun) -> None:
     """Everything ``check`` prints after the task table."""
     render_tasks(console, run.tasks)
@@ -194,7 +185,6 @@ def render_check_run(console: Console, run: CheckRun) -> None:
         render_transfer(console, run.transfer)
     verdict = "[green]all checks passed[/]" if run.passed else "[bold red]a check failed[/]"
     console.print(f"{run.source}: {verdict}")
-
 
 
 def render_transfer(console: Console, transfer: CheckTransfer) -> None:
@@ -218,7 +208,6 @@ def render_transfer(console: Console, transfer: CheckTransfer) -> None:
         console.print(f"[yellow]warning[/]: {warning}")
 
 
-
 def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:
     """The claims table and where the report went."""
     table = Table(title=f"{result.spec_name}: claims of the paper against this run")
@@ -232,7 +221,6 @@ def render_reproduce(console: Console, result: Reproduction, folder: Path) -> No
     if result.designs:
         render_design_section(console, result.designs)
     console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG and SVG figures)")
-
 
 
 def render_equivalence(console: Console, run: EquivalenceRun) -> None:
@@ -263,7 +251,6 @@ def render_equivalence(console: Console, run: EquivalenceRun) -> None:
         )
 
 
-
 def render_facts(console: Console, results: Sequence[FactResult]) -> None:
     """The checked facts of a spec (:func:`psrverify.facts.check_facts`), one row each."""
     table = Table(title="Facts")
@@ -272,7 +259,6 @@ def render_facts(console: Console, results: Sequence[FactResult]) -> None:
     for r in results:
         table.add_row(r.task or "", r.fact, "[green]yes[/]" if r.holds else "[bold red]no[/]", r.detail)
     console.print(table)
-
 
 
 def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> None:

@@ -16,17 +16,14 @@ __all__ = ["similarity_of", "reproduce_dat_files"]
 _COLUMN_NAMES = "ABCDEFGHIJ"
 
 
-
 def _dat(header: Sequence[str], rows: Sequence[Sequence[float | int | str]]) -> str:
     lines = [" ".join(header)]
     lines += [" ".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) for row in rows]
     return "\n".join(lines) + "\n"
 
 
-
 def similarity_of(state: StateSimilarity, source: str) -> float:
     return float(next(m.similarity for m in state.matches if m.source == source))
-
 
 
 def _simi_dat(fig3: SimilarityByState) -> str:
@@ -37,11 +34,9 @@ def _simi_dat(fig3: SimilarityByState) -> str:
     return _dat(["S", *columns], rows)
 
 
-
 def _sweep_dat(axis: str, points: Sequence[SweepPoint], attribute: str) -> str:
     rows = [[getattr(p, attribute), float(p.result.mean), float(p.result.ci95[0]), float(p.result.ci95[1])] for p in points]
     return _dat([axis, "$A$", "A_lo", "A_hi"], rows)
-
 
 
 def reproduce_dat_files(result: Reproduction) -> dict[str, str]:

@@ -27,12 +27,10 @@ def _save(figure: Figure, stem: str, out: dict[str, bytes]) -> None:
         out[f"{stem}.{fmt}"] = buffer.getvalue()
 
 
-
 def _log_scale_wanted(values: Sequence[float]) -> bool:
     """True when the positive values span two orders of magnitude or more."""
     positive = [v for v in values if v > 0]
     return len(positive) >= 2 and max(positive) / min(positive) >= 100
-
 
 
 def _fig3(result: Reproduction, fig3: SimilarityByState, out: dict[str, bytes]) -> None:
@@ -60,14 +58,12 @@ def _fig3(result: Reproduction, fig3: SimilarityByState, out: dict[str, bytes]) 
     plt.close(fig)
 
 
-
 REFERENCES = (
     ("target_q_learning", "black", "-", "target CMAC Q-learning"),
     ("core_test_projection", "red", "--", "core-test projection"),
     ("pbvi", "blue", ":", "PBVI"),
     ("random", "magenta", "-.", "random"),
 )
-
 
 
 def _sweep_figure(
@@ -98,7 +94,6 @@ def _sweep_figure(
     ax.legend(fontsize=6, loc="best")
     _save(fig, stem, out)
     plt.close(fig)
-
 
 
 def reproduce_figures(result: Reproduction) -> dict[str, bytes]:

@@ -35,7 +35,6 @@ def write_check_folder(
     write_atomic(folder / "report.md", check_markdown(run, provenance(command=command, reduced=reduced)))
 
 
-
 #: Every file ``write_reproduce_folder`` may write, as ``fnmatch`` patterns: an earlier
 #: run's are removed before a run's files are written, so the folder never mixes two runs.
 REPRODUCE_FILES = (
@@ -43,7 +42,6 @@ REPRODUCE_FILES = (
     "fig3_similarity.png", "fig3_similarity.svg", "fig4_generations.png", "fig4_generations.svg",
     "fig5_population.png", "fig5_population.svg",
 )
-
 
 
 def write_reproduce_folder(
@@ -85,7 +83,6 @@ def write_reproduce_folder(
         _replace_report_files(folder, texts)  # the numbers, at least
         raise
     return _replace_report_files(folder, [*texts, *pictures.items()])
-
 
 
 def _replace_report_files(folder: Path, files: Sequence[tuple[str, str | bytes]]) -> list[Path]:

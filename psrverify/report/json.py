@@ -55,17 +55,14 @@ def _jsonable(value: object) -> object:
     return value
 
 
-
 def json_text(data: Mapping[str, object]) -> str:
     """The JSON text psrverify writes: indented, non-finite floats as strings, numpy scalars as numbers."""
     return json.dumps(_jsonable(data), indent=2) + "\n"
 
 
-
 def write_json_atomic(path: str | os.PathLike[str], data: Mapping[str, object], *, flag: str | None = None) -> None:
     """Write ``data`` as JSON to ``path`` atomically (``-`` is standard output)."""
     write_atomic(path, json_text(data), flag=flag)
-
 
 
 def prediction_json(prediction: Prediction) -> dict[str, object]:
@@ -81,7 +78,6 @@ def prediction_json(prediction: Prediction) -> dict[str, object]:
         "psr": {"exact": str(prediction.psr), "float": to_float(prediction.psr, what="a probability"), "rank": prediction.rank},
         "equal": prediction.equal,
     }
-
 
 
 def check_result_json(check: CheckResult) -> dict[str, object]:
@@ -126,7 +122,6 @@ def task_json(r: TaskVerification) -> dict[str, object]:
     }
 
 
-
 def planning_json(plan: PlanningResult) -> dict[str, object]:
     out: dict[str, object] = {name: return_json(plan.returns[name]) for name in POLICIES}
     out.update(
@@ -137,7 +132,6 @@ def planning_json(plan: PlanningResult) -> dict[str, object]:
         max_steps=plan.max_steps,
     )
     return out
-
 
 
 def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = False) -> dict[str, object]:
@@ -160,7 +154,6 @@ def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = Fal
         data["transfer"] = transfer_json(run.transfer)
     data["provenance"] = provenance(command=command, reduced=reduced)
     return data
-
 
 
 def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
@@ -186,7 +179,6 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
         "warnings": list(transfer.warnings),
         "indicative": transfer.indicative,
     }
-
 
 
 def equivalence_json(run: EquivalenceRun) -> dict[str, object]:

@@ -46,7 +46,6 @@ def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
     return lines
 
 
-
 def _partial_markdown(result: Reproduction) -> list[str]:
     """What a stopped run finished and what it did not (nothing for a complete run)."""
     stopped = result.stopped
@@ -73,17 +72,14 @@ def _partial_markdown(result: Reproduction) -> list[str]:
     return lines
 
 
-
 def _md_cell(value: object) -> str:
     return str(value).replace("|", "\\|")
-
 
 
 def md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     lines = ["| " + " | ".join(map(_md_cell, header)) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(map(_md_cell, row)) + " |" for row in rows]
     return "\n".join(lines)
-
 
 
 def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> str:
@@ -126,13 +122,11 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
     return "\n".join(parts) + "\n"
 
 
-
 def _summary(value: TrialSummary | None) -> str:
     if value is None:
         return "not finished"
     lo, hi = value.ci95
     return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}]"
-
 
 
 def _decision_rows(decision: StateSimilarity) -> list[list[object]]:
@@ -154,12 +148,10 @@ def _decision_rows(decision: StateSimilarity) -> list[list[object]]:
     ]
 
 
-
 DECISION_HEADER = [
     "state", "source", "history offset", "similarity", "P(offset)", "dot", "correlation", "cosine",
     "action", "exhaustive optimum (similarity)", "chosen",
 ]
-
 
 
 def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None = None) -> str:
@@ -175,49 +167,11 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         *_provenance_markdown(info or provenance()),
         *_partial_markdown(result),
         "",
-        "## Claims of the paper against this run",
-        "",
-        md_table(
-            ["claim", "paper", "measured", "holds", "note", *(["over designs"] if result.designs else [])],
-            [
-                [
-                    c.name, c.paper_value, c.measured, {True: "yes", False: "**no**", None: "-"}[c.holds], c.note,
-                    *([representativeness(result.designs, c.name, c.key, c.holds)] if result.designs else []),
-                ]
-                for c in result.claims
-            ],
-        ),
+        *_claims_markdown(result),
         "",
         *design_markdown(result.designs),
         "",
-        "## Returns in the target (mean of trial means [95% CI across trials])",
-        "",
-        md_table(
-            ["method", "return"],
-            [
-                ["target CMAC Q-learning", _summary(sweeps.target_q_learning)],
-                ["core-test projection (Alg. 2)", _summary(sweeps.core_test_projection)],
-                *[
-                    [f"validating-test projection (Alg. 3), {v} fitness, P={sweeps.fixed_population}, "
-                     f"G={sweeps.fixed_generations}", _summary(s)]
-                    for v, s in sweeps.variants
-                ],
-                *[
-                    [f"control: {CONTROL_TITLES.get(name, name)} ({sweeps.fitness}, P={sweeps.fixed_population}, "
-                     f"G={sweeps.fixed_generations})", _summary(value)]
-                    for name, value in sweeps.controls
-                ],
-                ["PBVI", _summary(sweeps.pbvi)],
-                ["random", _summary(sweeps.random)],
-                ["MDP bound (exact expected return)",
-                 "not computed" if sweeps.mdp_expected_return is None else f"{sweeps.mdp_expected_return:.2f}"],
-            ],
-        ),
-        "",
-        "Algorithm 3 decision time: "
-        + ("not measured (no trial at the fixed setting finished)." if math.isnan(sweeps.decision_ms) else
-           f"{sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep)."),
-        *(["", *[f"**Warning**: {w}" for w in result.warnings]] if result.warnings else []),
+        *_returns_markdown(result),
         "",
         f"## Fig. 4: return against generations (population {sweeps.fixed_population})",
         "",
@@ -228,7 +182,63 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         md_table(["population", "return"], [[p.population, _summary(p.result)] for p in sweeps.population]),
         "",
         "## Decisions at the start and at the probe state (the paper's red dot)",
+        *_decisions_markdown(result),
+        *_diagnostics_markdown(result),
     ]
+    return "\n".join(parts) + "\n"
+
+
+def _claims_markdown(result: Reproduction) -> list[str]:
+    """The claims table, with how representative the spec's design is when designs were run."""
+    over = ["over designs"] if result.designs else []
+    return [
+        "## Claims of the paper against this run",
+        "",
+        md_table(
+            ["claim", "paper", "measured", "holds", "note", *over],
+            [
+                [
+                    c.name, c.paper_value, c.measured, {True: "yes", False: "**no**", None: "-"}[c.holds], c.note,
+                    *([representativeness(result.designs, c.name, c.key, c.holds)] if result.designs else []),
+                ]
+                for c in result.claims
+            ],
+        ),
+    ]
+
+
+def _returns_markdown(result: Reproduction) -> list[str]:
+    """Every method's return in the target at the fixed setting, Algorithm 3's time, the warnings."""
+    sweeps = result.sweeps
+    at = f"P={sweeps.fixed_population}, G={sweeps.fixed_generations}"
+    rows = [
+        ["target CMAC Q-learning", _summary(sweeps.target_q_learning)],
+        ["core-test projection (Alg. 2)", _summary(sweeps.core_test_projection)],
+        *[[f"validating-test projection (Alg. 3), {v} fitness, {at}", _summary(s)] for v, s in sweeps.variants],
+        *[
+            [f"control: {CONTROL_TITLES.get(name, name)} ({sweeps.fitness}, {at})", _summary(value)]
+            for name, value in sweeps.controls
+        ],
+        ["PBVI", _summary(sweeps.pbvi)],
+        ["random", _summary(sweeps.random)],
+        ["MDP bound (exact expected return)",
+         "not computed" if sweeps.mdp_expected_return is None else f"{sweeps.mdp_expected_return:.2f}"],
+    ]
+    return [
+        "## Returns in the target (mean of trial means [95% CI across trials])",
+        "",
+        md_table(["method", "return"], rows),
+        "",
+        "Algorithm 3 decision time: "
+        + ("not measured (no trial at the fixed setting finished)." if math.isnan(sweeps.decision_ms) else
+           f"{sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep)."),
+        *(["", *[f"**Warning**: {w}" for w in result.warnings]] if result.warnings else []),
+    ]
+
+
+def _decisions_markdown(result: Reproduction) -> list[str]:
+    """The decisions at the start and the probe state, then Fig. 3, in every fitness variant."""
+    parts: list[str] = []
     for variant, start, probe in result.by_variant:
         parts += ["", f"Fitness `{variant}`:", ""]
         rows = _decision_rows(start) + (_decision_rows(probe) if probe is not None else [])
@@ -244,6 +254,12 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
                 ],
             )
         )
+    return parts
+
+
+def _diagnostics_markdown(result: Reproduction) -> list[str]:
+    """The exact diagnostics: the discriminability bounds and the validating tests' probabilities."""
+    parts: list[str] = []
     if result.discriminability:
         parts += [
             "",
@@ -265,8 +281,7 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
             [[p.test, p.task, str(p.probability), f"{p.value:.4g}"] for p in result.probabilities],
         )
     )
-    return "\n".join(parts) + "\n"
-
+    return parts
 
 
 def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
@@ -278,23 +293,10 @@ def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
             "Not run: give `reproduce --designs FILE` (a JSON written by `designs --json`) or "
             "`--design-box RxC` to report each claim over every design the spec's facts allow.",
         ]
-    conf = section.get("confirmation") or {}
-    screen = section.get("screen") or {}
     lines = [
         "## Design sensitivity: each claim over every design the spec's facts allow",
         "",
-        f"{section['total_designs']} designs in a {section['box']} box (from {section['source']}). "
-        f"Screen: {screen.get('offsets') or 'not run'}, {screen.get('source_policy') or ''}"
-        f"{', fitness ' + str(screen['fitness']) if screen.get('fitness') else ''}. "
-        + (
-            f"Confirmation: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}), "
-            f"{conf['offsets']} (population {conf['population']}, {conf['generations']} generations), "
-            f"{conf['source_policy']}, {conf['trials']} trials x {conf['episodes']} episodes"
-            + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else "")
-            + "."
-            if conf
-            else "No design was confirmed."
-        ),
+        _design_summary(section),
         "",
         md_table(
             ["claim", "spec's design (screen)", "screen: holds in", "confirmed: holds in", "screen agrees with confirmation"],
@@ -312,31 +314,63 @@ def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
         "",
         "Which fact eliminated how many candidates (the first failing fact, cheapest first):",
         "",
-        md_table(
-            ["task", "placed in the box", "consistent", "eliminated by"],
-            [
-                [
-                    task,
-                    n,
-                    section["consistent"].get(task, 0),
-                    "; ".join(
-                        f"{fact}: {k}"
-                        for fact, k in sorted(section["eliminated_by"].get(task, {}).items(), key=lambda x: -x[1])
-                    ),
-                ]
-                for task, n in section["enumerated"].items()
-            ],
-        ),
+        _eliminated_table(section),
+        *_drawn_designs(section),
     ]
-    drawn = {d["index"]: d for d in section.get("drawn", ())}
-    if drawn:
-        lines += ["", "Designs drawn as mazes, where a claim holds and where it fails:", ""]
-        for e in section.get("examples", ()):
-            refs = [f"{w} in design {e[w]} (by the {e[w + '_judged_by']})" for w in ("holds", "fails") if e[w] is not None]
-            lines.append(f"- {e['claim']}: {'; '.join(refs)}")
-        for n, d in drawn.items():
-            probe = f"probe state {d['probe_state']}" if d["probe_state"] else "no probe state"
-            lines += ["", f"Design {n} ({probe}):", "", "```", *mazes_side_by_side(d["tasks"]), "```"]
     for item in section.get("not_done", ()):
         lines += ["", f"Not done: {item}."]
+    return lines
+
+
+def _design_summary(section: Mapping[str, Any]) -> str:
+    """One paragraph: how many designs, how they were screened and how confirmed."""
+    conf = section.get("confirmation") or {}
+    screen = section.get("screen") or {}
+    return (
+        f"{section['total_designs']} designs in a {section['box']} box (from {section['source']}). "
+        f"Screen: {screen.get('offsets') or 'not run'}, {screen.get('source_policy') or ''}"
+        f"{', fitness ' + str(screen['fitness']) if screen.get('fitness') else ''}. "
+        + (
+            f"Confirmation: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}), "
+            f"{conf['offsets']} (population {conf['population']}, {conf['generations']} generations), "
+            f"{conf['source_policy']}, {conf['trials']} trials x {conf['episodes']} episodes"
+            + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else "")
+            + "."
+            if conf
+            else "No design was confirmed."
+        )
+    )
+
+
+def _eliminated_table(section: Mapping[str, Any]) -> str:
+    """Per task: mazes placed in the box, consistent with its facts, and what eliminated the others."""
+    return md_table(
+        ["task", "placed in the box", "consistent", "eliminated by"],
+        [
+            [
+                task,
+                n,
+                section["consistent"].get(task, 0),
+                "; ".join(
+                    f"{fact}: {k}"
+                    for fact, k in sorted(section["eliminated_by"].get(task, {}).items(), key=lambda x: -x[1])
+                ),
+            ]
+            for task, n in section["enumerated"].items()
+        ],
+    )
+
+
+def _drawn_designs(section: Mapping[str, Any]) -> list[str]:
+    """The designs drawn as mazes, and for each claim one where it holds and one where it fails."""
+    drawn = {d["index"]: d for d in section.get("drawn", ())}
+    if not drawn:
+        return []
+    lines = ["", "Designs drawn as mazes, where a claim holds and where it fails:", ""]
+    for e in section.get("examples", ()):
+        refs = [f"{w} in design {e[w]} (by the {e[w + '_judged_by']})" for w in ("holds", "fails") if e[w] is not None]
+        lines.append(f"- {e['claim']}: {'; '.join(refs)}")
+    for n, d in drawn.items():
+        probe = f"probe state {d['probe_state']}" if d["probe_state"] else "no probe state"
+        lines += ["", f"Design {n} ({probe}):", "", "```", *mazes_side_by_side(d["tasks"]), "```"]
     return lines

@@ -12,7 +12,6 @@ __all__ = ["DEPENDENCIES", "psrverify_version", "provenance"]
 DEPENDENCIES = ("numpy", "scipy", "python-flint", "rich", "PyYAML", "matplotlib", "sympy", "dask", "distributed")
 
 
-
 def _distribution_version(name: str) -> str | None:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -22,13 +21,11 @@ def _distribution_version(name: str) -> str | None:
         return None
 
 
-
 def psrverify_version() -> str:
     """The installed distribution's version, else the source tree's ``psrverify.__version__``."""
     from psrverify import __version__
 
     return _distribution_version("psrverify") or __version__
-
 
 
 def provenance(
@@ -47,7 +44,6 @@ def provenance(
     if partial:
         info["stopped"] = stopped
     return info
-
 
 
 def _fallback_command() -> str:

@@ -33,12 +33,10 @@ class Summary(Protocol):
     def episodes(self) -> int: ...
 
 
-
 def format_return(value: Summary) -> str:
     """``mean [lo, hi] (n=episodes)``, for Markdown and wide output."""
     lo, hi = value.ci95
     return f"{value.mean:.2f} [{lo:.2f}, {hi:.2f}] (n={value.episodes})"
-
 
 
 def format_return_short(value: Summary) -> str:
@@ -47,9 +45,7 @@ def format_return_short(value: Summary) -> str:
     return f"{value.mean:.2f} ± {(hi - lo) / 2:.2f}"
 
 
-
 POLICIES = ("random", "cmac_q", "qmdp", "pbvi", "mdp")
-
 
 
 POLICY_TITLES = {
@@ -61,14 +57,12 @@ POLICY_TITLES = {
 }
 
 
-
 TRANSFER_TITLES = {
     "target_q_learning": "target CMAC Q-learning",
     "core_test_projection": "core-test projection (Alg. 2)",
     "validating_test_projection": "validating-test projection (Alg. 3)",
     "random": "random",
 }
-
 
 
 #: The controls of ``check``'s transfer run: Algorithm 3 with one part replaced.
@@ -78,17 +72,14 @@ CONTROL_TITLES = {
 }
 
 
-
 def share(k: object, n: object) -> str:
     if not isinstance(k, int) or not isinstance(n, int) or not n:
         return ""
     return f"{k} of {n} ({100 * k / n:.1f} %)"
 
 
-
 def count_or_dash(k: object, n: object) -> str:
     return share(k, n) or "-"
-
 
 
 def mazes_side_by_side(tasks: Mapping[str, Sequence[str]]) -> list[str]:
@@ -101,12 +92,10 @@ def mazes_side_by_side(tasks: Mapping[str, Sequence[str]]) -> list[str]:
     return lines
 
 
-
 def _section_row(section: Mapping[str, Any], name: str, key: str = "") -> Mapping[str, Any] | None:
     """The section's row for a claim of the claims table (by its ``paper:`` key, else its name)."""
     wanted = section.get("keys", {}).get(key, name)
     return next((r for r in section["claims"] if r["claim"] == wanted), None)
-
 
 
 def representativeness(section: Mapping[str, Any], name: str, key: str = "", holds: bool | None = None) -> str:
