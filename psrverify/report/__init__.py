@@ -7,83 +7,55 @@ writes the report folders, every file atomically.
 """
 
 from psrverify.report.console import (
-    ProgressCallback,
-    progress_bar,
-    render_check_run,
-    render_checks,
-    render_design_section,
-    render_designs,
-    render_equivalence,
-    render_facts,
-    render_models,
-    render_planning,
-    render_prediction,
-    render_reproduce,
-    render_tasks,
-    render_transfer,
+    ProgressCallback as ProgressCallback,
+    progress_bar as progress_bar,
+    render_check_run as render_check_run,
+    render_checks as render_checks,
+    render_design_section as render_design_section,
+    render_designs as render_designs,
+    render_equivalence as render_equivalence,
+    render_facts as render_facts,
+    render_models as render_models,
+    render_planning as render_planning,
+    render_prediction as render_prediction,
+    render_reproduce as render_reproduce,
+    render_tasks as render_tasks,
+    render_transfer as render_transfer,
 )
-from psrverify.report.dat import reproduce_dat_files
-from psrverify.report.figures import reproduce_figures
-from psrverify.report.folders import REPRODUCE_FILES, write_check_folder, write_reproduce_folder
+from psrverify.report.dat import reproduce_dat_files as reproduce_dat_files
+from psrverify.report.figures import reproduce_figures as reproduce_figures
+from psrverify.report.folders import (
+    REPRODUCE_FILES as REPRODUCE_FILES,
+    write_check_folder as write_check_folder,
+    write_reproduce_folder as write_reproduce_folder,
+)
 from psrverify.report.json import (
-    check_json,
-    check_result_json,
-    equivalence_json,
-    json_text,
-    planning_json,
-    prediction_json,
-    reproduction_json,
-    return_json,
-    task_json,
-    transfer_json,
-    trial_summary_json,
-    write_json_atomic,
+    check_json as check_json,
+    check_result_json as check_result_json,
+    equivalence_json as equivalence_json,
+    json_text as json_text,
+    planning_json as planning_json,
+    prediction_json as prediction_json,
+    reproduction_json as reproduction_json,
+    return_json as return_json,
+    task_json as task_json,
+    transfer_json as transfer_json,
+    trial_summary_json as trial_summary_json,
+    write_json_atomic as write_json_atomic,
 )
-from psrverify.report.markdown import check_markdown, design_markdown, reproduce_markdown
-from psrverify.report.provenance import provenance, psrverify_version
-from psrverify.report.text import Summary, format_return, format_return_short, representativeness
-from psrverify.results import Prediction
-
-__all__ = [
-    "ProgressCallback",
-    "progress_bar",
-    "render_models",
-    "render_tasks",
-    "render_checks",
-    "render_planning",
-    "render_transfer",
-    "render_check_run",
-    "render_prediction",
-    "render_reproduce",
-    "render_equivalence",
-    "render_facts",
-    "render_designs",
-    "render_design_section",
-    "Prediction",
-    "Summary",
-    "format_return",
-    "format_return_short",
-    "representativeness",
-    "json_text",
-    "write_json_atomic",
-    "check_result_json",
-    "return_json",
-    "trial_summary_json",
-    "task_json",
-    "planning_json",
-    "transfer_json",
-    "check_json",
-    "prediction_json",
-    "equivalence_json",
-    "reproduction_json",
-    "check_markdown",
-    "reproduce_markdown",
-    "design_markdown",
-    "provenance",
-    "psrverify_version",
-    "reproduce_dat_files",
-    "reproduce_figures",
-    "REPRODUCE_FILES",
-    "write_check_folder",
-    "write_reproduce_folder",
-]
+from psrverify.report.markdown import (
+    check_markdown as check_markdown,
+    design_markdown as design_markdown,
+    reproduce_markdown as reproduce_markdown,
+)
+from psrverify.report.provenance import (
+    provenance as provenance,
+    psrverify_version as psrverify_version,
+)
+from psrverify.report.text import (
+    Summary as Summary,
+    format_return as format_return,
+    format_return_short as format_return_short,
+    representativeness as representativeness,
+)
+from psrverify.results import Prediction as Prediction

@@ -23,7 +23,7 @@ from psrverify.report.text import (
     representativeness,
 )
 
-if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.experiments.check_run import CheckTransfer
     from psrverify.experiments.designs import DesignSweep
     from psrverify.facts import FactResult

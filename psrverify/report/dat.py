@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.experiments.similarity import SimilarityByState, StateSimilarity
     from psrverify.experiments.sweeps import SweepPoint
     from psrverify.results import Reproduction

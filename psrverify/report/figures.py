@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 from psrverify.report.dat import similarity_of
 
-if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from matplotlib.figure import Figure
 
     from psrverify.experiments.similarity import SimilarityByState

@@ -17,7 +17,7 @@ from psrverify.report.json import json_text, reproduction_json, write_json_atomi
 from psrverify.report.markdown import check_markdown, reproduce_markdown
 from psrverify.report.provenance import provenance
 
-if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.results import CheckRun, Reproduction
 
 __all__ = ["write_check_folder", "REPRODUCE_FILES", "write_reproduce_folder"]

@@ -20,7 +20,7 @@ from psrverify.io import write_atomic
 from psrverify.report.provenance import provenance
 from psrverify.report.text import POLICIES
 
-if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.checks import CheckResult
     from psrverify.experiments.check_run import CheckTransfer
     from psrverify.experiments.sweeps import TrialSummary

@@ -19,7 +19,7 @@ from psrverify.report.text import (
     representativeness,
 )
 
-if TYPE_CHECKING:  # types only: the report reads results and must not import the layers at run time
+if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.experiments.similarity import StateSimilarity
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.results import CheckRun, Reproduction
