@@ -30,11 +30,10 @@ from psrverify.psr.adl import adl
 from psrverify.psr.closure import DEFAULT_FLOAT_TOLERANCE, discover, discover_float
 from psrverify.psr.equivalence import equivalent
 from psrverify.psr.model import FloatPSR, LinearPSR, build_psr
-from psrverify.results import CheckRun, EquivalenceRun, EquivalenceSide, PlanningResult, TaskVerification
+from psrverify.results import CheckRun, CheckTransfer, EquivalenceRun, EquivalenceSide, PlanningResult, TaskVerification
 from psrverify.spec import Spec, Task
 
 if TYPE_CHECKING:
-    from psrverify.experiments.check_run import CheckTransfer
     from psrverify.planning.bounds import MDPBound, PBVIPolicy
     from psrverify.planning.evaluation import Controller
     from psrverify.planning.qlearning import CMACQ

@@ -1,14 +1,15 @@
 """The results of the commands, as typed values: what ``check``, ``predict``, ``equivalent``
 and ``reproduce`` established, before :mod:`psrverify.report` turns it into output.
 
-The values they are made of are defined beside the code that computes them:
-:class:`~psrverify.checks.CheckResult`, :class:`~psrverify.facts.FactResult`,
-:class:`~psrverify.planning.evaluation.Return`, the transfer run of ``check``
-(:class:`~psrverify.experiments.check_run.CheckTransfer`), the sweeps
-(:class:`~psrverify.experiments.sweeps.Sweeps`, :class:`~psrverify.experiments.sweeps.TrialSummary`),
-the claims (:class:`~psrverify.experiments.claims.Claim`) and the design sweep of ``designs``
-(:class:`~psrverify.experiments.designs.DesignSweep`).  The values here name only their types,
-so that reading a result does not load the code that computes one.
+The check run (tasks, planning, the transfer run and its controls), a prediction, an
+equivalence proof, and a reproduction with its claims.  The values they are made of are
+defined beside the code that computes them: :class:`~psrverify.checks.CheckResult`,
+:class:`~psrverify.facts.FactResult`, :class:`~psrverify.planning.evaluation.Return`, the
+sweeps (:class:`~psrverify.experiments.sweeps.Sweeps`,
+:class:`~psrverify.experiments.sweeps.TrialSummary`), the similarities and bounds of
+:mod:`~psrverify.experiments.similarity`, and the design sweep of ``designs``
+(:class:`~psrverify.experiments.designs.DesignSweep`).  The values here name only their
+types, so that reading a result does not load the code that computes one.
 """
 
 from __future__ import annotations
@@ -28,8 +29,6 @@ from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
 
 if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
-    from psrverify.experiments.check_run import CheckTransfer
-    from psrverify.experiments.claims import Claim
     from psrverify.experiments.similarity import (
         SimilarityByState,
         StateSimilarity,
@@ -45,9 +44,11 @@ __all__ = [
     "TaskVerification",
     "PlanningResult",
     "CheckRun",
+    "CheckTransfer",
     "Prediction",
     "EquivalenceSide",
     "EquivalenceRun",
+    "Claim",
     "Reproduction",
 ]
 
@@ -170,7 +171,65 @@ class EquivalenceRun:
         return describe_steps(steps, self.a.model.actions, self.a.model.observations)
 
 
+# ------------------------------------------------------------ check transfer
+@dataclass(frozen=True)
+class CheckTransfer:
+    """The quick transfer run of ``check`` (all returns in the target).
+
+    Attributes:
+        target_q_learning: greedy on the target's own CMAC Q.
+        core_test_projection: Algorithm 2.
+        validating_test_projection: Algorithm 3 at the spec's genetic settings.
+        random: uniformly random actions (the floor).
+        decision_ms: milliseconds per Algorithm 3 decision (amortised over the episodes run
+            in lockstep; one decision alone takes about 10 ms on SET-2, see the benchmark).
+        fitness: the fitness variant used.
+        sources_chosen: how many decisions each source won.
+        controls: Algorithm 3 with one part replaced: ``qmdp_source`` (QMDP on the source
+            instead of its Q-learning) and ``exhaustive_offsets`` (the exhaustive optimum up to
+            ``exhaustive_length`` instead of the genetic search).
+        discriminability: max_s P(v | s) per task and validating test, with warnings.
+        indicative: the run was reduced (``--quick``): its comparisons are indicative only.
+    """
+
+    target_q_learning: Return
+    core_test_projection: Return
+    validating_test_projection: Return
+    random: Return
+    decision_ms: float
+    fitness: str
+    sources_chosen: dict[str, int] = field(default_factory=dict)
+    controls: dict[str, Return] = field(default_factory=dict)
+    discriminability: tuple[TaskDiscriminability, ...] = ()
+    indicative: bool = False
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        from psrverify.experiments.similarity import discriminability_warnings
+
+        return discriminability_warnings(self.discriminability)
+
+
 # ----------------------------------------------------------------- reproduce
+@dataclass(frozen=True)
+class Claim:
+    """One statement of the paper next to what was measured.
+
+    ``holds`` is True/False where the comparison is meaningful, None where it is
+    informational (the paper gives no number, or the measurement is missing).
+    ``key`` is the ``paper:`` entry the figure came from; ``indicative`` marks a
+    verdict from a reduced run (``--quick``, fewer trials than the paper's).
+    """
+
+    name: str
+    paper_value: str
+    measured: str
+    holds: bool | None
+    note: str = ""
+    key: str = ""
+    indicative: bool = False
+
+
 @dataclass(frozen=True)
 class Reproduction:
     """Everything ``reproduce`` measures for one spec.

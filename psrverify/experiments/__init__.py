@@ -13,8 +13,8 @@
 * :mod:`~psrverify.experiments.reproduce`: :func:`run_reproduce`, all of it.
 """
 
-from psrverify.experiments.check_run import CheckTransfer, control_episodes, run_check_transfer
-from psrverify.experiments.claims import CLAIMS, Claim, ClaimInputs, paper_claims
+from psrverify.experiments.check_run import control_episodes, run_check_transfer
+from psrverify.experiments.claims import CLAIMS, ClaimInputs, paper_claims
 from psrverify.experiments.reproduce import run_reproduce
 from psrverify.experiments.setup import (
     PAPER_TRIALS,
@@ -50,7 +50,6 @@ __all__ = [
     "prepare",
     "train_all",
     "trial_seeds",
-    "CheckTransfer",
     "control_episodes",
     "run_check_transfer",
     "SourceMatch",
@@ -71,7 +70,6 @@ __all__ = [
     "CONTROLS",
     "run_sweep_job",
     "run_sweeps",
-    "Claim",
     "ClaimInputs",
     "CLAIMS",
     "paper_claims",

@@ -15,62 +15,26 @@ about 12 s on 2 cores), ``QLearningParams.episodes`` for the cheap references, a
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.experiments.setup import Progress, TransferSetup, prepare
-from psrverify.experiments.similarity import TaskDiscriminability, discriminability, discriminability_warnings
+from psrverify.experiments.similarity import discriminability
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.planning.qlearning import CMACQ, train_q
+from psrverify.results import CheckTransfer
 
 if TYPE_CHECKING:
     from psrverify.spec import Spec
 
-__all__ = ["CheckTransfer", "control_episodes", "run_check_transfer"]
+__all__ = ["control_episodes", "run_check_transfer"]
 
 
 def control_episodes(check_episodes: int) -> int:
     """Episodes of each control in ``check``: a fifth of Algorithm 3's, at least 2."""
     return max(2, check_episodes // 5)
-
-
-@dataclass(frozen=True)
-class CheckTransfer:
-    """The quick transfer run of ``check`` (all returns in the target).
-
-    Attributes:
-        target_q_learning: greedy on the target's own CMAC Q.
-        core_test_projection: Algorithm 2.
-        validating_test_projection: Algorithm 3 at the spec's genetic settings.
-        random: uniformly random actions (the floor).
-        decision_ms: milliseconds per Algorithm 3 decision (amortised over the episodes run
-            in lockstep; one decision alone takes about 10 ms on SET-2, see the benchmark).
-        fitness: the fitness variant used.
-        sources_chosen: how many decisions each source won.
-        controls: Algorithm 3 with one part replaced: ``qmdp_source`` (QMDP on the source
-            instead of its Q-learning) and ``exhaustive_offsets`` (the exhaustive optimum up to
-            ``exhaustive_length`` instead of the genetic search).
-        discriminability: max_s P(v | s) per task and validating test, with warnings.
-        indicative: the run was reduced (``--quick``): its comparisons are indicative only.
-    """
-
-    target_q_learning: Return
-    core_test_projection: Return
-    validating_test_projection: Return
-    random: Return
-    decision_ms: float
-    fitness: str
-    sources_chosen: dict[str, int] = field(default_factory=dict)
-    controls: dict[str, Return] = field(default_factory=dict)
-    discriminability: tuple[TaskDiscriminability, ...] = ()
-    indicative: bool = False
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        return discriminability_warnings(self.discriminability)
 
 
 def run_check_transfer(

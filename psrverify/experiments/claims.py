@@ -2,7 +2,7 @@
 
 Each claim function reads the paper's figure from the spec's ``paper:`` block
 (:attr:`TransferSetup.paper <psrverify.experiments.setup.TransferSetup.paper>`) and
-returns a :class:`Claim`, or ``None`` when the spec states no such figure or the run
+returns a :class:`~psrverify.results.Claim`, or ``None`` when the spec states no such figure or the run
 did not measure it.  So any spec carries its own claims; nothing depends on the
 spec's name.  :data:`CLAIMS` lists them in table order.
 
@@ -40,7 +40,6 @@ from fractions import Fraction
 import numpy as np
 
 from psrverify.errors import SpecError
-from psrverify.experiments.check_run import CheckTransfer
 from psrverify.experiments.setup import TaskModel, TransferSetup
 from psrverify.experiments.similarity import (
     SourceMatch,
@@ -50,27 +49,9 @@ from psrverify.experiments.similarity import (
 )
 from psrverify.experiments.sweeps import Sweeps, TrialSummary
 from psrverify.planning.evaluation import Return
+from psrverify.results import CheckTransfer, Claim
 
 __all__ = ["Claim", "ClaimInputs", "CLAIMS", "paper_claims", "shortest_to_pellet"]
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One statement of the paper next to what was measured.
-
-    ``holds`` is True/False where the comparison is meaningful, None where it is
-    informational (the paper gives no number, or the measurement is missing).
-    ``key`` is the ``paper:`` entry the figure came from; ``indicative`` marks a
-    verdict from a reduced run (``--quick``, fewer trials than the paper's).
-    """
-
-    name: str
-    paper_value: str
-    measured: str
-    holds: bool | None
-    note: str = ""
-    key: str = ""
-    indicative: bool = False
 
 
 @dataclass(frozen=True)

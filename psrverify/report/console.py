@@ -24,12 +24,11 @@ from psrverify.report.text import (
 )
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
-    from psrverify.experiments.check_run import CheckTransfer
     from psrverify.experiments.designs import DesignSweep
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.pomdp import POMDP
-    from psrverify.results import CheckRun, EquivalenceRun, Prediction, Reproduction, TaskVerification
+    from psrverify.results import CheckRun, CheckTransfer, EquivalenceRun, Prediction, Reproduction, TaskVerification
 
 __all__ = [
     "ProgressCallback",

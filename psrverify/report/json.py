@@ -22,10 +22,17 @@ from psrverify.report.text import POLICIES
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.checks import CheckResult
-    from psrverify.experiments.check_run import CheckTransfer
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.planning.evaluation import Return
-    from psrverify.results import CheckRun, EquivalenceRun, PlanningResult, Prediction, Reproduction, TaskVerification
+    from psrverify.results import (
+        CheckRun,
+        CheckTransfer,
+        EquivalenceRun,
+        PlanningResult,
+        Prediction,
+        Reproduction,
+        TaskVerification,
+    )
 
 __all__ = [
     "json_text",
