@@ -37,8 +37,7 @@ if TYPE_CHECKING:
     from psrverify.spec import Spec, Task
     from psrverify.pomdp import POMDP
     from psrverify.psr.model import LinearPSR
-    from psrverify.pipeline import CheckRun
-    from psrverify.experiments import Reproduction
+    from psrverify.results import CheckRun, Reproduction
 
 __all__ = [
     "main",
@@ -303,10 +302,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # ----------------------------------------------------------------- helpers
-def _pick_task(spec: Spec, name: str | None) -> Task:
-    return spec.task(name, option="--task")
-
-
 def _parse_steps(text: str, where: str) -> Steps:
     """Parse a ``--test``/``--history`` string; errors say which flag was wrong."""
     from psrverify.notation import parse_sequence
@@ -392,11 +387,11 @@ def _cmd_predict(args: argparse.Namespace, console: Console, err: Console) -> in
     from psrverify import report
     from psrverify.limits import require
     from psrverify.psr.build import build_psr
-    from psrverify.spec import load_model
+    from psrverify.spec import load_model, pick_task
 
     _check_outputs(args)
     spec = load_model(args.model, renormalise=args.renormalise)
-    task = _pick_task(spec, args.task)
+    task = pick_task(spec, args.task)
     model = task.pomdp
     history = model.encode(_parse_steps(args.history, "--history"), where="--history")
     test = model.encode(_parse_steps(args.test, "--test"), where="--test")
@@ -584,10 +579,10 @@ def _design_sweep(
 
 
 def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int:
-    from psrverify import report
+    from psrverify.io import write_atomic
     from psrverify.cassandra import export
     from psrverify.numeric import parse_exact
-    from psrverify.spec import load_model
+    from psrverify.spec import load_model, pick_task
 
     _check_outputs(args)
     discount = None
@@ -596,9 +591,9 @@ def _cmd_export(args: argparse.Namespace, console: Console, err: Console) -> int
         if not 0 < discount <= 1:
             raise PsrVerifyError(f"expected a discount in (0, 1], got {args.discount!r}", where="--discount")
     spec = load_model(args.spec, renormalise=args.renormalise)
-    task = _pick_task(spec, args.task)
+    task = pick_task(spec, args.task)
     result = export(task.pomdp, discount=discount, decimals=args.decimals, keep_extensions=args.keep_extensions)
-    report.write_text_atomic(args.output, result.text, flag="-o")
+    write_atomic(args.output, result.text, flag="-o")
     for warning in result.warnings:
         print(f"psrverify: warning: {warning}", file=sys.stderr)
     if args.output != "-":
@@ -628,7 +623,7 @@ def _cmd_designs(args: argparse.Namespace, console: Console, err: Console) -> in
             confirm_progress=None if progress is None else (lambda d, t: progress("confirm", d, t)),
         )
     data = sweep.to_json()
-    report.render_designs(console, data)
+    report.render_designs(console, sweep)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")
     return EXIT_OK

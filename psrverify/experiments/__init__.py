@@ -13,9 +13,9 @@
 * :mod:`~psrverify.experiments.reproduce`: :func:`run_reproduce`, all of it.
 """
 
-from psrverify.experiments.check_run import CheckTransfer, control_episodes, run_check_transfer
-from psrverify.experiments.claims import CLAIMS, Claim, ClaimInputs, paper_claims
-from psrverify.experiments.reproduce import Reproduction, run_reproduce
+from psrverify.experiments.check_run import control_episodes, run_check_transfer
+from psrverify.experiments.claims import CLAIMS, ClaimInputs, paper_claims
+from psrverify.experiments.reproduce import run_reproduce
 from psrverify.experiments.setup import (
     PAPER_TRIALS,
     SOURCE_POLICIES,
@@ -50,7 +50,6 @@ __all__ = [
     "prepare",
     "train_all",
     "trial_seeds",
-    "CheckTransfer",
     "control_episodes",
     "run_check_transfer",
     "SourceMatch",
@@ -71,10 +70,8 @@ __all__ = [
     "CONTROLS",
     "run_sweep_job",
     "run_sweeps",
-    "Claim",
     "ClaimInputs",
     "CLAIMS",
     "paper_claims",
-    "Reproduction",
     "run_reproduce",
 ]

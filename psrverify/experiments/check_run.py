@@ -15,86 +15,26 @@ about 12 s on 2 cores), ``QLearningParams.episodes`` for the cheap references, a
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.experiments.setup import Progress, TransferSetup, prepare
-from psrverify.experiments.similarity import TaskDiscriminability, discriminability, discriminability_warnings
+from psrverify.experiments.similarity import discriminability
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.planning.qlearning import CMACQ, train_q
+from psrverify.results import CheckTransfer
 
 if TYPE_CHECKING:
     from psrverify.spec import Spec
 
-__all__ = ["CheckTransfer", "control_episodes", "run_check_transfer"]
+__all__ = ["control_episodes", "run_check_transfer"]
 
 
 def control_episodes(check_episodes: int) -> int:
     """Episodes of each control in ``check``: a fifth of Algorithm 3's, at least 2."""
     return max(2, check_episodes // 5)
-
-
-@dataclass(frozen=True)
-class CheckTransfer:
-    """The quick transfer run of ``check`` (all returns in the target).
-
-    Attributes:
-        target_q_learning: greedy on the target's own CMAC Q.
-        core_test_projection: Algorithm 2.
-        validating_test_projection: Algorithm 3 at the spec's genetic settings.
-        random: uniformly random actions (the floor).
-        decision_ms: milliseconds per Algorithm 3 decision (amortised over the episodes run
-            in lockstep; one decision alone takes about 10 ms on SET-2, see the benchmark).
-        fitness: the fitness variant used.
-        sources_chosen: how many decisions each source won.
-        controls: Algorithm 3 with one part replaced: ``qmdp_source`` (QMDP on the source
-            instead of its Q-learning) and ``exhaustive_offsets`` (the exhaustive optimum up to
-            ``exhaustive_length`` instead of the genetic search).
-        discriminability: max_s P(v | s) per task and validating test, with warnings.
-        indicative: the run was reduced (``--quick``): its comparisons are indicative only.
-    """
-
-    target_q_learning: Return
-    core_test_projection: Return
-    validating_test_projection: Return
-    random: Return
-    decision_ms: float
-    fitness: str
-    sources_chosen: dict[str, int] = field(default_factory=dict)
-    controls: dict[str, Return] = field(default_factory=dict)
-    discriminability: tuple[TaskDiscriminability, ...] = ()
-    indicative: bool = False
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        return discriminability_warnings(self.discriminability)
-
-    def to_dict(self) -> dict[str, object]:
-        """The ``"transfer"`` object of the ``check --json`` output (DESIGN.md)."""
-        return {
-            "target_q_learning": self.target_q_learning.to_dict(),
-            "core_test_projection": self.core_test_projection.to_dict(),
-            "validating_test_projection": self.validating_test_projection.to_dict(),
-            "random": self.random.to_dict(),
-            "decision_ms": self.decision_ms,
-            "fitness": self.fitness,
-            "sources_chosen": dict(self.sources_chosen),
-            "controls": {name: r.to_dict() for name, r in self.controls.items()},
-            "discriminability": [
-                {
-                    "task": d.task,
-                    "role": d.role,
-                    "bounds": [{"test": b.test, "bound": str(b.bound), "value": b.value, "state": b.state} for b in d.bounds],
-                    "warning": d.warning,
-                }
-                for d in self.discriminability
-            ],
-            "warnings": list(self.warnings),
-            "indicative": self.indicative,
-        }
 
 
 def run_check_transfer(
@@ -137,15 +77,8 @@ def run_check_transfer(
     core = setup.run(setup.core_controller(q), cheap, rng, tick(cheap))
     rand = setup.run(RandomController(setup.target.pomdp.n_actions), cheap, rng, tick(2 * cheap))
     validating = setup.run_validating(q, slow, rng, progress=tick(3 * cheap))
-    control_runs: dict[str, Return] = {}
-    if controls:
-        base = 3 * cheap + slow
-        control_runs["qmdp_source"] = setup.run_validating(
-            q, extra, rng, progress=tick(base), source_policy="qmdp"
-        ).result
-        control_runs["exhaustive_offsets"] = setup.run_validating(
-            q, extra, rng, progress=tick(base + extra), exhaustive_length=setup.experiment.exhaustive_length
-        ).result
+    base = 3 * cheap + slow
+    control_runs = _controls(setup, q, extra, rng, tick(base), tick(base + extra)) if controls else {}
     return CheckTransfer(
         target_q_learning=target_q,
         core_test_projection=core,
@@ -158,3 +91,20 @@ def run_check_transfer(
         discriminability=discriminability(setup),
         indicative=reduced,
     )
+
+
+def _controls(
+    setup: TransferSetup,
+    q: Mapping[str, CMACQ],
+    episodes: int,
+    rng: np.random.Generator,
+    qmdp_progress: Progress | None,
+    exhaustive_progress: Progress | None,
+) -> dict[str, Return]:
+    """Algorithm 3 with QMDP on the source, then with the exhaustive optimum offsets (module docstring)."""
+    return {
+        "qmdp_source": setup.run_validating(q, episodes, rng, progress=qmdp_progress, source_policy="qmdp").result,
+        "exhaustive_offsets": setup.run_validating(
+            q, episodes, rng, progress=exhaustive_progress, exhaustive_length=setup.experiment.exhaustive_length
+        ).result,
+    }

@@ -19,18 +19,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, is_dataclass, replace
-from fractions import Fraction
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.executor import Executor
-from psrverify.experiments.claims import Claim, paper_claims
+from psrverify.experiments.claims import paper_claims
 from psrverify.experiments.setup import PAPER_TRIALS, Progress, TransferSetup, prepare, train_all
 from psrverify.experiments.similarity import (
-    discriminability_warnings,
     SimilarityByState,
     StateSimilarity,
     TaskDiscriminability,
@@ -42,125 +40,32 @@ from psrverify.experiments.similarity import (
     validating_probabilities,
 )
 from psrverify.experiments.stopping import STOPS, Stopped, stop_workers
-from psrverify.experiments.sweeps import Sweeps, TrialSummary, run_sweeps, unstarted_sweeps
-from psrverify.planning.evaluation import Return
+from psrverify.experiments.sweeps import Sweeps, run_sweeps, unstarted_sweeps
+from psrverify.results import Reproduction
 from psrverify.transfer.genetic import FITNESS_VARIANTS
 
 if TYPE_CHECKING:
+    from psrverify.planning.qlearning import CMACQ
     from psrverify.spec import Spec
 
-__all__ = ["Reproduction", "run_reproduce"]
-
-
-def _data(value: object) -> object:
-    """Result values as plain data: dataclasses as dicts (with their ``gap``/``value``
-    properties), Fractions as exact text, tuples as lists, numpy scalars as Python numbers;
-    :class:`Return` and :class:`TrialSummary` in their ``to_dict`` shape.  (Non-finite floats
-    are left to the report's JSON writer.)"""
-    if isinstance(value, (Return, TrialSummary)):
-        return value.to_dict()
-    if isinstance(value, Fraction):
-        return str(value)
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, dict):
-        return {str(k): _data(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_data(v) for v in value]
-    if is_dataclass(value) and not isinstance(value, type):
-        out = {f.name: _data(getattr(value, f.name)) for f in fields(value)}
-        for name in ("gap", "value"):
-            if isinstance(getattr(type(value), name, None), property):
-                out[name] = _data(getattr(value, name))
-        return out
-    return value
-
-
-@dataclass(frozen=True)
-class Reproduction:
-    """Everything ``reproduce`` measures for one spec.
-
-    Attributes:
-        similarity: Fig. 3 in each fitness variant (the spec's variant first).
-        start, probe: the decisions at the start belief and at the probe state
-            (the paper's red dot), in the spec's variant.
-        by_variant: the same two decisions in every variant.
-        probabilities: the validating tests' exact probabilities from each task's start.
-        discriminability: max_s P(v | s) per task and validating test, with warnings.
-        sweeps: Figs. 4 and 5 with references and controls.
-        claims: the claims table.
-        indicative: a reduced run (``--quick`` or fewer trials than the paper's): the
-            claims' verdicts are indicative only.
-        stopped: why the run ended early (None: it ran to the end); then ``start`` is None
-            if no fitness variant's analyses finished, and ``similarity``, ``by_variant``,
-            ``probabilities``, ``discriminability`` and the sweeps hold what finished.
-        designs: the design-sensitivity section (each claim over the designs the paper's
-            text allows), or None when ``reproduce`` was given neither ``--designs`` nor
-            ``--design-box``.
-    """
-
-    spec_name: str
-    seed: int
-    similarity: tuple[SimilarityByState, ...]
-    start: StateSimilarity | None
-    probe: StateSimilarity | None
-    by_variant: tuple[tuple[str, StateSimilarity, StateSimilarity | None], ...]
-    probabilities: tuple[ValidatingProbability, ...]
-    sweeps: Sweeps
-    claims: tuple[Claim, ...]
-    seconds: float = field(default=0.0)
-    discriminability: tuple[TaskDiscriminability, ...] = ()
-    indicative: bool = False
-    stopped: Stopped | None = None
-    #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
-    designs: Mapping[str, object] | None = None
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        return discriminability_warnings(self.discriminability)
-
-    @property
-    def partial(self) -> bool:
-        """The run stopped before its end (:attr:`stopped`)."""
-        return self.stopped is not None
-
-    @property
-    def finished(self) -> tuple[str, ...]:
-        """The parts of the run that finished, by name (the sweeps' settings with all their trials)."""
-        out = []
-        if self.probabilities:
-            out.append("validating tests' exact probabilities")
-        if self.discriminability:
-            out.append("discriminability bounds")
-        out += [f"Fig. 3 and the decisions, {variant} fitness" for variant, _, _ in self.by_variant]
-        return (*out, *self.sweeps.finished)
-
-    @property
-    def missing(self) -> tuple[str, ...]:
-        """The parts that did not finish (empty for a complete run)."""
-        if self.stopped is None:
-            return ()
-        out = []
-        if not self.probabilities:
-            out.append("validating tests' exact probabilities")
-        if not self.discriminability:
-            out.append("discriminability bounds")
-        done = {variant for variant, _, _ in self.by_variant}
-        out += [f"Fig. 3 and the decisions, {v} fitness" for v in FITNESS_VARIANTS if v not in done]
-        return (*out, *self.sweeps.missing)
-
-    def to_dict(self) -> dict[str, object]:
-        """Everything as JSON-ready data."""
-        data: dict[str, object] = {f.name: _data(getattr(self, f.name)) for f in fields(self)}
-        data["warnings"] = list(self.warnings)
-        data["partial"] = self.partial
-        data["finished"] = list(self.finished)
-        data["missing"] = list(self.missing)
-        return data
+__all__ = ["run_reproduce"]
 
 
 def _variant_order(default: str) -> tuple[str, ...]:
     return (default, *(v for v in FITNESS_VARIANTS if v != default))
+
+
+@dataclass
+class _Finished:
+    """What a run of :func:`run_reproduce` has finished so far (an early stop keeps it), and
+    what it is doing (``during``)."""
+
+    probabilities: tuple[ValidatingProbability, ...] = ()
+    bounds: tuple[TaskDiscriminability, ...] = ()
+    similarity: list[SimilarityByState] = field(default_factory=list)
+    by_variant: list[tuple[str, StateSimilarity, StateSimilarity | None]] = field(default_factory=list)
+    sweeps: Sweeps | None = None
+    during: str = "the exact diagnostics"
 
 
 def run_reproduce(
@@ -192,42 +97,16 @@ def run_reproduce(
     seed = setup.experiment.seed if seed is None else seed
     analysis_seq, sweep_seed = np.random.SeedSequence(seed).spawn(2)
     train_seq, search_seq = analysis_seq.spawn(2)
-    target = setup.target
-    probe_index = target.pomdp.states.index(setup.probe_state) if setup.probe_state else None
-    labels = target.pomdp.state_labels or tuple(str(i + 1) for i in range(target.pomdp.n_states))
-    probabilities: tuple[ValidatingProbability, ...] = ()
-    bounds: tuple[TaskDiscriminability, ...] = ()
-    similarity: list[SimilarityByState] = []
-    by_variant: list[tuple[str, StateSimilarity, StateSimilarity | None]] = []
-    sweeps: Sweeps | None = None
+    done = _Finished()
     stopped: Stopped | None = None
-    during = "the exact diagnostics"
     try:
         # Exact and deterministic, milliseconds: first, so that an early stop still has them.
-        probabilities = validating_probabilities(setup)
-        bounds = discriminability(setup)
-        during = "the analyses (Fig. 3 and the decisions)"
-        q = train_all(setup, np.random.default_rng(train_seq))
-        for variant, variant_seq in zip(_variant_order(setup.genetic.fitness), search_seq.spawn(len(FITNESS_VARIANTS))):
-            params = replace(setup.genetic, fitness=variant)
-            rng = np.random.default_rng(variant_seq)
-            fig3 = similarity_by_state(setup, q, rng, params=params)
-            at_start = similarity_at(setup, q, target.pomdp.start, rng, state="start", label="start", params=params)
-            at_probe = None
-            if probe_index is not None and setup.probe_state is not None:
-                at_probe = similarity_at(
-                    setup,
-                    q,
-                    corner(target.pomdp, probe_index),
-                    rng,
-                    state=setup.probe_state,
-                    label=labels[probe_index],
-                    params=params,
-                )
-            similarity.append(fig3)  # a variant counts once all three of its parts are done
-            by_variant.append((variant, at_start, at_probe))
-        during = "the sweeps"
-        sweeps = run_sweeps(
+        done.probabilities = validating_probabilities(setup)
+        done.bounds = discriminability(setup)
+        done.during = "the analyses (Fig. 3 and the decisions)"
+        _analyses(setup, train_all(setup, np.random.default_rng(train_seq)), search_seq, done)
+        done.during = "the sweeps"
+        done.sweeps = run_sweeps(
             setup,
             seed=int(sweep_seed.generate_state(1)[0]),
             workers=workers,
@@ -236,38 +115,71 @@ def run_reproduce(
             progress=progress,
             keep_partial=keep_partial,
         )
-        stopped = sweeps.stopped
+        stopped = done.sweeps.stopped
     except STOPS as exc:
         if not keep_partial:
             raise
-        stopped = Stopped.of(exc, during=during)
+        stopped = Stopped.of(exc, during=done.during)
         stop_workers()
-    if sweeps is None:
-        sweeps = unstarted_sweeps(setup, stopped=stopped)
+    return _reproduction(setup, seed, done, stopped, reduced=reduced, t0=t0)
+
+
+def _analyses(setup: TransferSetup, q: Mapping[str, CMACQ], search_seq: np.random.SeedSequence, done: _Finished) -> None:
+    """Fig. 3 and the decisions at the start and at the probe state, in every fitness variant
+    (the spec's first), each appended to ``done`` once all three of its parts are done."""
+    target = setup.target
+    probe_index = target.pomdp.states.index(setup.probe_state) if setup.probe_state else None
+    labels = target.pomdp.state_labels or tuple(str(i + 1) for i in range(target.pomdp.n_states))
+    for variant, variant_seq in zip(_variant_order(setup.genetic.fitness), search_seq.spawn(len(FITNESS_VARIANTS))):
+        params = replace(setup.genetic, fitness=variant)
+        rng = np.random.default_rng(variant_seq)
+        fig3 = similarity_by_state(setup, q, rng, params=params)
+        at_start = similarity_at(setup, q, target.pomdp.start, rng, state="start", label="start", params=params)
+        at_probe = None
+        if probe_index is not None and setup.probe_state is not None:
+            at_probe = similarity_at(
+                setup,
+                q,
+                corner(target.pomdp, probe_index),
+                rng,
+                state=setup.probe_state,
+                label=labels[probe_index],
+                params=params,
+            )
+        done.similarity.append(fig3)
+        done.by_variant.append((variant, at_start, at_probe))
+
+
+def _reproduction(
+    setup: TransferSetup, seed: int, done: _Finished, stopped: Stopped | None, *, reduced: bool, t0: float
+) -> Reproduction:
+    """The :class:`Reproduction` of what finished, with the claims it allows."""
+    sweeps = done.sweeps if done.sweeps is not None else unstarted_sweeps(setup, stopped=stopped)
     indicative = reduced or setup.experiment.trials < PAPER_TRIALS
+    by_variant = done.by_variant
     start, probe = (by_variant[0][1], by_variant[0][2]) if by_variant else (None, None)
     claims = paper_claims(
         setup,
         start=start,
         probe=probe,
-        probabilities=probabilities,
+        probabilities=done.probabilities,
         sweeps=sweeps,
         by_variant={v: (s, p) for v, s, p in by_variant} or None,
-        discriminability=bounds,
+        discriminability=done.bounds,
         reduced=indicative,
     )
     return Reproduction(
         spec_name=setup.spec_name,
         seed=seed,
-        similarity=tuple(similarity),
+        similarity=tuple(done.similarity),
         start=start,
         probe=probe,
         by_variant=tuple(by_variant),
-        probabilities=probabilities,
+        probabilities=done.probabilities,
         sweeps=sweeps,
         claims=claims,
         seconds=time.perf_counter() - t0,
-        discriminability=bounds,
+        discriminability=done.bounds,
         indicative=indicative,
         stopped=stopped,
     )

@@ -71,5 +71,6 @@ from psrverify.spec.values import FactSpec as FactSpec
 from psrverify.spec.values import Spec as Spec
 from psrverify.spec.values import Task as Task
 from psrverify.spec.values import check_spec_name as check_spec_name
+from psrverify.spec.values import pick_task as pick_task
 
-__all__ = ["ROLES", "FactSpec", "Spec", "Task", "load_spec", "load_model", "check_spec_name"]
+__all__ = ["ROLES", "FactSpec", "Spec", "Task", "load_spec", "load_model", "check_spec_name", "pick_task"]

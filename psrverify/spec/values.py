@@ -175,3 +175,8 @@ class Spec:
         line = nearest_line(self.lines, key_path)
         return f"{self.path}:{line}: {key_path}" if line is not None else f"{self.path}: {key_path}"
 
+
+def pick_task(spec: Spec, name: str | None) -> Task:
+    """The task named by ``--task``; without a name, the target, else the only task
+    (the one rule of ``predict``, ``export`` and the gym environments)."""
+    return spec.task(name, option="--task")
