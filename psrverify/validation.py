@@ -24,13 +24,19 @@ from fractions import Fraction
 from psrverify.errors import InvalidArgument, did_you_mean
 
 __all__ = [
+    "SEED_BOUND",
     "check_bool",
     "check_int",
     "check_float",
     "check_fraction",
     "check_one_of",
+    "check_seed",
     "check_type",
 ]
+
+#: Seeds are 63-bit non-negative integers (numpy's SeedSequence takes any
+#: non-negative int; the bound keeps them portable to JSON and to other tools).
+SEED_BOUND = 2**63
 
 
 def _shown(value: object) -> str:
@@ -81,11 +87,21 @@ def _check_bounds(
             raise InvalidArgument(f"{name}={_shown(value)} must be at most {max_value}{interval}")
 
 
-def check_int(name: str, value: object, *, min_value: int | None = None, max_value: int | None = None) -> None:
-    """``value`` is an integer (not a bool) in ``[min_value, max_value]``."""
+def check_int(name: str, value: object, *, min_value: int | None = None, max_value: int | None = None) -> int:
+    """``value`` is an integer (not a bool; a numpy integer is one) in ``[min_value, max_value]``;
+    returns it as an ``int``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise InvalidArgument(f"{name}={_shown(value)} must be an integer, got {type(value).__name__}")
     _check_bounds(name, int(value), min_value, max_value, False, False)
+    return int(value)
+
+
+def check_seed(name: str, value: object) -> int:
+    """``value`` is a seed: an integer in ``[0, SEED_BOUND)``; returns it as an ``int``."""
+    seed = check_int(name, value, min_value=0)
+    if seed >= SEED_BOUND:
+        raise InvalidArgument(f"{name}={_shown(value)} must be below 2**63 (in [0, 2**63))")
+    return seed
 
 
 def check_float(

@@ -1,0 +1,283 @@
+"""What every command shares: exit codes, the parser and its option types, output paths, consoles.
+
+The option types are built by one factory, :func:`option_type`, on the checks of
+:mod:`psrverify.validation`; each refusal is one line ``expected <what>, got <text>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import re
+import sys
+import traceback
+from collections.abc import Callable
+from typing import TYPE_CHECKING, NoReturn, TypeVar
+
+from psrverify.errors import InvalidArgument
+from psrverify.validation import check_int, check_seed
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from psrverify.notation import Steps
+    from psrverify.spec import Spec, Task
+
+__all__ = [
+    "EXIT_OK",
+    "EXIT_FAILED",
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+    "EXIT_BROKEN_PIPE",
+    "EXIT_TERMINATED",
+    "PIPED_WIDTH",
+    "option_type",
+    "POSITIVE",
+    "COUNT",
+    "SEED",
+    "OUTPUT",
+    "FOLDER",
+    "BOX",
+    "top_parser",
+    "add_command",
+    "model_options",
+    "seed_option",
+    "check_outputs",
+    "parse_steps",
+    "make_consoles",
+    "quiet_stdout",
+    "internal_error",
+    "_pick_task",
+]
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 130, 141
+#: ``reproduce`` stopped by SIGTERM (128 + 15, as the shell reports it), after writing what finished.
+EXIT_TERMINATED = 143
+
+#: Console width when standard output is not a terminal and ``COLUMNS`` is unset.
+PIPED_WIDTH = 160
+
+LIMIT_HELP = {
+    "max_digits": "largest number of decimal digits in one exact number of a model (default: %(default)s)",
+    "max_exponent": "largest decimal exponent in a model's numbers, as in 1e400 (default: %(default)s)",
+    "max_entries": "most exact entries a model stores: the nonzero entries of a .POMDP file's T and O "
+    "(a dense table, as a YAML matrix, counts every entry) (default: %(default)s)",
+    "max_length": "most steps in one test or history after ^k repeats (default: %(default)s)",
+    "max_predictions": "most exact probabilities one table or sampled check may compute (default: %(default)s)",
+}
+
+EPILOG = """\
+examples:
+  psrverify check specs/set2.yaml --quick          verify SET-2's PSRs, plan, transfer
+  psrverify check data/pomdp-files/tiger.aaai.POMDP --json -
+  psrverify predict specs/set2.yaml --test '(S2-1)^2(E1-1)^2'
+  psrverify predict tiger.aaai.POMDP --history listen:tiger-left --test listen:tiger-left --json out.json
+  psrverify reproduce specs/set2.yaml --quick --out /tmp/set2
+  psrverify export specs/set2.yaml --task target -o target.POMDP
+  psrverify equivalent data/pomdp-files/floatreset.pomdp exported.POMDP
+  psrverify designs specs/set2.yaml --box 3x3 --json designs.json
+
+output paths: '-' is standard output; a symlink is written through to its target; a
+missing folder is an error (the report folder of --out is created, its parent must exist).
+
+exit status:
+  0    every check passed
+  1    a check failed
+  2    bad input or an unusable path (one line: where, what, what was expected)
+  3    internal error: a bug, reported with its traceback
+  130  interrupted (Ctrl-C)
+  141  standard output closed early (e.g. piped into head)
+  143  terminated (SIGTERM; reproduce only)
+  reproduce, stopped by Ctrl-C, SIGTERM or a failed sweep job (exit 1), first writes what
+  finished to its folder, marked partial
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``psrverify: error: <what> (see '<prog> --help')``."""
+
+    def error(self, message: str) -> NoReturn:
+        where, what = self.prog, message
+        if message.startswith("argument ") and ": " in message:  # "argument --seed: expected ..."
+            where, what = message[len("argument "):].split(": ", 1)
+        print(f"psrverify: error: {where}: {what} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+# ----------------------------------------------------------- option types
+T = TypeVar("T")
+
+
+def option_type(
+    expected: str,
+    parse: Callable[[str], T],
+    check: Callable[[T], object] | None = None,
+    *,
+    as_typed: bool = False,
+) -> Callable[[str], T]:
+    """An argparse ``type``: ``parse`` the text (a ``ValueError`` refuses it), then ``check``
+    the value (a :mod:`psrverify.validation` check; its ``InvalidArgument`` refuses it).
+
+    The refusal reads ``expected <expected>, got <text>``: the text quoted as typed when it
+    does not parse (or with ``as_typed``), else the parsed value.
+    """
+
+    def convert(text: str) -> T:
+        try:
+            value = parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if check is not None:
+            try:
+                check(value)
+            except InvalidArgument:
+                shown = repr(text) if as_typed else str(value)
+                raise argparse.ArgumentTypeError(f"expected {expected}, got {shown}") from None
+        return value
+
+    return convert
+
+
+def _named(text: str) -> str:
+    if text == "":
+        raise ValueError("an empty name")
+    return text
+
+
+def _box(text: str) -> tuple[int, int]:
+    match = re.fullmatch(r"([1-9][0-9]?)x([1-9][0-9]?)", text.strip())
+    if match is None:
+        raise ValueError(f"not ROWSxCOLUMNS: {text!r}")
+    return int(match[1]), int(match[2])
+
+
+POSITIVE = option_type("a positive integer", int, lambda value: check_int("N", value, min_value=1))
+COUNT = option_type("an integer >= 0", int, lambda value: check_int("N", value, min_value=0))
+SEED = option_type("a non-negative integer below 2**63", int, lambda value: check_seed("--seed", value), as_typed=True)
+OUTPUT = option_type("a file name or '-' for standard output", _named)
+FOLDER = option_type("a folder name", _named)
+BOX = option_type("ROWSxCOLUMNS such as 4x4", _box)
+
+
+# ----------------------------------------------------------------- parser
+def _version() -> str:
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+
+        return version("psrverify")
+    except (ImportError, PackageNotFoundError):
+        from psrverify import __version__
+
+        return __version__
+
+
+def top_parser() -> argparse.ArgumentParser:
+    """``psrverify`` itself, with ``--version``; the commands are added to its subparsers."""
+    parser = _Parser(
+        prog="psrverify",
+        description="Exact, verified linear PSRs and the transfer algorithms of "
+        "'Transfer from Multiple Linear PSRs'.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"psrverify {_version()}")
+    return parser
+
+
+def add_command(sub: argparse._SubParsersAction[argparse.ArgumentParser], name: str, help: str) -> argparse.ArgumentParser:
+    """One command's parser: its help line is also its description, with the common epilog."""
+    return sub.add_parser(name, help=help, description=help, epilog=EPILOG,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def model_options(p: argparse.ArgumentParser) -> None:
+    """``--renormalise`` and one flag per limit (:data:`psrverify.limits.FLAGS`)."""
+    from psrverify.limits import FLAGS, Limits
+
+    p.add_argument(
+        "--renormalise",
+        action="store_true",
+        help="divide .POMDP rows that do not sum to exactly 1 by their exact sum",
+    )
+    limits = p.add_argument_group("limits (a larger request is refused, naming the flag)")
+    for field in dataclasses.fields(Limits):
+        limits.add_argument(
+            FLAGS[field.name],
+            dest=field.name,
+            type=POSITIVE,
+            default=field.default,
+            metavar="N",
+            help=LIMIT_HELP[field.name],
+        )
+
+
+def seed_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--seed",
+        type=SEED,
+        default=None,
+        metavar="N",
+        help="seed of every random choice, 0 <= N < 2**63 (default: the spec's experiment.seed)",
+    )
+
+
+# ---------------------------------------------------------------- helpers
+def _pick_task(spec: Spec, name: str | None) -> Task:
+    return spec.task(name, option="--task")
+
+
+def parse_steps(text: str, where: str) -> Steps:
+    """Parse a ``--test``/``--history`` string; errors say which flag was wrong."""
+    from psrverify.notation import parse_sequence
+
+    return parse_sequence(text, where=where)
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse unusable output paths before the work, not after it."""
+    from psrverify.io import check_folder, check_output
+
+    for flag, attribute in (("--json", "json"), ("-o", "output")):
+        if getattr(args, attribute, None) is not None:
+            check_output(getattr(args, attribute), flag=flag)
+    if getattr(args, "out", None) is not None:
+        check_folder(args.out, flag="--out")
+
+
+def make_consoles(json_to_stdout: bool) -> tuple[Console, Console]:
+    """The console of the tables and the one of progress and notes (standard error)."""
+    from rich.console import Console
+
+    class _Console(Console):
+        def on_broken_pipe(self) -> None:  # rich >= 13.4 would exit 1 itself; main() exits 141
+            raise BrokenPipeError
+
+    err = _Console(stderr=True)
+    if json_to_stdout:  # standard output carries only the JSON: tables go to stderr
+        return err, err
+    if sys.stdout.isatty() or os.environ.get("COLUMNS"):
+        return _Console(), err  # rich reads COLUMNS itself
+    return _Console(width=PIPED_WIDTH), err
+
+
+# ---------------------------------------------------------- error handling
+def quiet_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the exit-time flush stays quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def internal_error(exc: BaseException) -> int:
+    """Exit 3: one summary line, then the traceback."""
+    summary = " ".join(f"{type(exc).__name__}: {exc}".split())
+    if len(summary) > 300:
+        summary = summary[:300] + " ..."
+    print(f"psrverify: internal error (a bug, please report it): {summary}", file=sys.stderr)
+    traceback.print_exception(exc, file=sys.stderr)
+    return EXIT_INTERNAL

@@ -1,0 +1,88 @@
+"""``psrverify predict``: P(test | history) exactly, from the POMDP and from the PSR."""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+from psrverify.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    OUTPUT,
+    _pick_task,
+    add_command,
+    check_outputs,
+    model_options,
+    parse_steps,
+)
+from psrverify.errors import PsrVerifyError
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from psrverify.pomdp import POMDP
+    from psrverify.psr.model import LinearPSR
+
+__all__ = ["declare", "execute"]
+
+
+def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    predict = add_command(sub, "predict", "P(test | history) exactly, from the POMDP and from the PSR")
+    predict.add_argument("model", help="a YAML spec or a .POMDP file")
+    predict.add_argument("--task", help="the task of a spec (default: the target, else the only task)")
+    predict.add_argument("--history", default="", help="e.g. '(S2-1)^2' or 'listen:tiger-left' (default: empty)")
+    predict.add_argument("--test", required=True, help="e.g. '(E1-1)' or 'listen:tiger-left'")
+    predict.add_argument("--json", metavar="FILE", type=OUTPUT, help="also write the answer as JSON ('-': standard output)")
+    predict.add_argument("--psr", metavar="FILE", default=None,
+                         help="use a PSR saved by 'check --psr-out' instead of building one (it must come from this model)")
+    model_options(predict)
+
+
+def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
+    from psrverify import report
+    from psrverify.limits import require
+    from psrverify.psr.model import build_psr
+    from psrverify.spec import load_model
+
+    check_outputs(args)
+    spec = load_model(args.model, renormalise=args.renormalise)
+    task = _pick_task(spec, args.task)
+    model = task.pomdp
+    history = model.encode(parse_steps(args.history, "--history"), where="--history")
+    test = model.encode(parse_steps(args.test, "--test"), where="--test")
+    require("max_length", len(history), f"a history of {len(history)} steps", where="--history")
+    require("max_length", len(test), f"a test of {len(test)} steps", where="--test")
+    if model.history_probability(history) == 0:
+        raise PsrVerifyError(f"history {model.describe(history)} has probability 0 in task {model.name!r}", where="--history")
+    exact = model.probability(test, history)
+    psr = _saved_psr(args.psr, model) if args.psr else build_psr(model)
+    from_psr = psr.predict(test, history)
+    prediction = report.Prediction(
+        model=str(spec.path),
+        task=task.name,
+        history=model.describe(history),
+        test=model.describe(test),
+        pomdp=exact,
+        psr=from_psr,
+        rank=psr.rank,
+    )
+    report.render_prediction(console, prediction)
+    if args.json:
+        report.write_json_atomic(args.json, report.prediction_json(prediction), flag="--json")
+    return EXIT_OK if prediction.equal else EXIT_FAILED
+
+
+def _saved_psr(path: str, model: POMDP) -> LinearPSR:
+    """A PSR saved by ``check --psr-out``, refused unless it was built from ``model``."""
+    from psrverify.psr.model import LinearPSR
+
+    psr = LinearPSR.load(path)
+    if psr.source_fingerprint is not None and psr.source_fingerprint != model.fingerprint():
+        raise PsrVerifyError(
+            f"the saved PSR was built from another model (fingerprint {psr.source_fingerprint[:12]}..., "
+            f"task {model.name!r} has {model.fingerprint()[:12]}...)",
+            where=path,
+        )
+    if (psr.actions, psr.observations) != (model.actions, model.observations):
+        raise PsrVerifyError(f"the saved PSR's action and observation names differ from task {model.name!r}'s", where=path)
+    return psr

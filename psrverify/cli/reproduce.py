@@ -1,0 +1,190 @@
+"""``psrverify reproduce``: run the paper's sweeps and write a report folder.
+
+Stopped by Ctrl-C, SIGTERM or a failed sweep job, it first writes what finished,
+marked partial, and exits 130, 143 or 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from psrverify.cli.common import (
+    BOX,
+    COUNT,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    FOLDER,
+    POSITIVE,
+    add_command,
+    model_options,
+    seed_option,
+)
+from psrverify.errors import InvalidArgument, PsrVerifyError
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from psrverify.experiments import Reproduction
+    from psrverify.spec import Spec
+
+__all__ = ["declare", "execute"]
+
+
+def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    reproduce = add_command(sub, "reproduce", "run the paper's sweeps and write a report folder")
+    reproduce.add_argument("spec", help="a YAML spec with sources, a target and an experiment (e.g. specs/set2.yaml)")
+    reproduce.add_argument("--out", metavar="DIR", type=FOLDER,
+                           help="report folder (default: reports/<spec name>; its parent must exist)")
+    seed_option(reproduce)
+    reproduce.add_argument("--workers", type=POSITIVE, default=None, metavar="N",
+                           help="processes for the trials (default: the number of cores)")
+    reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                           help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
+    reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
+    reproduce.add_argument("--designs", metavar="FILE", default=None,
+                           help="design-sensitivity section from a JSON written by 'designs --json' (same spec)")
+    reproduce.add_argument("--design-box", type=BOX, default=None, metavar="RxC",
+                           help="design-sensitivity section from a design sweep run here in this box")
+    reproduce.add_argument("--confirm", type=COUNT, default=None, metavar="N",
+                           help="with --design-box: designs confirmed with the real pipeline (default: 2, 1 with --quick)")
+    model_options(reproduce)
+
+
+def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
+    from psrverify import report
+    from psrverify.experiments import run_reproduce
+    from psrverify.experiments.stopping import Stopped, sigterm_as_interrupt
+    from psrverify.io import check_folder
+    from psrverify.pipeline import quick_reproduce_spec
+    from psrverify.spec import load_spec
+
+    spec = load_spec(args.spec)
+    if args.quick:
+        spec = quick_reproduce_spec(spec)
+    out, default = _report_folder(args, spec)
+    check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
+    workers = args.workers or os.cpu_count() or 1
+    sensitivity = _designs_file(args, spec)  # a bad --designs file is refused before the run
+    with sigterm_as_interrupt():
+        with report.progress_bar(err, enabled=err.is_terminal) as progress:
+            result = run_reproduce(
+                spec,
+                seed=args.seed,
+                workers=workers,
+                progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
+                scheduler=args.scheduler,
+                reduced=args.quick,
+                keep_partial=True,
+            )
+            if result.stopped is None and args.design_box is not None:
+                try:
+                    sensitivity = _design_sweep(args, spec, workers, progress)
+                except KeyboardInterrupt as exc:  # keep the reproduction: only the design section is missing
+                    result = dataclasses.replace(result, stopped=Stopped.of(exc, during="design sweep"))
+        if sensitivity is not None:
+            result = dataclasses.replace(result, designs=sensitivity)
+        if result.stopped is None:
+            stopped = _write_report(out, result, args, "while writing")
+            if stopped is not None:
+                return stopped
+            report.render_reproduce(console, result, out)
+            return EXIT_OK
+        return _write_partial(out, result, args)
+
+
+def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
+    if args.out:
+        return Path(args.out), False
+    name = spec.name
+    if name in ("", ".", "..") or name.startswith(".") or "/" in name or "\\" in name or os.path.isabs(name):
+        raise PsrVerifyError(
+            f"the spec's name {name!r} is not a plain folder name; choose the report folder with --out",
+            where=str(spec.path),
+        )
+    return Path("reports") / name, True
+
+
+def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, when: str) -> int | None:
+    """Write the report folder; the exit status (after one line) if an interrupt stopped the writing."""
+    from psrverify import report
+    from psrverify.experiments.stopping import Terminated, interrupt_behind
+
+    try:
+        try:
+            report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+        except Exception as error:  # an interrupt inside an import can come out as another error
+            interrupt = interrupt_behind(error)
+            if interrupt is None:
+                raise
+            raise interrupt from None
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        done = (out / "results.json").exists()
+        print(f"psrverify: {'terminated' if terminated else 'interrupted'} {when} {out}/: "
+              + ("report.md, results.json and the tables were written, not every figure"
+                 if done else "nothing was written"), file=sys.stderr)
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+    return None
+
+
+def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) -> int:
+    """``reproduce`` stopped early: say why (one line), write what finished, exit 130, 143 or 1."""
+    stopped = result.stopped
+    if stopped is None:
+        raise InvalidArgument("_write_partial needs a run that stopped early")
+    status = {"interrupted": EXIT_INTERRUPTED, "terminated": EXIT_TERMINATED}.get(stopped.reason, EXIT_FAILED)
+    if stopped.reason == "failed":
+        print(f"psrverify: error: {stopped.message}", file=sys.stderr)
+    else:
+        print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
+              file=sys.stderr)
+    again = _write_report(out, result, args, "again while writing")
+    if again is not None:
+        return again
+    where = " (the worker's traceback is in results.json, stopped.traceback)" if stopped.traceback else ""
+    print(f"psrverify: wrote the finished part to {out}/, marked partial: {len(result.finished)} part(s) "
+          f"finished, {len(result.missing)} not{where}", file=sys.stderr)
+    return status
+
+
+def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | None:
+    """``reproduce --designs FILE``: the design-sensitivity section from a JSON ``designs --json``
+    wrote (checked before the run), or None; also refuses conflicting flags."""
+    from psrverify.experiments.design_section import design_section, read_designs
+
+    if args.designs is not None and args.design_box is not None:
+        raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
+    if args.confirm is not None and args.design_box is None:
+        raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
+    if args.designs is None:
+        return None
+    return design_section(read_designs(args.designs, spec.name), source=f"`{args.designs}`")
+
+
+def _design_sweep(
+    args: argparse.Namespace, spec: Spec, workers: int, progress: Callable[[str, int, int], None] | None
+) -> dict[str, object]:
+    """``reproduce --design-box RxC``: the design-sensitivity section from a sweep run here."""
+    from psrverify.executor import executor_for
+    from psrverify.experiments.design_section import QUICK_CONFIRM, REPRODUCE_CONFIRM, design_section
+    from psrverify.experiments.designs import enumerate_designs
+
+    default = QUICK_CONFIRM if args.quick else REPRODUCE_CONFIRM
+    sweep = enumerate_designs(
+        spec,
+        box=args.design_box,
+        executor=executor_for(workers, args.scheduler),
+        progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
+        confirm=default if args.confirm is None else args.confirm,
+        seed=args.seed,
+        confirm_progress=None if progress is None else (lambda d, t: progress("confirm designs", d, t)),
+    )
+    return design_section(sweep.to_json(), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")
