@@ -39,6 +39,7 @@ from contextlib import closing
 from typing import Any, Protocol, TypeVar
 
 from psrverify.errors import InvalidArgument, PsrVerifyError
+from psrverify.validation import check_int
 
 __all__ = [
     "JobFailed",
@@ -138,9 +139,7 @@ class LocalExecutor:
     """``workers`` local processes fed from one queue; each gets the setup once at start."""
 
     def __init__(self, workers: int) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise InvalidArgument(f"workers must be a positive integer, got {workers!r}")
-        self.workers = workers
+        self.workers = check_int("workers", workers, min_value=1)
 
     def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Generator[tuple[int, R], None, None]:
         if not jobs:
@@ -274,8 +273,7 @@ def executor_for(workers: int = 1, scheduler: str | None = None) -> Executor:
     """The executor for ``--workers N`` / ``--scheduler ADDRESS`` (the scheduler wins)."""
     if scheduler is not None:
         return DaskExecutor(scheduler)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InvalidArgument(f"workers must be a positive integer, got {workers!r}")
+    workers = check_int("workers", workers, min_value=1)
     return InProcessExecutor() if workers == 1 else LocalExecutor(workers)
 
 

@@ -68,6 +68,7 @@ import numpy as np
 from psrverify import linalg
 from psrverify.spec import FactSpec  # re-exported: facts are parsed by the spec reader
 from psrverify.errors import NotationError, SpecError, did_you_mean
+from psrverify.validation import is_exact, is_integer
 from psrverify.notation import Steps, format_paper, observation_label, parse_sequence
 from psrverify.numeric import parse_exact, short
 from psrverify.pocman import DIRECTIONS, Cell, Maze, PocmanParams, build_pomdp
@@ -209,15 +210,15 @@ def _keys(spec: FactSpec, required: tuple[str, ...], optional: tuple[str, ...] =
 
 
 def _integer(spec: FactSpec, value: object, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+    if not is_integer(value) or value < low:
         raise SpecError(f"{spec.kind}: expected an integer >= {low}, got {value!r}", where=spec.where)
-    return value
+    return int(value)
 
 
 def _exact(spec: FactSpec, value: object) -> Fraction:
     if isinstance(value, bool):
         raise SpecError(f"{spec.kind}: expected an exact number, got {value!r}", where=spec.where)
-    if isinstance(value, (int, Fraction)):
+    if is_exact(value):
         return Fraction(value)
     if isinstance(value, str):
         return parse_exact(value.strip(), where=spec.where, what=f"{spec.kind} value")

@@ -47,6 +47,7 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.validation import check_int
 from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP
 from psrverify.psr.model import LinearPSR, build_psr
@@ -155,8 +156,7 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
     metadata = {"render_modes": ["ansi"]}
 
     def __init__(self, task: Task, *, max_steps: int = 100, render_mode: str | None = None) -> None:
-        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-            raise InvalidArgument(f"max_steps must be a positive integer, got {max_steps!r}")
+        max_steps = check_int("max_steps", max_steps, min_value=1)
         if render_mode not in (None, "ansi"):
             raise InvalidArgument(f"render_mode must be None or 'ansi', got {render_mode!r}")
         self.task = task

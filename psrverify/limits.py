@@ -22,6 +22,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 from psrverify.errors import InvalidArgument, LimitExceeded
+from psrverify.validation import check_int
 
 __all__ = ["Limits", "FLAGS", "current", "using", "require"]
 
@@ -44,9 +45,7 @@ class Limits:
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise InvalidArgument(f"Limits.{field.name} must be a positive integer, got {value!r}")
+            check_int(f"Limits.{field.name}", getattr(self, field.name), min_value=1)
 
 
 #: The command-line flag that sets each limit.

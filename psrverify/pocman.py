@@ -60,6 +60,7 @@ from functools import cached_property
 
 from psrverify import limits
 from psrverify.errors import SpecError, did_you_mean
+from psrverify.validation import is_exact, is_integer
 from psrverify.notation import observation_label
 from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP, Pairs, SparseRows
@@ -252,7 +253,7 @@ class Maze:
 
 
 def _exact(value: object, name: str) -> Fraction:
-    if isinstance(value, bool) or not isinstance(value, (int, Fraction)):
+    if not is_exact(value):
         raise SpecError(
             f"{name} must be an exact number (int or Fraction, e.g. Fraction('0.95')), "
             f"got {value!r} of type {type(value).__name__}"
@@ -301,7 +302,7 @@ class PocmanParams:
         object.__setattr__(self, "action_success", _exact(self.action_success, "action_success"))
         for name in ("step_reward", "pellet_reward"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int):
+            if not is_integer(value):
                 raise SpecError(f"{name} must be an integer (it becomes part of observation names), got {value!r}")
         if self.step_reward == self.pellet_reward:
             raise SpecError(

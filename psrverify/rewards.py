@@ -28,6 +28,7 @@ import numpy as np
 
 from psrverify import limits
 from psrverify.errors import InvalidArgument, ModelError
+from psrverify.validation import is_integer
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from psrverify.pomdp import POMDP
@@ -82,7 +83,7 @@ class Rewards:
             raise InvalidArgument(f"Rewards.rules must be a tuple of rules, got {type(self.rules).__name__}")
         for rule in self.rules:
             ok = isinstance(rule, tuple) and len(rule) == 5 and isinstance(rule[4], Fraction)
-            ok = ok and all(x is None or (isinstance(x, int) and not isinstance(x, bool) and x >= 0) for x in rule[:4])
+            ok = ok and all(x is None or (is_integer(x) and x >= 0) for x in rule[:4])
             if not ok:
                 raise InvalidArgument(
                     f"a reward rule must be (a, s, s', o, Fraction) with indices >= 0 or None, got {rule!r}"

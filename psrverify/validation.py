@@ -1,9 +1,14 @@
-"""Argument checks in the style of Hypothesis' ``internal/validation.py``.
+"""Argument checks in the style of Hypothesis' ``internal/validation.py``: the one place
+that says what counts as an integer, a number or an exact number.
 
-Each helper checks one argument and raises :class:`~psrverify.errors.InvalidArgument`
-with a message naming the argument, the value given and what was expected:
+Each ``check_*`` helper checks one argument, returns it in its plain type (``int``,
+``float``, ``Fraction``) and raises :class:`~psrverify.errors.InvalidArgument` with a
+message naming the argument, the value given and what was expected.  A numpy integer is
+an integer, a bool is not.  The ``is_*`` predicates answer the same questions for a
+caller that raises its own error (a spec or file error naming the line it came from):
 
 >>> check_int("tilings", 8, min_value=1)
+8
 >>> check_int("tilings", 0, min_value=1)
 Traceback (most recent call last):
 ...
@@ -20,6 +25,7 @@ import math
 import numbers
 from collections.abc import Collection
 from fractions import Fraction
+from typing import TypeGuard
 
 from psrverify.errors import InvalidArgument, did_you_mean
 
@@ -32,11 +38,29 @@ __all__ = [
     "check_one_of",
     "check_seed",
     "check_type",
+    "is_integer",
+    "is_number",
+    "is_exact",
 ]
 
 #: Seeds are 63-bit non-negative integers (numpy's SeedSequence takes any
 #: non-negative int; the bound keeps them portable to JSON and to other tools).
 SEED_BOUND = 2**63
+
+
+def is_integer(value: object) -> TypeGuard[int]:
+    """An ``int`` or a numpy integer, not a ``bool`` (typed ``int``: a numpy integer acts as one)."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def is_number(value: object) -> TypeGuard[int | float | Fraction]:
+    """A real number (int, float, ``Fraction``, numpy scalar), not a ``bool``."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def is_exact(value: object) -> TypeGuard[int | Fraction]:
+    """An exact number: an integer (as :func:`is_integer`) or a ``Fraction``, never a float."""
+    return is_integer(value) or isinstance(value, Fraction)
 
 
 def _shown(value: object) -> str:
@@ -50,10 +74,11 @@ def check_type(name: str, value: object, types: type | tuple[type, ...], expecte
         raise InvalidArgument(f"{name}={_shown(value)} must be {expected}, got {type(value).__name__}")
 
 
-def check_bool(name: str, value: object) -> None:
+def check_bool(name: str, value: object) -> bool:
     """``value`` is ``True`` or ``False``."""
     if not isinstance(value, bool):
         raise InvalidArgument(f"{name}={_shown(value)} must be True or False, got {type(value).__name__}")
+    return value
 
 
 def _interval(min_value: object, max_value: object, exclude_min: bool, exclude_max: bool) -> str:
@@ -90,7 +115,7 @@ def _check_bounds(
 def check_int(name: str, value: object, *, min_value: int | None = None, max_value: int | None = None) -> int:
     """``value`` is an integer (not a bool; a numpy integer is one) in ``[min_value, max_value]``;
     returns it as an ``int``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if not is_integer(value):
         raise InvalidArgument(f"{name}={_shown(value)} must be an integer, got {type(value).__name__}")
     _check_bounds(name, int(value), min_value, max_value, False, False)
     return int(value)
@@ -112,17 +137,19 @@ def check_float(
     max_value: float | int | Fraction | None = None,
     exclude_min: bool = False,
     exclude_max: bool = False,
-) -> None:
-    """``value`` is a finite float or int (not a bool, not a ``Fraction``) within the bounds.
+) -> float:
+    """``value`` is a finite float or int (not a bool, not a ``Fraction``) within the bounds;
+    returns it as a ``float``.
 
     ``exclude_min`` / ``exclude_max`` make the interval open at that end.
     """
     exact_non_integer = isinstance(value, numbers.Rational) and not isinstance(value, numbers.Integral)
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or exact_non_integer:
+    if not is_number(value) or exact_non_integer:
         raise InvalidArgument(f"{name}={_shown(value)} must be a float or an int, got {type(value).__name__}")
     if not math.isfinite(value):
         raise InvalidArgument(f"{name}={_shown(value)} must be a finite number")
-    _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)  # type: ignore[arg-type]
+    _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)
+    return float(value)
 
 
 def check_fraction(
@@ -133,14 +160,16 @@ def check_fraction(
     max_value: int | Fraction | None = None,
     exclude_min: bool = False,
     exclude_max: bool = False,
-) -> None:
-    """``value`` is an exact number (int or ``Fraction``, never a float) within the bounds."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, Fraction)):
+) -> Fraction:
+    """``value`` is an exact number (int or ``Fraction``, never a float) within the bounds;
+    returns it as a ``Fraction``."""
+    if not is_exact(value):
         raise InvalidArgument(
             f"{name}={_shown(value)} must be an exact number (int or Fraction, e.g. Fraction('0.95')), "
             f"got {type(value).__name__}"
         )
-    _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)  # type: ignore[arg-type]
+    _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)
+    return Fraction(value)
 
 
 def check_one_of(name: str, value: object, choices: Collection[str]) -> None:

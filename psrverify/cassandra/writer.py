@@ -43,6 +43,7 @@ from psrverify.cassandra.lexer import is_token
 from psrverify.cassandra.numbers import Numbers, default_places
 from psrverify.io import write_atomic
 from psrverify.errors import CassandraError, InvalidArgument, PsrVerifyError
+from psrverify.validation import check_bool, is_integer
 from psrverify.notation import is_paper_label, split_observation_label
 from psrverify.numeric import short
 from psrverify.pomdp import POMDP
@@ -153,12 +154,11 @@ def dumps(
 def _check_arguments(model: object, discount: object, decimals: object, keep_extensions: object) -> None:
     if not isinstance(model, POMDP):
         raise CassandraError(f"dumps: model must be a psrverify.pomdp.POMDP, got {type(model).__name__}")
-    if decimals is not None and (isinstance(decimals, bool) or not isinstance(decimals, int) or decimals < 1):
+    if decimals is not None and (not is_integer(decimals) or decimals < 1):
         raise CassandraError(f"dumps: decimals must be None or an integer >= 1, got {decimals!r}")
     if discount is not None and (not isinstance(discount, (Fraction, int)) or not 0 <= discount <= 1):
         raise InvalidArgument(f"dumps: discount must be None or an exact number in [0, 1], got {discount!r}")
-    if not isinstance(keep_extensions, bool):
-        raise InvalidArgument(f"dumps: keep_extensions must be True or False, got {keep_extensions!r}")
+    check_bool("dumps: keep_extensions", keep_extensions)
     if model.values not in ("reward", "cost"):
         raise CassandraError(f"dumps: values must be 'reward' or 'cost', got {model.values!r}")
     if model.discount is not None and not 0 <= model.discount <= 1:

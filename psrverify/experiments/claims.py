@@ -40,6 +40,7 @@ from fractions import Fraction
 import numpy as np
 
 from psrverify.errors import SpecError
+from psrverify.validation import is_number
 from psrverify.experiments.check_run import CheckTransfer
 from psrverify.experiments.setup import TaskModel, TransferSetup
 from psrverify.experiments.similarity import (
@@ -147,7 +148,7 @@ def _ci(r: TrialSummary | Return) -> str:
 
 
 def _number(value: object, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, Fraction)):
+    if not is_number(value):
         raise SpecError(f"must be a number, got {value!r}", where=f"paper.{key}")
     return float(value)
 

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.validation import is_integer
 from psrverify.executor import Executor, executor_for, run_jobs
 from psrverify.experiments.claims import (
     Claim,
@@ -185,7 +186,7 @@ def design_setup(
 
 def sample_indices(total: int, n: int, rng: np.random.Generator) -> tuple[int, ...]:
     """``min(n, total)`` distinct design numbers in ``range(total)``, uniformly, ascending."""
-    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+    if not is_integer(n) or n < 0:
         raise InvalidArgument(f"the number of designs to confirm must be an integer >= 0, got {n!r}")
     if n == 0 or total == 0:
         return ()
@@ -197,7 +198,7 @@ def confirm_jobs(
 ) -> list[ConfirmJob]:
     """One job per (design, trial): design ``d`` gets child ``d`` of ``seed``, trial ``t`` its
     child ``t`` (split into training and evaluation)."""
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+    if not is_integer(trials) or trials < 1:
         raise InvalidArgument(f"confirmation needs at least 1 trial, got {trials!r}")
     jobs: list[ConfirmJob] = []
     for d, ((tasks, probe), design_seq) in enumerate(zip(designs, seed.spawn(len(designs)))):

@@ -57,6 +57,7 @@ import numpy as np
 
 from psrverify.executor import Executor, executor_for, run_jobs
 from psrverify.errors import InvalidArgument, SpecError, did_you_mean
+from psrverify.validation import check_int, check_seed, is_integer
 from psrverify.experiments.confirm import ConfirmBase, confirm_designs, sample_indices
 from psrverify.experiments.setup import PAPER_TRIALS, prepare
 from psrverify.facts import (
@@ -984,13 +985,12 @@ def _check_sweep_args(box: Any, workers: Any) -> None:
     if (
         not isinstance(box, tuple)
         or len(box) != 2
-        or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 1 for x in box)
+        or not all(is_integer(x) and x >= 1 for x in box)
     ):
         raise InvalidArgument(f"box must be (rows, cols) of positive integers, got {box!r}")
     if box[0] * box[1] > MAX_BOX_CELLS:
         raise InvalidArgument(f"box {box[0]}x{box[1]} has more than {MAX_BOX_CELLS} cells")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InvalidArgument(f"workers must be a positive integer, got {workers!r}")
+    check_int("workers", workers, min_value=1)
 
 
 @dataclass(frozen=True)
@@ -1290,12 +1290,11 @@ def enumerate_designs(
     ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
     (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
     _check_sweep_args(box, workers)
-    if isinstance(confirm, bool) or not isinstance(confirm, int) or confirm < 0:
+    if not is_integer(confirm) or confirm < 0:
         raise InvalidArgument(f"confirm must be an integer >= 0 (designs to confirm), got {confirm!r}")
     if seed is None:
         seed = getattr(getattr(spec, "experiment", None), "seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-        raise InvalidArgument(f"seed must be an integer in [0, 2^63), got {seed!r}")
+    seed = check_seed("seed", seed)
     t0 = time.perf_counter()
     spaces = _spaces(spec, _spec_facts(spec, facts), box)
     enum = _enumerate_spaces(spaces, box, workers, executor, progress)

@@ -40,6 +40,7 @@ import numpy as np
 from scipy import stats
 
 from psrverify.errors import InvalidArgument
+from psrverify.validation import is_integer
 from psrverify.executor import Executor, executor_for
 from psrverify.experiments.setup import Progress, TransferSetup, train_all, trial_seeds
 from psrverify.experiments.stopping import STOPS, Stopped, stop_workers
@@ -280,7 +281,7 @@ def sweep_jobs(setup: TransferSetup, seed: int, *, controls: bool = True) -> lis
     setting by setting: every trial of the references first, then of each setting, then of
     each control (the order changes no seed: the seeds are drawn per trial)."""
     exp = setup.experiment
-    if isinstance(exp.trials, bool) or not isinstance(exp.trials, int) or exp.trials < 1:
+    if not is_integer(exp.trials) or exp.trials < 1:
         raise InvalidArgument(f"the sweeps need at least 1 trial, got {exp.trials!r}")
     settings = _settings(setup)
     g = setup.genetic

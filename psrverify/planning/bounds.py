@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from psrverify.errors import ModelError, InvalidArgument
+from psrverify.validation import check_float, check_int
 from psrverify.planning.qlearning import task_arrays
 from psrverify.pomdp import POMDP, FloatPOMDP
 
@@ -50,15 +51,11 @@ def _float(pomdp: POMDP | FloatPOMDP) -> FloatPOMDP:
 
 
 def _check_horizon(horizon: int) -> int:
-    if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
-        raise InvalidArgument(f"horizon must be a positive integer, got {horizon!r}")
-    return horizon
+    return check_int("horizon", horizon, min_value=1)
 
 
 def _check_gamma(gamma: float) -> float:
-    if not 0.0 <= gamma <= 1.0:
-        raise InvalidArgument(f"gamma must lie in [0, 1], got {gamma!r}")
-    return float(gamma)
+    return check_float("gamma", gamma, min_value=0, max_value=1)
 
 
 def _model_terms(
@@ -202,10 +199,8 @@ def belief_points(
     ``1 - explore`` instead, so points also cover the beliefs a good policy meets.
     """
     fm = _float(pomdp)
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise InvalidArgument(f"count must be a positive integer, got {count!r}")
-    if not 0.0 <= explore <= 1.0:
-        raise InvalidArgument(f"explore must lie in [0, 1], got {explore!r}")
+    count = check_int("count", count, min_value=1)
+    explore = check_float("explore", explore, min_value=0, max_value=1)
     max_steps = _check_horizon(max_steps)
     ends = np.zeros(fm.n_observations, dtype=bool) if terminal is None else np.asarray(terminal, dtype=bool)
     points: dict[bytes, np.ndarray] = {}

@@ -18,6 +18,7 @@ import numpy as np
 from scipy import stats
 
 from psrverify.errors import InvalidArgument
+from psrverify.validation import check_int
 from psrverify.planning.qlearning import CMACQ, task_arrays
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import FloatPSR
@@ -125,16 +126,13 @@ class EpisodeRules:
     ) -> EpisodeRules:
         fm = pomdp.to_float() if isinstance(pomdp, POMDP) else pomdp
         rew, term = task_arrays(fm.n_observations, rewards, terminal)
-        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-            raise InvalidArgument(f"max_steps must be a positive integer, got {max_steps!r}")
+        max_steps = check_int("max_steps", max_steps, min_value=1)
         return cls(model=fm, rewards=rew, terminal=term, max_steps=max_steps)
 
 
 def check_episodes(episodes: int) -> int:
     """An episode count that a :class:`Return` can summarise (at least 2)."""
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
-        raise InvalidArgument(f"episodes must be an integer >= 2, got {episodes!r}")
-    return episodes
+    return check_int("episodes", episodes, min_value=2)
 
 
 @runtime_checkable

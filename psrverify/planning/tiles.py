@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.validation import check_int
 
 __all__ = ["TileCoder", "splitmix64"]
 
@@ -65,12 +66,6 @@ def splitmix64(values: np.ndarray) -> np.ndarray:
     z = (z ^ (z >> np.uint64(30))) * _MIX1
     z = (z ^ (z >> np.uint64(27))) * _MIX2
     return z ^ (z >> np.uint64(31))
-
-
-def _positive_int(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise InvalidArgument(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
 
 
 class TileCoder:
@@ -100,11 +95,11 @@ class TileCoder:
         offset: float | None = None,
         memory: int = 1 << 20,
     ) -> None:
-        self.dims = _positive_int("dims", dims)
-        self.n_actions = _positive_int("n_actions", n_actions)
-        self.tilings = _positive_int("tilings", tilings)
-        self.levels = self.dims if levels is None else _positive_int("levels", levels)
-        self.memory = _positive_int("memory", memory)
+        self.dims = check_int("dims", dims, min_value=1)
+        self.n_actions = check_int("n_actions", n_actions, min_value=1)
+        self.tilings = check_int("tilings", tilings, min_value=1)
+        self.levels = self.dims if levels is None else check_int("levels", levels, min_value=1)
+        self.memory = check_int("memory", memory, min_value=1)
         self.step = 1.0 / self.levels
         if offset is None:
             offset = self.step / self.tilings

@@ -23,6 +23,7 @@ import numpy as np
 
 from psrverify import linalg
 from psrverify.errors import InvalidArgument, ModelError, NumericalError, PsrVerifyError
+from psrverify.validation import is_integer
 from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.numeric import parse_exact, to_float
 from psrverify.pomdp import POMDP, Encoded
@@ -546,7 +547,7 @@ class _Reader:
         if key not in doc:
             raise self.fail(key, "missing")
         value = doc[key]
-        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+        if not (is_integer(value) if kind is int else isinstance(value, kind)):
             raise self.fail(key, f"expected {kind.__name__}, got {type(value).__name__}")
         return value
 

@@ -29,6 +29,7 @@ from typing import cast
 import numpy as np
 
 from psrverify.errors import InvalidArgument, ModelError
+from psrverify.validation import check_int
 from psrverify.planning.bounds import MDPBound
 from psrverify.planning.evaluation import EpisodeRules, Return, check_episodes
 from psrverify.planning.qlearning import CMACQ
@@ -243,8 +244,7 @@ def run_validating_episodes(
     """
     rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
     check_episodes(episodes)
-    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
-        raise InvalidArgument(f"batch must be a positive integer, got {batch!r}")
+    batch = check_int("batch", batch, min_value=1)
     fm, rew, term = rules.model, rules.rewards, rules.terminal
     psr = controller.target
     returns: list[float] = []
