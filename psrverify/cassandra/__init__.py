@@ -67,6 +67,7 @@ from psrverify.cassandra.lexer import tokenize
 from psrverify.cassandra.parser import parse
 from psrverify.cassandra.writer import DEFAULT_DISCOUNT, DENSE_LIMIT, Export, dump, dumps, export, model_rewards
 from psrverify.errors import CassandraError
+from psrverify.validation import check_bool
 from psrverify.pomdp import POMDP
 
 __all__ = ["load", "loads", "dumps", "dump", "export", "Export", "model_rewards", "DENSE_LIMIT", "DEFAULT_DISCOUNT"]
@@ -81,8 +82,7 @@ def loads(text: str, *, source: str = "<string>", name: str = "pomdp", renormali
     """
     if not isinstance(text, str):
         raise CassandraError(f"loads: text must be a str, got {type(text).__name__}", where=source)
-    if not isinstance(renormalise, bool):
-        raise CassandraError(f"loads: renormalise must be True or False, got {renormalise!r}", where=source)
+    check_bool("loads: renormalise", renormalise)
     if text.startswith("\ufeff"):
         text = text[1:]
     return parse(tokenize(text, source), source, name=name, renormalise=renormalise)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.validation import check_float, check_int
 from psrverify.params import QLearningParams  # re-exported: the class lives in psrverify.params
 from psrverify.planning.tiles import TileCoder
 from psrverify.pomdp import POMDP, Encoded, FloatPOMDP, simulate
@@ -70,12 +71,9 @@ class CMACQ:
         init_scale: float,
         rng: np.random.Generator,
     ) -> None:
-        if not 0.0 < alpha:
-            raise InvalidArgument(f"alpha must be positive, got {alpha!r}")
-        if not 0.0 <= gamma <= 1.0:
-            raise InvalidArgument(f"gamma must lie in [0, 1], got {gamma!r}")
-        if not 0.0 <= init_scale:
-            raise InvalidArgument(f"init_scale must be >= 0, got {init_scale!r}")
+        check_float("alpha", alpha, min_value=0, exclude_min=True)
+        check_float("gamma", gamma, min_value=0, max_value=1)
+        check_float("init_scale", init_scale, min_value=0)
         self.coder = coder
         self.alpha = float(alpha)
         self.gamma = float(gamma)
@@ -205,9 +203,7 @@ def train_q(
         )
     rew, term = task_arrays(fm.n_observations, rewards, terminal)
     for name in ("trajectories", "trajectory_length", "epochs"):
-        value = getattr(params, name)
-        if not isinstance(value, int) or value < 1:
-            raise InvalidArgument(f"QLearningParams.{name} must be a positive integer, got {value!r}")
+        check_int(f"QLearningParams.{name}", getattr(params, name), min_value=1)
     # Weights are drawn before any simulation so they do not depend on the trajectories.
     q = CMACQ.from_params(psr.rank, fm.n_actions, params, rng)
     samples = []

@@ -46,7 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from psrverify.errors import InvalidArgument
-from psrverify.validation import check_int
+from psrverify.validation import check_float, check_int
 
 __all__ = ["TileCoder", "splitmix64"]
 
@@ -103,8 +103,7 @@ class TileCoder:
         self.step = 1.0 / self.levels
         if offset is None:
             offset = self.step / self.tilings
-        if not (isinstance(offset, (int, float)) and np.isfinite(offset) and offset > 0):
-            raise InvalidArgument(f"offset must be a positive number, got {offset!r}")
+        check_float("offset", offset, min_value=0, exclude_min=True)
         ratio = self.step / offset
         per_step = round(ratio)
         if per_step < 1 or abs(ratio - per_step) > 1e-9 * ratio:

@@ -112,6 +112,46 @@ def test_any_arguments_give_a_documented_outcome(tmp_path_factory, argv):
     assert_documented(status, stderr, argv)
 
 
+# ------------------------------------------------------------- option types
+INTEGER_OPTIONS = [("POSITIVE", 1, 2**200, "a positive integer"), ("COUNT", 0, 2**200, "an integer >= 0"),
+                   ("SEED", 0, 2**63 - 1, "a non-negative integer below 2**63")]
+
+
+@robustness()
+@given(text=st.one_of(st.integers(-(2**70), 2**70).map(str), st.text(max_size=8), FLAG_VALUES))
+@example(text="2**63")
+@example(text=" 7 ")
+def test_integer_options_take_an_integer_in_range_or_refuse_it_in_one_line(text):
+    import argparse
+
+    from psrverify.cli import common
+
+    for name, low, high, expected in INTEGER_OPTIONS:
+        try:
+            value = getattr(common, name)(text)
+        except argparse.ArgumentTypeError as exc:
+            assert str(exc).startswith(f"expected {expected}, got "), str(exc)
+            with contextlib.suppress(ValueError):
+                assert not low <= int(text) <= high, (name, text)
+        else:
+            assert type(value) is int and low <= value <= high and value == int(text), (name, text)
+
+
+def test_other_option_types_refuse_in_one_line():
+    import argparse
+
+    from psrverify.cli.common import BOX, FOLDER, OUTPUT
+
+    assert BOX(" 3x12") == (3, 12) and OUTPUT("-") == "-" and FOLDER("out") == "out"
+    for option, text, message in [(BOX, "4by4", "expected ROWSxCOLUMNS such as 4x4, got '4by4'"),
+                                  (BOX, "0x3", "expected ROWSxCOLUMNS such as 4x4, got '0x3'"),
+                                  (OUTPUT, "", "expected a file name or '-' for standard output, got ''"),
+                                  (FOLDER, "", "expected a folder name, got ''")]:
+        with pytest.raises(argparse.ArgumentTypeError) as info:
+            option(text)
+        assert str(info.value) == message
+
+
 # ----------------------------------------------------------------- notation
 NOTATION_ALPHABET = st.sampled_from(list("()NESWX0123456789+-^:, ") + ["ε", "listen", "tiger-left", "open-left", "^99999", "^0"])
 

@@ -9,7 +9,19 @@ import pytest
 
 from psrverify.errors import InvalidArgument
 from psrverify.params import FITNESS_VARIANTS, ExperimentParams, GeneticParams, QLearningParams
-from psrverify.validation import check_bool, check_float, check_fraction, check_int, check_one_of, check_type
+from psrverify.validation import (
+    SEED_BOUND,
+    check_bool,
+    check_float,
+    check_fraction,
+    check_int,
+    check_one_of,
+    check_seed,
+    check_type,
+    is_exact,
+    is_integer,
+    is_number,
+)
 
 
 # ------------------------------------------------------------ validation
@@ -84,6 +96,60 @@ def test_check_one_of_bool_and_type():
         check_bool("flag", 1)
     with pytest.raises(InvalidArgument, match=r"xs=\[1\] must be a tuple, got list"):
         check_type("xs", [1], tuple, "a tuple")
+
+
+def test_check_seed_takes_the_63_bit_range():
+    assert check_seed("seed", 0) == 0 and check_seed("seed", np.int64(SEED_BOUND - 1)) == 2**63 - 1
+    with pytest.raises(InvalidArgument, match="seed=-1 must be at least 0"):
+        check_seed("seed", -1)
+    with pytest.raises(InvalidArgument, match=r"seed=9223372036854775808 must be below 2\*\*63"):
+        check_seed("seed", SEED_BOUND)
+    with pytest.raises(InvalidArgument, match="seed=True must be an integer, got bool"):
+        check_seed("seed", True)
+
+
+def test_checks_return_the_value_in_its_plain_type():
+    assert type(check_int("n", np.int64(3))) is int and check_int("n", np.int64(3)) == 3
+    assert type(check_float("x", np.float32(0.5))) is float and check_float("x", 2) == 2.0
+    assert check_fraction("p", np.int64(1)) == F(1) and type(check_fraction("p", 1)) is F
+    assert check_bool("flag", True) is True
+
+
+@pytest.mark.parametrize(
+    ("value", "integer", "number", "exact"),
+    [
+        (3, True, True, True),
+        (np.int64(3), True, True, True),
+        (np.uint8(3), True, True, True),
+        (True, False, False, False),
+        (np.bool_(True), False, False, False),
+        (F(1, 2), False, True, True),
+        (0.5, False, True, False),
+        (np.float64(0.5), False, True, False),
+        ("3", False, False, False),
+        (None, False, False, False),
+    ],
+)
+def test_what_counts_as_an_integer_a_number_and_an_exact_number(value, integer, number, exact):
+    assert (is_integer(value), is_number(value), is_exact(value)) == (integer, number, exact)
+
+
+def test_numpy_integers_pass_where_an_integer_is_expected():
+    from psrverify.cassandra import dumps, loads
+    from psrverify.executor import InProcessExecutor, executor_for
+    from psrverify.experiments.confirm import sample_indices
+    from psrverify.limits import Limits
+    from psrverify.planning.evaluation import check_episodes
+    from psrverify.planning.tiles import TileCoder
+
+    assert isinstance(executor_for(np.int64(1)), InProcessExecutor)
+    assert Limits(max_length=np.int64(5)).max_length == 5
+    assert check_episodes(np.int64(3)) == 3
+    assert len(sample_indices(10, np.int64(2), np.random.default_rng(0))) == 2
+    assert TileCoder(np.int64(2), np.int64(3)).n_actions == 3
+    text = "discount: 0.95\nvalues: reward\nstates: 1\nactions: 1\nobservations: 1\nT: 0 : 0 : 0 1\nO: 0 : 0 : 0 1\n"
+    model = loads(text)
+    assert dumps(model, decimals=np.int64(3)) == dumps(model, decimals=3)
 
 
 def test_long_values_are_clipped_in_messages():
