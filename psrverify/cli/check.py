@@ -6,17 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from psrverify.cli.common import (
-    EXIT_FAILED,
-    EXIT_OK,
-    FOLDER,
-    OUTPUT,
-    POSITIVE,
-    add_command,
-    check_outputs,
-    model_options,
-    seed_option,
-)
+from psrverify.cli import common
 from psrverify.errors import PsrVerifyError
 
 if TYPE_CHECKING:
@@ -29,19 +19,19 @@ __all__ = ["declare", "execute"]
 
 
 def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    check = add_command(sub, "check", "build every task's PSR exactly and run every check")
+    check = common.add_command(sub, "check", "build every task's PSR exactly and run every check")
     check.add_argument("spec", help="a YAML spec or a Cassandra .POMDP file")
-    check.add_argument("--json", metavar="FILE", type=OUTPUT, help="write all results as JSON ('-': standard output)")
-    check.add_argument("--out", metavar="DIR", type=FOLDER, help="also write results.json and report.md in this folder")
-    seed_option(check)
+    check.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write all results as JSON ('-': standard output)")
+    check.add_argument("--out", metavar="DIR", type=common.FOLDER, help="also write results.json and report.md in this folder")
+    common.seed_option(check)
     check.add_argument("--quick", action="store_true", help="fewer episodes and samples (for smoke tests)")
-    check.add_argument("--length", type=POSITIVE, default=None, metavar="L",
+    check.add_argument("--length", type=common.POSITIVE, default=None, metavar="L",
                        help="check every test and history up to length L (default: as long as the budget allows)")
     check.add_argument("--no-planning", action="store_true", help="skip Q-learning, bounds and transfer")
-    check.add_argument("--psr-out", metavar="FILE", type=OUTPUT, default=None,
+    check.add_argument("--psr-out", metavar="FILE", type=common.OUTPUT, default=None,
                        help="save each task's exact PSR as JSON (+ .npz floats beside it); a spec with several "
                        "tasks writes FILE with '-<task>' before the suffix")
-    model_options(check)
+    common.model_options(check)
 
 
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
@@ -49,12 +39,12 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.pipeline import run_check
     from psrverify.spec import load_model
 
-    check_outputs(args)
+    common.check_outputs(args)
     spec = load_model(args.spec, renormalise=args.renormalise)
     if args.length is not None:
         _check_length_budget(spec, args.length)
     report.render_models(console, [t.pomdp for t in spec.tasks], [t.role for t in spec.tasks])
-    with report.progress_bar(err, enabled=err.is_terminal) as progress:
+    with common.progress_bars(err) as progress:
         run = run_check(
             spec,
             seed=args.seed,
@@ -71,7 +61,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
         report.write_json_atomic(args.json, data, flag="--json")
     if args.out:
         report.write_check_folder(Path(args.out), run, data, command=args.command_line, reduced=args.quick)
-    return EXIT_OK if run.passed else EXIT_FAILED
+    return common.EXIT_OK if run.passed else common.EXIT_FAILED
 
 
 def _check_length_budget(spec: Spec, length: int) -> None:

@@ -13,6 +13,7 @@ import re
 import sys
 import traceback
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING, NoReturn, TypeVar
 
 from psrverify.errors import InvalidArgument
@@ -23,34 +24,6 @@ if TYPE_CHECKING:
 
     from psrverify.notation import Steps
     from psrverify.spec import Spec, Task
-
-__all__ = [
-    "EXIT_OK",
-    "EXIT_FAILED",
-    "EXIT_BAD_INPUT",
-    "EXIT_INTERNAL",
-    "EXIT_INTERRUPTED",
-    "EXIT_BROKEN_PIPE",
-    "EXIT_TERMINATED",
-    "PIPED_WIDTH",
-    "option_type",
-    "POSITIVE",
-    "COUNT",
-    "SEED",
-    "OUTPUT",
-    "FOLDER",
-    "BOX",
-    "top_parser",
-    "add_command",
-    "model_options",
-    "seed_option",
-    "check_outputs",
-    "parse_steps",
-    "make_consoles",
-    "quiet_stdout",
-    "internal_error",
-    "_pick_task",
-]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 130, 141
@@ -261,6 +234,18 @@ def make_consoles(json_to_stdout: bool) -> tuple[Console, Console]:
     if sys.stdout.isatty() or os.environ.get("COLUMNS"):
         return _Console(), err  # rich reads COLUMNS itself
     return _Console(width=PIPED_WIDTH), err
+
+
+def progress_bars(err: Console) -> AbstractContextManager[Callable[[str, int, int], None] | None]:
+    """Progress bars on standard error when it is a terminal; the callback is None otherwise."""
+    from psrverify import report
+
+    return report.progress_bar(err, enabled=err.is_terminal)
+
+
+def stage(progress: Callable[[str, int, int], None] | None, label: str) -> Callable[[int, int], None] | None:
+    """The ``(done, total)`` callback of one labelled bar of ``progress``, or None without bars."""
+    return None if progress is None else (lambda done, total: progress(label, done, total))
 
 
 # ---------------------------------------------------------- error handling

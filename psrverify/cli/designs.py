@@ -6,17 +6,7 @@ import argparse
 import os
 from typing import TYPE_CHECKING
 
-from psrverify.cli.common import (
-    BOX,
-    COUNT,
-    EXIT_OK,
-    OUTPUT,
-    POSITIVE,
-    add_command,
-    check_outputs,
-    model_options,
-    seed_option,
-)
+from psrverify.cli import common
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -25,22 +15,22 @@ __all__ = ["declare", "execute"]
 
 
 def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    designs = add_command(sub, "designs", "enumerate every maze design the spec's facts allow and screen the paper's claims on each")
+    designs = common.add_command(sub, "designs", "enumerate every maze design the spec's facts allow and screen the paper's claims on each")
     designs.add_argument("spec", help="a YAML spec with structured facts (e.g. specs/set2.yaml)")
-    designs.add_argument("--box", type=BOX, default=(4, 4), metavar="RxC",
+    designs.add_argument("--box", type=common.BOX, default=(4, 4), metavar="RxC",
                          help="the bounding box of every maze, rows x columns (default: 4x4)")
-    designs.add_argument("--json", metavar="FILE", type=OUTPUT, help="write the design space as JSON ('-': standard output)")
-    designs.add_argument("--workers", type=POSITIVE, default=None, metavar="N",
+    designs.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write the design space as JSON ('-': standard output)")
+    designs.add_argument("--workers", type=common.POSITIVE, default=None, metavar="N",
                          help="local worker processes (default: the number of cores)")
     designs.add_argument("--scheduler", metavar="ADDRESS", default=None,
                          help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
-    designs.add_argument("--max-listed", type=POSITIVE, default=100, metavar="N",
+    designs.add_argument("--max-listed", type=common.POSITIVE, default=100, metavar="N",
                          help="designs listed one by one in the JSON (the summary counts all; default: 100)")
-    designs.add_argument("--confirm", type=COUNT, default=None, metavar="N",
+    designs.add_argument("--confirm", type=common.COUNT, default=None, metavar="N",
                          help="designs drawn uniformly and confirmed with the genetic search, Q-learning and the "
                               "spec's trials (0: screen only; default: 10)")
-    seed_option(designs)
-    model_options(designs)
+    common.seed_option(designs)
+    common.model_options(designs)
 
 
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
@@ -49,22 +39,22 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.experiments.designs import DEFAULT_CONFIRM, enumerate_designs
     from psrverify.spec import load_spec
 
-    check_outputs(args)
+    common.check_outputs(args)
     spec = load_spec(args.spec, renormalise=args.renormalise)
     executor = executor_for(args.workers or os.cpu_count() or 1, args.scheduler)
-    with report.progress_bar(err, enabled=err.is_terminal) as progress:
+    with common.progress_bars(err) as progress:
         sweep = enumerate_designs(
             spec,
             box=args.box,
             executor=executor,
-            progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
+            progress=common.stage(progress, "designs"),
             max_listed=args.max_listed,
             confirm=DEFAULT_CONFIRM if args.confirm is None else args.confirm,
             seed=args.seed,
-            confirm_progress=None if progress is None else (lambda d, t: progress("confirm", d, t)),
+            confirm_progress=common.stage(progress, "confirm"),
         )
     data = sweep.to_json()
     report.render_designs(console, data)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")
-    return EXIT_OK
+    return common.EXIT_OK

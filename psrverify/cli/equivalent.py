@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from psrverify.cli.common import EXIT_FAILED, EXIT_OK, OUTPUT, add_command, check_outputs, model_options
+from psrverify.cli import common
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -14,25 +14,25 @@ __all__ = ["declare", "execute"]
 
 
 def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    eq = add_command(sub, "equivalent", "prove two models equivalent, or print a shortest distinguishing (history, test)")
+    eq = common.add_command(sub, "equivalent", "prove two models equivalent, or print a shortest distinguishing (history, test)")
     eq.add_argument("a", metavar="A", help="a .POMDP file, a YAML spec (its target or only task), SPEC.yaml:TASK, "
                     "or a PSR saved by 'check --psr-out' (.json)")
     eq.add_argument("b", metavar="B", help="the same kinds as A")
     eq.add_argument("--task-a", metavar="NAME", help="the task of A when A is a spec")
     eq.add_argument("--task-b", metavar="NAME", help="the task of B when B is a spec")
-    eq.add_argument("--json", metavar="FILE", type=OUTPUT, help="write the verdict as JSON ('-': standard output)")
-    model_options(eq)
+    eq.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write the verdict as JSON ('-': standard output)")
+    common.model_options(eq)
 
 
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.pipeline import run_equivalent
 
-    check_outputs(args)
-    with report.progress_bar(err, enabled=err.is_terminal) as progress:
+    common.check_outputs(args)
+    with common.progress_bars(err) as progress:
         run = run_equivalent(args.a, args.b, task_a=args.task_a, task_b=args.task_b,
                              renormalise=args.renormalise, progress=progress)
     report.render_equivalence(console, run)
     if args.json:
         report.write_json_atomic(args.json, report.equivalence_json(run), flag="--json")
-    return EXIT_OK if run.passed else EXIT_FAILED
+    return common.EXIT_OK if run.passed else common.EXIT_FAILED

@@ -5,16 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from psrverify.cli.common import (
-    EXIT_FAILED,
-    EXIT_OK,
-    OUTPUT,
-    _pick_task,
-    add_command,
-    check_outputs,
-    model_options,
-    parse_steps,
-)
+from psrverify.cli import common
 from psrverify.errors import PsrVerifyError
 
 if TYPE_CHECKING:
@@ -27,15 +18,15 @@ __all__ = ["declare", "execute"]
 
 
 def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    predict = add_command(sub, "predict", "P(test | history) exactly, from the POMDP and from the PSR")
+    predict = common.add_command(sub, "predict", "P(test | history) exactly, from the POMDP and from the PSR")
     predict.add_argument("model", help="a YAML spec or a .POMDP file")
     predict.add_argument("--task", help="the task of a spec (default: the target, else the only task)")
     predict.add_argument("--history", default="", help="e.g. '(S2-1)^2' or 'listen:tiger-left' (default: empty)")
     predict.add_argument("--test", required=True, help="e.g. '(E1-1)' or 'listen:tiger-left'")
-    predict.add_argument("--json", metavar="FILE", type=OUTPUT, help="also write the answer as JSON ('-': standard output)")
+    predict.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="also write the answer as JSON ('-': standard output)")
     predict.add_argument("--psr", metavar="FILE", default=None,
                          help="use a PSR saved by 'check --psr-out' instead of building one (it must come from this model)")
-    model_options(predict)
+    common.model_options(predict)
 
 
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
@@ -44,12 +35,12 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.psr.model import build_psr
     from psrverify.spec import load_model
 
-    check_outputs(args)
+    common.check_outputs(args)
     spec = load_model(args.model, renormalise=args.renormalise)
-    task = _pick_task(spec, args.task)
+    task = spec.task(args.task, option="--task")
     model = task.pomdp
-    history = model.encode(parse_steps(args.history, "--history"), where="--history")
-    test = model.encode(parse_steps(args.test, "--test"), where="--test")
+    history = model.encode(common.parse_steps(args.history, "--history"), where="--history")
+    test = model.encode(common.parse_steps(args.test, "--test"), where="--test")
     require("max_length", len(history), f"a history of {len(history)} steps", where="--history")
     require("max_length", len(test), f"a test of {len(test)} steps", where="--test")
     if model.history_probability(history) == 0:
@@ -69,7 +60,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     report.render_prediction(console, prediction)
     if args.json:
         report.write_json_atomic(args.json, report.prediction_json(prediction), flag="--json")
-    return EXIT_OK if prediction.equal else EXIT_FAILED
+    return common.EXIT_OK if prediction.equal else common.EXIT_FAILED
 
 
 def _saved_psr(path: str, model: POMDP) -> LinearPSR:

@@ -14,19 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from psrverify.cli.common import (
-    BOX,
-    COUNT,
-    EXIT_FAILED,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
-    EXIT_TERMINATED,
-    FOLDER,
-    POSITIVE,
-    add_command,
-    model_options,
-    seed_option,
-)
+from psrverify.cli import common
 from psrverify.errors import InvalidArgument, PsrVerifyError
 
 if TYPE_CHECKING:
@@ -39,23 +27,23 @@ __all__ = ["declare", "execute"]
 
 
 def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    reproduce = add_command(sub, "reproduce", "run the paper's sweeps and write a report folder")
+    reproduce = common.add_command(sub, "reproduce", "run the paper's sweeps and write a report folder")
     reproduce.add_argument("spec", help="a YAML spec with sources, a target and an experiment (e.g. specs/set2.yaml)")
-    reproduce.add_argument("--out", metavar="DIR", type=FOLDER,
+    reproduce.add_argument("--out", metavar="DIR", type=common.FOLDER,
                            help="report folder (default: reports/<spec name>; its parent must exist)")
-    seed_option(reproduce)
-    reproduce.add_argument("--workers", type=POSITIVE, default=None, metavar="N",
+    common.seed_option(reproduce)
+    reproduce.add_argument("--workers", type=common.POSITIVE, default=None, metavar="N",
                            help="processes for the trials (default: the number of cores)")
     reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
                            help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
     reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
     reproduce.add_argument("--designs", metavar="FILE", default=None,
                            help="design-sensitivity section from a JSON written by 'designs --json' (same spec)")
-    reproduce.add_argument("--design-box", type=BOX, default=None, metavar="RxC",
+    reproduce.add_argument("--design-box", type=common.BOX, default=None, metavar="RxC",
                            help="design-sensitivity section from a design sweep run here in this box")
-    reproduce.add_argument("--confirm", type=COUNT, default=None, metavar="N",
+    reproduce.add_argument("--confirm", type=common.COUNT, default=None, metavar="N",
                            help="with --design-box: designs confirmed with the real pipeline (default: 2, 1 with --quick)")
-    model_options(reproduce)
+    common.model_options(reproduce)
 
 
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
@@ -74,12 +62,12 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     workers = args.workers or os.cpu_count() or 1
     sensitivity = _designs_file(args, spec)  # a bad --designs file is refused before the run
     with sigterm_as_interrupt():
-        with report.progress_bar(err, enabled=err.is_terminal) as progress:
+        with common.progress_bars(err) as progress:
             result = run_reproduce(
                 spec,
                 seed=args.seed,
                 workers=workers,
-                progress=None if progress is None else (lambda d, t: progress("sweeps", d, t)),
+                progress=common.stage(progress, "sweeps"),
                 scheduler=args.scheduler,
                 reduced=args.quick,
                 keep_partial=True,
@@ -96,7 +84,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             if stopped is not None:
                 return stopped
             report.render_reproduce(console, result, out)
-            return EXIT_OK
+            return common.EXIT_OK
         return _write_partial(out, result, args)
 
 
@@ -131,7 +119,7 @@ def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, whe
         print(f"psrverify: {'terminated' if terminated else 'interrupted'} {when} {out}/: "
               + ("report.md, results.json and the tables were written, not every figure"
                  if done else "nothing was written"), file=sys.stderr)
-        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+        return common.EXIT_TERMINATED if terminated else common.EXIT_INTERRUPTED
     return None
 
 
@@ -140,7 +128,7 @@ def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) ->
     stopped = result.stopped
     if stopped is None:
         raise InvalidArgument("_write_partial needs a run that stopped early")
-    status = {"interrupted": EXIT_INTERRUPTED, "terminated": EXIT_TERMINATED}.get(stopped.reason, EXIT_FAILED)
+    status = {"interrupted": common.EXIT_INTERRUPTED, "terminated": common.EXIT_TERMINATED}.get(stopped.reason, common.EXIT_FAILED)
     if stopped.reason == "failed":
         print(f"psrverify: error: {stopped.message}", file=sys.stderr)
     else:
@@ -182,9 +170,9 @@ def _design_sweep(
         spec,
         box=args.design_box,
         executor=executor_for(workers, args.scheduler),
-        progress=None if progress is None else (lambda d, t: progress("designs", d, t)),
+        progress=common.stage(progress, "designs"),
         confirm=default if args.confirm is None else args.confirm,
         seed=args.seed,
-        confirm_progress=None if progress is None else (lambda d, t: progress("confirm designs", d, t)),
+        confirm_progress=common.stage(progress, "confirm designs"),
     )
     return design_section(sweep.to_json(), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")
