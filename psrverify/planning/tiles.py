@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.validation import check_float, check_int
 
 __all__ = ["TileCoder", "splitmix64"]
 
@@ -67,16 +68,9 @@ def splitmix64(values: np.ndarray) -> np.ndarray:
     return z ^ (z >> np.uint64(31))
 
 
-def _positive_int(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise InvalidArgument(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 def _offsets_per_step(step: float, offset: float) -> int:
     """How many tiling offsets fit in the tile width ``step``: a whole number, or an error."""
-    if not (isinstance(offset, (int, float)) and np.isfinite(offset) and offset > 0):
-        raise InvalidArgument(f"offset must be a positive number, got {offset!r}")
+    check_float("offset", offset, min_value=0, exclude_min=True)
     ratio = step / offset
     per_step = round(ratio)
     if per_step < 1 or abs(ratio - per_step) > 1e-9 * ratio:
@@ -115,11 +109,11 @@ class TileCoder:
         offset: float | None = None,
         memory: int = 1 << 20,
     ) -> None:
-        self.dims = _positive_int("dims", dims)
-        self.n_actions = _positive_int("n_actions", n_actions)
-        self.tilings = _positive_int("tilings", tilings)
-        self.levels = self.dims if levels is None else _positive_int("levels", levels)
-        self.memory = _positive_int("memory", memory)
+        self.dims = check_int("dims", dims, min_value=1)
+        self.n_actions = check_int("n_actions", n_actions, min_value=1)
+        self.tilings = check_int("tilings", tilings, min_value=1)
+        self.levels = self.dims if levels is None else check_int("levels", levels, min_value=1)
+        self.memory = check_int("memory", memory, min_value=1)
         self.step = 1.0 / self.levels
         per_step = _offsets_per_step(self.step, self.step / self.tilings if offset is None else offset)
         #: Offsets per tile width: a component is quantised once to u = floor(x / offset).

@@ -18,6 +18,7 @@ from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.numeric import parse_exact
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import FloatPSR, LinearPSR, Vector
+from psrverify.validation import is_integer
 
 __all__ = ["PSR_FORMAT", "psr_to_json", "psr_from_json", "save_psr", "load_psr"]
 
@@ -122,7 +123,7 @@ class _Reader:
         if key not in doc:
             raise self.fail(key, "missing")
         value = doc[key]
-        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+        if not (is_integer(value) if kind is int else isinstance(value, kind)):
             raise self.fail(key, f"expected {kind.__name__}, got {type(value).__name__}")
         return value
 
