@@ -97,13 +97,14 @@ def old_build(model: POMDP) -> None:
     basis = exact_basis(model)
     r, n = basis.discovery.rank, model.n_states
     common = lcm(*basis.outcome_denominators)
-    scaled = linalg.scale_rows(basis.outcome_rows, [common // d for d in basis.outcome_denominators])
+    scaled = linalg.ExactMatrix(basis.outcome_rows).scaled_rows([common // d for d in basis.outcome_denominators])
     outcomes = scaled.transpose()
-    extended = linalg.integer_hstack([outcomes, linalg.integer_matrix([[common]] * n)])
-    adjugate, determinant = linalg.integer_inverse(basis.belief_rows * outcomes)
+    extended = linalg.ExactMatrix.hstack([outcomes, linalg.ExactMatrix.from_rows([[common]] * n).rep]).rep
+    adjugate, determinant = linalg.ExactMatrix(basis.belief_rows * outcomes).inverse_den()
     for a, o in model.pairs:
-        step, step_den = linalg.integer_step(n, model.step_entries(a, o))
-        linalg.fractions_over(adjugate * (basis.belief_rows * (step * extended)), determinant * step_den)
+        sparse_step, step_den = linalg.SparseInteger.from_fractions(n, n, model.step_entries(a, o))
+        step = sparse_step.dense()
+        linalg.ExactMatrix(adjugate * (basis.belief_rows * (step * extended))).to_fractions(determinant * step_den)
     model.fingerprint()  # as build_psr records it
 
 

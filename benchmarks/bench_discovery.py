@@ -94,15 +94,24 @@ def build_psr_rational(model: POMDP) -> tuple:
 PREVIOUS = "852e362"
 
 
-def previous_closure(commit: str = PREVIOUS) -> types.ModuleType:
-    """The ``psrverify.psr.closure`` of ``commit`` (default :data:`PREVIOUS`) as a module."""
-    text = subprocess.run(
-        ["git", "-C", str(ROOT), "show", f"{commit}:psrverify/psr/closure.py"], capture_output=True, text=True, check=True
-    ).stdout
-    module = types.ModuleType(f"closure_{commit}")
-    sys.modules[module.__name__] = module  # dataclasses look their module up
-    exec(compile(text, "closure_previous.py", "exec"), module.__dict__)
+def _module_from_git(commit: str, path: str, name: str, text_of: Callable[[str], str] = lambda text: text) -> types.ModuleType:
+    """The file ``path`` of ``commit`` (its text through ``text_of``) as the module ``name``."""
+    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:{path}"], capture_output=True, text=True, check=True).stdout
+    module = types.ModuleType(name)
+    sys.modules[name] = module  # dataclasses look their module up
+    exec(compile(text_of(text), f"{name}.py", "exec"), module.__dict__)
     return module
+
+
+def previous_closure(commit: str = PREVIOUS) -> types.ModuleType:
+    """The ``psrverify.psr.closure`` of ``commit`` (default :data:`PREVIOUS`) as a module,
+    importing the ``linalg.py`` of the same commit (today's ``psrverify.linalg`` has
+    neither its names nor its old echelon classes)."""
+    linalg = _module_from_git(commit, "psrverify/linalg.py", f"linalg_{commit}")
+    return _module_from_git(
+        commit, "psrverify/psr/closure.py", f"closure_{commit}",
+        lambda text: text.replace("from psrverify.linalg import", f"from {linalg.__name__} import"),
+    )
 
 
 def previous_model(name: str) -> POMDP:

@@ -5,8 +5,8 @@
 A block is D[h, t] = P(t | h) for 200 histories and 200 tests of a generated
 model of dimension S (probabilities with denominators 20/40, histories and tests
 breadth first, so entries have growing denominators).  Each backend of
-psrverify.linalg.rank computes the same exact rank; the slow ones only run on
-the small blocks.
+psrverify.linalg.ExactMatrix (``from_fractions(block, backend=...).rank()``) computes the
+same exact rank; the slow ones only run on the small blocks.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from models import generated  # noqa: E402
 
-from psrverify.linalg import float_rank, rank  # noqa: E402
+from psrverify.linalg import ExactMatrix, float_rank  # noqa: E402
 
 
 def dynamics_block(dimension: int, size: int = 200) -> list[list]:
@@ -59,7 +59,7 @@ def main() -> None:
         block = dynamics_block(dimension)
         base = None
         for backend in backends:
-            s, r = seconds(lambda: rank(block, backend=backend), repeats=3 if backend == "flint" else 1)
+            s, r = seconds(lambda: ExactMatrix.from_fractions(block, backend=backend).rank(), repeats=3 if backend == "flint" else 1)
             base = base or s
             print(f"{dimension:>4}{backend:>10}{s:>10.3f}{s / base:>9.1f}{r:>6}")
         f = np.array([[float(x) for x in row] for row in block])

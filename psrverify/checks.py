@@ -39,13 +39,11 @@ import numpy as np
 from psrverify import limits
 from psrverify.errors import LimitExceeded, NumericalError
 from psrverify.linalg import (
+    ExactMatrix,
     Rational,
     RationalMatrix,
-    fmpq_matrix,
     fraction_of,
-    hstack,
     rational,
-    rows_of,
 )
 from psrverify.numeric import short
 from psrverify.pomdp import POMDP, Encoded, simulate
@@ -283,22 +281,22 @@ def _history_rows(
     n, r = model.n_states, psr.rank
     fpsr = _float_psr(psr)
     histories: list[Encoded] = [()]
-    beliefs: list[list[Rational]] = [rows_of(pomdp_auto.initial)[0]]
-    predictions: list[list[Rational]] = [rows_of(psr_auto.initial)[0]]
+    beliefs: list[list[Rational]] = [ExactMatrix(pomdp_auto.initial).to_list()[0]]
+    predictions: list[list[Rational]] = [ExactMatrix(psr_auto.initial).to_list()[0]]
     floats: list[np.ndarray] = [fpsr.initial if fpsr is not None else np.full(r, np.nan)]
     frontier = [0]
     for _ in range(length):
         if not frontier:
             break
-        parents_b = fmpq_matrix([beliefs[i] for i in frontier], n)
-        parents_p = fmpq_matrix([predictions[i] for i in frontier], r + 1)
+        parents_b = ExactMatrix.from_fractions([beliefs[i] for i in frontier], n).rep
+        parents_p = ExactMatrix.from_fractions([predictions[i] for i in frontier], r + 1).rep
         new_frontier = []
         for pr in pairs:
             letter = pomdp_auto.letter(*pr)
             # Integer numerators of the steps: rows are normalised below, so the
             # steps' denominators would cancel.
-            child_b = rows_of(parents_b * pomdp_auto.integer_steps[letter][0])
-            child_p = rows_of(parents_p * psr_auto.integer_steps[letter][0])
+            child_b = ExactMatrix(parents_b * pomdp_auto.integer_steps[letter][0]).to_list()
+            child_p = ExactMatrix(parents_p * psr_auto.integer_steps[letter][0]).to_list()
             for j, parent in enumerate(frontier):
                 mass = sum(child_b[j], rational(0))
                 if mass == 0:
@@ -312,7 +310,7 @@ def _history_rows(
                 floats.append((fp @ fpsr.M[pr]) / fden if fpsr is not None and fden > 0 else np.full(r, np.nan))
                 new_frontier.append(len(histories) - 1)
         frontier = new_frontier
-    return histories, fmpq_matrix(beliefs, n), fmpq_matrix(predictions, r + 1), np.array(floats)
+    return histories, ExactMatrix.from_fractions(beliefs, n).rep, ExactMatrix.from_fractions(predictions, r + 1).rep, np.array(floats)
 
 
 def _test_columns(
@@ -326,16 +324,16 @@ def _test_columns(
         numerators, den = automaton.integer_steps[automaton.letter(*pr)]
         return (numerators * columns) / den
 
-    blocks = [hstack([step(pr, automaton.final) for pr in pairs])]
+    blocks = [ExactMatrix.hstack([step(pr, automaton.final) for pr in pairs]).rep]
     layer = blocks[0]
     layer_tests = list(tests)
     for _ in range(length - 1):
         new = [step(pr, layer) for pr in pairs]
         layer_tests = [(pr,) + t for pr in pairs for t in layer_tests]
-        layer = hstack(new)
+        layer = ExactMatrix.hstack(new).rep
         blocks.append(layer)
         tests.extend(layer_tests)
-    return tests, hstack(blocks)
+    return tests, ExactMatrix.hstack(blocks).rep
 
 
 def _float_psr(psr: LinearPSR) -> FloatPSR | None:
@@ -435,10 +433,10 @@ def _pomdp_prediction(model: POMDP, test: Encoded, history: Encoded) -> Fraction
     vector = auto.initial
     for pr in history:
         vector = _advance(auto, vector, pr)
-    mass = fraction_of(rows_of(vector * auto.final)[0][0])
+    mass = fraction_of(ExactMatrix(vector * auto.final).to_list()[0][0])
     for pr in test:
         vector = _advance(auto, vector, pr)
-    return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
+    return fraction_of(ExactMatrix(vector * auto.final).to_list()[0][0]) / mass
 
 
 def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction | None:
@@ -453,12 +451,12 @@ def _psr_prediction(psr: LinearPSR, test: Encoded, history: Encoded) -> Fraction
     vector = auto.initial
     for pr in history:
         vector = _advance(auto, vector, pr)
-        if rows_of(vector * auto.final)[0][0] == 0:
+        if ExactMatrix(vector * auto.final).to_list()[0][0] == 0:
             return None
-    mass = fraction_of(rows_of(vector * auto.final)[0][0]) if history else Fraction(1)
+    mass = fraction_of(ExactMatrix(vector * auto.final).to_list()[0][0]) if history else Fraction(1)
     for pr in test:
         vector = _advance(auto, vector, pr)
-    return fraction_of(rows_of(vector * auto.final)[0][0]) / mass
+    return fraction_of(ExactMatrix(vector * auto.final).to_list()[0][0]) / mass
 
 
 def sample_cost(model: POMDP, psr: LinearPSR, samples: int, history_length: int, test_length: int) -> int:
@@ -505,7 +503,7 @@ def check_psr_equals_pomdp_table(
     mismatches = 0
     first = ""
     if table.exact != table.psr:
-        for i, (row_e, row_p) in enumerate(zip(rows_of(table.exact), rows_of(table.psr))):
+        for i, (row_e, row_p) in enumerate(zip(ExactMatrix(table.exact).to_list(), ExactMatrix(table.psr).to_list())):
             for j, (x, y) in enumerate(zip(row_e, row_p)):
                 if x != y:
                     mismatches += 1
@@ -594,9 +592,9 @@ def _core_matrix(model: POMDP, psr: LinearPSR) -> np.ndarray:
             outcomes[test] = (numerators * outcome(test[1:])) / den
         return outcomes[test]
 
-    b = fmpq_matrix([rows_of(belief(h))[0] for h in psr.core_histories], model.n_states)
-    unnormalised = rows_of(b * hstack([outcome(q) for q in psr.core_tests]))
-    masses = rows_of(b * auto.final)
+    b = ExactMatrix.from_fractions([ExactMatrix(belief(h)).to_list()[0] for h in psr.core_histories], model.n_states).rep
+    unnormalised = ExactMatrix(b * ExactMatrix.hstack([outcome(q) for q in psr.core_tests]).rep).to_list()
+    masses = ExactMatrix(b * auto.final).to_list()
     return np.array([[float(x / mass[0]) for x in row] for row, mass in zip(unnormalised, masses)])
 
 
@@ -604,7 +602,7 @@ def check_float_matches_exact(
     model: POMDP, psr: LinearPSR, table: PredictionTable, float_rank: int, float_tolerance: float
 ) -> CheckResult:
     """Float rank equals exact rank; float prediction errors by test length; cond P(Q|H)."""
-    exact = np.array([float(x) for x in table.exact.entries()]).reshape(len(table.histories), len(table.tests))
+    exact = np.array([float(x) for x in ExactMatrix(table.exact).flat()]).reshape(len(table.histories), len(table.tests))
     error = np.abs(table.float_psr - exact)
     lengths = np.array([len(t) for t in table.tests])
     by_length = {

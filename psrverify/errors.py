@@ -20,6 +20,8 @@ __all__ = [
     "InvalidArgument",
     "NumericalError",
     "LimitExceeded",
+    "LinalgError",
+    "SingularMatrixError",
     "did_you_mean",
 ]
 
@@ -73,3 +75,12 @@ class NumericalError(PsrVerifyError):
 
 class LimitExceeded(PsrVerifyError):
     """A valid request is larger than a configured limit; the message names the flag that raises it."""
+
+
+class LinalgError(InvalidArgument, ValueError):
+    """An exact-matrix operation was given an argument it cannot take (an unknown backend,
+    a modulus out of range); a ``ValueError`` too, as numpy's and flint's are."""
+
+
+class SingularMatrixError(LinalgError, ZeroDivisionError):
+    """A solve or inverse needs an invertible matrix; a ``ZeroDivisionError`` too, as flint's is."""

@@ -447,16 +447,16 @@ def solve_mdp(maze: Maze, params: PocmanParams) -> ExactMDP:
             rows.append(row)
         P.append(rows)
     scale = Fraction(1, d)
-    matrices = [linalg.fmpq_matrix(rows, n) * linalg.rational(scale) for rows in P]
-    ones = linalg.fmpq_matrix([[1]] * n, 1)
+    matrices = [linalg.ExactMatrix.from_fractions(rows, n).rep * linalg.rational(scale) for rows in P]
+    ones = linalg.ExactMatrix.from_fractions([[1]] * n, 1).rep
     policy = [next(k for k, a in enumerate(DIRECTIONS) if dist.get(maze.neighbour(c, a), -1) == dist[c] - 1) for c in cells]
     iterations = 0
     while True:
         iterations += 1
         # (d I - d P_pi) V = d 1: an integer system.
         system = [[d * int(i == j) - P[policy[i]][i][j] for j in range(n)] for i in range(n)]
-        values = linalg.solve(linalg.fmpq_matrix(system, n), ones * linalg.rational(Fraction(d)))
-        columns = [linalg.fractions_of(m * values + ones) for m in matrices]
+        values = linalg.ExactMatrix.from_fractions(system, n).solve(linalg.ExactMatrix(ones * linalg.rational(Fraction(d)))).rep
+        columns = [linalg.ExactMatrix(m * values + ones).to_fractions() for m in matrices]
         q = [tuple(columns[k][i][0] for k in range(len(DIRECTIONS))) for i in range(n)]
         changed = False
         for i in range(n):
@@ -465,7 +465,7 @@ def solve_mdp(maze: Maze, params: PocmanParams) -> ExactMDP:
                 policy[i] = q[i].index(best)
                 changed = True
         if not changed:
-            v = linalg.fractions_of(values)
+            v = linalg.ExactMatrix(values).to_fractions()
             return ExactMDP(
                 q={c: q[i] for i, c in enumerate(cells)},
                 values={c: v[i][0] for i, c in enumerate(cells)},

@@ -84,23 +84,14 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     SMALL_PRIMES,
     BlockEchelonMod,
+    ExactMatrix,
     IntegerMatrix,
     SparseInteger,
-    clear_denominators,
     float_rank,
-    fmpq_matrix,
-    integer_entries,
-    integer_inverse,
-    integer_matrix,
-    is_zero,
     matmul_mod_p,
     primes_below,
-    primitive_kernel,
-    rank_mod_p,
     sparse_mod_p,
     sparse_residues,
-    submatrix,
-    vstack_integer,
 )
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.closure import Discovery, ExactBasis, cached_basis
@@ -222,7 +213,7 @@ class _Steps:
         """Every step side by side, exactly (n x |steps|·n; the fallback products only)."""
         n = self.n
         cols = (self._block * n + self._col).tolist()
-        return integer_entries(n, self.count * n, zip(self._row.tolist(), cols, self._value.tolist()))
+        return ExactMatrix.from_entries(n, self.count * n, zip(self._row.tolist(), cols, self._value.tolist())).rep
 
 
 class _ExactSteps:
@@ -256,15 +247,15 @@ class _ExactSteps:
         v = np.array(values, dtype=object)
         self.forward = _Steps(n, pairs, b, r, c, v)
         self.backward = _Steps(n, pairs, b, c, r, v)
-        start, _ = clear_denominators(fmpq_matrix([model.start]))
+        start, _ = ExactMatrix.from_fractions([model.start]).numer_denom()
         self._beliefs: dict[Encoded, IntegerMatrix] = {(): start}
-        self._outcomes: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (integer_matrix([[1] * n]), 1)}
+        self._outcomes: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (ExactMatrix.from_rows([[1] * n]).rep, 1)}
 
     def belief(self, history: Encoded) -> IntegerMatrix:
         """``b0 M_h`` scaled by a positive rational to a primitive integer row."""
         if history not in self._beliefs:
             row = self.forward.step(history[-1]).left(self.belief(history[:-1]))
-            self._beliefs[history] = _divided(row, _content(row.entries()))
+            self._beliefs[history] = _divided(row, _content(ExactMatrix(row).flat()))
         return self._beliefs[history]
 
     def outcome(self, test: Encoded) -> tuple[IntegerMatrix, int]:
@@ -272,7 +263,7 @@ class _ExactSteps:
         if test not in self._outcomes:
             row, den = self.outcome(test[1:])
             row, den = self.backward.step(test[0]).left(row), den * self.dens[test[0]]
-            g = gcd(_content(row.entries()), den)
+            g = gcd(_content(ExactMatrix(row).flat()), den)
             self._outcomes[test] = (_divided(row, g), den // g)
         return self._outcomes[test]
 
@@ -297,7 +288,7 @@ def _divided(row: IntegerMatrix, g: int) -> IntegerMatrix:
     """``row / g`` for a divisor ``g`` of every entry (unchanged when g is 0 or 1)."""
     if g <= 1:
         return row
-    return integer_matrix([[int(x) // g for x in row.entries()]])
+    return ExactMatrix.from_rows([[int(x) // g for x in ExactMatrix(row).flat()]]).rep
 
 
 def _content(entries: list) -> int:
@@ -415,12 +406,12 @@ class _Kernel(NamedTuple):
         return sparse.csr_matrix(((self.values % q).astype(np.int64), (self.rows, self.cols)), shape=(self.n, self.nullity))
 
     def exact(self) -> IntegerMatrix:
-        return integer_entries(self.n, self.nullity, zip(self.rows.tolist(), self.cols.tolist(), self.values.tolist()))
+        return ExactMatrix.from_entries(self.n, self.nullity, zip(self.rows.tolist(), self.cols.tolist(), self.values.tolist())).rep
 
     @classmethod
     def of(cls, matrix: IntegerMatrix) -> _Kernel:
         n, nullity = matrix.nrows(), matrix.ncols()
-        flat = matrix.entries()
+        flat = ExactMatrix(matrix).flat()
         where = [k for k, x in enumerate(flat) if x]
         return cls(
             np.array([k // nullity for k in where], dtype=np.int64),
@@ -448,7 +439,7 @@ class _Rows:
 
     def _int_row(self, label: Encoded) -> np.ndarray:
         if label not in self._ints:
-            self._ints[label] = np.array(list(map(int, self.exact(label).entries())), dtype=object)
+            self._ints[label] = np.array(list(map(int, ExactMatrix(self.exact(label)).flat())), dtype=object)
         return self._ints[label]
 
     def norm(self, labels: Sequence[Encoded]) -> int:
@@ -507,11 +498,11 @@ def _vanishes_exactly(
     """:func:`_vanishes` with exact integer products (entries too large for a few primes)."""
     n = rows.n
     if generators:
-        images = (vstack_integer([rows.exact(g) for g in generators], n) * steps.beside).entries()  # row g, block i: g M_i
+        images = ExactMatrix(ExactMatrix.vstack([rows.exact(g) for g in generators], n).rep * steps.beside).flat()  # row g, block i: g M_i
         blocks = [images[i * n : (i + 1) * n] for i in range(len(images) // n)]
-        if not is_zero(integer_matrix(blocks, ncols=n) * kernel):
+        if not ExactMatrix(ExactMatrix.from_rows(blocks, ncols=n).rep * kernel).is_zero():
             return False
-    return not explicit or is_zero(vstack_integer([rows.exact(x) for x in explicit], n) * kernel)
+    return not explicit or ExactMatrix(ExactMatrix.vstack([rows.exact(x) for x in explicit], n).rep * kernel).is_zero()
 
 
 #: Rational reconstruction modulo a prime p < 2**26 recovers a/b with |a|, b below this.
@@ -623,17 +614,17 @@ class _Spans:
         if 4 * len(basis) > self.n - len(basis):
             return False
         n = self.n
-        exact = vstack_integer([self.rows.exact(x) for x in basis], n)
+        exact = ExactMatrix.vstack([self.rows.exact(x) for x in basis], n).rep
         parts = []
         if generators:
-            images = (vstack_integer([self.rows.exact(g) for g in generators], n) * self.steps.beside).entries()
-            parts.append(integer_matrix([images[i * n : (i + 1) * n] for i in range(len(images) // n)], ncols=n))
+            images = ExactMatrix(ExactMatrix.vstack([self.rows.exact(g) for g in generators], n).rep * self.steps.beside).flat()
+            parts.append(ExactMatrix.from_rows([images[i * n : (i + 1) * n] for i in range(len(images) // n)], ncols=n).rep)
         if explicit:
-            parts.append(vstack_integer([self.rows.exact(x) for x in explicit], n))
-        rows = parts[0] if len(parts) == 1 else integer_matrix(parts[0].table() + parts[1].table(), ncols=n)
+            parts.append(ExactMatrix.vstack([self.rows.exact(x) for x in explicit], n).rep)
+        rows = parts[0] if len(parts) == 1 else ExactMatrix.vstack(parts, n).rep
         columns = list(echelon.pivots)
-        adjugate, determinant = integer_inverse(submatrix(exact, range(len(basis)), columns))
-        coefficients = submatrix(rows, range(rows.nrows()), columns) * adjugate
+        adjugate, determinant = ExactMatrix(ExactMatrix(exact).submatrix(range(len(basis)), columns)).inverse_den()
+        coefficients = ExactMatrix(rows).submatrix(range(rows.nrows()), columns) * adjugate
         return coefficients * exact == rows * determinant
 
     def _kernel_of(self, basis: list[Encoded], echelon: BlockEchelonMod, *, lifted_only: bool = False) -> _Kernel | None:
@@ -650,9 +641,9 @@ class _Spans:
             return lifted
         if lifted_only:
             return None
-        exact = vstack_integer([self.rows.exact(x) for x in basis], self.n)
-        matrix, nullity = primitive_kernel(exact)
-        if nullity != self.n - len(basis) or not is_zero(exact * matrix) or rank_mod_p(matrix, echelon.p) != nullity:
+        exact = ExactMatrix.vstack([self.rows.exact(x) for x in basis], self.n).rep
+        matrix, nullity = ExactMatrix(exact).kernel(primitive=True)
+        if nullity != self.n - len(basis) or not ExactMatrix(exact * matrix).is_zero() or ExactMatrix(matrix).rank(modulo=echelon.p) != nullity:
             return None
         kernel = _Kernel.of(matrix)
         self._kernel = (key, kernel)
@@ -742,8 +733,8 @@ class _ExactADL:
             return found if self._spans["u"].certify(tests, u_basis, core_t or [()], mod.tests.echelon) else None
         if not (self._spans["b"].certify(histories, b_basis, core_h or [()], mod.histories.echelon) and self._spans["u"].certify(tests, u_basis, core_t or [()], mod.tests.echelon)):
             return None
-        b_exact = vstack_integer([exact.belief(h) for h in b_basis], n)
-        u_exact = vstack_integer([exact.outcome(t)[0] for t in u_basis], n)
+        b_exact = ExactMatrix.vstack([exact.belief(h) for h in b_basis], n).rep
+        u_exact = ExactMatrix.vstack([exact.outcome(t)[0] for t in u_basis], n).rep
         if (b_exact * u_exact.transpose()).rank() != rank:
             return None  # the prime lost a dimension of D
         return found
@@ -841,8 +832,8 @@ def adl_basis(model: POMDP) -> ExactBasis:
     outcomes = [exact.outcome(t) for t in found.core_tests]
     return ExactBasis(
         discovery=found,
-        belief_rows=vstack_integer([exact.belief(h) for h in found.core_histories], n),
-        outcome_rows=vstack_integer([row for row, _ in outcomes], n),
+        belief_rows=ExactMatrix.vstack([exact.belief(h) for h in found.core_histories], n).rep,
+        outcome_rows=ExactMatrix.vstack([row for row, _ in outcomes], n).rep,
         outcome_denominators=tuple(den for _, den in outcomes),
     )
 

@@ -19,14 +19,9 @@ from weakref import WeakKeyDictionary
 from psrverify import limits
 from psrverify.errors import InvalidArgument
 from psrverify.linalg import (
+    ExactMatrix,
     IntegerMatrix,
     RationalMatrix,
-    integer_hstack,
-    integer_matrix,
-    integer_entries,
-    as_rational,
-    rational_submatrix_columns,
-    submatrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -60,7 +55,7 @@ def integer_steps(model: POMDP) -> tuple[tuple[IntegerMatrix, int], ...]:
             "max_entries", size, f"the dense exact step matrices of task {model.name!r} ({size} entries, one |S| x |S| per letter)"
         )
         found = _STEPS[model] = tuple(
-            (integer_entries(n, n, entries), den)
+            (ExactMatrix.from_entries(n, n, entries).rep, den)
             for entries, den in (model.integer_step_entries(a, o) for a, o in model.pairs)
         )
     return found
@@ -87,7 +82,7 @@ def outcomes(model: POMDP, tests: Sequence[Encoded]) -> Outcomes:
     n = model.n_states
     steps = integer_steps(model)
     index = {pair: i for i, pair in enumerate(model.pairs)}
-    known: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (integer_matrix([[1]] * n), 1)}
+    known: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (ExactMatrix.from_rows([[1]] * n).rep, 1)}
 
     def column(test: Encoded) -> tuple[IntegerMatrix, int]:
         if test not in known:
@@ -98,9 +93,9 @@ def outcomes(model: POMDP, tests: Sequence[Encoded]) -> Outcomes:
 
     columns = [column(t) for t in key]
     common = lcm(*(den for _, den in columns)) if columns else 1
-    rows = [[int(x) * (common // den) for x in vector.entries()] for vector, den in columns]
-    scaled = integer_matrix(rows, n).transpose() if rows else integer_matrix([[]] * n, 0)
-    extended = integer_hstack([scaled, integer_matrix([[common]] * n)]) if rows else integer_matrix([[common]] * n)
+    rows = [[int(x) * (common // den) for x in ExactMatrix(vector).flat()] for vector, den in columns]
+    scaled = ExactMatrix.from_rows(rows, n).rep.transpose() if rows else ExactMatrix.from_rows([[]] * n, 0).rep
+    extended = ExactMatrix.hstack([scaled, ExactMatrix.from_rows([[common]] * n).rep]).rep if rows else ExactMatrix.from_rows([[common]] * n).rep
     found = per_model[key] = Outcomes(tests=key, scaled=scaled, common=common, extended=extended)
     return found
 
@@ -167,14 +162,14 @@ def reduced_blocks(rows: IntegerMatrix, core: Sequence[int], others: Sequence[in
     """``(E,)`` or ``(E, F)``: E the reduced row echelon form of the ``core`` rows (independent),
     F the ``others`` minus their combination of E's rows on E's pivot columns; every row
     divided by its content.  Together they span exactly what all the rows span."""
-    echelon, rank = as_rational(submatrix(rows, list(core))).rref()
+    echelon, rank = ExactMatrix(ExactMatrix(rows).submatrix(list(core))).rref()
     if rank != len(core):
         raise InvalidArgument(f"the core belief rows are not independent (rank {rank} of {len(core)})")
     blocks = [echelon]
     if others:
-        rest = as_rational(submatrix(rows, list(others)))
-        pivots = [next(j for j, x in enumerate(row) if x != 0) for row in echelon.table()]
-        blocks.append(rest - rational_submatrix_columns(rest, pivots) * echelon)
+        rest = ExactMatrix(ExactMatrix(rows).submatrix(list(others))).to_rational()
+        pivots = [next(j for j, x in enumerate(row) if x != 0) for row in ExactMatrix(echelon).to_list()]
+        blocks.append(rest - ExactMatrix(rest).submatrix(None, pivots) * echelon)
     return tuple(_primitive(block) for block in blocks)
 
 
@@ -182,9 +177,9 @@ def _primitive(block: RationalMatrix) -> IntegerMatrix:
     """Each row of a rational matrix times the positive rational that makes it a primitive
     integer row (a zero row stays zero)."""
     out = []
-    for row in block.table():
+    for row in ExactMatrix(block).to_list():
         den = lcm(*(int(x.q) for x in row))
         values = [int(x.p) * (den // int(x.q)) for x in row]
         g = gcd(*values)
         out.append([v // g for v in values] if g > 1 else values)
-    return integer_matrix(out, block.ncols())
+    return ExactMatrix.from_rows(out, block.ncols()).rep

@@ -57,23 +57,15 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
-    SparseBlockEchelonMod,
+    ExactMatrix,
     IntegerMatrix,
     RationalMatrix,
-    clear_denominators,
-    earliest_columns_mod_p,
-    float_rank,
-    fmpq_matrix,
-    integer_kernel,
-    integer_matrix_of_sparse_rows,
-    is_zero,
-    rank_mod_p,
-    rational_columns,
-    rational_rows,
+    SparseBlockEchelonMod,
     SparseInteger,
+    float_rank,
+    pivots_mod_p,
     product_mod_p,
     sparse_residues,
-    submatrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -148,18 +140,14 @@ class ExactBasis:
     @property
     def core_beliefs(self) -> RationalMatrix:
         """The core beliefs as rows (scaled as ``belief_rows``)."""
-        return rational_rows(
-            [submatrix(self.belief_rows, [i]) for i in range(self.belief_rows.nrows())],
-            [1] * self.belief_rows.nrows(),
-            self.belief_rows.ncols(),
-        )
+        return ExactMatrix(self.belief_rows).to_rational()
 
     @property
     def core_outcomes(self) -> RationalMatrix:
         """The core tests' outcome vectors u_q, exactly, as the columns of an n x r matrix."""
         rows = self.outcome_rows.transpose()
         dens = self.outcome_denominators
-        return rational_columns(rows, dens)
+        return ExactMatrix(rows).divided_columns(dens)
 
 
 def _denominators(model: POMDP) -> set[int]:
@@ -388,22 +376,22 @@ def _exact_vectors(
 
 def _sparse_row(row: IntegerMatrix) -> dict[int, int]:
     """The nonzeros of a 1 x n integer row, ``{column: value}``."""
-    return {j: int(x) for j, x in enumerate(row.entries()) if x}
+    return {j: int(x) for j, x in enumerate(ExactMatrix(row).flat()) if x}
 
 
 def _certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p: int = PRIME) -> bool:
     """Exact proof that the row space of ``basis`` (full row rank) is closed under every step."""
     k, n = basis.nrows(), basis.ncols()
-    if rank_mod_p(basis, p) != k:
+    if ExactMatrix(basis).rank(modulo=p) != k:
         return False
     if k == n:
         return True
-    kernel, nullity = integer_kernel(basis)
+    kernel, nullity = ExactMatrix(basis).kernel()
     if nullity != n - k:
         return False
-    if rank_mod_p(kernel, p) != nullity or not is_zero(basis * kernel):
+    if ExactMatrix(kernel).rank(modulo=p) != nullity or not ExactMatrix(basis * kernel).is_zero():
         return False
-    return all(is_zero(basis * step.times(kernel)) for step in steps_int)
+    return all(ExactMatrix(basis * step.times(kernel)).is_zero() for step in steps_int)
 
 
 #: Certified discoveries by model, dropped with the model (models are compared by identity).
@@ -430,7 +418,7 @@ def _search_exact(model: POMDP) -> ExactBasis:
     steps_int = [SparseInteger(n, n, entries) for entries, _ in split]
     steps_int_t = [m.transpose() for m in steps_int]
     step_dens = [den for _, den in split]
-    start_int, _ = clear_denominators(fmpq_matrix([model.start]))
+    start_int, _ = ExactMatrix.from_fractions([model.start]).numer_denom()
     one_step = [m.row_sums() for m in steps_int]  # d_ao u of each one-step test, as a row
     denominators = _denominators(model)
     for p in SMALL_PRIMES:
@@ -456,8 +444,8 @@ def _search_exact(model: POMDP) -> ExactBasis:
         # The seeds' own denominators: a one-step test's row is d_ao u, the start's is d b0.
         seed_dens = iter(step_dens[i] for i in test_seed_index)
         test_dens = _with_seed_denominators(tests, test_dens, seed_dens)
-        b_int = integer_matrix_of_sparse_rows(belief_rows, n)
-        u_int = integer_matrix_of_sparse_rows(test_rows, n)  # tests as rows
+        b_int = ExactMatrix.from_sparse_rows(belief_rows, n).rep
+        u_int = ExactMatrix.from_sparse_rows(test_rows, n).rep  # tests as rows
         if not (_certify_closed(b_int, steps_int) and _certify_closed(u_int, steps_int_t)):
             continue
         found = _dynamics_rank(b_int, u_int, p)
@@ -477,8 +465,8 @@ def _search_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            belief_rows=submatrix(b_int, hist_rows),
-            outcome_rows=submatrix(u_int, test_cols),
+            belief_rows=ExactMatrix(b_int).submatrix(hist_rows),
+            outcome_rows=ExactMatrix(u_int).submatrix(test_cols),
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
             belief_basis=b_int,
         )
@@ -516,8 +504,8 @@ def _dynamics_rank_mod_p(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> 
     """:func:`_dynamics_rank` from D's residues: the choice by rref pivots modulo ``p``,
     the rank and the core minor certified modulo :data:`PRIME`."""
     d_p = product_mod_p(b_int, u_int, p)
-    test_cols = earliest_columns_mod_p(d_p)  # rref pivots: greedy earliest-first columns
-    hist_rows = earliest_columns_mod_p(d_p.transpose())
+    test_cols = pivots_mod_p(d_p)  # rref pivots: greedy earliest-first columns
+    hist_rows = pivots_mod_p(d_p.transpose())
     bound = min(b_int.nrows(), u_int.nrows())
     if len(test_cols) == bound:
         rank = bound
@@ -526,7 +514,7 @@ def _dynamics_rank_mod_p(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> 
     if len(test_cols) != rank or len(hist_rows) != rank:
         return None
     # The core minor D[hist_rows, test_cols] = B[hist_rows] U[test_cols]ᵀ, modulo PRIME.
-    if rank and product_mod_p(submatrix(b_int, hist_rows), submatrix(u_int, test_cols), PRIME).rank() != rank:
+    if rank and product_mod_p(ExactMatrix(b_int).submatrix(hist_rows), ExactMatrix(u_int).submatrix(test_cols), PRIME).rank() != rank:
         return None
     return rank, hist_rows, test_cols
 

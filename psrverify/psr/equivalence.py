@@ -72,22 +72,11 @@ from psrverify.linalg import (
     PRIME,
     SMALL_PRIMES,
     EchelonMod,
+    ExactMatrix,
     IntegerMatrix,
     Rational,
     RationalMatrix,
-    clear_denominators,
-    fmpq_matrix,
     fraction_of,
-    hstack,
-    integer_matrix,
-    is_zero,
-    rank_mod_p,
-    rational_over,
-    residues_mod_p,
-    rows_of,
-    stack_integer_rows,
-    solve,
-    submatrix,
 )
 from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.pomdp import POMDP, Encoded
@@ -132,7 +121,7 @@ class LinearAutomaton:
     @cached_property
     def steps(self) -> tuple[RationalMatrix, ...]:
         """Each step as an exact rational matrix."""
-        return tuple(rational_over(numerators, den) for numerators, den in self.integer_steps)
+        return tuple(ExactMatrix(numerators).divided(den) for numerators, den in self.integer_steps)
 
     def letter(self, action: int, observation: int) -> int:
         return action * len(self.observations) + observation
@@ -142,7 +131,7 @@ class LinearAutomaton:
         vector = self.initial
         for a, o in word:
             vector = vector * self.steps[self.letter(a, o)]
-        return fraction_of(rows_of(vector * self.final)[0][0])
+        return fraction_of(ExactMatrix(vector * self.final).to_list()[0][0])
 
 
 _AUTOMATA: weakref.WeakKeyDictionary[object, LinearAutomaton] = weakref.WeakKeyDictionary()
@@ -164,9 +153,9 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             kind="POMDP",
             actions=model.actions,
             observations=model.observations,
-            initial=fmpq_matrix([model.start]),
+            initial=ExactMatrix.from_fractions([model.start]).rep,
             integer_steps=integer_steps(model),
-            final=fmpq_matrix([[1]] * n),
+            final=ExactMatrix.from_fractions([[1]] * n).rep,
         )
     else:
         r = model.rank
@@ -177,10 +166,10 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             kind="PSR",
             actions=model.actions,
             observations=model.observations,
-            initial=fmpq_matrix([list(model.initial) + [start]]),
+            initial=ExactMatrix.from_fractions([list(model.initial) + [start]]).rep,
             # [[M_ao, m_ao], [0, 0]] from the PSR's integer form (equal to its Fractions).
             integer_steps=model.integer_letters,
-            final=fmpq_matrix([[0]] * r + [[1]]),
+            final=ExactMatrix.from_fractions([[0]] * r + [[1]]).rep,
         )
     _AUTOMATA[model] = built
     return built
@@ -282,10 +271,10 @@ def _letter_map(a: LinearAutomaton, b: LinearAutomaton) -> list[int]:
 def _residues(matrix: RationalMatrix | tuple[IntegerMatrix, int], p: int) -> np.ndarray | None:
     """Residues of an exact rational matrix (or numerators and denominator) modulo p,
     or None if p divides its denominator."""
-    numerators, denominator = matrix if isinstance(matrix, tuple) else clear_denominators(matrix)
+    numerators, denominator = matrix if isinstance(matrix, tuple) else ExactMatrix(matrix).numer_denom()
     if denominator % p == 0:
         return None
-    return residues_mod_p(numerators, p) * pow(denominator, -1, p) % p
+    return ExactMatrix(numerators).residues(p) * pow(denominator, -1, p) % p
 
 
 def _matmul_mod(rows: np.ndarray, matrix: np.ndarray, p: int) -> np.ndarray:
@@ -378,12 +367,6 @@ def _exact_rows(side: LinearAutomaton, words: Sequence[Encoded], letters: Sequen
     return out
 
 
-def hstack_integer(left: IntegerMatrix, right: IntegerMatrix) -> IntegerMatrix:
-    """Two integer matrices with the same rows, side by side."""
-    rows = [[int(v) for v in x] + [int(v) for v in y] for x, y in zip(rows_of(left), rows_of(right))]
-    return integer_matrix(rows, left.ncols() + right.ncols())
-
-
 def _kernel(basis: IntegerMatrix, pivots: Sequence[int]) -> IntegerMatrix | None:
     """Integer columns spanning the right kernel of ``basis`` (k x n, full row rank), from
     its k x k minor on ``pivots``: column c (not a pivot) is ``e_c - R_J^{-1} R_c``,
@@ -397,14 +380,14 @@ def _kernel(basis: IntegerMatrix, pivots: Sequence[int]) -> IntegerMatrix | None
     if len(pivots) != k:
         return None
     others = [c for c in range(n) if c not in set(pivots)]
-    square = fmpq_matrix(rows_of(submatrix(basis, range(k), pivots)), k)
-    rest = fmpq_matrix(rows_of(submatrix(basis, range(k), others)), len(others))
+    square = ExactMatrix(ExactMatrix(basis).submatrix(range(k), pivots)).to_rational()
+    rest = ExactMatrix(ExactMatrix(basis).submatrix(range(k), others)).to_rational()
     try:
-        solved = rows_of(solve(square, rest))  # k x (n - k)
+        solved = ExactMatrix(square).solve(ExactMatrix(rest)).to_list()  # k x (n - k)
     except ZeroDivisionError:
         return None
     columns = [_kernel_column(solved, j, c, pivots, n) for j, c in enumerate(others)]
-    return integer_matrix(columns, n).transpose()
+    return ExactMatrix.from_rows(columns, n).rep.transpose()
 
 
 def _kernel_column(solved: Sequence[Sequence[Rational]], j: int, c: int, pivots: Sequence[int], n: int) -> list[int]:
@@ -432,19 +415,19 @@ def _certify(
     n = n_a + n_b
     identity = list(range(len(a.integer_steps)))
     if not words:
-        return is_zero(a.initial) and is_zero(b.initial)
+        return ExactMatrix(a.initial).is_zero() and ExactMatrix(b.initial).is_zero()
     rows_a = _exact_rows(a, words, identity)
     rows_b = _exact_rows(b, words, letter_b)
     # One common positive scale per row keeps [x_A, x_B] a vector of the difference automaton.
-    basis = stack_integer_rows([hstack([ra, rb]) for ra, rb in zip(rows_a, rows_b)], n)
+    basis = ExactMatrix.vstack([ExactMatrix.hstack([ra, rb]).numer_denom()[0] for ra, rb in zip(rows_a, rows_b)], n).rep
     k = basis.nrows()
-    if rank_mod_p(basis, PRIME) != k:
+    if ExactMatrix(basis).rank(modulo=PRIME) != k:
         return False
-    left = submatrix(basis, range(k), range(n_a))
-    right = submatrix(basis, range(k), range(n_a, n))
-    eta_a, den_a = clear_denominators(a.final)
-    eta_b, den_b = clear_denominators(b.final)
-    if not is_zero(left * eta_a * den_b - right * eta_b * den_a):
+    left = ExactMatrix(basis).submatrix(range(k), range(n_a))
+    right = ExactMatrix(basis).submatrix(range(k), range(n_a, n))
+    eta_a, den_a = ExactMatrix(a.final).numer_denom()
+    eta_b, den_b = ExactMatrix(b.final).numer_denom()
+    if not ExactMatrix(left * eta_a * den_b - right * eta_b * den_a).is_zero():
         return False
     if k == n:
         return True
@@ -467,14 +450,14 @@ def _certify_kernel(
     kernel = _kernel(basis, pivots)
     # Its identity block on the non-pivot columns gives it rank n - k; with R K = 0
     # and rank R = k it spans exactly the annihilator of the span.
-    if kernel is None or not is_zero(basis * kernel):
+    if kernel is None or not ExactMatrix(basis * kernel).is_zero():
         return False
-    kernel_a = submatrix(kernel, range(n_a))
-    kernel_b = submatrix(kernel, range(n_a, n))
+    kernel_a = ExactMatrix(kernel).submatrix(range(n_a))
+    kernel_b = ExactMatrix(kernel).submatrix(range(n_a, n))
     for i, j in enumerate(letter_b):
         step_a, d_a = a.integer_steps[i]
         step_b, d_b = b.integer_steps[j]
-        if not is_zero((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a):
+        if not ExactMatrix((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a).is_zero():
             return False
     return True
 
@@ -497,10 +480,10 @@ def _certify_graph(
     """
     k, n_a, n_b = left.nrows(), left.ncols(), right.ncols()
     others = [c for c in range(n_a) if c not in set(pivots)]
-    square = fmpq_matrix(rows_of(submatrix(left, range(k), pivots)), k)
-    rest = fmpq_matrix(rows_of(hstack_integer(submatrix(left, range(k), others), right)), len(others) + n_b)
+    square = ExactMatrix(ExactMatrix(left).submatrix(range(k), pivots)).to_rational()
+    rest = ExactMatrix(ExactMatrix.hstack([ExactMatrix(left).submatrix(range(k), others), right]).rep).to_rational()
     try:
-        solved = rows_of(solve(square, rest))  # X = R_J^{-1} [R_others | R_B]
+        solved = ExactMatrix(square).solve(ExactMatrix(rest)).to_list()  # X = R_J^{-1} [R_others | R_B]
     except ZeroDivisionError:
         return False
     k1_columns = [_kernel_column(solved, j, c, pivots, n_a) for j, c in enumerate(others)]
@@ -508,13 +491,13 @@ def _certify_graph(
     k2 = [[0] * n_b for _ in range(n_a)]
     for i, row in zip(pivots, solved):
         k2[i] = [-int(v.p) * (common // int(v.q)) for v in row[len(others) :]]
-    k1 = integer_matrix(k1_columns, n_a).transpose() if others else None
-    k2_matrix = integer_matrix(k2, n_b)
-    if k1 is not None and not is_zero(left * k1):
+    k1 = ExactMatrix.from_rows(k1_columns, n_a).rep.transpose() if others else None
+    k2_matrix = ExactMatrix.from_rows(k2, n_b).rep
+    if k1 is not None and not ExactMatrix(left * k1).is_zero():
         return False
-    if not is_zero(left * k2_matrix + right * common):
+    if not ExactMatrix(left * k2_matrix + right * common).is_zero():
         return False
-    if not others and rank_mod_p(left, PRIME) == k:
+    if not others and ExactMatrix(left).rank(modulo=PRIME) == k:
         # R_A is square and invertible (the span is the graph of Phi = -K_2 / L on all of
         # A's space): R_A (d^B S^A K_2 - d^A K_2 S^B) = 0 iff d^B S^A K_2 = d^A K_2 S^B,
         # which multiplies B's steps by K_2's small entries instead of R_B's.
@@ -528,9 +511,9 @@ def _certify_graph(
         step_a, d_a = a.integer_steps[i]
         step_b, d_b = b.integer_steps[j]
         moved = left * step_a
-        if k1 is not None and not is_zero(moved * k1):
+        if k1 is not None and not ExactMatrix(moved * k1).is_zero():
             return False
-        if not is_zero((moved * k2_matrix) * d_b + (right * step_b) * (d_a * common)):
+        if not ExactMatrix((moved * k2_matrix) * d_b + (right * step_b) * (d_a * common)).is_zero():
             return False
     return True
 
@@ -543,8 +526,8 @@ def _counterexample(
     prefixes = [word[:k] for k in range(len(word) + 1)]
     rows_a = _exact_rows(a, prefixes, identity)
     rows_b = _exact_rows(b, prefixes, letter_b)
-    values_a = [fraction_of(rows_of(r * a.final)[0][0]) for r in rows_a]
-    values_b = [fraction_of(rows_of(r * b.final)[0][0]) for r in rows_b]
+    values_a = [fraction_of(ExactMatrix(r * a.final).to_list()[0][0]) for r in rows_a]
+    values_b = [fraction_of(ExactMatrix(r * b.final).to_list()[0][0]) for r in rows_b]
     if values_a[-1] == values_b[-1]:
         return None
     for k in range(len(word) - 1, -1, -1):
@@ -617,7 +600,6 @@ def psr_matches_pomdp(
     caller decides with :func:`equivalent`, which also finds a counterexample.
     ``progress(letters checked, letters)`` is called as the letters are checked.
     """
-    from psrverify.linalg import integer_form, integer_hstack, zero_integer_matrix
     from psrverify.psr.certified import belief_blocks, integer_steps, letter_images, outcomes
     from psrverify.psr.closure import exact_basis
 
@@ -628,14 +610,14 @@ def psr_matches_pomdp(
     if rows is None or rows.nrows() == 0:
         return None
     r = psr.rank
-    start, start_den = integer_form([model.start], model.n_states)
+    start, start_den = ExactMatrix.numer_denom_of([model.start], model.n_states)
     # b0 lies in the span: B's first row is a positive multiple of it.
-    first = submatrix(rows, [0])
-    pivot = next(j for j, x in enumerate(start.entries()) if x != 0)
+    first = ExactMatrix(rows).submatrix([0])
+    pivot = next(j for j, x in enumerate(ExactMatrix(start).flat()) if x != 0)
     if first * start[0, pivot] != start * first[0, pivot]:
         return None
     tests = outcomes(model, psr.core_tests)
-    initial, initial_den = integer_form([psr.initial], r)
+    initial, initial_den = ExactMatrix.numer_denom_of([psr.initial], r)
     if start * tests.scaled * initial_den != initial * (start_den * tests.common):
         return None  # b0 U = P(Q|ε), with U = scaled / common
     if sum((x * y for x, y in zip(psr.initial, psr.m_test(()))), Fraction(0)) != 1:
@@ -643,13 +625,13 @@ def psr_matches_pomdp(
     # B's rows in blocks (the core beliefs, the rest): each block's products are shared with build_psr.
     blocks = belief_blocks(model)
     # B U' beside a zero column: times the step [[M, m], [0, 0]] it is (B U') [M | m].
-    projected = [integer_hstack([block * tests.scaled, zero_integer_matrix(block.nrows(), 1)]) for block in blocks]
+    projected = [ExactMatrix.hstack([block * tests.scaled, ExactMatrix.from_entries(block.nrows(), 1).rep]).rep for block in blocks]
     images = [letter_images(model, block, psr.core_tests) for block in blocks]  # B S_ao [U' | L 1]
     letters = len(model.pairs)
     for letter, ((numerators, den), (_, step_den)) in enumerate(zip(psr.integer_letters, integer_steps(model))):
         # B M_ao [U' | L 1] = (B U') [M_ao | m_ao], with M_ao = S_ao / s_ao and [M | m] = N / den.
-        if numerators.is_zero():  # an impossible letter: both sides must vanish (no product)
-            if not all(block_images[letter].is_zero() for block_images in images):
+        if ExactMatrix(numerators).is_zero():  # an impossible letter: both sides must vanish (no product)
+            if not all(ExactMatrix(block_images[letter]).is_zero() for block_images in images):
                 return None
         else:
             for block_images, block_projected in zip(images, projected):

@@ -69,19 +69,19 @@ class _Letters:
 
     def __reduce__(self) -> tuple[object, ...]:
         # flint matrices do not pickle: send their integer entries
-        flat = tuple((N.nrows(), N.ncols(), [int(x) for x in N.entries()], d) for N, d in self.letters)
+        flat = tuple((N.nrows(), N.ncols(), [int(x) for x in linalg.ExactMatrix(N).flat()], d) for N, d in self.letters)
         return (_Letters._restore, (flat, self.n_o, self.r))
 
     @staticmethod
     def _restore(flat: Sequence[tuple[int, int, list[int], int]], n_o: int, r: int) -> _Letters:
-        return _Letters(tuple((linalg.integer_matrix_of(k, c, xs), d) for k, c, xs, d in flat), n_o, r)
+        return _Letters(tuple((linalg.ExactMatrix.from_flat(k, c, xs).rep, d) for k, c, xs, d in flat), n_o, r)
 
     def matrix(self, letter: int) -> Matrix:
         found = self._M.get(letter)
         if found is None:
             numerators, d = self.letters[letter]
             r = self.r
-            found = self._M[letter] = linalg.fractions_of_rows((row[:r] for row in numerators.table()[:r]), d)
+            found = self._M[letter] = linalg.ExactMatrix(numerators).to_fractions(d, rows=range(r), cols=range(r))
         return found
 
     def vector(self, letter: int) -> Vector:
@@ -89,7 +89,7 @@ class _Letters:
         if found is None:
             numerators, d = self.letters[letter]
             r = self.r
-            found = self._m[letter] = linalg.fractions_of_rows([[row[r] for row in numerators.table()[:r]]], d)[0]
+            found = self._m[letter] = tuple(row[0] for row in linalg.ExactMatrix(numerators).to_fractions(d, rows=range(r), cols=[r]))
         return found
 
 
@@ -242,7 +242,7 @@ class LinearPSR:
         r = self.rank
         zero = (Fraction(0),) * (r + 1)
         return tuple(
-            linalg.integer_form([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])] + [zero], r + 1)
+            linalg.ExactMatrix.numer_denom_of([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])] + [zero], r + 1)
             for a in range(len(self.actions))
             for o in range(len(self.observations))
         )
@@ -275,7 +275,7 @@ class LinearPSR:
                 flat = [
                     int(x) / d if x else 0.0
                     for numerators, d in self.integer_letters
-                    for x in numerators.entries()[: r * (r + 1)]
+                    for x in linalg.ExactMatrix(numerators).flat()[: r * (r + 1)]
                 ]
             else:
                 flat = [
@@ -442,20 +442,20 @@ def build_psr(
     beliefs = belief_blocks(model)[0] if shared else reduced_blocks(basis.belief_rows, range(r), ())[0]
     tests = outcomes(model, found.core_tests)
     images = letter_images(model, beliefs, found.core_tests)
-    adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
+    adjugate, determinant = linalg.ExactMatrix(beliefs * tests.scaled).inverse_den()
     # A zero row below the adjugate gives the automaton's step [[M, m], [0, 0]] directly.
-    adjugate = linalg.padded_rows(adjugate, r + 1)
+    adjugate = linalg.ExactMatrix(adjugate).padded(r + 1)
     # [M_ao | m_ao] = N / d, each entry reduced by flint, kept as numerators over their least
     # common denominator (what the proof and the float PSR read); Fractions are made per
     # letter only when asked for (LinearPSR.M, .m).
     solved = []
     for image, (_, step_den) in zip(images, integer_steps(model)):
-        solved.append(linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den)))
+        solved.append(linalg.ExactMatrix(linalg.ExactMatrix(adjugate * image).divided(determinant * step_den)).numer_denom())
         if progress is not None:
             progress(len(solved), len(images))
     letters = _Letters(tuple(solved), model.n_observations, r)
-    start = linalg.fmpq_matrix([model.start])
-    initial = linalg.fractions_of(start * linalg.rational_columns(tests.scaled, [tests.common] * r))[0]
+    start = linalg.ExactMatrix.from_fractions([model.start]).rep
+    initial = linalg.ExactMatrix(start * linalg.ExactMatrix(tests.scaled).divided_columns([tests.common] * r)).to_fractions()[0]
     psr = LinearPSR(
         name=model.name,
         actions=model.actions,

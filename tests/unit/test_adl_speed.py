@@ -13,17 +13,13 @@ from hypothesis import strategies as st
 import psrverify.psr.adl as adl_module
 from psrverify import cassandra
 from psrverify.linalg import (
+    PRIME,
     SMALL_PRIMES,
     BlockEchelonMod,
     EchelonMod,
-    integer_kernel,
-    integer_matrix,
-    is_zero,
+    ExactMatrix,
     matmul_mod_p,
     primes_below,
-    primitive_kernel,
-    rank,
-    rank_mod_p,
 )
 from psrverify.pomdp import from_arrays
 from psrverify.psr.adl import adl
@@ -67,10 +63,10 @@ def test_block_echelon_on_a_nearly_full_basis_by_hand():
 
 def test_primitive_kernel_spans_the_kernel_with_primitive_columns():
     rng = np.random.default_rng(3)
-    matrix = integer_matrix(rng.integers(-50, 50, (4, 9)).tolist())
-    kernel, nullity = primitive_kernel(matrix)
-    assert nullity == integer_kernel(matrix).nullity == 5
-    assert is_zero(matrix * kernel) and rank_mod_p(kernel) == nullity
+    matrix = ExactMatrix.from_rows(rng.integers(-50, 50, (4, 9)).tolist()).rep
+    kernel, nullity = ExactMatrix(matrix).kernel(primitive=True)
+    assert nullity == ExactMatrix(matrix).kernel().nullity == 5
+    assert ExactMatrix(matrix * kernel).is_zero() and ExactMatrix(kernel).rank(modulo=PRIME) == nullity
     for column in kernel.transpose().tolist():
         g = 0
         for x in column:
@@ -118,8 +114,8 @@ def test_vanishes_needs_enough_primes_for_its_bound():
     rows = _rows(exact, "b", 3)
     q1, q2 = primes_below(1 << 26, 2)
     planted, zero = ((9, 9),), ((9, 8),)  # labels of no real history
-    exact._beliefs[planted] = integer_matrix([[q1 * q2, 0, 0]])  # v N = q1 q2 != 0, 0 modulo q1 and q2
-    exact._beliefs[zero] = integer_matrix([[0, 5, 0]])
+    exact._beliefs[planted] = ExactMatrix.from_rows([[q1 * q2, 0, 0]]).rep  # v N = q1 q2 != 0, 0 modulo q1 and q2
+    exact._beliefs[zero] = ExactMatrix.from_rows([[0, 5, 0]]).rep
     unit = adl_module._Kernel(np.array([0]), np.array([0]), np.array([1], dtype=object), 3, 1)  # N = e_0
     assert not adl_module._vanishes(unit, [], [planted], rows, exact.forward)
     assert adl_module._vanishes(unit, [], [zero], rows, exact.forward)
@@ -251,7 +247,7 @@ def _algorithm_1_in_fractions(model):
     def greedy(rows):
         chosen = []
         for i in range(len(rows)):
-            if rank([rows[j] for j in chosen + [i]]) > len(chosen):
+            if ExactMatrix.from_fractions([rows[j] for j in chosen + [i]]).rank() > len(chosen):
                 chosen.append(i)
         return chosen
 

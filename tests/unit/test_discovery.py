@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from psrverify import cassandra
 from psrverify.checks import check_adl_complete
 from psrverify.errors import DiscoveryError
-from psrverify.linalg import rank
+from psrverify.linalg import ExactMatrix
 from psrverify.pipeline import verify_task
 from psrverify.pomdp import from_arrays
 from psrverify.psr.adl import adl, adl_float
@@ -156,7 +156,7 @@ def test_rank_oracle_explicit_system_dynamics_matrix(model):
             continue
         belief = model.belief_after(history)
         rows.append([sum(model.advance(belief, t), F(0)) for t in tests])
-    assert discover(model).rank == rank(rows, backend="fraction")
+    assert discover(model).rank == ExactMatrix.from_fractions(rows, backend="fraction").rank()
 
 
 def test_adl_retries_with_another_prime(monkeypatch, pomdp_files):

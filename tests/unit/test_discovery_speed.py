@@ -22,14 +22,10 @@ from psrverify import cassandra
 from psrverify.linalg import (
     SMALL_PRIMES,
     EchelonMod,
-    earliest_columns_mod_p,
+    ExactMatrix,
     SparseBlockEchelonMod,
     SparseInteger,
-    integer_matrix,
-    integer_matrix_of_sparse_rows,
-    pivots,
     pivots_mod_p,
-    submatrix,
 )
 from psrverify.psr import closure
 from psrverify.psr.closure import (
@@ -167,18 +163,18 @@ def test_rref_pivots_are_the_greedy_earliest_columns(seed, rows, cols, p):
     matrix = (rng.integers(0, 3, (rows, inner)) @ rng.integers(0, 3, (inner, cols))) % p
     nmod = flint.nmod_mat(rows, cols, [int(x) for x in matrix.ravel()], p)
     expected = EchelonMod(rows, p).absorb(matrix.T.copy().astype(np.int64))  # columns, greedy earliest-first
-    assert earliest_columns_mod_p(nmod) == expected == pivots_mod_p(nmod)
-    assert earliest_columns_mod_p(nmod.transpose()) == EchelonMod(cols, p).absorb(matrix.astype(np.int64))
+    assert pivots_mod_p(nmod) == expected
+    assert pivots_mod_p(nmod.transpose()) == EchelonMod(cols, p).absorb(matrix.astype(np.int64))
 
 
 def test_submatrix_of_every_row_is_a_copy():
-    matrix = integer_matrix([[1, 2], [3, 4], [5, 6]])
-    whole = submatrix(matrix, [0, 1, 2])
+    matrix = ExactMatrix.from_rows([[1, 2], [3, 4], [5, 6]]).rep
+    whole = ExactMatrix(matrix).submatrix([0, 1, 2])
     assert whole == matrix
     whole[0, 0] = 9  # a copy: the source is untouched
     assert matrix[0, 0] == 1
-    assert submatrix(matrix, [2, 0]) == integer_matrix([[5, 6], [1, 2]])
-    assert submatrix(matrix, []).nrows() == 0
+    assert ExactMatrix(matrix).submatrix([2, 0]) == ExactMatrix.from_rows([[5, 6], [1, 2]]).rep
+    assert ExactMatrix(matrix).submatrix([]).nrows() == 0
 
 
 @pytest.mark.parametrize("name", ["hallway.POMDP", "4x3.95.POMDP", "shuttle.95.POMDP", "cheese.95.POMDP"])
@@ -192,7 +188,7 @@ def test_core_histories_are_the_earliest_independent_rows_over_q(pomdp_files, na
     assert basis.belief_basis is not None
     product = basis.belief_basis * basis.outcome_rows.transpose()
     columns = [[F(int(x)) for x in column] for column in product.transpose().tolist()]
-    earliest_rows = pivots(columns, backend="fraction")
+    earliest_rows = ExactMatrix.from_fractions(columns, backend="fraction").pivots()
     index = {label: i for i, label in enumerate(found.belief_histories)}
     assert [index[h] for h in found.core_histories] == earliest_rows
     assert len(earliest_rows) == found.rank
@@ -234,7 +230,7 @@ def test_exact_vectors_follow_the_parent_links_as_dense_products_do():
     fake = closure._Closure(labels=[()] * len(parents), parents=list(parents), rounds=1)
     seeds = [{0: 3, 4: -2}, {8: 7}]
     rows, dens = closure._exact_vectors(fake, seeds, steps, [2, 3, 5, 7])
-    seed_rows = iter([integer_matrix([[s.get(j, 0) for j in range(n)]]) for s in seeds])
+    seed_rows = iter([ExactMatrix.from_rows([[s.get(j, 0) for j in range(n)]]).rep for s in seeds])
     expected, expected_dens = [], []
     for parent in parents:
         if parent is None:
@@ -244,7 +240,7 @@ def test_exact_vectors_follow_the_parent_links_as_dense_products_do():
             expected.append(expected[parent[0]] * steps[parent[1]].dense())
             expected_dens.append(expected_dens[parent[0]] * [2, 3, 5, 7][parent[1]])
     assert dens == expected_dens
-    assert [integer_matrix_of_sparse_rows([row], n) for row in rows] == expected
+    assert [ExactMatrix.from_sparse_rows([row], n).rep for row in rows] == expected
     assert all(x != 0 for row in rows for x in row.values())  # zeros are not stored
 
 
@@ -255,8 +251,8 @@ def test_sparse_rows_stack_into_the_dense_matrix(density):
     k, n = 6, 40
     dense = [[int(rng.integers(-(2**62), 2**62)) * 2**40 if rng.random() < density else 0 for _ in range(n)] for _ in range(k)]
     rows = [{j: int(x) for j, x in enumerate(row) if x} for row in dense]
-    assert integer_matrix_of_sparse_rows(rows, n) == integer_matrix(dense, n)
-    assert integer_matrix_of_sparse_rows([], n).nrows() == 0
+    assert ExactMatrix.from_sparse_rows(rows, n).rep == ExactMatrix.from_rows(dense, n).rep
+    assert ExactMatrix.from_sparse_rows([], n).rep.nrows() == 0
 
 
 def reference_distinct(block: np.ndarray, p: int) -> list[int]:

@@ -40,18 +40,19 @@ def _old_build(model: POMDP) -> tuple:
     basis = exact_basis(model)
     r, n = basis.discovery.rank, model.n_states
     common = lcm(*basis.outcome_denominators)
-    scaled = linalg.scale_rows(basis.outcome_rows, [common // d for d in basis.outcome_denominators])
+    scaled = linalg.ExactMatrix(basis.outcome_rows).scaled_rows([common // d for d in basis.outcome_denominators])
     outcomes = scaled.transpose()
-    extended = linalg.integer_hstack([outcomes, linalg.integer_matrix([[common]] * n)])
-    adjugate, determinant = linalg.integer_inverse(basis.belief_rows * outcomes)
+    extended = linalg.ExactMatrix.hstack([outcomes, linalg.ExactMatrix.from_rows([[common]] * n).rep]).rep
+    adjugate, determinant = linalg.ExactMatrix(basis.belief_rows * outcomes).inverse_den()
     M, m = {}, {}
     for a, o in model.pairs:
-        step, step_den = linalg.integer_step(n, model.step_entries(a, o))
-        solved = linalg.fractions_over(adjugate * (basis.belief_rows * (step * extended)), determinant * step_den)
+        sparse_step, step_den = linalg.SparseInteger.from_fractions(n, n, model.step_entries(a, o))
+        step = sparse_step.dense()
+        solved = linalg.ExactMatrix(adjugate * (basis.belief_rows * (step * extended))).to_fractions(determinant * step_den)
         M[a, o] = tuple(row[:r] for row in solved)
         m[a, o] = tuple(row[r] for row in solved)
-    start = linalg.fmpq_matrix([model.start])
-    initial = linalg.fractions_of(start * linalg.rational_columns(outcomes, [common] * r))[0]
+    start = linalg.ExactMatrix.from_fractions([model.start]).rep
+    initial = linalg.ExactMatrix(start * linalg.ExactMatrix(outcomes).divided_columns([common] * r)).to_fractions()[0]
     return M, m, initial
 
 
@@ -77,10 +78,10 @@ def test_build_psr_gives_the_old_paths_psr_exactly(shipped):
     # over one denominator), as a PSR that is not built here derives it.
     derived = dataclasses.replace(psr).integer_letters
     for (a, o), (numerators, den), again in zip(model.pairs, psr.integer_letters, derived):
-        rows = linalg.rows_of(numerators)
+        rows = linalg.ExactMatrix(numerators).to_list()
         assert den > 0 and len(rows) == psr.rank + 1 and not any(rows[-1])
         assert all(F(int(x), den) == y for row, mrow, mv in zip(rows, psr.M[a][o], psr.m[a][o]) for x, y in zip(row, mrow + (mv,)))
-        assert linalg.rational_over(numerators, den) == linalg.rational_over(*again)
+        assert linalg.ExactMatrix(numerators).divided(den) == linalg.ExactMatrix(again[0]).divided(again[1])
 
 
 def test_the_float_psr_rounds_each_fraction_once(shipped):

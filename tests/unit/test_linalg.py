@@ -1,5 +1,5 @@
-"""Exact linear algebra: every backend, every operation, against independent oracles;
-modular choices are earliest-first; modular products are exact."""
+"""Exact linear algebra: the one front (ExactMatrix) over every backend, every operation,
+against independent oracles; modular choices are earliest-first; modular products are exact."""
 
 from fractions import Fraction as F
 from itertools import combinations, permutations
@@ -10,15 +10,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy import sparse
 
+from psrverify.errors import InvalidArgument, LinalgError, SingularMatrixError
 from psrverify.linalg import (
     BACKENDS,
+    PRIME,
     SMALL_PRIMES,
     EchelonMod,
+    ExactMatrix,
+    SparseInteger,
     float_rank,
     matmul_mod_p,
-    pivots,
-    rank,
-    solve_rows,
     sparse_mod_p,
 )
 
@@ -50,6 +51,18 @@ def _rank_by_minors(rows: list[list[F]]) -> int:
                 if _det([[rows[i][j] for j in c] for i in r]):
                     return k
     return 0
+
+
+def rank(rows, *, backend="flint"):
+    return ExactMatrix.from_fractions(rows, backend=backend).rank()
+
+
+def pivots(rows, *, backend="flint"):
+    return ExactMatrix.from_fractions(rows, backend=backend).pivots()
+
+
+def solve_rows(a, b, *, backend="flint"):
+    return ExactMatrix.from_fractions(a, backend=backend).solve(ExactMatrix.from_fractions(b, backend=backend)).to_fractions()
 
 
 def _pivots_by_minors(rows: list[list[F]]) -> list[int]:
@@ -173,3 +186,90 @@ def test_sparse_mod_p_is_exact():
 def test_matmul_mod_p_refuses_a_large_prime():
     with pytest.raises(ValueError, match="below 2\\*\\*26"):
         matmul_mod_p(np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64), (1 << 61) - 1)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@given(matrices)
+def test_kernel_spans_every_solution(backend, rows):
+    matrix = ExactMatrix.from_fractions(rows, backend=backend)
+    kernel = matrix.kernel()
+    n = len(rows[0])
+    assert kernel.nullity == n - _rank_by_minors(rows)
+    assert (kernel.basis.nrows(), kernel.basis.ncols()) == (n, kernel.nullity)
+    basis = ExactMatrix(kernel.basis).to_fractions()
+    assert all(sum((row[k] * basis[k][j] for k in range(n)), F(0)) == 0 for row in rows for j in range(kernel.nullity))
+    assert ExactMatrix(kernel.basis).rank() == kernel.nullity
+
+
+@given(matrices)
+def test_the_primitive_kernel_spans_the_same_space_with_primitive_columns(rows):
+    matrix = ExactMatrix.from_fractions(rows)
+    plain, primitive = matrix.kernel(), matrix.kernel(primitive=True)
+    assert plain.nullity == primitive.nullity
+    both = ExactMatrix.hstack([plain.basis, primitive.basis])
+    assert both.rank() == primitive.nullity
+    for column in ExactMatrix(primitive.basis.transpose()).to_list():
+        assert np.gcd.reduce([abs(int(x)) for x in column]) == 1
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@given(matrices)
+def test_fractions_convert_there_and_back(backend, rows):
+    matrix = ExactMatrix.from_fractions(rows, backend=backend)
+    assert matrix.to_fractions() == tuple(map(tuple, rows))
+    assert matrix.backend == backend and (matrix.nrows(), matrix.ncols()) == (len(rows), len(rows[0]))
+    assert matrix.is_zero() == all(x == 0 for row in rows for x in row)
+
+
+@given(matrices)
+def test_numerators_over_one_denominator_are_the_matrix(rows):
+    matrix = ExactMatrix.from_fractions(rows)
+    numerators, d = matrix.numer_denom()
+    assert ExactMatrix(numerators).to_fractions(d) == matrix.to_fractions()
+    assert ExactMatrix.numer_denom_of(rows, len(rows[0])) == (numerators, d)
+    assert ExactMatrix(numerators).divided(d) == matrix.rep
+    assert ExactMatrix.primitive_rows(rows).rank() == matrix.rank()
+
+
+@given(matrices)
+def test_the_rank_modulo_a_large_prime_is_the_exact_rank_on_small_entries(rows):
+    numerators, _ = ExactMatrix.from_fractions(rows).numer_denom()
+    assert ExactMatrix(numerators).rank(modulo=PRIME) == _rank_by_minors(rows)
+
+
+def test_builders_agree():
+    dense = [[2, 0, 0], [0, 0, 0], [0, -3, 5]]
+    matrix = ExactMatrix.from_rows(dense).rep
+    entries = [(0, 0, 2), (2, 1, -3), (2, 2, 5)]
+    assert ExactMatrix.from_entries(3, 3, entries).rep == matrix == ExactMatrix.from_flat(3, 3, sum(dense, [])).rep
+    assert ExactMatrix.from_sparse_rows([{0: 2}, {}, {1: -3, 2: 5}], 3).rep == matrix
+    assert SparseInteger(3, 3, entries).dense() == matrix
+    assert ExactMatrix.vstack([ExactMatrix(matrix).submatrix([i]) for i in range(3)], 3).rep == matrix
+    assert ExactMatrix.vstack([], 3).rep.nrows() == 0 and ExactMatrix.from_entries(2, 3).is_zero()
+    assert ExactMatrix.hstack([ExactMatrix(matrix).submatrix(None, [0]), ExactMatrix(matrix).submatrix(None, [1, 2])]).rep == matrix
+    assert ExactMatrix(matrix).padded(4) == ExactMatrix.from_rows(dense + [[0, 0, 0]]).rep
+    assert ExactMatrix(matrix).scaled_rows([1, 7, -1]) == ExactMatrix.from_rows([[2, 0, 0], [0, 0, 0], [0, 3, -5]]).rep
+    assert ExactMatrix(ExactMatrix(matrix).divided_rows([2, 1, 5])).to_fractions() == ((1, 0, 0), (0, 0, 0), (0, F(-3, 5), 1))
+    assert ExactMatrix(ExactMatrix(matrix).divided_columns([2, 3, 5])).to_fractions() == ((1, 0, 0), (0, 0, 0), (0, -1, 1))
+    assert ExactMatrix(matrix).residues(7).tolist() == [[2, 0, 0], [0, 0, 0], [0, 4, 5]]
+    assert ExactMatrix(matrix).to_fractions(4, rows=range(1), cols=[0, 2]) == ((F(1, 2), F(0)),)
+
+
+def test_an_inverse_is_its_adjugate_over_the_determinant():
+    matrix = ExactMatrix.from_rows([[2, 1], [1, 1]])
+    adjugate, d = matrix.inverse_den()
+    assert ExactMatrix(adjugate * matrix.rep).to_fractions(d) == ((F(1), F(0)), (F(0), F(1)))
+    with pytest.raises(SingularMatrixError):
+        ExactMatrix.from_rows([[1, 2], [2, 4]]).inverse_den()
+    echelon, rank_ = ExactMatrix.from_rows([[2, 4], [1, 2]]).rref()
+    assert rank_ == 1 and ExactMatrix(echelon).to_fractions() == ((1, 2), (0, 0))
+
+
+def test_matrix_errors_are_in_the_hierarchy_and_still_value_errors():
+    with pytest.raises(LinalgError, match="did you mean 'sympy'") as found:
+        ExactMatrix.from_fractions([[F(1)]], backend="simpy")
+    assert isinstance(found.value, InvalidArgument) and isinstance(found.value, ValueError)
+    with pytest.raises(LinalgError, match="needs the flint backend"):
+        ExactMatrix.from_fractions([[F(1)]], backend="fraction").numer_denom()
+    with pytest.raises(ZeroDivisionError):
+        ExactMatrix.from_fractions([[F(1), F(1)], [F(1), F(1)]]).solve(ExactMatrix.from_fractions([[F(1)], [F(1)]]))

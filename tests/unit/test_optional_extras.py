@@ -28,9 +28,9 @@ def test_the_toolkit_imports_without_the_extras():
         "import sys\n"
         "for m in ('hypothesis', 'gymnasium', 'sympy'): sys.modules[m] = None\n"
         "import psrverify.cli, psrverify.pipeline, psrverify.report, psrverify.io\n"
-        "from psrverify.linalg import rank\n"
+        "from psrverify.linalg import ExactMatrix\n"
         "from fractions import Fraction as F\n"
-        "print(rank([[F(1), F(2)], [F(2), F(4)]]))"
+        "print(ExactMatrix.from_fractions([[F(1), F(2)], [F(2), F(4)]]).rank())"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)}, check=True).stdout

@@ -69,7 +69,7 @@ def test_reduced_blocks_keep_the_span(seed):
     others = [[sum(int(c) * row[j] for c, row in zip(rng.integers(-3, 4, k), core)) for j in range(n)] for _ in range(2)]
     if seed % 2:
         others.append([int(x) for x in rng.integers(-30, 30, n)])
-    rows = linalg.integer_matrix(core + others)
+    rows = linalg.ExactMatrix.from_rows(core + others).rep
     blocks = reduced_blocks(rows, list(range(k)), list(range(k, k + len(others))))
     echelon = blocks[0].tolist()
     assert len(echelon) == k
@@ -86,7 +86,7 @@ def test_reduced_blocks_keep_the_span(seed):
 
 
 def test_reduced_blocks_refuse_dependent_core_rows():
-    rows = linalg.integer_matrix([[1, 2, 3], [2, 4, 6], [0, 1, 1]])
+    rows = linalg.ExactMatrix.from_rows([[1, 2, 3], [2, 4, 6], [0, 1, 1]]).rep
     with pytest.raises(InvalidArgument, match="not independent"):
         reduced_blocks(rows, [0, 1], [2])
 

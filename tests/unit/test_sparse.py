@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from psrverify import cassandra, limits
 from psrverify.errors import InvalidArgument, ModelError
-from psrverify.linalg import SparseInteger
+from psrverify.linalg import ExactMatrix, SparseInteger
 from psrverify.pomdp import POMDP, SparseRows, float_mirror, from_arrays, simulate
 from psrverify.psr import closure
 from psrverify.psr.closure import discover, exact_basis
@@ -166,9 +166,9 @@ def test_sparse_integer_products_match_dense_flint():
     row = flint.fmpz_mat(1, 6, [int(x) for x in rng.integers(-50, 50, 6)])
     right = flint.fmpz_mat(5, 3, [int(x) for x in rng.integers(-50, 50, 15)])
     assert s.left(row) == row * dense
-    sparse_row = {j: int(x) for j, x in enumerate(row.entries()) if x and j != 2}  # one zero left out
+    sparse_row = {j: int(x) for j, x in enumerate(ExactMatrix(row).flat()) if x and j != 2}  # one zero left out
     product = s.left_sparse(sparse_row)
-    expected = (flint.fmpz_mat(1, 6, [sparse_row.get(j, 0) for j in range(6)]) * dense).entries()
+    expected = ExactMatrix(flint.fmpz_mat(1, 6, [sparse_row.get(j, 0) for j in range(6)]) * dense).flat()
     assert product == {j: int(x) for j, x in enumerate(expected) if x} and 0 not in product.values()
     assert s.times(right) == dense * right
     assert s.transpose().dense() == dense.transpose()
@@ -268,22 +268,6 @@ def test_float_discovery_on_the_sparse_mirror_agrees(monkeypatch, name):
     x, y = discover_float(dense), discover_float(sparse_model)
     assert (x.rank, x.core_tests, x.belief_dimension, x.test_dimension) == (
         y.rank, y.core_tests, y.belief_dimension, y.test_dimension)
-
-
-@settings(max_examples=30)
-@given(st.integers(0, 2**32 - 1), st.integers(2, 12), st.integers(1, 40), st.integers(1, 4))
-def test_free_column_echelon_chooses_the_rows_the_plain_one_chooses(seed, n, rows, blocks):
-    from psrverify.linalg import SMALL_PRIMES, EchelonMod, FreeColumnEchelonMod
-
-    rng = np.random.default_rng(seed)
-    p = SMALL_PRIMES[0]
-    rank = int(rng.integers(1, n + 1))
-    plain, free = EchelonMod(n, p), FreeColumnEchelonMod(n, p)
-    for _ in range(blocks):
-        # rows of a random rank-deficient span, with repeats: most candidates are dependent
-        block = rng.integers(0, 3, (rows, rank)) @ rng.integers(0, p, (rank, n)) % p
-        assert plain.absorb(block) == free.absorb(block)
-        assert plain.pivots == free.pivots and np.array_equal(plain.rows, free.rows)
 
 
 def test_the_dense_exact_steps_are_bounded_by_max_entries():
