@@ -42,7 +42,7 @@ episode's undiscounted return is ``pellet_reward + step_reward (T - 1)`` for
 reset after the pellet plays no part).  ``E[T]`` is solved exactly by policy
 iteration: start from the noise-free shortest-path policy (proper when
 ``action_success > 0``), evaluate it with an exact rational solve
-(:func:`psrverify.linalg.solve`), improve greedily (keeping the current action
+(:meth:`psrverify.linalg.ExactMatrix.solve`), improve greedily (keeping the current action
 among ties), until stable.  ``Q(s, a) = 1 + Σ_{s'} P(s' | s, a) E[T | s']`` is
 then exact, and the optimal actions of a cell are *all* minimisers.  At the
 start with several start cells, the action minimises ``Σ_s b(s) Q(s, a)``.

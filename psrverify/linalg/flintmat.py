@@ -3,7 +3,7 @@ and ``fmpq_mat`` (rationals), built, read and converted in as few Python steps a
 allows (the exact path's hot loops run here).
 
 Backend quirks seen: transposing an ``fmpq_mat`` with huge common denominators is very
-slow, so rows are cleared to integers (:func:`primitive_rows`) before any transpose;
+slow, so exact rows are kept as integers (numerators) wherever they are transposed;
 ``fmpq_mat`` has no ``is_zero()``; flint's rationals are in lowest terms already, so
 Fractions are made from them without Python's gcd (:data:`fraction`).
 """

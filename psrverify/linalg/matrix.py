@@ -112,11 +112,6 @@ class ExactMatrix(Generic[M]):
         """
         return ExactMatrix(flintmat.from_sparse_rows(rows, ncols))
 
-    @classmethod
-    def primitive_rows(cls, rows: Sequence[Sequence[Fraction]]) -> ExactMatrix[flint.fmpz_mat]:
-        """Each row of Fractions scaled by a positive rational to a primitive integer row."""
-        return ExactMatrix(flintmat.primitive_rows(rows))
-
     @staticmethod
     def numer_denom_of(rows: Sequence[Sequence[Fraction]], ncols: int) -> tuple[flint.fmpz_mat, int]:
         """``(N, d)`` with ``rows == N / d``: numerators over the least common denominator,
@@ -197,12 +192,6 @@ class ExactMatrix(Generic[M]):
     def divided(self, denominator: int) -> flint.fmpq_mat:
         """``self / denominator`` as a rational matrix, each entry in lowest terms."""
         return flint.fmpq_mat(self._flint("divided()")) / denominator
-
-    def divided_rows(self, denominators: Sequence[int]) -> flint.fmpq_mat:
-        """Row i divided by ``denominators[i]``, as a rational matrix."""
-        rep = self._flint("divided_rows()")
-        flat = [flint.fmpq(x, d) for row, d in zip(rep.table(), denominators) for x in row]
-        return flint.fmpq_mat(rep.nrows(), rep.ncols(), flat)
 
     def divided_columns(self, denominators: Sequence[int]) -> flint.fmpq_mat:
         """Column j divided by ``denominators[j]``, as a rational matrix."""

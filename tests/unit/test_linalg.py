@@ -228,7 +228,6 @@ def test_numerators_over_one_denominator_are_the_matrix(rows):
     assert ExactMatrix(numerators).to_fractions(d) == matrix.to_fractions()
     assert ExactMatrix.numer_denom_of(rows, len(rows[0])) == (numerators, d)
     assert ExactMatrix(numerators).divided(d) == matrix.rep
-    assert ExactMatrix.primitive_rows(rows).rank() == matrix.rank()
 
 
 @given(matrices)
@@ -249,7 +248,6 @@ def test_builders_agree():
     assert ExactMatrix.hstack([ExactMatrix(matrix).submatrix(None, [0]), ExactMatrix(matrix).submatrix(None, [1, 2])]).rep == matrix
     assert ExactMatrix(matrix).padded(4) == ExactMatrix.from_rows(dense + [[0, 0, 0]]).rep
     assert ExactMatrix(matrix).scaled_rows([1, 7, -1]) == ExactMatrix.from_rows([[2, 0, 0], [0, 0, 0], [0, 3, -5]]).rep
-    assert ExactMatrix(ExactMatrix(matrix).divided_rows([2, 1, 5])).to_fractions() == ((1, 0, 0), (0, 0, 0), (0, F(-3, 5), 1))
     assert ExactMatrix(ExactMatrix(matrix).divided_columns([2, 3, 5])).to_fractions() == ((1, 0, 0), (0, 0, 0), (0, -1, 1))
     assert ExactMatrix(matrix).residues(7).tolist() == [[2, 0, 0], [0, 0, 0], [0, 4, 5]]
     assert ExactMatrix(matrix).to_fractions(4, rows=range(1), cols=[0, 2]) == ((F(1, 2), F(0)),)
