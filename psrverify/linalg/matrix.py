@@ -185,6 +185,12 @@ class ExactMatrix(Generic[M]):
         numerators, denominator = rep.numer_denom()
         return numerators, int(denominator)
 
+    def primitive_rows(self) -> flint.fmpz_mat:
+        """Each row times the positive rational that makes it a primitive integer row
+        (a zero row stays zero): the same row space, small entries."""
+        rep = self._flint("primitive_rows()")
+        return flintmat.integer_rows(rep if isinstance(rep, flint.fmpq_mat) else flint.fmpq_mat(rep))
+
     def to_rational(self) -> flint.fmpq_mat:
         """The same matrix as an ``fmpq_mat`` (for ``rref``, solves, divisions)."""
         return flint.fmpq_mat(self._flint("to_rational()"))
@@ -242,7 +248,7 @@ class ExactMatrix(Generic[M]):
         if modulo is not None:
             return flint.nmod_mat(self._flint("rank(modulo=...)"), modulo).rank()
         if isinstance(rep, flint.fmpz_mat | flint.fmpq_mat):
-            return rep.rank() if isinstance(rep, flint.fmpz_mat) else self.numer_denom()[0].rank()
+            return rep.rank() if isinstance(rep, flint.fmpz_mat) else flintmat.integer_rows(rep).rank()
         return len(self.pivots())
 
     def pivots(self) -> list[int]:
@@ -293,8 +299,8 @@ class ExactMatrix(Generic[M]):
         """
         rep = self.rep
         if isinstance(rep, flint.fmpz_mat | flint.fmpq_mat):
-            return flintmat.kernel(self.numer_denom()[0], primitive)
+            return flintmat.kernel(rep if isinstance(rep, flint.fmpz_mat) else flintmat.integer_rows(rep), primitive)
         vectors = reference.kernel(rep, self.ncols()) if isinstance(rep, FractionRows) else reference.sympy_kernel(rep)
         if not vectors:
             return Kernel(flint.fmpz_mat(self.ncols(), 0), 0)
-        return Kernel(flintmat.primitive_rows(vectors).transpose(), len(vectors))
+        return Kernel(flintmat.integer_rows(ExactMatrix.from_fractions(vectors).rep).transpose(), len(vectors))

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from math import gcd, lcm
+from math import lcm
 from weakref import WeakKeyDictionary
 
 from psrverify import limits
@@ -21,7 +21,6 @@ from psrverify.errors import InvalidArgument
 from psrverify.linalg import (
     ExactMatrix,
     IntegerMatrix,
-    RationalMatrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -170,16 +169,4 @@ def reduced_blocks(rows: IntegerMatrix, core: Sequence[int], others: Sequence[in
         rest = ExactMatrix(ExactMatrix(rows).submatrix(list(others))).to_rational()
         pivots = [next(j for j, x in enumerate(row) if x != 0) for row in ExactMatrix(echelon).to_list()]
         blocks.append(rest - ExactMatrix(rest).submatrix(None, pivots) * echelon)
-    return tuple(_primitive(block) for block in blocks)
-
-
-def _primitive(block: RationalMatrix) -> IntegerMatrix:
-    """Each row of a rational matrix times the positive rational that makes it a primitive
-    integer row (a zero row stays zero)."""
-    out = []
-    for row in ExactMatrix(block).to_list():
-        den = lcm(*(int(x.q) for x in row))
-        values = [int(x.p) * (den // int(x.q)) for x in row]
-        g = gcd(*values)
-        out.append([v // g for v in values] if g > 1 else values)
-    return ExactMatrix.from_rows(out, block.ncols()).rep
+    return tuple(ExactMatrix(block).primitive_rows() for block in blocks)
