@@ -7,7 +7,6 @@ Other modules import from here only, and use an exact matrix only through
 :class:`ExactMatrix` and the backend matrix's arithmetic operators (see :mod:`.matrix`).
 """
 
-from psrverify.linalg.flintmat import Kernel as Kernel
 from psrverify.linalg.flintmat import fraction_of as fraction_of
 from psrverify.linalg.flintmat import rational as rational
 from psrverify.linalg.floats import float_rank as float_rank
@@ -21,7 +20,6 @@ from psrverify.linalg.modular import PRIME as PRIME
 from psrverify.linalg.modular import SMALL_PRIMES as SMALL_PRIMES
 from psrverify.linalg.modular import BlockEchelonMod as BlockEchelonMod
 from psrverify.linalg.modular import EchelonMod as EchelonMod
-from psrverify.linalg.modular import ModularMatrix as ModularMatrix
 from psrverify.linalg.modular import SparseBlockEchelonMod as SparseBlockEchelonMod
 from psrverify.linalg.modular import matmul_mod_p as matmul_mod_p
 from psrverify.linalg.modular import mod_p_vector as mod_p_vector
@@ -40,8 +38,6 @@ __all__ = [
     "EchelonMod",
     "ExactMatrix",
     "IntegerMatrix",
-    "Kernel",
-    "ModularMatrix",
     "Rational",
     "RationalMatrix",
     "SparseBlockEchelonMod",

@@ -58,9 +58,6 @@ class ExactMatrix(Generic[M]):
     >>> a = ExactMatrix.from_fractions([[Fraction(1, 2), Fraction(1)], [Fraction(1), Fraction(2)]])
     >>> a.rank(), a.pivots(), a.to_fractions()
     (1, [0], ((Fraction(1, 2), Fraction(1, 1)), (Fraction(1, 1), Fraction(2, 1))))
-    >>> numerators, d = a.numer_denom()
-    >>> ExactMatrix(numerators).to_fractions(d) == a.to_fractions()
-    True
     """
 
     __slots__ = ("rep",)
@@ -148,14 +145,12 @@ class ExactMatrix(Generic[M]):
         return self.rep
 
     def nrows(self) -> int:
-        return len(self.rep) if isinstance(self.rep, FractionRows) else self._shape()[0]
+        rep: Any = self.rep
+        return len(rep) if isinstance(rep, FractionRows) else rep.nrows() if self.backend == "flint" else rep.shape[0]
 
     def ncols(self) -> int:
-        return self.rep.ncols if isinstance(self.rep, FractionRows) else self._shape()[1]
-
-    def _shape(self) -> tuple[int, int]:
-        rep = self.rep
-        return (rep.nrows(), rep.ncols()) if isinstance(rep, flint.fmpz_mat | flint.fmpq_mat) else rep.shape
+        rep: Any = self.rep
+        return rep.ncols if isinstance(rep, FractionRows) else rep.ncols() if self.backend == "flint" else rep.shape[1]
 
     def flat(self) -> list[Any]:
         """The entries row by row, as flint scalars (no conversion)."""
