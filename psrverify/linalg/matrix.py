@@ -260,12 +260,12 @@ class ExactMatrix(Generic[M]):
         reduced, rank = self.to_rational().rref()
         return reduced, rank
 
-    def inverse_den(self) -> tuple[flint.fmpz_mat, int]:
+    def inv_den(self) -> tuple[flint.fmpz_mat, int]:
         """``(A, d)`` with ``self^{-1} == A / d`` (d > 0, A integer); the matrix must be invertible."""
         try:
             numerators, denominator = self.to_rational().inv().numer_denom()
         except ZeroDivisionError:
-            raise SingularMatrixError("inverse_den() of a singular matrix") from None
+            raise SingularMatrixError("inv_den() of a singular matrix") from None
         return numerators, int(denominator)
 
     def solve(self, b: ExactMatrix[Any]) -> ExactMatrix[Any]:

@@ -623,7 +623,7 @@ class _Spans:
             parts.append(ExactMatrix.vstack([self.rows.exact(x) for x in explicit], n).rep)
         rows = parts[0] if len(parts) == 1 else ExactMatrix.vstack(parts, n).rep
         columns = list(echelon.pivots)
-        adjugate, determinant = ExactMatrix(ExactMatrix(exact).submatrix(range(len(basis)), columns)).inverse_den()
+        adjugate, determinant = ExactMatrix(ExactMatrix(exact).submatrix(range(len(basis)), columns)).inv_den()
         coefficients = ExactMatrix(rows).submatrix(range(rows.nrows()), columns) * adjugate
         return coefficients * exact == rows * determinant
 

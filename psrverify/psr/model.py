@@ -442,7 +442,7 @@ def build_psr(
     beliefs = belief_blocks(model)[0] if shared else reduced_blocks(basis.belief_rows, range(r), ())[0]
     tests = outcomes(model, found.core_tests)
     images = letter_images(model, beliefs, found.core_tests)
-    adjugate, determinant = linalg.ExactMatrix(beliefs * tests.scaled).inverse_den()
+    adjugate, determinant = linalg.ExactMatrix(beliefs * tests.scaled).inv_den()
     # A zero row below the adjugate gives the automaton's step [[M, m], [0, 0]] directly.
     adjugate = linalg.ExactMatrix(adjugate).padded(r + 1)
     # [M_ao | m_ao] = N / d, each entry reduced by flint, kept as numerators over their least

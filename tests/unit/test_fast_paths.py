@@ -43,7 +43,7 @@ def _old_build(model: POMDP) -> tuple:
     scaled = linalg.ExactMatrix(basis.outcome_rows).scaled_rows([common // d for d in basis.outcome_denominators])
     outcomes = scaled.transpose()
     extended = linalg.ExactMatrix.hstack([outcomes, linalg.ExactMatrix.from_rows([[common]] * n).rep]).rep
-    adjugate, determinant = linalg.ExactMatrix(basis.belief_rows * outcomes).inverse_den()
+    adjugate, determinant = linalg.ExactMatrix(basis.belief_rows * outcomes).inv_den()
     M, m = {}, {}
     for a, o in model.pairs:
         sparse_step, step_den = linalg.SparseInteger.from_fractions(n, n, model.step_entries(a, o))

@@ -255,10 +255,10 @@ def test_builders_agree():
 
 def test_an_inverse_is_its_adjugate_over_the_determinant():
     matrix = ExactMatrix.from_rows([[2, 1], [1, 1]])
-    adjugate, d = matrix.inverse_den()
+    adjugate, d = matrix.inv_den()
     assert ExactMatrix(adjugate * matrix.rep).to_fractions(d) == ((F(1), F(0)), (F(0), F(1)))
     with pytest.raises(SingularMatrixError):
-        ExactMatrix.from_rows([[1, 2], [2, 4]]).inverse_den()
+        ExactMatrix.from_rows([[1, 2], [2, 4]]).inv_den()
     echelon, rank_ = ExactMatrix.from_rows([[2, 4], [1, 2]]).rref()
     assert rank_ == 1 and ExactMatrix(echelon).to_fractions() == ((1, 2), (0, 0))
 
