@@ -8,7 +8,7 @@ import numpy as np
 
 from psrverify.checks.result import CheckResult
 from psrverify.checks.table import PredictionTable, advance
-from psrverify.linalg import RationalMatrix, fmpq_matrix, hstack, rows_of
+from psrverify.linalg import ExactMatrix, RationalMatrix
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.automaton import automaton_of
 from psrverify.psr.model import LinearPSR
@@ -53,9 +53,9 @@ def _core_matrix(model: POMDP, psr: LinearPSR) -> np.ndarray:
             outcomes[test] = (numerators * outcome(test[1:])) / den
         return outcomes[test]
 
-    b = fmpq_matrix([rows_of(belief(h))[0] for h in psr.core_histories], model.n_states)
-    unnormalised = rows_of(b * hstack([outcome(q) for q in psr.core_tests]))
-    masses = rows_of(b * auto.final)
+    b = ExactMatrix.from_fractions([ExactMatrix(belief(h)).to_list()[0] for h in psr.core_histories], model.n_states).rep
+    unnormalised = ExactMatrix(b * ExactMatrix.hstack([outcome(q) for q in psr.core_tests]).rep).to_list()
+    masses = ExactMatrix(b * auto.final).to_list()
     return np.array([[float(x / mass[0]) for x in row] for row, mass in zip(unnormalised, masses)])
 
 
@@ -63,7 +63,7 @@ def check_float_matches_exact(
     model: POMDP, psr: LinearPSR, table: PredictionTable, float_rank: int, float_tolerance: float
 ) -> CheckResult:
     """Float rank equals exact rank; float prediction errors by test length; cond P(Q|H)."""
-    exact = np.array([float(x) for x in table.exact.entries()]).reshape(len(table.histories), len(table.tests))
+    exact = np.array([float(x) for x in ExactMatrix(table.exact).flat()]).reshape(len(table.histories), len(table.tests))
     error = np.abs(table.float_psr - exact)
     lengths = np.array([len(t) for t in table.tests])
     by_length = {

@@ -21,12 +21,10 @@ from fractions import Fraction
 
 from psrverify.errors import InvalidArgument
 from psrverify.linalg import (
+    ExactMatrix,
     IntegerMatrix,
     RationalMatrix,
-    fmpq_matrix,
     fraction_of,
-    rational_over,
-    rows_of,
 )
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import LinearPSR
@@ -58,7 +56,7 @@ class LinearAutomaton:
     @cached_property
     def steps(self) -> tuple[RationalMatrix, ...]:
         """Each step as an exact rational matrix."""
-        return tuple(rational_over(numerators, den) for numerators, den in self.integer_steps)
+        return tuple(ExactMatrix(numerators).divided(den) for numerators, den in self.integer_steps)
 
     def letter(self, action: int, observation: int) -> int:
         return action * len(self.observations) + observation
@@ -68,7 +66,7 @@ class LinearAutomaton:
         vector = self.initial
         for a, o in word:
             vector = vector * self.steps[self.letter(a, o)]
-        return fraction_of(rows_of(vector * self.final)[0][0])
+        return fraction_of(ExactMatrix(vector * self.final).to_list()[0][0])
 
 
 _AUTOMATA: weakref.WeakKeyDictionary[object, LinearAutomaton] = weakref.WeakKeyDictionary()
@@ -90,9 +88,9 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             kind="POMDP",
             actions=model.actions,
             observations=model.observations,
-            initial=fmpq_matrix([model.start]),
+            initial=ExactMatrix.from_fractions([model.start]).rep,
             integer_steps=integer_steps(model),
-            final=fmpq_matrix([[1]] * n),
+            final=ExactMatrix.from_fractions([[1]] * n).rep,
         )
     else:
         r = model.rank
@@ -103,10 +101,10 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
             kind="PSR",
             actions=model.actions,
             observations=model.observations,
-            initial=fmpq_matrix([list(model.initial) + [start]]),
+            initial=ExactMatrix.from_fractions([list(model.initial) + [start]]).rep,
             # [[M_ao, m_ao], [0, 0]] from the PSR's integer form (equal to its Fractions).
             integer_steps=model.integer_letters,
-            final=fmpq_matrix([[0]] * r + [[1]]),
+            final=ExactMatrix.from_fractions([[0]] * r + [[1]]).rep,
         )
     _AUTOMATA[model] = built
     return built

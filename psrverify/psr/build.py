@@ -53,13 +53,13 @@ def build_psr(
     beliefs = belief_blocks(model)[0] if shared else reduced_blocks(basis.belief_rows, range(r), ())[0]
     tests = outcomes(model, found.core_tests)
     images = letter_images(model, beliefs, found.core_tests)
-    adjugate, determinant = linalg.integer_inverse(beliefs * tests.scaled)
+    adjugate, determinant = linalg.ExactMatrix(beliefs * tests.scaled).inv_den()
     # A zero row below the adjugate gives the automaton's step [[M, m], [0, 0]] directly.
-    adjugate = linalg.padded_rows(adjugate, r + 1)
+    adjugate = linalg.ExactMatrix(adjugate).padded(r + 1)
     solved = _solve_letters(model, adjugate, determinant, images, progress)
     letters = IntegerLetters(solved, model.n_observations, r)
-    start = linalg.fmpq_matrix([model.start])
-    initial = linalg.fractions_of(start * linalg.rational_columns(tests.scaled, [tests.common] * r))[0]
+    start = linalg.ExactMatrix.from_fractions([model.start]).rep
+    initial = linalg.ExactMatrix(start * linalg.ExactMatrix(tests.scaled).divided_columns([tests.common] * r)).to_fractions()[0]
     psr = LinearPSR(
         name=model.name,
         actions=model.actions,
@@ -88,7 +88,7 @@ def _solve_letters(
     # letter only when asked for (LinearPSR.M, .m).
     solved = []
     for image, (_, step_den) in zip(images, integer_steps(model)):
-        solved.append(linalg.clear_denominators(linalg.rational_over(adjugate * image, determinant * step_den)))
+        solved.append(linalg.ExactMatrix(linalg.ExactMatrix(adjugate * image).divided(determinant * step_den)).numer_denom())
         if progress is not None:
             progress(len(solved), len(images))
     return tuple(solved)

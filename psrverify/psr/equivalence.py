@@ -50,7 +50,7 @@ from fractions import Fraction
 from typing import NamedTuple
 
 from psrverify.errors import DiscoveryError, LimitExceeded, PsrVerifyError
-from psrverify.linalg import SMALL_PRIMES, fraction_of, rows_of
+from psrverify.linalg import SMALL_PRIMES, ExactMatrix, fraction_of
 from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.automaton import LinearAutomaton, automaton_of
@@ -172,8 +172,8 @@ def _counterexample(
     prefixes = [word[:k] for k in range(len(word) + 1)]
     rows_a = exact_rows(a, prefixes, identity)
     rows_b = exact_rows(b, prefixes, letter_b)
-    values_a = [fraction_of(rows_of(r * a.final)[0][0]) for r in rows_a]
-    values_b = [fraction_of(rows_of(r * b.final)[0][0]) for r in rows_b]
+    values_a = [fraction_of(ExactMatrix(r * a.final).to_list()[0][0]) for r in rows_a]
+    values_b = [fraction_of(ExactMatrix(r * b.final).to_list()[0][0]) for r in rows_b]
     if values_a[-1] == values_b[-1]:
         return None
     for k in range(len(word) - 1, -1, -1):

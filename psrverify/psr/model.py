@@ -64,19 +64,19 @@ class IntegerLetters:
 
     def __reduce__(self) -> tuple[object, ...]:
         # flint matrices do not pickle: send their integer entries
-        flat = tuple((N.nrows(), N.ncols(), [int(x) for x in N.entries()], d) for N, d in self.letters)
+        flat = tuple((N.nrows(), N.ncols(), [int(x) for x in linalg.ExactMatrix(N).flat()], d) for N, d in self.letters)
         return (IntegerLetters._restore, (flat, self.n_o, self.r))
 
     @staticmethod
     def _restore(flat: Sequence[tuple[int, int, list[int], int]], n_o: int, r: int) -> IntegerLetters:
-        return IntegerLetters(tuple((linalg.integer_matrix_of(k, c, xs), d) for k, c, xs, d in flat), n_o, r)
+        return IntegerLetters(tuple((linalg.ExactMatrix.from_flat(k, c, xs).rep, d) for k, c, xs, d in flat), n_o, r)
 
     def matrix(self, letter: int) -> Matrix:
         found = self._M.get(letter)
         if found is None:
             numerators, d = self.letters[letter]
             r = self.r
-            found = self._M[letter] = linalg.fractions_of_rows((row[:r] for row in numerators.table()[:r]), d)
+            found = self._M[letter] = linalg.ExactMatrix(numerators).to_fractions(d, rows=range(r), cols=range(r))
         return found
 
     def vector(self, letter: int) -> Vector:
@@ -84,7 +84,7 @@ class IntegerLetters:
         if found is None:
             numerators, d = self.letters[letter]
             r = self.r
-            found = self._m[letter] = linalg.fractions_of_rows([[row[r] for row in numerators.table()[:r]]], d)[0]
+            found = self._m[letter] = tuple(row[0] for row in linalg.ExactMatrix(numerators).to_fractions(d, rows=range(r), cols=[r]))
         return found
 
 
@@ -237,7 +237,7 @@ class LinearPSR:
         r = self.rank
         zero = (Fraction(0),) * (r + 1)
         return tuple(
-            linalg.integer_form([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])] + [zero], r + 1)
+            linalg.ExactMatrix.numer_denom_of([row + (mv,) for row, mv in zip(self.M[a][o], self.m[a][o])] + [zero], r + 1)
             for a in range(len(self.actions))
             for o in range(len(self.observations))
         )
@@ -270,7 +270,7 @@ class LinearPSR:
                 flat = [
                     int(x) / d if x else 0.0
                     for numerators, d in self.integer_letters
-                    for x in numerators.entries()[: r * (r + 1)]
+                    for x in linalg.ExactMatrix(numerators).flat()[: r * (r + 1)]
                 ]
             else:
                 flat = [

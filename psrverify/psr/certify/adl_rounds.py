@@ -54,10 +54,10 @@ from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     SMALL_PRIMES,
     BlockEchelonMod,
+    ExactMatrix,
     matmul_mod_p,
     sparse_mod_p,
     sparse_residues,
-    vstack_integer,
 )
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.certify.adl_vectors import Entries, ExactSteps, Memo
@@ -239,8 +239,8 @@ class ExactADL:
             return found if self._spans["u"].certify(tests, u_basis, core_t or [()], mod.tests.echelon) else None
         if not (self._spans["b"].certify(histories, b_basis, core_h or [()], mod.histories.echelon) and self._spans["u"].certify(tests, u_basis, core_t or [()], mod.tests.echelon)):
             return None
-        b_exact = vstack_integer([exact.belief(h) for h in b_basis], n)
-        u_exact = vstack_integer([exact.outcome(t)[0] for t in u_basis], n)
+        b_exact = ExactMatrix.vstack([exact.belief(h) for h in b_basis], n).rep
+        u_exact = ExactMatrix.vstack([exact.outcome(t)[0] for t in u_basis], n).rep
         if (b_exact * u_exact.transpose()).rank() != rank:
             return None  # the prime lost a dimension of D
         return found

@@ -13,12 +13,9 @@ import numpy as np
 from scipy import sparse
 
 from psrverify.linalg import (
+    ExactMatrix,
     IntegerMatrix,
     SparseInteger,
-    clear_denominators,
-    fmpq_matrix,
-    integer_entries,
-    integer_matrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -117,7 +114,7 @@ class Steps:
         """Every step side by side, exactly (n x |steps|·n; the fallback products only)."""
         n = self.n
         cols = (self._block * n + self._col).tolist()
-        return integer_entries(n, self.count * n, zip(self._row.tolist(), cols, self._value.tolist()))
+        return ExactMatrix.from_entries(n, self.count * n, zip(self._row.tolist(), cols, self._value.tolist())).rep
 
 
 class ExactSteps:
@@ -151,15 +148,15 @@ class ExactSteps:
         v = np.array(values, dtype=object)
         self.forward = Steps(n, pairs, b, r, c, v)
         self.backward = Steps(n, pairs, b, c, r, v)
-        start, _ = clear_denominators(fmpq_matrix([model.start]))
+        start, _ = ExactMatrix.from_fractions([model.start]).numer_denom()
         self._beliefs: dict[Encoded, IntegerMatrix] = {(): start}
-        self._outcomes: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (integer_matrix([[1] * n]), 1)}
+        self._outcomes: dict[Encoded, tuple[IntegerMatrix, int]] = {(): (ExactMatrix.from_rows([[1] * n]).rep, 1)}
 
     def belief(self, history: Encoded) -> IntegerMatrix:
         """``b0 T_h`` scaled by a positive rational to a primitive integer row."""
         if history not in self._beliefs:
             row = self.forward.step(history[-1]).left(self.belief(history[:-1]))
-            self._beliefs[history] = _divided(row, _content(row.entries()))
+            self._beliefs[history] = _divided(row, _content(ExactMatrix(row).flat()))
         return self._beliefs[history]
 
     def outcome(self, test: Encoded) -> tuple[IntegerMatrix, int]:
@@ -167,7 +164,7 @@ class ExactSteps:
         if test not in self._outcomes:
             row, den = self.outcome(test[1:])
             row, den = self.backward.step(test[0]).left(row), den * self.dens[test[0]]
-            g = gcd(_content(row.entries()), den)
+            g = gcd(_content(ExactMatrix(row).flat()), den)
             self._outcomes[test] = (_divided(row, g), den // g)
         return self._outcomes[test]
 
@@ -192,7 +189,7 @@ def _divided(row: IntegerMatrix, g: int) -> IntegerMatrix:
     """``row / g`` for a divisor ``g`` of every entry (unchanged when g is 0 or 1)."""
     if g <= 1:
         return row
-    return integer_matrix([[int(x) // g for x in row.entries()]])
+    return ExactMatrix.from_rows([[int(x) // g for x in ExactMatrix(row).flat()]]).rep
 
 
 def _content(entries: list) -> int:

@@ -39,15 +39,12 @@ from scipy import sparse
 
 from psrverify.linalg import (
     PRIME,
-    SparseBlockEchelonMod,
+    ExactMatrix,
     IntegerMatrix,
-    earliest_columns_mod_p,
-    integer_kernel,
-    is_zero,
-    rank_mod_p,
+    SparseBlockEchelonMod,
     SparseInteger,
+    pivots_mod_p,
     product_mod_p,
-    submatrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 
@@ -305,22 +302,22 @@ def exact_vectors(
 
 def sparse_row(row: IntegerMatrix) -> dict[int, int]:
     """The nonzeros of a 1 x n integer row, ``{column: value}``."""
-    return {j: int(x) for j, x in enumerate(row.entries()) if x}
+    return {j: int(x) for j, x in enumerate(ExactMatrix(row).flat()) if x}
 
 
 def certify_closed(basis: IntegerMatrix, steps_int: Sequence[SparseInteger], p: int = PRIME) -> bool:
     """Exact proof that the row space of ``basis`` (full row rank) is closed under every step."""
     k, n = basis.nrows(), basis.ncols()
-    if rank_mod_p(basis, p) != k:
+    if ExactMatrix(basis).rank(modulo=p) != k:
         return False
     if k == n:
         return True
-    kernel, nullity = integer_kernel(basis)
+    kernel, nullity = ExactMatrix(basis).kernel()
     if nullity != n - k:
         return False
-    if rank_mod_p(kernel, p) != nullity or not is_zero(basis * kernel):
+    if ExactMatrix(kernel).rank(modulo=p) != nullity or not ExactMatrix(basis * kernel).is_zero():
         return False
-    return all(is_zero(basis * step.times(kernel)) for step in steps_int)
+    return all(ExactMatrix(basis * step.times(kernel)).is_zero() for step in steps_int)
 
 
 def step_residues(step: SparseInteger, denominator: int, p: int) -> sparse.csr_matrix:
@@ -354,8 +351,8 @@ def _dynamics_rank_mod_p(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> 
     """:func:`dynamics_rank` from D's residues: the choice by rref pivots modulo ``p``,
     the rank and the core minor certified modulo :data:`PRIME`."""
     d_p = product_mod_p(b_int, u_int, p)
-    test_cols = earliest_columns_mod_p(d_p)  # rref pivots: greedy earliest-first columns
-    hist_rows = earliest_columns_mod_p(d_p.transpose())
+    test_cols = pivots_mod_p(d_p)  # rref pivots: greedy earliest-first columns
+    hist_rows = pivots_mod_p(d_p.transpose())
     bound = min(b_int.nrows(), u_int.nrows())
     if len(test_cols) == bound:
         rank = bound
@@ -364,7 +361,7 @@ def _dynamics_rank_mod_p(b_int: IntegerMatrix, u_int: IntegerMatrix, p: int) -> 
     if len(test_cols) != rank or len(hist_rows) != rank:
         return None
     # The core minor D[hist_rows, test_cols] = B[hist_rows] U[test_cols]ᵀ, modulo PRIME.
-    if rank and product_mod_p(submatrix(b_int, hist_rows), submatrix(u_int, test_cols), PRIME).rank() != rank:
+    if rank and product_mod_p(ExactMatrix(b_int).submatrix(hist_rows), ExactMatrix(u_int).submatrix(test_cols), PRIME).rank() != rank:
         return None
     return rank, hist_rows, test_cols
 

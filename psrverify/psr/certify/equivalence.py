@@ -23,20 +23,10 @@ import numpy as np
 from psrverify.linalg import (
     PRIME,
     EchelonMod,
+    ExactMatrix,
     IntegerMatrix,
     Rational,
     RationalMatrix,
-    clear_denominators,
-    fmpq_matrix,
-    hstack,
-    integer_matrix,
-    is_zero,
-    rank_mod_p,
-    residues_mod_p,
-    rows_of,
-    stack_integer_rows,
-    solve,
-    submatrix,
 )
 from psrverify.pomdp import Encoded
 from psrverify.psr.automaton import LinearAutomaton
@@ -47,10 +37,10 @@ __all__ = ["Search", "search_mod_p", "exact_rows", "certify", "hstack_integer"]
 def _residues(matrix: RationalMatrix | tuple[IntegerMatrix, int], p: int) -> np.ndarray | None:
     """Residues of an exact rational matrix (or numerators and denominator) modulo p,
     or None if p divides its denominator."""
-    numerators, denominator = matrix if isinstance(matrix, tuple) else clear_denominators(matrix)
+    numerators, denominator = matrix if isinstance(matrix, tuple) else ExactMatrix(matrix).numer_denom()
     if denominator % p == 0:
         return None
-    return residues_mod_p(numerators, p) * pow(denominator, -1, p) % p
+    return ExactMatrix(numerators).residues(p) * pow(denominator, -1, p) % p
 
 
 def _matmul_mod(rows: np.ndarray, matrix: np.ndarray, p: int) -> np.ndarray:
@@ -143,12 +133,6 @@ def exact_rows(side: LinearAutomaton, words: Sequence[Encoded], letters: Sequenc
     return out
 
 
-def hstack_integer(left: IntegerMatrix, right: IntegerMatrix) -> IntegerMatrix:
-    """Two integer matrices with the same rows, side by side."""
-    rows = [[int(v) for v in x] + [int(v) for v in y] for x, y in zip(rows_of(left), rows_of(right))]
-    return integer_matrix(rows, left.ncols() + right.ncols())
-
-
 def _kernel(basis: IntegerMatrix, pivots: Sequence[int]) -> IntegerMatrix | None:
     """Integer columns spanning the right kernel of ``basis`` (k x n, full row rank), from
     its k x k minor on ``pivots``: column c (not a pivot) is ``e_c - R_J^{-1} R_c``,
@@ -162,14 +146,14 @@ def _kernel(basis: IntegerMatrix, pivots: Sequence[int]) -> IntegerMatrix | None
     if len(pivots) != k:
         return None
     others = [c for c in range(n) if c not in set(pivots)]
-    square = fmpq_matrix(rows_of(submatrix(basis, range(k), pivots)), k)
-    rest = fmpq_matrix(rows_of(submatrix(basis, range(k), others)), len(others))
+    square = ExactMatrix(ExactMatrix(basis).submatrix(range(k), pivots)).to_rational()
+    rest = ExactMatrix(ExactMatrix(basis).submatrix(range(k), others)).to_rational()
     try:
-        solved = rows_of(solve(square, rest))  # k x (n - k)
+        solved = ExactMatrix(square).solve(ExactMatrix(rest)).to_list()  # k x (n - k)
     except ZeroDivisionError:
         return None
     columns = [_kernel_column(solved, j, c, pivots, n) for j, c in enumerate(others)]
-    return integer_matrix(columns, n).transpose()
+    return ExactMatrix.from_rows(columns, n).rep.transpose()
 
 
 def _kernel_column(solved: Sequence[Sequence[Rational]], j: int, c: int, pivots: Sequence[int], n: int) -> list[int]:
@@ -197,19 +181,19 @@ def certify(
     n = n_a + n_b
     identity = list(range(len(a.integer_steps)))
     if not words:
-        return is_zero(a.initial) and is_zero(b.initial)
+        return ExactMatrix(a.initial).is_zero() and ExactMatrix(b.initial).is_zero()
     rows_a = exact_rows(a, words, identity)
     rows_b = exact_rows(b, words, letter_b)
     # One common positive scale per row keeps [x_A, x_B] a vector of the difference automaton.
-    basis = stack_integer_rows([hstack([ra, rb]) for ra, rb in zip(rows_a, rows_b)], n)
+    basis = ExactMatrix.vstack([ExactMatrix.hstack([ra, rb]).numer_denom()[0] for ra, rb in zip(rows_a, rows_b)], n).rep
     k = basis.nrows()
-    if rank_mod_p(basis, PRIME) != k:
+    if ExactMatrix(basis).rank(modulo=PRIME) != k:
         return False
-    left = submatrix(basis, range(k), range(n_a))
-    right = submatrix(basis, range(k), range(n_a, n))
-    eta_a, den_a = clear_denominators(a.final)
-    eta_b, den_b = clear_denominators(b.final)
-    if not is_zero(left * eta_a * den_b - right * eta_b * den_a):
+    left = ExactMatrix(basis).submatrix(range(k), range(n_a))
+    right = ExactMatrix(basis).submatrix(range(k), range(n_a, n))
+    eta_a, den_a = ExactMatrix(a.final).numer_denom()
+    eta_b, den_b = ExactMatrix(b.final).numer_denom()
+    if not ExactMatrix(left * eta_a * den_b - right * eta_b * den_a).is_zero():
         return False
     if k == n:
         return True
@@ -232,14 +216,14 @@ def _certify_kernel(
     kernel = _kernel(basis, pivots)
     # Its identity block on the non-pivot columns gives it rank n - k; with R K = 0
     # and rank R = k it spans exactly the annihilator of the span.
-    if kernel is None or not is_zero(basis * kernel):
+    if kernel is None or not ExactMatrix(basis * kernel).is_zero():
         return False
-    kernel_a = submatrix(kernel, range(n_a))
-    kernel_b = submatrix(kernel, range(n_a, n))
+    kernel_a = ExactMatrix(kernel).submatrix(range(n_a))
+    kernel_b = ExactMatrix(kernel).submatrix(range(n_a, n))
     for i, j in enumerate(letter_b):
         step_a, d_a = a.integer_steps[i]
         step_b, d_b = b.integer_steps[j]
-        if not is_zero((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a):
+        if not ExactMatrix((left * step_a * kernel_a) * d_b + (right * step_b * kernel_b) * d_a).is_zero():
             return False
     return True
 
@@ -262,10 +246,10 @@ def _certify_graph(
     """
     k, n_a, n_b = left.nrows(), left.ncols(), right.ncols()
     others = [c for c in range(n_a) if c not in set(pivots)]
-    square = fmpq_matrix(rows_of(submatrix(left, range(k), pivots)), k)
-    rest = fmpq_matrix(rows_of(hstack_integer(submatrix(left, range(k), others), right)), len(others) + n_b)
+    square = ExactMatrix(ExactMatrix(left).submatrix(range(k), pivots)).to_rational()
+    rest = ExactMatrix(ExactMatrix.hstack([ExactMatrix(left).submatrix(range(k), others), right]).rep).to_rational()
     try:
-        solved = rows_of(solve(square, rest))  # X = R_J^{-1} [R_others | R_B]
+        solved = ExactMatrix(square).solve(ExactMatrix(rest)).to_list()  # X = R_J^{-1} [R_others | R_B]
     except ZeroDivisionError:
         return False
     k1_columns = [_kernel_column(solved, j, c, pivots, n_a) for j, c in enumerate(others)]
@@ -273,13 +257,13 @@ def _certify_graph(
     k2 = [[0] * n_b for _ in range(n_a)]
     for i, row in zip(pivots, solved):
         k2[i] = [-int(v.p) * (common // int(v.q)) for v in row[len(others) :]]
-    k1 = integer_matrix(k1_columns, n_a).transpose() if others else None
-    k2_matrix = integer_matrix(k2, n_b)
-    if k1 is not None and not is_zero(left * k1):
+    k1 = ExactMatrix.from_rows(k1_columns, n_a).rep.transpose() if others else None
+    k2_matrix = ExactMatrix.from_rows(k2, n_b).rep
+    if k1 is not None and not ExactMatrix(left * k1).is_zero():
         return False
-    if not is_zero(left * k2_matrix + right * common):
+    if not ExactMatrix(left * k2_matrix + right * common).is_zero():
         return False
-    if not others and rank_mod_p(left, PRIME) == k:
+    if not others and ExactMatrix(left).rank(modulo=PRIME) == k:
         # R_A is square and invertible (the span is the graph of Phi = -K_2 / L on all of
         # A's space): R_A (d^B S^A K_2 - d^A K_2 S^B) = 0 iff d^B S^A K_2 = d^A K_2 S^B,
         # which multiplies B's steps by K_2's small entries instead of R_B's.
@@ -293,9 +277,9 @@ def _certify_graph(
         step_a, d_a = a.integer_steps[i]
         step_b, d_b = b.integer_steps[j]
         moved = left * step_a
-        if k1 is not None and not is_zero(moved * k1):
+        if k1 is not None and not ExactMatrix(moved * k1).is_zero():
             return False
-        if not is_zero((moved * k2_matrix) * d_b + (right * step_b) * (d_a * common)):
+        if not ExactMatrix((moved * k2_matrix) * d_b + (right * step_b) * (d_a * common)).is_zero():
             return False
     return True
 

@@ -28,17 +28,10 @@ from scipy import sparse
 
 from psrverify.linalg import (
     BlockEchelonMod,
+    ExactMatrix,
     IntegerMatrix,
-    integer_entries,
-    integer_inverse,
-    integer_matrix,
-    is_zero,
     primes_below,
-    primitive_kernel,
-    rank_mod_p,
     sparse_mod_p,
-    submatrix,
-    vstack_integer,
 )
 from psrverify.pomdp import Encoded
 from psrverify.psr.certify.adl_vectors import ExactSteps, Steps
@@ -68,12 +61,12 @@ class _Kernel(NamedTuple):
         return sparse.csr_matrix(((self.values % q).astype(np.int64), (self.rows, self.cols)), shape=(self.n, self.nullity))
 
     def exact(self) -> IntegerMatrix:
-        return integer_entries(self.n, self.nullity, zip(self.rows.tolist(), self.cols.tolist(), self.values.tolist()))
+        return ExactMatrix.from_entries(self.n, self.nullity, zip(self.rows.tolist(), self.cols.tolist(), self.values.tolist())).rep
 
     @classmethod
     def of(cls, matrix: IntegerMatrix) -> _Kernel:
         n, nullity = matrix.nrows(), matrix.ncols()
-        flat = matrix.entries()
+        flat = ExactMatrix(matrix).flat()
         where = [k for k, x in enumerate(flat) if x]
         return cls(
             np.array([k // nullity for k in where], dtype=np.int64),
@@ -101,7 +94,7 @@ class _Rows:
 
     def _int_row(self, label: Encoded) -> np.ndarray:
         if label not in self._ints:
-            self._ints[label] = np.array(list(map(int, self.exact(label).entries())), dtype=object)
+            self._ints[label] = np.array(list(map(int, ExactMatrix(self.exact(label)).flat())), dtype=object)
         return self._ints[label]
 
     def norm(self, labels: Sequence[Encoded]) -> int:
@@ -160,11 +153,11 @@ def _vanishes_exactly(
     """:func:`_vanishes` with exact integer products (entries too large for a few primes)."""
     n = rows.n
     if generators:
-        images = (vstack_integer([rows.exact(g) for g in generators], n) * steps.beside).entries()  # row g, block i: g T_i
+        images = ExactMatrix(ExactMatrix.vstack([rows.exact(g) for g in generators], n).rep * steps.beside).flat()  # row g, block i: g T_i
         blocks = [images[i * n : (i + 1) * n] for i in range(len(images) // n)]
-        if not is_zero(integer_matrix(blocks, ncols=n) * kernel):
+        if not ExactMatrix(ExactMatrix.from_rows(blocks, ncols=n).rep * kernel).is_zero():
             return False
-    return not explicit or is_zero(vstack_integer([rows.exact(x) for x in explicit], n) * kernel)
+    return not explicit or ExactMatrix(ExactMatrix.vstack([rows.exact(x) for x in explicit], n).rep * kernel).is_zero()
 
 
 #: Rational reconstruction modulo a prime p < 2**26 recovers a/b with |a|, b below this.
@@ -276,17 +269,17 @@ class Spans:
         if 4 * len(basis) > self.n - len(basis):
             return False
         n = self.n
-        exact = vstack_integer([self.rows.exact(x) for x in basis], n)
+        exact = ExactMatrix.vstack([self.rows.exact(x) for x in basis], n).rep
         parts = []
         if generators:
-            images = (vstack_integer([self.rows.exact(g) for g in generators], n) * self.steps.beside).entries()
-            parts.append(integer_matrix([images[i * n : (i + 1) * n] for i in range(len(images) // n)], ncols=n))
+            images = ExactMatrix(ExactMatrix.vstack([self.rows.exact(g) for g in generators], n).rep * self.steps.beside).flat()
+            parts.append(ExactMatrix.from_rows([images[i * n : (i + 1) * n] for i in range(len(images) // n)], ncols=n).rep)
         if explicit:
-            parts.append(vstack_integer([self.rows.exact(x) for x in explicit], n))
-        rows = parts[0] if len(parts) == 1 else integer_matrix(parts[0].table() + parts[1].table(), ncols=n)
+            parts.append(ExactMatrix.vstack([self.rows.exact(x) for x in explicit], n).rep)
+        rows = parts[0] if len(parts) == 1 else ExactMatrix.vstack(parts, n).rep
         columns = list(echelon.pivots)
-        adjugate, determinant = integer_inverse(submatrix(exact, range(len(basis)), columns))
-        coefficients = submatrix(rows, range(rows.nrows()), columns) * adjugate
+        adjugate, determinant = ExactMatrix(ExactMatrix(exact).submatrix(range(len(basis)), columns)).inv_den()
+        coefficients = ExactMatrix(rows).submatrix(range(rows.nrows()), columns) * adjugate
         return coefficients * exact == rows * determinant
 
     def _kernel_of(self, basis: list[Encoded], echelon: BlockEchelonMod, *, lifted_only: bool = False) -> _Kernel | None:
@@ -303,9 +296,9 @@ class Spans:
             return lifted
         if lifted_only:
             return None
-        exact = vstack_integer([self.rows.exact(x) for x in basis], self.n)
-        matrix, nullity = primitive_kernel(exact)
-        if nullity != self.n - len(basis) or not is_zero(exact * matrix) or rank_mod_p(matrix, echelon.p) != nullity:
+        exact = ExactMatrix.vstack([self.rows.exact(x) for x in basis], self.n).rep
+        matrix, nullity = ExactMatrix(exact).kernel(primitive=True)
+        if nullity != self.n - len(basis) or not ExactMatrix(exact * matrix).is_zero() or ExactMatrix(matrix).rank(modulo=echelon.p) != nullity:
             return None
         kernel = _Kernel.of(matrix)
         self._kernel = (key, kernel)

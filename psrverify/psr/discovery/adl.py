@@ -26,7 +26,7 @@ from weakref import WeakKeyDictionary
 
 import numpy as np
 
-from psrverify.linalg import float_rank, vstack_integer
+from psrverify.linalg import ExactMatrix, float_rank
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.certify.adl_rounds import ExactADL
 from psrverify.psr.certify.adl_vectors import ExactSteps
@@ -155,8 +155,8 @@ def adl_basis(model: POMDP) -> ExactBasis:
     outcomes = [exact.outcome(t) for t in found.core_tests]
     return ExactBasis(
         discovery=found,
-        belief_rows=vstack_integer([exact.belief(h) for h in found.core_histories], n),
-        outcome_rows=vstack_integer([row for row, _ in outcomes], n),
+        belief_rows=ExactMatrix.vstack([exact.belief(h) for h in found.core_histories], n).rep,
+        outcome_rows=ExactMatrix.vstack([row for row, _ in outcomes], n).rep,
         outcome_denominators=tuple(den for _, den in outcomes),
     )
 

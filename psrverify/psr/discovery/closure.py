@@ -31,17 +31,12 @@ from scipy import sparse
 from psrverify.errors import DiscoveryError
 from psrverify.linalg import (
     SMALL_PRIMES,
+    ExactMatrix,
     IntegerMatrix,
     RationalMatrix,
-    clear_denominators,
-    float_rank,
-    fmpq_matrix,
-    integer_matrix_of_sparse_rows,
-    rational_columns,
-    rational_rows,
     SparseInteger,
+    float_rank,
     sparse_residues,
-    submatrix,
 )
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.certify.closure import (
@@ -127,18 +122,14 @@ class ExactBasis:
     @property
     def core_beliefs(self) -> RationalMatrix:
         """The core beliefs as rows (scaled as ``belief_rows``)."""
-        return rational_rows(
-            [submatrix(self.belief_rows, [i]) for i in range(self.belief_rows.nrows())],
-            [1] * self.belief_rows.nrows(),
-            self.belief_rows.ncols(),
-        )
+        return ExactMatrix(self.belief_rows).to_rational()
 
     @property
     def core_outcomes(self) -> RationalMatrix:
         """The core tests' outcome vectors u_q, exactly, as the columns of an n x r matrix."""
         rows = self.outcome_rows.transpose()
         dens = self.outcome_denominators
-        return rational_columns(rows, dens)
+        return ExactMatrix(rows).divided_columns(dens)
 
 
 #: Certified discoveries by model, dropped with the model (models are compared by identity).
@@ -168,7 +159,7 @@ class _IntegerSteps:
         self.forward = [SparseInteger(n, n, entries) for entries, _ in split]
         self.backward = [step.transpose() for step in self.forward]
         self.dens = [den for _, den in split]
-        self.start, _ = clear_denominators(fmpq_matrix([model.start]))
+        self.start, _ = ExactMatrix.from_fractions([model.start]).numer_denom()
         self.one_step = [step.row_sums() for step in self.forward]  # d_ao u of each one-step test, as a row
 
 
@@ -201,8 +192,8 @@ def _search_exact(model: POMDP) -> ExactBasis:
         )
         return ExactBasis(
             discovery=discovery,
-            belief_rows=submatrix(b_int, hist_rows),
-            outcome_rows=submatrix(u_int, test_cols),
+            belief_rows=ExactMatrix(b_int).submatrix(hist_rows),
+            outcome_rows=ExactMatrix(u_int).submatrix(test_cols),
             outcome_denominators=tuple(test_dens[j] for j in test_cols),
             belief_basis=b_int,
         )
@@ -241,8 +232,8 @@ def _exact_bases(
     # The seeds' own denominators: a one-step test's row is d_ao u, the start's is d b0.
     seed_dens = iter(steps.dens[i] for i in test_seed_index)
     test_dens = with_seed_denominators(tests, test_dens, seed_dens)
-    b_int = integer_matrix_of_sparse_rows(belief_rows, n)
-    u_int = integer_matrix_of_sparse_rows(test_rows, n)  # tests as rows
+    b_int = ExactMatrix.from_sparse_rows(belief_rows, n).rep
+    u_int = ExactMatrix.from_sparse_rows(test_rows, n).rep  # tests as rows
     return b_int, u_int, test_dens
 
 
