@@ -39,7 +39,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-from psrverify.experiments.designs import _spaces, connected_shapes, enumerate_designs, screen_shape  # noqa: E402
+from psrverify.experiments.designs import enumerate_designs, screen_shape, task_spaces  # noqa: E402
+from psrverify.pocman import connected_shapes  # noqa: E402
 from psrverify.facts import MazeFacts, check_fact, compile_fact, parse_fact  # noqa: E402
 from psrverify.spec import load_spec  # noqa: E402
 
@@ -89,7 +90,7 @@ def main() -> None:
     print(f"  PSR dimension by complete discovery:  {disc * 1e3:.1f} ms  (ratio {disc / cert:.1f}x)")
 
     # 2. Per-candidate enumeration cost.
-    spaces = _spaces(spec, facts, box)  # type: ignore[arg-type]
+    spaces = task_spaces(spec, facts, box)  # type: ignore[arg-type]
     shapes = connected_shapes(box)  # type: ignore[arg-type]
     sample = shapes[:: args.sample]
     print(f"enumeration in a {args.box} box: {len(shapes)} shapes, every {args.sample}th ({len(sample)}):")

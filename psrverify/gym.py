@@ -14,8 +14,9 @@
 - ``truncated``: after ``max_steps`` steps;
 - randomness: ``reset(seed=...)`` seeds ``self.np_random`` (Gymnasium's rule,
   the same stream as ``numpy.random.default_rng(seed)``), and every draw comes
-  from it, one uniform number per start and per step, with the sampling rule of
-  :func:`psrverify.planning.evaluation.run_episodes` (so a random agent drawing
+  from it, one uniform number per start and per step, through the one simulation
+  core of :mod:`psrverify.pomdp` (:meth:`~psrverify.pomdp.FloatPOMDP.sample_step`),
+  as :func:`psrverify.planning.evaluation.run_episodes` draws (so a random agent drawing
   its actions from ``env.unwrapped.np_random`` reproduces its returns exactly).
 
 :class:`PredictionObservation` replaces the observation by the PSR prediction
@@ -48,7 +49,7 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.numeric import to_float
-from psrverify.pomdp import POMDP
+from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import LinearPSR, build_psr
 from psrverify.rewards import Rewards
 from psrverify.spec import Task
@@ -96,11 +97,10 @@ def reward_function(model: POMDP) -> Callable[[int, int, int, int], float]:
 
 @dataclass(frozen=True, eq=False)
 class Dynamics:
-    """What a simulation step needs, in floats: the joint CDF and the reward/terminal rules."""
+    """What a simulation step needs, in floats: the float mirror, whose samplers are the one
+    simulation core (:meth:`~psrverify.pomdp.FloatPOMDP.sample_step`), and the reward/terminal rules."""
 
-    cdf: np.ndarray  # (A, S, S*O): cumulative P(s', o | s, a)
-    start_cdf: np.ndarray
-    n_observations: int
+    mirror: FloatPOMDP
     observation_reward: np.ndarray | None  # Pocman: reward by observation
     observation_terminal: np.ndarray | None  # Pocman: pellet by observation
     step_reward: Callable[[int, int, int, int], float] | None  # explicit models: R(a, s, s', o)
@@ -115,9 +115,7 @@ class Dynamics:
         )
         pocman = task.rewards is not None
         return cls(
-            cdf=fm.joint_cdf,
-            start_cdf=np.cumsum(fm.start),
-            n_observations=fm.n_observations,
+            mirror=fm,
             observation_reward=np.asarray(task.rewards, dtype=np.float64) if pocman else None,
             observation_terminal=(
                 np.asarray(task.terminal, dtype=bool) if pocman and task.terminal is not None else None
@@ -125,16 +123,6 @@ class Dynamics:
             step_reward=None if pocman else reward_function(model),
             absorbing=absorbing if not pocman else np.zeros(model.n_states, dtype=bool),
         )
-
-    def sample_start(self, rng: np.random.Generator) -> int:
-        # The rule of planning.evaluation._sample_start (one uniform per start).
-        state = int(np.searchsorted(self.start_cdf, rng.random() * self.start_cdf[-1], side="right"))
-        return min(state, self.start_cdf.shape[0] - 1)
-
-    def sample_step(self, rng: np.random.Generator, state: int, action: int) -> tuple[int, int]:
-        # The rule of planning.evaluation.run_episodes (one uniform per step).
-        flat = int(np.searchsorted(self.cdf[action, state], rng.random(), side="right"))
-        return divmod(flat, self.n_observations)
 
     def reward(self, action: int, state: int, next_state: int, observation: int) -> float:
         if self.observation_reward is not None:
@@ -176,7 +164,7 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.int64, dict[str, Any]]:
         super().reset(seed=seed)
-        self.state = self.dynamics.sample_start(self.np_random)
+        self.state = self.dynamics.mirror.sample_start(self.np_random)
         self.steps = 0
         self._last = None
         return np.int64(self.no_observation), {"state": self.state}
@@ -186,7 +174,7 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
             raise InvalidArgument(f"action must be an integer in [0, {self.model.n_actions}), got {action!r}")
         a = int(action)
         previous = self.state
-        self.state, observation = self.dynamics.sample_step(self.np_random, previous, a)
+        self.state, observation = self.dynamics.mirror.sample_step(previous, a, self.np_random)
         reward = self.dynamics.reward(a, previous, self.state, observation)
         terminated = self.dynamics.terminated(self.state, observation)
         self.steps += 1

@@ -8,10 +8,10 @@ from types import SimpleNamespace
 import pytest
 import yaml
 
-from psrverify.experiments.designs import connected_shapes, enumerate_designs, maze_rows, screen_design
+from psrverify.experiments.designs import enumerate_designs, screen_design
 from psrverify.errors import InvalidArgument, SpecError
 from psrverify.facts import parse_fact
-from psrverify.pocman import Maze, PocmanParams
+from psrverify.pocman import Maze, PocmanParams, connected_shapes, maze_rows
 from psrverify.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]

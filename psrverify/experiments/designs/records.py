@@ -1,0 +1,153 @@
+"""The sweep's results: designs with their claims, and the whole sweep (``to_json``: the JSON
+contract of ``python -m psrverify designs``)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+from psrverify.experiments.designs.claims import DesignClaim
+from psrverify.experiments.designs.enumeration import Candidate
+
+__all__ = ["Design", "DesignSweep"]
+
+
+@dataclass(frozen=True)
+class Design:
+    """One combination of consistent mazes, its probe state and its screened claims."""
+
+    tasks: tuple[tuple[str, tuple[str, ...]], ...]
+    probe_state: str | None
+    claims: tuple[DesignClaim, ...] = ()
+    #: Its number among all designs (the order of :attr:`DesignSweep.designs`), -1 if unknown.
+    index: int = -1
+    #: The confirmed claims (:mod:`psrverify.experiments.confirm`), None if not confirmed.
+    confirmed: tuple[DesignClaim, ...] | None = None
+
+
+@dataclass(frozen=True)
+class DesignSweep:
+    """What :func:`enumerate_designs` found (``to_json`` gives the documented JSON).
+
+    Attributes:
+        enumerated, consistent: per task, mazes placed in the box / satisfying its facts.
+        eliminated_by: per task, fact text -> candidates it eliminated (the first failing).
+        total: how many designs there are; designs: the first ``max_listed`` of them, in
+            order (targets, then sources' candidates, then probe cells), with their claims.
+        summary: per claim, in how many of all ``total`` designs it holds.
+        candidates: each task's consistent mazes.
+        screened: whether claims were screened; not_done: what the sweep did not do.
+        seconds: wall time per phase.
+    """
+
+    spec: str
+    box: tuple[int, int]
+    enumerated: Mapping[str, int]
+    consistent: Mapping[str, int]
+    eliminated_by: Mapping[str, Mapping[str, int]]
+    total: int
+    designs: tuple[Design, ...]
+    summary: tuple[tuple[str, int, int], ...] = ()
+    candidates: Mapping[str, tuple[Candidate, ...]] = field(default_factory=dict)
+    screened: bool = False
+    exhaustive_length: int = 0
+    fitness: str = ""
+    not_done: tuple[str, ...] = ()
+    seconds: Mapping[str, float] = field(default_factory=dict)
+    #: How the sample was confirmed (empty: not confirmed); see :mod:`psrverify.experiments.confirm`.
+    confirmation: Mapping[str, object] = field(default_factory=dict)
+    #: The spec's own design, screened (None: not screened or not a maze spec).
+    spec_design: Design | None = None
+
+    def summary_rows(self) -> list[dict[str, object]]:
+        """Per claim: the screen over every design (``holds_in`` / ``of``, also as
+        ``screened_holds_in`` / ``screened_of``), the confirmation over the sample
+        (``confirmed_holds_in`` / ``confirmed_of``: designs where it was judged), in how many
+        confirmed designs the screen agreed (``agree`` of ``compared``), and the screen's verdict
+        on the spec's own design (``spec_design``).  Claims that cannot be screened (the return
+        claims) have ``screened: false`` and null screen counts."""
+        order = [name for name, _, _ in self.summary]
+        screen = {name: (k, n) for name, k, n in self.summary}
+        sample = [d for d in self.designs if d.confirmed is not None]
+        held: Counter[str] = Counter()
+        judged: Counter[str] = Counter()
+        agree: Counter[str] = Counter()
+        compared: Counter[str] = Counter()
+        for d in sample:
+            screened = {c.claim: c.holds for c in d.claims}
+            for c in d.confirmed or ():
+                if c.claim not in order:
+                    order.append(c.claim)
+                if c.holds is None:
+                    continue
+                judged[c.claim] += 1
+                held[c.claim] += int(c.holds)
+                if screened.get(c.claim) is not None:
+                    compared[c.claim] += 1
+                    agree[c.claim] += int(screened[c.claim] == c.holds)
+        own = {c.claim: c.holds for c in self.spec_design.claims} if self.spec_design else {}
+        rows: list[dict[str, object]] = []
+        for name in order:
+            k, n = screen.get(name, (None, None))
+            rows.append(
+                {
+                    "claim": name,
+                    "screened": name in screen,
+                    "holds_in": k,
+                    "of": n,
+                    "screened_holds_in": k,
+                    "screened_of": n,
+                    "confirmed_holds_in": held[name] if sample else None,
+                    "confirmed_of": judged[name] if sample else None,
+                    "agree": agree[name] if sample else None,
+                    "compared": compared[name] if sample else None,
+                    "spec_design": own.get(name),
+                }
+            )
+        return rows
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON contract of ``python -m psrverify designs``."""
+
+        def claims(items: Iterable[DesignClaim]) -> list[dict[str, object]]:
+            return [{"claim": c.claim, "holds": c.holds, "measured": c.measured} for c in items]
+
+        return {
+            "spec": self.spec,
+            "box": f"{self.box[0]}x{self.box[1]}",
+            "enumerated": dict(self.enumerated),
+            "consistent": dict(self.consistent),
+            "eliminated_by": {t: dict(v) for t, v in self.eliminated_by.items()},
+            "total_designs": self.total,
+            "listed_designs": len(self.designs),
+            "designs": [
+                {
+                    "index": d.index,
+                    "tasks": {name: list(rows) for name, rows in d.tasks},
+                    "probe_state": d.probe_state,
+                    "claims": claims(d.claims),
+                    "confirmed": None if d.confirmed is None else claims(d.confirmed),
+                }
+                for d in self.designs
+            ],
+            "summary": self.summary_rows(),
+            "confirmation": dict(self.confirmation) or None,
+            "spec_design": None
+            if self.spec_design is None
+            else {
+                "tasks": {name: list(rows) for name, rows in self.spec_design.tasks},
+                "probe_state": self.spec_design.probe_state,
+                "claims": claims(self.spec_design.claims),
+            },
+            "screen": {
+                "screened": self.screened,
+                "offsets": f"exhaustive optimum up to {self.exhaustive_length} steps" if self.screened else None,
+                "source_policy": "exact MDP Q-values weighted by the exact belief after the offset (QMDP)"
+                if self.screened
+                else None,
+                "fitness": self.fitness or None,
+            },
+            "not_done": list(self.not_done),
+            "seconds": dict(self.seconds),
+        }

@@ -1,0 +1,283 @@
+"""The sweep in order (package docstring): enumerate, combine, screen, tally, confirm."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from psrverify.errors import InvalidArgument, SpecError, did_you_mean
+from psrverify.executor import Executor
+from psrverify.experiments.confirm import ConfirmBase, confirm_designs, sample_indices
+from psrverify.experiments.designs.claims import (
+    CLAIM_PROBE,
+    CLAIM_START,
+    Decisions,
+    DesignClaim,
+    claim_grid,
+    decisions_for,
+    measured,
+    side_of,
+)
+from psrverify.experiments.designs.combine import Combined, combine, count_designs, enumerate_spaces, spec_facts, task_spaces
+from psrverify.experiments.designs.jobs import Progress, map_jobs
+from psrverify.experiments.designs.records import Design, DesignSweep
+from psrverify.experiments.designs.screening import (
+    SourceScreen,
+    TargetView,
+    screen_source,
+    source_job,
+    target_view,
+    view_job,
+)
+from psrverify.experiments.designs.tally import Tally, tally_claims
+from psrverify.experiments.setup import PAPER_TRIALS, prepare
+from psrverify.facts import FactSpec
+from psrverify.pocman import PocmanParams
+from psrverify.spec import Spec
+
+__all__ = ["MAX_BOX_CELLS", "DEFAULT_CONFIRM", "enumerate_designs", "screen_design"]
+
+#: Largest bounding box (cells) enumerated.
+MAX_BOX_CELLS = 25
+#: The phases of the sweep, timed in ``seconds``.
+_PHASES = ("enumerate", "combine", "screen", "claims", "confirm")
+
+_NOT_CONFIRMED = (
+    "claims are screened with exhaustive offsets and a perfect (QMDP) source policy on every design; "
+    "confirmation with the genetic search and source Q-learning at the paper's settings was not run (--confirm 0)"
+)
+_RETURNS_NOT_SCREENED = (
+    "the return claims (transfer converges to the Q-learning return; core-test projection does not work well) "
+    "need episodes: they are not screened, only measured on the confirmed sample"
+)
+_ONE_START = "one start cell per maze (the maze syntax allows several)"
+
+#: Designs confirmed by default (``designs --confirm``): about 75 CPU seconds each for SET-2 at the
+#: paper's settings (10 trials) on one core.
+DEFAULT_CONFIRM = 10
+
+
+def _check_sweep_args(spec: Spec, box: object, workers: object, confirm: object, seed: object) -> int:
+    """The arguments of :func:`enumerate_designs` that it checks itself; the seed to use."""
+    if (
+        not isinstance(box, tuple)
+        or len(box) != 2
+        or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 1 for x in box)
+    ):
+        raise InvalidArgument(f"box must be (rows, cols) of positive integers, got {box!r}")
+    if box[0] * box[1] > MAX_BOX_CELLS:
+        raise InvalidArgument(f"box {box[0]}x{box[1]} has more than {MAX_BOX_CELLS} cells")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidArgument(f"workers must be a positive integer, got {workers!r}")
+    if isinstance(confirm, bool) or not isinstance(confirm, int) or confirm < 0:
+        raise InvalidArgument(f"confirm must be an integer >= 0 (designs to confirm), got {confirm!r}")
+    if seed is None:
+        seed = getattr(getattr(spec, "experiment", None), "seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise InvalidArgument(f"seed must be an integer in [0, 2^63), got {seed!r}")
+    return seed
+
+
+def enumerate_designs(
+    spec: Spec,
+    *,
+    box: tuple[int, int] = (4, 4),
+    facts: Iterable[FactSpec] | None = None,
+    workers: int = 1,
+    executor: Executor | None = None,
+    progress: Progress | None = None,
+    screen: bool = True,
+    decisions: Decisions | None = None,
+    max_listed: int = 100,
+    confirm: int = 0,
+    seed: int | None = None,
+    confirm_progress: Progress | None = None,
+) -> DesignSweep:
+    """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
+    (package docstring).  ``facts``: the facts to use (default: the spec's structured ones);
+    ``decisions``: the paper's numbers to judge (default: those the spec's ``paper:`` block
+    states, :func:`decisions_from_paper`; without them only the generic screens); ``max_listed``: designs
+    listed one by one (the summary counts all).  ``confirm``: designs drawn uniformly (from
+    ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
+    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
+    seed = _check_sweep_args(spec, box, workers, confirm, seed)
+    clock = [time.perf_counter()]
+    spaces = task_spaces(spec, spec_facts(spec, facts), box)
+    enum = enumerate_spaces(spaces, box, workers, executor, progress)
+    clock.append(time.perf_counter())
+    combined = combine(spaces, enum)
+    total = count_designs(combined)
+    clock.append(time.perf_counter())
+    decisions = decisions_for(spec, len(combined.sources), decisions)
+    views: list[TargetView] = []
+    screens: dict[str, list[SourceScreen]] = {}
+    if screen and total and combined.target_space is not None and combined.sources and spec.validating_tests:
+        views, screens = screen_candidates(spec, combined, workers, executor, progress, enum.jobs)
+    clock.append(time.perf_counter())
+    sample_seq, jobs_seq = np.random.SeedSequence(seed).spawn(2)
+    wanted = sample_indices(total, confirm, np.random.default_rng(sample_seq)) if screens else ()
+    tally = tally_claims(combined, views, screens, decisions, max_listed, wanted)
+    clock.append(time.perf_counter())
+    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress)
+    clock.append(time.perf_counter())
+    return DesignSweep(
+        spec=str(spec.name),
+        box=box,
+        enumerated=enum.enumerated,
+        consistent={s.name: len(combined.found.get(s.name, [])) for s in spaces},
+        eliminated_by={k: dict(sorted(v.items())) for k, v in enum.eliminated.items()},
+        total=total,
+        designs=_listed(tally, wanted, confirmed),
+        summary=tuple((name, tally.holds[name], tally.judged[name]) for name in tally.order),
+        candidates={k: tuple(v) for k, v in combined.found.items()},
+        screened=bool(screens),
+        exhaustive_length=spec.experiment.exhaustive_length if screens else 0,
+        fitness=spec.genetic.fitness if screens else "",
+        not_done=_not_done(bool(wanted), bool(screens)),
+        seconds={name: clock[i + 1] - clock[i] for i, name in enumerate(_PHASES)},
+        confirmation=_confirmation(spec, len(wanted), confirm, seed) if wanted else {},
+        spec_design=_spec_design(spec, decisions) if screens else None,
+    )
+
+
+def _confirm_sample(
+    spec: Spec,
+    tally: Tally,
+    wanted: Sequence[int],
+    seed: np.random.SeedSequence,
+    workers: int,
+    executor: Executor | None,
+    progress: Progress | None,
+) -> dict[int, tuple[DesignClaim, ...]]:
+    """Step 5: the sampled designs ``wanted`` confirmed with the real pipeline, by number."""
+    if not wanted:
+        return {}
+    sampled = [tally.sampled[n] for n in wanted]
+    base = ConfirmBase.from_spec(spec, prepare(spec))
+    results = confirm_designs(
+        base,
+        [(d.tasks, d.probe_state) for d, _ in sampled],
+        [optimal for _, optimal in sampled],
+        seed=seed,
+        screened={"start": CLAIM_START, "probe": CLAIM_PROBE},
+        workers=workers,
+        executor=executor,
+        progress=progress,
+    )
+    return {n: tuple(DesignClaim(*c) for c in r.claims) for n, r in zip(wanted, results)}
+
+
+def _listed(
+    tally: Tally, wanted: Sequence[int], confirmed: Mapping[int, tuple[DesignClaim, ...]]
+) -> tuple[Design, ...]:
+    """The designs listed one by one and the sampled ones, in order, with their confirmations."""
+    designs = {d.index: d for d in tally.listed}
+    for n in wanted:
+        designs.setdefault(n, tally.sampled[n][0])
+    return tuple(replace(designs[n], confirmed=confirmed.get(n)) for n in sorted(designs))
+
+
+def _confirmation(spec: Spec, sample: int, requested: int, seed: int) -> dict[str, object]:
+    """How the sample was confirmed."""
+    exp, gen = spec.experiment, spec.genetic
+    return {
+        "sample": sample,
+        "requested": requested,
+        "seed": seed,
+        "sampling": "uniform over all designs, without replacement",
+        "trials": exp.trials,
+        "episodes": exp.episodes,
+        "reference_episodes": exp.reference_episodes,
+        "population": gen.population,
+        "generations": gen.generations,
+        "fitness": gen.fitness,
+        "source_policy": "each source's CMAC Q-learning",
+        "offsets": "the genetic search",
+        "indicative": exp.trials < PAPER_TRIALS,
+    }
+
+
+def _not_done(confirmed: bool, screened: bool) -> tuple[str, ...]:
+    not_done = [_RETURNS_NOT_SCREENED, _ONE_START]
+    if not confirmed:
+        not_done.insert(0, _NOT_CONFIRMED if screened else "no claims screened, none confirmed")
+    return tuple(not_done)
+
+
+def screen_candidates(
+    spec: Spec, combined: Combined, workers: int, executor: Executor | None, progress: Progress | None, done: int
+) -> tuple[list[TargetView], dict[str, list[SourceScreen]]]:
+    """Every target candidate's view and every source candidate's screen against all of them."""
+    tests = tuple(spec.validating_tests)
+    views = map_jobs(
+        view_job, [(tc.rows, tc.probes, combined.target_space.params, tests) for tc in combined.targets],  # type: ignore[union-attr]
+        workers=workers, executor=executor,
+    )
+    chis = np.array([chi for v in views for chi in v.chi], dtype=np.float64)
+    source_jobs = [
+        (cand.rows, chis, s.params, tests, spec.genetic, spec.experiment.exhaustive_length)
+        for s in combined.sources
+        for cand in combined.found[s.name]
+    ]
+    results = map_jobs(
+        source_job, source_jobs, workers=workers, executor=executor, progress=progress,
+        done=done, total=done + len(source_jobs),
+    )
+    screens: dict[str, list[SourceScreen]] = {}
+    i = 0
+    for s in combined.sources:
+        screens[s.name] = results[i : i + len(combined.found[s.name])]
+        i += len(combined.found[s.name])
+    return views, screens
+
+
+def _spec_design(spec: Spec, decisions: Decisions | None) -> Design | None:
+    """The spec's own design, screened, when every task is a maze (the claims table's reference)."""
+    try:
+        return screen_design(spec, decisions=decisions)
+    except SpecError:
+        return None
+
+
+def screen_design(
+    spec: Spec,
+    mazes: Mapping[str, Sequence[str]] | None = None,
+    *,
+    probe_state: str | None = None,
+    decisions: Decisions | None = None,
+) -> Design:
+    """The screened claims of one design: the spec's own mazes, or ``mazes`` (task name -> rows)
+    in their place; ``probe_state`` default: the spec's (what the claims table needs to say
+    how representative the spec's design is)."""
+    sources = [t for t in spec.tasks if t.role == "source"]
+    target = spec.target
+    if target is None or not sources:
+        raise SpecError(f"spec {spec.name!r} needs a target and at least one source to screen a design")
+    chosen: dict[str, tuple[str, ...]] = {}
+    params: dict[str, PocmanParams] = {}
+    for t in (*sources, target):
+        if t.pocman is None or t.maze is None:
+            raise SpecError(f"designs: task {t.name!r} is not a maze task (maze:)")
+        chosen[t.name], params[t.name] = tuple(t.maze.rows), t.pocman
+    for name, rows in (mazes or {}).items():
+        if name not in chosen:
+            raise InvalidArgument(f"no task {name!r} to replace" + did_you_mean(name, chosen))
+        chosen[name] = tuple(rows)
+    probe = probe_state if probe_state is not None else spec.probe_state
+    tests = tuple(spec.validating_tests)
+    view = target_view(chosen[target.name], (probe,) if probe else (), params[target.name], tests)
+    chis = np.array(view.chi, dtype=np.float64)
+    length = spec.experiment.exhaustive_length
+    screens = [screen_source(chosen[s.name], chis, params[s.name], tests, spec.genetic, length) for s in sources]
+    decisions = decisions_for(spec, len(sources), decisions)
+    k = 1 if probe else None
+    start = [side_of([sc], 0) for sc in screens]
+    at_probe = [side_of([sc], 1) for sc in screens] if k else None
+    grid = claim_grid(view, start, at_probe, k, decisions)
+    text = measured([s.name for s in sources], view, start, at_probe, k)
+    index = (0,) * len(sources)
+    claims = tuple(DesignClaim(name, bool(values[index]), text[name]) for name, values in grid.items())
+    return Design(tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims)
