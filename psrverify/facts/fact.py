@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import ClassVar, TypeVar
@@ -94,10 +95,16 @@ REGISTRY: dict[str, FactKind] = {}
 K = TypeVar("K", bound=type[FactKind])
 
 
-def register(cls: K) -> K:
-    """Add a kind to :data:`REGISTRY` (a class decorator)."""
-    REGISTRY[cls.kind] = cls()
-    return cls
+def register(kind: str, args: str, *, rank: int = 0) -> Callable[[K], K]:
+    """A class decorator: the class is fact kind ``kind`` with arguments ``args`` (as documented)
+    and cost ``rank``, added to :data:`REGISTRY`."""
+
+    def add(cls: K) -> K:
+        cls.kind, cls.args, cls.rank = kind, args, rank
+        REGISTRY[kind] = cls()
+        return cls
+
+    return add
 
 
 def describe(spec: FactSpec) -> str:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 from fractions import Fraction
+from typing import ClassVar
 
 from psrverify.errors import SpecError, did_you_mean
 from psrverify.facts import fact as read
@@ -70,12 +71,33 @@ def _resembles(ctx: MazeFacts, ends: Sequence[Cell], target: MazeFacts) -> tuple
     return holds, f"target start: reading {shown}, optimal {'/'.join(t_best)}"
 
 
-@register
+class _Integer(FactKind):
+    """A kind written ``kind: n``, an integer at least ``low``."""
+
+    low: ClassVar[int] = 1
+
+    def compile(self, spec: FactSpec, base: Fact) -> Fact:
+        read.keys(spec, ("value",))
+        return replace(base, integer=read.integer(spec, spec.args["value"], self.low))
+
+
+class _Shortest(FactKind):
+    """A kind about the shortest noise-free path to the pellet: fewest moves, best return."""
+
+    def holds(self, fact: Fact, moves: int, best: int) -> bool:
+        raise NotImplementedError
+
+    def check(self, fact: Fact, ctx: MazeFacts, target: MazeFacts | None) -> tuple[bool, str]:
+        moves = ctx.shortest_path()
+        if moves is None:
+            return False, "the pellet is unreachable"
+        best = ctx.params.pellet_reward + (moves - 1) * ctx.params.step_reward
+        return self.holds(fact, moves, best), f"shortest path {moves} moves, best noise-free return {best:+d}"
+
+
+@register("note", "prose, not checked: {text}")
 class Note(FactKind):
     """Prose: never checked (:func:`~psrverify.facts.check_facts` skips notes)."""
-
-    kind = "note"
-    args = "prose, not checked: {text}"
 
     def compile(self, spec: FactSpec, base: Fact) -> Fact:
         return base
@@ -84,25 +106,15 @@ class Note(FactKind):
         return True, "a note, not checked"
 
 
-@register
-class FreeCells(FactKind):
-    kind = "free_cells"
-    args = "an integer"
-
-    def compile(self, spec: FactSpec, base: Fact) -> Fact:
-        read.keys(spec, ("value",))
-        return replace(base, integer=read.integer(spec, spec.args["value"], 1))
-
+@register("free_cells", "an integer")
+class FreeCells(_Integer):
     def check(self, fact: Fact, ctx: MazeFacts, target: MazeFacts | None) -> tuple[bool, str]:
         n = len(ctx.maze.cells)
         return n == fact.integer, f"{n} free cells"
 
 
-@register
+@register("sensors", "a list of directions such as [N, W]")
 class Sensors(FactKind):
-    kind = "sensors"
-    args = "a list of directions such as [N, W]"
-
     def compile(self, spec: FactSpec, base: Fact) -> Fact:
         read.keys(spec, ("value",))
         value = spec.args["value"]
@@ -117,26 +129,14 @@ class Sensors(FactKind):
         return ctx.params.sensors == fact.sensors, f"senses {', '.join(ctx.params.sensors)}"
 
 
-@register
-class PsrDimension(FactKind):
-    kind = "psr_dimension"
-    args = "an integer"
-    rank = 5
-
-    def compile(self, spec: FactSpec, base: Fact) -> Fact:
-        read.keys(spec, ("value",))
-        return replace(base, integer=read.integer(spec, spec.args["value"], 1))
-
+@register("psr_dimension", "an integer", rank=5)
+class PsrDimension(_Integer):
     def check(self, fact: Fact, ctx: MazeFacts, target: MazeFacts | None) -> tuple[bool, str]:
         return ctx.dimension_is(fact.integer)
 
 
-@register
+@register("optimal_action", "{at: start | probe | <cell>, action: N|E|S|W, unique: false}", rank=3)
 class OptimalAction(FactKind):
-    kind = "optimal_action"
-    args = "{at: start | probe | <cell>, action: N|E|S|W, unique: false}"
-    rank = 3
-
     def compile(self, spec: FactSpec, base: Fact) -> Fact:
         read.keys(spec, ("at", "action"), ("unique",))
         a = spec.args
@@ -172,12 +172,8 @@ class OptimalAction(FactKind):
         return _optimal_verdict(ctx, cell, fact.action, fact.unique)
 
 
-@register
+@register("noise_free_walk", "{test: <test>, from: start | some | <cell>}", rank=1)
 class NoiseFreeWalk(FactKind):
-    kind = "noise_free_walk"
-    args = "{test: <test>, from: start | some | <cell>}"
-    rank = 1
-
     def compile(self, spec: FactSpec, base: Fact) -> Fact:
         read.keys(spec, ("test",), ("from",))
         a = spec.args
@@ -205,12 +201,12 @@ class NoiseFreeWalk(FactKind):
         return True, "; ".join(" -> ".join(map(cell_name, w)) for w in walks[:4]) + (" ..." if len(walks) > 4 else "")
 
 
-@register
+@register(
+    "offset_leads_to",
+    "{history: <history>, state: <cell>, resembles: target_start, then_optimal: <action>, unique: false}",
+    rank=2,
+)
 class OffsetLeadsTo(FactKind):
-    kind = "offset_leads_to"
-    args = "{history: <history>, state: <cell>, resembles: target_start, then_optimal: <action>, unique: false}"
-    rank = 2
-
     def cost(self, fact: Fact) -> int:
         return self.rank if (fact.resembles or fact.action) else 1
 
@@ -262,55 +258,30 @@ class OffsetLeadsTo(FactKind):
         return holds, "; ".join(parts)
 
 
-def _shortest(ctx: MazeFacts) -> tuple[int, int, str] | None:
-    """Fewest moves to the pellet, the best noise-free return, and both as text (None: unreachable)."""
-    moves = ctx.shortest_path()
-    if moves is None:
-        return None
-    best = ctx.params.pellet_reward + (moves - 1) * ctx.params.step_reward
-    return moves, best, f"shortest path {moves} moves, best noise-free return {best:+d}"
+@register("shortest_path", "an integer", rank=1)
+class ShortestPath(_Integer, _Shortest):
+    low = 0
+
+    def holds(self, fact: Fact, moves: int, best: int) -> bool:
+        return moves == fact.integer
 
 
-@register
-class ShortestPath(FactKind):
-    kind = "shortest_path"
-    args = "an integer"
-    rank = 1
-
-    def compile(self, spec: FactSpec, base: Fact) -> Fact:
-        read.keys(spec, ("value",))
-        return replace(base, integer=read.integer(spec, spec.args["value"], 0))
-
-    def check(self, fact: Fact, ctx: MazeFacts, target: MazeFacts | None) -> tuple[bool, str]:
-        found = _shortest(ctx)
-        if found is None:
-            return False, "the pellet is unreachable"
-        return found[0] == fact.integer, found[2]
-
-
-@register
-class BestReturn(FactKind):
-    kind = "best_return"
-    args = "an exact number"
-    rank = 1
-
+@register("best_return", "an exact number", rank=1)
+class BestReturn(_Shortest):
     def compile(self, spec: FactSpec, base: Fact) -> Fact:
         read.keys(spec, ("value",))
         return replace(base, number=read.exact(spec, spec.args["value"]))
 
-    def check(self, fact: Fact, ctx: MazeFacts, target: MazeFacts | None) -> tuple[bool, str]:
-        found = _shortest(ctx)
-        if found is None:
-            return False, "the pellet is unreachable"
-        return found[1] == fact.number, found[2]
+    def holds(self, fact: Fact, moves: int, best: int) -> bool:
+        return best == fact.number
 
 
-@register
+@register(
+    "test_probability",
+    "{test: <test>, from: start | <cell>, op: < | <= | = | >= | >, value: <exact number>}",
+    rank=4,
+)
 class TestProbability(FactKind):
-    kind = "test_probability"
-    args = "{test: <test>, from: start | <cell>, op: < | <= | = | >= | >, value: <exact number>}"
-    rank = 4
-
     def compile(self, spec: FactSpec, base: Fact) -> Fact:
         read.keys(spec, ("test", "op", "value"), ("from",))
         a = spec.args

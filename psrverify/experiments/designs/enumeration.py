@@ -74,6 +74,38 @@ def _only_walk(fact: Fact) -> bool:
     return fact.kind == "noise_free_walk" or not (fact.action or fact.resembles or fact.state)
 
 
+@dataclass(frozen=True)
+class _Shape:
+    """What every placement on one shape shares: the moves, the noise-free observation of
+    each cell (as an ordinary cell and as the pellet), and each walk fact's noise-free walks
+    from each start without a pellet, ``plain[(fact index, start)] = (walked, touched)``:
+    valid for every pellet they do not touch."""
+
+    cells: tuple[Cell, ...]
+    neighbour: Callable[[Cell, str], Cell]
+    step_labels: Mapping[Cell, str]
+    pellet_labels: Mapping[Cell, str]
+    plain: Mapping[tuple[int, Cell], tuple[bool, frozenset[Cell]]]
+
+
+def _shape(space: TaskSpace, cells: tuple[Cell, ...]) -> _Shape:
+    params = space.params
+    free = set(cells)
+    readings = {c: sensor_reading(params.sensors, c, free.__contains__) for c in cells}
+    step_labels = {c: observation_label(readings[c], params.step_reward) for c in cells}
+    pellet_labels = {c: observation_label(readings[c], params.pellet_reward) for c in cells}
+    neighbour = shape_neighbour(free)
+    plain: dict[tuple[int, Cell], tuple[bool, frozenset[Cell]]] = {}
+    for i, fact in enumerate(space.facts):
+        if _walk_fact(fact):
+            for s in cells:
+                walks, touched = noise_free_walks(
+                    fact.steps, (s,), neighbour=neighbour, observation=step_labels.__getitem__, pellet=None, starts=(s,)
+                )
+                plain[(i, s)] = (bool(walks), touched)
+    return _Shape(cells, neighbour, step_labels, pellet_labels, plain)
+
+
 def screen_shape(space: TaskSpace, shape: tuple[Cell, ...]) -> ShapeOutcome:
     """Every (start, pellet) placement on ``shape`` checked against ``space.facts``, cheapest
     first, stopping at the first that fails (the per-candidate work of the enumeration)."""
@@ -81,35 +113,20 @@ def screen_shape(space: TaskSpace, shape: tuple[Cell, ...]) -> ShapeOutcome:
     n = len(shape)
     total = n * (n - 1)
     eliminated: Counter[str] = Counter()
-    facts = space.facts
     # Facts of the shape alone.
-    for fact in facts:
+    for fact in space.facts:
         if fact.kind == "free_cells" and n != fact.integer:
             return ShapeOutcome(total, ((fact.text, total),), ())
         if fact.kind == "sensors" and params.sensors != fact.sensors:
             return ShapeOutcome(total, ((fact.text, total),), ())
-    free = set(shape)
-    readings = {c: sensor_reading(params.sensors, c, free.__contains__) for c in shape}
-    step_labels = {c: observation_label(readings[c], params.step_reward) for c in shape}
-    pellet_labels = {c: observation_label(readings[c], params.pellet_reward) for c in shape}
-    neighbour = shape_neighbour(free)
-
-    # Noise-free walks from each start without a pellet: valid for every pellet they do not touch.
-    plain: dict[tuple[int, Cell], tuple[bool, frozenset[Cell]]] = {}
-    for i, fact in enumerate(facts):
-        if _walk_fact(fact):
-            for s in shape:
-                walks, touched = noise_free_walks(
-                    fact.steps, (s,), neighbour=neighbour, observation=step_labels.__getitem__, pellet=None, starts=(s,)
-                )
-                plain[(i, s)] = (bool(walks), touched)
+    view = _shape(space, shape)
     consistent = []
     mdps: dict[Cell, ExactMDP] = {}  # the MDP does not depend on the start
     for start in shape:
         for pellet in shape:
             if pellet == start:
                 continue
-            failed = _check_placement(space, shape, start, pellet, plain, neighbour, step_labels, pellet_labels, mdps)
+            failed = _check_placement(space, view, start, pellet, mdps)
             if isinstance(failed, str):
                 eliminated[failed] += 1
             else:
@@ -117,31 +134,22 @@ def screen_shape(space: TaskSpace, shape: tuple[Cell, ...]) -> ShapeOutcome:
     return ShapeOutcome(total, tuple(sorted(eliminated.items())), tuple(consistent))
 
 
-def _check_placement(
-    space: TaskSpace,
-    shape: tuple[Cell, ...],
-    start: Cell,
-    pellet: Cell,
-    plain: Mapping[tuple[int, Cell], tuple[bool, frozenset[Cell]]],
-    neighbour: Callable[[Cell, str], Cell],
-    step_labels: Mapping[Cell, str],
-    pellet_labels: Mapping[Cell, str],
-    mdps: dict[Cell, ExactMDP],
-) -> str | Candidate:
+def _check_placement(space: TaskSpace, view: _Shape, start: Cell, pellet: Cell, mdps: dict[Cell, ExactMDP]) -> str | Candidate:
     """The text of the first failing fact (or of :data:`UNREACHED`), or the candidate.  Two passes in order of cost:
     first what the geometry decides (noise-free walks, the number of states bounding the
     PSR dimension), then the rest (the exact MDP, shared by every start for one pellet:
     ``mdps``; the PSR dimension)."""
-    if space.dedupe_unreached and _unreached(shape, start, pellet, neighbour):
+    shape = view.cells
+    if space.dedupe_unreached and _unreached(shape, start, pellet, view.neighbour):
         return UNREACHED
-    failed = _geometry_fails(space, shape, start, pellet, plain, neighbour, step_labels, pellet_labels)
+    failed = _geometry_fails(space, view, start, pellet)
     if failed is not None:
         return failed
     ctx: MazeFacts | None = None
     probes: tuple[str, ...] = ()
     probe_done = False
     for i, fact in enumerate(space.facts):
-        if fact.kind in ("free_cells", "sensors") or ((i, start) in plain and _only_walk(fact)):
+        if fact.kind in ("free_cells", "sensors") or ((i, start) in view.plain and _only_walk(fact)):
             continue  # decided above
         if ctx is None:
             ctx = MazeFacts(Maze(maze_rows(shape, start, pellet)), space.params, name=space.name, strict=False)
@@ -162,35 +170,25 @@ def _check_placement(
     return Candidate(ctx.maze.rows if ctx else maze_rows(shape, start, pellet), probes)
 
 
-
-def _geometry_fails(
-    space: TaskSpace,
-    shape: tuple[Cell, ...],
-    start: Cell,
-    pellet: Cell,
-    plain: Mapping[tuple[int, Cell], tuple[bool, frozenset[Cell]]],
-    neighbour: Callable[[Cell, str], Cell],
-    step_labels: Mapping[Cell, str],
-    pellet_labels: Mapping[Cell, str],
-) -> str | None:
+def _geometry_fails(space: TaskSpace, view: _Shape, start: Cell, pellet: Cell) -> str | None:
     """The text of the first fact the geometry decides against (noise-free walks, the number
     of states bounding the PSR dimension), or None."""
     for i, fact in enumerate(space.facts):
-        if (i, start) in plain:
-            ok, touched = plain[(i, start)]
+        if (i, start) in view.plain:
+            ok, touched = view.plain[(i, start)]
             if pellet in touched:
 
                 def observation(c: Cell) -> str:
-                    return pellet_labels[c] if c == pellet else step_labels[c]
+                    return view.pellet_labels[c] if c == pellet else view.step_labels[c]
 
                 ok = bool(
                     noise_free_walks(
-                        fact.steps, (start,), neighbour=neighbour, observation=observation, pellet=pellet, starts=(start,)
+                        fact.steps, (start,), neighbour=view.neighbour, observation=observation, pellet=pellet, starts=(start,)
                     )[0]
                 )
             if not ok:
                 return fact.text
-        elif fact.kind == "psr_dimension" and len(shape) < fact.integer:
+        elif fact.kind == "psr_dimension" and len(view.cells) < fact.integer:
             return fact.text  # the dimension of a linear PSR is at most the number of states
     return None
 
