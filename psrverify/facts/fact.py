@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
@@ -68,7 +69,7 @@ class Fact:
         return self.kind == "optimal_action" and self.cell == "probe"
 
 
-class FactKind:
+class FactKind(ABC):
     """One kind of fact: its arguments (:meth:`compile`) and its verdict (:meth:`check`)."""
 
     #: The key of the fact in a spec, and its arguments as documented.
@@ -80,13 +81,13 @@ class FactKind:
     def cost(self, fact: Fact) -> int:
         return self.rank
 
+    @abstractmethod
     def compile(self, spec: FactSpec, base: Fact) -> Fact:
         """``base`` (kind, text, where, task) with the validated arguments of ``spec``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def check(self, fact: Fact, ctx: MazeFacts, target: MazeFacts | None) -> tuple[bool, str]:
         """Whether ``fact`` holds for the task of ``ctx`` and why (``target``: for cross facts)."""
-        raise NotImplementedError
 
 
 #: Every kind of checkable fact, in the order the module docstring lists them.

@@ -3,6 +3,7 @@ registered in :data:`~psrverify.facts.fact.REGISTRY` in the order the package do
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Sequence
 from dataclasses import replace
 from fractions import Fraction
@@ -84,8 +85,9 @@ class _Integer(FactKind):
 class _Shortest(FactKind):
     """A kind about the shortest noise-free path to the pellet: fewest moves, best return."""
 
+    @abstractmethod
     def holds(self, fact: Fact, moves: int, best: int) -> bool:
-        raise NotImplementedError
+        """Whether the fact holds with ``moves`` fewest moves and ``best`` best return."""
 
     def check(self, fact: Fact, ctx: MazeFacts, target: MazeFacts | None) -> tuple[bool, str]:
         moves = ctx.shortest_path()
