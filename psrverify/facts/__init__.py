@@ -51,7 +51,6 @@ fact's ``where``, with a "did you mean".  Cell names refer to the maze as
 written (``r<row>c<column>``, :mod:`psrverify.pocman`).
 """
 
-
 from __future__ import annotations
 
 from psrverify.facts.check import (
@@ -64,7 +63,8 @@ from psrverify.facts.check import (
 from psrverify.facts.context import MazeFacts as MazeFacts, target_start_key as target_start_key
 from psrverify.facts.dimension import rank_bounds as rank_bounds
 from psrverify.facts.fact import Fact as Fact, FactResult as FactResult, describe as describe
-from psrverify.pocman import ExactMDP as ExactMDP, noise_free_walks as noise_free_walks, solve_mdp as solve_mdp
+from psrverify.pocman import noise_free_walks as noise_free_walks
+from psrverify.pocman.mdp import ExactMDP as ExactMDP, solve_mdp as solve_mdp
 from psrverify.spec import FactSpec as FactSpec  # facts are parsed by the spec reader
 
 __all__ = [

@@ -10,17 +10,8 @@ from psrverify.errors import SpecError, did_you_mean
 from psrverify.facts.dimension import rank_bounds
 from psrverify.notation import Steps, observation_label
 from psrverify.numeric import short
-from psrverify.pocman import (
-    DIRECTIONS,
-    Cell,
-    ExactMDP,
-    Maze,
-    PocmanParams,
-    build_pomdp,
-    noise_free_walks,
-    pellet_distances,
-    solve_mdp,
-)
+from psrverify.pocman import DIRECTIONS, Cell, Maze, PocmanParams, build_pomdp, noise_free_walks
+from psrverify.pocman.mdp import ExactMDP, pellet_distances, solve_mdp
 from psrverify.pomdp import POMDP
 
 __all__ = ["MazeFacts", "exact_text", "target_start_key"]

@@ -15,8 +15,9 @@ does, and a cell's state is named ``r<row>c<column>`` after its place in
 the text as written.
 
 The package: :mod:`~psrverify.pocman.maze` (the grid), :mod:`~psrverify.pocman.dynamics`
-(parameters, the slip model, the pellet-reset walk, the POMDP), :mod:`~psrverify.pocman.mdp`
-(the exact MDP with the cell visible), :mod:`~psrverify.pocman.shapes` (every maze of a box).
+(parameters, the slip model, the pellet-reset walk, the POMDP), :mod:`~psrverify.pocman.shapes`
+(every maze of a box) and :mod:`~psrverify.pocman.mdp` (the exact MDP with the cell visible;
+imported on its own, as it needs :mod:`psrverify.linalg`, which reading a spec does not load).
 
 Dynamics (DESIGN.md "Model conventions"):
 
@@ -80,7 +81,6 @@ from psrverify.pocman.maze import (
     render as render,
     towards as towards,
 )
-from psrverify.pocman.mdp import ExactMDP as ExactMDP, pellet_distances as pellet_distances, solve_mdp as solve_mdp
 from psrverify.pocman.shapes import (
     connected_shapes as connected_shapes,
     maze_rows as maze_rows,
@@ -94,7 +94,6 @@ __all__ = [
     "cell_name",
     "connected_shapes",
     "DIRECTIONS",
-    "ExactMDP",
     "FREE",
     "is_cell_name",
     "Maze",
@@ -104,13 +103,11 @@ __all__ = [
     "observation_rewards",
     "occupiable",
     "PELLET",
-    "pellet_distances",
     "PERPENDICULAR",
     "PocmanParams",
     "render",
     "sensor_reading",
     "shape_neighbour",
-    "solve_mdp",
     "START",
     "towards",
     "WALL",

@@ -15,7 +15,6 @@ from psrverify.facts import Fact, MazeFacts, check_fact
 from psrverify.notation import observation_label
 from psrverify.pocman import (
     DIRECTIONS,
-    ExactMDP,
     Cell,
     Maze,
     PocmanParams,
@@ -25,6 +24,7 @@ from psrverify.pocman import (
     sensor_reading,
     shape_neighbour,
 )
+from psrverify.pocman.mdp import ExactMDP
 
 __all__ = ["TaskSpace", "Candidate", "ShapeOutcome", "UNREACHED", "screen_shape", "screen_job"]
 
