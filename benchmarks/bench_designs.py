@@ -43,6 +43,7 @@ from psrverify.experiments.designs import enumerate_designs, screen_shape, task_
 from psrverify.pocman import connected_shapes  # noqa: E402
 from psrverify.facts import MazeFacts, check_fact, compile_fact, parse_fact  # noqa: E402
 from psrverify.spec import load_spec  # noqa: E402
+from psrverify.report.json import designs_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -117,7 +118,7 @@ def main() -> None:
             t0 = time.perf_counter()
             sweep = enumerate_designs(spec, box=box, facts=facts, workers=workers)  # type: ignore[arg-type]
             wall = time.perf_counter() - t0
-            out = sweep.to_json()
+            out = designs_json(sweep)
             phases = out.pop("seconds")
             results[workers] = out
             print(

@@ -53,7 +53,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             seed=args.seed,
             confirm_progress=common.stage(progress, "confirm"),
         )
-    data = sweep.to_json()
+    data = report.designs_json(sweep)
     report.render_designs(console, sweep)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")

@@ -162,6 +162,7 @@ def _design_sweep(
 ) -> dict[str, object]:
     """``reproduce --design-box RxC``: the design-sensitivity section from a sweep run here."""
     from psrverify.executor import executor_for
+    from psrverify.report import designs_json
     from psrverify.experiments.design_section import QUICK_CONFIRM, REPRODUCE_CONFIRM, design_section
     from psrverify.experiments.designs import enumerate_designs
 
@@ -175,4 +176,4 @@ def _design_sweep(
         seed=args.seed,
         confirm_progress=common.stage(progress, "confirm designs"),
     )
-    return design_section(sweep.to_json(), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")
+    return design_section(designs_json(sweep), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")

@@ -52,7 +52,7 @@ from psrverify.experiments.sweeps import Sweeps, TrialSummary
 from psrverify.planning.evaluation import Return
 from psrverify.results import CheckTransfer, Claim
 
-__all__ = ["Claim", "ClaimInputs", "CLAIMS", "paper_claims", "shortest_to_pellet"]
+__all__ = ["ClaimInputs", "CLAIMS", "paper_claims", "shortest_to_pellet"]
 
 
 @dataclass(frozen=True)

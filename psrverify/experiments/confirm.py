@@ -28,10 +28,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from psrverify.errors import InvalidArgument
-from psrverify.validation import is_integer
 from psrverify.executor import Executor, executor_for, run_jobs
 from psrverify.experiments.claims import (
-    Claim,
     claim_action_at_probe,
     claim_action_at_start,
     claim_core_test_projection,
@@ -49,6 +47,8 @@ from psrverify.planning.evaluation import RandomController, Return
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.psr.build import build_psr
 from psrverify.transfer.projection import core_test_projection_matrix, validating_matrix
+from psrverify.results import Claim
+from psrverify.validation import is_integer
 
 if TYPE_CHECKING:
     from psrverify.spec import Spec

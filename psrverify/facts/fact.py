@@ -28,9 +28,6 @@ class FactResult:
     detail: str
     task: str | None = None
 
-    def to_dict(self) -> dict[str, object]:
-        return {"fact": self.fact, "holds": self.holds, "detail": self.detail, "task": self.task}
-
 
 @dataclass(frozen=True)
 class Fact:

@@ -32,7 +32,9 @@ from psrverify.report.folders import (
 from psrverify.report.json import (
     check_json as check_json,
     check_result_json as check_result_json,
+    designs_json as designs_json,
     equivalence_json as equivalence_json,
+    fact_json as fact_json,
     json_text as json_text,
     planning_json as planning_json,
     prediction_json as prediction_json,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import fields, is_dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING
@@ -22,6 +22,8 @@ from psrverify.report.text import POLICIES
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.checks import CheckResult
+    from psrverify.experiments.designs import Design, DesignClaim, DesignSweep
+    from psrverify.facts import FactResult
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.planning.evaluation import Return
     from psrverify.results import (
@@ -38,6 +40,8 @@ __all__ = [
     "json_text",
     "write_json_atomic",
     "check_result_json",
+    "fact_json",
+    "designs_json",
     "return_json",
     "trial_summary_json",
     "task_json",
@@ -146,7 +150,7 @@ def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = Fal
     tasks = []
     for result in run.tasks:
         entry = task_json(result)
-        entry["facts"] = [f.to_dict() for f in run.facts if f.task == result.name]
+        entry["facts"] = [fact_json(f) for f in run.facts if f.task == result.name]
         if result.name in run.planning:
             entry["planning"] = planning_json(run.planning[result.name])
         tasks.append(entry)
@@ -155,7 +159,7 @@ def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = Fal
         "passed": run.passed,
         "seed": run.seed,
         "tasks": tasks,
-        "facts": [f.to_dict() for f in run.facts],
+        "facts": [fact_json(f) for f in run.facts],
     }
     if run.transfer is not None:
         data["transfer"] = transfer_json(run.transfer)
@@ -251,3 +255,62 @@ def reproduction_json(result: Reproduction) -> dict[str, object]:
     data["finished"] = list(result.finished)
     data["missing"] = list(result.missing)
     return data
+
+
+def fact_json(result: FactResult) -> dict[str, object]:
+    """One fact of a spec checked: the fact, whether it holds, the numbers behind it, its task."""
+    return {"fact": result.fact, "holds": result.holds, "detail": result.detail, "task": result.task}
+
+
+def _design_claims_json(items: Iterable[DesignClaim]) -> list[dict[str, object]]:
+    return [{"claim": c.claim, "holds": c.holds, "measured": c.measured} for c in items]
+
+
+def _design_json(d: Design) -> dict[str, object]:
+    return {
+        "index": d.index,
+        "tasks": {name: list(rows) for name, rows in d.tasks},
+        "probe_state": d.probe_state,
+        "claims": _design_claims_json(d.claims),
+        "confirmed": None if d.confirmed is None else _design_claims_json(d.confirmed),
+    }
+
+
+def designs_json(sweep: DesignSweep) -> dict[str, object]:
+    """The JSON contract of ``python -m psrverify designs``.
+
+    Keys: the box, the designs enumerated and consistent per task, eliminations by fact,
+    the listed designs with their screened and confirmed claims, the per-claim summary
+    (:meth:`~psrverify.experiments.designs.DesignSweep.summary_rows`), the confirmation,
+    the spec's own design, how the screen was made, what was not done, and the seconds.
+    """
+    own = sweep.spec_design
+    return {
+        "spec": sweep.spec,
+        "box": f"{sweep.box[0]}x{sweep.box[1]}",
+        "enumerated": dict(sweep.enumerated),
+        "consistent": dict(sweep.consistent),
+        "eliminated_by": {t: dict(v) for t, v in sweep.eliminated_by.items()},
+        "total_designs": sweep.total,
+        "listed_designs": len(sweep.designs),
+        "designs": [_design_json(d) for d in sweep.designs],
+        "summary": sweep.summary_rows(),
+        "confirmation": dict(sweep.confirmation) or None,
+        "spec_design": None
+        if own is None
+        else {
+            "tasks": {name: list(rows) for name, rows in own.tasks},
+            "probe_state": own.probe_state,
+            "claims": _design_claims_json(own.claims),
+        },
+        "screen": {
+            "screened": sweep.screened,
+            "offsets": f"exhaustive optimum up to {sweep.exhaustive_length} steps" if sweep.screened else None,
+            "source_policy": "exact MDP Q-values weighted by the exact belief after the offset (QMDP)"
+            if sweep.screened
+            else None,
+            "fitness": sweep.fitness or None,
+        },
+        "not_done": list(sweep.not_done),
+        "seconds": dict(sweep.seconds),
+    }

@@ -9,6 +9,7 @@ from psrverify.experiments.designs import enumerate_designs
 from psrverify.facts import check_facts, parse_fact
 from psrverify.report import render_designs, render_facts
 from psrverify.spec import load_spec
+from psrverify.report.json import designs_json
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -64,7 +65,7 @@ def test_sweep_of_a_spec_file(tmp_path):
     # The spec's own design satisfies its facts.
     assert all(r.holds for r in check_facts(spec, facts))
     sweep = enumerate_designs(spec, box=(2, 3), facts=facts, workers=2)
-    data = sweep.to_json()
+    data = designs_json(sweep)
     rows = {"source-1": ["S.P"], "target": ["S.", ".P"]}
     assert any({k: d["tasks"][k] for k in rows} == rows for d in data["designs"])
     assert data["total_designs"] == len(data["designs"]) > 0

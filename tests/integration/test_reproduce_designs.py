@@ -15,6 +15,7 @@ from psrverify.errors import PsrVerifyError
 from psrverify.pipeline import quick_reproduce_spec
 from psrverify.report import design_markdown, render_design_section, representativeness
 from psrverify.spec import load_spec
+from psrverify.report.json import designs_json
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ROOT / "specs" / "examples" / "tiny-maze.yaml"
@@ -41,7 +42,7 @@ def test_quick_reproduce_with_a_design_sweep_writes_the_section(tmp_path):
     section = json.loads((out / "results.json").read_text())["designs"]
     # The same sweep in this process (reproduce --quick uses the quick spec): the same section.
     spec = quick_reproduce_spec(load_spec(TINY))
-    sweep = enumerate_designs(spec, box=(1, 3), confirm=1, seed=3).to_json()
+    sweep = designs_json(enumerate_designs(spec, box=(1, 3), confirm=1, seed=3))
     assert section == json.loads(json.dumps(design_section(sweep, source="`--design-box 1x3`")))
     assert section["total_designs"] == sweep["total_designs"] > 0
     assert section["confirmation"]["sample"] == 1
@@ -74,7 +75,7 @@ def test_read_designs_checks_the_file(tmp_path):
 
 def test_section_examples_counts_and_representativeness(corridor_spec):
     spec = load_spec(corridor_spec)
-    data = enumerate_designs(spec, box=(1, 3), confirm=4, seed=1).to_json()
+    data = designs_json(enumerate_designs(spec, box=(1, 3), confirm=4, seed=1))
     section = design_section(data, source="test")
     by_index = {d["index"]: d for d in data["designs"]}
     # Every example is a design where the claim really holds / fails, by what it says.

@@ -19,6 +19,7 @@ from psrverify.experiments.designs import CLAIM_START, enumerate_designs
 from psrverify.experiments.setup import prepare
 from psrverify.facts import parse_fact
 from psrverify.spec import load_spec
+from psrverify.report.json import designs_json
 
 RETURN = "validating-test transfer converges to the Q-learning return"
 
@@ -112,9 +113,9 @@ def _sweep(spec, executor, confirm=3, seed=2):
 def test_confirmation_is_the_same_locally_and_on_dask(spec, cluster):
     from distributed import Client
 
-    local = _sweep(spec, LocalExecutor(2)).to_json()
+    local = designs_json(_sweep(spec, LocalExecutor(2)))
     with Client(cluster.scheduler_address, set_as_default=False) as client:
-        remote = _sweep(spec, DaskExecutor(client=client)).to_json()
+        remote = designs_json(_sweep(spec, DaskExecutor(client=client)))
     local.pop("seconds")
     remote.pop("seconds")
     assert local == remote
@@ -123,7 +124,7 @@ def test_confirmation_is_the_same_locally_and_on_dask(spec, cluster):
 
 def test_sweep_json_counts_the_confirmed_designs(spec):
     sweep = _sweep(spec, InProcessExecutor(), confirm=4)
-    data = sweep.to_json()
+    data = designs_json(sweep)
     confirmed = [d for d in data["designs"] if d["confirmed"] is not None]
     assert len(confirmed) == 4 == data["confirmation"]["sample"]
     assert data["total_designs"] >= 4
@@ -146,7 +147,7 @@ def test_sweep_json_counts_the_confirmed_designs(spec):
     assert data["spec_design"]["tasks"] == {"source": ["S.P"], "target": ["S.P"]}
     assert rows[CLAIM_START]["spec_design"] is True
     # The sample depends on the seed, and --confirm 0 confirms nothing.
-    none = _sweep(spec, InProcessExecutor(), confirm=0).to_json()
+    none = designs_json(_sweep(spec, InProcessExecutor(), confirm=0))
     assert none["confirmation"] is None and all(d["confirmed"] is None for d in none["designs"])
     assert any("--confirm 0" in line for line in none["not_done"])
     assert none["summary"][0]["confirmed_of"] is None
@@ -154,9 +155,9 @@ def test_sweep_json_counts_the_confirmed_designs(spec):
 
 def test_sampled_designs_beyond_the_listed_ones_are_reported(spec):
     facts = [parse_fact({"free_cells": 3}, "f", "target"), parse_fact({"free_cells": 3}, "g", "source")]
-    data = enumerate_designs(
+    data = designs_json(enumerate_designs(
         spec, box=(2, 2), facts=facts, executor=InProcessExecutor(), confirm=2, seed=3, max_listed=1
-    ).to_json()
+    ))
     assert data["total_designs"] > 3
     assert data["designs"][0]["index"] == 0 and data["listed_designs"] in (2, 3)
     assert [d["index"] for d in data["designs"]] == sorted(d["index"] for d in data["designs"])

@@ -13,6 +13,7 @@ from psrverify.errors import InvalidArgument, SpecError
 from psrverify.facts import parse_fact
 from psrverify.pocman import Maze, PocmanParams, connected_shapes, maze_rows
 from psrverify.spec import load_spec
+from psrverify.report.json import designs_json
 
 ROOT = Path(__file__).resolve().parents[2]
 NW = PocmanParams(sensors=("N", "W"))
@@ -190,7 +191,7 @@ def small_set2():
 def test_designs_combine_consistent_mazes_and_cross_facts(small_set2):
     spec, facts = small_set2
     sweep = enumerate_designs(spec, box=(3, 2), facts=facts)
-    out = sweep.to_json()
+    out = designs_json(sweep)
     assert out["box"] == "3x2"
     assert set(out["enumerated"]) == {"source-1", "source-2", "target"}
     assert out["designs"], "the small SET-2 space has designs"
@@ -209,7 +210,7 @@ def test_designs_combine_consistent_mazes_and_cross_facts(small_set2):
         # The vectorised count over the design grid agrees with the designs one by one.
         one_by_one = sum(c["holds"] for d in out["designs"] for c in d["claims"] if c["claim"] == row["claim"])
         assert row["of"] == counts and row["holds_in"] == one_by_one
-    listed = enumerate_designs(spec, box=(3, 2), facts=facts, max_listed=5).to_json()
+    listed = designs_json(enumerate_designs(spec, box=(3, 2), facts=facts, max_listed=5))
     assert listed["listed_designs"] == 5 and listed["total_designs"] == counts
     assert listed["summary"] == out["summary"]
     assert "resembles" in " ".join(out["eliminated_by"]["source-1"])
@@ -217,8 +218,8 @@ def test_designs_combine_consistent_mazes_and_cross_facts(small_set2):
 
 def test_results_do_not_depend_on_the_number_of_workers(small_set2):
     spec, facts = small_set2
-    one = enumerate_designs(spec, box=(3, 2), facts=facts, workers=1).to_json()
-    two = enumerate_designs(spec, box=(3, 2), facts=facts, workers=2).to_json()
+    one = designs_json(enumerate_designs(spec, box=(3, 2), facts=facts, workers=1))
+    two = designs_json(enumerate_designs(spec, box=(3, 2), facts=facts, workers=2))
     one.pop("seconds")
     two.pop("seconds")
     assert one == two

@@ -4,7 +4,7 @@ contract of ``python -m psrverify designs``)."""
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from psrverify.experiments.designs.claims import DesignClaim
@@ -106,48 +106,3 @@ class DesignSweep:
                 }
             )
         return rows
-
-    def to_json(self) -> dict[str, object]:
-        """The JSON contract of ``python -m psrverify designs``."""
-
-        def claims(items: Iterable[DesignClaim]) -> list[dict[str, object]]:
-            return [{"claim": c.claim, "holds": c.holds, "measured": c.measured} for c in items]
-
-        return {
-            "spec": self.spec,
-            "box": f"{self.box[0]}x{self.box[1]}",
-            "enumerated": dict(self.enumerated),
-            "consistent": dict(self.consistent),
-            "eliminated_by": {t: dict(v) for t, v in self.eliminated_by.items()},
-            "total_designs": self.total,
-            "listed_designs": len(self.designs),
-            "designs": [
-                {
-                    "index": d.index,
-                    "tasks": {name: list(rows) for name, rows in d.tasks},
-                    "probe_state": d.probe_state,
-                    "claims": claims(d.claims),
-                    "confirmed": None if d.confirmed is None else claims(d.confirmed),
-                }
-                for d in self.designs
-            ],
-            "summary": self.summary_rows(),
-            "confirmation": dict(self.confirmation) or None,
-            "spec_design": None
-            if self.spec_design is None
-            else {
-                "tasks": {name: list(rows) for name, rows in self.spec_design.tasks},
-                "probe_state": self.spec_design.probe_state,
-                "claims": claims(self.spec_design.claims),
-            },
-            "screen": {
-                "screened": self.screened,
-                "offsets": f"exhaustive optimum up to {self.exhaustive_length} steps" if self.screened else None,
-                "source_policy": "exact MDP Q-values weighted by the exact belief after the offset (QMDP)"
-                if self.screened
-                else None,
-                "fitness": self.fitness or None,
-            },
-            "not_done": list(self.not_done),
-            "seconds": dict(self.seconds),
-        }
