@@ -34,6 +34,7 @@ from psrverify.psr.io import load_psr
 from psrverify.psr.model import FloatPSR, LinearPSR
 from psrverify.results import CheckRun, CheckTransfer, EquivalenceRun, EquivalenceSide, PlanningResult, TaskVerification
 from psrverify.spec import Spec, Task
+from psrverify.validation import check_one_of
 
 if TYPE_CHECKING:
     from psrverify.planning.bounds import MDPBound, PBVIPolicy
@@ -373,7 +374,8 @@ def load_equivalence_side(
         return EquivalenceSide(argument=argument, task=psr.name, model=psr)
     spec = load_model(path, renormalise=renormalise)
     picked = spec.task(chosen, option=option)
-    return EquivalenceSide(argument=argument, task=picked.name, model=picked.pomdp)
+    sensors = None if picked.pocman is None else picked.pocman.sensors
+    return EquivalenceSide(argument=argument, task=picked.name, model=picked.pomdp, sensors=sensors)
 
 
 def run_equivalent(
@@ -383,12 +385,26 @@ def run_equivalent(
     task_a: str | None = None,
     task_b: str | None = None,
     renormalise: bool = False,
+    mapping: str = "identity",
     progress: Progress | None = None,
 ) -> EquivalenceRun:
-    """Prove two models equivalent or find their shortest distinguishing (history, test)."""
+    """Prove two models equivalent or find their shortest distinguishing (history, test).
+
+    ``mapping="auto"`` searches for an action/observation mapping under which they are
+    equivalent (:func:`psrverify.psr.mapping.find_mapping`); ``"identity"`` matches names.
+    """
+    check_one_of("mapping", mapping, ("identity", "auto"))
     phases = _Phases(progress)
     timed = phases.run
     side_a = timed("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise, option="--task-a"))
     side_b = timed("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise, option="--task-b"))
+    if mapping == "auto":
+        from psrverify.psr.mapping import find_mapping
+
+        sensors = None if side_a.sensors is None or side_b.sensors is None else (side_a.sensors, side_b.sensors)
+        search = phases.run_reporting(
+            "mapping search", lambda tick: find_mapping(side_a.model, side_b.model, sensors=sensors, progress=tick)
+        )
+        return EquivalenceRun(a=side_a, b=side_b, result=search.verdict, seconds=phases.seconds, mapping=search)
     result = phases.run_reporting("proof", lambda tick: equivalent(side_a.model, side_b.model, progress=tick))
     return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)

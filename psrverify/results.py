@@ -25,6 +25,7 @@ from psrverify.params import FITNESS_VARIANTS
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.discovery.closure import Discovery
 from psrverify.psr.equivalence import Equivalence, describe_steps
+from psrverify.psr.mapping import MappingSearch
 from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
 
@@ -142,6 +143,8 @@ class EquivalenceSide:
     argument: str
     task: str
     model: POMDP | LinearPSR
+    #: A Pocman task's sensor directions (reading-bit order), for ``--map auto``; else None.
+    sensors: tuple[str, ...] | None = None
 
     @property
     def kind(self) -> str:
@@ -155,16 +158,24 @@ class EquivalenceSide:
 
 @dataclass(frozen=True, eq=False)
 class EquivalenceRun:
-    """``psrverify equivalent A B``: both models, the verdict, and where the time went."""
+    """``psrverify equivalent A B``: both models, the verdict, and where the time went.
+
+    With ``--map auto``, ``mapping`` is the search (:func:`psrverify.psr.mapping.find_mapping`)
+    and ``result`` its ``verdict``: the proof under the mapping found, the counterexample of
+    the first candidate decided, or None when every bijection broke an exact invariant.
+    """
 
     a: EquivalenceSide
     b: EquivalenceSide
-    result: Equivalence
+    result: Equivalence | None
     seconds: Mapping[str, float]
+    mapping: MappingSearch | None = None
 
     @property
     def passed(self) -> bool:
-        return self.result.equivalent
+        if self.mapping is not None:
+            return self.mapping.found
+        return self.result is not None and self.result.equivalent
 
     def describe(self, steps: Encoded) -> str:
         """A history or test of the counterexample (indices of model A) in A's names."""

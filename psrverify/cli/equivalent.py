@@ -20,6 +20,9 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     eq.add_argument("b", metavar="B", help="the same kinds as A")
     eq.add_argument("--task-a", metavar="NAME", help="the task of A when A is a spec")
     eq.add_argument("--task-b", metavar="NAME", help="the task of B when B is a spec")
+    eq.add_argument("--map", choices=("identity", "auto"), default="identity",
+                    help="identity (default): match actions and observations by name; auto: search exactly for a "
+                    "bijection of actions and observations under which A and B are equivalent, and print it")
     eq.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write the verdict as JSON ('-': standard output)")
     common.model_options(eq)
 
@@ -31,7 +34,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     common.check_outputs(args)
     with common.progress_bars(err) as progress:
         run = run_equivalent(args.a, args.b, task_a=args.task_a, task_b=args.task_b,
-                             renormalise=args.renormalise, progress=progress)
+                             renormalise=args.renormalise, mapping=args.map, progress=progress)
     report.render_equivalence(console, run)
     if args.json:
         report.write_json_atomic(args.json, report.equivalence_json(run), flag="--json")

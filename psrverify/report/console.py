@@ -234,6 +234,10 @@ def render_equivalence(console: Console, run: EquivalenceRun) -> None:
         table.add_row(label, side.argument, side.task, side.kind, str(side.size), str(len(model.actions)), str(len(model.observations)))
     console.print(table)
     result = run.result
+    if run.mapping is not None:
+        _render_mapping(console, run)
+        return
+    assert result is not None, "without --map auto there is always a verdict"
     if result.equivalent:
         console.print(
             f"[green]equivalent[/]: A and B give every sequence of every length the same probability "
@@ -247,6 +251,44 @@ def render_equivalence(console: Console, run: EquivalenceRun) -> None:
             f"[bold red]not equivalent[/]: P({run.describe(found.test)} | {run.describe(found.history)}) "
             f"= {short(found.p_a)} in A but {short(found.p_b)} in B "
             f"(a shortest distinguishing sequence: {len(found.history) + len(found.test)} steps)"
+        )
+
+
+def _render_mapping(console: Console, run: EquivalenceRun) -> None:
+    """``equivalent --map auto``: the mapping as a table and its proof, or why there is none."""
+    from psrverify.numeric import short
+
+    search, result = run.mapping, run.result
+    assert search is not None
+    searched = (
+        f"searched: {search.action_candidates} of {search.action_bijections} action bijections keep the exact "
+        f"invariants; {search.observation_candidates} observation bijections within the invariant classes "
+        f"(of {search.observation_bijections} per action bijection); {search.consistent} candidate mappings "
+        f"keep every length-2 probability, {search.decided} decided exactly; {search.symmetries} symmetries "
+        f"of the square induce a candidate (tried first)"
+    )
+    if search.mapping is not None and result is not None:
+        table = Table(title=f"Mapping A -> B ({search.mapping.label})")
+        for column in ("kind", "A", "B"):
+            table.add_column(column)
+        for kind, pairs in (("action", search.mapping.actions), ("observation", search.mapping.observations)):
+            for x, y in pairs:
+                table.add_row(kind, x, y)
+        console.print(table)
+        console.print(
+            f"[green]equivalent under the mapping[/]: A relabelled gives every sequence of every length the "
+            f"probability B gives it (proof: forward space of dimension {result.dimension} over "
+            f"{result.letters} letters, {result.rounds} rounds, certified exactly)"
+        )
+        console.print(searched)
+        return
+    console.print("[bold red]no mapping[/]: no bijection of actions and observations makes A equivalent to B")
+    console.print(searched)
+    found = None if result is None else result.counterexample
+    if found is not None and search.tried is not None:
+        console.print(
+            f"first candidate decided ({search.tried.label}): P({run.describe(found.test)} | "
+            f"{run.describe(found.history)}) = {short(found.p_a)} in A but {short(found.p_b)} in B under it"
         )
 
 

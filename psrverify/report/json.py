@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     from psrverify.facts import FactResult
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.planning.evaluation import Return
+    from psrverify.psr.mapping import LabelMapping
     from psrverify.results import (
         CheckRun,
         CheckTransfer,
@@ -193,12 +194,14 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
 
 
 def equivalence_json(run: EquivalenceRun) -> dict[str, object]:
-    """The ``equivalent --json`` document."""
+    """The ``equivalent --json`` document (with ``--map auto``: ``mapping`` and ``mapping_search``)."""
     result = run.result
+    if run.mapping is not None:
+        return _mapped_equivalence_json(run)
+    assert result is not None, "without --map auto there is always a verdict"
     found = result.counterexample
     return {
-        "a": {"argument": run.a.argument, "task": run.a.task, "kind": run.a.kind, "size": run.a.size},
-        "b": {"argument": run.b.argument, "task": run.b.task, "kind": run.b.kind, "size": run.b.size},
+        **_equivalence_sides(run),
         "equivalent": result.equivalent,
         "proof": result.proof,
         "dimension": result.dimension,
@@ -207,6 +210,56 @@ def equivalence_json(run: EquivalenceRun) -> dict[str, object]:
         "counterexample": None
         if found is None
         else {
+            "history": run.describe(found.history),
+            "test": run.describe(found.test),
+            "p_a": str(found.p_a),
+            "p_b": str(found.p_b),
+        },
+        "seconds": dict(run.seconds),
+    }
+
+
+def _equivalence_sides(run: EquivalenceRun) -> dict[str, object]:
+    return {
+        label: {"argument": side.argument, "task": side.task, "kind": side.kind, "size": side.size}
+        for label, side in (("a", run.a), ("b", run.b))
+    }
+
+
+def _mapping_json(mapping: LabelMapping | None) -> dict[str, object] | None:
+    if mapping is None:
+        return None
+    return {"label": mapping.label, "actions": dict(mapping.actions), "observations": dict(mapping.observations)}
+
+
+def _mapped_equivalence_json(run: EquivalenceRun) -> dict[str, object]:
+    """``equivalent --map auto --json``: the mapping found (A name -> B name, or null), what was
+    searched, and the verdict under the mapping found or under the first candidate decided."""
+    search, result = run.mapping, run.result
+    assert search is not None
+    found = None if result is None else result.counterexample
+    return {
+        **_equivalence_sides(run),
+        "equivalent": search.found,
+        "proof": True,
+        "mapping": _mapping_json(search.mapping),
+        "mapping_search": {
+            "action_bijections": search.action_bijections,
+            "action_candidates": search.action_candidates,
+            "observation_bijections": str(search.observation_bijections),
+            "observation_candidates": str(search.observation_candidates),
+            "consistent": search.consistent,
+            "decided": search.decided,
+            "symmetries": search.symmetries,
+            "bound": search.bound,
+        },
+        "dimension": None if result is None else result.dimension,
+        "letters": None if result is None else result.letters,
+        "rounds": None if result is None else result.rounds,
+        "counterexample": None
+        if found is None
+        else {
+            "mapping": _mapping_json(search.tried),
             "history": run.describe(found.history),
             "test": run.describe(found.test),
             "p_a": str(found.p_a),
