@@ -70,6 +70,14 @@ def test_the_general_search_finds_the_rotation_without_the_sensors():
     assert search.decided < 100  # the distinguishing words, kept as nogoods, prune the pellet class
 
 
+def test_the_target_psr_is_found_to_be_the_rotated_maze():
+    # a PSR has no sensors: the general search alone, PSR on one side, POMDP on the other
+    b = pocman(ROTATED, ("E", "N"))
+    search = find_mapping(build_psr(pocman(TARGET, NW)), b)
+    assert search.mapping is not None and dict(search.mapping.actions) == {"N": "E", "E": "S", "S": "W", "W": "N"}
+    assert dict(search.mapping.observations) == {x: x for x in READINGS}
+
+
 @pytest.mark.parametrize("planted", ["wall", "accuracy"])
 def test_a_planted_change_leaves_no_mapping(planted):
     b = pocman(WALLED, ("E", "N")) if planted == "wall" else pocman(ROTATED, ("E", "N"), sensor_accuracy=F(9, 10))
