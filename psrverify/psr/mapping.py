@@ -184,11 +184,13 @@ def _first_candidates(
                 yield found[0], found[1], name
 
 
-def _pruned_space(sa: Statistics, sb: Statistics, bound: int) -> list[tuple[tuple[int, ...], list[tuple[list[int], list[int]]]]]:
-    """The φ that keep the action invariants, each with its observation classes; refused
-    when more than ``bound`` φ keep them."""
+def _pruned_space(
+    sa: Statistics, sb: Statistics, bound: int, *, refuse: bool
+) -> list[tuple[tuple[int, ...], list[tuple[list[int], list[int]]]]]:
+    """The φ that keep the action invariants, each with its observation classes (at most
+    ``bound + 1`` φ); with ``refuse``, more than ``bound`` of them is refused."""
     phis = action_bijections(sa, sb, bound)
-    if len(phis) > bound:
+    if refuse and len(phis) > bound:
         raise LimitExceeded(
             f"--map auto: more than {bound} action bijections keep the exact invariants; "
             "compare with --map identity, or relabel one model by hand"
@@ -262,13 +264,14 @@ def find_mapping(
             f"{b.name!r} {len(b.actions)} and {len(b.observations)}: a mapping needs the same numbers"
         )
     sa, sb = Statistics(a), Statistics(b)
-    kept = _pruned_space(sa, sb, max_candidates)
     decide = _Decider(a, b, sa, sb, max_candidates, progress)
     symmetries = 0
     for phi, psi, label in _first_candidates(a, b, sensors):
         symmetries += label != "identity"
         if decide.proof is None:
             decide(phi, psi, label)
+    # counted also when a first candidate was equivalent (then never refused)
+    kept = _pruned_space(sa, sb, max_candidates, refuse=decide.proof is None)
     for phi, classes in kept if decide.proof is None else ():
         if any(decide(phi, psi, "search") for psi in observation_bijections(sa, sb, phi, classes, decide.nogoods)):
             break

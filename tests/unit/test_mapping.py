@@ -116,6 +116,8 @@ def test_relabel_a_psr_and_compare_it_with_its_relabelled_pomdp(tiger_model):
 def test_a_search_over_the_bound_is_refused_naming_the_option():
     with pytest.raises(LimitExceeded, match="--map"):
         find_mapping(pocman(TARGET, ALL), pocman(ROTATED, ALL), max_candidates=3)
+    # the symmetries come before the bound: the rotation is still found
+    assert find_mapping(pocman(TARGET, ALL), pocman(ROTATED, ALL), sensors=(ALL, ALL), max_candidates=1).found
 
 
 @pytest.fixture
