@@ -27,8 +27,9 @@ from psrverify.psr.build import build_psr
 from psrverify.psr.model import FloatPSR, LinearPSR
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
 from psrverify.transfer.genetic import GeneticParams
+from psrverify.transfer.belief_offsets import BeliefOffsetProblem
 from psrverify.transfer.offsets import OffsetProblem
-from psrverify.transfer.projection import action_map, core_test_projection_matrix, validating_matrix
+from psrverify.transfer.projection import action_map, core_test_projection_matrix, encode_tests, validating_matrix
 from psrverify.transfer.validating import (
     BatchedRun,
     QMDPSourcePolicy,
@@ -148,12 +149,15 @@ class TransferSetup:
         *,
         exhaustive_length: int | None = None,
         source_policy: str = "q_learning",
+        offsets: str = "history",
     ) -> ValidatingTestProjectionController:
         """Algorithm 3 with every source's Q (``params`` default: the spec's).
 
         Controls: ``exhaustive_length`` takes the exhaustive optimum offsets instead of the
         genetic search's; ``source_policy="qmdp"`` acts with QMDP on the source's belief
-        after the offset instead of the source's Q-learning."""
+        after the offset instead of the source's Q-learning.  ``offsets="belief"`` takes the
+        optimal source belief over the simplex of its states instead of a history offset
+        (:mod:`psrverify.transfer.belief_offsets`)."""
         params = params or self.genetic
         if source_policy not in SOURCE_POLICIES:
             raise InvalidArgument(f"source_policy must be one of {', '.join(SOURCE_POLICIES)}, got {source_policy!r}")
@@ -164,6 +168,7 @@ class TransferSetup:
                 q[s.name],
                 action_map(s.pomdp, self.target.pomdp),
                 QMDPSourcePolicy(s.pomdp.to_float(), self.source_bound(s)) if source_policy == "qmdp" else None,
+                self.belief_problem(s) if offsets == "belief" else None,
             )
             for s, m in zip(self.sources, self.source_validating)
         )
@@ -173,7 +178,13 @@ class TransferSetup:
             sources,
             params,
             exhaustive_length=exhaustive_length,
+            offsets=offsets,
         )
+
+    def belief_problem(self, source: TaskModel) -> BeliefOffsetProblem:
+        """A source's states' exact predictions of its core tests and the validating tests."""
+        tests = encode_tests(source.pomdp, self.validating_tests, what="validating test")
+        return BeliefOffsetProblem.create(source.pomdp, source.exact_psr.core_tests, tests)
 
     def run_validating(
         self,
@@ -185,10 +196,14 @@ class TransferSetup:
         *,
         exhaustive_length: int | None = None,
         source_policy: str = "q_learning",
+        offsets: str = "history",
     ) -> BatchedRun:
         """Algorithm 3 in the target, ``experiment.batch`` episodes in lockstep."""
+        controller = self.validating_controller(
+            q, params, exhaustive_length=exhaustive_length, source_policy=source_policy, offsets=offsets
+        )
         return run_validating_episodes(
-            self.validating_controller(q, params, exhaustive_length=exhaustive_length, source_policy=source_policy),
+            controller,
             self.target.pomdp,
             rewards=self.target.rewards,
             terminal=self.target.terminal,

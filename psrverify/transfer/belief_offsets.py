@@ -48,7 +48,8 @@ import numpy as np
 from psrverify.errors import InvalidArgument
 from psrverify.linalg import ExactMatrix
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.transfer.fitness import DOT_FLOOR
+from psrverify.transfer.fitness import DOT_FLOOR, fitness_from_projections
+from psrverify.transfer.offsets import Offset
 from psrverify.validation import check_one_of, is_exact
 
 __all__ = [
@@ -60,6 +61,7 @@ __all__ = [
     "distance_belief_offset",
     "optimality_holds",
     "product_belief_states",
+    "belief_decision",
 ]
 
 #: The fitness variants with a closed-form (or exact finite) optimum over the simplex.
@@ -73,14 +75,11 @@ def _dot(u: Sequence[Fraction], v: Sequence[Fraction]) -> Fraction:
 
 
 def _combine(weights: Sequence[Fraction], rows: Sequence[Sequence[Fraction]], width: int) -> Vector:
-    """``sum_i weights_i rows_i``: a belief times a matrix, as rows."""
-    out = [Fraction(0)] * width
-    for w, row in zip(weights, rows):
-        if w:
-            for j, x in enumerate(row):
-                if x:
-                    out[j] += w * x
-    return tuple(out)
+    """``sum_i weights_i rows_i``: a belief times a matrix (``width`` columns), exactly."""
+    if not width:
+        return ()
+    product = ExactMatrix.from_fractions([list(weights)]).rep * ExactMatrix.from_fractions(rows).rep
+    return ExactMatrix(product).to_fractions()[0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -315,3 +314,43 @@ def product_belief_states(problem: BeliefOffsetProblem, chi_targets: np.ndarray)
     w = chi_targets @ problem.float_projection.T  # [N, |S|]
     state = np.argmax(w, axis=1)
     return state, w[np.arange(w.shape[0]), state]
+
+
+def belief_decision(problem: BeliefOffsetProblem, chi_target: np.ndarray, variant: str) -> Offset:
+    """Step 2 of Algorithm 3 with a belief-space offset, for a float target projection (the
+    decision path): the optimum as an :class:`~psrverify.transfer.offsets.Offset` with no
+    history, ``P = 1`` and the PSR state ``P(Q | b*)`` as its prediction vector (float64).
+
+    ``product``/``paper``: the vertex argument in float64 (:func:`product_belief_states`).
+    ``distance``: Wolfe's algorithm in rationals on ``chi^T`` converted exactly from its float
+    value (``Fraction(x)`` is exact), so the optimum is exact for the given float projection.
+    ``evaluations`` counts the states scored (``product``) or Wolfe's cycles (``distance``).
+    """
+    check_one_of("variant", variant, BELIEF_VARIANTS)
+    chi = np.asarray(chi_target, dtype=np.float64)
+    if variant == "distance":
+        exact = distance_belief_offset(problem, [Fraction(float(x)) for x in chi])
+        prediction = np.array([float(x) for x in exact.prediction], dtype=np.float64)
+        projection = np.array([float(x) for x in exact.projection], dtype=np.float64)
+        evaluations = exact.steps
+    else:
+        if variant == "product":
+            state = int(product_belief_states(problem, chi[None, :])[0][0])
+        else:
+            state = int(np.argmin(problem.float_projection @ chi))
+        prediction = problem.float_core_outcomes[state].copy()
+        projection = problem.float_projection[state].copy()
+        evaluations = problem.n_states
+    fitness = float(fitness_from_projections(np.ones(1), projection[None, :], chi, variant, 0.0)[0])
+    dot = float(projection @ chi)
+    norms = float(np.linalg.norm(projection) * np.linalg.norm(chi))
+    return Offset(
+        history=(),
+        fitness=fitness,
+        probability=1.0,
+        prediction=prediction,
+        projection=projection,
+        dot=dot,
+        cosine=dot / norms if norms > 0 else 0.0,
+        evaluations=evaluations,
+    )

@@ -5,7 +5,9 @@ At every step in the target, with its prediction vector ``b^T(h)``:
 1. ``chi^T(V, h) = b^T(h) @ M^T_V``, the target's projection onto the validating tests;
 2. for every source S_i, the history offset ``H^i_o`` maximising the fitness of
    Eq. (s1)/(s2) against ``chi^T`` (:func:`~psrverify.transfer.genetic.search_offset`,
-   or the exhaustive optimum when ``exhaustive_length`` is given);
+   or the exhaustive optimum when ``exhaustive_length`` is given), or with
+   ``offsets="belief"`` the source belief maximising it over the simplex of the source's
+   states (:mod:`psrverify.transfer.belief_offsets`, paper sec. 6);
 3. ``S* = argmax_i`` fitness of ``H^i_o`` (Eq. (s2) is the similarity);
 4. the action ``argmax_a Q^{S*}(b^{S*}(H^{S*}_o), a)``;
 
@@ -29,17 +31,19 @@ from typing import cast
 import numpy as np
 
 from psrverify.errors import InvalidArgument, ModelError
-from psrverify.validation import check_int
+from psrverify.validation import check_int, check_one_of
 from psrverify.planning.bounds import MDPBound
 from psrverify.planning.evaluation import EpisodeRules, Return, check_episodes
 from psrverify.planning.qlearning import CMACQ
 from psrverify.pomdp import POMDP, Encoded, FloatPOMDP
 from psrverify.psr.model import FloatPSR
+from psrverify.transfer.belief_offsets import BELIEF_VARIANTS, BeliefOffsetProblem, belief_decision
 from psrverify.transfer.exhaustive import exhaustive_offset
 from psrverify.transfer.genetic import GeneticParams, search_offsets
 from psrverify.transfer.offsets import Offset, OffsetGroup, OffsetProblem
 
 __all__ = [
+    "OFFSET_METHODS",
     "ValidatingSource",
     "QMDPSourcePolicy",
     "ValidatingDecision",
@@ -47,6 +51,11 @@ __all__ = [
     "BatchedRun",
     "run_validating_episodes",
 ]
+
+
+#: Where step 2 looks for an offset: histories (the paper's; the genetic search or the
+#: exhaustive optimum), or beliefs over the source's states.
+OFFSET_METHODS = ("history", "belief")
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +68,8 @@ class ValidatingSource:
         q: its CMAC Q-function over its own prediction vectors.
         action_map: the target's index of each source action (same names), or None when the
             indices agree.
+        policy: the QMDP control for step 4, or None (the source's Q).
+        belief: the source's states' exact predictions, for ``offsets="belief"``.
     """
 
     name: str
@@ -66,6 +77,7 @@ class ValidatingSource:
     q: CMACQ
     action_map: tuple[int, ...] | None = None
     policy: QMDPSourcePolicy | None = None
+    belief: BeliefOffsetProblem | None = None
 
     def target_action(self, action: int) -> int:
         return action if self.action_map is None else self.action_map[action]
@@ -118,6 +130,11 @@ class ValidatingTestProjectionController:
         params: the genetic search's parameters (its ``fitness`` variant is the similarity).
         exhaustive_length: if given, offsets are the exact optimum over all possible
             histories up to this length instead of the genetic search's result.
+        offsets: ``"history"`` (the default: the genetic search, or the exhaustive optimum)
+            or ``"belief"``: the optimal source belief over the simplex of its states, for
+            the fitness variants with an exact optimum (``product``, ``paper``, ``distance``);
+            every source needs its :attr:`ValidatingSource.belief` and acts with its Q on
+            the belief's PSR state.
 
     ``last`` holds the :class:`ValidatingDecision` of the latest :meth:`act`.
     """
@@ -130,9 +147,13 @@ class ValidatingTestProjectionController:
         params: GeneticParams,
         *,
         exhaustive_length: int | None = None,
+        offsets: str = "history",
     ) -> None:
         if not sources:
             raise InvalidArgument("validating-test projection needs at least one source")
+        check_one_of("offsets", offsets, OFFSET_METHODS)
+        if offsets == "belief":
+            _check_belief_sources(sources, params, exhaustive_length)
         target_validating = np.asarray(target_validating, dtype=np.float64)
         if target_validating.shape[0] != target_psr.rank:
             raise InvalidArgument(
@@ -154,6 +175,7 @@ class ValidatingTestProjectionController:
         self.group = OffsetGroup.create(tuple(s.problem for s in self.sources))
         self.params = params
         self.exhaustive_length = exhaustive_length
+        self.offsets = offsets
         self.prediction = np.asarray(target_psr.initial, dtype=np.float64)
         self.last: ValidatingDecision | None = None
 
@@ -164,7 +186,11 @@ class ValidatingTestProjectionController:
     def decide_projection(self, chi_target: np.ndarray, rng: np.random.Generator) -> ValidatingDecision:
         """Steps 2-4 for a given target projection chi^T(V, h)."""
         chi_target = np.asarray(chi_target, dtype=np.float64)
-        if self.exhaustive_length is None:
+        if self.offsets == "belief":
+            offsets = [
+                belief_decision(cast(BeliefOffsetProblem, s.belief), chi_target, self.params.fitness) for s in self.sources
+            ]
+        elif self.exhaustive_length is None:
             offsets = list(cast(tuple[Offset, ...], search_offsets(self.group, chi_target, self.params, rng)))
         else:
             offsets = []
@@ -192,6 +218,23 @@ class ValidatingTestProjectionController:
 
     def observe(self, action: int, observation: int) -> None:
         self.prediction = self.target.update(self.prediction, action, observation)
+
+
+def _check_belief_sources(sources: Sequence[ValidatingSource], params: GeneticParams, exhaustive_length: int | None) -> None:
+    """``offsets="belief"`` needs every source's belief problem, its own Q (the QMDP control
+    acts on a history) and a fitness with an exact optimum over the simplex."""
+    if exhaustive_length is not None:
+        raise InvalidArgument("offsets='belief' searches no histories: leave exhaustive_length unset")
+    if params.fitness not in BELIEF_VARIANTS:
+        raise InvalidArgument(
+            f"offsets='belief' needs a fitness with an exact optimum over the simplex ({', '.join(BELIEF_VARIANTS)}), "
+            f"got {params.fitness!r}"
+        )
+    for s in sources:
+        if s.belief is None:
+            raise InvalidArgument(f"offsets='belief': source {s.name!r} has no belief problem (ValidatingSource.belief)")
+        if s.policy is not None:
+            raise InvalidArgument(f"offsets='belief': source {s.name!r} has a QMDP policy, which acts on a history offset")
 
 
 @dataclass(frozen=True)
@@ -320,7 +363,7 @@ def _decide_batch(
     """Algorithm 3's actions for a batch of target prediction vectors, and how many
     of them each source won."""
     chis = predictions @ controller.validating
-    if controller.exhaustive_length is None:
+    if controller.exhaustive_length is None and controller.offsets == "history":
         offsets = cast(list[tuple[Offset, ...]], search_offsets(controller.group, chis, controller.params, rng))
     else:
         offsets = [controller.decide_projection(chi, rng).offsets for chi in chis]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from psrverify.errors import ModelError
+from psrverify.errors import InvalidArgument, ModelError
 from psrverify.experiments import prepare, train_all
 from psrverify.notation import parse_paper
 from psrverify.planning.evaluation import PSRGreedyController, RandomController, run_episodes
@@ -17,6 +17,7 @@ from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import from_arrays, simulate
 from psrverify.psr.build import build_psr
 from psrverify.spec import load_spec
+from psrverify.transfer.belief_offsets import distance_belief_offset, optimality_holds, product_belief_offset
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
 from psrverify.transfer.exhaustive import exhaustive_offset
 from psrverify.transfer.projection import (
@@ -249,3 +250,56 @@ def test_exhaustive_controller_matches_exact_probabilities(copy_setup):
         assert offset.probability == pytest.approx(float(pomdp.history_probability(offset.history)), rel=1e-10)
         assert pomdp.history_probability(offset.history) > Fraction(0)
         controller.observe(a, o)
+
+
+# ------------------------------------------------ belief-space offsets (issue 18)
+def test_belief_offsets_in_the_controller(copy_setup):
+    """offsets="belief": the best state's PSR state, at least as fit as any history offset."""
+    setup, q = copy_setup
+    controller = setup.validating_controller(q, offsets="belief")
+    history = setup.validating_controller(q, exhaustive_length=3)
+    assert setup.validating_controller(q).offsets == "history"  # the default is unchanged
+    rng = np.random.default_rng(7)
+    problem = controller.sources[0].belief
+    controller.reset()
+    for a, o in simulate(setup.target.pomdp, 8, rng).steps:
+        chi = controller.prediction @ controller.validating
+        decision = controller.decide(controller.prediction, rng)
+        (offset,) = decision.offsets
+        exact = product_belief_offset(problem, [Fraction(float(x)) for x in chi])
+        assert offset.history == () and offset.probability == 1.0
+        assert offset.fitness == pytest.approx(float(exact.value), rel=1e-12)
+        np.testing.assert_allclose(offset.prediction, [float(x) for x in exact.prediction], rtol=1e-12)
+        assert decision.action == q["source"].greedy(offset.prediction)
+        (best,) = history.decide(controller.prediction, rng).offsets
+        assert offset.fitness >= best.fitness - 1e-12  # a history's belief lies in the simplex
+        controller.observe(a, o)
+
+
+def test_belief_offsets_distance_is_optimal_and_runs_in_lockstep(copy_setup):
+    setup, q = copy_setup
+    controller = setup.validating_controller(q, replace(setup.genetic, fitness="distance"), offsets="belief")
+    chi = setup.target.psr.initial @ setup.target_validating
+    (offset,) = controller.decide(setup.target.psr.initial, np.random.default_rng(0)).offsets
+    problem = controller.sources[0].belief
+    exact = distance_belief_offset(problem, [Fraction(float(x)) for x in chi])
+    assert optimality_holds(problem, [Fraction(float(x)) for x in chi], exact)
+    assert offset.fitness == pytest.approx(exact.fitness, rel=1e-12)
+    run = setup.run_validating(q, 20, np.random.default_rng(1), offsets="belief")
+    assert run.result.episodes == 20 and run.decisions == sum(run.result.steps)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "word"),
+    [
+        ({"offsets": "beliefs"}, "did you mean 'belief'"),
+        ({"offsets": "belief", "exhaustive_length": 2}, "exhaustive_length"),
+        ({"offsets": "belief", "source_policy": "qmdp"}, "QMDP"),
+    ],
+)
+def test_belief_offsets_refused(copy_setup, kwargs, word):
+    setup, q = copy_setup
+    with pytest.raises(InvalidArgument, match=word):
+        setup.validating_controller(q, **kwargs)
+    with pytest.raises(InvalidArgument, match="cosine"):
+        setup.validating_controller(q, replace(setup.genetic, fitness="cosine"), offsets="belief")
