@@ -48,13 +48,13 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
 import numpy as np
 
 from psrverify.errors import InvalidArgument
-from psrverify.validation import check_int
 from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.build import build_psr
 from psrverify.psr.model import LinearPSR
 from psrverify.rewards import Rewards
 from psrverify.spec import Task
+from psrverify.validation import check_int
 
 __all__ = [
     "TaskEnv",

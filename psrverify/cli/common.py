@@ -206,6 +206,11 @@ def parse_steps(text: str, where: str) -> Steps:
     return parse_sequence(text, where=where)
 
 
+def workers(args: argparse.Namespace) -> int:
+    """``--workers N``, or one worker per core when it is not given."""
+    return int(args.workers or os.cpu_count() or 1)
+
+
 def check_outputs(args: argparse.Namespace) -> None:
     """Refuse unusable output paths before the work, not after it."""
     from psrverify.io import check_folder, check_output

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 from typing import TYPE_CHECKING
 
 from psrverify.cli import common
@@ -41,7 +40,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
 
     common.check_outputs(args)
     spec = load_spec(args.spec, renormalise=args.renormalise)
-    executor = executor_for(args.workers or os.cpu_count() or 1, args.scheduler)
+    executor = executor_for(common.workers(args), args.scheduler)
     with common.progress_bars(err) as progress:
         sweep = enumerate_designs(
             spec,

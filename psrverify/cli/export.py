@@ -32,8 +32,8 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
-    from psrverify.io import write_atomic
     from psrverify.cassandra import export
+    from psrverify.io import write_atomic
     from psrverify.numeric import parse_exact
     from psrverify.spec import load_model, pick_task
 

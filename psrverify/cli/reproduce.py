@@ -59,7 +59,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
         spec = quick_reproduce_spec(spec)
     out, default = _report_folder(args, spec)
     check_folder(out, parents=default, flag=None if default else "--out")  # refuse a bad folder before the run
-    workers = args.workers or os.cpu_count() or 1
+    workers = common.workers(args)
     sensitivity = _designs_file(args, spec)  # a bad --designs file is refused before the run
     with sigterm_as_interrupt():
         with common.progress_bars(err) as progress:
@@ -162,9 +162,9 @@ def _design_sweep(
 ) -> dict[str, object]:
     """``reproduce --design-box RxC``: the design-sensitivity section from a sweep run here."""
     from psrverify.executor import executor_for
-    from psrverify.report import designs_json
     from psrverify.experiments.design_section import QUICK_CONFIRM, REPRODUCE_CONFIRM, design_section
     from psrverify.experiments.designs import enumerate_designs
+    from psrverify.report import designs_json
 
     default = QUICK_CONFIRM if args.quick else REPRODUCE_CONFIRM
     sweep = enumerate_designs(

@@ -40,7 +40,6 @@ from fractions import Fraction
 import numpy as np
 
 from psrverify.errors import SpecError
-from psrverify.validation import is_number
 from psrverify.experiments.setup import TaskModel, TransferSetup
 from psrverify.experiments.similarity import (
     SourceMatch,
@@ -51,6 +50,7 @@ from psrverify.experiments.similarity import (
 from psrverify.experiments.sweeps import Sweeps, TrialSummary
 from psrverify.planning.evaluation import Return
 from psrverify.results import CheckTransfer, Claim
+from psrverify.validation import is_number
 
 __all__ = ["ClaimInputs", "CLAIMS", "paper_claims", "shortest_to_pellet"]
 

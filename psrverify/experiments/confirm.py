@@ -46,8 +46,8 @@ from psrverify.experiments.sweeps import TrialSummary
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.psr.build import build_psr
-from psrverify.transfer.projection import core_test_projection_matrix, validating_matrix
 from psrverify.results import Claim
+from psrverify.transfer.projection import core_test_projection_matrix, validating_matrix
 from psrverify.validation import is_integer
 
 if TYPE_CHECKING:

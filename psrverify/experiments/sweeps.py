@@ -40,13 +40,13 @@ import numpy as np
 from scipy import stats
 
 from psrverify.errors import InvalidArgument
-from psrverify.validation import is_integer
 from psrverify.executor import Executor, executor_for
 from psrverify.experiments.setup import Progress, TransferSetup, train_all, trial_seeds
 from psrverify.experiments.stopping import STOPS, Stopped, stop_workers
 from psrverify.planning.bounds import PBVIController, mdp_bound, pbvi
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.transfer.genetic import FITNESS_VARIANTS
+from psrverify.validation import is_integer
 
 __all__ = [
     "TrialSummary",

@@ -18,10 +18,10 @@ import numpy as np
 from scipy import stats
 
 from psrverify.errors import InvalidArgument
-from psrverify.validation import check_int
 from psrverify.planning.qlearning import CMACQ, task_arrays
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import FloatPSR
+from psrverify.validation import check_int
 
 __all__ = [
     "Return",

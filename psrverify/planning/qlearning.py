@@ -20,11 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from psrverify.errors import InvalidArgument
-from psrverify.validation import check_float, check_int
 from psrverify.params import QLearningParams  # re-exported: the class lives in psrverify.params
 from psrverify.planning.tiles import TileCoder
 from psrverify.pomdp import POMDP, Encoded, FloatPOMDP, simulate
 from psrverify.psr.model import FloatPSR
+from psrverify.validation import check_float, check_int
 
 __all__ = [
     "QLearningParams",

@@ -38,7 +38,6 @@ if TYPE_CHECKING:  # pragma: no cover - scipy is imported where it is used (read
 import numpy as np
 
 from psrverify.errors import ModelError, did_you_mean
-from psrverify.numeric import to_float
 from psrverify.notation import (
     Steps,
     format_pairs,
@@ -46,6 +45,7 @@ from psrverify.notation import (
     is_paper_label,
     split_observation_label,
 )
+from psrverify.numeric import to_float
 from psrverify.pomdp.base import Encoded, Matrix, Pairs, Vector
 from psrverify.pomdp.floats import FloatPOMDP
 from psrverify.pomdp.sparse import SparseRows

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
-from functools import cached_property
 from fractions import Fraction
+from functools import cached_property
 
 from psrverify.errors import InvalidArgument
 from psrverify.linalg import (

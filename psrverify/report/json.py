@@ -23,8 +23,8 @@ from psrverify.report.text import POLICIES
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.checks import CheckResult
     from psrverify.experiments.designs import Design, DesignClaim, DesignSweep
-    from psrverify.facts import FactResult
     from psrverify.experiments.sweeps import TrialSummary
+    from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.psr.mapping import LabelMapping
     from psrverify.results import (

@@ -31,7 +31,6 @@ from typing import cast
 import numpy as np
 
 from psrverify.errors import InvalidArgument, ModelError
-from psrverify.validation import check_int, check_one_of
 from psrverify.planning.bounds import MDPBound
 from psrverify.planning.evaluation import EpisodeRules, Return, check_episodes
 from psrverify.planning.qlearning import CMACQ
@@ -41,6 +40,7 @@ from psrverify.transfer.belief_offsets import BELIEF_VARIANTS, BeliefOffsetProbl
 from psrverify.transfer.exhaustive import exhaustive_offset
 from psrverify.transfer.genetic import GeneticParams, search_offsets
 from psrverify.transfer.offsets import Offset, OffsetGroup, OffsetProblem
+from psrverify.validation import check_int, check_one_of
 
 __all__ = [
     "OFFSET_METHODS",

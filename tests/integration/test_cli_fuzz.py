@@ -197,8 +197,6 @@ def _mutations(text: str) -> st.SearchStrategy[str]:
     return mutate()
 
 
-# Until the merge: spec.py turns `1e999` into float (OverflowError, issue 8 class 1, the spec
-# helper's part). The lead removes this mark when the merged suite passes without it.
 @robustness()
 @given(text=_mutations(TINY_EXPLICIT))
 def test_any_spec_text_gives_a_documented_outcome(tmp_path_factory, text):

@@ -21,7 +21,14 @@ from psrverify.experiments.designs.claims import (
     measured,
     side_of,
 )
-from psrverify.experiments.designs.combine import Combined, combine, count_designs, enumerate_spaces, spec_facts, task_spaces
+from psrverify.experiments.designs.combine import (
+    Combined,
+    combine,
+    count_designs,
+    enumerate_spaces,
+    spec_facts,
+    task_spaces,
+)
 from psrverify.experiments.designs.jobs import Progress, map_jobs
 from psrverify.experiments.designs.records import Design, DesignSweep
 from psrverify.experiments.designs.screening import (

@@ -5,8 +5,8 @@ supports, and exactly, each new one its parent times one step ``T_ao``."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from functools import cached_property
 from fractions import Fraction
+from functools import cached_property
 from math import gcd, lcm
 
 import numpy as np
