@@ -11,7 +11,7 @@ Randomness: every function takes a seed or a ``numpy.random.Generator``.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -51,6 +51,7 @@ __all__ = [
     "prepare",
     "train_all",
     "trial_seeds",
+    "with_validating_tests",
 ]
 
 Progress = Callable[[int, int], None]
@@ -285,6 +286,21 @@ def prepare(spec: Spec, psrs: Mapping[str, LinearPSR] | None = None) -> Transfer
         paper=dict(spec.paper),
         spec_path=str(spec.path),
         paper_where={key: spec.where(key) for key in spec.lines if key == "paper" or key.startswith("paper.")},
+    )
+
+
+def with_validating_tests(setup: TransferSetup, tests: tuple[Steps, ...], texts: tuple[str, ...]) -> TransferSetup:
+    """``setup`` with validating tests ``tests`` (in the target's letters; ``texts`` as shown):
+    M^T_V and every source's M^{S_i}_V recomputed exactly (a source's letters are the
+    target's names, after any mapping :func:`~psrverify.experiments.methods.method_setup` applied)."""
+    if len(tests) != len(texts) or not tests:
+        raise InvalidArgument(f"validating tests need one text each and at least one test, got {len(tests)} / {len(texts)}")
+    return replace(
+        setup,
+        validating_tests=tests,
+        validating_texts=texts,
+        target_validating=validating_matrix(setup.target.pomdp, setup.target.exact_psr, tests),
+        source_validating=tuple(validating_matrix(s.pomdp, s.exact_psr, tests) for s in setup.sources),
     )
 
 
