@@ -19,10 +19,15 @@ into the setup a method runs on; :data:`METHODS` is the list every design sweep 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
+from psrverify.errors import InvalidArgument
 from psrverify.validation import check_one_of
 
-__all__ = ["VALIDATING_CHOICES", "MAPPING_CHOICES", "OFFSET_CHOICES", "TransferMethod", "METHODS", "PAPER"]
+if TYPE_CHECKING:
+    from psrverify.experiments.setup import TransferSetup
+
+__all__ = ["VALIDATING_CHOICES", "MAPPING_CHOICES", "OFFSET_CHOICES", "TransferMethod", "METHODS", "PAPER", "method_setup"]
 
 #: Where the validating tests come from.
 VALIDATING_CHOICES = ("spec", "auto")
@@ -66,3 +71,16 @@ METHODS = (
     TransferMethod("mapping", mapping="auto"),
     TransferMethod("all three", validating="auto", offsets="belief", mapping="auto"),
 )
+
+
+def method_setup(setup: TransferSetup, method: TransferMethod) -> TransferSetup:
+    """The setup ``method`` runs Algorithm 3 on: each source relabelled into the target's letters
+    by its chosen mapping (``mapping="auto"``) first, then the validating tests chosen on the
+    mapped sources (``validating="auto"``); the offsets are the run's option
+    (``setup.run_validating(..., offsets=method.offsets)``).  Training is unaffected: a mapping
+    renames letters and keeps indices, so each task's Q-function is the same."""
+    if method.mapping == "auto":
+        raise InvalidArgument("mapping='auto' is not available yet")
+    if method.validating == "auto":
+        raise InvalidArgument("validating='auto' is not available yet")
+    return setup
