@@ -55,6 +55,7 @@ __all__ = [
     "relabel",
     "square_mapping",
     "find_mapping",
+    "candidate_mappings",
 ]
 
 #: The most candidate mappings :func:`find_mapping` decides (and the most action bijections it keeps).
@@ -289,3 +290,32 @@ def find_mapping(
         symmetries=symmetries,
         bound=max_candidates,
     )
+
+
+def candidate_mappings(
+    a: Model,
+    b: Model,
+    *,
+    sensors: tuple[Sequence[str], Sequence[str]] | None = None,
+    search: bool = True,
+    limit: int = MAX_CANDIDATES,
+) -> tuple[LabelMapping, ...]:
+    """The bijections :func:`find_mapping` would try, each once, in its order (the identity,
+    the square's symmetries, then, with ``search``, those of the pruned search that keep
+    every length-2 probability), at most ``limit`` of them; none are decided."""
+    check_int("limit", limit, min_value=1)
+    if (len(a.actions), len(a.observations)) != (len(b.actions), len(b.observations)):
+        return ()
+    out: dict[tuple[tuple[int, ...], tuple[int, ...]], LabelMapping] = {}
+    for phi, psi, label in _first_candidates(a, b, sensors):
+        out.setdefault((phi, psi), _named(a, b, phi, psi, label))
+    if not search:
+        return tuple(out.values())[:limit]
+    sa, sb = Statistics(a), Statistics(b)
+    for phi, classes in _pruned_space(sa, sb, limit, refuse=False):
+        for psi in observation_bijections(sa, sb, phi, classes, []):
+            if len(out) >= limit:
+                return tuple(out.values())
+            if (phi, psi) not in out and keeps_invariants(sa, sb, phi, psi):
+                out[(phi, psi)] = _named(a, b, phi, psi, "search")
+    return tuple(out.values())

@@ -12,9 +12,11 @@ from psrverify.spec.reader import SpecReader
 from psrverify.spec.values import ROLES, Task
 from psrverify.yamlnodes import is_null, key_path
 
-__all__ = ["read_task", "check_roles"]
+__all__ = ["MAPPINGS", "read_task", "check_roles"]
 
-_TASK = ("name", "role", "facts", "pocman", "maze", "pomdp", "pomdp_file", "renormalise")
+_TASK = ("name", "role", "facts", "mapping", "pocman", "maze", "pomdp", "pomdp_file", "renormalise")
+#: How a source's letters are matched with the target's (``mapping:``; the default first).
+MAPPINGS = ("identity", "auto")
 _SOURCES = ("maze", "pomdp", "pomdp_file")
 
 
@@ -25,6 +27,7 @@ def read_task(
     name = reader.text(m["name"][1], key_path(path, "name"), "a task name")
     role = _read_role(reader, m["role"][1], key_path(path, "role")) if "role" in m else None
     facts = reader.facts(m["facts"][1], key_path(path, "facts"), name) if "facts" in m else ()
+    mapping = _read_mapping(reader, m["mapping"][1], key_path(path, "mapping"), role) if "mapping" in m else "identity"
     given = [k for k in _SOURCES if k in m]
     if len(given) != 1:
         found = f"found {', '.join(given)}" if given else "found none"
@@ -39,12 +42,13 @@ def read_task(
     line = node.start_mark.line + 1
 
     if source == "pomdp":
-        return Task(name=name, role=role, pomdp=reader.explicit(value_node, value_path, name), facts=facts, line=line)
+        return Task(name=name, role=role, pomdp=reader.explicit(value_node, value_path, name), facts=facts, line=line,
+                    mapping=mapping)
     if source == "pomdp_file":
         if "renormalise" in m:  # the task's own choice wins over the caller's
             renormalise = reader.boolean(m["renormalise"][1], key_path(path, "renormalise"))
         model = reader.pomdp_file(value_node, value_path, renormalise)
-        return Task(name=name, role=role, pomdp=model, facts=facts, line=line)
+        return Task(name=name, role=role, pomdp=model, facts=facts, line=line, mapping=mapping)
     model, maze, params, rewards, terminal = _maze_model(reader, node, path, m, defaults, name)
     return Task(
         name=name,
@@ -56,7 +60,17 @@ def read_task(
         rewards=rewards,
         terminal=terminal,
         line=line,
+        mapping=mapping,
     )
+
+
+def _read_mapping(reader: SpecReader, node: Node, path: str, role: str | None) -> str:
+    value = reader.text(node, path, "a mapping: identity or auto")
+    if value not in MAPPINGS:
+        raise reader.fail(node, path, f"unknown mapping {value!r} (use identity or auto)" + did_you_mean(value, MAPPINGS))
+    if role != "source":
+        raise reader.fail(node, path, f"mapping applies only to source tasks (this task's role is {role})")
+    return value
 
 
 def _read_role(reader: SpecReader, node: Node, path: str) -> str | None:

@@ -90,6 +90,9 @@ class Task:
         rewards: for Pocman tasks, the reward folded into each observation (by index).
         terminal: for Pocman tasks, whether each observation carries the pellet reward.
         line: the spec line where the task starts (0 for a ``.POMDP`` file).
+        mapping: for a source, how its letters are matched with the target's in transfer:
+            ``"identity"`` (by name, the paper's) or ``"auto"`` (the exact choice of
+            :func:`psrverify.transfer.mapping.choose_mapping`).
     """
 
     name: str
@@ -101,6 +104,7 @@ class Task:
     rewards: tuple[float, ...] | None = None
     terminal: tuple[bool, ...] | None = None
     line: int = 0
+    mapping: str = "identity"
 
     @property
     def notes(self) -> tuple[str, ...]:

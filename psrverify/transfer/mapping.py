@@ -1,0 +1,110 @@
+"""Choosing each source's action/observation mapping into the target's letters (paper sec. 6:
+"Our current approach does not address the problem of finding the appropriate action
+mappings").
+
+:func:`choose_mapping` takes, among the candidate bijections of
+:func:`psrverify.psr.mapping.candidate_mappings` (the identity when the names agree; for
+Pocman the 8 symmetries of the square, each with the observation bijection it induces;
+otherwise the pruned search's), the one under which the source is *equivalent* to the
+target when one exists (proved by :func:`psrverify.psr.mapping.find_mapping`), else the
+one under which the source is *closest* to the target by the exact bounded distance
+d_k of :mod:`psrverify.psr.distance`; ties go to the earlier candidate (identity first).
+Deterministic: no randomness, exact arithmetic throughout.
+
+Transfer then relabels the source (:func:`psrverify.psr.mapping.relabel`: indices kept,
+names mapped into the target's) so that matching by name does the rest, while the
+source's Q-function, trained on indices, is unchanged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+
+from psrverify.errors import PsrVerifyError
+from psrverify.psr.distance import DEFAULT_LENGTH, psr_distance
+from psrverify.psr.mapping import MAX_CANDIDATES, LabelMapping, candidate_mappings, find_mapping, relabel
+from psrverify.psr.model import LinearPSR
+from psrverify.validation import check_int
+
+__all__ = ["MAX_SCORED", "MappingChoice", "identity_mapping", "choose_mapping"]
+
+#: The most candidates of a general (not Pocman) model :func:`choose_mapping` scores by distance.
+MAX_SCORED = 100
+
+
+@dataclass(frozen=True)
+class MappingChoice:
+    """The mapping chosen for one source (module docstring).
+
+    ``mapping``: source names -> target names; ``equivalent``: the source relabelled by it
+    is proved equivalent to the target; ``distance``: d_k of the relabelled source and the
+    target (0 when equivalent); ``candidates``: every candidate with its d_k, in the order
+    tried; ``length``: k.
+    """
+
+    mapping: LabelMapping
+    equivalent: bool
+    distance: Fraction
+    candidates: tuple[tuple[LabelMapping, Fraction], ...]
+    length: int = DEFAULT_LENGTH
+
+    @property
+    def label(self) -> str:
+        return self.mapping.label
+
+
+def identity_mapping(source: LinearPSR) -> LabelMapping:
+    """Every name to itself."""
+    return LabelMapping(
+        actions=tuple((x, x) for x in source.actions),
+        observations=tuple((y, y) for y in source.observations),
+        label="identity",
+    )
+
+
+def choose_mapping(
+    source: LinearPSR,
+    target: LinearPSR,
+    *,
+    sensors: tuple[Sequence[str], Sequence[str]] | None = None,
+    length: int = DEFAULT_LENGTH,
+    max_candidates: int = MAX_CANDIDATES,
+    max_scored: int = MAX_SCORED,
+) -> MappingChoice:
+    """The mapping of ``source`` into ``target``'s names (module docstring).
+
+    ``sensors`` = (source's, target's) Pocman sensor directions in reading-bit order, when
+    both are Pocman mazes (then the candidates are the identity and the square's
+    symmetries; otherwise the identity and the pruned search's, at most ``max_scored``);
+    ``length`` = k of the distance; ``max_candidates`` bounds the exact search.
+    """
+    check_int("length", length, min_value=1)
+    check_int("max_candidates", max_candidates, min_value=1)
+    check_int("max_scored", max_scored, min_value=1)
+    candidates = list(candidate_mappings(source, target, sensors=sensors, search=sensors is None, limit=max_scored))
+    search = find_mapping(source, target, sensors=sensors, max_candidates=max_candidates)
+    if search.mapping is not None and all(_key(search.mapping) != _key(c) for c in candidates):
+        candidates.append(search.mapping)
+    if not candidates:
+        raise PsrVerifyError(
+            f"no candidate mapping of source {source.name!r} into target {target.name!r}: the names differ and "
+            "no bijection keeps the exact length-1 and length-2 invariants"
+        )
+    scored = tuple((c, psr_distance(_relabelled(source, c), target, length=length).distance) for c in candidates)
+    if search.mapping is not None:
+        chosen = next(c for c in candidates if _key(c) == _key(search.mapping))
+        return MappingChoice(chosen, True, Fraction(0), scored, length)
+    best = min(range(len(scored)), key=lambda i: (scored[i][1], i))
+    return MappingChoice(scored[best][0], False, scored[best][1], scored, length)
+
+
+def _relabelled(source: LinearPSR, mapping: LabelMapping) -> LinearPSR:
+    out = relabel(source, mapping)
+    assert isinstance(out, LinearPSR)  # relabel keeps the model's type
+    return out
+
+
+def _key(mapping: LabelMapping) -> tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str], ...]]:
+    return mapping.actions, mapping.observations
