@@ -80,7 +80,9 @@ def method_setup(setup: TransferSetup, method: TransferMethod) -> TransferSetup:
     (``setup.run_validating(..., offsets=method.offsets)``).  Training is unaffected: a mapping
     renames letters and keeps indices, so each task's Q-function is the same."""
     if method.mapping == "auto":
-        raise InvalidArgument("mapping='auto' is not available yet")
+        from psrverify.experiments.mapping import map_sources
+
+        setup = map_sources(setup, "auto")
     if method.validating == "auto":
         raise InvalidArgument("validating='auto' is not available yet")
     return setup

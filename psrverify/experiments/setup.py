@@ -22,12 +22,14 @@ from psrverify.notation import Steps, format_paper
 from psrverify.planning.bounds import MDPBound, mdp_bound
 from psrverify.planning.evaluation import Controller, PSRGreedyController, Return, run_episodes
 from psrverify.planning.qlearning import CMACQ, QLearningParams, train_q
+from psrverify.pocman import Maze, PocmanParams
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.build import build_psr
 from psrverify.psr.model import FloatPSR, LinearPSR
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
 from psrverify.transfer.genetic import GeneticParams
 from psrverify.transfer.belief_offsets import BeliefOffsetProblem
+from psrverify.transfer.mapping import MappingChoice
 from psrverify.transfer.offsets import OffsetProblem
 from psrverify.transfer.projection import action_map, core_test_projection_matrix, encode_tests, validating_matrix
 from psrverify.transfer.validating import (
@@ -72,6 +74,11 @@ class TaskModel:
     psr: FloatPSR
     rewards: np.ndarray
     terminal: np.ndarray
+    #: The Pocman maze and parameters it was built from (None for other models).
+    maze: Maze | None = None
+    pocman: PocmanParams | None = None
+    #: For a source: ``"identity"`` or ``"auto"`` (the spec's ``mapping:``).
+    mapping: str = "identity"
 
     def describe(self, steps: Encoded) -> str:
         return self.pomdp.describe(steps)
@@ -93,6 +100,7 @@ class TransferSetup:
         source_validating: M^{S_i}_V per source.
         core_projections: M^T_{Q^{S_i}} per source, ``[r_T, r_{S_i}]``.
         probe_state: the target state of the paper's red dot, or None.
+        mappings: per source, the mapping it was relabelled by (or None).
         planning, genetic, experiment: the spec's parameters.
         paper: the spec's ``paper:`` block (the figures the claims compare with).
     """
@@ -113,6 +121,9 @@ class TransferSetup:
     spec_path: str = ""
     #: ``"file:line: paper.x"`` of every key of the ``paper:`` block (for error messages).
     paper_where: Mapping[str, str] = field(default_factory=dict)
+    #: Each source's chosen mapping into the target's letters (None: matched by name), from
+    #: :func:`psrverify.experiments.mapping.map_sources`; empty = all None.
+    mappings: tuple[MappingChoice | None, ...] = ()
 
     def where_in_spec(self, key_path: str) -> str:
         """The location of ``key_path`` (or of its nearest enclosing key) in the spec file."""
@@ -249,6 +260,9 @@ def _task_model(task: Task, psr: LinearPSR) -> TaskModel:
         psr=psr.to_float(),
         rewards=np.asarray(task.rewards, dtype=np.float64),
         terminal=np.asarray(task.terminal, dtype=bool),
+        maze=task.maze,
+        pocman=task.pocman,
+        mapping=task.mapping,
     )
 
 
