@@ -264,9 +264,14 @@ def run_check(
     length: int | None = None,
     planning: bool = True,
     progress: Progress | None = None,
+    mapping: str = "spec",
 ) -> CheckRun:
     """Verify every task of ``spec``; where it has Pocman tasks, plan; where it has sources
-    and a target, run both transfer algorithms.  Same seed, same results."""
+    and a target, run both transfer algorithms.  Same seed, same results.
+
+    ``mapping`` (``check --mapping``): ``"spec"`` maps the sources whose ``mapping:`` is
+    ``auto`` into the target's letters, ``"auto"`` every source, ``"identity"`` none
+    (:func:`psrverify.experiments.mapping.map_sources`)."""
     seed = spec.experiment.seed if seed is None else seed
     if quick:
         spec = quick_spec(spec)
@@ -304,7 +309,9 @@ def run_check(
         progress("verifying PSRs", len(spec.tasks), len(spec.tasks))
     transfer = None
     if planning and spec.target is not None and spec.sources and spec.target.rewards is not None:
-        transfer = _check_transfer(spec, verified, q_functions, np.random.default_rng(transfer_root), quick, progress)
+        transfer = _check_transfer(
+            spec, verified, q_functions, np.random.default_rng(transfer_root), quick, progress, mapping
+        )
     return CheckRun(
         facts=facts,
         source=str(spec.path),
@@ -324,14 +331,17 @@ def _check_transfer(
     rng: np.random.Generator,
     quick: bool,
     progress: Progress | None,
+    mapping: str = "spec",
 ) -> CheckTransfer:
-    """Both transfer algorithms in the target, reusing the PSRs and Q-functions of the check."""
+    """Both transfer algorithms in the target, reusing the PSRs and Q-functions of the check
+    (each source relabelled by its mapping first, ``mapping`` as in :func:`run_check`)."""
     from psrverify.experiments import prepare, run_check_transfer
+    from psrverify.experiments.mapping import map_sources
 
     return run_check_transfer(
         spec,
         rng,
-        setup=prepare(spec, {t.name: t.psr for t in verified}),
+        setup=map_sources(prepare(spec, {t.name: t.psr for t in verified}), mapping),
         q=q_functions,
         progress=None if progress is None else (lambda d, t: progress("transfer in the target", d, t)),
         reduced=quick,

@@ -30,6 +30,7 @@ from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
 
 if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
+    from psrverify.experiments.coverage import Coverage
     from psrverify.experiments.similarity import (
         SimilarityByState,
         StateSimilarity,
@@ -40,6 +41,7 @@ if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
     from psrverify.experiments.sweeps import Sweeps
     from psrverify.planning.evaluation import Return
     from psrverify.planning.qlearning import CMACQ
+    from psrverify.transfer.mapping import MappingChoice
 
 __all__ = [
     "TaskVerification",
@@ -201,6 +203,10 @@ class CheckTransfer:
             ``exhaustive_length`` instead of the genetic search).
         discriminability: max_s P(v | s) per task and validating test, with warnings.
         indicative: the run was reduced (``--quick``): its comparisons are indicative only.
+        mappings: per source (name, its chosen mapping into the target's letters, or None when
+            matched by name), :func:`psrverify.experiments.mapping.map_sources`.
+        coverage: the target's states whose optimal actions no source offers, by name and
+            under the mappings (:mod:`psrverify.experiments.coverage`), or None (not mazes).
     """
 
     target_q_learning: Return
@@ -213,6 +219,8 @@ class CheckTransfer:
     controls: dict[str, Return] = field(default_factory=dict)
     discriminability: tuple[TaskDiscriminability, ...] = ()
     indicative: bool = False
+    mappings: tuple[tuple[str, MappingChoice | None], ...] = ()
+    coverage: Coverage | None = None
 
     @property
     def warnings(self) -> tuple[str, ...]:

@@ -24,6 +24,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     check.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write all results as JSON ('-': standard output)")
     check.add_argument("--out", metavar="DIR", type=common.FOLDER, help="also write results.json and report.md in this folder")
     common.seed_option(check)
+    common.mapping_option(check)
     check.add_argument("--quick", action="store_true", help="fewer episodes and samples (for smoke tests)")
     check.add_argument("--length", type=common.POSITIVE, default=None, metavar="L",
                        help="check every test and history up to length L (default: as long as the budget allows)")
@@ -52,6 +53,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             length=args.length,
             planning=not args.no_planning,
             progress=progress,
+            mapping=common.mapping_mode(args),
         )
     report.render_check_run(console, run)
     if args.psr_out:

@@ -187,6 +187,24 @@ def model_options(p: argparse.ArgumentParser) -> None:
         )
 
 
+def mapping_option(p: argparse.ArgumentParser) -> None:
+    """``--mapping {identity,auto}``: how every source's letters are matched with the target's
+    (default: each source's own ``mapping:`` in the spec, identity when absent)."""
+    p.add_argument(
+        "--mapping",
+        choices=("identity", "auto"),
+        default=None,
+        help="match every source's actions and observations with the target's by name (identity) or by the "
+        "exact mapping chosen per source (auto: proved equivalent, else the closest by an exact distance); "
+        "default: each source's 'mapping:' in the spec",
+    )
+
+
+def mapping_mode(args: argparse.Namespace) -> str:
+    """``--mapping`` as :func:`psrverify.experiments.mapping.map_sources`'s mode."""
+    return "spec" if args.mapping is None else str(args.mapping)
+
+
 def seed_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seed",

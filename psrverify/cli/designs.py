@@ -18,6 +18,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     designs.add_argument("spec", help="a YAML spec with structured facts (e.g. specs/set2.yaml)")
     designs.add_argument("--box", type=common.BOX, default=(4, 4), metavar="RxC",
                          help="the bounding box of every maze, rows x columns (default: 4x4)")
+    common.mapping_option(designs)
     designs.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write the design space as JSON ('-': standard output)")
     designs.add_argument("--workers", type=common.POSITIVE, default=None, metavar="N",
                          help="local worker processes (default: the number of cores)")
@@ -51,6 +52,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             confirm=DEFAULT_CONFIRM if args.confirm is None else args.confirm,
             seed=args.seed,
             confirm_progress=common.stage(progress, "confirm"),
+            mapping=common.mapping_mode(args),
         )
     data = report.designs_json(sweep)
     report.render_designs(console, sweep)

@@ -20,6 +20,7 @@ from psrverify.errors import InvalidArgument, PsrVerifyError
 if TYPE_CHECKING:
     from rich.console import Console
 
+    from psrverify.experiments.setup import TransferSetup
     from psrverify.results import Reproduction
     from psrverify.spec import Spec
 
@@ -36,6 +37,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                            help="processes for the trials (default: the number of cores)")
     reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
                            help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
+    common.mapping_option(reproduce)
     reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
     reproduce.add_argument("--designs", metavar="FILE", default=None,
                            help="design-sensitivity section from a JSON written by 'designs --json' (same spec)")
@@ -65,6 +67,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
         with common.progress_bars(err) as progress:
             result = run_reproduce(
                 spec,
+                setup=_mapped_setup(spec, args),
                 seed=args.seed,
                 workers=workers,
                 progress=common.stage(progress, "sweeps"),
@@ -86,6 +89,14 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             report.render_reproduce(console, result, out)
             return common.EXIT_OK
         return _write_partial(out, result, args)
+
+
+def _mapped_setup(spec: Spec, args: argparse.Namespace) -> TransferSetup:
+    """The spec's transfer setup with each source mapped as ``--mapping`` says."""
+    from psrverify.experiments import prepare
+    from psrverify.experiments.mapping import map_sources
+
+    return map_sources(prepare(spec), common.mapping_mode(args))
 
 
 def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
@@ -175,5 +186,6 @@ def _design_sweep(
         confirm=default if args.confirm is None else args.confirm,
         seed=args.seed,
         confirm_progress=common.stage(progress, "confirm designs"),
+        mapping=common.mapping_mode(args),
     )
     return design_section(designs_json(sweep), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")

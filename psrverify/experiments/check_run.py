@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.experiments.coverage import coverage
 from psrverify.experiments.setup import Progress, TransferSetup, prepare
 from psrverify.experiments.similarity import discriminability
 from psrverify.planning.evaluation import RandomController, Return
@@ -90,6 +91,8 @@ def run_check_transfer(
         controls=control_runs,
         discriminability=discriminability(setup),
         indicative=reduced,
+        mappings=tuple(zip((s.name for s in setup.sources), setup.mappings or (None,) * len(setup.sources))),
+        coverage=coverage(setup) if all(t.maze is not None and t.pocman is not None for t in setup.tasks) else None,
     )
 
 

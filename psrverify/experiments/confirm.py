@@ -40,6 +40,7 @@ from psrverify.experiments.claims import (
     claim_validating_transfer,
     paper_claims,
 )
+from psrverify.experiments.mapping import map_sources
 from psrverify.experiments.setup import PAPER_TRIALS, TaskModel, TransferSetup, train_all
 from psrverify.experiments.similarity import StateSimilarity, corner, similarity_at
 from psrverify.experiments.sweeps import TrialSummary
@@ -105,11 +106,13 @@ class ConfirmBase:
 
     setup: TransferSetup
     pocman: Mapping[str, PocmanParams]
+    #: How each design's sources are matched with its target (:func:`~psrverify.experiments.mapping.map_sources`).
+    mapping: str = "spec"
 
     @classmethod
-    def from_spec(cls, spec: Spec, setup: TransferSetup) -> ConfirmBase:
+    def from_spec(cls, spec: Spec, setup: TransferSetup, mapping: str = "spec") -> ConfirmBase:
         """From a loaded spec and its :func:`~psrverify.experiments.setup.prepare` setup."""
-        return cls(setup, {t.name: t.pocman for t in spec.tasks if t.pocman is not None})
+        return cls(setup, {t.name: t.pocman for t in spec.tasks if t.pocman is not None}, mapping)
 
 
 @dataclass(frozen=True)
@@ -153,14 +156,15 @@ class ConfirmedDesign:
 def _model(base: ConfirmBase, old: TaskModel, rows: tuple[str, ...]) -> TaskModel:
     pomdp = build_pomdp(Maze(rows), base.pocman[old.name], name=old.name, origin="design")
     exact = build_psr(pomdp)
-    return replace(old, pomdp=pomdp, exact_psr=exact, psr=exact.to_float())
+    return replace(old, pomdp=pomdp, exact_psr=exact, psr=exact.to_float(), maze=Maze(rows))
 
 
 def design_setup(
     base: ConfirmBase, tasks: Sequence[tuple[str, Sequence[str]]], probe_state: str | None
 ) -> TransferSetup:
     """The spec's transfer setup with each named task's maze replaced by ``rows`` (rewards and
-    parameters unchanged: a design only moves walls, start and pellet)."""
+    parameters unchanged: a design only moves walls, start and pellet), each source then
+    mapped as ``base.mapping`` says."""
     mazes = {name: tuple(rows) for name, rows in tasks}
     setup = base.setup
     unknown = set(mazes) - {t.name for t in setup.tasks}
@@ -171,7 +175,7 @@ def design_setup(
     tests = setup.validating_tests
     if probe_state is not None and probe_state not in target.pomdp.states:
         raise InvalidArgument(f"probe state {probe_state!r} is not a cell of the design's target")
-    return replace(
+    designed = replace(
         setup,
         target=target,
         sources=sources,
@@ -182,6 +186,7 @@ def design_setup(
         ),
         probe_state=probe_state,
     )
+    return map_sources(designed, base.mapping)
 
 
 def sample_indices(total: int, n: int, rng: np.random.Generator) -> tuple[int, ...]:

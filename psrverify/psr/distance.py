@@ -94,7 +94,8 @@ def psr_distance(a: LinearPSR, b: LinearPSR, *, length: int = DEFAULT_LENGTH, ma
     check_int("max_tests", max_tests, min_value=1)
     letters = _letters(a, b)
     level: list[tuple[Steps, Vector, Vector]] = [((), tuple(a.initial), tuple(b.initial))]
-    best, where, tests = Fraction(0), (), 0
+    best, tests = Fraction(0), 0
+    where: Steps = ()
     for depth in range(length):
         last = depth == length - 1
         nxt: list[tuple[Steps, Vector, Vector]] = []

@@ -14,11 +14,14 @@ from rich.table import Table
 
 from psrverify.report.text import (
     CONTROL_TITLES,
+    MAPPING_HEADER,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
     count_or_dash,
+    coverage_lines,
     format_return_short,
+    mapping_rows,
     mazes_side_by_side,
     representativeness,
 )
@@ -40,6 +43,7 @@ __all__ = [
     "render_planning",
     "render_check_run",
     "render_transfer",
+    "render_mappings",
     "render_reproduce",
     "render_equivalence",
     "render_facts",
@@ -205,6 +209,21 @@ def render_transfer(console: Console, transfer: CheckTransfer) -> None:
     )
     for warning in transfer.warnings:
         console.print(f"[yellow]warning[/]: {warning}")
+    render_mappings(console, transfer)
+
+
+def render_mappings(console: Console, transfer: CheckTransfer) -> None:
+    """Each source's mapping into the target's letters, and the exact coverage."""
+    if transfer.mappings:
+        table = Table(title="Sources' mappings into the target's letters")
+        for column in MAPPING_HEADER:
+            table.add_column(column, overflow="fold")
+        for row in mapping_rows(transfer.mappings):
+            table.add_row(*row)
+        console.print(table)
+    if transfer.coverage is not None:
+        for line in coverage_lines(transfer.coverage):
+            console.print(f"coverage: {line}")
 
 
 def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:
@@ -314,6 +333,14 @@ def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> N
         tasks.add_row(name, str(n), str(sweep.consistent.get(name, 0)), eliminated)
     console.print(tasks)
     console.print(_design_claims_table(sweep))
+    if sweep.uncovered_designs is not None:
+        with_any, of = sweep.uncovered_designs
+        own = sweep.spec_design.uncovered if sweep.spec_design is not None else None
+        console.print(
+            f"coverage: {with_any} of {of} screened designs have a target state whose optimal actions no source "
+            "offers (exact MDPs, letters by name)" + ("" if own is None else f"; the spec's design: {own} such states"),
+            markup=False,
+        )
     conf = sweep.confirmation
     if conf:
         console.print(
@@ -330,6 +357,7 @@ def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> N
         console.print(
             f"design {d.index}, probe {d.probe_state}: {held} of {len(claims)} "
             f"{'confirmed' if d.confirmed else 'screened'} claims hold"
+            + ("" if d.uncovered is None else f"; {d.uncovered} uncovered target state(s)")
         )
         console.print("\n".join(mazes_side_by_side(dict(d.tasks))), markup=False, highlight=False)
     for line in sweep.not_done:

@@ -22,11 +22,13 @@ from psrverify.report.text import POLICIES
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.checks import CheckResult
+    from psrverify.experiments.coverage import Coverage, UncoveredState
     from psrverify.experiments.designs import Design, DesignClaim, DesignSweep
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.psr.mapping import LabelMapping
+    from psrverify.transfer.mapping import MappingChoice
     from psrverify.results import (
         CheckRun,
         CheckTransfer,
@@ -48,6 +50,8 @@ __all__ = [
     "task_json",
     "planning_json",
     "transfer_json",
+    "mapping_choice_json",
+    "coverage_json",
     "check_json",
     "prediction_json",
     "equivalence_json",
@@ -190,6 +194,45 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
         ],
         "warnings": list(transfer.warnings),
         "indicative": transfer.indicative,
+        "mappings": [mapping_choice_json(name, choice) for name, choice in transfer.mappings],
+        "coverage": None if transfer.coverage is None else coverage_json(transfer.coverage),
+    }
+
+
+def mapping_choice_json(source: str, choice: MappingChoice | None) -> dict[str, object]:
+    """One source's mapping into the target's letters: ``label`` (``identity`` when matched by
+    name), ``equivalent`` (proved), ``distance`` d_k (exact text and float, with ``length``
+    k), the mapping's ``actions``/``observations`` (source name -> target name) and every
+    ``candidate`` scored; ``chosen`` is false when the source was matched by name."""
+    if choice is None:
+        return {"source": source, "chosen": False, "label": "identity", "equivalent": None, "distance": None,
+                "distance_float": None, "length": None, "actions": None, "observations": None, "candidates": []}
+    return {
+        "source": source,
+        "chosen": True,
+        "label": choice.label,
+        "equivalent": choice.equivalent,
+        "distance": str(choice.distance),
+        "distance_float": float(choice.distance),
+        "length": choice.length,
+        "actions": dict(choice.mapping.actions),
+        "observations": dict(choice.mapping.observations),
+        "candidates": [{"label": m.label, "distance": str(d), "distance_float": float(d)} for m, d in choice.candidates],
+    }
+
+
+def coverage_json(coverage: Coverage) -> dict[str, object]:
+    """The target's states whose optimal actions no source offers (exact MDPs), by name
+    (``identity``) and under the mappings (``mapped``), with the actions offered."""
+
+    def states(items: Iterable[UncoveredState]) -> list[dict[str, object]]:
+        return [{"state": u.state, "optimal": list(u.optimal)} for u in items]
+
+    return {
+        "states": coverage.states,
+        "uncovered": coverage.uncovered,
+        "identity": {"uncovered": states(coverage.identity), "offered": list(coverage.offered_identity)},
+        "mapped": {"uncovered": states(coverage.mapped), "offered": list(coverage.offered_mapped)},
     }
 
 
@@ -326,6 +369,7 @@ def _design_json(d: Design) -> dict[str, object]:
         "probe_state": d.probe_state,
         "claims": _design_claims_json(d.claims),
         "confirmed": None if d.confirmed is None else _design_claims_json(d.confirmed),
+        "uncovered": d.uncovered,
     }
 
 
@@ -348,6 +392,9 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
         "listed_designs": len(sweep.designs),
         "designs": [_design_json(d) for d in sweep.designs],
         "summary": sweep.summary_rows(),
+        "uncovered_designs": None
+        if sweep.uncovered_designs is None
+        else {"with_uncovered": sweep.uncovered_designs[0], "of": sweep.uncovered_designs[1]},
         "confirmation": dict(sweep.confirmation) or None,
         "spec_design": None
         if own is None
@@ -355,6 +402,7 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
             "tasks": {name: list(rows) for name, rows in own.tasks},
             "probe_state": own.probe_state,
             "claims": _design_claims_json(own.claims),
+            "uncovered": own.uncovered,
         },
         "screen": {
             "screened": sweep.screened,

@@ -10,11 +10,14 @@ from psrverify.numeric import short
 from psrverify.report.provenance import provenance
 from psrverify.report.text import (
     CONTROL_TITLES,
+    MAPPING_HEADER,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
     count_or_dash,
+    coverage_lines,
     format_return,
+    mapping_rows,
     mazes_side_by_side,
     representativeness,
 )
@@ -119,6 +122,12 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
         parts.append(
             md_table(["method", "return"], [[key, format_return(getattr(run.transfer, key))] for key in TRANSFER_TITLES])
         )
+        if run.transfer.mappings:
+            parts += ["", "## Sources' mappings into the target's letters", ""]
+            parts.append(md_table(list(MAPPING_HEADER), mapping_rows(run.transfer.mappings)))
+        if run.transfer.coverage is not None:
+            parts += ["", "## Coverage of the target's optimal actions", ""]
+            parts += [f"- {line}" for line in coverage_lines(run.transfer.coverage)]
     return "\n".join(parts) + "\n"
 
 

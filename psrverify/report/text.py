@@ -17,7 +17,13 @@ __all__ = [
     "count_or_dash",
     "mazes_side_by_side",
     "representativeness",
+    "MAPPING_HEADER",
+    "mapping_rows",
+    "coverage_lines",
 ]
+
+#: The columns of the sources' mappings table (console and Markdown).
+MAPPING_HEADER = ("source", "mapping", "actions (source -> target)", "equivalent", "distance d_k")
 
 
 class Summary(Protocol):
@@ -117,3 +123,31 @@ def representativeness(section: Mapping[str, Any], name: str, key: str = "", hol
     if confirmed:
         parts.append(f"confirmed: holds in {confirmed}")
     return "; ".join(parts)
+
+
+def mapping_rows(mappings: Sequence[tuple[str, Any]]) -> list[list[str]]:
+    """One row per source of ``CheckTransfer.mappings`` (a ``MappingChoice`` or None: by name)."""
+    rows = []
+    for name, choice in mappings:
+        if choice is None:
+            rows.append([name, "identity (by name)", "-", "-", "-"])
+            continue
+        moved = ", ".join(f"{x}->{y}" for x, y in choice.mapping.actions if x != y) or "unchanged"
+        distance = f"{choice.distance} ({float(choice.distance):.4g}), k={choice.length}"
+        rows.append([name, choice.label, moved, "proved" if choice.equivalent else "no", distance])
+    return rows
+
+
+def coverage_lines(coverage: Any) -> list[str]:
+    """The exact coverage of ``CheckTransfer.coverage`` in words, by name then mapped."""
+
+    def listed(items: Sequence[Any]) -> str:
+        return ", ".join(f"{u.state} ({'/'.join(u.optimal)})" for u in items) or "none"
+
+    return [
+        f"target states whose optimal actions no source offers (exact MDPs, {coverage.states} states): "
+        f"by name {len(coverage.identity)} [{listed(coverage.identity)}], sources offer "
+        f"{' '.join(coverage.offered_identity) or 'nothing'}",
+        f"under the mappings {len(coverage.mapped)} [{listed(coverage.mapped)}], sources offer "
+        f"{' '.join(coverage.offered_mapped) or 'nothing'}",
+    ]

@@ -24,6 +24,9 @@ class Design:
     index: int = -1
     #: The confirmed claims (:mod:`psrverify.experiments.confirm`), None if not confirmed.
     confirmed: tuple[DesignClaim, ...] | None = None
+    #: Target states whose optimal actions no source offers (exact MDPs, letters by name;
+    #: :mod:`psrverify.experiments.coverage`), None if not screened.
+    uncovered: int | None = None
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,9 @@ class DesignSweep:
     confirmation: Mapping[str, object] = field(default_factory=dict)
     #: The spec's own design, screened (None: not screened or not a maze spec).
     spec_design: Design | None = None
+    #: Screened designs with at least one uncovered target state, and screened designs
+    #: (None: not screened).
+    uncovered_designs: tuple[int, int] | None = None
 
     def summary_rows(self) -> list[dict[str, object]]:
         """Per claim: the screen over every design (``holds_in`` / ``of``, also as

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from psrverify.experiments.coverage import offered_actions
 from psrverify.facts import MazeFacts
 from psrverify.notation import Steps, format_paper
 from psrverify.pocman import DIRECTIONS, Maze, PocmanParams
@@ -23,12 +24,14 @@ __all__ = ["TargetView", "SourceScreen", "target_view", "screen_source", "view_j
 @dataclass(frozen=True)
 class TargetView:
     """A target candidate as the screen sees it: chi^T(V | b) at the start and at each probe
-    cell (exact, then rounded) and the target's optimal actions there (exact MDP)."""
+    cell (exact, then rounded) and the target's optimal actions there (exact MDP); ``states``:
+    the optimal actions of every cell that has one (for the exact coverage)."""
 
     rows: tuple[str, ...]
     configs: tuple[str, ...]
     chi: tuple[tuple[float, ...], ...]
     optimal: tuple[tuple[str, ...], ...]
+    states: tuple[tuple[str, ...], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,8 @@ class SourceScreen:
     """One source candidate's exhaustive optimum offset against each of K target configurations
     (one entry per configuration): the offset, its similarity (the fitness), P(H_o), the
     correlation of the projections, and the perfect source policy's action at b^S(H_o)
-    (ties: the first in N, E, S, W)."""
+    (ties: the first in N, E, S, W); ``offered``: every action optimal in one of its states
+    (exact MDP, by name: the exact coverage)."""
 
     rows: tuple[str, ...]
     length: int
@@ -45,6 +49,7 @@ class SourceScreen:
     probability: np.ndarray
     correlation: np.ndarray
     actions: tuple[str, ...]
+    offered: tuple[str, ...] = ()
 
 
 def target_view(
@@ -69,7 +74,8 @@ def target_view(
             best = ctx.mdp.optimal(cell)
         chis.append(tuple(float(sum((b * u for b, u in zip(belief, out) if b), Fraction(0))) for out in outcomes))
         optimal.append(best)
-    return TargetView(rows, configs, tuple(chis), tuple(optimal))
+    states = tuple(ctx.mdp.optimal(c) for c in sorted(ctx.mdp.q))
+    return TargetView(rows, configs, tuple(chis), tuple(optimal), states)
 
 
 def _histories(psr: Any, length: int, min_probability: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -168,7 +174,10 @@ def screen_source(
         offset, action = chosen(int(h))
         offsets.append(offset)
         actions.append(action)
-    return SourceScreen(rows, length, tuple(offsets), similarity, prob, corr, tuple(actions))
+    offered = offered_actions(ctx.mdp)
+    return SourceScreen(
+        rows, length, tuple(offsets), similarity, prob, corr, tuple(actions), tuple(a for a in DIRECTIONS if a in offered)
+    )
 
 
 def _scores(probability: np.ndarray, chi_s: np.ndarray, chis: np.ndarray, genetic: GeneticParams) -> np.ndarray:

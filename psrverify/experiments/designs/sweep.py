@@ -39,7 +39,7 @@ from psrverify.experiments.designs.screening import (
     target_view,
     view_job,
 )
-from psrverify.experiments.designs.tally import Tally, tally_claims
+from psrverify.experiments.designs.tally import Tally, tally_claims, uncovered_grid
 from psrverify.experiments.setup import PAPER_TRIALS, prepare
 from psrverify.facts import FactSpec
 from psrverify.pocman import PocmanParams
@@ -101,6 +101,7 @@ def enumerate_designs(
     confirm: int = 0,
     seed: int | None = None,
     confirm_progress: Progress | None = None,
+    mapping: str = "spec",
 ) -> DesignSweep:
     """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
     (package docstring).  ``facts``: the facts to use (default: the spec's structured ones);
@@ -108,7 +109,9 @@ def enumerate_designs(
     states, :func:`decisions_from_paper`; without them only the generic screens); ``max_listed``: designs
     listed one by one (the summary counts all).  ``confirm``: designs drawn uniformly (from
     ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
-    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
+    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor, each design's
+    sources mapped as ``mapping`` says (:func:`~psrverify.experiments.mapping.map_sources`;
+    the screen and its ``uncovered`` counts match letters by name)."""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
     clock = [time.perf_counter()]
     spaces = task_spaces(spec, spec_facts(spec, facts), box)
@@ -127,7 +130,7 @@ def enumerate_designs(
     wanted = sample_indices(total, confirm, np.random.default_rng(sample_seq)) if screens else ()
     tally = tally_claims(combined, views, screens, decisions, max_listed, wanted)
     clock.append(time.perf_counter())
-    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress)
+    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress, mapping)
     clock.append(time.perf_counter())
     return DesignSweep(
         spec=str(spec.name),
@@ -146,6 +149,7 @@ def enumerate_designs(
         seconds={name: clock[i + 1] - clock[i] for i, name in enumerate(_PHASES)},
         confirmation=_confirmation(spec, len(wanted), confirm, seed) if wanted else {},
         spec_design=_spec_design(spec, decisions) if screens else None,
+        uncovered_designs=(tally.uncovered["with"], tally.uncovered["of"]) if screens else None,
     )
 
 
@@ -157,12 +161,13 @@ def _confirm_sample(
     workers: int,
     executor: Executor | None,
     progress: Progress | None,
+    mapping: str = "spec",
 ) -> dict[int, tuple[DesignClaim, ...]]:
     """Step 5: the sampled designs ``wanted`` confirmed with the real pipeline, by number."""
     if not wanted:
         return {}
     sampled = [tally.sampled[n] for n in wanted]
-    base = ConfirmBase.from_spec(spec, prepare(spec))
+    base = ConfirmBase.from_spec(spec, prepare(spec), mapping)
     results = confirm_designs(
         base,
         [(d.tasks, d.probe_state) for d, _ in sampled],
@@ -286,4 +291,7 @@ def screen_design(
     text = measured([s.name for s in sources], view, start, at_probe, k)
     index = (0,) * len(sources)
     claims = tuple(DesignClaim(name, bool(values[index]), text[name]) for name, values in grid.items())
-    return Design(tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims)
+    uncovered = int(uncovered_grid(view, [[sc] for sc in screens])[index])
+    return Design(
+        tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims, uncovered=uncovered
+    )

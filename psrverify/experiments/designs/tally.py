@@ -15,8 +15,9 @@ from psrverify.experiments.designs.combine import Combined
 from psrverify.experiments.designs.enumeration import Candidate, TaskSpace
 from psrverify.experiments.designs.records import Design
 from psrverify.experiments.designs.screening import SourceScreen, TargetView
+from psrverify.pocman import DIRECTIONS
 
-__all__ = ["Tally", "tally_claims", "design_of"]
+__all__ = ["Tally", "tally_claims", "design_of", "uncovered_grid"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,25 @@ class Tally:
     #: with the target's optimal actions at the start (and the probe).
     wanted: frozenset[int] = frozenset()
     sampled: dict[int, tuple[Design, tuple[tuple[str, ...], ...]]] = field(default_factory=dict)
+    #: Screened designs with at least one uncovered target state, and screened designs.
+    uncovered: Counter[str] = field(default_factory=Counter)
+
+
+def _mask(actions: Iterable[str]) -> int:
+    return sum(1 << i for i, a in enumerate(DIRECTIONS) if a in actions)
+
+
+def uncovered_grid(view: TargetView, screens: Sequence[Sequence[SourceScreen]]) -> np.ndarray:
+    """The number of uncovered target states (:mod:`psrverify.experiments.coverage`, by name)
+    of every pick of one candidate per source: shape ``[len(screens[0]), len(screens[1]), ...]``."""
+    offered = np.zeros((), dtype=np.int64)
+    for i, candidates in enumerate(screens):
+        masks = np.array([_mask(c.offered) for c in candidates], dtype=np.int64)
+        offered = np.bitwise_or.outer(offered, masks) if i else masks
+    count = np.zeros(offered.shape, dtype=np.int64)
+    for optimal in view.states:
+        count += (offered & _mask(optimal)) == 0
+    return count
 
 
 def _tally_probe(
@@ -59,6 +79,9 @@ def _tally_probe(
         else None
     )
     grid = claim_grid(view, start_sides, probe_sides, k, decisions)
+    uncovered = uncovered_grid(view, [[screens[s.name][j] for j in c] for s, c in zip(sources, lists)])
+    tally.uncovered["with"] += int((uncovered > 0).sum())
+    tally.uncovered["of"] += uncovered.size
     for name, values in grid.items():
         if name not in tally.order:
             tally.order.append(name)
@@ -73,7 +96,8 @@ def _tally_probe(
         text = measured(names, view, one_start, one_probe, k)
         claims = tuple(DesignClaim(name, bool(values[picks]), text[name]) for name, values in grid.items())
         rows = [combined.found[s.name][c[p]].rows for s, c, p in zip(sources, lists, picks)]
-        return replace(design_of(sources, rows, combined.target_space, tc, probe, claims), index=number)  # type: ignore[arg-type]
+        design = design_of(sources, rows, combined.target_space, tc, probe, claims)  # type: ignore[arg-type]
+        return replace(design, index=number, uncovered=int(uncovered[picks]))
 
     for i, picks in enumerate(itertools.product(*(range(n) for n in shape))):
         if len(tally.listed) >= max_listed:
