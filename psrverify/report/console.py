@@ -223,7 +223,7 @@ def render_mappings(console: Console, transfer: CheckTransfer) -> None:
         console.print(table)
     if transfer.coverage is not None:
         for line in coverage_lines(transfer.coverage):
-            console.print(f"coverage: {line}")
+            console.print(f"coverage: {line}", markup=False)
 
 
 def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:

@@ -6,6 +6,7 @@ test: a source that is the target turned 90 degrees."""
 from __future__ import annotations
 
 import itertools
+import json
 from fractions import Fraction as F
 from pathlib import Path
 
@@ -223,3 +224,34 @@ def test_transfer_from_the_rotated_maze_works_only_under_the_mapping(tmp_path):
     q_copy = train_all(copy, np.random.default_rng(0))
     same = copy.run_validating(q_copy, 50, np.random.default_rng(2), offsets="belief").result
     assert runs["auto"].mean == same.mean
+
+
+# ---------------------------------------------------------------------- CLI
+def test_check_shows_each_sources_mapping_and_the_coverage(tmp_path, capsys):
+    from psrverify.cli import main
+
+    spec = _spec(tmp_path, "S.P", "P.S", mapping="auto")
+    out = {mode: tmp_path / f"{mode}.json" for mode in ("spec", "identity")}
+    assert main(["check", str(spec), "--quick", "--json", str(out["spec"]), "--out", str(tmp_path / "report")]) == 0
+    printed = capsys.readouterr().out
+    assert "rotate 180" in printed and "proved" in printed and "under the mappings 0 [none]" in printed
+    assert main(["check", str(spec), "--quick", "--mapping", "identity", "--json", str(out["identity"])]) == 0
+    auto, by_name = (json.loads(out[m].read_text())["transfer"] for m in ("spec", "identity"))
+    (mapping,) = auto["mappings"]
+    assert mapping["source"] == "s" and mapping["chosen"] and mapping["equivalent"] and mapping["distance"] == "0"
+    assert mapping["actions"]["W"] == "E" and mapping["candidates"][0]["label"] == "identity"
+    assert by_name["mappings"] == [{**by_name["mappings"][0], "chosen": False, "label": "identity"}]
+    # the coverage does not depend on the run's mapping: by name two uncovered, mapped none
+    for data in (auto, by_name):
+        assert [u["state"] for u in data["coverage"]["identity"]["uncovered"]] == ["r1c1", "r1c2"]
+    assert auto["coverage"]["mapped"]["uncovered"] == [] and auto["coverage"]["uncovered"] == 0
+    assert by_name["coverage"]["uncovered"] == 2
+    markdown = (tmp_path / "report" / "report.md").read_text()
+    assert "## Sources' mappings into the target's letters" in markdown and "rotate 180" in markdown
+
+
+def test_an_unknown_mapping_option_is_refused_with_exit_2(tmp_path, capsys):
+    from psrverify.cli import main
+
+    assert main(["check", str(_spec(tmp_path, "S.P", "P.S")), "--mapping", "rotated"]) == 2
+    assert "--mapping: invalid choice: 'rotated'" in capsys.readouterr().err
