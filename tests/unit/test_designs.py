@@ -286,3 +286,25 @@ def test_screened_offsets_are_the_exhaustive_optimum():
             assert screen.offsets[k] == text
             assert screen.similarity[k] == pytest.approx(best.fitness, rel=1e-12)
             assert screen.correlation[k] == pytest.approx(correlation(best.projection, chi), rel=1e-9)
+
+
+def test_each_design_counts_its_uncovered_target_states(small_set2):
+    from psrverify.experiments.coverage import offered_actions, uncovered_states
+    from psrverify.pocman.mdp import solve_mdp
+
+    spec, facts = small_set2
+    out = designs_json(enumerate_designs(spec, box=(3, 2), facts=facts))
+    params = {t.name: t.pocman for t in spec.tasks}
+    for design in out["designs"]:
+        # one design at a time, with sets (the screen counts every pick at once with bit masks)
+        mdps = {name: solve_mdp(Maze(tuple(rows)), params[name]) for name, rows in design["tasks"].items()}
+        offered = set().union(*(offered_actions(mdps[name]) for name in ("source-1", "source-2")))
+        assert design["uncovered"] == len(uncovered_states(mdps["target"], offered))
+    with_any = sum(1 for d in out["designs"] if d["uncovered"])
+    assert out["uncovered_designs"] == {"with_uncovered": with_any, "of": len(out["designs"])}
+    assert 0 < with_any < len(out["designs"])  # the count can go either way in this space
+
+
+def test_the_spec_design_leaves_the_top_corridor_uncovered():
+    # SET-2 (by hand): the target's top corridor r1c2, r1c3 needs West; the sources offer N, E, S.
+    assert screen_design(load_spec(ROOT / "specs" / "set2.yaml")).uncovered == 2
