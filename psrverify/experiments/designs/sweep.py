@@ -104,14 +104,13 @@ def enumerate_designs(
     mapping: str = "spec",
 ) -> DesignSweep:
     """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
-    (package docstring).  ``facts``: the facts to use (default: the spec's structured ones);
-    ``decisions``: the paper's numbers to judge (default: those the spec's ``paper:`` block
-    states, :func:`decisions_from_paper`; without them only the generic screens); ``max_listed``: designs
-    listed one by one (the summary counts all).  ``confirm``: designs drawn uniformly (from
-    ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
-    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor, each design's
-    sources mapped as ``mapping`` says (:func:`~psrverify.experiments.mapping.map_sources`;
-    the screen and its ``uncovered`` counts match letters by name)."""
+    (package docstring).  ``facts`` default: the spec's structured ones; ``decisions``: the
+    paper's numbers to judge (default: the ``paper:`` block's, :func:`decisions_from_paper`;
+    without them only the generic screens); ``max_listed``: designs listed one by one (the
+    summary counts all); ``confirm``: designs drawn uniformly (from ``seed``, default
+    ``experiment.seed``) and confirmed with the real pipeline as jobs on the same executor
+    (:mod:`psrverify.experiments.confirm`, sources mapped by ``mapping``).  (Over 60 lines
+    only by its argument table: the sweep's options, each a keyword.)"""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
     clock = [time.perf_counter()]
     spaces = task_spaces(spec, spec_facts(spec, facts), box)
