@@ -255,3 +255,22 @@ def test_an_unknown_mapping_option_is_refused_with_exit_2(tmp_path, capsys):
 
     assert main(["check", str(_spec(tmp_path, "S.P", "P.S")), "--mapping", "rotated"]) == 2
     assert "--mapping: invalid choice: 'rotated'" in capsys.readouterr().err
+
+
+def test_core_test_projection_from_the_rotated_maze_converges_only_under_the_mapping():
+    """Algorithm 2 (the same seeds): under the rotation the source's core tests project exactly
+    onto the target, and the transfer's return meets target Q-learning's (the claims' criterion:
+    the intervals overlap); by name it does not (measured over 5 seeds in NOTES-mapping.md)."""
+    setup = prepare(load_model(str(ROTATED_SPEC)))
+    q = train_all(setup, np.random.default_rng(1))
+    target_q = setup.run(setup.target_controller(q), 100, np.random.default_rng(101))
+    runs = {}
+    for mode in ("identity", "auto"):
+        mapped = method_setup(setup, TransferMethod(mode, mapping=mode))
+        runs[mode] = mapped.run(mapped.core_controller(q), 100, np.random.default_rng(401))
+
+    def overlaps(a, b) -> bool:
+        return a.ci95[1] >= b.ci95[0] and b.ci95[1] >= a.ci95[0]
+
+    assert overlaps(runs["auto"], target_q) and not overlaps(runs["identity"], target_q)
+    assert runs["identity"].ci95[1] < runs["auto"].ci95[0]
