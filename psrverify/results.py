@@ -287,6 +287,8 @@ class Reproduction:
     stopped: Stopped | None = None
     #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
     designs: Mapping[str, object] | None = None
+    #: Per source (name, the mapping it was relabelled by, or None: by name), as in :class:`CheckTransfer`.
+    mappings: tuple[tuple[str, MappingChoice | None], ...] = ()
 
     @property
     def warnings(self) -> tuple[str, ...]:

@@ -182,4 +182,5 @@ def _reproduction(
         discriminability=done.bounds,
         indicative=indicative,
         stopped=stopped,
+        mappings=tuple(zip((s.name for s in setup.sources), setup.mappings or (None,) * len(setup.sources))),
     )

@@ -346,6 +346,7 @@ def _data(value: object) -> object:
 def reproduction_json(result: Reproduction) -> dict[str, object]:
     """``reproduce``'s results as JSON-ready data (``results.json`` adds its provenance)."""
     data: dict[str, object] = {f.name: _data(getattr(result, f.name)) for f in fields(result)}
+    data["mappings"] = [mapping_choice_json(name, choice) for name, choice in result.mappings]
     data["warnings"] = list(result.warnings)
     data["partial"] = result.partial
     data["finished"] = list(result.finished)

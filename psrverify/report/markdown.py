@@ -177,6 +177,7 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         *_partial_markdown(result),
         "",
         *_claims_markdown(result),
+        *_mappings_markdown(result),
         "",
         *design_markdown(result.designs),
         "",
@@ -195,6 +196,13 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         *_diagnostics_markdown(result),
     ]
     return "\n".join(parts) + "\n"
+
+
+def _mappings_markdown(result: Reproduction) -> list[str]:
+    """The sources' mappings into the target's letters, when one was chosen."""
+    if all(choice is None for _, choice in result.mappings):
+        return []
+    return ["", "## Sources' mappings into the target's letters", "", md_table(list(MAPPING_HEADER), mapping_rows(result.mappings))]
 
 
 def _claims_markdown(result: Reproduction) -> list[str]:

@@ -5,6 +5,7 @@ test: a source that is the target turned 90 degrees."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 from fractions import Fraction as F
@@ -274,3 +275,19 @@ def test_core_test_projection_from_the_rotated_maze_converges_only_under_the_map
 
     assert overlaps(runs["auto"], target_q) and not overlaps(runs["identity"], target_q)
     assert runs["identity"].ci95[1] < runs["auto"].ci95[0]
+
+
+def test_reproduce_records_the_mappings_in_its_json_and_report(tmp_path):
+    from psrverify.report.json import reproduction_json
+    from psrverify.report.markdown import reproduce_markdown
+    from psrverify.experiments import run_reproduce
+    from psrverify.pipeline import quick_reproduce_spec
+
+    spec = quick_reproduce_spec(load_model(str(_spec(tmp_path, "S.P", "P.S", mapping="auto"))))
+    result = run_reproduce(spec, setup=map_sources(prepare(spec)), reduced=True)
+    (entry,) = reproduction_json(result)["mappings"]  # type: ignore[misc]
+    assert entry["source"] == "s" and entry["equivalent"] is True and entry["actions"]["E"] == "W"
+    assert "## Sources' mappings into the target's letters" in reproduce_markdown(result)
+    plain = dataclasses.replace(result, mappings=(("s", None),))  # by name
+    assert reproduction_json(plain)["mappings"][0]["chosen"] is False  # type: ignore[index]
+    assert "Sources' mappings" not in reproduce_markdown(plain)
