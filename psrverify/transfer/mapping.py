@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
-from psrverify.errors import PsrVerifyError
+from psrverify.errors import LimitExceeded, PsrVerifyError
 from psrverify.psr.distance import DEFAULT_LENGTH, psr_distance
 from psrverify.psr.mapping import MAX_CANDIDATES, LabelMapping, candidate_mappings, find_mapping, relabel
 from psrverify.psr.model import LinearPSR
@@ -84,7 +84,13 @@ def choose_mapping(
     check_int("max_candidates", max_candidates, min_value=1)
     check_int("max_scored", max_scored, min_value=1)
     candidates = list(candidate_mappings(source, target, sensors=sensors, search=sensors is None, limit=max_scored))
-    search = find_mapping(source, target, sensors=sensors, max_candidates=max_candidates)
+    try:
+        search = find_mapping(source, target, sensors=sensors, max_candidates=max_candidates)
+    except LimitExceeded as error:
+        raise LimitExceeded(
+            f"mapping auto, source {source.name!r}: {error.what.removeprefix('--map auto: ')} "
+            "(for transfer: give the source mapping: identity, or --mapping identity)"
+        ) from None
     if search.mapping is not None and all(_key(search.mapping) != _key(c) for c in candidates):
         candidates.append(search.mapping)
     if not candidates:

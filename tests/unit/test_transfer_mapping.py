@@ -291,3 +291,11 @@ def test_reproduce_records_the_mappings_in_its_json_and_report(tmp_path):
     plain = dataclasses.replace(result, mappings=(("s", None),))  # by name
     assert reproduction_json(plain)["mappings"][0]["chosen"] is False  # type: ignore[index]
     assert "Sources' mappings" not in reproduce_markdown(plain)
+
+
+def test_a_refused_search_names_the_transfer_options():
+    # without the sensors the general search is bounded: 3 is too few for this pair
+    all_four = ("N", "E", "S", "W")
+    a, b = build_psr(pocman(ROTATED, all_four, "rotated")), build_psr(pocman(TARGET, all_four, "target"))
+    with pytest.raises(LimitExceeded, match="mapping: identity, or --mapping identity"):
+        choose_mapping(a, b, max_candidates=3)
