@@ -90,7 +90,8 @@ def test_section_examples_counts_and_representativeness(corridor_spec):
     assert section["eliminated_by"] == data["eliminated_by"]
     rows = {r["claim"]: r for r in section["claims"]}
     ret = rows["validating-test transfer converges to the Q-learning return"]
-    assert ret["screened"] is False and ret["confirmed_of"] == 4
+    # screened by the return proxy (cells visible) on every design, and confirmed on the sample
+    assert ret["screened"] is True and ret["of"] == data["total_designs"] and ret["confirmed_of"] == 4
     text = "\n".join(design_markdown(section))
     for n in drawn:
         assert f"Design {n} (" in text
@@ -99,7 +100,8 @@ def test_section_examples_counts_and_representativeness(corridor_spec):
     start = rows["screen: transferred action at the start is optimal in the target"]
     line = representativeness(section, "validating-test transfer converges to the Q-learning return",
                               "paper.validating_test_projection", False)
-    assert line.startswith("fails in the spec's design; not screened (needs episodes); confirmed: holds in ")
+    assert line.startswith(f"fails in the spec's design; screen: holds in {ret['holds_in']} of {ret['of']}")
+    assert "; confirmed: holds in " in line
     assert f"{ret['confirmed_holds_in']} of 4" in line
     screened = representativeness(section, start["claim"], "", True)
     assert f"screen: holds in {start['holds_in']} of {start['of']}" in screened

@@ -135,15 +135,18 @@ def test_sweep_json_counts_the_confirmed_designs(spec):
         judged = [v for v in verdicts if v is not None]
         assert row["confirmed_of"] == len(judged)
         assert row["confirmed_holds_in"] == sum(judged)
-    assert rows[RETURN]["screened"] is False and rows[RETURN]["holds_in"] is None and rows[RETURN]["of"] is None
-    assert rows[CLAIM_START]["screened"] is True and rows[CLAIM_START]["of"] == data["total_designs"]
-    # The screen's verdict of each confirmed design is the one it has in the listed designs.
-    agree = sum(
-        next(c["holds"] for c in d["claims"] if c["claim"] == CLAIM_START)
-        == next(c["holds"] for c in d["confirmed"] if c["claim"] == CLAIM_START)
-        for d in confirmed
-    )
-    assert rows[CLAIM_START]["agree"] == agree and rows[CLAIM_START]["compared"] == 4
+    core = next(name for name in rows if name.startswith("core-test projection"))
+    assert rows[core]["screened"] is False and rows[core]["holds_in"] is None and rows[core]["of"] is None
+    # The return claim is screened by the proxy (the cells visible) on every design, and compared.
+    for claim in (CLAIM_START, RETURN):
+        assert rows[claim]["screened"] is True and rows[claim]["of"] == data["total_designs"]
+        # The screen's verdict of each confirmed design is the one it has in the listed designs.
+        agree = sum(
+            next(c["holds"] for c in d["claims"] if c["claim"] == claim)
+            == next(c["holds"] for c in d["confirmed"] if c["claim"] == claim)
+            for d in confirmed
+        )
+        assert rows[claim]["agree"] == agree and rows[claim]["compared"] == 4
     assert data["spec_design"]["tasks"] == {"source": ["S.P"], "target": ["S.P"]}
     assert rows[CLAIM_START]["spec_design"] is True
     # The sample depends on the seed, and --confirm 0 confirms nothing.

@@ -9,6 +9,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from psrverify.experiments.designs.returns import return_grid
 from psrverify.experiments.designs.screening import SourceScreen, TargetView
 from psrverify.pocman import DIRECTIONS
 from psrverify.spec import Spec
@@ -21,6 +22,8 @@ __all__ = [
     "CLAIM_PROBE",
     "Side",
     "side_of",
+    "decision_grid",
+    "proxy_grid",
     "pick",
     "claim_grid",
     "measured",
@@ -101,7 +104,7 @@ def _grid(sides: Sequence[Side], name: str) -> list[np.ndarray]:
     return out
 
 
-def _decision(sides: Sequence[Side]) -> tuple[np.ndarray, np.ndarray]:
+def decision_grid(sides: Sequence[Side]) -> tuple[np.ndarray, np.ndarray]:
     """Algorithm 3's choice over the grid (the most similar source, the first among equals)
     and the chosen source's action (an index into DIRECTIONS)."""
     sims = _grid(sides, "similarity")
@@ -111,6 +114,22 @@ def _decision(sides: Sequence[Side]) -> tuple[np.ndarray, np.ndarray]:
         return chosen, np.where(chosen == 1, actions[1], actions[0])
     chosen = np.argmax(np.stack(np.broadcast_arrays(*sims)), axis=0)
     return chosen, np.choose(chosen, np.broadcast_arrays(*actions))
+
+
+def proxy_grid(
+    view: TargetView, candidates: Sequence[Sequence[SourceScreen]], offset: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The return screen over the grid of source picks (``candidates[i]``: source ``i``'s
+    screens; ``offset``: the index of the target's first configuration in them): whether the
+    proxy policy is optimal from the start, and its expected return
+    (:mod:`~psrverify.experiments.designs.returns`); None when the view has no cells."""
+    if view.cells is None:
+        return None
+    at_cells = [
+        decision_grid([side_of(c, offset + view.cell_offset + i) for c in candidates])[1]
+        for i in range(len(view.cells.cells))
+    ]
+    return return_grid(view.cells, at_cells)
 
 
 def _optimal_mask(actions: tuple[str, ...]) -> np.ndarray:
@@ -129,10 +148,10 @@ def claim_grid(
     the probe, and, with ``decisions``, the paper's offsets, correlations, actions and
     similarities, judged as ``paper_claims`` judges them."""
     out: dict[str, np.ndarray] = {}
-    chosen, action = _decision(start)
+    chosen, action = decision_grid(start)
     out[CLAIM_START] = _optimal_mask(view.optimal[0])[action]
     if probe is not None and k is not None:
-        pchosen, paction = _decision(probe)
+        pchosen, paction = decision_grid(probe)
         out[CLAIM_PROBE] = _optimal_mask(view.optimal[k])[paction]
     if decisions is None or len(start) != len(decisions.start_offsets):
         return out
@@ -170,7 +189,7 @@ def measured(
     names: Sequence[str], view: TargetView, start: Sequence[Side], probe: Sequence[Side] | None, k: int | None
 ) -> dict[str, str]:
     """What was measured, for one design (every side has one candidate)."""
-    c, a = _decision(start)
+    c, a = decision_grid(start)
     chosen, action = int(c.item()), DIRECTIONS[int(a.item())]
     out = {
         CLAIM_START: f"{action} from {names[chosen]}; target optimal {'/'.join(view.optimal[0])}",
@@ -179,7 +198,7 @@ def measured(
         "action at the start": f"{action} (from {names[chosen]})",
     }
     if probe is not None and k is not None:
-        pc, pa = _decision(probe)
+        pc, pa = decision_grid(probe)
         pchosen, paction = int(pc.item()), DIRECTIONS[int(pa.item())]
         out[CLAIM_PROBE] = f"{paction} from {names[pchosen]}; target optimal {'/'.join(view.optimal[k])}"
         out["history offsets at the red dot (source-1 / source-2)"] = " / ".join(str(s.offsets[0]) for s in probe)

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from psrverify.experiments.designs.returns import CellMDP, cell_mdp
 from psrverify.facts import MazeFacts
 from psrverify.notation import Steps, format_paper
 from psrverify.pocman import DIRECTIONS, Maze, PocmanParams
@@ -23,12 +24,21 @@ __all__ = ["TargetView", "SourceScreen", "target_view", "screen_source", "view_j
 @dataclass(frozen=True)
 class TargetView:
     """A target candidate as the screen sees it: chi^T(V | b) at the start and at each probe
-    cell (exact, then rounded) and the target's optimal actions there (exact MDP)."""
+    cell (exact, then rounded) and the target's optimal actions there (exact MDP); with
+    ``cells`` (the return screen, :mod:`~psrverify.experiments.designs.returns`), also at the
+    point belief on every free cell but the pellet: those configurations follow the start and
+    the probes, in ``cells.cells`` order, from index :attr:`cell_offset`."""
 
     rows: tuple[str, ...]
     configs: tuple[str, ...]
     chi: tuple[tuple[float, ...], ...]
     optimal: tuple[tuple[str, ...], ...]
+    cells: CellMDP | None = None
+
+    @property
+    def cell_offset(self) -> int:
+        """The index of the first cell configuration (after the start and the probes)."""
+        return len(self.configs) - (len(self.cells.cells) if self.cells is not None else 0)
 
 
 @dataclass(frozen=True)
@@ -48,14 +58,20 @@ class SourceScreen:
 
 
 def target_view(
-    rows: tuple[str, ...], probes: tuple[str, ...], params: PocmanParams, tests: tuple[Steps, ...]
+    rows: tuple[str, ...],
+    probes: tuple[str, ...],
+    params: PocmanParams,
+    tests: tuple[Steps, ...],
+    horizon: int | None = None,
 ) -> TargetView:
-    """The target's projections and optimal actions at the start and at every probe cell."""
+    """The target's projections and optimal actions at the start and at every probe cell; with
+    ``horizon`` (episode steps), also at every free cell for the return screen."""
     ctx = MazeFacts(Maze(rows), params, name="target", strict=False)
     pomdp = ctx.pomdp
     encoded = encode_tests(pomdp, tests, what="validating test")
     outcomes = [pomdp.outcome_vector(t) for t in encoded]
-    configs = ("start", *probes)
+    cells = cell_mdp(ctx.maze, params, ctx.mdp, horizon) if horizon is not None else None
+    configs = ("start", *probes, *(cells.cells if cells is not None else ()))
     chis = []
     optimal = []
     for config in configs:
@@ -66,10 +82,10 @@ def target_view(
         else:
             cell = ctx.maze.cell_of(config)
             belief = tuple(Fraction(int(c == cell)) for c in ctx.maze.cells)
-            best = ctx.mdp.optimal(cell)
+            best = ctx.mdp.optimal(cell) if cell in ctx.mdp.q else ()
         chis.append(tuple(float(sum((b * u for b, u in zip(belief, out) if b), Fraction(0))) for out in outcomes))
         optimal.append(best)
-    return TargetView(rows, configs, tuple(chis), tuple(optimal))
+    return TargetView(rows, configs, tuple(chis), tuple(optimal), cells)
 
 
 def _histories(psr: Any, length: int, min_probability: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -19,6 +19,7 @@ from psrverify.experiments.designs.claims import (
     claim_grid,
     decisions_for,
     measured,
+    proxy_grid,
     side_of,
 )
 from psrverify.experiments.designs.combine import (
@@ -31,6 +32,7 @@ from psrverify.experiments.designs.combine import (
 )
 from psrverify.experiments.designs.jobs import Progress, map_jobs
 from psrverify.experiments.designs.records import Design, DesignSweep
+from psrverify.experiments.designs.returns import CLAIM_RETURN, return_text
 from psrverify.experiments.designs.screening import (
     SourceScreen,
     TargetView,
@@ -58,8 +60,10 @@ _NOT_CONFIRMED = (
     "confirmation with the genetic search and source Q-learning at the paper's settings was not run (--confirm 0)"
 )
 _RETURNS_NOT_SCREENED = (
-    "the return claims (transfer converges to the Q-learning return; core-test projection does not work well) "
-    "need episodes: they are not screened, only measured on the confirmed sample"
+    "the return claim (transfer converges to the Q-learning return) is screened by a proxy only: the screen's "
+    "transfer on the target's cells (cells visible), judged optimal from the start or not; its agreement with the "
+    "confirmed return is in the summary (agree of compared); core-test projection's return claim is measured on the "
+    "confirmed sample only"
 )
 _ONE_START = "one start cell per maze (the maze syntax allows several)"
 
@@ -219,7 +223,8 @@ def screen_candidates(
     """Every target candidate's view and every source candidate's screen against all of them."""
     tests = tuple(spec.validating_tests)
     views = map_jobs(
-        view_job, [(tc.rows, tc.probes, combined.target_space.params, tests) for tc in combined.targets],  # type: ignore[union-attr]
+        view_job,
+        [(tc.rows, tc.probes, combined.target_space.params, tests, spec.planning.episode_steps) for tc in combined.targets],  # type: ignore[union-attr]
         workers=workers, executor=executor,
     )
     chis = np.array([chi for v in views for chi in v.chi], dtype=np.float64)
@@ -274,7 +279,7 @@ def screen_design(
         chosen[name] = tuple(rows)
     probe = probe_state if probe_state is not None else spec.probe_state
     tests = tuple(spec.validating_tests)
-    view = target_view(chosen[target.name], (probe,) if probe else (), params[target.name], tests)
+    view = target_view(chosen[target.name], (probe,) if probe else (), params[target.name], tests, spec.planning.episode_steps)
     chis = np.array(view.chi, dtype=np.float64)
     length = spec.experiment.exhaustive_length
     screens = [screen_source(chosen[s.name], chis, params[s.name], tests, spec.genetic, length) for s in sources]
@@ -284,6 +289,10 @@ def screen_design(
     at_probe = [side_of([sc], 1) for sc in screens] if k else None
     grid = claim_grid(view, start, at_probe, k, decisions)
     text = measured([s.name for s in sources], view, start, at_probe, k)
+    proxy = proxy_grid(view, [[sc] for sc in screens], 0)
+    if proxy is not None and view.cells is not None:
+        grid[CLAIM_RETURN] = proxy[0]
+        text[CLAIM_RETURN] = return_text(view.cells, bool(proxy[0].item()), float(proxy[1].item()), len(view.cells.cells))
     index = (0,) * len(sources)
     claims = tuple(DesignClaim(name, bool(values[index]), text[name]) for name, values in grid.items())
     return Design(tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims)

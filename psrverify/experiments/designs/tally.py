@@ -10,10 +10,19 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from psrverify.experiments.designs.claims import Decisions, DesignClaim, claim_grid, measured, pick, side_of
+from psrverify.experiments.designs.claims import (
+    Decisions,
+    DesignClaim,
+    claim_grid,
+    measured,
+    pick,
+    proxy_grid,
+    side_of,
+)
 from psrverify.experiments.designs.combine import Combined
 from psrverify.experiments.designs.enumeration import Candidate, TaskSpace
 from psrverify.experiments.designs.records import Design
+from psrverify.experiments.designs.returns import CLAIM_RETURN, return_text
 from psrverify.experiments.designs.screening import SourceScreen, TargetView
 
 __all__ = ["Tally", "tally_claims", "design_of"]
@@ -59,6 +68,10 @@ def _tally_probe(
         else None
     )
     grid = claim_grid(view, start_sides, probe_sides, k, decisions)
+    screened = proxy_grid(view, [[screens[s.name][j] for j in c] for s, c in zip(sources, lists)], offset)
+    proxy = None
+    if screened is not None:
+        grid[CLAIM_RETURN], proxy = screened
     for name, values in grid.items():
         if name not in tally.order:
             tally.order.append(name)
@@ -71,6 +84,8 @@ def _tally_probe(
         one_start = [pick(side, p) for side, p in zip(start_sides, picks)]
         one_probe = [pick(side, p) for side, p in zip(probe_sides, picks)] if probe_sides else None
         text = measured(names, view, one_start, one_probe, k)
+        if proxy is not None and view.cells is not None:
+            text[CLAIM_RETURN] = return_text(view.cells, bool(grid[CLAIM_RETURN][picks]), float(proxy[picks]), len(view.cells.cells))
         claims = tuple(DesignClaim(name, bool(values[picks]), text[name]) for name, values in grid.items())
         rows = [combined.found[s.name][c[p]].rows for s, c, p in zip(sources, lists, picks)]
         return replace(design_of(sources, rows, combined.target_space, tc, probe, claims), index=number)  # type: ignore[arg-type]
