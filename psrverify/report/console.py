@@ -20,6 +20,7 @@ from psrverify.report.text import (
     count_or_dash,
     format_return_short,
     mazes_side_by_side,
+    rate_text,
     representativeness,
 )
 
@@ -345,7 +346,7 @@ def _design_claims_table(sweep: DesignSweep) -> Table:
     for row in sweep.summary_rows():
         screened_row = row.get("screened", True)
         k, n = row["holds_in"], row["of"]
-        share = f"{100 * k / n:.1f} %" if screened_row and isinstance(k, int) and isinstance(n, int) and n else "-"
+        share = rate_text(k, n) if screened_row and isinstance(k, int) and isinstance(n, int) and n else "-"
         claims.add_row(
             str(row["claim"]),
             {True: "holds", False: "fails", None: "-"}[row.get("spec_design")],  # type: ignore[index]

@@ -5,7 +5,10 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol
 
+from psrverify.stats import wilson_interval
+
 __all__ = [
+    "rate_text",
     "Summary",
     "format_return",
     "format_return_short",
@@ -73,9 +76,16 @@ CONTROL_TITLES = {
 
 
 def share(k: object, n: object) -> str:
+    """``k of n (p %, 95% CI [lo, hi] %)``: every rate with its Wilson interval ("" without a count)."""
     if not isinstance(k, int) or not isinstance(n, int) or not n:
         return ""
-    return f"{k} of {n} ({100 * k / n:.1f} %)"
+    return f"{k} of {n} ({rate_text(k, n)})"
+
+
+def rate_text(k: int, n: int) -> str:
+    """``p %, 95% CI [lo, hi] %`` (Wilson, :func:`psrverify.stats.wilson_interval`)."""
+    low, high = wilson_interval(k, n)
+    return f"{100 * k / n:.1f} %, 95% CI [{100 * low:.1f}, {100 * high:.1f}] %"
 
 
 def count_or_dash(k: object, n: object) -> str:

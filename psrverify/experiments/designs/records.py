@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 from psrverify.experiments.designs.claims import DesignClaim
 from psrverify.experiments.designs.enumeration import Candidate
+from psrverify.stats import wilson_interval
 
 __all__ = ["Design", "DesignSweep"]
 
@@ -65,7 +66,8 @@ class DesignSweep:
         ``screened_holds_in`` / ``screened_of``), the confirmation over the sample
         (``confirmed_holds_in`` / ``confirmed_of``: designs where it was judged), in how many
         confirmed designs the screen agreed (``agree`` of ``compared``), and the screen's verdict
-        on the spec's own design (``spec_design``).  Claims that cannot be screened (the return
+        on the spec's own design (``spec_design``).  Every rate has its Wilson 95% interval
+        (``screened_interval95``, ``confirmed_interval95``; null without designs).  Claims that cannot be screened (the return
         claims) have ``screened: false`` and null screen counts."""
         order = [name for name, _, _ in self.summary]
         screen = {name: (k, n) for name, k, n in self.summary}
@@ -100,9 +102,18 @@ class DesignSweep:
                     "screened_of": n,
                     "confirmed_holds_in": held[name] if sample else None,
                     "confirmed_of": judged[name] if sample else None,
+                    "screened_interval95": _interval(k, n),
+                    "confirmed_interval95": _interval(held[name], judged[name]) if sample else None,
                     "agree": agree[name] if sample else None,
                     "compared": compared[name] if sample else None,
                     "spec_design": own.get(name),
                 }
             )
         return rows
+
+
+def _interval(k: int | None, n: int | None) -> list[float] | None:
+    """The Wilson 95% interval of ``k`` of ``n`` (None without a count or with ``n = 0``)."""
+    if k is None or not n:
+        return None
+    return list(wilson_interval(k, n))
