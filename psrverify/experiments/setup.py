@@ -10,7 +10,7 @@ Randomness: every function takes a seed or a ``numpy.random.Generator``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -20,7 +20,14 @@ from psrverify.params import ExperimentParams  # re-exported: the class lives in
 from psrverify.errors import InvalidArgument, SpecError
 from psrverify.notation import Steps, format_paper
 from psrverify.planning.bounds import MDPBound, mdp_bound
-from psrverify.planning.evaluation import Controller, PSRGreedyController, Return, run_episodes
+from psrverify.planning.evaluation import (
+    BatchController,
+    Controller,
+    PSRGreedyController,
+    Return,
+    run_batched_episodes,
+    run_episodes,
+)
 from psrverify.planning.qlearning import CMACQ, QLearningParams, train_q
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.build import build_psr
@@ -36,6 +43,7 @@ from psrverify.transfer.validating import (
     ValidatingSource,
     ValidatingTestProjectionController,
     run_validating_episodes,
+    run_validating_trials,
 )
 
 if TYPE_CHECKING:
@@ -213,6 +221,56 @@ class TransferSetup:
             rng=rng,
             batch=self.experiment.batch,
             progress=progress,
+        )
+
+    def run_validating_trials(
+        self,
+        qs: Sequence[Mapping[str, CMACQ]],
+        episodes: int,
+        rng: np.random.Generator,
+        *,
+        offsets: str = "history",
+    ) -> tuple[BatchedRun, ...]:
+        """Algorithm 3 with the spec's search for several trials at once (one per Q-function
+        set of ``qs``): ``episodes`` episodes each, all ``experiment.batch`` at a time in
+        lockstep, one search per step for every trial's episodes (each trial acts with its
+        own source Q).  The sources' offset problems are built once and shared."""
+        first = self.validating_controller(qs[0], offsets=offsets)
+        controllers = [first] + [
+            ValidatingTestProjectionController(
+                self.target.psr,
+                self.target_validating,
+                tuple(replace(s, q=q[s.name]) for s in first.sources),
+                first.params,
+                offsets=offsets,
+            )
+            for q in qs[1:]
+        ]
+        return run_validating_trials(
+            controllers,
+            self.target.pomdp,
+            rewards=self.target.rewards,
+            terminal=self.target.terminal,
+            episodes=episodes,
+            max_steps=self.planning.episode_steps,
+            rng=rng,
+            batch=self.experiment.batch,
+        )
+
+    def run_batched(
+        self, controllers: Sequence[BatchController], episodes: int, rng: np.random.Generator
+    ) -> tuple[Return, ...]:
+        """:meth:`run` for controllers on the target's PSR state (one per trial), all their
+        episodes in lockstep (:func:`~psrverify.planning.evaluation.run_batched_episodes`)."""
+        return run_batched_episodes(
+            self.target.pomdp,
+            self.target.psr,
+            controllers,
+            rewards=self.target.rewards,
+            terminal=self.target.terminal,
+            episodes=episodes,
+            max_steps=self.planning.episode_steps,
+            rng=rng,
         )
 
     def run(

@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy import stats
 
-from psrverify.errors import InvalidArgument
+from psrverify.errors import InvalidArgument, ModelError
 from psrverify.planning.qlearning import CMACQ, task_arrays
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import FloatPSR
@@ -32,6 +32,8 @@ __all__ = [
     "EpisodeRules",
     "check_episodes",
     "run_episodes",
+    "BatchController",
+    "run_batched_episodes",
 ]
 
 
@@ -164,6 +166,10 @@ class RandomController:
     def observe(self, action: int, observation: int) -> None:
         pass
 
+    def act_batch(self, predictions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One uniform action per row (``rng.integers(|A|, size=N)``)."""
+        return np.asarray(rng.integers(self.n_actions, size=predictions.shape[0]))
+
 
 class PSRGreedyController:
     """Greedy on a CMAC Q over the PSR state, which Eq. (1) keeps up to date."""
@@ -186,6 +192,10 @@ class PSRGreedyController:
 
     def observe(self, action: int, observation: int) -> None:
         self.prediction = self.psr.update(self.prediction, action, observation)
+
+    def act_batch(self, predictions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """:meth:`act` at every row of ``predictions [N, r]`` (ties to the lowest action)."""
+        return np.argmax(self.q.q_all(predictions), axis=1)
 
 
 def run_episodes(
@@ -231,3 +241,64 @@ def run_episodes(
         if progress is not None:
             progress(episode + 1, episodes)
     return Return.from_returns(returns, steps=lengths, terminated=ended)
+
+
+@runtime_checkable
+class BatchController(Protocol):
+    """A controller whose action depends only on the PSR's prediction vector (and ``rng``),
+    so that many episodes can run in lockstep: :func:`run_batched_episodes`."""
+
+    def act_batch(self, predictions: np.ndarray, rng: np.random.Generator) -> np.ndarray: ...
+
+
+def run_batched_episodes(
+    pomdp: POMDP | FloatPOMDP,
+    psr: FloatPSR,
+    controllers: Sequence[BatchController],
+    *,
+    rewards: np.ndarray,
+    terminal: np.ndarray,
+    episodes: int,
+    max_steps: int,
+    rng: np.random.Generator,
+) -> tuple[Return, ...]:
+    """:func:`run_episodes` for controllers that act on ``psr``'s prediction vector: ``episodes``
+    episodes of each controller (e.g. one per trial), all in lockstep, the prediction vectors
+    carried by Eq. (1) for every episode at once.  Same rules (:class:`EpisodeRules`); one
+    :class:`Return` per controller."""
+    rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
+    check_episodes(episodes)
+    if not controllers:
+        raise InvalidArgument("run_batched_episodes needs at least one controller")
+    fm, rew, term = rules.model, rules.rewards, rules.terminal
+    n = len(controllers) * episodes
+    owner = np.repeat(np.arange(len(controllers)), episodes)
+    states = fm.sample_start(rng, n)
+    prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (n, 1))
+    totals, steps, alive = np.zeros(n), np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool)
+    actions = np.zeros(n, dtype=np.int64)
+    for _ in range(rules.max_steps):
+        live = np.flatnonzero(alive)
+        if not live.size:
+            break
+        for t, controller in enumerate(controllers):
+            rows = live[owner[live] == t]
+            if rows.size:
+                actions[rows] = controller.act_batch(prediction[rows], rng)
+        act = actions[live]
+        nxt, obs = fm.sample_steps(states[live], act, rng)
+        states[live] = nxt
+        totals[live] += rew[obs]
+        steps[live] += 1
+        step_p = np.einsum("nr,nr->n", prediction[live], psr.m[act, obs])
+        if np.any(step_p <= 0.0):
+            bad = int(np.flatnonzero(step_p <= 0.0)[0])
+            raise ModelError(
+                f"step ({act[bad]}, {obs[bad]}) has probability {step_p[bad]:.3g} in the float PSR of {psr.name!r}"
+            )
+        prediction[live] = np.einsum("nr,nrs->ns", prediction[live], psr.M[act, obs]) / step_p[:, None]
+        alive[live[term[obs]]] = False
+    return tuple(
+        Return.from_returns(totals[owner == t].tolist(), steps=steps[owner == t].tolist(), terminated=(~alive[owner == t]).tolist())
+        for t in range(len(controllers))
+    )

@@ -105,3 +105,16 @@ class CoreTestProjectionController:
 
     def observe(self, action: int, observation: int) -> None:
         self.prediction = self.target.update(self.prediction, action, observation)
+
+    def act_batch(self, predictions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """:meth:`decide`'s action at every row of ``predictions [N, r_T]`` (same ties: the
+        first most similar source, the lowest best action)."""
+        projections = [predictions @ s.matrix for s in self.sources]
+        best = np.argmax(np.stack([p.sum(axis=1) for p in projections], axis=1), axis=1)
+        actions = np.empty(predictions.shape[0], dtype=np.int64)
+        for i, source in enumerate(self.sources):
+            rows = np.flatnonzero(best == i)
+            if rows.size:
+                chosen = np.argmax(source.q.q_all(projections[i][rows]), axis=1)
+                actions[rows] = chosen if source.action_map is None else np.asarray(source.action_map)[chosen]
+        return actions

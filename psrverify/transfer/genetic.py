@@ -58,6 +58,7 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.params import FITNESS_VARIANTS, GeneticParams  # re-exported: they live in psrverify.params
+from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes
 from psrverify.transfer.fitness import history_fitness
 from psrverify.transfer.offsets import Offset, OffsetGroup, OffsetProblem, offset_of
 from psrverify.transfer.operators import crossover, mutate, sample_histories
@@ -135,14 +136,21 @@ def _draw_uniforms(rng: np.random.Generator, n: int) -> _Uniforms:
 
 
 def _evaluate_lanes(
-    group: OffsetGroup, lanes: _Lanes, batch: np.ndarray, params: GeneticParams
+    group: OffsetGroup, lanes: _Lanes, batch: np.ndarray, lens: np.ndarray, params: GeneticParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fitness, probability and prediction of ``batch [lanes, m, L]``, one batched evaluation."""
-    n_lanes, m, L = batch.shape
+    """Fitness, probability and prediction of ``batch`` (``[lanes, m, L]`` rows or ``[lanes, m]``
+    codes) of lengths ``lens [lanes, m]``, one batched evaluation."""
+    n_lanes, m = lens.shape
     chi = lanes.chi[0] if lanes.B == 1 else np.repeat(lanes.chi, m, axis=0)
-    fit, prob, pred = group.evaluate(
-        np.repeat(lanes.source, m), batch.reshape(n_lanes * m, L), chi, params.fitness, params.min_probability
-    )
+    owners = np.repeat(lanes.source, m)
+    if batch.ndim == 2:
+        fit, prob, pred = group.evaluate_codes(
+            owners, batch.reshape(n_lanes * m), lens.reshape(n_lanes * m), chi, params.fitness, params.min_probability
+        )
+    else:
+        fit, prob, pred = group.evaluate(
+            owners, batch.reshape(n_lanes * m, -1), chi, params.fitness, params.min_probability
+        )
     return fit.reshape(n_lanes, m), prob.reshape(n_lanes, m), pred.reshape(n_lanes, m, -1)
 
 
@@ -181,8 +189,10 @@ def _breed(
     limits: np.ndarray,
     u: _Uniforms,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Steps (a)-(d): 2P children per lane ``[lanes, 2P, L]`` and their lengths."""
-    lanes, P, L = pop.shape
+    """Steps (a)-(d): 2P children per lane (``[lanes, 2P, L]`` rows, or ``[lanes, 2P]`` codes)
+    and their lengths."""
+    lanes, P = lens.shape
+    shape = pop.shape[2:]
     n = lanes * P
     sel = np.arange(lanes)
     base = (sel * P)[:, None]
@@ -192,14 +202,16 @@ def _breed(
     draws = (u.sel.reshape(lanes, 2 * P) + sel[:, None]).ravel()
     parents = np.minimum(np.searchsorted(cdf, draws, side="right").reshape(lanes, 2 * P), base + P - 1)
     x, y = parents[:, 0::2].reshape(n), parents[:, 1::2].reshape(n)
-    flat_pop, flat_len = pop.reshape(n, L), lens.reshape(n)
+    flat_pop, flat_len = pop.reshape(n, *shape), lens.reshape(n)
+    codes = not shape
     # (b) crossover.
-    c1, l1, c2, l2 = crossover(group, flat_pop[x], flat_len[x], flat_pop[y], flat_len[y], params, u.cross.reshape(2, n))
-    children = np.concatenate([c1.reshape(lanes, P, L), c2.reshape(lanes, P, L)], axis=1).reshape(2 * n, L)
+    cross = crossover_codes if codes else crossover
+    c1, l1, c2, l2 = cross(group, flat_pop[x], flat_len[x], flat_pop[y], flat_len[y], params, u.cross.reshape(2, n))
+    children = np.concatenate([c1.reshape(lanes, P, *shape), c2.reshape(lanes, P, *shape)], axis=1).reshape(2 * n, *shape)
     child_len = np.concatenate([l1.reshape(lanes, P), l2.reshape(lanes, P)], axis=1).reshape(2 * n)
     # (c, d) mutation and appending.
-    mutate(group, children, child_len, limits, params, u.mut.reshape(10, 2 * n))
-    return children.reshape(lanes, 2 * P, L), child_len.reshape(lanes, 2 * P)
+    (mutate_codes if codes else mutate)(group, children, child_len, limits, params, u.mut.reshape(10, 2 * n))
+    return children.reshape(lanes, 2 * P, *shape), child_len.reshape(lanes, 2 * P)
 
 
 def _survivors(b_fit: np.ndarray, P: int, k: int, rejection: float, u: _Uniforms) -> np.ndarray:
@@ -238,6 +250,8 @@ def _lane_offsets(
         target = lanes.chi[lane]
         fitness, row, length = best.fit[lane], best.row[lane], int(best.length[lane])
         probability, prediction = best.prob[lane], best.pred[lane]
+        if row.ndim == 0:
+            row = decode_rows(group, row[None])[0]
         if not np.isfinite(fitness):
             # Only if every individual fell below min_probability; the empty history is the fallback.
             fitness, probability, prediction = history_fitness(
@@ -267,6 +281,8 @@ def search_offsets(
     chi_target: np.ndarray,
     params: GeneticParams,
     rng: np.random.Generator,
+    *,
+    codes: bool | None = None,
 ) -> tuple[Offset, ...] | list[tuple[Offset, ...]]:
     """The genetic search (module docstring) for every source of ``group``.
 
@@ -274,9 +290,11 @@ def search_offsets(
     source.  Or it is ``[B, |V|]``, B target configurations at once (B episodes
     run in lockstep): the result is a list of B such tuples.  Every (target,
     source) *lane* is an independent search; all lanes run as one vectorised
-    computation.
+    computation.  Histories are held as integer codes (:mod:`psrverify.transfer.codes`) when
+    they fit (``codes=None``), else as padded rows; both give the same result.
     """
     lanes = _lanes(group, chi_target)
+    codes = codes_fit(group) if codes is None else codes and codes_fit(group)
     P, G = params.population, params.generations
     k = min(int(round(params.reinit * P)), P)
     C = 2 * P + k  # evaluated per lane and generation: the children, then the fresh histories
@@ -284,9 +302,10 @@ def search_offsets(
     per = P + G * k
     pool, pool_len = sample_histories(group, np.repeat(lanes.source, per), rng)
     L = pool.shape[1]
-    pool, pool_len = pool.reshape(lanes.count, per, L), pool_len.reshape(lanes.count, per)
+    pool = encode_rows(group, pool).reshape(lanes.count, per) if codes else pool.reshape(lanes.count, per, L)
+    pool_len = pool_len.reshape(lanes.count, per)
     pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
-    fit, prob, pred = _evaluate_lanes(group, lanes, pop, params)
+    fit, prob, pred = _evaluate_lanes(group, lanes, pop, lens, params)
     best = _Best.of(fit, pop, lens, prob, pred)
     traces = [best.fit.copy()]
     means = [_finite_mean(fit)]
@@ -299,7 +318,7 @@ def search_offsets(
         start = P + g * k
         batch = np.concatenate([children, pool[:, start : start + k]], axis=1)
         batch_len = np.concatenate([child_len, pool_len[:, start : start + k]], axis=1)
-        b_fit, b_prob, b_pred = _evaluate_lanes(group, lanes, batch, params)
+        b_fit, b_prob, b_pred = _evaluate_lanes(group, lanes, batch, batch_len, params)
         best.improve(b_fit, batch, batch_len, b_prob, b_pred)
         traces.append(best.fit.copy())
         keep = _survivors(b_fit, P, k, params.rejection, u)

@@ -266,6 +266,34 @@ class OffsetGroup:
             table = self.table
             for t in range(used - depth):
                 q = np.einsum("nr,nrs->ns", q, table[index[:, t]])
+        return self._read_out(q, groups, chi_target, variant, min_probability)
+
+    def evaluate_codes(
+        self,
+        groups: np.ndarray,
+        codes: np.ndarray,
+        lengths: np.ndarray,
+        chi_target: np.ndarray,
+        variant: str,
+        min_probability: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` of histories given by their codes (:mod:`psrverify.transfer.codes`)
+        and lengths: the same products in the same order, so the same numbers."""
+        K, L, depth = self.n_pairs + 1, self.length, self.prefix_depth
+        head = codes // K ** (L - depth)
+        q = self.prefixes[head + groups * K**depth if self.size > 1 else head]
+        used = max(depth, int(lengths.max(initial=0)))
+        table = self.table
+        for t in range(depth, used):
+            index = (codes // K ** (L - 1 - t)) % K
+            q = np.einsum("nr,nrs->ns", q, table[index + groups * K if self.size > 1 else index])
+        return self._read_out(q, groups, chi_target, variant, min_probability)
+
+    def _read_out(
+        self, q: np.ndarray, groups: np.ndarray, chi_target: np.ndarray, variant: str, min_probability: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fitness, probability and prediction vector from the unnormalised P(hQ) ``q [N, R]``."""
+        n = q.shape[0]
         n_v = self.validating.shape[2]
         out = q @ self.readout  # [N, S (V + 1)]
         if self.size > 1:

@@ -50,6 +50,7 @@ __all__ = [
     "ValidatingTestProjectionController",
     "BatchedRun",
     "run_validating_episodes",
+    "run_validating_trials",
 ]
 
 
@@ -280,29 +281,82 @@ def run_validating_episodes(
     exhaustive optimum, if the controller has ``exhaustive_length``).
     ``progress(done, total)`` is called after each batch of episodes.
     """
+    return run_validating_trials(
+        (controller,),
+        pomdp,
+        rewards=rewards,
+        terminal=terminal,
+        episodes=episodes,
+        max_steps=max_steps,
+        rng=rng,
+        batch=batch,
+        progress=progress,
+    )[0]
+
+
+def run_validating_trials(
+    controllers: Sequence[ValidatingTestProjectionController],
+    pomdp: POMDP | FloatPOMDP,
+    *,
+    rewards: np.ndarray,
+    terminal: np.ndarray,
+    episodes: int,
+    max_steps: int,
+    rng: np.random.Generator,
+    batch: int = 50,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[BatchedRun, ...]:
+    """:func:`run_validating_episodes` for several trials at once: ``episodes`` episodes of
+    each controller (one per trial: the same target, validating tests, source PSRs and
+    search, each trial its own source Q-functions), all ``len(controllers) * episodes`` of
+    them ``batch`` at a time in lockstep (trial-major order), so that one genetic search
+    per step serves every trial's episodes.  One :class:`BatchedRun` per controller."""
     rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
     check_episodes(episodes)
     batch = check_int("batch", batch, min_value=1)
-    returns: list[float] = []
-    lengths: list[int] = []
-    ended: list[bool] = []
-    tally = _Tally(chosen=np.zeros(len(controller.sources), dtype=np.int64))
-    done = 0
-    while done < episodes:
-        b = min(batch, episodes - done)
-        totals, steps, alive = _run_batch(controller, rules, b, rng, tally)
-        returns.extend(totals.tolist())
-        lengths.extend(steps.tolist())
-        ended.extend((~alive).tolist())
-        done += b
+    _check_trials(controllers)
+    n = len(controllers)
+    trial_of = np.repeat(np.arange(n), episodes)
+    totals, lengths, ended = np.zeros(n * episodes), np.zeros(n * episodes, dtype=np.int64), np.zeros(n * episodes, dtype=bool)
+    tallies = [_Tally(chosen=np.zeros(len(c.sources), dtype=np.int64)) for c in controllers]
+    for lo in range(0, n * episodes, batch):
+        hi = min(lo + batch, n * episodes)
+        totals[lo:hi], lengths[lo:hi], alive = _run_batch(controllers, trial_of[lo:hi], rules, rng, tallies)
+        ended[lo:hi] = ~alive
         if progress is not None:
-            progress(done, episodes)
-    return BatchedRun(
-        result=Return.from_returns(returns, steps=lengths, terminated=ended),
-        decisions=tally.decisions,
-        seconds=tally.seconds,
-        sources_chosen=tuple(int(c) for c in tally.chosen),
+            progress(hi, n * episodes)
+    return tuple(
+        BatchedRun(
+            result=Return.from_returns(
+                totals[trial_of == t].tolist(), steps=lengths[trial_of == t].tolist(), terminated=ended[trial_of == t].tolist()
+            ),
+            decisions=tally.decisions,
+            seconds=tally.seconds,
+            sources_chosen=tuple(int(c) for c in tally.chosen),
+        )
+        for t, tally in enumerate(tallies)
     )
+
+
+def _check_trials(controllers: Sequence[ValidatingTestProjectionController]) -> None:
+    """Trials in lockstep share one search: the same target PSR, M^T_V, source PSRs and search."""
+    if not controllers:
+        raise InvalidArgument("run_validating_trials needs at least one controller")
+    first = controllers[0]
+    for c in controllers[1:]:
+        same = (
+            c.target is first.target
+            and c.validating.shape == first.validating.shape
+            and np.array_equal(c.validating, first.validating)
+            and len(c.sources) == len(first.sources)
+            and all(a.problem.psr is b.problem.psr and np.array_equal(a.problem.validating, b.problem.validating)
+                    for a, b in zip(c.sources, first.sources))
+            and (c.params, c.exhaustive_length, c.offsets) == (first.params, first.exhaustive_length, first.offsets)
+        )
+        if not same:
+            raise InvalidArgument(
+                "trials run in lockstep must share the target PSR, M^T_V, the sources' PSRs and M^S_V, and the search"
+            )
 
 
 @dataclass
@@ -316,15 +370,17 @@ class _Tally:
 
 
 def _run_batch(
-    controller: ValidatingTestProjectionController,
+    controllers: Sequence[ValidatingTestProjectionController],
+    trials: np.ndarray,
     rules: EpisodeRules,
-    b: int,
     rng: np.random.Generator,
-    tally: _Tally,
+    tallies: Sequence[_Tally],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``b`` episodes in lockstep: their returns, lengths and which ended at a terminal."""
+    """Episodes in lockstep, episode i of trial ``trials[i]``: their returns, lengths and
+    which ended at a terminal."""
     fm, rew, term = rules.model, rules.rewards, rules.terminal
-    psr = controller.target
+    psr = controllers[0].target
+    b = int(trials.shape[0])
     states = fm.sample_start(rng, b)
     prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (b, 1))
     totals = np.zeros(b)
@@ -335,10 +391,12 @@ def _run_batch(
         if not live.size:
             break
         t0 = time.perf_counter()
-        actions, picked = _decide_batch(controller, prediction[live], rng)
-        tally.chosen += picked
-        tally.seconds += time.perf_counter() - t0
-        tally.decisions += live.size
+        actions = _decide_batch(controllers, trials[live], prediction[live], rng, tallies)
+        seconds = (time.perf_counter() - t0) / live.size
+        for t, tally in enumerate(tallies):
+            mine = int(np.count_nonzero(trials[live] == t))
+            tally.seconds += seconds * mine
+            tally.decisions += mine
         nxt, obs = fm.sample_steps(states[live], actions, rng)
         states[live] = nxt
         totals[live] += rew[obs]
@@ -356,23 +414,28 @@ def _run_batch(
 
 
 def _decide_batch(
-    controller: ValidatingTestProjectionController,
+    controllers: Sequence[ValidatingTestProjectionController],
+    trials: np.ndarray,
     predictions: np.ndarray,
     rng: np.random.Generator,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Algorithm 3's actions for a batch of target prediction vectors, and how many
-    of them each source won."""
-    chis = predictions @ controller.validating
-    if controller.exhaustive_length is None and controller.offsets == "history":
-        offsets = cast(list[tuple[Offset, ...]], search_offsets(controller.group, chis, controller.params, rng))
+    tallies: Sequence[_Tally],
+) -> np.ndarray:
+    """Algorithm 3's actions for a batch of target prediction vectors (row i in trial
+    ``trials[i]``: the search is shared, step 4 uses that trial's source Q); each trial's
+    tally counts how many rows each source won."""
+    first = controllers[0]
+    chis = predictions @ first.validating
+    if first.exhaustive_length is None and first.offsets == "history":
+        offsets = cast(list[tuple[Offset, ...]], search_offsets(first.group, chis, first.params, rng))
     else:
-        offsets = [controller.decide_projection(chi, rng).offsets for chi in chis]
+        offsets = [controllers[t].decide_projection(chi, rng).offsets for t, chi in zip(trials, chis)]
     best = np.array([int(np.argmax([o.fitness for o in per])) for per in offsets], dtype=np.int64)
     actions = np.empty(len(offsets), dtype=np.int64)
-    picked = np.zeros(len(controller.sources), dtype=np.int64)
-    for s, source in enumerate(controller.sources):
-        rows = np.flatnonzero(best == s)
-        if rows.size:
+    for t, controller in enumerate(controllers):
+        for s, source in enumerate(controller.sources):
+            rows = np.flatnonzero((best == s) & (trials == t))
+            if not rows.size:
+                continue
             if source.policy is not None:
                 chosen_actions = np.array([source.policy.action(offsets[i][s].history) for i in rows], dtype=np.int64)
             else:
@@ -381,5 +444,5 @@ def _decide_batch(
             if source.action_map is not None:
                 chosen_actions = np.asarray(source.action_map)[chosen_actions]
             actions[rows] = chosen_actions
-            picked[s] = rows.size
-    return actions, picked
+            tallies[t].chosen[s] += rows.size
+    return actions

@@ -16,6 +16,7 @@ from psrverify.experiments.confirm import (
     sample_indices,
 )
 from psrverify.experiments.designs import CLAIM_START, enumerate_designs
+from psrverify.experiments.methods import PAPER, TransferMethod
 from psrverify.experiments.setup import prepare
 from psrverify.facts import parse_fact
 from psrverify.spec import load_spec
@@ -41,7 +42,7 @@ MIRRORED = ((("source", ("S.P",)), ("target", ("P.S",))), "r1c2")  # the target'
 def _confirm(base, designs, executor):
     optimal = [(("E",), ("E",)), (("W",), ("W",))][: len(designs)]
     return confirm_designs(
-        base, designs, optimal, seed=np.random.SeedSequence(5), screened={"start": CLAIM_START, "probe": "probe"},
+        base, designs, optimal, seed=np.random.SeedSequence(6), screened={"start": CLAIM_START, "probe": "probe"},
         executor=executor,
     )
 
@@ -62,6 +63,47 @@ def test_claim_holds_in_one_design_and_fails_in_another(base):
     assert same.returns["validating"].trials == 2 and same.returns["validating"].episodes == 4
 
 
+@pytest.fixture(scope="module")
+def two_methods(spec):
+    return ConfirmBase.from_spec(spec, prepare(spec), (PAPER, TransferMethod("belief offsets", offsets="belief")))
+
+
+def test_one_and_two_workers_give_identical_confirmations(two_methods):
+    one = _confirm(two_methods, [SAME, MIRRORED], InProcessExecutor())
+    two = _confirm(two_methods, [SAME, MIRRORED], LocalExecutor(2))
+    assert one == two
+    for a, b in zip(one, two):
+        assert [(o.trial, o.returns, o.methods) for o in a.trials] == [(o.trial, o.returns, o.methods) for o in b.trials]
+
+
+def test_every_method_is_measured_on_the_same_training_and_judged(two_methods):
+    same, mirrored = _confirm(two_methods, [SAME, MIRRORED], InProcessExecutor())
+    for design in (same, mirrored):
+        assert set(design.methods) == set(design.converged) == {"paper", "belief offsets"}
+        # The paper's method is the "validating" return, trial by trial.
+        assert design.methods["paper"] == design.returns["validating"]
+        assert all(o.methods["paper"] == o.returns["validating"] for o in design.trials)
+        assert [o.trial for o in design.trials] == [0, 1]
+        assert design.methods["belief offsets"].trials == 2 and design.methods["belief offsets"].episodes == 4
+        # The claims table's convergence verdict: the intervals of transfer and Q-learning overlap.
+        claim = {c: h for c, h, _ in design.claims}[RETURN]
+        assert design.converged["paper"] is claim
+        for name, summary in design.methods.items():
+            q = design.returns["target_q_learning"]
+            overlap = summary.ci95[1] >= q.ci95[0] and q.ci95[1] >= summary.ci95[0]
+            assert design.converged[name] is overlap
+    # In the mirrored target every method pushes east (both sources' pellet is east): -20 a trial.
+    assert mirrored.methods["belief offsets"].mean == -20.0
+
+
+def test_methods_must_start_with_the_papers(spec):
+    setup = prepare(spec)
+    with pytest.raises(InvalidArgument, match="first method must be the paper's"):
+        ConfirmBase.from_spec(spec, setup, (TransferMethod("belief", offsets="belief"),))
+    with pytest.raises(InvalidArgument, match="distinct"):
+        ConfirmBase.from_spec(spec, setup, (PAPER, PAPER))
+
+
 def test_design_setup_replaces_mazes_and_checks_names(base):
     setup = design_setup(base, MIRRORED[0], "r1c2")
     assert setup.target.pomdp.n_states == 3 and setup.probe_state == "r1c2"
@@ -74,12 +116,13 @@ def test_design_setup_replaces_mazes_and_checks_names(base):
 
 
 def test_jobs_have_their_own_seeds_and_sampling_is_uniform_without_replacement():
-    jobs = confirm_jobs([SAME, MIRRORED], 3, np.random.SeedSequence(1))
-    assert [(j.design, j.trial, j.decisions) for j in jobs] == [
-        (0, 0, True), (0, 1, False), (0, 2, False), (1, 0, True), (1, 1, False), (1, 2, False)
-    ]
-    states = {tuple(j.train.generate_state(2)) for j in jobs} | {tuple(j.evaluate.generate_state(2)) for j in jobs}
-    assert len(states) == 12
+    jobs = confirm_jobs([SAME, MIRRORED], 3, np.random.SeedSequence(1), methods=2)
+    assert [(j.design, j.trials, len(j.methods)) for j in jobs] == [(0, 3, 2), (1, 3, 2)]
+    seqs = [s for j in jobs for s in (*j.train, j.references, j.decisions, *j.methods)]
+    assert len({tuple(s.generate_state(2)) for s in seqs}) == 14
+    # Training seeds are the per-trial ones of the one-job-per-trial layout: the same Q-functions.
+    design0 = np.random.SeedSequence(1).spawn(2)[0]
+    assert [tuple(s.spawn_key) for s in jobs[0].train] == [tuple(t.spawn(2)[0].spawn_key) for t in design0.spawn(3)]
     drawn = sample_indices(100, 7, np.random.default_rng(0))
     assert len(set(drawn)) == 7 and list(drawn) == sorted(drawn) and all(0 <= i < 100 for i in drawn)
     assert sample_indices(3, 10, np.random.default_rng(0)) == (0, 1, 2)
