@@ -14,12 +14,13 @@ itself, the PSR state carried along each by Eq. (1), ``epochs`` passes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from psrverify.errors import InvalidArgument
+from psrverify.errors import InvalidArgument, ModelError
 from psrverify.params import QLearningParams  # re-exported: the class lives in psrverify.params
 from psrverify.planning.tiles import TileCoder
 from psrverify.pomdp import POMDP, Encoded, FloatPOMDP, simulate
@@ -191,8 +192,8 @@ def train_q(
     """CMAC Q-learning as in paper sec. 5; the result's ``training`` holds :class:`TrainingStats`.
 
     The trajectories are sampled once (each from the start distribution, actions
-    uniform), then replayed ``epochs`` times with online updates.  Tile slots
-    are looked up once per trajectory, for all actions at every step.
+    uniform; all in lockstep), then replayed ``epochs`` times with online updates.
+    Tile slots are looked up once, for all actions at every step of every trajectory.
     ``progress(done, total)`` is called after each trajectory of each epoch.
     """
     fm = pomdp.to_float() if isinstance(pomdp, POMDP) else pomdp
@@ -207,9 +208,30 @@ def train_q(
     # Weights are drawn before any simulation so they do not depend on the trajectories.
     q = CMACQ.from_params(psr.rank, fm.n_actions, params, rng)
     samples = _replays(q, psr, fm, params, rng)
+    replay = _replay_lists if q.coder.collisions == 0 and q.coder.tilings == 8 else _replay_numpy
+    updates, terminal_updates, mean_abs = replay(q, samples, rew, term, params, progress)
+    q.training = TrainingStats(
+        updates=updates,
+        terminal_updates=terminal_updates,
+        mean_abs_delta=tuple(mean_abs),
+        tiles=q.coder.size,
+        collisions=q.coder.collisions,
+    )
+    return q
+
+
+def _replay_numpy(
+    q: CMACQ,
+    samples: list[tuple[Encoded, np.ndarray]],
+    rew: np.ndarray,
+    term: np.ndarray,
+    params: QLearningParams,
+    progress: Callable[[int, int], None] | None,
+) -> tuple[int, int, list[float]]:
+    """The ``epochs`` passes of online updates (:meth:`CMACQ._step` per step): updates made,
+    terminal updates, mean |delta| per epoch."""
     total = params.epochs * params.trajectories
-    done = 0
-    updates = terminal_updates = 0
+    done = updates = terminal_updates = 0
     mean_abs: list[float] = []
     for _ in range(params.epochs):
         abs_sum = 0.0
@@ -226,23 +248,87 @@ def train_q(
             if progress is not None:
                 progress(done, total)
         mean_abs.append(float(abs_sum) / (params.trajectories * params.trajectory_length))
-    q.training = TrainingStats(
-        updates=updates,
-        terminal_updates=terminal_updates,
-        mean_abs_delta=tuple(mean_abs),
-        tiles=q.coder.size,
-        collisions=q.coder.collisions,
-    )
-    return q
+    return updates, terminal_updates, mean_abs
+
+
+def _replay_lists(
+    q: CMACQ,
+    samples: list[tuple[Encoded, np.ndarray]],
+    rew: np.ndarray,
+    term: np.ndarray,
+    params: QLearningParams,
+    progress: Callable[[int, int], None] | None,
+) -> tuple[int, int, list[float]]:
+    """:func:`_replay_numpy` on Python floats for the paper's 8 tilings: the same arithmetic in
+    the same order (a sum of 8 weights as numpy adds them: 8 partial sums, combined as a tree),
+    so the same weights, without numpy calls per update.  Only the slots the replays use are
+    copied out and back (with no collisions they are ``0..size-1``)."""
+    size = q.coder.size
+    w = q.weights[:size].tolist()
+    step = q.alpha / q.coder.tilings
+    gamma = q.gamma
+    rewards, terminal = rew.tolist(), term.tolist()
+    lists = [(steps, idx.tolist()) for steps, idx in samples]
+    total = params.epochs * params.trajectories
+    done = updates = terminal_updates = 0
+    mean_abs: list[float] = []
+    for _ in range(params.epochs):
+        abs_sum = 0.0
+        for steps, idx in lists:
+            for t, (a, o) in enumerate(steps):
+                target = rewards[o]
+                if terminal[o]:
+                    terminal_updates += 1
+                else:
+                    best = -math.inf
+                    for i0, i1, i2, i3, i4, i5, i6, i7 in idx[t + 1]:
+                        value = ((w[i0] + w[i1]) + (w[i2] + w[i3])) + ((w[i4] + w[i5]) + (w[i6] + w[i7]))
+                        if value > best:
+                            best = value
+                    target += gamma * best
+                active = idx[t][a]
+                i0, i1, i2, i3, i4, i5, i6, i7 = active
+                delta = target - (((w[i0] + w[i1]) + (w[i2] + w[i3])) + ((w[i4] + w[i5]) + (w[i6] + w[i7])))
+                change = step * delta
+                for i in active:
+                    w[i] += change
+                abs_sum += abs(delta)
+                updates += 1
+            done += 1
+            if progress is not None:
+                progress(done, total)
+        mean_abs.append(float(abs_sum) / (params.trajectories * params.trajectory_length))
+    q.weights[:size] = w
+    return updates, terminal_updates, mean_abs
 
 
 def _replays(
     q: CMACQ, psr: FloatPSR, fm: FloatPOMDP, params: QLearningParams, rng: np.random.Generator
 ) -> list[tuple[Encoded, np.ndarray]]:
-    """:func:`train_q`'s trajectories, sampled once: their steps and tile slots (all actions, every step)."""
-    samples = []
-    for _ in range(params.trajectories):
-        trajectory = simulate(fm, params.trajectory_length, rng)
-        states = psr_states(psr, trajectory.steps)
-        samples.append((trajectory.steps, q._all_indices(states)))
-    return samples
+    """:func:`train_q`'s trajectories, sampled once: their steps and tile slots (all actions,
+    every step).  All trajectories are sampled in lockstep (the simulation core's batched
+    draws), their PSR states carried by Eq. (1) together; tile slots are looked up in one
+    call, trajectory after trajectory, so they are stored in the order one-by-one lookups
+    would store them."""
+    n, length = params.trajectories, params.trajectory_length
+    states = fm.sample_start(rng, n)
+    actions = np.empty((n, length), dtype=np.int64)
+    observations = np.empty((n, length), dtype=np.int64)
+    predictions = np.empty((n, length + 1, psr.rank))
+    predictions[:, 0] = psr.initial
+    for t in range(length):
+        actions[:, t] = rng.integers(fm.n_actions, size=n)
+        states, observations[:, t] = fm.sample_steps(states, actions[:, t], rng)
+        p = predictions[:, t]
+        step_p = np.einsum("nr,nr->n", p, psr.m[actions[:, t], observations[:, t]])
+        if np.any(step_p <= 0.0):
+            bad = int(np.flatnonzero(step_p <= 0.0)[0])
+            raise ModelError(
+                f"step ({actions[bad, t]}, {observations[bad, t]}) has probability {step_p[bad]:.3g} "
+                f"in the float PSR of {psr.name!r}"
+            )
+        predictions[:, t + 1] = np.einsum("nr,nrs->ns", p, psr.M[actions[:, t], observations[:, t]]) / step_p[:, None]
+    idx = q._all_indices(predictions.reshape(n * (length + 1), psr.rank)).reshape(n, length + 1, q.n_actions, -1)
+    return [
+        (tuple(zip(actions[i].tolist(), observations[i].tolist())), idx[i]) for i in range(n)
+    ]

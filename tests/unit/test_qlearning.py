@@ -123,6 +123,19 @@ def test_q_learning_converges_on_two_state_problem(b_terminal: bool, expected: d
     assert q.training.mean_abs_delta[1] < q.training.mean_abs_delta[0]
 
 
+def _lockstep_trajectories(model: POMDP, n: int, length: int, rng: np.random.Generator) -> list[list[tuple[int, int]]]:
+    """train_q's sampling: n trajectories in lockstep, uniform actions, the simulation core's draws."""
+    fm = model.to_float()
+    states = fm.sample_start(rng, n)
+    steps: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for _ in range(length):
+        actions = rng.integers(fm.n_actions, size=n)
+        states, obs = fm.sample_steps(states, actions, rng)
+        for i in range(n):
+            steps[i].append((int(actions[i]), int(obs[i])))
+    return steps
+
+
 def test_train_q_equals_step_by_step_updates() -> None:
     # With zero initial weights the slot order is irrelevant, so the batched
     # training loop must give exactly what calling update() step by step gives.
@@ -133,15 +146,33 @@ def test_train_q_equals_step_by_step_updates() -> None:
     rng = np.random.default_rng(4)
     slow = CMACQ.from_params(psr.rank, 4, params, rng)
     visited = []
-    for _ in range(params.trajectories):
-        trajectory = simulate(model, params.trajectory_length, rng)
-        states = psr_states(psr, trajectory.steps)
+    for steps in _lockstep_trajectories(model, params.trajectories, params.trajectory_length, rng):
+        states = psr_states(psr, tuple(steps))
         visited.append(states)
-        for t, (a, o) in enumerate(trajectory.steps):
+        for t, (a, o) in enumerate(steps):
             slow.update(states[t], a, rewards[o], states[t + 1], bool(terminal[o]))
     points = np.vstack(visited)
     assert np.abs(fast.q_all(points)).max() > 0.1
     assert np.allclose(fast.q_all(points), slow.q_all(points), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("tilings", [8])
+def test_replay_on_python_floats_is_the_numpy_replay_bit_for_bit(tilings: int) -> None:
+    from psrverify.planning.qlearning import _replay_lists, _replay_numpy, _replays
+
+    model, rewards, terminal = corridor_maze()
+    psr = build_psr(model).to_float()
+    params = small_params(trajectories=20, trajectory_length=30, epochs=2, tilings=tilings, offset=None)
+    runs = []
+    for replay in (_replay_numpy, _replay_lists):
+        rng = np.random.default_rng(8)
+        q = CMACQ.from_params(psr.rank, model.n_actions, params, rng)
+        samples = _replays(q, psr, model.to_float(), params, rng)
+        runs.append((q, replay(q, samples, rewards, terminal, params, None)))
+    (a, stats_a), (b, stats_b) = runs
+    assert stats_a == stats_b and stats_a[1] > 0  # some terminal updates
+    assert np.array_equal(a.weights, b.weights)
+    assert not np.array_equal(a.weights, CMACQ.from_params(psr.rank, 4, params, np.random.default_rng(8)).weights)
 
 
 def test_training_is_deterministic_and_reports_progress() -> None:
