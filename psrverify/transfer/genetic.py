@@ -74,17 +74,23 @@ def _finite_mean(fitness: np.ndarray) -> np.ndarray:
     return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
-def _rank_cdf(fitness: np.ndarray) -> np.ndarray:
-    """Per row of ``fitness [S, P]``: cumulative selection probabilities proportional to rank
-    (worst = 1), impossible individuals weighing 0 (uniform if all are impossible)."""
-    ranks = np.argsort(np.argsort(fitness, axis=1, kind="stable"), axis=1) + 1.0
-    ranks[fitness == -np.inf] = 0.0
-    cdf = np.cumsum(ranks, axis=1)
-    total = cdf[:, -1:]
-    if np.any(total == 0):
-        cdf = np.where(total > 0, cdf, np.cumsum(np.ones_like(ranks), axis=1))
-        total = cdf[:, -1:]
-    return cdf / total
+def _select_by_rank(fit: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Per row of ``fit [S, P]``, one individual per uniform of ``u [S, n]``, drawn with
+    probability proportional to its rank (worst = 1; impossible individuals weigh 0, uniform
+    if all are impossible): the inverse CDF over the individuals in rank order, where the CDF
+    of rank ``r`` is ``(r (r + 1) - m (m + 1)) / 2`` with ``m`` impossible ones, solved in
+    closed form (then corrected by one where rounding put it off by one)."""
+    P = fit.shape[1]
+    order = np.argsort(fit, axis=1, kind="stable")  # worst first; ties by position
+    m = np.count_nonzero(fit == -np.inf, axis=1)[:, None].astype(np.float64)
+    base = m * (m + 1.0)
+    total = (P * (P + 1.0) - base) / 2.0
+    v = u * total
+    rank = np.floor((np.sqrt(1.0 + 4.0 * (2.0 * v + base)) - 1.0) / 2.0) + 1.0
+    rank = np.where((rank * (rank + 1.0) - base) / 2.0 <= v, rank + 1.0, rank)
+    rank = np.where(((rank - 1.0) * rank - base) / 2.0 > v, rank - 1.0, rank)
+    rank = np.where(total > 0, np.clip(rank, m + 1.0, P), np.minimum(np.floor(u * P) + 1.0, P))
+    return np.take_along_axis(order, rank.astype(np.int64) - 1, axis=1)
 
 
 @dataclass(frozen=True)
@@ -194,13 +200,8 @@ def _breed(
     lanes, P = lens.shape
     shape = pop.shape[2:]
     n = lanes * P
-    sel = np.arange(lanes)
-    base = (sel * P)[:, None]
     # (a) rank-based selection of P pairs per lane.
-    # Inverse-CDF sampling, all lanes in one searchsorted: lane l's CDF is shifted to [l, l + 1].
-    cdf = (_rank_cdf(fit) + sel[:, None]).ravel()
-    draws = (u.sel.reshape(lanes, 2 * P) + sel[:, None]).ravel()
-    parents = np.minimum(np.searchsorted(cdf, draws, side="right").reshape(lanes, 2 * P), base + P - 1)
+    parents = _select_by_rank(fit, u.sel.reshape(lanes, 2 * P)) + (np.arange(lanes) * P)[:, None]
     x, y = parents[:, 0::2].reshape(n), parents[:, 1::2].reshape(n)
     flat_pop, flat_len = pop.reshape(n, *shape), lens.reshape(n)
     codes = not shape

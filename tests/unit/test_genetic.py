@@ -300,14 +300,21 @@ def test_empty_offset_is_optimal_when_the_target_is_the_source_at_its_start(sour
     assert search_offset(problem, chi, product, np.random.default_rng(0)).fitness == pytest.approx(best.fitness)
 
 
-def test_rank_weights_are_proportional_to_rank_and_skip_impossible():
-    from psrverify.transfer.genetic import _rank_cdf
+def test_rank_selection_draws_in_proportion_to_rank_and_skips_impossible():
+    from psrverify.transfer.genetic import _select_by_rank
 
-    fit = np.array([[0.3, -np.inf, 0.1, 0.7], [-np.inf, -np.inf, -np.inf, -np.inf]])
-    weights = np.diff(np.concatenate([[[0.0], [0.0]], _rank_cdf(fit)], axis=1), axis=1)
-    # Ranks (worst = 1): -inf 1, 0.1 2, 0.3 3, 0.7 4; the impossible one weighs 0.
-    np.testing.assert_allclose(weights[0], np.array([3, 0, 2, 4]) / 9)
-    np.testing.assert_allclose(weights[1], 0.25)  # all impossible: uniform
+    fit = np.array([[0.3, -np.inf, 0.1, 0.7, 0.1], [-np.inf] * 5, [0.5, 0.2, 0.9, 0.4, 0.0]])
+    n = 90_000
+    grid = np.broadcast_to((np.arange(n) + 0.5) / n, (3, n))  # evenly spread uniforms
+    drawn = _select_by_rank(fit, grid)
+    counts = np.stack([np.bincount(row, minlength=5) for row in drawn]) / n
+    # Ranks (worst = 1, ties by position): -inf 1, 0.1 2, 0.1 3, 0.3 4, 0.7 5; the impossible one weighs 0.
+    np.testing.assert_allclose(counts[0], np.array([4, 0, 2, 5, 3]) / 14, atol=2 / n)
+    np.testing.assert_allclose(counts[1], 0.2, atol=2 / n)  # all impossible: uniform
+    np.testing.assert_allclose(counts[2], np.array([4, 2, 5, 3, 1]) / 15, atol=2 / n)
+    # Uniforms at the very ends stay in range.
+    edge = _select_by_rank(fit, np.array([[0.0, 1 - 1e-16]] * 3))
+    assert edge.min() >= 0 and edge.max() < 5 and 1 not in edge[0]
 
 
 @pytest.mark.parametrize("rejection", [0.0, 1.0])
