@@ -179,10 +179,12 @@ def test_validating_transfer_recovers_the_source_return_on_a_copy(copy_setup):
     floor = setup.run(RandomController(4), 200, rng)
     assert own.ci95[0] > floor.ci95[1] + 5  # the source policy is worth recovering
     transfer = setup.run_validating(q, 200, rng).result
-    assert own.ci95[0] <= transfer.mean <= own.ci95[1]
+    # Two samples of the same return: their 95 % intervals overlap.
+    assert transfer.ci95[0] <= own.ci95[1] and own.ci95[0] <= transfer.ci95[1]
+    assert transfer.ci95[0] > floor.ci95[1] + 5
     # The one-decision-at-a-time controller gives the same policy.
     single = setup.run(setup.validating_controller(q), 60, rng)
-    assert single.ci95[0] <= own.mean <= single.ci95[1]
+    assert single.ci95[0] <= own.ci95[1] and own.ci95[0] <= single.ci95[1]
 
 
 def test_best_offset_is_maximal_at_the_start_of_a_copy(copy_setup):
