@@ -50,16 +50,22 @@ def map_sources(setup: TransferSetup, mode: str = "spec") -> TransferSetup:
     ``mode``: ``"spec"`` maps the sources whose ``mapping:`` is ``auto`` (the others are
     matched by name), ``"auto"`` maps every source, ``"identity"`` none.  M^{S_i}_V and
     M^T_{Q^{S_i}} are recomputed exactly; ``mappings`` records each choice (None: by name).
+    A source mapped already keeps its mapping (mapping twice is mapping once).
     """
     check_one_of("mode", mode, MAPPING_MODES)
     chosen: list[MappingChoice | None] = []
     sources = []
-    for source in setup.sources:
+    done = setup.mappings or (None,) * len(setup.sources)
+    for source, before in zip(setup.sources, done):
+        if before is not None:  # mapped already: its names are the target's
+            chosen.append(before)
+            sources.append(source)
+            continue
         wanted = mode == "auto" or (mode == "spec" and source.mapping == "auto")
         choice = source_mapping(setup, source) if wanted else None
         chosen.append(choice)
         sources.append(source if choice is None else relabel_task(source, choice))
-    if all(c is None for c in chosen):
+    if all(c is None or c is b for c, b in zip(chosen, done)):
         return replace(setup, mappings=tuple(chosen))
     target, tests = setup.target, setup.validating_tests
     return replace(

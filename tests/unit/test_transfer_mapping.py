@@ -135,6 +135,8 @@ def test_map_sources_relabels_the_source_so_the_validating_tests_are_the_targets
         atol=1e-12,
     )
     assert map_sources(setup, "identity").mappings == (None,)
+    again = map_sources(mapped, "auto")  # mapping twice is mapping once
+    assert again.mappings == mapped.mappings and again.sources[0].pomdp.actions == source.pomdp.actions
     assert method_setup(setup, TransferMethod("m", mapping="auto")).mappings == mapped.mappings
 
 
