@@ -36,6 +36,7 @@ if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
         TaskDiscriminability,
         ValidatingProbability,
     )
+    from psrverify.experiments.future_work import FutureWork
     from psrverify.experiments.stopping import Stopped
     from psrverify.experiments.sweeps import Sweeps
     from psrverify.planning.evaluation import Return
@@ -279,6 +280,9 @@ class Reproduction:
     stopped: Stopped | None = None
     #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
     designs: Mapping[str, object] | None = None
+    #: The section "The paper's future work" (:mod:`psrverify.experiments.future_work`), or None
+    #: when it was not run (stopped before it).
+    future_work: FutureWork | None = None
 
     @property
     def warnings(self) -> tuple[str, ...]:

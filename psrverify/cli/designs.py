@@ -28,6 +28,10 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     designs.add_argument("--confirm", type=common.COUNT, default=None, metavar="N",
                          help="designs drawn uniformly and confirmed with the genetic search, Q-learning and the "
                               "spec's trials (0: screen only; default: 10)")
+    designs.add_argument("--methods", choices=("paper", "all"), default="paper",
+                         help="transfer methods confirmed on each sampled design, on the same training: the paper's "
+                              "Algorithm 3 only, or also each remedy of the paper's future work and the three together "
+                              "(default: paper)")
     common.seed_option(designs)
     common.model_options(designs)
 
@@ -36,6 +40,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.executor import executor_for
     from psrverify.experiments.designs import DEFAULT_CONFIRM, enumerate_designs
+    from psrverify.experiments.methods import METHODS, PAPER
     from psrverify.spec import load_spec
 
     common.check_outputs(args)
@@ -51,6 +56,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             confirm=DEFAULT_CONFIRM if args.confirm is None else args.confirm,
             seed=args.seed,
             confirm_progress=common.stage(progress, "confirm"),
+            methods=METHODS if args.methods == "all" else (PAPER,),
         )
     data = report.designs_json(sweep)
     report.render_designs(console, sweep)

@@ -49,6 +49,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.experiments import run_reproduce
+    from psrverify.experiments.future_work import with_design_rates
     from psrverify.experiments.stopping import Stopped, sigterm_as_interrupt
     from psrverify.io import check_folder
     from psrverify.pipeline import quick_reproduce_spec
@@ -78,7 +79,9 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
                 except KeyboardInterrupt as exc:  # keep the reproduction: only the design section is missing
                     result = dataclasses.replace(result, stopped=Stopped.of(exc, during="design sweep"))
         if sensitivity is not None:
-            result = dataclasses.replace(result, designs=sensitivity)
+            result = dataclasses.replace(
+                result, designs=sensitivity, future_work=with_design_rates(result.future_work, sensitivity)
+            )
         if result.stopped is None:
             stopped = _write_report(out, result, args, "while writing")
             if stopped is not None:

@@ -136,4 +136,6 @@ def design_section(data: Mapping[str, Any], *, source: str) -> dict[str, Any]:
         ],
         "not_done": list(data.get("not_done", ())),
         "keys": dict(SCREEN_NAMES),
+        # each transfer method's convergence over the confirmed designs (``designs --methods``)
+        "methods": [dict(row) for row in data.get("methods") or ()],
     }

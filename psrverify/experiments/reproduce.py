@@ -27,6 +27,7 @@ import numpy as np
 from psrverify.errors import InvalidArgument
 from psrverify.executor import Executor
 from psrverify.experiments.claims import paper_claims
+from psrverify.experiments.future_work import FutureWork, run_future_work
 from psrverify.experiments.setup import PAPER_TRIALS, Progress, TransferSetup, prepare, train_all
 from psrverify.experiments.similarity import (
     SimilarityByState,
@@ -65,6 +66,7 @@ class _Finished:
     similarity: list[SimilarityByState] = field(default_factory=list)
     by_variant: list[tuple[str, StateSimilarity, StateSimilarity | None]] = field(default_factory=list)
     sweeps: Sweeps | None = None
+    future_work: FutureWork | None = None
     during: str = "the exact diagnostics"
 
 
@@ -79,6 +81,7 @@ def run_reproduce(
     executor: Executor | None = None,
     reduced: bool = False,
     keep_partial: bool = False,
+    future_work: bool = True,
 ) -> Reproduction:
     """The paper's analyses and sweeps for a spec (``seed`` default: ``experiment.seed``).
 
@@ -88,6 +91,9 @@ def run_reproduce(
     (or ``executor``): the same result either way.  ``progress(done, total)`` counts
     the sweeps' jobs.  ``keep_partial``: an interrupt or a failed sweep job returns
     what finished (module docstring) instead of propagating, once the spec is prepared.
+    ``future_work``: also the section "The paper's future work" (every remedy on the spec's
+    design, :mod:`~psrverify.experiments.future_work`; needs ``spec``); its over-designs rates
+    come from a design sweep (:func:`~psrverify.experiments.future_work.with_design_rates`).
     """
     t0 = time.perf_counter()
     if setup is None:
@@ -95,7 +101,7 @@ def run_reproduce(
             raise InvalidArgument("run_reproduce needs a spec or a setup")
         setup = prepare(spec)
     seed = setup.experiment.seed if seed is None else seed
-    analysis_seq, sweep_seed = np.random.SeedSequence(seed).spawn(2)
+    analysis_seq, sweep_seed, future_seq = np.random.SeedSequence(seed).spawn(3)
     train_seq, search_seq = analysis_seq.spawn(2)
     done = _Finished()
     stopped: Stopped | None = None
@@ -116,6 +122,9 @@ def run_reproduce(
             keep_partial=keep_partial,
         )
         stopped = done.sweeps.stopped
+        if future_work and spec is not None and stopped is None:
+            done.during = "the future-work section"
+            done.future_work = run_future_work(spec, setup, seed=future_seq, executor=executor)
     except STOPS as exc:
         if not keep_partial:
             raise
@@ -182,4 +191,5 @@ def _reproduction(
         discriminability=done.bounds,
         indicative=indicative,
         stopped=stopped,
+        future_work=done.future_work,
     )

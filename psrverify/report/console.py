@@ -12,6 +12,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from psrverify.report.future_work import render_future_work
 from psrverify.report.text import (
     CONTROL_TITLES,
     POLICIES,
@@ -220,6 +221,7 @@ def render_reproduce(console: Console, result: Reproduction, folder: Path) -> No
     console.print(table)
     if result.designs:
         render_design_section(console, result.designs)
+    render_future_work(console, result.future_work)
     console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG and SVG figures)")
 
 
@@ -315,6 +317,9 @@ def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> N
         tasks.add_row(name, str(n), str(sweep.consistent.get(name, 0)), eliminated)
     console.print(tasks)
     console.print(_design_claims_table(sweep))
+    methods = _design_methods_table(sweep)
+    if methods is not None:
+        console.print(methods)
     conf = sweep.confirmation
     if conf:
         console.print(
@@ -335,6 +340,19 @@ def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> N
         console.print("\n".join(mazes_side_by_side(dict(d.tasks))), markup=False, highlight=False)
     for line in sweep.not_done:
         console.print(f"not done: {line}", markup=False)
+
+
+def _design_methods_table(sweep: DesignSweep) -> Table | None:
+    """Per transfer method: how often it converges over the confirmed designs (None: none measured)."""
+    rows = sweep.method_rows()
+    if not rows:
+        return None
+    table = Table(title="Algorithm 3 and the paper's remedies over the confirmed designs (converges to target Q-learning)")
+    for column in ("method", "tests / offsets / mapping", "converges in"):
+        table.add_column(column, overflow="fold")
+    for r in rows:
+        table.add_row(str(r["method"]), f"{r['validating']} / {r['offsets']} / {r['mapping']}", count_or_dash(r["converged_in"], r["of"]))
+    return table
 
 
 def _design_claims_table(sweep: DesignSweep) -> Table:

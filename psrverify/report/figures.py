@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from psrverify.report.dat import similarity_of
+from psrverify.report.future_work import future_work_figure
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from matplotlib.figure import Figure
@@ -114,4 +115,5 @@ def reproduce_figures(result: Reproduction) -> dict[str, bytes]:
     if sweeps is not None and sweeps.population_complete and sweeps.references_complete:
         _sweep_figure(result, sweeps.population, "population", f"{sweeps.fixed_generations} generations (Fig. 5)",
                       "fig5_population", figures)
+    future_work_figure(result.future_work, figures, _save)
     return figures

@@ -326,6 +326,9 @@ def _design_json(d: Design) -> dict[str, object]:
         "probe_state": d.probe_state,
         "claims": _design_claims_json(d.claims),
         "confirmed": None if d.confirmed is None else _design_claims_json(d.confirmed),
+        "methods": None
+        if d.methods is None
+        else [{"method": o.method, "converged": o.converged, "mean": o.mean, "ci95": list(o.ci95)} for o in d.methods],
     }
 
 
@@ -333,8 +336,10 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
     """The JSON contract of ``python -m psrverify designs``.
 
     Keys: the box, the designs enumerated and consistent per task, eliminations by fact,
-    the listed designs with their screened and confirmed claims, the per-claim summary
-    (:meth:`~psrverify.experiments.designs.DesignSweep.summary_rows`), the confirmation,
+    the listed designs with their screened and confirmed claims (and each confirmed method's
+    verdict and return), the per-claim summary
+    (:meth:`~psrverify.experiments.designs.DesignSweep.summary_rows`), the per-method
+    convergence over the confirmed designs (``methods``, :meth:`~psrverify.experiments.designs.DesignSweep.method_rows`), the confirmation,
     the spec's own design, how the screen was made, what was not done, and the seconds.
     """
     own = sweep.spec_design
@@ -348,6 +353,7 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
         "listed_designs": len(sweep.designs),
         "designs": [_design_json(d) for d in sweep.designs],
         "summary": sweep.summary_rows(),
+        "methods": sweep.method_rows(),
         "confirmation": dict(sweep.confirmation) or None,
         "spec_design": None
         if own is None

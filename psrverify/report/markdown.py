@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from psrverify.numeric import short
+from psrverify.report.future_work import future_work_markdown
 from psrverify.report.provenance import provenance
 from psrverify.report.text import (
     CONTROL_TITLES,
@@ -170,6 +171,8 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         *_claims_markdown(result),
         "",
         *design_markdown(result.designs),
+        "",
+        *future_work_markdown(result.future_work),
         "",
         *_returns_markdown(result),
         "",

@@ -11,7 +11,19 @@ from psrverify.experiments.designs.claims import DesignClaim
 from psrverify.experiments.designs.enumeration import Candidate
 from psrverify.stats import wilson_interval
 
-__all__ = ["Design", "DesignSweep"]
+__all__ = ["MethodOutcome", "Design", "DesignSweep"]
+
+
+@dataclass(frozen=True)
+class MethodOutcome:
+    """One transfer method on one confirmed design: the claims table's verdict on "transfer
+    converges to the Q-learning return" for its Algorithm 3 returns, and those returns (mean and
+    Student-t 95% interval over the trials)."""
+
+    method: str
+    converged: bool | None
+    mean: float
+    ci95: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -25,6 +37,8 @@ class Design:
     index: int = -1
     #: The confirmed claims (:mod:`psrverify.experiments.confirm`), None if not confirmed.
     confirmed: tuple[DesignClaim, ...] | None = None
+    #: Every transfer method measured in its confirmation (the paper's first), None if not confirmed.
+    methods: tuple[MethodOutcome, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -60,6 +74,33 @@ class DesignSweep:
     confirmation: Mapping[str, object] = field(default_factory=dict)
     #: The spec's own design, screened (None: not screened or not a maze spec).
     spec_design: Design | None = None
+    #: The transfer methods confirmed on every sampled design (``name, validating, offsets,
+    #: mapping``; :mod:`psrverify.experiments.methods`), the paper's first.
+    methods: tuple[tuple[str, str, str, str], ...] = ()
+
+    def method_rows(self) -> list[dict[str, object]]:
+        """Per transfer method: in how many confirmed designs it converges to the target's
+        Q-learning return (``converged_in`` of ``of``, the designs where the verdict exists),
+        the rate and its Wilson 95% interval (``interval95``)."""
+        rows: list[dict[str, object]] = []
+        for name, validating, offsets, mapping in self.methods:
+            verdicts = [
+                o.converged for d in self.designs for o in d.methods or () if o.method == name and o.converged is not None
+            ]
+            k, n = sum(verdicts), len(verdicts)
+            rows.append(
+                {
+                    "method": name,
+                    "validating": validating,
+                    "offsets": offsets,
+                    "mapping": mapping,
+                    "converged_in": k,
+                    "of": n,
+                    "rate": k / n if n else None,
+                    "interval95": _interval(k, n),
+                }
+            )
+        return rows
 
     def summary_rows(self) -> list[dict[str, object]]:
         """Per claim: the screen over every design (``holds_in`` / ``of``, also as

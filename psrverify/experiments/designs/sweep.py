@@ -10,7 +10,7 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument, SpecError, did_you_mean
 from psrverify.executor import Executor
-from psrverify.experiments.confirm import ConfirmBase, confirm_designs, sample_indices
+from psrverify.experiments.confirm import ConfirmBase, ConfirmedDesign, confirm_designs, sample_indices
 from psrverify.experiments.designs.claims import (
     CLAIM_PROBE,
     CLAIM_START,
@@ -31,7 +31,7 @@ from psrverify.experiments.designs.combine import (
     task_spaces,
 )
 from psrverify.experiments.designs.jobs import Progress, map_jobs
-from psrverify.experiments.designs.records import Design, DesignSweep
+from psrverify.experiments.designs.records import Design, DesignSweep, MethodOutcome
 from psrverify.experiments.designs.returns import CLAIM_RETURN, return_text
 from psrverify.experiments.designs.screening import (
     SourceScreen,
@@ -42,6 +42,7 @@ from psrverify.experiments.designs.screening import (
     view_job,
 )
 from psrverify.experiments.designs.tally import Tally, tally_claims
+from psrverify.experiments.methods import PAPER, TransferMethod
 from psrverify.experiments.setup import PAPER_TRIALS, prepare
 from psrverify.facts import FactSpec
 from psrverify.pocman import PocmanParams
@@ -105,6 +106,7 @@ def enumerate_designs(
     confirm: int = 0,
     seed: int | None = None,
     confirm_progress: Progress | None = None,
+    methods: Sequence[TransferMethod] = (PAPER,),
 ) -> DesignSweep:
     """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
     (package docstring).  ``facts``: the facts to use (default: the spec's structured ones);
@@ -112,7 +114,9 @@ def enumerate_designs(
     states, :func:`decisions_from_paper`; without them only the generic screens); ``max_listed``: designs
     listed one by one (the summary counts all).  ``confirm``: designs drawn uniformly (from
     ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
-    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
+    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor, with every transfer
+    method of ``methods`` (the paper's first; :mod:`psrverify.experiments.methods`) measured on
+    the same training."""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
     clock = [time.perf_counter()]
     spaces = task_spaces(spec, spec_facts(spec, facts), box)
@@ -131,7 +135,7 @@ def enumerate_designs(
     wanted = sample_indices(total, confirm, np.random.default_rng(sample_seq)) if screens else ()
     tally = tally_claims(combined, views, screens, decisions, max_listed, wanted)
     clock.append(time.perf_counter())
-    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress)
+    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress, methods)
     clock.append(time.perf_counter())
     return DesignSweep(
         spec=str(spec.name),
@@ -150,6 +154,7 @@ def enumerate_designs(
         seconds={name: clock[i + 1] - clock[i] for i, name in enumerate(_PHASES)},
         confirmation=_confirmation(spec, len(wanted), confirm, seed) if wanted else {},
         spec_design=_spec_design(spec, decisions) if screens else None,
+        methods=tuple((m.name, m.validating, m.offsets, m.mapping) for m in methods) if wanted else (),
     )
 
 
@@ -161,12 +166,14 @@ def _confirm_sample(
     workers: int,
     executor: Executor | None,
     progress: Progress | None,
-) -> dict[int, tuple[DesignClaim, ...]]:
-    """Step 5: the sampled designs ``wanted`` confirmed with the real pipeline, by number."""
+    methods: Sequence[TransferMethod],
+) -> dict[int, tuple[tuple[DesignClaim, ...], tuple[MethodOutcome, ...]]]:
+    """Step 5: the sampled designs ``wanted`` confirmed with the real pipeline (every method of
+    ``methods`` on the same training), by number: the claims and each method's outcome."""
     if not wanted:
         return {}
     sampled = [tally.sampled[n] for n in wanted]
-    base = ConfirmBase.from_spec(spec, prepare(spec))
+    base = ConfirmBase.from_spec(spec, prepare(spec), methods)
     results = confirm_designs(
         base,
         [(d.tasks, d.probe_state) for d, _ in sampled],
@@ -177,17 +184,34 @@ def _confirm_sample(
         executor=executor,
         progress=progress,
     )
-    return {n: tuple(DesignClaim(*c) for c in r.claims) for n, r in zip(wanted, results)}
+    return {
+        n: (tuple(DesignClaim(*c) for c in r.claims), _outcomes(r, methods)) for n, r in zip(wanted, results)
+    }
+
+
+def _outcomes(confirmed: ConfirmedDesign, methods: Sequence[TransferMethod]) -> tuple[MethodOutcome, ...]:
+    """Each method's verdict and return on one confirmed design."""
+    out = []
+    for m in methods:
+        summary = confirmed.methods[m.name]
+        out.append(MethodOutcome(m.name, confirmed.converged.get(m.name), summary.mean, summary.ci95))
+    return tuple(out)
 
 
 def _listed(
-    tally: Tally, wanted: Sequence[int], confirmed: Mapping[int, tuple[DesignClaim, ...]]
+    tally: Tally,
+    wanted: Sequence[int],
+    confirmed: Mapping[int, tuple[tuple[DesignClaim, ...], tuple[MethodOutcome, ...]]],
 ) -> tuple[Design, ...]:
     """The designs listed one by one and the sampled ones, in order, with their confirmations."""
     designs = {d.index: d for d in tally.listed}
     for n in wanted:
         designs.setdefault(n, tally.sampled[n][0])
-    return tuple(replace(designs[n], confirmed=confirmed.get(n)) for n in sorted(designs))
+    out = []
+    for n in sorted(designs):
+        claims, outcomes = confirmed.get(n, (None, None))
+        out.append(replace(designs[n], confirmed=claims, methods=outcomes))
+    return tuple(out)
 
 
 def _confirmation(spec: Spec, sample: int, requested: int, seed: int) -> dict[str, object]:
