@@ -28,7 +28,7 @@ from psrverify.psr.mapping import MAX_CANDIDATES, LabelMapping, candidate_mappin
 from psrverify.psr.model import LinearPSR
 from psrverify.validation import check_int
 
-__all__ = ["MAX_SCORED", "MappingChoice", "identity_mapping", "choose_mapping"]
+__all__ = ["MAX_SCORED", "MappingChoice", "choose_mapping"]
 
 #: The most candidates of a general (not Pocman) model :func:`choose_mapping` scores by distance.
 MAX_SCORED = 100
@@ -53,15 +53,6 @@ class MappingChoice:
     @property
     def label(self) -> str:
         return self.mapping.label
-
-
-def identity_mapping(source: LinearPSR) -> LabelMapping:
-    """Every name to itself."""
-    return LabelMapping(
-        actions=tuple((x, x) for x in source.actions),
-        observations=tuple((y, y) for y in source.observations),
-        label="identity",
-    )
 
 
 def choose_mapping(
