@@ -33,6 +33,7 @@ OLD_REF = "a487397"
 CHILD = r"""
 import dataclasses, json, sys, time
 import numpy as np
+import psrverify
 from psrverify.spec import load_spec
 from psrverify.experiments.setup import prepare
 from psrverify.experiments.confirm import ConfirmBase, confirm_designs
@@ -54,7 +55,7 @@ t0 = time.process_time()
 out = confirm_designs(base, designs, optimal, seed=np.random.SeedSequence(0),
                       screened={"start": CLAIM_START, "probe": CLAIM_PROBE}, executor=InProcessExecutor())
 cpu = time.process_time() - t0
-print(json.dumps({"cpu": cpu, "claims": [[list(c) for c in d.claims] for d in out],
+print(json.dumps({"cpu": cpu, "package": psrverify.__file__, "claims": [[list(c) for c in d.claims] for d in out],
                   "validating": [d.returns["validating"].mean for d in out]}))
 """
 
@@ -71,10 +72,14 @@ def _old_tree(ref: str, into: Path) -> Path:
 
 def _run(tree: Path, designs: int, trials: int) -> dict[str, object]:
     env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1")
-    args = [sys.executable, "-c", CHILD, str(designs), str(trials), str(ROOT / "specs/set2.yaml"),
+    # -P: the working directory must not shadow PYTHONPATH (both trees are named psrverify).
+    args = [sys.executable, "-P", "-c", CHILD, str(designs), str(trials), str(ROOT / "specs/set2.yaml"),
             str(ROOT / "reports/set2-designs-4x4.json")]
-    done = subprocess.run(args, env=env, check=True, capture_output=True, text=True, cwd=str(ROOT))
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    done = subprocess.run(args, env=env, check=True, capture_output=True, text=True, cwd=str(tree))
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    if not str(out["package"]).startswith(str(tree)):
+        raise RuntimeError(f"the run meant for {tree} imported {out['package']}")
+    return out
 
 
 def main() -> None:
@@ -83,7 +88,13 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=10, help="trials per design (default 10, the paper's)")
     parser.add_argument("--old-ref", default=OLD_REF, help=f"git ref of the old path (default {OLD_REF})")
     parser.add_argument("--skip-old", action="store_true", help="time the new path only")
+    parser.add_argument("--skip-new", action="store_true", help="time the old path only")
     args = parser.parse_args()
+    if args.skip_new:
+        with tempfile.TemporaryDirectory() as tmp:
+            old = _run(_old_tree(args.old_ref, Path(tmp)), args.designs, args.trials)
+        print(f"old ({args.old_ref}): {old['cpu']:.1f} CPU s: {float(old['cpu']) / args.designs:.1f} CPU s a design")
+        return
     new = _run(ROOT, args.designs, args.trials)
     per_new = float(new["cpu"]) / args.designs  # type: ignore[arg-type]
     print(f"new: {new['cpu']:.1f} CPU s for {args.designs} design(s) x {args.trials} trials: {per_new:.1f} CPU s a design")
