@@ -27,6 +27,7 @@ from psrverify.transfer.fitness import fitness_from_projections
 
 __all__ = [
     "PREFIX_TABLE_LIMIT",
+    "PAIR_TABLE_LIMIT",
     "OffsetProblem",
     "OffsetGroup",
     "ExhaustiveTable",
@@ -37,6 +38,8 @@ __all__ = [
 
 #: Largest precomputed table of prefix prediction vectors (floats) per group of sources.
 PREFIX_TABLE_LIMIT = 1 << 20
+#: Largest table of the prefixes' step probabilities (:attr:`OffsetGroup.prefix_pairs`, floats).
+PAIR_TABLE_LIMIT = 1 << 22
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,6 +231,19 @@ class OffsetGroup:
         for _ in range(self.prefix_depth):
             q = np.einsum("spr,skrq->spkq", q, blocks).reshape(self.size, -1, R)
         return np.ascontiguousarray(q.reshape(-1, R))
+
+    @cached_property
+    def prefix_pairs(self) -> np.ndarray | None:
+        """``[S (|A||O| + 1)^d, |A||O|]``: ``P(h, a, o) = P(hQ) · m_ao`` for every prefix row h of
+        :attr:`prefixes` and every step; None when it would exceed :data:`PAIR_TABLE_LIMIT`
+        floats (the genetic search's random histories read it, :mod:`psrverify.transfer.operators`)."""
+        rows = self.prefixes.shape[0]
+        if rows * self.n_pairs > PAIR_TABLE_LIMIT:
+            return None
+        R = self.initial.shape[1]
+        m = self.m.reshape(self.size, self.n_pairs, R)
+        q = self.prefixes.reshape(self.size, -1, R)
+        return np.ascontiguousarray(np.matmul(q, m.transpose(0, 2, 1)).reshape(rows, self.n_pairs))
 
     @cached_property
     def readout(self) -> np.ndarray:

@@ -16,7 +16,19 @@ def sample_histories(
     group: OffsetGroup, groups: np.ndarray, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
     """One random history per entry of ``groups``: length uniform in ``0..L_g``, actions
-    uniform, observations drawn from P(o | h, a) of the source's float PSR."""
+    uniform, observations drawn from P(o | h, a) of the source's float PSR.  When every
+    prefix a history can have is a row of :attr:`OffsetGroup.prefixes` (``L <= depth + 1``),
+    P(h, a, o) is read from :attr:`OffsetGroup.prefix_pairs` (no matrix products);
+    otherwise the prediction vector is carried by Eq. (1)."""
+    if group.prefix_pairs is not None and group.length <= group.prefix_depth + 1:
+        return _sample_by_prefixes(group, groups, rng, group.prefix_pairs)
+    return _sample_by_updates(group, groups, rng)
+
+
+def _sample_by_updates(
+    group: OffsetGroup, groups: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sample_histories` carrying each history's prediction vector by Eq. (1)."""
     count = groups.shape[0]
     L, n_a, n_o = group.length, group.n_actions, group.n_observations
     lengths = np.floor(rng.random(count) * (group.max_lengths[groups] + 1)).astype(np.int64)
@@ -35,6 +47,36 @@ def sample_histories(
         steps[:, t] = np.where(live, actions * n_o + obs, group.pad)
         nxt = np.matmul(prediction[:, None, :], group.M[groups, actions, obs])[:, 0, :]
         prediction = np.where(live[:, None], nxt / np.where(live, step_p, 1.0)[:, None], prediction)
+    return steps, lengths
+
+
+def _sample_by_prefixes(
+    group: OffsetGroup, groups: np.ndarray, rng: np.random.Generator, pairs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sample_histories` with P(h, a, o) of each history's prefix row read from
+    ``pairs`` (the same draws: P(o | h, a) is P(h, a, o) up to the row's factor P(h))."""
+    count = groups.shape[0]
+    L, n_a, n_o, depth = group.length, group.n_actions, group.n_observations, group.prefix_depth
+    K = group.n_pairs + 1
+    lengths = np.floor(rng.random(count) * (group.max_lengths[groups] + 1)).astype(np.int64)
+    steps = np.full((count, L), group.pad, dtype=np.int64)
+    flat = pairs.reshape(-1)
+    row = groups * K**depth + (K**depth - 1)  # the empty history: all pads
+    rows = np.arange(count)
+    columns = np.arange(n_o)[None, :]
+    for t in range(int(lengths.max(initial=0))):
+        actions = rng.integers(n_a, size=count)
+        probs = np.maximum(flat[(row * group.n_pairs + actions * n_o)[:, None] + columns], 0.0)
+        cdf = np.cumsum(probs, axis=1)
+        draw = rng.random(count) * cdf[:, -1]
+        obs = np.minimum((cdf <= draw[:, None]).sum(axis=1), n_o - 1)
+        step_p = probs[rows, obs]
+        live = (lengths > t) & (step_p > 0)
+        lengths = np.where((lengths > t) & ~live, t, lengths)  # a dead end (float noise) stops there
+        pair = actions * n_o + obs
+        steps[:, t] = np.where(live, pair, group.pad)
+        if t < depth:  # the next step's prefix row (L <= depth + 1: every prefix has one)
+            row = np.where(live, row + (pair - group.pad) * K ** (depth - 1 - t), row)
     return steps, lengths
 
 

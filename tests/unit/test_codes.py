@@ -13,7 +13,7 @@ from psrverify.psr.build import build_psr
 from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes
 from psrverify.transfer.genetic import GeneticParams, search_offsets
 from psrverify.transfer.offsets import OffsetGroup, OffsetProblem
-from psrverify.transfer.operators import crossover, mutate, sample_histories
+from psrverify.transfer.operators import _sample_by_prefixes, _sample_by_updates, crossover, mutate, sample_histories
 from psrverify.transfer.projection import validating_matrix
 
 SENSORS = PocmanParams(sensors=("N", "W"))
@@ -94,3 +94,27 @@ def test_the_search_finds_the_same_offsets_with_codes_and_rows(group, batch):
                 b.history, b.fitness, b.best_by_generation, b.mean_by_generation
             )
             np.testing.assert_array_equal(a.prediction, b.prediction)
+
+
+def test_histories_from_the_prefix_table_have_the_distribution_of_eq1_updates():
+    params = GeneticParams(max_length=3)
+    group = OffsetGroup.create((_problem("S.\n.P", params), _problem("S..\n.#.\n..P", params)))
+    assert group.prefix_pairs is not None and group.length <= group.prefix_depth + 1
+    n = 40_000
+    owners = np.repeat([0, 1], n // 2)
+    counts = []
+    for sample, seed in ((_sample_by_updates, 1), (lambda g, o, r: _sample_by_prefixes(g, o, r, g.prefix_pairs), 2)):
+        steps, lengths = sample(group, owners, np.random.default_rng(seed))
+        seen: dict[tuple[int, ...], int] = {}
+        for owner, row, k in zip(owners.tolist(), steps.tolist(), lengths.tolist()):
+            key = (owner, *row[:k])
+            seen[key] = seen.get(key, 0) + 1
+        counts.append(seen)
+    a, b = counts
+    common = [k for k in a if a[k] >= 200]
+    assert len(common) > 20
+    for key in common:  # each frequent history: the two frequencies agree within 5 standard errors
+        p, q = a[key] / n, b.get(key, 0) / n
+        assert abs(p - q) < 5 * np.sqrt(2 * p * (1 - p) / n), key
+    # Only possible histories, and every length 0..3 of each source.
+    assert {(k[0], len(k) - 1) for k in b} == {(g, m) for g in (0, 1) for m in range(4)}
