@@ -273,7 +273,7 @@ class OffsetGroup:
         code = groups * K**self.prefix_depth if self.size > 1 else np.zeros(n, dtype=np.int64)
         for t in range(self.prefix_depth):
             code = code + (steps[:, t] if t < depth else self.pad) * K ** (self.prefix_depth - 1 - t)
-        q = self.prefixes[code]
+        q = np.take(self.prefixes, code, axis=0)
         used = width
         while used > depth and (steps[:, used - 1] == self.pad).all():
             used -= 1
@@ -281,7 +281,7 @@ class OffsetGroup:
             index = steps[:, depth:used] if self.size == 1 else steps[:, depth:used] + (groups * K)[:, None]
             table = self.table
             for t in range(used - depth):
-                q = np.einsum("nr,nrs->ns", q, table[index[:, t]])
+                q = np.einsum("nr,nrs->ns", q, np.take(table, index[:, t], axis=0))
         return self._read_out(q, groups, chi_target, variant, min_probability)
 
     def evaluate_codes(
@@ -297,12 +297,13 @@ class OffsetGroup:
         and lengths: the same products in the same order, so the same numbers."""
         K, L, depth = self.n_pairs + 1, self.length, self.prefix_depth
         head = codes // K ** (L - depth)
-        q = self.prefixes[head + groups * K**depth if self.size > 1 else head]
+        # np.take, not fancy indexing: the same rows, several times faster.
+        q = np.take(self.prefixes, head + groups * K**depth if self.size > 1 else head, axis=0)
         used = max(depth, int(lengths.max(initial=0)))
         table = self.table
         for t in range(depth, used):
             index = (codes // K ** (L - 1 - t)) % K
-            q = np.einsum("nr,nrs->ns", q, table[index + groups * K if self.size > 1 else index])
+            q = np.einsum("nr,nrs->ns", q, np.take(table, index + groups * K if self.size > 1 else index, axis=0))
         return self._read_out(q, groups, chi_target, variant, min_probability)
 
     def _read_out(
@@ -313,7 +314,7 @@ class OffsetGroup:
         n_v = self.validating.shape[2]
         out = q @ self.readout  # [N, S (V + 1)]
         if self.size > 1:
-            out = out.reshape(n, self.size, n_v + 1)[np.arange(n), groups]
+            out = np.take(out.reshape(n * self.size, n_v + 1), np.arange(n) * self.size + groups, axis=0)
         probability = out[:, n_v]
         possible = probability > min_probability
         scale = 1.0 / np.where(possible, probability, 1.0)
