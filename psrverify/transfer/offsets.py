@@ -27,6 +27,7 @@ from psrverify.transfer.fitness import fitness_from_projections
 
 __all__ = [
     "PREFIX_TABLE_LIMIT",
+    "PAIR_TABLE_LIMIT",
     "OffsetProblem",
     "OffsetGroup",
     "ExhaustiveTable",
@@ -37,6 +38,8 @@ __all__ = [
 
 #: Largest precomputed table of prefix prediction vectors (floats) per group of sources.
 PREFIX_TABLE_LIMIT = 1 << 20
+#: Largest table of the prefixes' step probabilities (:attr:`OffsetGroup.prefix_pairs`, floats).
+PAIR_TABLE_LIMIT = 1 << 22
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,6 +233,19 @@ class OffsetGroup:
         return np.ascontiguousarray(q.reshape(-1, R))
 
     @cached_property
+    def prefix_pairs(self) -> np.ndarray | None:
+        """``[S (|A||O| + 1)^d, |A||O|]``: ``P(h, a, o) = P(hQ) · m_ao`` for every prefix row h of
+        :attr:`prefixes` and every step; None when it would exceed :data:`PAIR_TABLE_LIMIT`
+        floats (the genetic search's random histories read it, :mod:`psrverify.transfer.operators`)."""
+        rows = self.prefixes.shape[0]
+        if rows * self.n_pairs > PAIR_TABLE_LIMIT:
+            return None
+        R = self.initial.shape[1]
+        m = self.m.reshape(self.size, self.n_pairs, R)
+        q = self.prefixes.reshape(self.size, -1, R)
+        return np.ascontiguousarray(np.matmul(q, m.transpose(0, 2, 1)).reshape(rows, self.n_pairs))
+
+    @cached_property
     def readout(self) -> np.ndarray:
         """``[R, S (|V| + 1)]``: for source g, columns ``[M^g_V | m^g_ε]``: the unnormalised
         projection and the probability of a history from its P(hQ)."""
@@ -257,7 +273,7 @@ class OffsetGroup:
         code = groups * K**self.prefix_depth if self.size > 1 else np.zeros(n, dtype=np.int64)
         for t in range(self.prefix_depth):
             code = code + (steps[:, t] if t < depth else self.pad) * K ** (self.prefix_depth - 1 - t)
-        q = self.prefixes[code]
+        q = np.take(self.prefixes, code, axis=0)
         used = width
         while used > depth and (steps[:, used - 1] == self.pad).all():
             used -= 1
@@ -265,7 +281,7 @@ class OffsetGroup:
             index = steps[:, depth:used] if self.size == 1 else steps[:, depth:used] + (groups * K)[:, None]
             table = self.table
             for t in range(used - depth):
-                q = np.einsum("nr,nrs->ns", q, table[index[:, t]])
+                q = np.einsum("nr,nrs->ns", q, np.take(table, index[:, t], axis=0))
         return self._read_out(q, groups, chi_target, variant, min_probability)
 
     def evaluate_codes(
@@ -281,12 +297,13 @@ class OffsetGroup:
         and lengths: the same products in the same order, so the same numbers."""
         K, L, depth = self.n_pairs + 1, self.length, self.prefix_depth
         head = codes // K ** (L - depth)
-        q = self.prefixes[head + groups * K**depth if self.size > 1 else head]
+        # np.take, not fancy indexing: the same rows, several times faster.
+        q = np.take(self.prefixes, head + groups * K**depth if self.size > 1 else head, axis=0)
         used = max(depth, int(lengths.max(initial=0)))
         table = self.table
         for t in range(depth, used):
             index = (codes // K ** (L - 1 - t)) % K
-            q = np.einsum("nr,nrs->ns", q, table[index + groups * K if self.size > 1 else index])
+            q = np.einsum("nr,nrs->ns", q, np.take(table, index + groups * K if self.size > 1 else index, axis=0))
         return self._read_out(q, groups, chi_target, variant, min_probability)
 
     def _read_out(
@@ -297,7 +314,7 @@ class OffsetGroup:
         n_v = self.validating.shape[2]
         out = q @ self.readout  # [N, S (V + 1)]
         if self.size > 1:
-            out = out.reshape(n, self.size, n_v + 1)[np.arange(n), groups]
+            out = np.take(out.reshape(n * self.size, n_v + 1), np.arange(n) * self.size + groups, axis=0)
         probability = out[:, n_v]
         possible = probability > min_probability
         scale = 1.0 / np.where(possible, probability, 1.0)
