@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from psrverify.errors import InvalidArgument
 from psrverify.validation import check_float, check_int, check_one_of, check_type
 
-__all__ = ["QLearningParams", "GeneticParams", "ExperimentParams", "FITNESS_VARIANTS"]
+__all__ = ["QLearningParams", "GeneticParams", "ExperimentParams", "ChoiceParams", "FITNESS_VARIANTS", "CHOICE_CRITERIA"]
 
 #: ``paper``: Eq. (s1) literally, P(h^s) / (chi^S . chi^T); ``product``:
 #: P(h^s) * (chi^S . chi^T), what the text says the offset should maximise;
@@ -177,3 +177,33 @@ class ExperimentParams:
                 raise InvalidArgument(f"{name}{field}=() must list at least one value")
             for i, value in enumerate(values):
                 check_int(f"{name}{field}[{i}]", value, min_value=low)
+
+
+#: The criteria a spec may name for choosing validating tests (``psrverify.transfer.choice``;
+#: its ``oracle`` yardstick is never the method, so a spec cannot ask for it).
+CHOICE_CRITERIA = ("separation",)
+
+
+@dataclass(frozen=True)
+class ChoiceParams:
+    """How validating tests are chosen automatically (``validating_tests: {auto: ...}``,
+    :func:`psrverify.transfer.choice.choose_validating_tests`).
+
+    Attributes:
+        max_length: candidate tests have 1 to this many steps.
+        count: how many tests are chosen.
+        criterion: one of :data:`CHOICE_CRITERIA`.
+        target_length: the target beliefs that break ties are those reachable in this many steps.
+    """
+
+    max_length: int = 3
+    count: int = 4
+    criterion: str = "separation"
+    target_length: int = 1
+
+    def __post_init__(self) -> None:
+        name = "ChoiceParams."
+        check_int(name + "max_length", self.max_length, min_value=1, max_value=6)
+        check_int(name + "count", self.count, min_value=1, max_value=64)
+        check_one_of(name + "criterion", self.criterion, CHOICE_CRITERIA)
+        check_int(name + "target_length", self.target_length, min_value=0, max_value=3)

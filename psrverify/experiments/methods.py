@@ -81,6 +81,8 @@ def method_setup(setup: TransferSetup, method: TransferMethod) -> TransferSetup:
     renames letters and keeps indices, so each task's Q-function is the same."""
     if method.mapping == "auto":
         raise InvalidArgument("mapping='auto' is not available yet")
-    if method.validating == "auto":
-        raise InvalidArgument("validating='auto' is not available yet")
+    if method.validating == "auto" and setup.validating_choice is None:
+        from psrverify.experiments.setup import apply_choice
+
+        return apply_choice(setup)
     return setup

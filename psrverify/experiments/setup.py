@@ -10,24 +10,28 @@ Randomness: every function takes a seed or a ``numpy.random.Generator``.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from psrverify.params import ExperimentParams  # re-exported: the class lives in psrverify.params
+from psrverify.params import ChoiceParams, ExperimentParams  # ExperimentParams re-exported: it lives in psrverify.params
 from psrverify.errors import InvalidArgument, SpecError
 from psrverify.notation import Steps, format_paper
 from psrverify.planning.bounds import MDPBound, mdp_bound
 from psrverify.planning.evaluation import Controller, PSRGreedyController, Return, run_episodes
 from psrverify.planning.qlearning import CMACQ, QLearningParams, train_q
+from psrverify.pocman import Maze, PocmanParams
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.build import build_psr
 from psrverify.psr.model import FloatPSR, LinearPSR
 from psrverify.transfer.core_tests import CoreTestProjectionController, ProjectedSource
 from psrverify.transfer.genetic import GeneticParams
 from psrverify.transfer.belief_offsets import BeliefOffsetProblem
+from psrverify.transfer.choice import ChoiceSource, ValidatingChoice, choose_validating_tests, maze_optimal_actions
 from psrverify.transfer.offsets import OffsetProblem
 from psrverify.transfer.projection import action_map, core_test_projection_matrix, encode_tests, validating_matrix
 from psrverify.transfer.validating import (
@@ -48,6 +52,8 @@ __all__ = [
     "SOURCE_POLICIES",
     "TaskModel",
     "TransferSetup",
+    "apply_choice",
+    "choose_tests",
     "prepare",
     "train_all",
     "trial_seeds",
@@ -72,9 +78,22 @@ class TaskModel:
     psr: FloatPSR
     rewards: np.ndarray
     terminal: np.ndarray
+    maze: Maze | None = None
+    pocman: PocmanParams | None = None
 
     def describe(self, steps: Encoded) -> str:
         return self.pomdp.describe(steps)
+
+    @cached_property
+    def optimal_actions(self) -> tuple[tuple[str, ...], ...]:
+        """Every optimal action of each state (the exact maze MDP; ``()`` at the pellet);
+        a task without a maze has no exactly solved policy: a :class:`SpecError`."""
+        if self.maze is None or self.pocman is None:
+            raise SpecError(
+                f"{self.role or 'task'} {self.name!r} has no maze: its optimal actions cannot be solved exactly, "
+                "so validating tests cannot be chosen from it (validating_tests: auto needs Pocman tasks)"
+            )
+        return maze_optimal_actions(self.maze, self.pocman)
 
 
 #: Step 4 of Algorithm 3: the source's own CMAC Q-learning (the paper), or the QMDP control.
@@ -113,6 +132,14 @@ class TransferSetup:
     spec_path: str = ""
     #: ``"file:line: paper.x"`` of every key of the ``paper:`` block (for error messages).
     paper_where: Mapping[str, str] = field(default_factory=dict)
+    #: The spec's hand-coded validating tests (kept when the tests in use were chosen).
+    hand_coded_tests: tuple[Steps, ...] = ()
+    hand_coded_texts: tuple[str, ...] = ()
+    #: How the tests are chosen when the spec says ``auto`` (None: the spec lists them).
+    choice_params: ChoiceParams | None = None
+    #: The choice that gave the tests in use (None: the hand-coded tests), and its cost.
+    validating_choice: ValidatingChoice | None = None
+    choice_seconds: float = 0.0
 
     def where_in_spec(self, key_path: str) -> str:
         """The location of ``key_path`` (or of its nearest enclosing key) in the spec file."""
@@ -249,18 +276,22 @@ def _task_model(task: Task, psr: LinearPSR) -> TaskModel:
         psr=psr.to_float(),
         rewards=np.asarray(task.rewards, dtype=np.float64),
         terminal=np.asarray(task.terminal, dtype=bool),
+        maze=task.maze,
+        pocman=task.pocman,
     )
 
 
 def prepare(spec: Spec, psrs: Mapping[str, LinearPSR] | None = None) -> TransferSetup:
     """A :class:`TransferSetup` from a loaded spec (``psrs``: already built exact PSRs by task name;
-    the others are built here by complete discovery)."""
+    the others are built here by complete discovery).  When the spec says
+    ``validating_tests: auto`` the tests in use are chosen (:func:`apply_choice`) and the
+    hand-coded ones, if listed, are kept beside them."""
     target = spec.target
     sources = spec.sources
     if target is None or not sources:
         raise SpecError(f"spec {spec.name!r} needs a target and at least one source for transfer")
-    if not spec.validating_tests:
-        raise SpecError(f"spec {spec.name!r} lists no validating_tests (Algorithm 3 needs them)")
+    if not spec.validating_tests and spec.validating_auto is None:
+        raise SpecError(f"spec {spec.name!r} lists no validating_tests (Algorithm 3 needs them; or say 'auto')")
     built = dict(psrs or {})
     for task in (*sources, target):
         if task.name not in built:
@@ -268,12 +299,13 @@ def prepare(spec: Spec, psrs: Mapping[str, LinearPSR] | None = None) -> Transfer
     tmodel = _task_model(target, built[target.name])
     smodels = tuple(_task_model(s, built[s.name]) for s in sources)
     tests = tuple(spec.validating_tests)
-    return TransferSetup(
+    texts = tuple(spec.validating_test_texts) or tuple(format_paper(t) for t in tests)
+    setup = TransferSetup(
         spec_name=spec.name,
         target=tmodel,
         sources=smodels,
         validating_tests=tests,
-        validating_texts=tuple(spec.validating_test_texts) or tuple(format_paper(t) for t in tests),
+        validating_texts=texts,
         target_validating=validating_matrix(tmodel.pomdp, tmodel.exact_psr, tests),
         source_validating=tuple(validating_matrix(s.pomdp, s.exact_psr, tests) for s in smodels),
         core_projections=tuple(
@@ -286,7 +318,40 @@ def prepare(spec: Spec, psrs: Mapping[str, LinearPSR] | None = None) -> Transfer
         paper=dict(spec.paper),
         spec_path=str(spec.path),
         paper_where={key: spec.where(key) for key in spec.lines if key == "paper" or key.startswith("paper.")},
+        hand_coded_tests=tests,
+        hand_coded_texts=texts,
+        choice_params=spec.validating_auto,
     )
+    return setup if spec.validating_auto is None else apply_choice(setup, spec.validating_auto)
+
+
+def choose_tests(setup: TransferSetup, params: ChoiceParams | None = None, *, oracle: bool = False) -> ValidatingChoice:
+    """Validating tests chosen from the sources' models and exact optimal actions and the
+    target's model (:mod:`psrverify.transfer.choice`; ``params`` default: the setup's, else
+    :class:`ChoiceParams`).  ``oracle=True`` is the yardstick that also reads the target's
+    optimal actions: for reports beside the honest choice, never for transfer."""
+    params = params or setup.choice_params or ChoiceParams()
+    sources = tuple(ChoiceSource(s.name, s.pomdp, s.optimal_actions) for s in setup.sources)
+    return choose_validating_tests(
+        sources,
+        setup.target.pomdp,
+        max_length=params.max_length,
+        count=params.count,
+        criterion="oracle" if oracle else params.criterion,
+        target_length=params.target_length,
+        target_optimal=setup.target.optimal_actions if oracle else None,
+    )
+
+
+def apply_choice(setup: TransferSetup, params: ChoiceParams | None = None) -> TransferSetup:
+    """``setup`` with the chosen validating tests in use (:func:`choose_tests`), the choice and
+    its cost in seconds recorded; the hand-coded tests stay in ``hand_coded_tests``."""
+    params = params or setup.choice_params or ChoiceParams()
+    start = time.perf_counter()
+    choice = choose_tests(setup, params)
+    seconds = time.perf_counter() - start
+    chosen = with_validating_tests(setup, choice.tests, choice.texts)
+    return replace(chosen, choice_params=params, validating_choice=choice, choice_seconds=seconds)
 
 
 def with_validating_tests(setup: TransferSetup, tests: tuple[Steps, ...], texts: tuple[str, ...]) -> TransferSetup:

@@ -55,6 +55,9 @@ Format::
         renormalise: false        # passed to psrverify.cassandra.load (default: load_spec's)
     validating_tests:             # in the paper's notation (or a:o pairs), target's names only
       - (S2-1)^2(E1-1)^2
+    # or: validating_tests: auto        (chosen exactly, psrverify.transfer.choice)
+    # or: validating_tests: {auto: {max_length: 3, count: 4, criterion: separation}, tests: [...]}
+    #     (fields of psrverify.params.ChoiceParams; tests: the hand-coded ones, kept for comparison)
     probe_state: r3c1             # the paper's "red dot": a state of the target
     planning:   {tilings: 8, ...}       # fields of psrverify.params.QLearningParams
     genetic:    {population: 50, ...}   # fields of psrverify.params.GeneticParams

@@ -8,16 +8,16 @@ import types
 from collections.abc import Mapping
 from pathlib import Path
 
-from yaml.nodes import MappingNode, Node
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from psrverify.errors import PsrVerifyError, SpecError, did_you_mean
 from psrverify.notation import Steps, parse_sequence
-from psrverify.params import ExperimentParams, GeneticParams, QLearningParams
+from psrverify.params import ChoiceParams, ExperimentParams, GeneticParams, QLearningParams
 from psrverify.spec.reader import SpecReader
 from psrverify.spec.tasks import check_roles, read_task
 from psrverify.spec.values import EMPTY, Spec, Task, check_spec_name, plain_stem
 from psrverify.validation import check_bool
-from psrverify.yamlnodes import compose, key_path, kind, read_text
+from psrverify.yamlnodes import compose, is_null, key_path, kind, read_text
 
 __all__ = ["load_spec", "load_model"]
 
@@ -36,17 +36,48 @@ _TOP = (
 )
 
 
-def _validating_tests(reader: SpecReader, node: Node, target: Task | None) -> tuple[tuple[Steps, ...], tuple[str, ...]]:
-    items = reader.sequence(node, "validating_tests", "a list of tests such as '(S2-1)^2(E1-1)'")
+_VALIDATING = "a list of tests such as '(S2-1)^2(E1-1)', 'auto', or {auto: {max_length: 3, count: 4, criterion: separation}}"
+
+_Tests = tuple[tuple[Steps, ...], tuple[str, ...]]
+
+
+def _validating(reader: SpecReader, node: Node, target: Task | None) -> tuple[_Tests, ChoiceParams | None]:
+    """``validating_tests:``: a list (the hand-coded tests), ``auto`` (chosen with the default
+    :class:`ChoiceParams`) or ``{auto: {...}, tests: [...]}`` (chosen; ``tests`` optional, the
+    hand-coded tests kept for comparison)."""
+    key = "validating_tests"
+    if isinstance(node, SequenceNode):
+        return _validating_tests(reader, node, target, key), None
+    if isinstance(node, ScalarNode) and not is_null(node):
+        if node.value.strip() != "auto":
+            raise reader.fail(node, key, f"expected {_VALIDATING}, found {node.value.strip()!r}" + did_you_mean(node.value.strip(), ("auto",)))
+        auto_node, tests_node = None, None
+    elif isinstance(node, MappingNode):
+        given = reader.mapping(node, key, ("auto", "tests"), ("auto",))
+        auto_node, tests_node = given["auto"][1], given["tests"][1] if "tests" in given else None
+    else:
+        raise reader.fail(node, key, f"expected {_VALIDATING}, found {kind(node)}")
+    if target is None:
+        raise reader.fail(node, key, "validating tests need a target task (role: target)")
+    if auto_node is None or is_null(auto_node):
+        params = ChoiceParams()
+    else:
+        params = reader.params(auto_node, ChoiceParams, key_path(key, "auto"))
+    tests = _validating_tests(reader, tests_node, target, key_path(key, "tests")) if tests_node is not None else ((), ())
+    return tests, params
+
+
+def _validating_tests(reader: SpecReader, node: Node, target: Task | None, key: str) -> _Tests:
+    items = reader.sequence(node, key, "a list of tests such as '(S2-1)^2(E1-1)'")
     if not items:
         return (), ()
     if target is None:
-        raise reader.fail(node, "validating_tests", "validating tests need a target task (role: target)")
+        raise reader.fail(node, key, "validating tests need a target task (role: target)")
     model = target.pomdp
     tests: list[Steps] = []
     texts: list[str] = []
     for i, item in enumerate(items):
-        path = key_path("validating_tests", i)
+        path = key_path(key, i)
         text = reader.text(item, path, "a test such as '(S2-1)^2(E1-1)'")
         try:
             steps = parse_sequence(text, where=reader.where(item, path), what="validating test")
@@ -114,7 +145,7 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
     tasks = _read_tasks(reader, top["tasks"][1], defaults, renormalise)
     target = next((t for t in tasks if t.role == "target"), None)
 
-    tests, texts = _validating_tests(reader, top["validating_tests"][1], target) if "validating_tests" in top else ((), ())
+    (tests, texts), auto = _validating(reader, top["validating_tests"][1], target) if "validating_tests" in top else (((), ()), None)
     probe = _probe_state(reader, top["probe_state"][1], target) if "probe_state" in top else None
     planning = reader.params(top["planning"][1], QLearningParams, "planning") if "planning" in top else QLearningParams()
     genetic = reader.params(top["genetic"][1], GeneticParams, "genetic") if "genetic" in top else GeneticParams()
@@ -129,6 +160,7 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
         tasks=tuple(tasks),
         validating_tests=tests,
         validating_test_texts=texts,
+        validating_auto=auto,
         probe_state=probe,
         planning=planning,
         genetic=genetic,

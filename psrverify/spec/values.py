@@ -13,7 +13,7 @@ from pathlib import Path
 
 from psrverify.errors import SpecError, did_you_mean
 from psrverify.notation import Steps
-from psrverify.params import ExperimentParams, GeneticParams, QLearningParams
+from psrverify.params import ChoiceParams, ExperimentParams, GeneticParams, QLearningParams
 from psrverify.pocman import Maze, PocmanParams
 from psrverify.pomdp import POMDP
 from psrverify.yamlnodes import nearest_line
@@ -125,6 +125,8 @@ class Spec:
     tasks: tuple[Task, ...]
     validating_tests: tuple[Steps, ...] = ()
     validating_test_texts: tuple[str, ...] = ()
+    #: ``validating_tests: auto`` (or ``{auto: {...}}``): how to choose them (None: the list is used).
+    validating_auto: ChoiceParams | None = None
     probe_state: str | None = None
     planning: QLearningParams = dataclasses.field(default_factory=QLearningParams)
     genetic: GeneticParams = dataclasses.field(default_factory=GeneticParams)
