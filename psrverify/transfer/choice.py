@@ -244,7 +244,7 @@ def _enumerate(tasks: Sequence[POMDP], target: POMDP, letters: Sequence[tuple[in
     n = sum(t.n_states for t in tasks)
     steps = []
     for i in range(len(letters)):
-        matrix = np.zeros((n, n), dtype=dtype)
+        matrix: np.ndarray = np.zeros((n, n), dtype=dtype)
         base = 0
         for task, encoded in zip(tasks, per_task):
             entries, d = encoded[i]
@@ -253,7 +253,7 @@ def _enumerate(tasks: Sequence[POMDP], target: POMDP, letters: Sequence[tuple[in
             base += task.n_states
         steps.append(matrix)
     level_tests: list[tuple[int, ...]] = [()]
-    level = np.ones((1, n), dtype=dtype)
+    level: np.ndarray = np.ones((1, n), dtype=dtype)
     tests: list[tuple[int, ...]] = []
     blocks: list[np.ndarray] = []
     for k in range(1, max_length + 1):
@@ -321,7 +321,7 @@ def _target_belief_differences(target: POMDP, cands: _Candidates, n_source: int,
     common = math.lcm(*(x.denominator for b in beliefs for x in b))
     bound = common * cands.scale
     dtype: type = np.int64 if bound < _INT64_BOUND and cands.values.dtype == np.int64 else object
-    weights = np.array([[int(x * common) for x in b] for b in beliefs], dtype=dtype)
+    weights: np.ndarray = np.array([[int(x * common) for x in b] for b in beliefs], dtype=dtype)
     chi = cands.values[:, n_source:].astype(dtype) @ weights.T  # [C, beliefs]
     pairs = tuple((i, j) for i in range(len(beliefs)) for j in range(i + 1, len(beliefs)))
     return _pair_differences(chi, pairs), bound
