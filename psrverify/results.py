@@ -36,6 +36,7 @@ if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
         TaskDiscriminability,
         ValidatingProbability,
     )
+    from psrverify.experiments.chosen_tests import ChoiceComparison
     from psrverify.experiments.stopping import Stopped
     from psrverify.experiments.sweeps import Sweeps
     from psrverify.planning.evaluation import Return
@@ -201,6 +202,8 @@ class CheckTransfer:
             ``exhaustive_length`` instead of the genetic search).
         discriminability: max_s P(v | s) per task and validating test, with warnings.
         indicative: the run was reduced (``--quick``): its comparisons are indicative only.
+        validating_choice: the validating tests chosen automatically beside the hand-coded ones
+            (None: a task has no maze, so no exactly solved policy).
     """
 
     target_q_learning: Return
@@ -213,6 +216,7 @@ class CheckTransfer:
     controls: dict[str, Return] = field(default_factory=dict)
     discriminability: tuple[TaskDiscriminability, ...] = ()
     indicative: bool = False
+    validating_choice: ChoiceComparison | None = None
 
     @property
     def warnings(self) -> tuple[str, ...]:

@@ -31,6 +31,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     check.add_argument("--psr-out", metavar="FILE", type=common.OUTPUT, default=None,
                        help="save each task's exact PSR as JSON (+ .npz floats beside it); a spec with several "
                        "tasks writes FILE with '-<task>' before the suffix")
+    common.validating_option(check)
     common.model_options(check)
 
 
@@ -40,7 +41,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.spec import load_model
 
     common.check_outputs(args)
-    spec = load_model(args.spec, renormalise=args.renormalise)
+    spec = common.with_validating(args, load_model(args.spec, renormalise=args.renormalise))
     if args.length is not None:
         _check_length_budget(spec, args.length)
     report.render_models(console, [t.pomdp for t in spec.tasks], [t.role for t in spec.tasks])

@@ -197,6 +197,26 @@ def seed_option(p: argparse.ArgumentParser) -> None:
     )
 
 
+def validating_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--validating",
+        choices=("spec", "auto"),
+        default="spec",
+        help="validating tests of Algorithm 3: the spec's (default) or 'auto', chosen exactly from the sources' "
+        "models and optimal actions (psrverify.transfer.choice), replacing the spec's for the run",
+    )
+
+
+def with_validating(args: argparse.Namespace, spec: Spec) -> Spec:
+    """``--validating auto``: the spec as if it said ``validating_tests: auto`` (its own
+    ``auto:`` settings kept; the hand-coded tests stay for the reports)."""
+    if getattr(args, "validating", "spec") != "auto":
+        return spec
+    from psrverify.params import ChoiceParams
+
+    return dataclasses.replace(spec, validating_auto=spec.validating_auto or ChoiceParams())
+
+
 # ---------------------------------------------------------------- helpers
 
 def parse_steps(text: str, where: str) -> Steps:

@@ -29,6 +29,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                          help="designs drawn uniformly and confirmed with the genetic search, Q-learning and the "
                               "spec's trials (0: screen only; default: 10)")
     common.seed_option(designs)
+    common.validating_option(designs)
     common.model_options(designs)
 
 
@@ -39,7 +40,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.spec import load_spec
 
     common.check_outputs(args)
-    spec = load_spec(args.spec, renormalise=args.renormalise)
+    spec = common.with_validating(args, load_spec(args.spec, renormalise=args.renormalise))
     executor = executor_for(common.workers(args), args.scheduler)
     with common.progress_bars(err) as progress:
         sweep = enumerate_designs(

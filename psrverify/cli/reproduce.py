@@ -43,6 +43,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                            help="design-sensitivity section from a design sweep run here in this box")
     reproduce.add_argument("--confirm", type=common.COUNT, default=None, metavar="N",
                            help="with --design-box: designs confirmed with the real pipeline (default: 2, 1 with --quick)")
+    common.validating_option(reproduce)
     common.model_options(reproduce)
 
 
@@ -54,7 +55,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
 
-    spec = load_spec(args.spec)
+    spec = common.with_validating(args, load_spec(args.spec))
     if args.quick:
         spec = quick_reproduce_spec(spec)
     out, default = _report_folder(args, spec)

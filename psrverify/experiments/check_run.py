@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.experiments.chosen_tests import compare_choice
 from psrverify.experiments.setup import Progress, TransferSetup, prepare
 from psrverify.experiments.similarity import discriminability
 from psrverify.planning.evaluation import RandomController, Return
@@ -90,6 +91,7 @@ def run_check_transfer(
         controls=control_runs,
         discriminability=discriminability(setup),
         indicative=reduced,
+        validating_choice=compare_choice(setup),
     )
 
 

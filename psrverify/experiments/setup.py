@@ -55,6 +55,7 @@ __all__ = [
     "apply_choice",
     "choose_tests",
     "prepare",
+    "spec_with_chosen_tests",
     "train_all",
     "trial_seeds",
     "with_validating_tests",
@@ -86,14 +87,21 @@ class TaskModel:
 
     @cached_property
     def optimal_actions(self) -> tuple[tuple[str, ...], ...]:
-        """Every optimal action of each state (the exact maze MDP; ``()`` at the pellet);
-        a task without a maze has no exactly solved policy: a :class:`SpecError`."""
-        if self.maze is None or self.pocman is None:
-            raise SpecError(
-                f"{self.role or 'task'} {self.name!r} has no maze: its optimal actions cannot be solved exactly, "
-                "so validating tests cannot be chosen from it (validating_tests: auto needs Pocman tasks)"
-            )
-        return maze_optimal_actions(self.maze, self.pocman)
+        """Every optimal action of each state (the exact maze MDP; ``()`` at the pellet)."""
+        return _optimal_actions(self.name, self.role, self.maze, self.pocman)
+
+
+def _optimal_actions(
+    name: str, role: str | None, maze: Maze | None, pocman: PocmanParams | None
+) -> tuple[tuple[str, ...], ...]:
+    """A task's exact optimal actions per state; a task without a maze has no exactly solved
+    policy: a :class:`SpecError`."""
+    if maze is None or pocman is None:
+        raise SpecError(
+            f"{role or 'task'} {name!r} has no maze: its optimal actions cannot be solved exactly, "
+            "so validating tests cannot be chosen from it (validating_tests: auto needs Pocman tasks)"
+        )
+    return maze_optimal_actions(maze, pocman)
 
 
 #: Step 4 of Algorithm 3: the source's own CMAC Q-learning (the paper), or the QMDP control.
@@ -341,6 +349,22 @@ def choose_tests(setup: TransferSetup, params: ChoiceParams | None = None, *, or
         target_length=params.target_length,
         target_optimal=setup.target.optimal_actions if oracle else None,
     )
+
+
+def spec_with_chosen_tests(spec: Spec, params: ChoiceParams | None = None) -> Spec:
+    """``spec`` with its validating tests replaced by the chosen ones (:func:`choose_tests` on
+    the spec's own design; ``params`` default: the spec's, else :class:`ChoiceParams`): what
+    ``designs --validating auto`` screens every design with."""
+    params = params or spec.validating_auto or ChoiceParams()
+    target = spec.target
+    if target is None or not spec.sources:
+        raise SpecError(f"spec {spec.name!r} needs a target and at least one source to choose validating tests")
+    sources = tuple(ChoiceSource(t.name, t.pomdp, _optimal_actions(t.name, t.role, t.maze, t.pocman)) for t in spec.sources)
+    choice = choose_validating_tests(
+        sources, target.pomdp, max_length=params.max_length, count=params.count, criterion=params.criterion,
+        target_length=params.target_length,
+    )
+    return replace(spec, validating_tests=choice.tests, validating_test_texts=choice.texts, validating_auto=None)
 
 
 def apply_choice(setup: TransferSetup, params: ChoiceParams | None = None) -> TransferSetup:

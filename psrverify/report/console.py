@@ -13,10 +13,13 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextC
 from rich.table import Table
 
 from psrverify.report.text import (
+    CHOICE_HEADER,
     CONTROL_TITLES,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
+    choice_rows,
+    choice_summary,
     count_or_dash,
     format_return_short,
     mazes_side_by_side,
@@ -24,6 +27,7 @@ from psrverify.report.text import (
 )
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
+    from psrverify.experiments.chosen_tests import ChoiceComparison
     from psrverify.experiments.designs import DesignSweep
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
@@ -205,6 +209,19 @@ def render_transfer(console: Console, transfer: CheckTransfer) -> None:
     )
     for warning in transfer.warnings:
         console.print(f"[yellow]warning[/]: {warning}")
+    if transfer.validating_choice is not None:
+        render_validating_choice(console, transfer.validating_choice)
+
+
+def render_validating_choice(console: Console, comparison: ChoiceComparison) -> None:
+    """The chosen validating tests beside the hand-coded ones and the oracle's (labelled)."""
+    table = Table(title="Validating tests: chosen, hand-coded, oracle (exact)")
+    for column in CHOICE_HEADER:
+        table.add_column(column, overflow="fold")
+    for row in choice_rows(comparison):
+        table.add_row(*row)
+    console.print(table)
+    console.print(choice_summary(comparison))
 
 
 def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:

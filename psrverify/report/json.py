@@ -22,11 +22,13 @@ from psrverify.report.text import POLICIES
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.checks import CheckResult
+    from psrverify.experiments.chosen_tests import ChoiceComparison
     from psrverify.experiments.designs import Design, DesignClaim, DesignSweep
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.psr.mapping import LabelMapping
+    from psrverify.transfer.choice import ValidatingChoice
     from psrverify.results import (
         CheckRun,
         CheckTransfer,
@@ -48,6 +50,8 @@ __all__ = [
     "task_json",
     "planning_json",
     "transfer_json",
+    "choice_json",
+    "validating_choice_json",
     "check_json",
     "prediction_json",
     "equivalence_json",
@@ -190,6 +194,57 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
         ],
         "warnings": list(transfer.warnings),
         "indicative": transfer.indicative,
+        "validating_choice": None if transfer.validating_choice is None else validating_choice_json(transfer.validating_choice),
+    }
+
+
+def _exact(x: Fraction | None) -> dict[str, object] | None:
+    return None if x is None else {"exact": str(x), "value": float(x)}
+
+
+def choice_json(choice: ValidatingChoice) -> dict[str, object]:
+    """One :class:`~psrverify.transfer.choice.ValidatingChoice`: its criterion (``oracle`` is
+    labelled), parameters, objective and each chosen test with its bound and the separation it adds."""
+    return {
+        "criterion": choice.criterion,
+        "label": choice.label,
+        "oracle": choice.is_oracle,
+        "max_length": choice.max_length,
+        "count": choice.count,
+        "target_length": choice.target_length,
+        "candidates": choice.candidates,
+        "pairs": choice.pairs,
+        "unseparable": choice.unseparable,
+        "objective": _exact(choice.objective),
+        "secondary": _exact(choice.secondary),
+        "tests": [
+            {
+                "test": c.text,
+                "bound": str(c.bound),
+                "value": float(c.bound),
+                "state": c.state,
+                "separation": str(c.separation),
+                "gain": str(c.gain),
+                "pairs_raised": c.raised,
+            }
+            for c in choice.chosen
+        ],
+    }
+
+
+def validating_choice_json(comparison: ChoiceComparison) -> dict[str, object]:
+    """The ``"validating_choice"`` object of ``check --json``: the chosen tests beside the
+    hand-coded ones, and the oracle's choice (a yardstick, labelled)."""
+    return {
+        "in_use": comparison.in_use,
+        "seconds": comparison.seconds,
+        "chosen": choice_json(comparison.chosen),
+        "chosen_separation": _exact(comparison.chosen_separation),
+        "hand_coded": [
+            {"test": b.test, "bound": str(b.bound), "value": b.value, "state": b.state} for b in comparison.hand_coded
+        ],
+        "hand_coded_separation": _exact(comparison.hand_coded_separation),
+        "oracle": choice_json(comparison.oracle),
     }
 
 

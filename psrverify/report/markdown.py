@@ -9,10 +9,13 @@ from typing import TYPE_CHECKING, Any
 from psrverify.numeric import short
 from psrverify.report.provenance import provenance
 from psrverify.report.text import (
+    CHOICE_HEADER,
     CONTROL_TITLES,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
+    choice_rows,
+    choice_summary,
     count_or_dash,
     format_return,
     mazes_side_by_side,
@@ -119,6 +122,10 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
         parts.append(
             md_table(["method", "return"], [[key, format_return(getattr(run.transfer, key))] for key in TRANSFER_TITLES])
         )
+        comparison = run.transfer.validating_choice
+        if comparison is not None:
+            parts += ["", "## Validating tests: chosen, hand-coded, oracle (exact)", ""]
+            parts += [md_table(CHOICE_HEADER, choice_rows(comparison)), "", choice_summary(comparison)]
     return "\n".join(parts) + "\n"
 
 

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any, Protocol
+from fractions import Fraction
+from typing import TYPE_CHECKING, Any, Protocol
+
+if TYPE_CHECKING:  # types only
+    from psrverify.experiments.chosen_tests import ChoiceComparison
 
 __all__ = [
     "Summary",
@@ -17,6 +21,9 @@ __all__ = [
     "count_or_dash",
     "mazes_side_by_side",
     "representativeness",
+    "CHOICE_HEADER",
+    "choice_rows",
+    "choice_summary",
 ]
 
 
@@ -117,3 +124,36 @@ def representativeness(section: Mapping[str, Any], name: str, key: str = "", hol
     if confirmed:
         parts.append(f"confirmed: holds in {confirmed}")
     return "; ".join(parts)
+
+
+#: The columns of the validating-test choice table (``check``).
+CHOICE_HEADER = ("tests", "test", "max_s P(v|s) in the sources", "at", "smallest separation (its pairs)", "added")
+
+
+def _number(x: Fraction | None) -> str:
+    return "-" if x is None else f"{float(x):.4g}"
+
+
+def choice_rows(comparison: ChoiceComparison) -> list[list[str]]:
+    """One row per chosen, hand-coded and oracle test (:data:`CHOICE_HEADER`)."""
+    rows = []
+    for label, choice in (("chosen (separation)", comparison.chosen), ("oracle (yardstick)", comparison.oracle)):
+        for c in choice.chosen:
+            rows.append([label, c.text, _number(c.bound), c.state, _number(c.separation), _number(c.gain)])
+        if label.startswith("chosen"):
+            rows += [["hand-coded (spec)", b.test, _number(b.bound), b.state, "", ""] for b in comparison.hand_coded]
+    return rows
+
+
+def choice_summary(comparison: ChoiceComparison) -> str:
+    """The comparison in one sentence: which tests are in use and both sets' smallest separation."""
+    chosen = comparison.chosen
+    text = (
+        f"validating tests in use: {'chosen' if comparison.in_use == 'auto' else 'the spec' + chr(39) + 's'}; "
+        f"smallest separation of source states with disjoint optimal actions: "
+        f"hand-coded {_number(comparison.hand_coded_separation)}, chosen {_number(comparison.chosen_separation)} "
+        f"({chosen.candidates} candidates up to {chosen.max_length} steps, {chosen.pairs} pairs"
+        + (f", {chosen.unseparable} no test separates" if chosen.unseparable else "")
+        + f", {comparison.seconds:.2f} s); the oracle row is {comparison.oracle.label}"
+    )
+    return text

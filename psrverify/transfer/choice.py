@@ -65,6 +65,8 @@ __all__ = [
     "ValidatingChoice",
     "choose_validating_tests",
     "maze_optimal_actions",
+    "smallest_separation",
+    "source_bound",
 ]
 
 #: ``separation``: the honest criterion (module docstring); ``oracle``: the yardstick that
@@ -415,4 +417,41 @@ def _result(
         pairs=int(primary.shape[1]),
         unseparable=unseparable,
         candidates=len(cands.tests),
+    )
+
+
+def _probabilities(source: ChoiceSource, test: Steps) -> tuple[Fraction, ...]:
+    """P(test | s) for every state of ``source`` (0 where it lacks a letter of the test)."""
+    model = source.pomdp
+    if any(a not in model.actions or o not in model.observations for a, o in test):
+        return (Fraction(0),) * model.n_states
+    return model.outcome_vector(model.encode(test))
+
+
+def source_bound(sources: Sequence[ChoiceSource], test: Steps) -> tuple[Fraction, str]:
+    """max over every source state of P(test | s), exactly, and the first state (``task:state``)
+    where it is reached: the test's discriminability bound."""
+    best, where = Fraction(-1), ""
+    for source in sources:
+        for state, p in zip(source.pomdp.states, _probabilities(source, test)):
+            if p > best:
+                best, where = p, f"{source.name}:{state}"
+    return best, where
+
+
+def smallest_separation(sources: Sequence[ChoiceSource], tests: Sequence[Steps]) -> Fraction | None:
+    """The ``separation`` criterion's value of any set of tests, from the models directly:
+    min over the pairs of source states with disjoint optimal actions of
+    ``max_v |P(v|s) - P(v|s')|`` (None: no such pair).  Unlike
+    :attr:`ValidatingChoice.objective` it keeps the pairs no test can separate."""
+    columns = [[_probabilities(s, t) for t in tests] for s in sources]
+    states = [(k, i) for k, s in enumerate(sources) for i in range(s.pomdp.n_states)]
+    optimal = [sources[k].optimal[i] for k, i in states]
+    pairs = _disjoint_pairs(optimal)
+    if not pairs:
+        return None
+    return min(
+        max((abs(columns[states[x][0]][v][states[x][1]] - columns[states[y][0]][v][states[y][1]]) for v in range(len(tests))),
+            default=Fraction(0))
+        for x, y in pairs
     )

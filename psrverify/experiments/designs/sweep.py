@@ -40,7 +40,7 @@ from psrverify.experiments.designs.screening import (
     view_job,
 )
 from psrverify.experiments.designs.tally import Tally, tally_claims
-from psrverify.experiments.setup import PAPER_TRIALS, prepare
+from psrverify.experiments.setup import PAPER_TRIALS, prepare, spec_with_chosen_tests
 from psrverify.facts import FactSpec
 from psrverify.pocman import PocmanParams
 from psrverify.spec import Spec
@@ -110,6 +110,8 @@ def enumerate_designs(
     ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
     (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
+    if spec.validating_auto is not None:  # every design is screened with the tests chosen on the spec's own
+        spec = spec_with_chosen_tests(spec)
     clock = [time.perf_counter()]
     spaces = task_spaces(spec, spec_facts(spec, facts), box)
     enum = enumerate_spaces(spaces, box, workers, executor, progress)
