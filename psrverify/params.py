@@ -181,7 +181,7 @@ class ExperimentParams:
 
 #: The criteria a spec may name for choosing validating tests (``psrverify.transfer.choice``;
 #: its ``oracle`` yardstick is never the method, so a spec cannot ask for it).
-CHOICE_CRITERIA = ("separation",)
+CHOICE_CRITERIA = ("separation", "margin")
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,13 @@ Criterion ``separation`` (exact, deterministic):
   the pairs of distinct target beliefs reachable in ``target_length`` steps (the target's
   states must be told apart too); among equals, the first in candidate order.
 
+Criterion ``margin`` (the same candidates, order and greedy): matched to Algorithm 3 with the
+``product`` fitness and belief offsets, whose decision is the source state maximising
+``P(V|s) · chi^T`` (:mod:`psrverify.transfer.belief_offsets`).  When the target looks exactly
+like source state s (``chi^T = P(V|s)``), s must beat every state s' with disjoint optimal
+actions: the retrieval margin ``P(V|s) · (P(V|s) - P(V|s'))`` of every ordered pair (s, s'),
+a sum over the tests, is what the leximin maximises (the target's beliefs break ties as above).
+
 Criterion ``oracle`` (a yardstick, never the method): the pairs that must be separated are the
 pairs of *target* states with disjoint exact optimal actions (P(v|s) in the target), the
 sources' pairs break ties.  It uses what transfer cannot know and is reported only beside
@@ -35,9 +42,12 @@ the honest choice.
 All probabilities are exact: every step matrix is written over one common denominator ``D``,
 so a test of length k is an integer vector over ``D^k`` (numpy int64 while ``D^max_length``
 fits, Python integers otherwise) and every comparison is exact.  Complexity: ``C`` candidates
-(at most ``Σ_k |letters|^k``) cost ``O(C · |S| · nnz)`` to enumerate, and each of ``count``
-greedy steps ``O(C · (P log P + P_T log P_T))`` for ``P`` source pairs and ``P_T`` target
-pairs (the target term only for the candidates tied on the first).
+(at most ``Σ_k |letters|^k``; pruning keeps 13,980 of SET-2's 33,824 up to length 3) cost
+``O(C · |S|²)`` to enumerate (one integer matrix product per letter and level, |S| the states
+of all tasks), and each of ``count`` greedy steps ``O(C · P)`` for ``P`` pairs (the smallest
+value first), plus ``O(T · P log P)`` for the T candidates tied on it and ``O(T · P_T)`` for the
+target's ``P_T`` belief pairs where those tie too.  SET-2, length 3, 4 tests: about 0.2 s
+(``separation``), 0.45 s (``margin``, Python integers).
 """
 
 from __future__ import annotations
@@ -69,9 +79,9 @@ __all__ = [
     "source_bound",
 ]
 
-#: ``separation``: the honest criterion (module docstring); ``oracle``: the yardstick that
-#: uses the target's optimal actions.
-CRITERIA = ("separation", "oracle")
+#: ``separation`` and ``margin``: the honest criteria (module docstring); ``oracle``: the
+#: yardstick that uses the target's optimal actions.
+CRITERIA = ("separation", "margin", "oracle")
 
 #: How reports name the oracle criterion.
 ORACLE_LABEL = "oracle (uses the target's optimal actions: not available to transfer)"
@@ -110,8 +120,9 @@ class ChoiceSource:
 @dataclass(frozen=True)
 class ChosenTest:
     """One chosen test: ``bound`` = max over the source states of P(v | s) (at ``state``,
-    ``"task:state"``); ``separation`` = the smallest separation of the pairs once it is in,
-    ``gain`` what it added to it; ``raised``: how many pairs it separates better."""
+    ``"task:state"``); ``separation`` = the criterion's value (the smallest separation, or
+    margin, of its pairs) once it is in, ``gain`` what it added to it; ``raised``: how many
+    pairs it improves."""
 
     test: Steps
     text: str
@@ -132,7 +143,8 @@ class ValidatingChoice:
         tests: the chosen tests (name pairs in the target's letters, as
             ``Spec.validating_tests``); texts: the same in the paper's notation.
         chosen: each test's bound, separation and gain, in the order chosen.
-        objective: the smallest separation of the pairs that must be separated (None: none).
+        objective: the smallest separation (``margin``: margin) of the pairs that must be
+            separated (None: none).
         secondary: the smallest separation of the tie-breaking pairs (None: none).
         pairs: the pairs that must be separated and that some candidate separates;
         unseparable: those no candidate separates (left out of the objective).
@@ -159,6 +171,22 @@ class ValidatingChoice:
     @property
     def label(self) -> str:
         return ORACLE_LABEL if self.is_oracle else self.criterion
+
+
+@dataclass(frozen=True)
+class _Term:
+    """One term of the objective: ``values[c, p]`` what candidate c gives pair p, combined over a
+    set by ``max`` (separations) or ``sum`` (margins), as integers over ``scale``."""
+
+    values: np.ndarray
+    combine: str
+    scale: int
+
+    def join(self, current: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        return np.maximum(current, rows) if self.combine == "max" else current + rows
+
+    def empty(self) -> np.ndarray:
+        return np.zeros(self.values.shape[1], dtype=self.values.dtype)
 
 
 @dataclass(frozen=True)
@@ -195,33 +223,30 @@ def choose_validating_tests(
         if target_optimal is None:
             raise InvalidArgument("criterion='oracle' needs target_optimal (the target's optimal actions)")
         ChoiceSource("target", target, target_optimal)  # validates it
-    letters = target.pairs
     tasks = (*(s.pomdp for s in sources), target)
-    offsets = np.cumsum([0, *(t.n_states for t in tasks)])
-    n_source = int(offsets[-2])
-    cands = _enumerate(tasks, target, letters, max_length, n_source)
+    n_source = sum(s.pomdp.n_states for s in sources)
+    cands = _enumerate(tasks, target, target.pairs, max_length, n_source)
     if not cands.tests:
         raise ModelError(f"no test of at most {max_length} steps has positive probability from any source state")
     source_optimal = tuple(a for s in sources for a in s.optimal)
-    source_pairs = _disjoint_pairs(source_optimal)
-    source_diff = _pair_differences(cands.values[:, :n_source], source_pairs)
+    source_values = cands.values[:, :n_source]
     if criterion == "oracle":
         assert target_optimal is not None
         pairs = _disjoint_pairs(target_optimal)
-        primary = _pair_differences(cands.values[:, n_source:], pairs)
-        secondary = source_diff
-        secondary_scale = cands.scale
+        primary = _Term(_pair_differences(cands.values[:, n_source:], pairs), "max", cands.scale)
+        secondary = _Term(_pair_differences(source_values, _disjoint_pairs(source_optimal)), "max", cands.scale)
+    elif criterion == "margin":
+        primary = _margins(source_values, _disjoint_pairs(source_optimal), cands.scale)
+        secondary = _target_belief_differences(target, cands, n_source, target_length)
     else:
-        primary = source_diff
-        secondary, secondary_scale = _target_belief_differences(target, cands, n_source, target_length)
-    separable = primary.max(axis=0, initial=0) > 0 if primary.shape[1] else np.zeros(0, dtype=bool)
-    unseparable = int((~separable).sum())
-    primary = primary[:, separable]
+        primary = _Term(_pair_differences(source_values, _disjoint_pairs(source_optimal)), "max", cands.scale)
+        secondary = _target_belief_differences(target, cands, n_source, target_length)
+    # pairs every candidate leaves exactly as they are cannot be told apart: left out
+    moved = np.any(primary.values != 0, axis=0) if primary.values.shape[1] else np.zeros(0, dtype=bool)
+    unseparable = int((~moved).sum())
+    primary = _Term(primary.values[:, moved], primary.combine, primary.scale)
     picks = _greedy(primary, secondary, min(count, len(cands.tests)))
-    return _result(
-        criterion, (max_length, count, target_length), target, sources, cands, picks, primary, secondary, secondary_scale,
-        unseparable,
-    )
+    return _result(criterion, (max_length, count, target_length), target, sources, cands, picks, (primary, secondary), unseparable)
 
 
 def _enumerate(tasks: Sequence[POMDP], target: POMDP, letters: Sequence[tuple[int, int]], max_length: int, n_source: int) -> _Candidates:
@@ -316,9 +341,9 @@ def _target_beliefs(target: POMDP, length: int) -> list[tuple[Fraction, ...]]:
     return list(seen)
 
 
-def _target_belief_differences(target: POMDP, cands: _Candidates, n_source: int, length: int) -> tuple[np.ndarray, int]:
-    """The separations ``[C, P_T]`` of every pair of distinct reachable target beliefs
-    (chi^T(v | b) = b · u_v, which the target's PSR predicts exactly), over the returned scale."""
+def _target_belief_differences(target: POMDP, cands: _Candidates, n_source: int, length: int) -> _Term:
+    """The separations of every pair of distinct reachable target beliefs
+    (chi^T(v | b) = b · u_v, which the target's PSR predicts exactly)."""
     beliefs = _target_beliefs(target, length)
     common = math.lcm(*(x.denominator for b in beliefs for x in b))
     bound = common * cands.scale
@@ -326,39 +351,55 @@ def _target_belief_differences(target: POMDP, cands: _Candidates, n_source: int,
     weights: np.ndarray = np.array([[int(x * common) for x in b] for b in beliefs], dtype=dtype)
     chi = cands.values[:, n_source:].astype(dtype) @ weights.T  # [C, beliefs]
     pairs = tuple((i, j) for i in range(len(beliefs)) for j in range(i + 1, len(beliefs)))
-    return _pair_differences(chi, pairs), bound
+    return _Term(_pair_differences(chi, pairs), "max", bound)
 
 
-def _leximax_rows(keys: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """The rows (ascending) whose sorted key vectors are lexicographically largest."""
-    alive = rows
-    for column in range(keys.shape[1]):
-        col = keys[alive, column]
-        alive = alive[col == col.max()]
-        if alive.size == 1:
+def _margins(values: np.ndarray, pairs: Sequence[tuple[int, int]], scale: int) -> _Term:
+    """The retrieval margins of criterion ``margin``: for each pair both ways (s, s'),
+    ``u_v(s) (u_v(s) - u_v(s'))`` per candidate v, summed over a set."""
+    ordered = [*pairs, *((j, i) for i, j in pairs)]
+    if not ordered:
+        return _Term(np.zeros((values.shape[0], 0), dtype=values.dtype), "sum", scale * scale)
+    dtype: type = np.int64 if scale * scale < _INT64_BOUND // 64 and values.dtype == np.int64 else object
+    own: np.ndarray = values[:, [p[0] for p in ordered]].astype(dtype)
+    other: np.ndarray = values[:, [p[1] for p in ordered]].astype(dtype)
+    return _Term(own * (own - other), "sum", scale * scale)
+
+
+def _leximax_rows(keys: np.ndarray) -> np.ndarray:
+    """The rows (ascending) whose sorted vectors are lexicographically largest: first the
+    largest minimum (cheap, over all rows), then full sorting among the rows tied on it."""
+    if not keys.shape[1]:
+        return np.arange(keys.shape[0])
+    low = keys.min(axis=1)
+    alive = np.flatnonzero(low == low.max())
+    if alive.size == 1:
+        return alive
+    ordered = np.sort(keys[alive], axis=1)
+    rows = np.arange(alive.size)
+    for column in range(1, ordered.shape[1]):
+        col = ordered[rows, column]
+        rows = rows[col == col.max()]
+        if rows.size == 1:
             break
-    return alive
+    return alive[rows]
 
 
-def _greedy(primary: np.ndarray, secondary: np.ndarray, count: int) -> list[int]:
+def _greedy(primary: _Term, secondary: _Term, count: int) -> list[int]:
     """Greedy forward selection (module docstring): the candidates chosen, in order."""
-    n = primary.shape[0]
-    current = np.zeros(primary.shape[1], dtype=primary.dtype)
-    current2 = np.zeros(secondary.shape[1], dtype=secondary.dtype)
+    current, current2 = primary.empty(), secondary.empty()
     chosen: list[int] = []
-    free = np.ones(n, dtype=bool)
+    free = np.ones(primary.values.shape[0], dtype=bool)
     for _ in range(count):
         avail = np.flatnonzero(free)
-        keys = np.sort(np.maximum(current[None, :], primary[avail]), axis=1)
-        best = _leximax_rows(keys, np.arange(avail.size))
-        if best.size > 1 and secondary.shape[1]:
-            keys2 = np.sort(np.maximum(current2[None, :], secondary[avail[best]]), axis=1)
-            best = best[_leximax_rows(keys2, np.arange(best.size))]
+        best = _leximax_rows(primary.join(current[None, :], primary.values[avail]))
+        if best.size > 1 and secondary.values.shape[1]:
+            best = best[_leximax_rows(secondary.join(current2[None, :], secondary.values[avail[best]]))]
         pick = int(avail[best[0]])
         chosen.append(pick)
         free[pick] = False
-        current = np.maximum(current, primary[pick])
-        current2 = np.maximum(current2, secondary[pick])
+        current = primary.join(current, primary.values[pick])
+        current2 = secondary.join(current2, secondary.values[pick])
     return chosen
 
 
@@ -369,22 +410,22 @@ def _result(
     sources: Sequence[ChoiceSource],
     cands: _Candidates,
     picks: Sequence[int],
-    primary: np.ndarray,
-    secondary: np.ndarray,
-    secondary_scale: int,
+    terms: tuple[_Term, _Term],
     unseparable: int,
 ) -> ValidatingChoice:
     """The :class:`ValidatingChoice` of the greedy's picks, with every number as a Fraction."""
+    primary, secondary = terms
     states = [f"{s.name}:{st}" for s in sources for st in s.pomdp.states]
     n_source = len(states)
-    current = np.zeros(primary.shape[1], dtype=primary.dtype)
+    current, current2 = primary.empty(), secondary.empty()
     chosen = []
     for pick in picks:
-        before = Fraction(int(current.min()), cands.scale) if current.size else Fraction(0)
-        after_vec = np.maximum(current, primary[pick])
-        after = Fraction(int(after_vec.min()), cands.scale) if after_vec.size else Fraction(0)
-        raised = int((after_vec > current).sum())
-        current = after_vec
+        before = Fraction(int(current.min()), primary.scale) if current.size else Fraction(0)
+        after = primary.join(current, primary.values[pick])
+        raised = int((after > current).sum())
+        current = after
+        current2 = secondary.join(current2, secondary.values[pick])
+        value = Fraction(int(current.min()), primary.scale) if current.size else Fraction(0)
         row = cands.values[pick, :n_source]
         top = int(np.argmax(row))
         encoded: Encoded = tuple(target.pairs[i] for i in cands.tests[pick])
@@ -394,16 +435,11 @@ def _result(
                 text=target.describe(encoded),
                 bound=Fraction(int(row[top]), cands.scale),
                 state=states[top],
-                separation=after,
-                gain=after - before,
+                separation=value,
+                gain=value - before,
                 raised=raised,
             )
         )
-    objective = Fraction(int(current.min()), cands.scale) if current.size else None
-    secondary_value = None
-    if secondary.shape[1]:
-        best2 = np.max(secondary[list(picks)], axis=0)
-        secondary_value = Fraction(int(best2.min()), secondary_scale)
     return ValidatingChoice(
         criterion=criterion,
         max_length=sizes[0],
@@ -412,9 +448,9 @@ def _result(
         tests=tuple(c.test for c in chosen),
         texts=tuple(c.text for c in chosen),
         chosen=tuple(chosen),
-        objective=objective,
-        secondary=secondary_value,
-        pairs=int(primary.shape[1]),
+        objective=Fraction(int(current.min()), primary.scale) if current.size else None,
+        secondary=Fraction(int(current2.min()), secondary.scale) if current2.size else None,
+        pairs=int(primary.values.shape[1]),
         unseparable=unseparable,
         candidates=len(cands.tests),
     )

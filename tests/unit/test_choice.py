@@ -36,8 +36,9 @@ def all_tests(pomdp, length):
     return [t for k in range(1, length + 1) for t in itertools.product(letters, repeat=k)]
 
 
-def brute(pomdp, optimal, length):
-    """Candidates (positive somewhere, candidate order) and each one's pair separations."""
+def brute(pomdp, optimal, length, criterion="separation"):
+    """Candidates (positive somewhere, candidate order) and what each gives every pair:
+    ``|P(t|s) - P(t|s')|`` (separation) or, for both orders, ``P(t|s) (P(t|s) - P(t|s'))`` (margin)."""
     pairs = [
         (i, j)
         for i in range(pomdp.n_states)
@@ -47,8 +48,10 @@ def brute(pomdp, optimal, length):
     cands = []
     for t in all_tests(pomdp, length):
         p = [probability(pomdp, s, t) for s in range(pomdp.n_states)]
-        if any(p):
+        if any(p) and criterion == "separation":
             cands.append((t, [abs(p[i] - p[j]) for i, j in pairs]))
+        elif any(p):
+            cands.append((t, [p[i] * (p[i] - p[j]) for i, j in pairs] + [p[j] * (p[j] - p[i]) for i, j in pairs]))
     cands.sort(key=lambda c: (len(c[0]), [pomdp.pairs.index(x) for x in c[0]]))
     return cands
 
@@ -57,8 +60,9 @@ def key(separations):
     return sorted(separations)
 
 
-def set_separation(cands, subset, n_pairs):
-    return [max(cands[c][1][p] for c in subset) for p in range(n_pairs)]
+def set_separation(cands, subset, n_pairs, criterion="separation"):
+    combine = max if criterion == "separation" else sum
+    return [combine(cands[c][1][p] for c in subset) for p in range(n_pairs)]
 
 
 def coin():
@@ -78,10 +82,10 @@ def sources_with_policies(draw):
 
 
 @settings(max_examples=40, deadline=None)
-@given(sources_with_policies(), st.integers(1, 2))
-def test_greedy_against_brute_force(drawn, length):
+@given(sources_with_policies(), st.integers(1, 2), st.sampled_from(["separation", "margin"]))
+def test_greedy_against_brute_force(drawn, length, criterion):
     pomdp, optimal = drawn
-    cands = brute(pomdp, optimal, length)
+    cands = brute(pomdp, optimal, length, criterion)
     n_pairs = len(cands[0][1]) if cands else 0
     count = min(2, len(cands))
     if not cands:
@@ -89,7 +93,7 @@ def test_greedy_against_brute_force(drawn, length):
             choose_validating_tests([ChoiceSource("s", pomdp, optimal)], pomdp, max_length=length, count=1)
         return
     choice = choose_validating_tests(
-        [ChoiceSource("s", pomdp, optimal)], pomdp, max_length=length, count=count, target_length=0
+        [ChoiceSource("s", pomdp, optimal)], pomdp, max_length=length, count=count, target_length=0, criterion=criterion
     )
     tests = [c[0] for c in cands]
     assert choice.candidates == len(cands)
@@ -99,14 +103,14 @@ def test_greedy_against_brute_force(drawn, length):
     # each greedy step is the best extension (leximin over the separable pairs)
     for step in range(count):
         before = picked[:step]
-        best = max(key([set_separation(cands, [*before, c], n_pairs)[p] for p in separable])
+        best = max(key([set_separation(cands, [*before, c], n_pairs, criterion)[p] for p in separable])
                    for c in range(len(cands)) if c not in before)
-        got = key([set_separation(cands, picked[: step + 1], n_pairs)[p] for p in separable])
+        got = key([set_separation(cands, picked[: step + 1], n_pairs, criterion)[p] for p in separable])
         assert got == best
-    final = [set_separation(cands, picked, n_pairs)[p] for p in separable]
+    final = [set_separation(cands, picked, n_pairs, criterion)[p] for p in separable]
     assert choice.objective == (min(final) if final else None)
     # the greedy never beats the best subset, and with one test it is the best subset
-    optimum = max(min([set_separation(cands, list(sub), n_pairs)[p] for p in separable], default=F(0))
+    optimum = max(min([set_separation(cands, list(sub), n_pairs, criterion)[p] for p in separable], default=F(0))
                   for sub in itertools.combinations(range(len(cands)), count))
     assert (choice.objective or F(0)) <= optimum
     if count == 1:
