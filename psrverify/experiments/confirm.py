@@ -153,7 +153,7 @@ class ConfirmedDesign:
 def _model(base: ConfirmBase, old: TaskModel, rows: tuple[str, ...]) -> TaskModel:
     pomdp = build_pomdp(Maze(rows), base.pocman[old.name], name=old.name, origin="design")
     exact = build_psr(pomdp)
-    return replace(old, pomdp=pomdp, exact_psr=exact, psr=exact.to_float())
+    return replace(old, pomdp=pomdp, exact_psr=exact, psr=exact.to_float(), maze=Maze(rows))
 
 
 def design_setup(
