@@ -256,3 +256,43 @@ def test_spec_auto_errors(tmp_path, block, fragment, key, message):
         load_spec(path)
     assert message in info.value.what
     assert info.value.where == f"{path}:{line(text, fragment)}: {key}"
+
+
+# ------------------------------------------------------------ designs
+def _small_set2_facts():
+    """SET-2's facts with a 5-cell target (as tests/unit/test_designs.py), for a 3x2 box."""
+    import yaml
+
+    from psrverify.facts import parse_fact
+
+    raw = yaml.safe_load((ROOT / "tests" / "data" / "set2-facts.yaml").read_text())
+    facts = [parse_fact(f, f"facts[{i}]") for i, f in enumerate(raw["facts"])]
+    replace = {"free_cells": 5, "psr_dimension": 5}
+    for t in raw["tasks"]:
+        for i, f in enumerate(t.get("facts", [])):
+            if isinstance(f, dict) and t["name"] == "target" and next(iter(f)) in replace:
+                f = {next(iter(f)): replace[next(iter(f))]}
+            facts.append(parse_fact(f, f"{t['name']}.facts[{i}]", t["name"]))
+    return facts
+
+
+def test_designs_screen_with_the_tests_chosen_on_the_spec_design():
+    import dataclasses
+
+    from psrverify.experiments.designs import enumerate_designs
+    from psrverify.experiments.setup import spec_with_chosen_tests
+    from psrverify.report.json import designs_json
+
+    spec = load_spec(SET2)
+    auto = dataclasses.replace(spec, validating_auto=ChoiceParams())
+    chosen = spec_with_chosen_tests(auto)
+    assert chosen.validating_tests == choose_tests(prepare(spec), ChoiceParams()).tests
+    facts = _small_set2_facts()
+    one = designs_json(enumerate_designs(auto, box=(3, 2), facts=facts, workers=1))
+    two = designs_json(enumerate_designs(auto, box=(3, 2), facts=facts, workers=2))
+    explicit = designs_json(enumerate_designs(chosen, box=(3, 2), facts=facts, workers=1))
+    hand = designs_json(enumerate_designs(spec, box=(3, 2), facts=facts, workers=1))
+    for data in (one, two, explicit, hand):
+        data.pop("seconds")
+    assert one == two == explicit  # the same chosen tests whatever the worker count
+    assert one["designs"] != hand["designs"]  # and they are not the hand-coded ones
