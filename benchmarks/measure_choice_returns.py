@@ -5,7 +5,7 @@ Per trial: every task's CMAC Q-learning from one seed, then Algorithm 3 with bel
 (exact, cheap) and with the paper's genetic history-offset search, each set of tests on the
 same episodes' seeds.
 
-    python benchmarks/measure_choice_returns.py specs/set2.yaml [trials] [episodes]
+    python benchmarks/measure_choice_returns.py specs/set2.yaml [trials] [episodes] [belief|both]
 """
 
 from __future__ import annotations
@@ -25,6 +25,8 @@ def main() -> None:
     spec = load_spec(sys.argv[1])
     trials = int(sys.argv[2]) if len(sys.argv) > 2 else 5
     episodes = int(sys.argv[3]) if len(sys.argv) > 3 else 100
+    kinds = (("belief", episodes),) if len(sys.argv) > 4 and sys.argv[4] == "belief" else (
+        ("belief", episodes), ("history", max(2, episodes // 2)))
     base = prepare(spec)
     setups = {"spec": base, "separation": apply_choice(base, ChoiceParams(criterion="separation"))}
     sources = [ChoiceSource(s.name, s.pomdp, s.optimal_actions) for s in base.sources]
@@ -39,7 +41,7 @@ def main() -> None:
         q = train_all(base, np.random.default_rng(trial))
         target_q = base.run(base.target_controller(q), episodes, np.random.default_rng(1000 + trial)).mean
         results.setdefault(("target Q-learning", "-"), []).append(target_q)
-        for offsets, n in (("belief", episodes), ("history", max(2, episodes // 2))):
+        for offsets, n in kinds:
             for name, s in setups.items():
                 t0 = time.perf_counter()
                 run = s.run_validating(q, n, np.random.default_rng(100 + trial), offsets=offsets)
