@@ -61,8 +61,7 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument, ModelError
 from psrverify.notation import Steps
-from psrverify.pocman.maze import Maze
-from psrverify.pocman.dynamics import PocmanParams
+from psrverify.pocman import Maze, PocmanParams
 from psrverify.pocman.mdp import solve_mdp
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.validation import check_int, check_one_of

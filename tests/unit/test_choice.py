@@ -296,3 +296,24 @@ def test_designs_screen_with_the_tests_chosen_on_the_spec_design():
         data.pop("seconds")
     assert one == two == explicit  # the same chosen tests whatever the worker count
     assert one["designs"] != hand["designs"]  # and they are not the hand-coded ones
+
+
+def test_check_comparison_and_its_json(set2):
+    from psrverify.experiments.chosen_tests import compare_choice
+    from psrverify.report.json import validating_choice_json
+    from psrverify.report.text import choice_rows
+
+    comparison = compare_choice(set2)
+    assert comparison is not None and comparison.in_use == "spec"  # the spec lists its tests
+    assert [b.test for b in comparison.hand_coded] == list(set2.validating_texts)
+    for b, test in zip(comparison.hand_coded, set2.validating_tests):
+        models = [s.pomdp for s in set2.sources]
+        assert b.bound == max(probability(m, i, m.encode(test)) for m in models for i in range(m.n_states))
+    assert comparison.hand_coded_separation < F(1, 100000) < F(1, 2) < comparison.chosen_separation
+    assert comparison.chosen_separation == comparison.chosen.objective  # no unseparable pair on SET-2
+    data = validating_choice_json(comparison)
+    assert data["in_use"] == "spec" and data["oracle"]["oracle"] is True and data["chosen"]["oracle"] is False
+    assert [t["test"] for t in data["chosen"]["tests"]] == list(comparison.chosen.texts)
+    rows = choice_rows(comparison)
+    assert [r[0] for r in rows].count("oracle (yardstick)") == len(comparison.oracle.tests)
+    assert compare_choice(apply_choice(set2)).in_use == "auto"
