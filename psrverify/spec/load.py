@@ -49,8 +49,9 @@ def _validating(reader: SpecReader, node: Node, target: Task | None) -> tuple[_T
     if isinstance(node, SequenceNode):
         return _validating_tests(reader, node, target, key), None
     if isinstance(node, ScalarNode) and not is_null(node):
-        if node.value.strip() != "auto":
-            raise reader.fail(node, key, f"expected {_VALIDATING}, found {node.value.strip()!r}" + did_you_mean(node.value.strip(), ("auto",)))
+        word = node.value.strip()
+        if word != "auto":
+            raise reader.fail(node, key, f"expected {_VALIDATING}, found {word!r}" + did_you_mean(word, ("auto",)))
         auto_node, tests_node = None, None
     elif isinstance(node, MappingNode):
         given = reader.mapping(node, key, ("auto", "tests"), ("auto",))
