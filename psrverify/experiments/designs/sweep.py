@@ -110,7 +110,7 @@ def enumerate_designs(
     ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
     (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
-    if spec.validating_auto is not None:  # every design is screened with the tests chosen on the spec's own
+    if getattr(spec, "validating_auto", None) is not None:  # every design screened with the tests chosen on the spec's own
         spec = spec_with_chosen_tests(spec)
     clock = [time.perf_counter()]
     spaces = task_spaces(spec, spec_facts(spec, facts), box)
