@@ -30,6 +30,7 @@ from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
 
 if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
+    from psrverify.experiments.coverage import Coverage
     from psrverify.experiments.similarity import (
         SimilarityByState,
         StateSimilarity,
@@ -37,10 +38,12 @@ if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
         ValidatingProbability,
     )
     from psrverify.experiments.chosen_tests import ChoiceComparison
+    from psrverify.experiments.future_work import FutureWork
     from psrverify.experiments.stopping import Stopped
     from psrverify.experiments.sweeps import Sweeps
     from psrverify.planning.evaluation import Return
     from psrverify.planning.qlearning import CMACQ
+    from psrverify.transfer.mapping import MappingChoice
 
 __all__ = [
     "TaskVerification",
@@ -202,6 +205,10 @@ class CheckTransfer:
             ``exhaustive_length`` instead of the genetic search).
         discriminability: max_s P(v | s) per task and validating test, with warnings.
         indicative: the run was reduced (``--quick``): its comparisons are indicative only.
+        mappings: per source (name, its chosen mapping into the target's letters, or None when
+            matched by name), :func:`psrverify.experiments.mapping.map_sources`.
+        coverage: the target's states whose optimal actions no source offers, by name and
+            under the mappings (:mod:`psrverify.experiments.coverage`), or None (not mazes).
         validating_choice: the validating tests chosen automatically beside the hand-coded ones
             (None: a task has no maze, so no exactly solved policy).
     """
@@ -216,6 +223,8 @@ class CheckTransfer:
     controls: dict[str, Return] = field(default_factory=dict)
     discriminability: tuple[TaskDiscriminability, ...] = ()
     indicative: bool = False
+    mappings: tuple[tuple[str, MappingChoice | None], ...] = ()
+    coverage: Coverage | None = None
     validating_choice: ChoiceComparison | None = None
 
     @property
@@ -283,6 +292,11 @@ class Reproduction:
     stopped: Stopped | None = None
     #: The design-sensitivity section (:func:`psrverify.experiments.design_section.design_section`), or None.
     designs: Mapping[str, object] | None = None
+    #: The section "The paper's future work" (:mod:`psrverify.experiments.future_work`), or None
+    #: when it was not run (stopped before it).
+    future_work: FutureWork | None = None
+    #: Per source (name, the mapping it was relabelled by, or None: by name), as in :class:`CheckTransfer`.
+    mappings: tuple[tuple[str, MappingChoice | None], ...] = ()
 
     @property
     def warnings(self) -> tuple[str, ...]:

@@ -18,6 +18,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     designs.add_argument("spec", help="a YAML spec with structured facts (e.g. specs/set2.yaml)")
     designs.add_argument("--box", type=common.BOX, default=(4, 4), metavar="RxC",
                          help="the bounding box of every maze, rows x columns (default: 4x4)")
+    common.mapping_option(designs)
     designs.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write the design space as JSON ('-': standard output)")
     designs.add_argument("--workers", type=common.POSITIVE, default=None, metavar="N",
                          help="local worker processes (default: the number of cores)")
@@ -28,6 +29,10 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     designs.add_argument("--confirm", type=common.COUNT, default=None, metavar="N",
                          help="designs drawn uniformly and confirmed with the genetic search, Q-learning and the "
                               "spec's trials (0: screen only; default: 10)")
+    designs.add_argument("--methods", choices=("paper", "all"), default="paper",
+                         help="transfer methods confirmed on each sampled design, on the same training: the paper's "
+                              "Algorithm 3 only, or also each remedy of the paper's future work and the three together "
+                              "(default: paper)")
     common.seed_option(designs)
     common.validating_option(designs)
     common.model_options(designs)
@@ -37,6 +42,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.executor import executor_for
     from psrverify.experiments.designs import DEFAULT_CONFIRM, enumerate_designs
+    from psrverify.experiments.methods import METHODS, PAPER
     from psrverify.spec import load_spec
 
     common.check_outputs(args)
@@ -52,6 +58,8 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             confirm=DEFAULT_CONFIRM if args.confirm is None else args.confirm,
             seed=args.seed,
             confirm_progress=common.stage(progress, "confirm"),
+            methods=METHODS if args.methods == "all" else (PAPER,),
+            mapping=common.mapping_mode(args),
         )
     data = report.designs_json(sweep)
     report.render_designs(console, sweep)

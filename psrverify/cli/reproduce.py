@@ -20,6 +20,7 @@ from psrverify.errors import InvalidArgument, PsrVerifyError
 if TYPE_CHECKING:
     from rich.console import Console
 
+    from psrverify.experiments.setup import TransferSetup
     from psrverify.results import Reproduction
     from psrverify.spec import Spec
 
@@ -36,6 +37,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                            help="processes for the trials (default: the number of cores)")
     reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
                            help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
+    common.mapping_option(reproduce)
     reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
     reproduce.add_argument("--designs", metavar="FILE", default=None,
                            help="design-sensitivity section from a JSON written by 'designs --json' (same spec)")
@@ -50,6 +52,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.experiments import run_reproduce
+    from psrverify.experiments.future_work import with_design_rates
     from psrverify.experiments.stopping import Stopped, sigterm_as_interrupt
     from psrverify.io import check_folder
     from psrverify.pipeline import quick_reproduce_spec
@@ -66,6 +69,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
         with common.progress_bars(err) as progress:
             result = run_reproduce(
                 spec,
+                setup=_mapped_setup(spec, args),
                 seed=args.seed,
                 workers=workers,
                 progress=common.stage(progress, "sweeps"),
@@ -79,7 +83,9 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
                 except KeyboardInterrupt as exc:  # keep the reproduction: only the design section is missing
                     result = dataclasses.replace(result, stopped=Stopped.of(exc, during="design sweep"))
         if sensitivity is not None:
-            result = dataclasses.replace(result, designs=sensitivity)
+            result = dataclasses.replace(
+                result, designs=sensitivity, future_work=with_design_rates(result.future_work, sensitivity)
+            )
         if result.stopped is None:
             stopped = _write_report(out, result, args, "while writing")
             if stopped is not None:
@@ -87,6 +93,14 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             report.render_reproduce(console, result, out)
             return common.EXIT_OK
         return _write_partial(out, result, args)
+
+
+def _mapped_setup(spec: Spec, args: argparse.Namespace) -> TransferSetup:
+    """The spec's transfer setup with each source mapped as ``--mapping`` says."""
+    from psrverify.experiments import prepare
+    from psrverify.experiments.mapping import map_sources
+
+    return map_sources(prepare(spec), common.mapping_mode(args))
 
 
 def _report_folder(args: argparse.Namespace, spec: Spec) -> tuple[Path, bool]:
@@ -176,5 +190,6 @@ def _design_sweep(
         confirm=default if args.confirm is None else args.confirm,
         seed=args.seed,
         confirm_progress=common.stage(progress, "confirm designs"),
+        mapping=common.mapping_mode(args),
     )
     return design_section(designs_json(sweep), source=f"`--design-box {args.design_box[0]}x{args.design_box[1]}`")

@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from psrverify.errors import InvalidArgument
 from psrverify.validation import check_one_of
 
 if TYPE_CHECKING:
@@ -80,8 +79,11 @@ def method_setup(setup: TransferSetup, method: TransferMethod) -> TransferSetup:
     (``setup.run_validating(..., offsets=method.offsets)``).  Training is unaffected: a mapping
     renames letters and keeps indices, so each task's Q-function is the same."""
     if method.mapping == "auto":
-        raise InvalidArgument("mapping='auto' is not available yet")
-    if method.validating == "auto" and setup.validating_choice is None:
+        from psrverify.experiments.mapping import map_sources
+
+        setup = map_sources(setup, "auto")
+    # tests chosen on the sources as they are now: after a mapping their letters are the target's
+    if method.validating == "auto" and (setup.validating_choice is None or method.mapping == "auto"):
         from psrverify.experiments.setup import apply_choice
 
         return apply_choice(setup)

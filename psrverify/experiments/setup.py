@@ -11,7 +11,7 @@ Randomness: every function takes a seed or a ``numpy.random.Generator``.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -22,9 +22,16 @@ from psrverify.params import ChoiceParams, ExperimentParams  # ExperimentParams 
 from psrverify.errors import InvalidArgument, SpecError
 from psrverify.notation import Steps, format_paper
 from psrverify.planning.bounds import MDPBound, mdp_bound
-from psrverify.planning.evaluation import Controller, PSRGreedyController, Return, run_episodes
+from psrverify.planning.evaluation import (
+    BatchController,
+    Controller,
+    PSRGreedyController,
+    Return,
+    run_batched_episodes,
+    run_episodes,
+)
 from psrverify.planning.qlearning import CMACQ, QLearningParams, train_q
-from psrverify.pocman import Maze, PocmanParams
+from psrverify.pocman import DIRECTIONS, Maze, PocmanParams
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.build import build_psr
 from psrverify.psr.model import FloatPSR, LinearPSR
@@ -32,6 +39,7 @@ from psrverify.transfer.core_tests import CoreTestProjectionController, Projecte
 from psrverify.transfer.genetic import GeneticParams
 from psrverify.transfer.belief_offsets import BeliefOffsetProblem
 from psrverify.transfer.choice import ChoiceSource, ValidatingChoice, choose_validating_tests, maze_optimal_actions
+from psrverify.transfer.mapping import MappingChoice
 from psrverify.transfer.offsets import OffsetProblem
 from psrverify.transfer.projection import action_map, core_test_projection_matrix, encode_tests, validating_matrix
 from psrverify.transfer.validating import (
@@ -40,6 +48,7 @@ from psrverify.transfer.validating import (
     ValidatingSource,
     ValidatingTestProjectionController,
     run_validating_episodes,
+    run_validating_trials,
 )
 
 if TYPE_CHECKING:
@@ -79,16 +88,24 @@ class TaskModel:
     psr: FloatPSR
     rewards: np.ndarray
     terminal: np.ndarray
+    #: The Pocman maze and parameters it was built from (None for other models).
     maze: Maze | None = None
     pocman: PocmanParams | None = None
+    #: For a source: ``"identity"`` or ``"auto"`` (the spec's ``mapping:``).
+    mapping: str = "identity"
 
     def describe(self, steps: Encoded) -> str:
         return self.pomdp.describe(steps)
 
     @cached_property
     def optimal_actions(self) -> tuple[tuple[str, ...], ...]:
-        """Every optimal action of each state (the exact maze MDP; ``()`` at the pellet)."""
-        return _optimal_actions(self.name, self.role, self.maze, self.pocman)
+        """Every optimal action of each state (the exact maze MDP; ``()`` at the pellet), named
+        as :attr:`pomdp` names them (after a mapping: the target's names of the same indices)."""
+        actions = _optimal_actions(self.name, self.role, self.maze, self.pocman)
+        if self.pomdp.actions == DIRECTIONS:
+            return actions
+        rename = dict(zip(DIRECTIONS, self.pomdp.actions))  # a maze's POMDP has the actions N, E, S, W
+        return tuple(tuple(rename[a] for a in row) for row in actions)
 
 
 def _optimal_actions(
@@ -120,6 +137,7 @@ class TransferSetup:
         source_validating: M^{S_i}_V per source.
         core_projections: M^T_{Q^{S_i}} per source, ``[r_T, r_{S_i}]``.
         probe_state: the target state of the paper's red dot, or None.
+        mappings: per source, the mapping it was relabelled by (or None).
         planning, genetic, experiment: the spec's parameters.
         paper: the spec's ``paper:`` block (the figures the claims compare with).
     """
@@ -140,6 +158,9 @@ class TransferSetup:
     spec_path: str = ""
     #: ``"file:line: paper.x"`` of every key of the ``paper:`` block (for error messages).
     paper_where: Mapping[str, str] = field(default_factory=dict)
+    #: Each source's chosen mapping into the target's letters (None: matched by name), from
+    #: :func:`psrverify.experiments.mapping.map_sources`; empty = all None.
+    mappings: tuple[MappingChoice | None, ...] = ()
     #: The spec's hand-coded validating tests (kept when the tests in use were chosen).
     hand_coded_tests: tuple[Steps, ...] = ()
     hand_coded_texts: tuple[str, ...] = ()
@@ -250,6 +271,56 @@ class TransferSetup:
             progress=progress,
         )
 
+    def run_validating_trials(
+        self,
+        qs: Sequence[Mapping[str, CMACQ]],
+        episodes: int,
+        rng: np.random.Generator,
+        *,
+        offsets: str = "history",
+    ) -> tuple[BatchedRun, ...]:
+        """Algorithm 3 with the spec's search for several trials at once (one per Q-function
+        set of ``qs``): ``episodes`` episodes each, all ``experiment.batch`` at a time in
+        lockstep, one search per step for every trial's episodes (each trial acts with its
+        own source Q).  The sources' offset problems are built once and shared."""
+        first = self.validating_controller(qs[0], offsets=offsets)
+        controllers = [first] + [
+            ValidatingTestProjectionController(
+                self.target.psr,
+                self.target_validating,
+                tuple(replace(s, q=q[s.name]) for s in first.sources),
+                first.params,
+                offsets=offsets,
+            )
+            for q in qs[1:]
+        ]
+        return run_validating_trials(
+            controllers,
+            self.target.pomdp,
+            rewards=self.target.rewards,
+            terminal=self.target.terminal,
+            episodes=episodes,
+            max_steps=self.planning.episode_steps,
+            rng=rng,
+            batch=self.experiment.batch,
+        )
+
+    def run_batched(
+        self, controllers: Sequence[BatchController], episodes: int, rng: np.random.Generator
+    ) -> tuple[Return, ...]:
+        """:meth:`run` for controllers on the target's PSR state (one per trial), all their
+        episodes in lockstep (:func:`~psrverify.planning.evaluation.run_batched_episodes`)."""
+        return run_batched_episodes(
+            self.target.pomdp,
+            self.target.psr,
+            controllers,
+            rewards=self.target.rewards,
+            terminal=self.target.terminal,
+            episodes=episodes,
+            max_steps=self.planning.episode_steps,
+            rng=rng,
+        )
+
     def run(
         self,
         controller: Controller,
@@ -286,6 +357,7 @@ def _task_model(task: Task, psr: LinearPSR) -> TaskModel:
         terminal=np.asarray(task.terminal, dtype=bool),
         maze=task.maze,
         pocman=task.pocman,
+        mapping=task.mapping,
     )
 
 

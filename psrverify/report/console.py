@@ -12,17 +12,22 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from psrverify.report.future_work import render_future_work
 from psrverify.report.text import (
     CHOICE_HEADER,
     CONTROL_TITLES,
+    MAPPING_HEADER,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
     choice_rows,
     choice_summary,
     count_or_dash,
+    coverage_lines,
     format_return_short,
+    mapping_rows,
     mazes_side_by_side,
+    rate_text,
     representativeness,
 )
 
@@ -44,6 +49,7 @@ __all__ = [
     "render_planning",
     "render_check_run",
     "render_transfer",
+    "render_mappings",
     "render_reproduce",
     "render_equivalence",
     "render_facts",
@@ -209,8 +215,23 @@ def render_transfer(console: Console, transfer: CheckTransfer) -> None:
     )
     for warning in transfer.warnings:
         console.print(f"[yellow]warning[/]: {warning}")
+    render_mappings(console, transfer)
     if transfer.validating_choice is not None:
         render_validating_choice(console, transfer.validating_choice)
+
+
+def render_mappings(console: Console, transfer: CheckTransfer) -> None:
+    """Each source's mapping into the target's letters, and the exact coverage."""
+    if transfer.mappings:
+        table = Table(title="Sources' mappings into the target's letters")
+        for column in MAPPING_HEADER:
+            table.add_column(column, overflow="fold")
+        for row in mapping_rows(transfer.mappings):
+            table.add_row(*row)
+        console.print(table)
+    if transfer.coverage is not None:
+        for line in coverage_lines(transfer.coverage):
+            console.print(f"coverage: {line}", markup=False)
 
 
 def render_validating_choice(console: Console, comparison: ChoiceComparison) -> None:
@@ -236,6 +257,7 @@ def render_reproduce(console: Console, result: Reproduction, folder: Path) -> No
     console.print(table)
     if result.designs:
         render_design_section(console, result.designs)
+    render_future_work(console, result.future_work)
     console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG and SVG figures)")
 
 
@@ -331,6 +353,17 @@ def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> N
         tasks.add_row(name, str(n), str(sweep.consistent.get(name, 0)), eliminated)
     console.print(tasks)
     console.print(_design_claims_table(sweep))
+    methods = _design_methods_table(sweep)
+    if methods is not None:
+        console.print(methods)
+    if sweep.uncovered_designs is not None:
+        with_any, of = sweep.uncovered_designs
+        own = sweep.spec_design.uncovered if sweep.spec_design is not None else None
+        console.print(
+            f"coverage: {with_any} of {of} screened designs have a target state whose optimal actions no source "
+            "offers (exact MDPs, letters by name)" + ("" if own is None else f"; the spec's design: {own} such states"),
+            markup=False,
+        )
     conf = sweep.confirmation
     if conf:
         console.print(
@@ -347,10 +380,24 @@ def render_designs(console: Console, sweep: DesignSweep, *, mazes: int = 3) -> N
         console.print(
             f"design {d.index}, probe {d.probe_state}: {held} of {len(claims)} "
             f"{'confirmed' if d.confirmed else 'screened'} claims hold"
+            + ("" if d.uncovered is None else f"; {d.uncovered} uncovered target state(s)")
         )
         console.print("\n".join(mazes_side_by_side(dict(d.tasks))), markup=False, highlight=False)
     for line in sweep.not_done:
         console.print(f"not done: {line}", markup=False)
+
+
+def _design_methods_table(sweep: DesignSweep) -> Table | None:
+    """Per transfer method: how often it converges over the confirmed designs (None: none measured)."""
+    rows = sweep.method_rows()
+    if not rows:
+        return None
+    table = Table(title="Algorithm 3 and the paper's remedies over the confirmed designs (converges to target Q-learning)")
+    for column in ("method", "tests / offsets / mapping", "converges in"):
+        table.add_column(column, overflow="fold")
+    for r in rows:
+        table.add_row(str(r["method"]), f"{r['validating']} / {r['offsets']} / {r['mapping']}", count_or_dash(r["converged_in"], r["of"]))
+    return table
 
 
 def _design_claims_table(sweep: DesignSweep) -> Table:
@@ -362,7 +409,7 @@ def _design_claims_table(sweep: DesignSweep) -> Table:
     for row in sweep.summary_rows():
         screened_row = row.get("screened", True)
         k, n = row["holds_in"], row["of"]
-        share = f"{100 * k / n:.1f} %" if screened_row and isinstance(k, int) and isinstance(n, int) and n else "-"
+        share = rate_text(k, n) if screened_row and isinstance(k, int) and isinstance(n, int) and n else "-"
         claims.add_row(
             str(row["claim"]),
             {True: "holds", False: "fails", None: "-"}[row.get("spec_design")],  # type: ignore[index]

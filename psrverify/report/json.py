@@ -23,12 +23,14 @@ from psrverify.report.text import POLICIES
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
     from psrverify.checks import CheckResult
     from psrverify.experiments.chosen_tests import ChoiceComparison
+    from psrverify.experiments.coverage import Coverage, UncoveredState
     from psrverify.experiments.designs import Design, DesignClaim, DesignSweep
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.psr.mapping import LabelMapping
     from psrverify.transfer.choice import ValidatingChoice
+    from psrverify.transfer.mapping import MappingChoice
     from psrverify.results import (
         CheckRun,
         CheckTransfer,
@@ -52,6 +54,8 @@ __all__ = [
     "transfer_json",
     "choice_json",
     "validating_choice_json",
+    "mapping_choice_json",
+    "coverage_json",
     "check_json",
     "prediction_json",
     "equivalence_json",
@@ -194,7 +198,46 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
         ],
         "warnings": list(transfer.warnings),
         "indicative": transfer.indicative,
+        "mappings": [mapping_choice_json(name, choice) for name, choice in transfer.mappings],
+        "coverage": None if transfer.coverage is None else coverage_json(transfer.coverage),
         "validating_choice": None if transfer.validating_choice is None else validating_choice_json(transfer.validating_choice),
+    }
+
+
+def mapping_choice_json(source: str, choice: MappingChoice | None) -> dict[str, object]:
+    """One source's mapping into the target's letters: ``label`` (``identity`` when matched by
+    name), ``equivalent`` (proved), ``distance`` d_k (exact text and float, with ``length``
+    k), the mapping's ``actions``/``observations`` (source name -> target name) and every
+    ``candidate`` scored; ``chosen`` is false when the source was matched by name."""
+    if choice is None:
+        return {"source": source, "chosen": False, "label": "identity", "equivalent": None, "distance": None,
+                "distance_float": None, "length": None, "actions": None, "observations": None, "candidates": []}
+    return {
+        "source": source,
+        "chosen": True,
+        "label": choice.label,
+        "equivalent": choice.equivalent,
+        "distance": str(choice.distance),
+        "distance_float": float(choice.distance),
+        "length": choice.length,
+        "actions": dict(choice.mapping.actions),
+        "observations": dict(choice.mapping.observations),
+        "candidates": [{"label": m.label, "distance": str(d), "distance_float": float(d)} for m, d in choice.candidates],
+    }
+
+
+def coverage_json(coverage: Coverage) -> dict[str, object]:
+    """The target's states whose optimal actions no source offers (exact MDPs), by name
+    (``identity``) and under the mappings (``mapped``), with the actions offered."""
+
+    def states(items: Iterable[UncoveredState]) -> list[dict[str, object]]:
+        return [{"state": u.state, "optimal": list(u.optimal)} for u in items]
+
+    return {
+        "states": coverage.states,
+        "uncovered": coverage.uncovered,
+        "identity": {"uncovered": states(coverage.identity), "offered": list(coverage.offered_identity)},
+        "mapped": {"uncovered": states(coverage.mapped), "offered": list(coverage.offered_mapped)},
     }
 
 
@@ -358,6 +401,7 @@ def _data(value: object) -> object:
 def reproduction_json(result: Reproduction) -> dict[str, object]:
     """``reproduce``'s results as JSON-ready data (``results.json`` adds its provenance)."""
     data: dict[str, object] = {f.name: _data(getattr(result, f.name)) for f in fields(result)}
+    data["mappings"] = [mapping_choice_json(name, choice) for name, choice in result.mappings]
     data["warnings"] = list(result.warnings)
     data["partial"] = result.partial
     data["finished"] = list(result.finished)
@@ -381,6 +425,10 @@ def _design_json(d: Design) -> dict[str, object]:
         "probe_state": d.probe_state,
         "claims": _design_claims_json(d.claims),
         "confirmed": None if d.confirmed is None else _design_claims_json(d.confirmed),
+        "methods": None
+        if d.methods is None
+        else [{"method": o.method, "converged": o.converged, "mean": o.mean, "ci95": list(o.ci95)} for o in d.methods],
+        "uncovered": d.uncovered,
     }
 
 
@@ -388,8 +436,10 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
     """The JSON contract of ``python -m psrverify designs``.
 
     Keys: the box, the designs enumerated and consistent per task, eliminations by fact,
-    the listed designs with their screened and confirmed claims, the per-claim summary
-    (:meth:`~psrverify.experiments.designs.DesignSweep.summary_rows`), the confirmation,
+    the listed designs with their screened and confirmed claims (and each confirmed method's
+    verdict and return), the per-claim summary
+    (:meth:`~psrverify.experiments.designs.DesignSweep.summary_rows`), the per-method
+    convergence over the confirmed designs (``methods``, :meth:`~psrverify.experiments.designs.DesignSweep.method_rows`), the confirmation,
     the spec's own design, how the screen was made, what was not done, and the seconds.
     """
     own = sweep.spec_design
@@ -403,6 +453,10 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
         "listed_designs": len(sweep.designs),
         "designs": [_design_json(d) for d in sweep.designs],
         "summary": sweep.summary_rows(),
+        "methods": sweep.method_rows(),
+        "uncovered_designs": None
+        if sweep.uncovered_designs is None
+        else {"with_uncovered": sweep.uncovered_designs[0], "of": sweep.uncovered_designs[1]},
         "confirmation": dict(sweep.confirmation) or None,
         "spec_design": None
         if own is None
@@ -410,6 +464,7 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
             "tasks": {name: list(rows) for name, rows in own.tasks},
             "probe_state": own.probe_state,
             "claims": _design_claims_json(own.claims),
+            "uncovered": own.uncovered,
         },
         "screen": {
             "screened": sweep.screened,

@@ -7,17 +7,21 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from psrverify.numeric import short
+from psrverify.report.future_work import future_work_markdown
 from psrverify.report.provenance import provenance
 from psrverify.report.text import (
     CHOICE_HEADER,
     CONTROL_TITLES,
+    MAPPING_HEADER,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
     choice_rows,
     choice_summary,
     count_or_dash,
+    coverage_lines,
     format_return,
+    mapping_rows,
     mazes_side_by_side,
     representativeness,
 )
@@ -122,6 +126,12 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
         parts.append(
             md_table(["method", "return"], [[key, format_return(getattr(run.transfer, key))] for key in TRANSFER_TITLES])
         )
+        if run.transfer.mappings:
+            parts += ["", "## Sources' mappings into the target's letters", ""]
+            parts.append(md_table(list(MAPPING_HEADER), mapping_rows(run.transfer.mappings)))
+        if run.transfer.coverage is not None:
+            parts += ["", "## Coverage of the target's optimal actions", ""]
+            parts += [f"- {line}" for line in coverage_lines(run.transfer.coverage)]
         comparison = run.transfer.validating_choice
         if comparison is not None:
             parts += ["", "## Validating tests: chosen, hand-coded, oracle (exact)", ""]
@@ -175,8 +185,11 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         *_partial_markdown(result),
         "",
         *_claims_markdown(result),
+        *_mappings_markdown(result),
         "",
         *design_markdown(result.designs),
+        "",
+        *future_work_markdown(result.future_work),
         "",
         *_returns_markdown(result),
         "",
@@ -193,6 +206,13 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         *_diagnostics_markdown(result),
     ]
     return "\n".join(parts) + "\n"
+
+
+def _mappings_markdown(result: Reproduction) -> list[str]:
+    """The sources' mappings into the target's letters, when one was chosen."""
+    if all(choice is None for _, choice in result.mappings):
+        return []
+    return ["", "## Sources' mappings into the target's letters", "", md_table(list(MAPPING_HEADER), mapping_rows(result.mappings))]
 
 
 def _claims_markdown(result: Reproduction) -> list[str]:

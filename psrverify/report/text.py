@@ -6,10 +6,13 @@ from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Protocol
 
+from psrverify.stats import wilson_interval
+
 if TYPE_CHECKING:  # types only
     from psrverify.experiments.chosen_tests import ChoiceComparison
 
 __all__ = [
+    "rate_text",
     "Summary",
     "format_return",
     "format_return_short",
@@ -24,7 +27,13 @@ __all__ = [
     "CHOICE_HEADER",
     "choice_rows",
     "choice_summary",
+    "MAPPING_HEADER",
+    "mapping_rows",
+    "coverage_lines",
 ]
+
+#: The columns of the sources' mappings table (console and Markdown).
+MAPPING_HEADER = ("source", "mapping", "actions (source -> target)", "equivalent", "distance d_k")
 
 
 class Summary(Protocol):
@@ -80,9 +89,16 @@ CONTROL_TITLES = {
 
 
 def share(k: object, n: object) -> str:
+    """``k of n (p %, 95% CI [lo, hi] %)``: every rate with its Wilson interval ("" without a count)."""
     if not isinstance(k, int) or not isinstance(n, int) or not n:
         return ""
-    return f"{k} of {n} ({100 * k / n:.1f} %)"
+    return f"{k} of {n} ({rate_text(k, n)})"
+
+
+def rate_text(k: int, n: int) -> str:
+    """``p %, 95% CI [lo, hi] %`` (Wilson, :func:`psrverify.stats.wilson_interval`)."""
+    low, high = wilson_interval(k, n)
+    return f"{100 * k / n:.1f} %, 95% CI [{100 * low:.1f}, {100 * high:.1f}] %"
 
 
 def count_or_dash(k: object, n: object) -> str:
@@ -157,3 +173,31 @@ def choice_summary(comparison: ChoiceComparison) -> str:
         + f", {comparison.seconds:.2f} s); the oracle row is {comparison.oracle.label}"
     )
     return text
+
+
+def mapping_rows(mappings: Sequence[tuple[str, Any]]) -> list[list[str]]:
+    """One row per source of ``CheckTransfer.mappings`` (a ``MappingChoice`` or None: by name)."""
+    rows = []
+    for name, choice in mappings:
+        if choice is None:
+            rows.append([name, "identity (by name)", "-", "-", "-"])
+            continue
+        moved = ", ".join(f"{x}->{y}" for x, y in choice.mapping.actions if x != y) or "unchanged"
+        distance = f"{choice.distance} ({float(choice.distance):.4g}), k={choice.length}"
+        rows.append([name, choice.label, moved, "proved" if choice.equivalent else "no", distance])
+    return rows
+
+
+def coverage_lines(coverage: Any) -> list[str]:
+    """The exact coverage of ``CheckTransfer.coverage`` in words, by name then mapped."""
+
+    def listed(items: Sequence[Any]) -> str:
+        return ", ".join(f"{u.state} ({'/'.join(u.optimal)})" for u in items) or "none"
+
+    return [
+        f"target states whose optimal actions no source offers (exact MDPs, {coverage.states} states): "
+        f"by name {len(coverage.identity)} [{listed(coverage.identity)}], sources offer "
+        f"{' '.join(coverage.offered_identity) or 'nothing'}",
+        f"under the mappings {len(coverage.mapped)} [{listed(coverage.mapped)}], sources offer "
+        f"{' '.join(coverage.offered_mapped) or 'nothing'}",
+    ]

@@ -317,3 +317,24 @@ def test_check_comparison_and_its_json(set2):
     rows = choice_rows(comparison)
     assert [r[0] for r in rows].count("oracle (yardstick)") == len(comparison.oracle.tests)
     assert compare_choice(apply_choice(set2)).in_use == "auto"
+
+
+def test_tests_are_chosen_on_the_mapped_sources():
+    """After a mapping the source's letters are the target's: its optimal actions are renamed by
+    index, and the chosen tests are possible in the mapped source."""
+    from psrverify.experiments.mapping import map_sources
+
+    setup = prepare(load_spec(ROOT / "specs" / "rotated.yaml"))
+    mapped = map_sources(setup, "auto")
+    before, after = setup.sources[0], mapped.sources[0]
+    assert after.pomdp.actions != before.pomdp.actions  # rotate 270: N E S W named W N E S
+    for old, new in zip(before.optimal_actions, after.optimal_actions):
+        assert [after.pomdp.actions[before.pomdp.actions.index(a)] for a in old] == list(new)
+    method = TransferMethod("both", validating="auto", mapping="auto")
+    chosen = method_setup(setup, method)
+    assert chosen.validating_choice is not None and chosen.mappings and chosen.mappings[0] is not None
+    expected = choose_tests(mapped)
+    assert chosen.validating_tests == expected.tests
+    bounds = [max(probability(after.pomdp, s, after.pomdp.encode(t)) for s in range(after.pomdp.n_states))
+              for t in chosen.validating_tests]
+    assert all(b > 0 for b in bounds) and bounds == [c.bound for c in chosen.validating_choice.chosen]

@@ -9,8 +9,21 @@ from dataclasses import dataclass, field
 
 from psrverify.experiments.designs.claims import DesignClaim
 from psrverify.experiments.designs.enumeration import Candidate
+from psrverify.stats import wilson_interval
 
-__all__ = ["Design", "DesignSweep"]
+__all__ = ["MethodOutcome", "Design", "DesignSweep"]
+
+
+@dataclass(frozen=True)
+class MethodOutcome:
+    """One transfer method on one confirmed design: the claims table's verdict on "transfer
+    converges to the Q-learning return" for its Algorithm 3 returns, and those returns (mean and
+    Student-t 95% interval over the trials)."""
+
+    method: str
+    converged: bool | None
+    mean: float
+    ci95: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -24,6 +37,11 @@ class Design:
     index: int = -1
     #: The confirmed claims (:mod:`psrverify.experiments.confirm`), None if not confirmed.
     confirmed: tuple[DesignClaim, ...] | None = None
+    #: Every transfer method measured in its confirmation (the paper's first), None if not confirmed.
+    methods: tuple[MethodOutcome, ...] | None = None
+    #: Target states whose optimal actions no source offers (exact MDPs, letters by name;
+    #: :mod:`psrverify.experiments.coverage`), None if not screened.
+    uncovered: int | None = None
 
 
 @dataclass(frozen=True)
@@ -59,13 +77,44 @@ class DesignSweep:
     confirmation: Mapping[str, object] = field(default_factory=dict)
     #: The spec's own design, screened (None: not screened or not a maze spec).
     spec_design: Design | None = None
+    #: The transfer methods confirmed on every sampled design (``name, validating, offsets,
+    #: mapping``; :mod:`psrverify.experiments.methods`), the paper's first.
+    methods: tuple[tuple[str, str, str, str], ...] = ()
+
+    def method_rows(self) -> list[dict[str, object]]:
+        """Per transfer method: in how many confirmed designs it converges to the target's
+        Q-learning return (``converged_in`` of ``of``, the designs where the verdict exists),
+        the rate and its Wilson 95% interval (``interval95``)."""
+        rows: list[dict[str, object]] = []
+        for name, validating, offsets, mapping in self.methods:
+            verdicts = [
+                o.converged for d in self.designs for o in d.methods or () if o.method == name and o.converged is not None
+            ]
+            k, n = sum(verdicts), len(verdicts)
+            rows.append(
+                {
+                    "method": name,
+                    "validating": validating,
+                    "offsets": offsets,
+                    "mapping": mapping,
+                    "converged_in": k,
+                    "of": n,
+                    "rate": k / n if n else None,
+                    "interval95": _interval(k, n),
+                }
+            )
+        return rows
+    #: Screened designs with at least one uncovered target state, and screened designs
+    #: (None: not screened).
+    uncovered_designs: tuple[int, int] | None = None
 
     def summary_rows(self) -> list[dict[str, object]]:
         """Per claim: the screen over every design (``holds_in`` / ``of``, also as
         ``screened_holds_in`` / ``screened_of``), the confirmation over the sample
         (``confirmed_holds_in`` / ``confirmed_of``: designs where it was judged), in how many
         confirmed designs the screen agreed (``agree`` of ``compared``), and the screen's verdict
-        on the spec's own design (``spec_design``).  Claims that cannot be screened (the return
+        on the spec's own design (``spec_design``).  Every rate has its Wilson 95% interval
+        (``screened_interval95``, ``confirmed_interval95``; null without designs).  Claims that cannot be screened (the return
         claims) have ``screened: false`` and null screen counts."""
         order = [name for name, _, _ in self.summary]
         screen = {name: (k, n) for name, k, n in self.summary}
@@ -100,9 +149,18 @@ class DesignSweep:
                     "screened_of": n,
                     "confirmed_holds_in": held[name] if sample else None,
                     "confirmed_of": judged[name] if sample else None,
+                    "screened_interval95": _interval(k, n),
+                    "confirmed_interval95": _interval(held[name], judged[name]) if sample else None,
                     "agree": agree[name] if sample else None,
                     "compared": compared[name] if sample else None,
                     "spec_design": own.get(name),
                 }
             )
         return rows
+
+
+def _interval(k: int | None, n: int | None) -> list[float] | None:
+    """The Wilson 95% interval of ``k`` of ``n`` (None without a count or with ``n = 0``)."""
+    if k is None or not n:
+        return None
+    return list(wilson_interval(k, n))

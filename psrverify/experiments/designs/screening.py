@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from psrverify.experiments.coverage import offered_actions
+from psrverify.experiments.designs.returns import CellMDP, cell_mdp
 from psrverify.facts import MazeFacts
 from psrverify.notation import Steps, format_paper
 from psrverify.pocman import DIRECTIONS, Maze, PocmanParams
@@ -23,12 +25,23 @@ __all__ = ["TargetView", "SourceScreen", "target_view", "screen_source", "view_j
 @dataclass(frozen=True)
 class TargetView:
     """A target candidate as the screen sees it: chi^T(V | b) at the start and at each probe
-    cell (exact, then rounded) and the target's optimal actions there (exact MDP)."""
+    cell (exact, then rounded) and the target's optimal actions there (exact MDP); with
+    ``cells`` (the return screen, :mod:`~psrverify.experiments.designs.returns`), also at the
+    point belief on every free cell but the pellet: those configurations follow the start and
+    the probes, in ``cells.cells`` order, from index :attr:`cell_offset`.  ``states``: the
+    optimal actions of every cell that has one (for the exact coverage)."""
 
     rows: tuple[str, ...]
     configs: tuple[str, ...]
     chi: tuple[tuple[float, ...], ...]
     optimal: tuple[tuple[str, ...], ...]
+    cells: CellMDP | None = None
+    states: tuple[tuple[str, ...], ...] = ()
+
+    @property
+    def cell_offset(self) -> int:
+        """The index of the first cell configuration (after the start and the probes)."""
+        return len(self.configs) - (len(self.cells.cells) if self.cells is not None else 0)
 
 
 @dataclass(frozen=True)
@@ -36,7 +49,8 @@ class SourceScreen:
     """One source candidate's exhaustive optimum offset against each of K target configurations
     (one entry per configuration): the offset, its similarity (the fitness), P(H_o), the
     correlation of the projections, and the perfect source policy's action at b^S(H_o)
-    (ties: the first in N, E, S, W)."""
+    (ties: the first in N, E, S, W); ``offered``: every action optimal in one of its states
+    (exact MDP, by name: the exact coverage)."""
 
     rows: tuple[str, ...]
     length: int
@@ -45,17 +59,24 @@ class SourceScreen:
     probability: np.ndarray
     correlation: np.ndarray
     actions: tuple[str, ...]
+    offered: tuple[str, ...] = ()
 
 
 def target_view(
-    rows: tuple[str, ...], probes: tuple[str, ...], params: PocmanParams, tests: tuple[Steps, ...]
+    rows: tuple[str, ...],
+    probes: tuple[str, ...],
+    params: PocmanParams,
+    tests: tuple[Steps, ...],
+    horizon: int | None = None,
 ) -> TargetView:
-    """The target's projections and optimal actions at the start and at every probe cell."""
+    """The target's projections and optimal actions at the start and at every probe cell; with
+    ``horizon`` (episode steps), also at every free cell for the return screen."""
     ctx = MazeFacts(Maze(rows), params, name="target", strict=False)
     pomdp = ctx.pomdp
     encoded = encode_tests(pomdp, tests, what="validating test")
     outcomes = [pomdp.outcome_vector(t) for t in encoded]
-    configs = ("start", *probes)
+    cells = cell_mdp(ctx.maze, params, ctx.mdp, horizon) if horizon is not None else None
+    configs = ("start", *probes, *(cells.cells if cells is not None else ()))
     chis = []
     optimal = []
     for config in configs:
@@ -66,10 +87,11 @@ def target_view(
         else:
             cell = ctx.maze.cell_of(config)
             belief = tuple(Fraction(int(c == cell)) for c in ctx.maze.cells)
-            best = ctx.mdp.optimal(cell)
+            best = ctx.mdp.optimal(cell) if cell in ctx.mdp.q else ()
         chis.append(tuple(float(sum((b * u for b, u in zip(belief, out) if b), Fraction(0))) for out in outcomes))
         optimal.append(best)
-    return TargetView(rows, configs, tuple(chis), tuple(optimal))
+    states = tuple(ctx.mdp.optimal(c) for c in sorted(ctx.mdp.q))
+    return TargetView(rows, configs, tuple(chis), tuple(optimal), cells, states)
 
 
 def _histories(psr: Any, length: int, min_probability: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -168,7 +190,10 @@ def screen_source(
         offset, action = chosen(int(h))
         offsets.append(offset)
         actions.append(action)
-    return SourceScreen(rows, length, tuple(offsets), similarity, prob, corr, tuple(actions))
+    offered = offered_actions(ctx.mdp)
+    return SourceScreen(
+        rows, length, tuple(offsets), similarity, prob, corr, tuple(actions), tuple(a for a in DIRECTIONS if a in offered)
+    )
 
 
 def _scores(probability: np.ndarray, chi_s: np.ndarray, chis: np.ndarray, genetic: GeneticParams) -> np.ndarray:

@@ -10,7 +10,7 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument, SpecError, did_you_mean
 from psrverify.executor import Executor
-from psrverify.experiments.confirm import ConfirmBase, confirm_designs, sample_indices
+from psrverify.experiments.confirm import ConfirmBase, ConfirmedDesign, confirm_designs, sample_indices
 from psrverify.experiments.designs.claims import (
     CLAIM_PROBE,
     CLAIM_START,
@@ -19,6 +19,7 @@ from psrverify.experiments.designs.claims import (
     claim_grid,
     decisions_for,
     measured,
+    proxy_grid,
     side_of,
 )
 from psrverify.experiments.designs.combine import (
@@ -30,7 +31,8 @@ from psrverify.experiments.designs.combine import (
     task_spaces,
 )
 from psrverify.experiments.designs.jobs import Progress, map_jobs
-from psrverify.experiments.designs.records import Design, DesignSweep
+from psrverify.experiments.designs.records import Design, DesignSweep, MethodOutcome
+from psrverify.experiments.designs.returns import CLAIM_RETURN, return_text
 from psrverify.experiments.designs.screening import (
     SourceScreen,
     TargetView,
@@ -39,7 +41,8 @@ from psrverify.experiments.designs.screening import (
     target_view,
     view_job,
 )
-from psrverify.experiments.designs.tally import Tally, tally_claims
+from psrverify.experiments.designs.tally import Tally, tally_claims, uncovered_grid
+from psrverify.experiments.methods import PAPER, TransferMethod
 from psrverify.experiments.setup import PAPER_TRIALS, prepare, spec_with_chosen_tests
 from psrverify.facts import FactSpec
 from psrverify.pocman import PocmanParams
@@ -58,8 +61,10 @@ _NOT_CONFIRMED = (
     "confirmation with the genetic search and source Q-learning at the paper's settings was not run (--confirm 0)"
 )
 _RETURNS_NOT_SCREENED = (
-    "the return claims (transfer converges to the Q-learning return; core-test projection does not work well) "
-    "need episodes: they are not screened, only measured on the confirmed sample"
+    "the return claim (transfer converges to the Q-learning return) is screened by a proxy only: the screen's "
+    "transfer on the target's cells (cells visible), judged optimal from the start or not; its agreement with the "
+    "confirmed return is in the summary (agree of compared); core-test projection's return claim is measured on the "
+    "confirmed sample only"
 )
 _ONE_START = "one start cell per maze (the maze syntax allows several)"
 
@@ -101,6 +106,8 @@ def enumerate_designs(
     confirm: int = 0,
     seed: int | None = None,
     confirm_progress: Progress | None = None,
+    methods: Sequence[TransferMethod] = (PAPER,),
+    mapping: str = "spec",
 ) -> DesignSweep:
     """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
     (package docstring).  ``facts``: the facts to use (default: the spec's structured ones);
@@ -108,7 +115,10 @@ def enumerate_designs(
     states, :func:`decisions_from_paper`; without them only the generic screens); ``max_listed``: designs
     listed one by one (the summary counts all).  ``confirm``: designs drawn uniformly (from
     ``seed``, default ``experiment.seed``) and confirmed with the real pipeline
-    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor."""
+    (:mod:`psrverify.experiments.confirm`), as jobs on the same executor, with every transfer
+    method of ``methods`` (the paper's first; :mod:`psrverify.experiments.methods`) measured on
+    the same training, each design's sources mapped by ``mapping`` first (``map_sources``'s
+    mode).  (Over 60 lines only by its argument table: the sweep's options, each a keyword.)"""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
     if getattr(spec, "validating_auto", None) is not None:  # every design screened with the tests chosen on the spec's own
         spec = spec_with_chosen_tests(spec)
@@ -129,7 +139,7 @@ def enumerate_designs(
     wanted = sample_indices(total, confirm, np.random.default_rng(sample_seq)) if screens else ()
     tally = tally_claims(combined, views, screens, decisions, max_listed, wanted)
     clock.append(time.perf_counter())
-    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress)
+    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress, methods, mapping)
     clock.append(time.perf_counter())
     return DesignSweep(
         spec=str(spec.name),
@@ -148,6 +158,8 @@ def enumerate_designs(
         seconds={name: clock[i + 1] - clock[i] for i, name in enumerate(_PHASES)},
         confirmation=_confirmation(spec, len(wanted), confirm, seed) if wanted else {},
         spec_design=_spec_design(spec, decisions) if screens else None,
+        methods=tuple((m.name, m.validating, m.offsets, m.mapping) for m in methods) if wanted else (),
+        uncovered_designs=(tally.uncovered["with"], tally.uncovered["of"]) if screens else None,
     )
 
 
@@ -159,12 +171,15 @@ def _confirm_sample(
     workers: int,
     executor: Executor | None,
     progress: Progress | None,
-) -> dict[int, tuple[DesignClaim, ...]]:
-    """Step 5: the sampled designs ``wanted`` confirmed with the real pipeline, by number."""
+    methods: Sequence[TransferMethod],
+    mapping: str = "spec",
+) -> dict[int, tuple[tuple[DesignClaim, ...], tuple[MethodOutcome, ...]]]:
+    """Step 5: the sampled designs ``wanted`` confirmed with the real pipeline (every method of
+    ``methods`` on the same training), by number: the claims and each method's outcome."""
     if not wanted:
         return {}
     sampled = [tally.sampled[n] for n in wanted]
-    base = ConfirmBase.from_spec(spec, prepare(spec))
+    base = ConfirmBase.from_spec(spec, prepare(spec), methods, mapping)
     results = confirm_designs(
         base,
         [(d.tasks, d.probe_state) for d, _ in sampled],
@@ -175,17 +190,34 @@ def _confirm_sample(
         executor=executor,
         progress=progress,
     )
-    return {n: tuple(DesignClaim(*c) for c in r.claims) for n, r in zip(wanted, results)}
+    return {
+        n: (tuple(DesignClaim(*c) for c in r.claims), _outcomes(r, methods)) for n, r in zip(wanted, results)
+    }
+
+
+def _outcomes(confirmed: ConfirmedDesign, methods: Sequence[TransferMethod]) -> tuple[MethodOutcome, ...]:
+    """Each method's verdict and return on one confirmed design."""
+    out = []
+    for m in methods:
+        summary = confirmed.methods[m.name]
+        out.append(MethodOutcome(m.name, confirmed.converged.get(m.name), summary.mean, summary.ci95))
+    return tuple(out)
 
 
 def _listed(
-    tally: Tally, wanted: Sequence[int], confirmed: Mapping[int, tuple[DesignClaim, ...]]
+    tally: Tally,
+    wanted: Sequence[int],
+    confirmed: Mapping[int, tuple[tuple[DesignClaim, ...], tuple[MethodOutcome, ...]]],
 ) -> tuple[Design, ...]:
     """The designs listed one by one and the sampled ones, in order, with their confirmations."""
     designs = {d.index: d for d in tally.listed}
     for n in wanted:
         designs.setdefault(n, tally.sampled[n][0])
-    return tuple(replace(designs[n], confirmed=confirmed.get(n)) for n in sorted(designs))
+    out = []
+    for n in sorted(designs):
+        claims, outcomes = confirmed.get(n, (None, None))
+        out.append(replace(designs[n], confirmed=claims, methods=outcomes))
+    return tuple(out)
 
 
 def _confirmation(spec: Spec, sample: int, requested: int, seed: int) -> dict[str, object]:
@@ -221,7 +253,8 @@ def screen_candidates(
     """Every target candidate's view and every source candidate's screen against all of them."""
     tests = tuple(spec.validating_tests)
     views = map_jobs(
-        view_job, [(tc.rows, tc.probes, combined.target_space.params, tests) for tc in combined.targets],  # type: ignore[union-attr]
+        view_job,
+        [(tc.rows, tc.probes, combined.target_space.params, tests, spec.planning.episode_steps) for tc in combined.targets],  # type: ignore[union-attr]
         workers=workers, executor=executor,
     )
     chis = np.array([chi for v in views for chi in v.chi], dtype=np.float64)
@@ -276,7 +309,7 @@ def screen_design(
         chosen[name] = tuple(rows)
     probe = probe_state if probe_state is not None else spec.probe_state
     tests = tuple(spec.validating_tests)
-    view = target_view(chosen[target.name], (probe,) if probe else (), params[target.name], tests)
+    view = target_view(chosen[target.name], (probe,) if probe else (), params[target.name], tests, spec.planning.episode_steps)
     chis = np.array(view.chi, dtype=np.float64)
     length = spec.experiment.exhaustive_length
     screens = [screen_source(chosen[s.name], chis, params[s.name], tests, spec.genetic, length) for s in sources]
@@ -286,6 +319,13 @@ def screen_design(
     at_probe = [side_of([sc], 1) for sc in screens] if k else None
     grid = claim_grid(view, start, at_probe, k, decisions)
     text = measured([s.name for s in sources], view, start, at_probe, k)
+    proxy = proxy_grid(view, [[sc] for sc in screens], 0)
+    if proxy is not None and view.cells is not None:
+        grid[CLAIM_RETURN] = proxy[0]
+        text[CLAIM_RETURN] = return_text(view.cells, bool(proxy[0].item()), float(proxy[1].item()), len(view.cells.cells))
     index = (0,) * len(sources)
     claims = tuple(DesignClaim(name, bool(values[index]), text[name]) for name, values in grid.items())
-    return Design(tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims)
+    uncovered = int(uncovered_grid(view, [[sc] for sc in screens])[index])
+    return Design(
+        tasks=tuple((name, rows) for name, rows in chosen.items()), probe_state=probe, claims=claims, uncovered=uncovered
+    )
