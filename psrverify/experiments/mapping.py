@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from psrverify.experiments.setup import TaskModel, TransferSetup
+from psrverify.experiments.setup import TaskModel, TransferSetup, apply_choice
 from psrverify.psr.mapping import relabel
 from psrverify.psr.model import LinearPSR
 from psrverify.pomdp import POMDP
@@ -50,7 +50,8 @@ def map_sources(setup: TransferSetup, mode: str = "spec") -> TransferSetup:
     ``mode``: ``"spec"`` maps the sources whose ``mapping:`` is ``auto`` (the others are
     matched by name), ``"auto"`` maps every source, ``"identity"`` none.  M^{S_i}_V and
     M^T_{Q^{S_i}} are recomputed exactly; ``mappings`` records each choice (None: by name).
-    A source mapped already keeps its mapping (mapping twice is mapping once).
+    A source mapped already keeps its mapping (mapping twice is mapping once).  Validating tests
+    chosen automatically (``validating_choice``) are chosen again on the mapped sources.
     """
     check_one_of("mode", mode, MAPPING_MODES)
     chosen: list[MappingChoice | None] = []
@@ -68,7 +69,7 @@ def map_sources(setup: TransferSetup, mode: str = "spec") -> TransferSetup:
     if all(c is None or c is b for c, b in zip(chosen, done)):
         return replace(setup, mappings=tuple(chosen))
     target, tests = setup.target, setup.validating_tests
-    return replace(
+    mapped = replace(
         setup,
         sources=tuple(sources),
         source_validating=tuple(validating_matrix(s.pomdp, s.exact_psr, tests) for s in sources),
@@ -77,3 +78,6 @@ def map_sources(setup: TransferSetup, mode: str = "spec") -> TransferSetup:
         ),
         mappings=tuple(chosen),
     )
+    if setup.validating_choice is not None:  # chosen in the sources' old letters: chosen again in the target's
+        return apply_choice(mapped, setup.choice_params)
+    return mapped

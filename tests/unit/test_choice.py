@@ -338,3 +338,16 @@ def test_tests_are_chosen_on_the_mapped_sources():
     bounds = [max(probability(after.pomdp, s, after.pomdp.encode(t)) for s in range(after.pomdp.n_states))
               for t in chosen.validating_tests]
     assert all(b > 0 for b in bounds) and bounds == [c.bound for c in chosen.validating_choice.chosen]
+
+
+def test_a_spec_choice_is_made_again_after_the_mapping():
+    import dataclasses
+
+    from psrverify.experiments.mapping import map_sources
+
+    spec = load_spec(ROOT / "specs" / "rotated.yaml")
+    auto = prepare(dataclasses.replace(spec, validating_auto=ChoiceParams()))
+    mapped = map_sources(auto, "spec")  # the spec says mapping: auto for its source
+    assert mapped.mappings[0] is not None and mapped.validating_choice is not None
+    assert mapped.validating_choice == choose_tests(map_sources(prepare(spec), "spec"))
+    assert mapped.validating_tests == mapped.validating_choice.tests
