@@ -37,6 +37,7 @@ if TYPE_CHECKING:  # types only: computing them loads scipy and the experiments
         TaskDiscriminability,
         ValidatingProbability,
     )
+    from psrverify.experiments.chosen_tests import ChoiceComparison
     from psrverify.experiments.future_work import FutureWork
     from psrverify.experiments.stopping import Stopped
     from psrverify.experiments.sweeps import Sweeps
@@ -208,6 +209,8 @@ class CheckTransfer:
             matched by name), :func:`psrverify.experiments.mapping.map_sources`.
         coverage: the target's states whose optimal actions no source offers, by name and
             under the mappings (:mod:`psrverify.experiments.coverage`), or None (not mazes).
+        validating_choice: the validating tests chosen automatically beside the hand-coded ones
+            (None: a task has no maze, so no exactly solved policy).
     """
 
     target_q_learning: Return
@@ -222,6 +225,7 @@ class CheckTransfer:
     indicative: bool = False
     mappings: tuple[tuple[str, MappingChoice | None], ...] = ()
     coverage: Coverage | None = None
+    validating_choice: ChoiceComparison | None = None
 
     @property
     def warnings(self) -> tuple[str, ...]:

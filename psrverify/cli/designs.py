@@ -34,6 +34,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                               "Algorithm 3 only, or also each remedy of the paper's future work and the three together "
                               "(default: paper)")
     common.seed_option(designs)
+    common.validating_option(designs)
     common.model_options(designs)
 
 
@@ -45,7 +46,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.spec import load_spec
 
     common.check_outputs(args)
-    spec = load_spec(args.spec, renormalise=args.renormalise)
+    spec = common.with_validating(args, load_spec(args.spec, renormalise=args.renormalise))
     executor = executor_for(common.workers(args), args.scheduler)
     with common.progress_bars(err) as progress:
         sweep = enumerate_designs(

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from psrverify.errors import InvalidArgument
+from psrverify.experiments.chosen_tests import compare_choice
 from psrverify.experiments.coverage import coverage
 from psrverify.experiments.setup import Progress, TransferSetup, prepare
 from psrverify.experiments.similarity import discriminability
@@ -93,6 +94,7 @@ def run_check_transfer(
         indicative=reduced,
         mappings=tuple(zip((s.name for s in setup.sources), setup.mappings or (None,) * len(setup.sources))),
         coverage=coverage(setup) if all(t.maze is not None and t.pocman is not None for t in setup.tasks) else None,
+        validating_choice=compare_choice(setup),
     )
 
 

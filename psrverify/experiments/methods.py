@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from psrverify.errors import InvalidArgument
 from psrverify.validation import check_one_of
 
 if TYPE_CHECKING:
@@ -83,6 +82,9 @@ def method_setup(setup: TransferSetup, method: TransferMethod) -> TransferSetup:
         from psrverify.experiments.mapping import map_sources
 
         setup = map_sources(setup, "auto")
-    if method.validating == "auto":
-        raise InvalidArgument("validating='auto' is not available yet")
+    # tests chosen on the sources as they are now: after a mapping their letters are the target's
+    if method.validating == "auto" and (setup.validating_choice is None or method.mapping == "auto"):
+        from psrverify.experiments.setup import apply_choice
+
+        return apply_choice(setup)
     return setup

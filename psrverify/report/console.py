@@ -14,11 +14,14 @@ from rich.table import Table
 
 from psrverify.report.future_work import render_future_work
 from psrverify.report.text import (
+    CHOICE_HEADER,
     CONTROL_TITLES,
     MAPPING_HEADER,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
+    choice_rows,
+    choice_summary,
     count_or_dash,
     coverage_lines,
     format_return_short,
@@ -29,6 +32,7 @@ from psrverify.report.text import (
 )
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
+    from psrverify.experiments.chosen_tests import ChoiceComparison
     from psrverify.experiments.designs import DesignSweep
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
@@ -212,6 +216,8 @@ def render_transfer(console: Console, transfer: CheckTransfer) -> None:
     for warning in transfer.warnings:
         console.print(f"[yellow]warning[/]: {warning}")
     render_mappings(console, transfer)
+    if transfer.validating_choice is not None:
+        render_validating_choice(console, transfer.validating_choice)
 
 
 def render_mappings(console: Console, transfer: CheckTransfer) -> None:
@@ -226,6 +232,17 @@ def render_mappings(console: Console, transfer: CheckTransfer) -> None:
     if transfer.coverage is not None:
         for line in coverage_lines(transfer.coverage):
             console.print(f"coverage: {line}", markup=False)
+
+
+def render_validating_choice(console: Console, comparison: ChoiceComparison) -> None:
+    """The chosen validating tests beside the hand-coded ones and the oracle's (labelled)."""
+    table = Table(title="Validating tests: chosen, hand-coded, oracle (exact)")
+    for column in CHOICE_HEADER:
+        table.add_column(column, overflow="fold")
+    for row in choice_rows(comparison):
+        table.add_row(*row)
+    console.print(table)
+    console.print(choice_summary(comparison))
 
 
 def render_reproduce(console: Console, result: Reproduction, folder: Path) -> None:

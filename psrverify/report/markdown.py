@@ -10,11 +10,14 @@ from psrverify.numeric import short
 from psrverify.report.future_work import future_work_markdown
 from psrverify.report.provenance import provenance
 from psrverify.report.text import (
+    CHOICE_HEADER,
     CONTROL_TITLES,
     MAPPING_HEADER,
     POLICIES,
     POLICY_TITLES,
     TRANSFER_TITLES,
+    choice_rows,
+    choice_summary,
     count_or_dash,
     coverage_lines,
     format_return,
@@ -129,6 +132,10 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
         if run.transfer.coverage is not None:
             parts += ["", "## Coverage of the target's optimal actions", ""]
             parts += [f"- {line}" for line in coverage_lines(run.transfer.coverage)]
+        comparison = run.transfer.validating_choice
+        if comparison is not None:
+            parts += ["", "## Validating tests: chosen, hand-coded, oracle (exact)", ""]
+            parts += [md_table(CHOICE_HEADER, choice_rows(comparison)), "", choice_summary(comparison)]
     return "\n".join(parts) + "\n"
 
 

@@ -43,7 +43,7 @@ from psrverify.experiments.designs.screening import (
 )
 from psrverify.experiments.designs.tally import Tally, tally_claims, uncovered_grid
 from psrverify.experiments.methods import PAPER, TransferMethod
-from psrverify.experiments.setup import PAPER_TRIALS, prepare
+from psrverify.experiments.setup import PAPER_TRIALS, prepare, spec_with_chosen_tests
 from psrverify.facts import FactSpec
 from psrverify.pocman import PocmanParams
 from psrverify.spec import Spec
@@ -120,6 +120,8 @@ def enumerate_designs(
     the same training, each design's sources mapped by ``mapping`` first (``map_sources``'s
     mode).  (Over 60 lines only by its argument table: the sweep's options, each a keyword.)"""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
+    if getattr(spec, "validating_auto", None) is not None:  # every design screened with the tests chosen on the spec's own
+        spec = spec_with_chosen_tests(spec)
     clock = [time.perf_counter()]
     spaces = task_spaces(spec, spec_facts(spec, facts), box)
     enum = enumerate_spaces(spaces, box, workers, executor, progress)
