@@ -361,6 +361,18 @@ def _task_model(task: Task, psr: LinearPSR) -> TaskModel:
     )
 
 
+def _plain(value: object) -> object:
+    """``value`` with every (read-only) mapping made a dict, so that the setup pickles (the
+    spec freezes its ``paper:`` block as ``MappingProxyType``)."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, tuple):
+        return tuple(_plain(v) for v in value)
+    return value
+
+
 def prepare(spec: Spec, psrs: Mapping[str, LinearPSR] | None = None) -> TransferSetup:
     """A :class:`TransferSetup` from a loaded spec (``psrs``: already built exact PSRs by task name;
     the others are built here by complete discovery).  When the spec says
@@ -395,7 +407,7 @@ def prepare(spec: Spec, psrs: Mapping[str, LinearPSR] | None = None) -> Transfer
         planning=spec.planning,
         genetic=spec.genetic,
         experiment=spec.experiment,
-        paper=dict(spec.paper),
+        paper={str(k): _plain(v) for k, v in spec.paper.items()},
         spec_path=str(spec.path),
         paper_where={key: spec.where(key) for key in spec.lines if key == "paper" or key.startswith("paper.")},
         hand_coded_tests=tests,

@@ -216,3 +216,15 @@ def test_bad_confirm_argument(spec):
     with pytest.raises(InvalidArgument, match="seed"):
         enumerate_designs(spec, box=(1, 3), confirm=1, seed=-2)
 
+
+
+def test_the_set2_setup_pickles_with_plain_pickle():
+    """Local workers started with spawn (macOS, Windows) get the setup by plain pickle, not
+    cloudpickle: the spec's read-only ``paper:`` block must not travel as a mappingproxy."""
+    import pickle
+    from pathlib import Path
+
+    spec = load_spec(Path(__file__).resolve().parents[2] / "specs" / "set2.yaml")
+    base = ConfirmBase.from_spec(spec, prepare(spec))
+    again = pickle.loads(pickle.dumps(base))
+    assert again.setup.paper == base.setup.paper and again.setup.paper["offsets"]["start"] == ["(N0-1)", "(E2-1)"]
