@@ -227,4 +227,4 @@ def test_the_set2_setup_pickles_with_plain_pickle():
     spec = load_spec(Path(__file__).resolve().parents[2] / "specs" / "set2.yaml")
     base = ConfirmBase.from_spec(spec, prepare(spec))
     again = pickle.loads(pickle.dumps(base))
-    assert again.setup.paper == base.setup.paper and again.setup.paper["offsets"]["start"] == ["(N0-1)", "(E2-1)"]
+    assert again.setup.paper == base.setup.paper and tuple(again.setup.paper["offsets"]["start"]) == ("(N0-1)", "(E2-1)")
