@@ -27,6 +27,7 @@ from psrverify.experiments.similarity import discriminability
 from psrverify.planning.evaluation import RandomController, Return
 from psrverify.planning.qlearning import CMACQ, train_q
 from psrverify.results import CheckTransfer
+from psrverify.transfer.belief_offsets import BELIEF_VARIANTS
 
 if TYPE_CHECKING:
     from psrverify.spec import Spec
@@ -106,10 +107,15 @@ def _controls(
     qmdp_progress: Progress | None,
     exhaustive_progress: Progress | None,
 ) -> dict[str, Return]:
-    """Algorithm 3 with QMDP on the source, then with the exhaustive optimum offsets (module docstring)."""
-    return {
+    """Algorithm 3 with QMDP on the source, then with the exhaustive optimum offsets (module
+    docstring), then (fitness variants with an exact optimum over the simplex) with the
+    optimal source belief instead of a history offset (paper sec. 6)."""
+    out = {
         "qmdp_source": setup.run_validating(q, episodes, rng, progress=qmdp_progress, source_policy="qmdp").result,
         "exhaustive_offsets": setup.run_validating(
             q, episodes, rng, progress=exhaustive_progress, exhaustive_length=setup.experiment.exhaustive_length
         ).result,
     }
+    if setup.genetic.fitness in BELIEF_VARIANTS:  # cheap (no search): after the others, which it leaves unchanged
+        out["belief_offsets"] = setup.run_validating(q, episodes, rng, offsets="belief").result
+    return out

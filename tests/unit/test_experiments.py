@@ -206,8 +206,9 @@ def test_check_run_on_a_copy(specs):
     assert result.validating_test_projection.mean > result.random.ci95[1]
     assert result.decision_ms > 0 and sum(result.sources_chosen.values()) > 0
     assert q.episodes == spec.planning.episodes
-    # The controls: QMDP on the source, and the exhaustive optimum offsets.
-    assert set(shape["controls"]) == {"qmdp_source", "exhaustive_offsets"}
+    # The controls: QMDP on the source, the exhaustive optimum offsets, the optimal source belief.
+    assert spec.genetic.fitness == "product"
+    assert set(shape["controls"]) == {"qmdp_source", "exhaustive_offsets", "belief_offsets"}
     for control in result.controls.values():
         assert control.episodes == control_episodes(spec.experiment.check_episodes)
         assert control.mean > result.random.mean
