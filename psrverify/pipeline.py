@@ -256,6 +256,28 @@ def quick_reproduce_spec(spec: Spec) -> Spec:
     return dataclasses.replace(spec, experiment=experiment, genetic=genetic)
 
 
+def _verify(
+    task: Task,
+    rng: np.random.Generator,
+    default_length: int | None,
+    length: int | None,
+    quick: bool,
+    progress: Progress | None,
+) -> TaskVerification:
+    """One task's checks: bounded tables of ``length`` steps (default: the spec's ``check_length``)."""
+    check_length = length if length is not None else default_length
+    return verify_task(
+        task.pomdp,
+        role=task.role,
+        rng=rng,
+        history_length=check_length,
+        test_length=check_length,
+        samples=10 if quick else 30,
+        strict_lengths=length is not None,
+        progress=progress,
+    )
+
+
 def run_check(
     spec: Spec,
     *,
@@ -289,17 +311,7 @@ def run_check(
     for i, task in enumerate(spec.tasks):
         if progress is not None:
             progress("verifying PSRs", i, len(spec.tasks))
-        check_length = length if length is not None else spec.experiment.check_length
-        result = verify_task(
-            task.pomdp,
-            role=task.role,
-            rng=np.random.default_rng(check_seeds[i]),
-            history_length=check_length,
-            test_length=check_length,
-            samples=10 if quick else 30,
-            strict_lengths=length is not None,
-            progress=progress,
-        )
+        result = _verify(task, np.random.default_rng(check_seeds[i]), spec.experiment.check_length, length, quick, progress)
         verified.append(result)
         if planning and task.rewards is not None:
             plans[task.name], q_functions[task.name] = plan_task(

@@ -91,10 +91,8 @@ def run_reproduce(
     (or ``executor``): the same result either way.  ``progress(done, total)`` counts
     the sweeps' jobs.  ``keep_partial``: an interrupt or a failed sweep job returns
     what finished (module docstring) instead of propagating, once the spec is prepared.
-    ``future_work``: also the section "The paper's future work" (every remedy on the spec's
-    design, :mod:`~psrverify.experiments.future_work`; needs ``spec``); its over-designs rates
-    come from a design sweep (:func:`~psrverify.experiments.future_work.with_design_rates`).
-    """
+    ``future_work``: also the section "The paper's future work" (needs ``spec``;
+    :mod:`~psrverify.experiments.future_work`)."""
     t0 = time.perf_counter()
     if setup is None:
         if spec is None:
