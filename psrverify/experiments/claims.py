@@ -220,6 +220,11 @@ def claim_core_test_projection(c: ClaimInputs) -> Claim | None:
     )
 
 
+def intervals_overlap(a: TrialSummary | Return, b: TrialSummary | Return) -> bool:
+    """The claims' criterion of "converges to": the two 95% intervals overlap."""
+    return a.ci95[1] >= b.ci95[0] and b.ci95[1] >= a.ci95[0]
+
+
 def claim_validating_transfer(c: ClaimInputs) -> Claim | None:
     """Algorithm 3 converges to the Q-learning return (Figs. 4-5): the intervals overlap."""
     stated = c.figure("validating_test_projection")
@@ -227,7 +232,7 @@ def claim_validating_transfer(c: ClaimInputs) -> Claim | None:
     if stated is None or q is None or transfer is None:
         return None
     g = c.setup.genetic
-    overlap = transfer.ci95[1] >= q.ci95[0] and q.ci95[1] >= transfer.ci95[0]
+    overlap = intervals_overlap(transfer, q)
     return Claim(
         "validating-test transfer converges to the Q-learning return",
         f"about {_fmt(_number(stated, 'validating_test_projection'))}, the Q-learning return "

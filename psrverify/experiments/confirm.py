@@ -47,6 +47,7 @@ from psrverify.experiments.claims import (
     claim_offsets_at_start,
     claim_similarities_at_probe,
     claim_validating_transfer,
+    intervals_overlap,
     paper_claims,
 )
 from psrverify.experiments.mapping import map_sources
@@ -191,7 +192,8 @@ class ConfirmedDesign:
     (``returns``: the references and the paper's method as ``"validating"``; ``methods``: every
     method's Algorithm 3 return by name; ``converged``: per method, the claims table's verdict
     of "validating-test transfer converges to the Q-learning return" on that method's returns,
-    None where the spec states no figure).  ``trials``: the per-trial outcomes (not compared)."""
+    by its criterion (the intervals overlap), judged whether or not the spec states the paper's
+    figure).  ``trials``: the per-trial outcomes (not compared)."""
 
     claims: tuple[tuple[str, bool | None, str], ...]
     returns: Mapping[str, TrialSummary]
@@ -343,16 +345,12 @@ def _summaries(outcomes: Sequence[TrialOutcome], setup: TransferSetup) -> dict[s
     return out
 
 
-def _converges(setup: TransferSetup, q_learning: TrialSummary, transfer: TrialSummary) -> bool | None:
-    """The claims table's verdict on "validating-test transfer converges to the Q-learning
-    return" for ``transfer`` (:func:`~psrverify.experiments.claims.claim_validating_transfer`)."""
-    judged = paper_claims(
-        setup,
-        summaries={"q_learning": q_learning, "transfer": transfer},
-        reduced=setup.experiment.trials < PAPER_TRIALS,
-        claims=(claim_validating_transfer,),
-    )
-    return judged[0].holds if judged else None
+def _converges(q_learning: TrialSummary, transfer: TrialSummary) -> bool:
+    """Whether ``transfer`` converges to the target's Q-learning return by the claims table's
+    criterion (:func:`~psrverify.experiments.claims.intervals_overlap`, as
+    :func:`~psrverify.experiments.claims.claim_validating_transfer` judges it), whether or not
+    the spec states the paper's figure."""
+    return intervals_overlap(transfer, q_learning)
 
 
 def _judge(
@@ -389,7 +387,7 @@ def _judge(
     per_method = {
         m.name: _summary([o.methods[m.name] for o in outcomes], setup.experiment.episodes) for m in methods
     }
-    converged = {name: _converges(setup, summaries["target_q_learning"], s) for name, s in per_method.items()}
+    converged = {name: _converges(summaries["target_q_learning"], s) for name, s in per_method.items()}
     return ConfirmedDesign(tuple(claims), summaries, per_method, converged, tuple(outcomes))
 
 
