@@ -85,7 +85,7 @@ def future_work_markdown(fw: FutureWork | None) -> list[str]:
     ]
     if fw.designs_source:
         lines += [
-            f"Over designs: the confirmed sample of the design sweep `{fw.designs_source}` "
+            f"Over designs: the confirmed sample of the design sweep {fw.designs_source} "
             f"({fw.designs_total} designs in all); rates with Wilson 95% intervals (figure `{FIGURE_STEM}.png`).",
             "",
         ]
