@@ -1,4 +1,4 @@
-"""Does the chosen validating-test set do better than the hand-coded one? (NOTES-choice.md)
+"""Does the chosen validating-test set do better than the hand-coded one? (README, "The paper's future work")
 
 Screening proxy (experiments/designs/screening.py: exhaustive optimum offsets up to
 experiment.exhaustive_length, QMDP-perfect source policy after them): is Algorithm 3's action at

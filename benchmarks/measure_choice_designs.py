@@ -1,6 +1,6 @@
 """Algorithm 3's return (belief offsets, exact and cheap) on a sample of designs, with the
 hand-coded validating tests, the tests each criterion chooses on that design, and the
-oracle's (NOTES-choice.md).  One CMAC Q-learning per design (seed = design number).
+oracle's (README, "The paper's future work").  One CMAC Q-learning per design (seed = design number).
 
     python benchmarks/measure_choice_designs.py specs/set2.yaml reports/set2-designs-4x4.json [N] [episodes] [belief|history]
 

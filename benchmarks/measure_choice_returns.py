@@ -1,5 +1,5 @@
 """Algorithm 3's return in the target with the hand-coded validating tests, the chosen ones
-(criteria ``separation`` and ``margin``) and the oracle's (NOTES-choice.md).
+(criteria ``separation`` and ``margin``) and the oracle's (README, "The paper's future work").
 
 Per trial: every task's CMAC Q-learning from one seed, then Algorithm 3 with belief offsets
 (exact, cheap) and with the paper's genetic history-offset search, each set of tests on the

@@ -204,7 +204,7 @@ def test_mapping_applies_only_to_sources(tmp_path):
 def test_transfer_from_the_rotated_maze_works_only_under_the_mapping(tmp_path):
     """Algorithm 3 (belief offsets, the same seeds): by name the rotated source never reaches the
     pellet; under the chosen rotation it does, and returns exactly what a copy of the target
-    would (measured: neither converges to target Q-learning's return, see NOTES-mapping.md)."""
+    would (measured: neither converges to target Q-learning's return, see the README, "The paper's future work")."""
     setup = prepare(load_model(str(ROTATED_SPEC)))
     q = train_all(setup, np.random.default_rng(0))
     target_q = setup.run(setup.target_controller(q), 50, np.random.default_rng(1))
@@ -263,7 +263,7 @@ def test_an_unknown_mapping_option_is_refused_with_exit_2(tmp_path, capsys):
 def test_core_test_projection_from_the_rotated_maze_converges_only_under_the_mapping():
     """Algorithm 2 (the same seeds): under the rotation the source's core tests project exactly
     onto the target, and the transfer's return meets target Q-learning's (the claims' criterion:
-    the intervals overlap); by name it does not (measured over 5 seeds in NOTES-mapping.md)."""
+    the intervals overlap); by name it does not (measured over 5 seeds: the README, "The paper's future work")."""
     setup = prepare(load_model(str(ROTATED_SPEC)))
     q = train_all(setup, np.random.default_rng(1))
     target_q = setup.run(setup.target_controller(q), 100, np.random.default_rng(101))
