@@ -27,7 +27,7 @@ import shlex
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from psrverify.cli import check, designs, equivalent, export, predict, reproduce
 from psrverify.cli.common import (
@@ -97,8 +97,28 @@ def _command_line(argv: Sequence[str]) -> str:
     return shlex.join(["python", "-m", "psrverify", *argv])
 
 
+def _ignore_interrupts_in_callbacks() -> None:
+    """A Ctrl-C that lands inside a callback Python cannot raise from (an import lock's
+    weakref callback, a finaliser) is "ignored" by the interpreter, which prints it with a
+    traceback through ``sys.unraisablehook``; the command has already handled the interrupt
+    (or will see the next one), so such a KeyboardInterrupt is dropped silently.  Every other
+    unraisable exception still goes to the previous hook."""
+    previous = sys.unraisablehook
+    if getattr(previous, "psrverify", False):
+        return
+
+    def hook(unraisable: Any) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return
+        previous(unraisable)
+
+    hook.psrverify = True  # type: ignore[attr-defined]
+    sys.unraisablehook = hook
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status (see the module docstring)."""
+    _ignore_interrupts_in_callbacks()
     try:
         # One BLAS thread per process (set before numpy is first imported, which the
         # commands do lazily): the sweeps run a process per core, and a multithreaded
