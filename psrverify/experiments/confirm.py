@@ -345,14 +345,6 @@ def _summaries(outcomes: Sequence[TrialOutcome], setup: TransferSetup) -> dict[s
     return out
 
 
-def _converges(q_learning: TrialSummary, transfer: TrialSummary) -> bool:
-    """Whether ``transfer`` converges to the target's Q-learning return by the claims table's
-    criterion (:func:`~psrverify.experiments.claims.intervals_overlap`, as
-    :func:`~psrverify.experiments.claims.claim_validating_transfer` judges it), whether or not
-    the spec states the paper's figure."""
-    return intervals_overlap(transfer, q_learning)
-
-
 def _judge(
     setup: TransferSetup,
     optimal: Sequence[tuple[str, ...]],
@@ -387,7 +379,8 @@ def _judge(
     per_method = {
         m.name: _summary([o.methods[m.name] for o in outcomes], setup.experiment.episodes) for m in methods
     }
-    converged = {name: _converges(summaries["target_q_learning"], s) for name, s in per_method.items()}
+    # the claims table's criterion (claim_validating_transfer), judged whether or not the spec states the figure
+    converged = {name: intervals_overlap(s, summaries["target_q_learning"]) for name, s in per_method.items()}
     return ConfirmedDesign(tuple(claims), summaries, per_method, converged, tuple(outcomes))
 
 

@@ -25,13 +25,14 @@ import numpy as np
 
 from psrverify.errors import PsrVerifyError
 from psrverify.executor import Executor
-from psrverify.experiments.confirm import ConfirmBase, confirm_designs
+from psrverify.experiments.confirm import ConfirmBase, ConfirmedDesign, confirm_designs
 from psrverify.experiments.designs.claims import CLAIM_PROBE, CLAIM_START
 from psrverify.experiments.designs.screening import target_view
 from psrverify.experiments.methods import METHODS, TransferMethod, method_setup
 from psrverify.experiments.setup import TransferSetup
 from psrverify.experiments.sweeps import TrialSummary
 from psrverify.stats import wilson_interval
+from psrverify.transfer.mapping import MappingChoice
 
 if TYPE_CHECKING:
     from psrverify.spec import Spec
@@ -79,19 +80,17 @@ class FutureWork:
 def _chosen(setup: TransferSetup) -> tuple[str, ...]:
     """The validating tests and mappings a method's setup runs with, as lines."""
     lines = [f"validating tests: {', '.join(setup.validating_texts)}"]
-    for source, choice in zip(setup.sources, getattr(setup, "mappings", ()) or ()):
+    for source, choice in zip(setup.sources, setup.mappings):
         if choice is not None:
             lines.append(f"{source.name}: {describe_mapping(choice)}")
     return tuple(lines)
 
 
-def describe_mapping(choice: Any) -> str:
+def describe_mapping(choice: MappingChoice) -> str:
     """A chosen mapping in one line (its label, whether it is proved an equivalence, its distance)."""
-    label = getattr(getattr(choice, "mapping", None), "label", "?")
-    if getattr(choice, "equivalent", False):
-        return f"mapping {label} (equivalent to the target, proved)"
-    distance = getattr(choice, "distance", None)
-    return f"mapping {label}" + (f" (distance {float(distance):.4g})" if distance is not None else "")
+    if choice.equivalent:
+        return f"mapping {choice.label} (equivalent to the target, proved)"
+    return f"mapping {choice.label} (distance {float(choice.distance):.4g})"
 
 
 def run_future_work(
@@ -146,7 +145,7 @@ def _confirm_spec_design(
     seed: np.random.SeedSequence,
     workers: int,
     executor: Executor | None,
-) -> Any:
+) -> ConfirmedDesign:
     """The spec's own design confirmed with every usable method (no maze replaced)."""
     base = ConfirmBase.from_spec(spec, setup, tuple(methods))
     optimal: tuple[tuple[str, ...], ...] = ()

@@ -33,7 +33,7 @@ from fractions import Fraction
 
 from psrverify.errors import LimitExceeded, PsrVerifyError
 from psrverify.notation import Steps
-from psrverify.psr.model import LinearPSR
+from psrverify.psr.model import LinearPSR, dot, vec_mat
 from psrverify.validation import check_int
 
 __all__ = ["DEFAULT_LENGTH", "MAX_TESTS", "Distance", "psr_distance"]
@@ -56,20 +56,6 @@ class Distance:
     length: int
     test: Steps
     tests: int
-
-
-def _vec_mat(u: Vector, matrix: Sequence[Sequence[Fraction]]) -> Vector:
-    out = [Fraction(0)] * len(u)  # u M_ao = sum_i u_i (row i of M_ao)
-    for x, row in zip(u, matrix):
-        if x:
-            for j, y in enumerate(row):
-                if y:
-                    out[j] += x * y
-    return tuple(out)
-
-
-def _dot(u: Vector, v: Sequence[Fraction]) -> Fraction:
-    return sum((x * y for x, y in zip(u, v) if x and y), Fraction(0))
 
 
 def _letters(a: LinearPSR, b: LinearPSR) -> list[tuple[str, str, int, int, int, int]]:
@@ -107,13 +93,13 @@ def psr_distance(a: LinearPSR, b: LinearPSR, *, length: int = DEFAULT_LENGTH, ma
                         f"the distance of {a.name!r} and {b.name!r} up to length {length} needs more than "
                         f"{max_tests} tests; use a shorter length"
                     )
-                pa, pb = _dot(ua, a.m[ia][oa]), _dot(ub, b.m[ib][ob])
+                pa, pb = dot(ua, a.m[ia][oa]), dot(ub, b.m[ib][ob])
                 if pa == 0 and pb == 0:
                     continue
                 longer = (*test, (x, y))
                 if abs(pa - pb) > best:
                     best, where = abs(pa - pb), longer
                 if not last:
-                    nxt.append((longer, _vec_mat(ua, a.M[ia][oa]), _vec_mat(ub, b.M[ib][ob])))
+                    nxt.append((longer, vec_mat(ua, a.M[ia][oa]), vec_mat(ub, b.M[ib][ob])))
         level = nxt
     return Distance(distance=best, length=length, test=where, tests=tests)

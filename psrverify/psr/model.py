@@ -24,7 +24,7 @@ from psrverify.errors import ModelError, NumericalError
 from psrverify.numeric import to_float
 from psrverify.pomdp import Encoded
 
-__all__ = ["LinearPSR", "FloatPSR", "IntegerLetters", "LazyTable"]
+__all__ = ["LinearPSR", "FloatPSR", "IntegerLetters", "LazyTable", "vec_mat", "dot"]
 
 
 Vector = tuple[Fraction, ...]
@@ -35,7 +35,8 @@ def _mat_vec(matrix: Matrix, vector: Vector) -> Vector:
     return tuple(sum((x * y for x, y in zip(row, vector) if x and y), Fraction(0)) for row in matrix)
 
 
-def _vec_mat(vector: Vector, matrix: Matrix) -> Vector:
+def vec_mat(vector: Vector, matrix: Matrix) -> Vector:
+    """The row vector times the matrix, exactly (zeros skipped)."""
     n = len(matrix[0]) if matrix else 0
     out = [Fraction(0)] * n
     for x, row in zip(vector, matrix):
@@ -46,7 +47,8 @@ def _vec_mat(vector: Vector, matrix: Matrix) -> Vector:
     return tuple(out)
 
 
-def _dot(u: Vector, v: Vector) -> Fraction:
+def dot(u: Vector, v: Vector) -> Fraction:
+    """The exact dot product (zeros skipped)."""
     return sum((x * y for x, y in zip(u, v) if x and y), Fraction(0))
 
 
@@ -178,13 +180,13 @@ class LinearPSR:
 
     def update(self, prediction: Vector, action: int, observation: int) -> Vector:
         """Eq. (1): P(Q|hao) = p M_ao / (p · m_ao); an impossible step is an error."""
-        denominator = _dot(prediction, self.m[action][observation])
+        denominator = dot(prediction, self.m[action][observation])
         if denominator == 0:
             raise ModelError(
                 f"step ({self.actions[action]}, {self.observations[observation]}) "
                 f"has probability 0 in task {self.name!r}"
             )
-        numerator = _vec_mat(prediction, self.M[action][observation])
+        numerator = vec_mat(prediction, self.M[action][observation])
         return tuple(x / denominator for x in numerator)
 
     def prediction_after(self, history: Encoded) -> Vector:
@@ -214,7 +216,7 @@ class LinearPSR:
 
     def predict(self, test: Encoded, history: Encoded = ()) -> Fraction:
         """Eq. (2): P(t|h) = P(Q|h) · m_t, exactly."""
-        return _dot(self.prediction_after(history), self.m_test(test))
+        return dot(self.prediction_after(history), self.m_test(test))
 
     def __getstate__(self) -> dict[str, object]:
         # Cached flint values do not pickle; they are derived again on use.

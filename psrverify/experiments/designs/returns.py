@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -59,6 +60,13 @@ class CellMDP:
     step: float
     reward: float
     horizon: int
+
+    @cached_property
+    def optimum(self) -> float:
+        """The expected return from the start of the first exact optimal action at every cell
+        (computed once: every listed design of a target quotes it)."""
+        best = np.argmax(self.optimal, axis=1)[None, :]
+        return float(_policy_return(self, best)[0])
 
 
 def cell_mdp(maze: Maze, params: PocmanParams, mdp: ExactMDP, horizon: int) -> CellMDP:
@@ -138,9 +146,8 @@ def return_grid(mdp: CellMDP, actions: Sequence[np.ndarray]) -> tuple[np.ndarray
 
 
 def optimal_return(mdp: CellMDP) -> float:
-    """The expected return from the start of the first exact optimal action at every cell."""
-    best = np.argmax(mdp.optimal, axis=1)[None, :]
-    return float(_policy_return(mdp, best)[0])
+    """:attr:`CellMDP.optimum`."""
+    return mdp.optimum
 
 
 def return_text(mdp: CellMDP, holds: bool, value: float, policy_cells: int) -> str:
@@ -148,6 +155,6 @@ def return_text(mdp: CellMDP, holds: bool, value: float, policy_cells: int) -> s
     verdict = "optimal" if holds else "not optimal"
     return (
         f"proxy (cells visible, exhaustive offsets, QMDP sources): policy {verdict} from the start; "
-        f"expected return {value:+.2f}, optimal {optimal_return(mdp):+.2f} over {mdp.horizon} steps "
+        f"expected return {value:+.2f}, optimal {mdp.optimum:+.2f} over {mdp.horizon} steps "
         f"({policy_cells} cells)"
     )
