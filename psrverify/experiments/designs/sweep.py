@@ -120,7 +120,7 @@ def enumerate_designs(
     the same training, each design's sources mapped by ``mapping`` first (``map_sources``'s
     mode).  (Over 60 lines only by its argument table: the sweep's options, each a keyword.)"""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
-    if spec.validating_auto is not None:  # every design screened with the tests chosen on the spec's own
+    if getattr(spec, "validating_auto", None) is not None:  # every design screened with the tests chosen on the spec's own
         spec = spec_with_chosen_tests(spec)
     clock = [time.perf_counter()]
     spaces = task_spaces(spec, spec_facts(spec, facts), box)
