@@ -45,10 +45,22 @@ from psrverify.params import FITNESS_VARIANTS
 from psrverify.pomdp import Encoded
 from psrverify.psr.model import FloatPSR
 
-__all__ = ["DOT_FLOOR", "fitness_from_projections", "history_fitness"]
+__all__ = ["DOT_FLOOR", "fitness_from_projections", "ordered_dot", "history_fitness"]
 
 #: The ``paper`` variant divides by the dot product; below this it divides by this.
 DOT_FLOOR = 1e-12
+
+
+def ordered_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``sum_v a[..., v] b[..., v]`` added left to right, each product rounded on its own (no
+    BLAS, no einsum, no fused multiply-add): the order the compiled genetic search
+    (:mod:`psrverify.transfer.kernels`) repeats, so both give the same bits."""
+    if a.shape[-1] == 0:
+        return np.zeros(np.broadcast_shapes(a.shape, b.shape)[:-1])
+    out = a[..., 0] * b[..., 0]
+    for v in range(1, a.shape[-1]):
+        out = out + a[..., v] * b[..., v]
+    return np.asarray(out)
 
 
 def fitness_from_projections(
@@ -57,11 +69,16 @@ def fitness_from_projections(
     chi_target: np.ndarray,
     variant: str,
     min_probability: float = 1e-12,
+    *,
+    ordered: bool = False,
 ) -> np.ndarray:
     """The fitness of Eq. (s1)/(s2) in ``variant`` for ``[N]`` probabilities and ``[N, |V|]``
     source projections against a target projection ``[|V|]`` (or one per row, ``[N, |V|]``);
-    ``-inf`` where the history is impossible."""
-    if chi_target.ndim == 1:
+    ``-inf`` where the history is impossible.  ``ordered``: every dot product by
+    :func:`ordered_dot` (the genetic search's evaluation), else by BLAS/einsum."""
+    if ordered:
+        dot = ordered_dot(chi_source, chi_target)
+    elif chi_target.ndim == 1:
         dot = chi_source @ chi_target
     else:
         dot = np.einsum("nv,nv->n", chi_source, chi_target)
@@ -70,15 +87,19 @@ def fitness_from_projections(
     elif variant == "paper":
         fit = probability / np.maximum(dot, DOT_FLOOR)
     elif variant == "cosine":
-        norms = np.sqrt(np.einsum("...v,...v->...", chi_source, chi_source)) * np.sqrt(
-            np.einsum("...v,...v->...", chi_target, chi_target)
-        )
+        if ordered:
+            norms = np.sqrt(ordered_dot(chi_source, chi_source)) * np.sqrt(ordered_dot(chi_target, chi_target))
+        else:
+            norms = np.sqrt(np.einsum("...v,...v->...", chi_source, chi_source)) * np.sqrt(
+                np.einsum("...v,...v->...", chi_target, chi_target)
+            )
         positive = norms > 0.0
         cos = np.where(positive, dot / np.where(positive, norms, 1.0), 0.0)
         fit = probability * cos
     elif variant == "distance":
         diff = chi_source - chi_target
-        fit = probability / (1.0 + np.sqrt(np.einsum("...v,...v->...", diff, diff)))
+        square = ordered_dot(diff, diff) if ordered else np.einsum("...v,...v->...", diff, diff)
+        fit = probability / (1.0 + np.sqrt(square))
     else:
         raise InvalidArgument(f"fitness must be one of {', '.join(FITNESS_VARIANTS)}, got {variant!r}")
     return np.where(probability > min_probability, fit, -np.inf)

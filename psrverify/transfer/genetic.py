@@ -58,7 +58,8 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.params import FITNESS_VARIANTS, GeneticParams  # re-exported: they live in psrverify.params
-from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes
+from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes, powers
+from psrverify.transfer import kernels
 from psrverify.transfer.fitness import history_fitness
 from psrverify.transfer.offsets import Offset, OffsetGroup, OffsetProblem, offset_of
 from psrverify.transfer.operators import crossover, mutate, sample_histories
@@ -268,13 +269,45 @@ def _lane_offsets(
                 probability,
                 prediction,
                 evaluations,
-                tuple(float(v) for v in trace[:, lane]),
-                tuple(float(v) for v in mean_trace[:, lane]),
+                tuple(trace[:, lane].tolist()),
+                tuple(mean_trace[:, lane].tolist()),
             )
         )
     S = lanes.S
     per_target = [tuple(out[b * S : (b + 1) * S]) for b in range(lanes.B)]
     return per_target if lanes.batched else per_target[0]
+
+
+def _search_compiled(
+    group: OffsetGroup,
+    lanes: _Lanes,
+    pool: np.ndarray,
+    pool_len: np.ndarray,
+    params: GeneticParams,
+    rng: np.random.Generator,
+    k: int,
+) -> tuple[_Best, list[np.ndarray], list[np.ndarray]]:
+    """Steps (2a)-(2g) and elitism on codes, compiled (:func:`psrverify.transfer.kernels.search_codes`):
+    every generation's uniforms drawn here at once (the same stream as ``_draw_uniforms`` a
+    generation), the same numbers as the numpy loop of :func:`search_offsets`."""
+    P, G = params.population, params.generations
+    n = lanes.count * P
+    uniforms = rng.random((G, 28 * n))
+    R = group.initial.shape[1]
+    best = _Best(
+        np.empty(lanes.count), np.empty(lanes.count, dtype=np.int64), np.empty(lanes.count, dtype=np.int64),
+        np.empty(lanes.count), np.empty((lanes.count, R)),
+    )
+    traces, fits = np.empty((G + 1, lanes.count)), np.empty((G + 1, lanes.count, P))
+    rates = np.array([params.crossover, params.short_cut_weight, params.mutation, params.indel, params.append])
+    kernels.search_codes(
+        np.ascontiguousarray(pool), np.ascontiguousarray(pool_len), lanes.source, np.ascontiguousarray(lanes.chi),
+        group.max_lengths[lanes.source], uniforms, group.prefixes, group.table, group.readout, powers(group),
+        group.prefix_depth, group.n_actions, group.n_observations, kernels.VARIANT_CODES[params.fitness],
+        float(params.min_probability), P, k, rates, float(params.rejection),
+        best.fit, best.row, best.length, best.prob, best.pred, traces, fits,
+    )
+    return best, list(traces), [_finite_mean(f) for f in fits]
 
 
 def search_offsets(
@@ -305,6 +338,9 @@ def search_offsets(
     L = pool.shape[1]
     pool = encode_rows(group, pool).reshape(lanes.count, per) if codes else pool.reshape(lanes.count, per, L)
     pool_len = pool_len.reshape(lanes.count, per)
+    if codes and kernels.compiled():
+        best, traces, means = _search_compiled(group, lanes, pool, pool_len, params, rng, k)
+        return _lane_offsets(group, lanes, best, traces, means, P + G * C, params)
     pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
     fit, prob, pred = _evaluate_lanes(group, lanes, pop, lens, params)
     best = _Best.of(fit, pop, lens, prob, pred)

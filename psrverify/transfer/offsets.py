@@ -281,7 +281,7 @@ class OffsetGroup:
             index = steps[:, depth:used] if self.size == 1 else steps[:, depth:used] + (groups * K)[:, None]
             table = self.table
             for t in range(used - depth):
-                q = np.einsum("nr,nrs->ns", q, np.take(table, index[:, t], axis=0))
+                q = _advance(q, np.take(table, index[:, t], axis=0))
         return self._read_out(q, groups, chi_target, variant, min_probability)
 
     def evaluate_codes(
@@ -303,7 +303,7 @@ class OffsetGroup:
         table = self.table
         for t in range(depth, used):
             index = (codes // K ** (L - 1 - t)) % K
-            q = np.einsum("nr,nrs->ns", q, np.take(table, index + groups * K if self.size > 1 else index, axis=0))
+            q = _advance(q, np.take(table, index + groups * K if self.size > 1 else index, axis=0))
         return self._read_out(q, groups, chi_target, variant, min_probability)
 
     def _read_out(
@@ -312,15 +312,25 @@ class OffsetGroup:
         """Fitness, probability and prediction vector from the unnormalised P(hQ) ``q [N, R]``."""
         n = q.shape[0]
         n_v = self.validating.shape[2]
-        out = q @ self.readout  # [N, S (V + 1)]
+        out = _advance(q, self.readout)  # [N, S (V + 1)]
         if self.size > 1:
             out = np.take(out.reshape(n * self.size, n_v + 1), np.arange(n) * self.size + groups, axis=0)
         probability = out[:, n_v]
         possible = probability > min_probability
         scale = 1.0 / np.where(possible, probability, 1.0)
         chi = out[:, :n_v] * scale[:, None]
-        fit = fitness_from_projections(probability, chi, chi_target, variant, min_probability)
+        fit = fitness_from_projections(probability, chi, chi_target, variant, min_probability, ordered=True)
         return fit, probability, q * scale[:, None]
+
+
+def _advance(q: np.ndarray, mats: np.ndarray) -> np.ndarray:
+    """``q [N, R]`` times ``mats`` (one ``[R, C]`` matrix, or one per row ``[N, R, C]``), each
+    entry added left to right over r with every product rounded on its own (no BLAS, no
+    einsum, no fused multiply-add): the order :mod:`psrverify.transfer.kernels` repeats."""
+    out = q[:, 0, None] * mats[..., 0, :]
+    for r in range(1, q.shape[1]):
+        out = out + q[:, r, None] * mats[..., r, :]
+    return out
 
 
 def population_fitness(
