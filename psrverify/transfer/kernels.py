@@ -367,3 +367,38 @@ def search_codes(pool: Any, pool_len: Any, src: Any, chi: Any, limits: Any, unif
             for j in range(P):
                 pop[lane, j], lens[lane, j], fit[lane, j] = batch[lane, keep[lane, j]], b_len[lane, keep[lane, j]], b_fit[lane, keep[lane, j]]
         fits[g + 1] = fit
+
+
+@_njit
+def sample_by_prefixes(groups: Any, lengths: Any, actions: Any, draws: Any, pairs: Any, n_o: int, depth: int,
+                       K: int, steps: Any) -> None:
+    """The loop of :func:`~psrverify.transfer.operators._sample_by_prefixes` on its pre-drawn
+    ``actions``, ``draws`` ``[T, count]`` (``T`` the longest drawn length): each history's
+    steps into ``steps [count, L]`` (filled with the pad) and its length into ``lengths``
+    (shortened at a dead end), with the same cumulative sums and comparisons."""
+    count, T = groups.shape[0], actions.shape[0]
+    n_pairs = pairs.shape[1]
+    pad = n_pairs
+    cdf = np.empty(n_o)
+    for i in range(count):
+        row = groups[i] * K**depth + (K**depth - 1)  # the empty history: all pads
+        for t in range(T):
+            a = actions[t, i]
+            for o in range(n_o):
+                p = max(pairs[row, a * n_o + o], 0.0)
+                cdf[o] = p if o == 0 else cdf[o - 1] + p
+            draw = draws[t, i] * cdf[n_o - 1]
+            obs = 0
+            for o in range(n_o):
+                if cdf[o] <= draw:
+                    obs += 1
+            obs = min(obs, n_o - 1)
+            step_p = max(pairs[row, a * n_o + obs], 0.0)
+            live = lengths[i] > t and step_p > 0
+            if lengths[i] > t and not live:
+                lengths[i] = t  # a dead end (float noise) stops there
+            if live:
+                pair = a * n_o + obs
+                steps[i, t] = pair
+                if t < depth:
+                    row += (pair - pad) * K ** (depth - 1 - t)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from psrverify.params import GeneticParams
+from psrverify.transfer import kernels
 from psrverify.transfer.offsets import OffsetGroup, OffsetProblem
 
 __all__ = ["sample_histories", "random_histories", "crossover", "mutate"]
@@ -60,6 +61,13 @@ def _sample_by_prefixes(
     K = group.n_pairs + 1
     lengths = np.floor(rng.random(count) * (group.max_lengths[groups] + 1)).astype(np.int64)
     steps = np.full((count, L), group.pad, dtype=np.int64)
+    if kernels.compiled():  # the same draws, in the same order; the loop compiled
+        T = int(lengths.max(initial=0))
+        actions, draws = np.empty((T, count), dtype=np.int64), np.empty((T, count))
+        for t in range(T):
+            actions[t], draws[t] = rng.integers(n_a, size=count), rng.random(count)
+        kernels.sample_by_prefixes(groups, lengths, actions, draws, pairs, n_o, depth, K, steps)
+        return steps, lengths
     flat = pairs.reshape(-1)
     row = groups * K**depth + (K**depth - 1)  # the empty history: all pads
     rows = np.arange(count)

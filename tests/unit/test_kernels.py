@@ -135,3 +135,20 @@ def test_ordered_fitness_is_the_blas_fitness_up_to_rounding():
             fitness_from_projections(prob, chi, target, variant),
             rtol=1e-9,
         )
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_sampling_draws_the_numpy_histories(monkeypatch, seed):
+    from psrverify.transfer.operators import _sample_by_prefixes
+
+    params = GeneticParams(max_length=4)
+    group = OffsetGroup.create(tuple(_problem(m, params) for m in MAZES[:3]))
+    assert group.prefix_pairs is not None and group.length <= group.prefix_depth + 1
+    owners = np.random.default_rng(seed).integers(group.size, size=3000)
+    monkeypatch.delenv("PSRVERIFY_NO_NUMBA", raising=False)
+    compiled = _sample_by_prefixes(group, owners, np.random.default_rng(seed), group.prefix_pairs)
+    monkeypatch.setenv("PSRVERIFY_NO_NUMBA", "1")
+    plain = _sample_by_prefixes(group, owners, np.random.default_rng(seed), group.prefix_pairs)
+    assert set(plain[1].tolist()) >= {0, 4}
+    for a, b in zip(compiled, plain):
+        np.testing.assert_array_equal(a, b)
