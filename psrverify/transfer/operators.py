@@ -63,10 +63,10 @@ def _sample_by_prefixes(
     steps = np.full((count, L), group.pad, dtype=np.int64)
     if kernels.compiled():  # the same draws, in the same order; the loop compiled
         T = int(lengths.max(initial=0))
-        actions, draws = np.empty((T, count), dtype=np.int64), np.empty((T, count))
+        drawn_actions, draws = np.empty((T, count), dtype=np.int64), np.empty((T, count))
         for t in range(T):
-            actions[t], draws[t] = rng.integers(n_a, size=count), rng.random(count)
-        kernels.sample_by_prefixes(groups, lengths, actions, draws, pairs, n_o, depth, K, steps)
+            drawn_actions[t], draws[t] = rng.integers(n_a, size=count), rng.random(count)
+        kernels.sample_by_prefixes(groups, lengths, drawn_actions, draws, pairs, n_o, depth, K, steps)
         return steps, lengths
     flat = pairs.reshape(-1)
     row = groups * K**depth + (K**depth - 1)  # the empty history: all pads
