@@ -68,10 +68,10 @@ __all__ = ["GeneticParams", "FITNESS_VARIANTS", "search_offset", "search_offsets
 
 
 def _finite_mean(fitness: np.ndarray) -> np.ndarray:
-    """Mean of each row's finite entries (nan for a row with none)."""
+    """Mean of each row's finite entries (nan for a row with none), over the last axis."""
     finite = np.isfinite(fitness)
-    count = finite.sum(axis=1)
-    total = np.where(finite, fitness, 0.0).sum(axis=1)
+    count = finite.sum(axis=-1)
+    total = np.where(finite, fitness, 0.0).sum(axis=-1)
     return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
@@ -287,27 +287,31 @@ def _search_compiled(
     rng: np.random.Generator,
     k: int,
 ) -> tuple[_Best, list[np.ndarray], list[np.ndarray]]:
-    """Steps (2a)-(2g) and elitism on codes, compiled (:func:`psrverify.transfer.kernels.search_codes`):
-    every generation's uniforms drawn here at once (the same stream as ``_draw_uniforms`` a
-    generation), the same numbers as the numpy loop of :func:`search_offsets`."""
+    """Steps (1)-(2g) and elitism on codes, compiled (:mod:`psrverify.transfer.kernels`): the
+    uniforms drawn a few generations at a time into one reused buffer (the same stream as
+    ``_draw_uniforms`` a generation), the same numbers as the numpy loop of :func:`search_offsets`."""
     P, G = params.population, params.generations
-    n = lanes.count * P
-    uniforms = rng.random((G, 28 * n))
-    R = group.initial.shape[1]
-    best = _Best(
-        np.empty(lanes.count), np.empty(lanes.count, dtype=np.int64), np.empty(lanes.count, dtype=np.int64),
-        np.empty(lanes.count), np.empty((lanes.count, R)),
-    )
-    traces, fits = np.empty((G + 1, lanes.count)), np.empty((G + 1, lanes.count, P))
+    n, count, R = lanes.count * P, lanes.count, group.initial.shape[1]
+    best = _Best(np.empty(count), np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64), np.empty(count), np.empty((count, R)))
+    traces, fits = np.empty((G + 1, count)), np.empty((G + 1, count, P))
+    pool, pool_len, chi = np.ascontiguousarray(pool), np.ascontiguousarray(pool_len), np.ascontiguousarray(lanes.chi)
+    pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
+    model = (group.prefixes, group.table, group.readout, powers(group), group.prefix_depth)
+    variant, floor = kernels.VARIANT_CODES[params.fitness], float(params.min_probability)
+    kernels.start_search(pop, lens, lanes.source, chi, *model, variant, floor, fits[0], best.fit, best.row, best.length, best.prob, best.pred)
+    traces[0], fit = best.fit, fits[0].copy()
     rates = np.array([params.crossover, params.short_cut_weight, params.mutation, params.indel, params.append])
-    kernels.search_codes(
-        np.ascontiguousarray(pool), np.ascontiguousarray(pool_len), lanes.source, np.ascontiguousarray(lanes.chi),
-        group.max_lengths[lanes.source], uniforms, group.prefixes, group.table, group.readout, powers(group),
-        group.prefix_depth, group.n_actions, group.n_observations, kernels.VARIANT_CODES[params.fitness],
-        float(params.min_probability), P, k, rates, float(params.rejection),
-        best.fit, best.row, best.length, best.prob, best.pred, traces, fits,
-    )
-    return best, list(traces), [_finite_mean(f) for f in fits]
+    chunk = max(1, min(G, kernels.UNIFORMS_CHUNK // (28 * n)))
+    buffer = np.empty((chunk, 28 * n))
+    for g0 in range(0, G, chunk):
+        u = buffer[: min(chunk, G - g0)]
+        rng.random(out=u)
+        kernels.run_generations(
+            g0, u, pool, pool_len, lanes.source, chi, group.max_lengths[lanes.source], *model[:4], group.prefix_depth,
+            group.n_actions, group.n_observations, variant, floor, k, rates, float(params.rejection),
+            pop, lens, fit, best.fit, best.row, best.length, best.prob, best.pred, traces, fits,
+        )
+    return best, list(traces), list(_finite_mean(fits))
 
 
 def search_offsets(

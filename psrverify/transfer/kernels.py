@@ -1,4 +1,4 @@
-"""The genetic search's generation loop compiled with numba (:func:`search_codes`): the same
+"""The genetic search's generation loop compiled with numba (:func:`start_search`, :func:`run_generations`): the same
 algorithm as :func:`psrverify.transfer.genetic.search_offsets` on integer codes
 (:mod:`psrverify.transfer.codes`), step by step, on plain arrays.
 
@@ -29,10 +29,12 @@ try:
 except ImportError:  # pragma: no cover - the numpy path runs instead
     numba = None
 
-__all__ = ["VARIANT_CODES", "compiled", "search_codes"]
+__all__ = ["VARIANT_CODES", "compiled", "start_search", "run_generations", "sample_by_prefixes", "UNIFORMS_CHUNK"]
 
 #: The fitness variants by the integer the kernels take.
 VARIANT_CODES = {"paper": 0, "product": 1, "cosine": 2, "distance": 3}
+#: The most uniforms drawn at once (a few generations' worth, kept in cache and reused).
+UNIFORMS_CHUNK = 1 << 18
 #: :data:`psrverify.transfer.fitness.DOT_FLOOR` (repeated: the kernels take no module globals).
 _DOT_FLOOR = 1e-12
 
@@ -84,50 +86,73 @@ def _fitness(probability: float, out: Any, scale: float, chi: Any, lane: int, va
     return probability * (dot / norms if norms > 0.0 else 0.0)
 
 
+@_inline
+def _evaluate_one(code: int, g: int, lane: int, i: int, used: int, chi: Any, prefixes: Any, table: Any, readout: Any,
+                  powers: Any, depth: int, variant: int, min_probability: float, q: Any, nxt: Any, out: Any,
+                  fit: Any, prob: Any, pred: Any) -> None:
+    """One history of :func:`_evaluate`: ``used`` positions advanced (pads are identities)."""
+    R, L, K = prefixes.shape[1], powers.shape[0] - 1, powers[1]
+    many = table.shape[0] > K
+    n_v = chi.shape[1]
+    row = code // powers[L - depth] + (g * powers[depth] if many else 0)
+    for r in range(R):
+        q[r] = prefixes[row, r]
+    for t in range(depth, used):
+        mat = (code // powers[L - 1 - t]) % K + (g * K if many else 0)
+        for s in range(R):
+            acc = q[0] * table[mat, 0, s]
+            for r in range(1, R):
+                acc = acc + q[r] * table[mat, r, s]
+            nxt[s] = acc
+        for r in range(R):
+            q[r] = nxt[r]
+    base = g * (n_v + 1)
+    for c in range(n_v + 1):
+        acc = q[0] * readout[0, base + c]
+        for r in range(1, R):
+            acc = acc + q[r] * readout[r, base + c]
+        out[c] = acc
+    probability = out[n_v]
+    scale = 1.0 / (probability if probability > min_probability else 1.0)
+    fit[lane, i] = _fitness(probability, out, scale, chi, lane, variant, min_probability)
+    prob[lane, i] = probability
+    for r in range(R):
+        pred[lane, i, r] = q[r] * scale
+
+
 @_njit
 def _evaluate(codes: Any, lens: Any, src: Any, chi: Any, prefixes: Any, table: Any, readout: Any, powers: Any,
               depth: int, variant: int, min_probability: float, fit: Any, prob: Any, pred: Any) -> None:
     """:meth:`~psrverify.transfer.offsets.OffsetGroup.evaluate_codes` of codes ``[lanes, m]``
     (lane l is source ``src[l]`` against ``chi[l]``), into ``fit``, ``prob`` ``[lanes, m]`` and
-    ``pred [lanes, m, R]``: the same products (up to the batch's longest history) in the same order."""
+    ``pred [lanes, m, R]``: the same products (up to the batch's longest history) in the same order.
+    A history met again in its lane copies the first one's numbers (the same computation:
+    the same bits); a hash table of codes per lane finds them."""
     lanes, m = codes.shape
     R = prefixes.shape[1]
-    L = powers.shape[0] - 1
-    K = powers[1]
-    S = table.shape[0] // K
-    n_v = chi.shape[1]
     used = max(depth, lens.max())
-    q = np.empty(R)
-    nxt = np.empty(R)
-    out = np.empty(n_v + 1)
+    q, nxt, out = np.empty(R), np.empty(R), np.empty(chi.shape[1] + 1)
+    size = 1
+    while size < 2 * m:
+        size *= 2
+    slot_of = np.empty(size, dtype=np.int64)  # index in the lane of the code held, if stamped
+    stamp = np.full(size, -1, dtype=np.int64)
     for lane in range(lanes):
         g = src[lane]
         for i in range(m):
             code = codes[lane, i]
-            row = code // powers[L - depth] + (g * powers[depth] if S > 1 else 0)
-            for r in range(R):
-                q[r] = prefixes[row, r]
-            for t in range(depth, used):
-                mat = (code // powers[L - 1 - t]) % K + (g * K if S > 1 else 0)
-                for s in range(R):
-                    acc = q[0] * table[mat, 0, s]
-                    for r in range(1, R):
-                        acc = acc + q[r] * table[mat, r, s]
-                    nxt[s] = acc
+            h = (code ^ (code >> 7) ^ (code >> 17)) & (size - 1)
+            while stamp[h] == lane and codes[lane, slot_of[h]] != code:
+                h = (h + 1) & (size - 1)
+            if stamp[h] == lane:
+                j = slot_of[h]
+                fit[lane, i], prob[lane, i] = fit[lane, j], prob[lane, j]
                 for r in range(R):
-                    q[r] = nxt[r]
-            base = g * (n_v + 1)
-            for c in range(n_v + 1):
-                acc = q[0] * readout[0, base + c]
-                for r in range(1, R):
-                    acc = acc + q[r] * readout[r, base + c]
-                out[c] = acc
-            probability = out[n_v]
-            scale = 1.0 / (probability if probability > min_probability else 1.0)
-            fit[lane, i] = _fitness(probability, out, scale, chi, lane, variant, min_probability)
-            prob[lane, i] = probability
-            for r in range(R):
-                pred[lane, i, r] = q[r] * scale
+                    pred[lane, i, r] = pred[lane, j, r]
+                continue
+            stamp[h], slot_of[h] = lane, i
+            _evaluate_one(code, g, lane, i, used, chi, prefixes, table, readout, powers, depth, variant,
+                          min_probability, q, nxt, out, fit, prob, pred)
 
 
 @_inline
@@ -325,36 +350,43 @@ def _improve(b_fit: Any, batch: Any, b_len: Any, b_prob: Any, b_pred: Any,
 
 
 @_njit
-def search_codes(pool: Any, pool_len: Any, src: Any, chi: Any, limits: Any, uniforms: Any, prefixes: Any,
-                 table: Any, readout: Any, powers: Any, depth: int, n_a: int, n_o: int, variant: int,
-                 min_probability: float, P: int, k: int, rates: Any, rejection: float,
-                 best_fit: Any, best_code: Any, best_len: Any, best_prob: Any, best_pred: Any,
-                 traces: Any, fits: Any) -> None:
-    """The whole search of :func:`~psrverify.transfer.genetic.search_offsets` on codes.
-
-    ``pool``, ``pool_len`` ``[lanes, P + G k]``: the random histories (the first P the initial
-    population, then k fresh ones a generation); ``src``, ``chi``, ``limits``: each lane's
-    source, target projection and longest history; ``uniforms [G, 28 lanes P]``: each
-    generation's uniforms (``_draw_uniforms``' layout).  Writes the best individual ever
-    evaluated per lane into ``best_*``, the best fitness after the initial population and
-    each generation into ``traces [G + 1, lanes]`` and the population's fitness at those
-    moments into ``fits [G + 1, lanes, P]``."""
-    lanes, G = pool.shape[0], uniforms.shape[0]
-    R, n = prefixes.shape[1], lanes * P
-    C = 2 * P + k
-    pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
-    fit, prob, pred = np.empty((lanes, P)), np.empty((lanes, P)), np.empty((lanes, P, R))
+def start_search(pop: Any, lens: Any, src: Any, chi: Any, prefixes: Any, table: Any, readout: Any, powers: Any,
+                 depth: int, variant: int, min_probability: float, fit: Any,
+                 best_fit: Any, best_code: Any, best_len: Any, best_prob: Any, best_pred: Any) -> None:
+    """Step (1) of :func:`~psrverify.transfer.genetic.search_offsets` on codes: the initial
+    population ``pop``, ``lens`` ``[lanes, P]`` evaluated into ``fit``, and the best of each lane."""
+    lanes, P = pop.shape
+    prob, pred = np.empty((lanes, P)), np.empty((lanes, P, prefixes.shape[1]))
     _evaluate(pop, lens, src, chi, prefixes, table, readout, powers, depth, variant, min_probability, fit, prob, pred)
     for lane in range(lanes):
         i = np.argmax(fit[lane])
         best_fit[lane], best_code[lane], best_len[lane], best_prob[lane] = fit[lane, i], pop[lane, i], lens[lane, i], prob[lane, i]
         best_pred[lane] = pred[lane, i]
-    traces[0], fits[0] = best_fit, fit
+
+
+@_njit
+def run_generations(g0: int, uniforms: Any, pool: Any, pool_len: Any, src: Any, chi: Any, limits: Any, prefixes: Any,
+                    table: Any, readout: Any, powers: Any, depth: int, n_a: int, n_o: int, variant: int,
+                    min_probability: float, k: int, rates: Any, rejection: float, pop: Any, lens: Any, fit: Any,
+                    best_fit: Any, best_code: Any, best_len: Any, best_prob: Any, best_pred: Any,
+                    traces: Any, fits: Any) -> None:
+    """Generations ``g0, g0 + 1, ...`` (step 2 of :func:`~psrverify.transfer.genetic.search_offsets`
+    on codes), one a row of ``uniforms [., 28 lanes P]`` (``_draw_uniforms``' layout), on the
+    population ``pop``, ``lens``, ``fit`` ``[lanes, P]`` (updated in place).
+
+    ``pool``, ``pool_len`` ``[lanes, P + G k]``: the random histories (the first P the initial
+    population, then k fresh ones a generation); ``src``, ``chi``, ``limits``: each lane's
+    source, target projection and longest history.  Keeps the best individual ever evaluated
+    per lane in ``best_*``, and writes the best fitness after generation g into ``traces[g + 1]``
+    and the population's fitness into ``fits[g + 1]``."""
+    lanes, P = pop.shape
+    R, n = prefixes.shape[1], lanes * P
+    C = 2 * P + k
     batch, b_len = np.empty((lanes, C), dtype=np.int64), np.empty((lanes, C), dtype=np.int64)
     b_fit, b_prob, b_pred = np.empty((lanes, C)), np.empty((lanes, C)), np.empty((lanes, C, R))
     keep = np.empty((lanes, P), dtype=np.int64)
-    for g in range(G):
-        u = uniforms[g]
+    for step in range(uniforms.shape[0]):
+        g, u = g0 + step, uniforms[step]
         _breed(pop, lens, fit, limits, u, n, n_a, n_o, rates, powers, batch, b_len)
         start = P + g * k
         batch[:, 2 * P :], b_len[:, 2 * P :] = pool[:, start : start + k], pool_len[:, start : start + k]

@@ -32,15 +32,16 @@ def _problem(maze: str, params: GeneticParams) -> OffsetProblem:
 def _both(monkeypatch, group, chis, params, seed):
     """The search on the compiled path and on the numpy path, from the same seed."""
     calls = []
-    real = kernels.search_codes
-    monkeypatch.setattr(kernels, "search_codes", lambda *a: calls.append(1) or real(*a))
+    real = kernels.run_generations
+    monkeypatch.setattr(kernels, "run_generations", lambda *a: calls.append(1) or real(*a))
     monkeypatch.delenv("PSRVERIFY_NO_NUMBA", raising=False)
     compiled = search_offsets(group, chis, params, np.random.default_rng(seed))
     assert calls, "the compiled path did not run"
+    n_calls = len(calls)
     monkeypatch.setenv("PSRVERIFY_NO_NUMBA", "1")
     assert not kernels.compiled()
     plain = search_offsets(group, chis, params, np.random.default_rng(seed))
-    assert len(calls) == 1
+    assert calls and len(calls) == n_calls
     return compiled, plain
 
 
