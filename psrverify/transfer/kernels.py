@@ -13,7 +13,8 @@ arithmetic is the same, so for the same uniforms the result is the same, bit for
 numba is optional at run time: :func:`compiled` is False when it cannot be imported or when
 the environment sets ``PSRVERIFY_NO_NUMBA=1``, and the search then runs in numpy.  The
 compiled functions are cached next to this module (``cache=True``, in ``__pycache__``); in a
-read-only install numba cannot write the cache and compiles once per process instead.
+read-only install numba caches them in the user's cache directory (``~/.cache/numba``, or
+``NUMBA_CACHE_DIR``), and where it can write neither, they compile once per process (~10-20 s).
 """
 
 from __future__ import annotations
@@ -44,17 +45,24 @@ def compiled() -> bool:
     return numba is not None and os.environ.get("PSRVERIFY_NO_NUMBA", "") != "1"
 
 
-def _njit(function: Callable[..., Any]) -> Callable[..., Any]:
+def _jit(function: Callable[..., Any], **options: Any) -> Callable[..., Any]:
+    """``numba.njit`` with the cache on disk; without it where numba finds no writable cache
+    directory (neither next to this module nor the user's cache: it would raise at import)."""
     if numba is None:  # pragma: no cover
         return function
-    return numba.njit(cache=True, nogil=True)(function)
+    try:
+        return numba.njit(cache=True, nogil=True, **options)(function)
+    except RuntimeError:  # pragma: no cover - "cannot cache function ...: no locator available"
+        return numba.njit(nogil=True, **options)(function)
+
+
+def _njit(function: Callable[..., Any]) -> Callable[..., Any]:
+    return _jit(function)
 
 
 def _inline(function: Callable[..., Any]) -> Callable[..., Any]:
     """A helper of the kernels, inlined where it is called (numba IR inlining)."""
-    if numba is None:  # pragma: no cover
-        return function
-    return numba.njit(cache=True, nogil=True, inline="always")(function)
+    return _jit(function, inline="always")
 
 
 @_inline
@@ -231,8 +239,8 @@ def _splice(x: int, lx: int, y: int, ly: int, cut: int, powers: Any) -> tuple[in
     L = powers.shape[0] - 1
     head = min(cut, lx)
     gap = powers[cut - head]
-    keep = powers[L - head]
-    return (x // keep) * keep + (y % powers[L - cut]) * gap + gap - 1, head + max(ly - cut, 0)
+    # (x // keep) * keep is x - x % keep (codes are non-negative): one division, not two.
+    return x - x % powers[L - head] + (y % powers[L - cut]) * gap + gap - 1, head + max(ly - cut, 0)
 
 
 @_inline
@@ -270,9 +278,10 @@ def _mutate(code: int, length: int, limit: int, u: Any, i: int, n_a: int, n_o: i
         insert = (u[2, i] < 0.5 and length < limit) or length == 0
         grow = 1 if insert else 0
         at = min(int(u[3, i] * (length + grow)), max(length - 1 + grow, 0))
-        high = (code // powers[L - at]) * powers[L - at]
+        low = code % powers[L - at]
+        high = code - low  # (code // K^(L-at)) K^(L-at)
         if insert:
-            code = high + int(u[6, i] * n_pairs) * powers[L - 1 - at] + (code % powers[L - at]) // K
+            code = high + int(u[6, i] * n_pairs) * powers[L - 1 - at] + low // K
             length += 1
         else:
             code = high + (code % powers[max(L - 1 - at, 0)]) * K + K - 1
@@ -311,6 +320,8 @@ def _breed(pop: Any, lens: Any, fit: Any, limits: Any, u: Any, n: int, n_a: int,
             children[lane, P + j], child_len[lane, P + j] = c2, l2
         for j in range(2 * P):
             f = lane * 2 * P + j
+            if not (mut[0, f] < rates[2] or mut[7, f] < rates[4]):
+                continue  # neither mutated nor appended to (what _mutate would return)
             children[lane, j], child_len[lane, j] = _mutate(children[lane, j], child_len[lane, j], limits[lane], mut, f,
                                                             n_a, n_o, rates[2], rates[3], rates[4], powers)
 
