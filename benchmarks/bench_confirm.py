@@ -11,6 +11,8 @@ subprocess; the *new* path is this checkout, also in a subprocess.  Each subproc
 random streams differ between versions).  Goal: <= 10 CPU s a design, >= 7x.
 
 Run: ``python benchmarks/bench_confirm.py [--designs N] [--trials T] [--old-ref REF]``.
+The new path runs the compiled genetic search when numba imports (``PSRVERIFY_NO_NUMBA=1``
+in the environment times its numpy fallback: the same numbers).
 Designs are the first N listed in ``reports/set2-designs-4x4.json``.
 """
 

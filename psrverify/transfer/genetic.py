@@ -46,7 +46,9 @@ The search (sec. 4.3.2 and 5) reads top to bottom in :func:`search_offsets`:
 
 Several sources, and several target configurations (episodes run in lockstep), are
 searched at once as independent *lanes* of one vectorised computation
-(:func:`search_offsets`).
+(:func:`search_offsets`).  On integer codes, steps (1)-(3) run compiled with numba
+(:mod:`psrverify.transfer.kernels`) on the same uniforms, with the same numbers, unless numba
+is missing or ``PSRVERIFY_NO_NUMBA=1``.
 """
 
 from __future__ import annotations
@@ -58,8 +60,8 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.params import FITNESS_VARIANTS, GeneticParams  # re-exported: they live in psrverify.params
-from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes, powers
 from psrverify.transfer import kernels
+from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes, powers
 from psrverify.transfer.fitness import history_fitness
 from psrverify.transfer.offsets import Offset, OffsetGroup, OffsetProblem, offset_of
 from psrverify.transfer.operators import crossover, mutate, sample_histories
@@ -244,8 +246,8 @@ def _lane_offsets(
     params: GeneticParams,
 ) -> tuple[Offset, ...] | list[tuple[Offset, ...]]:
     """One :class:`Offset` per lane, grouped per target configuration."""
-    trace = np.array(traces)  # [G + 1, lanes]
-    mean_trace = np.array(means)
+    trace = np.array(traces).T.tolist()  # [lanes][G + 1]: one conversion for every lane
+    mean_trace = np.array(means).T.tolist()
     out = []
     for lane in range(lanes.count):
         problem = group.problems[lane % lanes.S]
@@ -269,8 +271,8 @@ def _lane_offsets(
                 probability,
                 prediction,
                 evaluations,
-                tuple(trace[:, lane].tolist()),
-                tuple(mean_trace[:, lane].tolist()),
+                tuple(trace[lane]),
+                tuple(mean_trace[lane]),
             )
         )
     S = lanes.S
