@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # this checkout's package, not an installed one
 
 FIRST_CALL = r"""
 import time
@@ -78,6 +79,9 @@ def main() -> None:
     parser.add_argument("--lockstep", type=int, default=50, help="target configurations at once (default 50)")
     parser.add_argument("--rounds", type=int, default=5, help="rounds of 5 searches; the best is kept")
     args = parser.parse_args()
+    import psrverify
+
+    print(f"package: {psrverify.__file__}")
     group, params, chi0 = _group()
     chis = chi0[None, :] + 0.05 * np.random.default_rng(1).standard_normal((args.lockstep, chi0.shape[0]))
     fast, a = _time(group, chis, params, args.rounds, "0")
