@@ -46,7 +46,9 @@ The search (sec. 4.3.2 and 5) reads top to bottom in :func:`search_offsets`:
 
 Several sources, and several target configurations (episodes run in lockstep), are
 searched at once as independent *lanes* of one vectorised computation
-(:func:`search_offsets`).
+(:func:`search_offsets`).  On integer codes, steps (1)-(3) run compiled with numba
+(:mod:`psrverify.transfer.kernels`) on the same uniforms, with the same numbers, unless numba
+is missing or ``PSRVERIFY_NO_NUMBA=1``.
 """
 
 from __future__ import annotations
@@ -58,7 +60,8 @@ import numpy as np
 
 from psrverify.errors import InvalidArgument
 from psrverify.params import FITNESS_VARIANTS, GeneticParams  # re-exported: they live in psrverify.params
-from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes
+from psrverify.transfer import kernels
+from psrverify.transfer.codes import codes_fit, crossover_codes, decode_rows, encode_rows, mutate_codes, powers
 from psrverify.transfer.fitness import history_fitness
 from psrverify.transfer.offsets import Offset, OffsetGroup, OffsetProblem, offset_of
 from psrverify.transfer.operators import crossover, mutate, sample_histories
@@ -67,10 +70,10 @@ __all__ = ["GeneticParams", "FITNESS_VARIANTS", "search_offset", "search_offsets
 
 
 def _finite_mean(fitness: np.ndarray) -> np.ndarray:
-    """Mean of each row's finite entries (nan for a row with none)."""
+    """Mean of each row's finite entries (nan for a row with none), over the last axis."""
     finite = np.isfinite(fitness)
-    count = finite.sum(axis=1)
-    total = np.where(finite, fitness, 0.0).sum(axis=1)
+    count = finite.sum(axis=-1)
+    total = np.where(finite, fitness, 0.0).sum(axis=-1)
     return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
@@ -243,8 +246,8 @@ def _lane_offsets(
     params: GeneticParams,
 ) -> tuple[Offset, ...] | list[tuple[Offset, ...]]:
     """One :class:`Offset` per lane, grouped per target configuration."""
-    trace = np.array(traces)  # [G + 1, lanes]
-    mean_trace = np.array(means)
+    trace = np.array(traces).T.tolist()  # [lanes][G + 1]: one conversion for every lane
+    mean_trace = np.array(means).T.tolist()
     out = []
     for lane in range(lanes.count):
         problem = group.problems[lane % lanes.S]
@@ -268,13 +271,49 @@ def _lane_offsets(
                 probability,
                 prediction,
                 evaluations,
-                tuple(float(v) for v in trace[:, lane]),
-                tuple(float(v) for v in mean_trace[:, lane]),
+                tuple(trace[lane]),
+                tuple(mean_trace[lane]),
             )
         )
     S = lanes.S
     per_target = [tuple(out[b * S : (b + 1) * S]) for b in range(lanes.B)]
     return per_target if lanes.batched else per_target[0]
+
+
+def _search_compiled(
+    group: OffsetGroup,
+    lanes: _Lanes,
+    pool: np.ndarray,
+    pool_len: np.ndarray,
+    params: GeneticParams,
+    rng: np.random.Generator,
+    k: int,
+) -> tuple[_Best, list[np.ndarray], list[np.ndarray]]:
+    """Steps (1)-(2g) and elitism on codes, compiled (:mod:`psrverify.transfer.kernels`): the
+    uniforms drawn a few generations at a time into one reused buffer (the same stream as
+    ``_draw_uniforms`` a generation), the same numbers as the numpy loop of :func:`search_offsets`."""
+    P, G = params.population, params.generations
+    n, count, R = lanes.count * P, lanes.count, group.initial.shape[1]
+    best = _Best(np.empty(count), np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64), np.empty(count), np.empty((count, R)))
+    traces, fits = np.empty((G + 1, count)), np.empty((G + 1, count, P))
+    pool, pool_len, chi = np.ascontiguousarray(pool), np.ascontiguousarray(pool_len), np.ascontiguousarray(lanes.chi)
+    pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
+    model = (group.prefixes, group.table, group.readout, powers(group), group.prefix_depth)
+    variant, floor = kernels.VARIANT_CODES[params.fitness], float(params.min_probability)
+    kernels.start_search(pop, lens, lanes.source, chi, *model, variant, floor, fits[0], best.fit, best.row, best.length, best.prob, best.pred)
+    traces[0], fit = best.fit, fits[0].copy()
+    rates = np.array([params.crossover, params.short_cut_weight, params.mutation, params.indel, params.append])
+    chunk = max(1, min(G, kernels.UNIFORMS_CHUNK // (28 * n)))
+    buffer = np.empty((chunk, 28 * n))
+    for g0 in range(0, G, chunk):
+        u = buffer[: min(chunk, G - g0)]
+        rng.random(out=u)
+        kernels.run_generations(
+            g0, u, pool, pool_len, lanes.source, chi, group.max_lengths[lanes.source], *model[:4], group.prefix_depth,
+            group.n_actions, group.n_observations, variant, floor, k, rates, float(params.rejection),
+            pop, lens, fit, best.fit, best.row, best.length, best.prob, best.pred, traces, fits,
+        )
+    return best, list(traces), list(_finite_mean(fits))
 
 
 def search_offsets(
@@ -305,6 +344,9 @@ def search_offsets(
     L = pool.shape[1]
     pool = encode_rows(group, pool).reshape(lanes.count, per) if codes else pool.reshape(lanes.count, per, L)
     pool_len = pool_len.reshape(lanes.count, per)
+    if codes and kernels.compiled():
+        best, traces, means = _search_compiled(group, lanes, pool, pool_len, params, rng, k)
+        return _lane_offsets(group, lanes, best, traces, means, P + G * C, params)
     pop, lens = pool[:, :P].copy(), pool_len[:, :P].copy()
     fit, prob, pred = _evaluate_lanes(group, lanes, pop, lens, params)
     best = _Best.of(fit, pop, lens, prob, pred)
