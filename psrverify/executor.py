@@ -286,9 +286,11 @@ def run_jobs(
     workers: int = 1,
     scheduler: str | None = None,
     progress: Progress | None = None,
+    on_result: Callable[[int, R], None] | None = None,
 ) -> list[R]:
     """``[fn(setup, job) for job in jobs]`` on ``executor`` (default :func:`executor_for`),
-    ``progress(done, len(jobs))`` after each; the results in job order."""
+    ``on_result(index, result)`` as each result arrives (e.g. to keep it on disk), then
+    ``progress(done, len(jobs))``; the results in job order."""
     runner = executor if executor is not None else executor_for(workers, scheduler)
     jobs = list(jobs)
     out: dict[int, R] = {}
@@ -297,6 +299,8 @@ def run_jobs(
     with closing(runner.stream(fn, setup, jobs)) as stream:
         for done, (index, result) in enumerate(stream, start=1):
             out[index] = result
+            if on_result is not None:
+                on_result(index, result)
             if progress is not None:
                 progress(done, len(jobs))
     return [out[i] for i in range(len(jobs))]

@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import os
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from psrverify.cli import common
 
 if TYPE_CHECKING:
     from rich.console import Console
+
+    from psrverify.experiments.designs.checkpoint import Checkpoint
+    from psrverify.experiments.methods import TransferMethod
+    from psrverify.spec import Spec
 
 __all__ = ["declare", "execute"]
 
@@ -33,6 +39,9 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                          help="transfer methods confirmed on each sampled design, on the same training: the paper's "
                               "Algorithm 3 only, or also each remedy of the paper's future work and the three together "
                               "(default: paper)")
+    designs.add_argument("--checkpoint", metavar="FILE", default=None,
+                         help="keep every confirmed design in FILE as it finishes, and resume from it: a later run "
+                              "with the same spec, arguments and psrverify code confirms only the designs FILE lacks")
     common.seed_option(designs)
     common.validating_option(designs)
     common.model_options(designs)
@@ -47,6 +56,9 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
 
     common.check_outputs(args)
     spec = common.with_validating(args, load_spec(args.spec, renormalise=args.renormalise))
+    confirm = DEFAULT_CONFIRM if args.confirm is None else args.confirm
+    methods = METHODS if args.methods == "all" else (PAPER,)
+    checkpoint = _checkpoint(args, spec, confirm, methods)
     executor = executor_for(common.workers(args), args.scheduler)
     with common.progress_bars(err) as progress:
         sweep = enumerate_designs(
@@ -55,14 +67,37 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             executor=executor,
             progress=common.stage(progress, "designs"),
             max_listed=args.max_listed,
-            confirm=DEFAULT_CONFIRM if args.confirm is None else args.confirm,
+            confirm=confirm,
             seed=args.seed,
             confirm_progress=common.stage(progress, "confirm"),
-            methods=METHODS if args.methods == "all" else (PAPER,),
+            methods=methods,
             mapping=common.mapping_mode(args),
+            checkpoint=checkpoint,
         )
     data = report.designs_json(sweep)
     report.render_designs(console, sweep)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")
     return common.EXIT_OK
+
+
+def _checkpoint(args: argparse.Namespace, spec: Spec, confirm: int, methods: Sequence[TransferMethod]) -> Checkpoint | None:
+    """``--checkpoint FILE``: opened (and, when it exists, checked against this run) before any work."""
+    if args.checkpoint is None:
+        return None
+    from psrverify.errors import PsrVerifyError
+    from psrverify.experiments.designs.checkpoint import checkpoint_key, open_checkpoint
+
+    if args.json not in (None, "-") and os.path.realpath(args.json) == os.path.realpath(args.checkpoint):
+        raise PsrVerifyError("--json and --checkpoint name the same file", where="--checkpoint")
+    key = checkpoint_key(
+        args.spec,
+        box=list(args.box),
+        seed=int(args.seed if args.seed is not None else spec.experiment.seed),
+        confirm=confirm,
+        methods=[m.name for m in methods],
+        mapping=common.mapping_mode(args),
+        validating=str(getattr(args, "validating", "spec")),
+        renormalise=bool(args.renormalise),
+    )
+    return open_checkpoint(args.checkpoint, key)

@@ -486,3 +486,14 @@ def test_designs_writes_the_json_contract_and_refuses_a_bad_scheduler():
     line = _one_error_line(run("designs", "specs/set2.yaml", "--box", "2x2", "--scheduler", "nonsense"))
     assert line.startswith("psrverify: error: --scheduler:")
     assert "expected ROWSxCOLUMNS" in _one_error_line(run("designs", "specs/set2.yaml", "--box", "4by4"))
+
+
+def test_designs_checks_its_checkpoint_before_any_work(tmp_path):
+    same = tmp_path / "same.json"
+    line = _one_error_line(run("designs", "specs/set2.yaml", "--json", str(same), "--checkpoint", str(same)))
+    assert line == "psrverify: error: --checkpoint: --json and --checkpoint name the same file"
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"format": "psrverify-confirm-checkpoint/1", "key": {"seed": 9}, "designs": []}))
+    line = _one_error_line(run("designs", "specs/set2.yaml", "--checkpoint", str(other)))
+    assert "was written by another run: its spec_sha256 is" in line and line.startswith("psrverify: error: --checkpoint:")
+    assert other.read_text().startswith('{"format"')  # refused, not overwritten

@@ -9,8 +9,9 @@ from dataclasses import replace
 import numpy as np
 
 from psrverify.errors import InvalidArgument, SpecError, did_you_mean
-from psrverify.executor import Executor
-from psrverify.experiments.confirm import ConfirmBase, ConfirmedDesign, confirm_designs, sample_indices
+from psrverify.executor import Executor, executor_for, run_jobs
+from psrverify.experiments.confirm import ConfirmBase, ConfirmedDesign, confirm_jobs, run_confirm_job, sample_indices
+from psrverify.experiments.designs.checkpoint import Checkpoint
 from psrverify.experiments.designs.claims import (
     CLAIM_PROBE,
     CLAIM_START,
@@ -108,6 +109,7 @@ def enumerate_designs(
     confirm_progress: Progress | None = None,
     methods: Sequence[TransferMethod] = (PAPER,),
     mapping: str = "spec",
+    checkpoint: Checkpoint | None = None,
 ) -> DesignSweep:
     """Every design of ``spec`` in a ``box`` that satisfies its facts, with screened claims
     (package docstring).  ``facts``: the facts to use (default: the spec's structured ones);
@@ -118,7 +120,8 @@ def enumerate_designs(
     (:mod:`psrverify.experiments.confirm`), as jobs on the same executor, with every transfer
     method of ``methods`` (the paper's first; :mod:`psrverify.experiments.methods`) measured on
     the same training, each design's sources mapped by ``mapping`` first (``map_sources``'s
-    mode).  (Over 60 lines only by its argument table: the sweep's options, each a keyword.)"""
+    mode).  ``checkpoint``: where the confirmed designs are kept as they finish, and read from
+    when a run resumes (:mod:`~psrverify.experiments.designs.checkpoint`).  (Over 60 lines only by its argument table: the sweep's options, each a keyword.)"""
     seed = _check_sweep_args(spec, box, workers, confirm, seed)
     if getattr(spec, "validating_auto", None) is not None:  # every design screened with the tests chosen on the spec's own
         spec = spec_with_chosen_tests(spec)
@@ -139,7 +142,10 @@ def enumerate_designs(
     wanted = sample_indices(total, confirm, np.random.default_rng(sample_seq)) if screens else ()
     tally = tally_claims(combined, views, screens, decisions, max_listed, wanted)
     clock.append(time.perf_counter())
-    confirmed = _confirm_sample(spec, tally, wanted, jobs_seq, workers, executor, confirm_progress, methods, mapping)
+    resumed = sum(1 for n in wanted if checkpoint is not None and n in checkpoint.done)
+    confirmed = _confirm_sample(
+        spec, tally, wanted, jobs_seq, workers, executor, confirm_progress, methods, mapping, checkpoint
+    )
     clock.append(time.perf_counter())
     return DesignSweep(
         spec=str(spec.name),
@@ -156,7 +162,7 @@ def enumerate_designs(
         fitness=spec.genetic.fitness if screens else "",
         not_done=_not_done(bool(wanted), bool(screens)),
         seconds={name: clock[i + 1] - clock[i] for i, name in enumerate(_PHASES)},
-        confirmation=_confirmation(spec, len(wanted), confirm, seed) if wanted else {},
+        confirmation=_confirmation(spec, len(wanted), confirm, seed, resumed) if wanted else {},
         spec_design=_spec_design(spec, decisions) if screens else None,
         methods=tuple((m.name, m.validating, m.offsets, m.mapping) for m in methods) if wanted else (),
         uncovered_designs=(tally.uncovered["with"], tally.uncovered["of"]) if screens else None,
@@ -173,26 +179,38 @@ def _confirm_sample(
     progress: Progress | None,
     methods: Sequence[TransferMethod],
     mapping: str = "spec",
+    checkpoint: Checkpoint | None = None,
 ) -> dict[int, tuple[tuple[DesignClaim, ...], tuple[MethodOutcome, ...]]]:
     """Step 5: the sampled designs ``wanted`` confirmed with the real pipeline (every method of
-    ``methods`` on the same training), by number: the claims and each method's outcome."""
+    ``methods`` on the same training), by number: the claims and each method's outcome.  Designs
+    ``checkpoint`` already holds are read from it, each new one is kept in it as it finishes;
+    every design keeps its place in the sample, so its seed (:func:`confirm_jobs`)."""
     if not wanted:
         return {}
+    done = dict(checkpoint.done) if checkpoint is not None else {}
+    if checkpoint is not None:
+        checkpoint.check_sample(wanted, [m.name for m in methods])
     sampled = [tally.sampled[n] for n in wanted]
     base = ConfirmBase.from_spec(spec, prepare(spec), methods, mapping)
-    results = confirm_designs(
-        base,
+    jobs = confirm_jobs(
         [(d.tasks, d.probe_state) for d, _ in sampled],
-        [optimal for _, optimal in sampled],
-        seed=seed,
+        base.setup.experiment.trials,
+        seed,
+        optimal=[optimal for _, optimal in sampled],
         screened={"start": CLAIM_START, "probe": CLAIM_PROBE},
-        workers=workers,
-        executor=executor,
-        progress=progress,
+        methods=len(base.methods),
     )
-    return {
-        n: (tuple(DesignClaim(*c) for c in r.claims), _outcomes(r, methods)) for n, r in zip(wanted, results)
-    }
+    todo = [(n, job) for n, job in zip(wanted, jobs) if n not in done]
+
+    def keep(index: int, result: ConfirmedDesign) -> None:
+        n = todo[index][0]
+        done[n] = (tuple(DesignClaim(*c) for c in result.claims), _outcomes(result, methods))
+        if checkpoint is not None:
+            checkpoint.record(n, *done[n])
+
+    runner = executor if executor is not None else executor_for(workers)
+    run_jobs(run_confirm_job, base, [job for _, job in todo], executor=runner, progress=progress, on_result=keep)
+    return {n: done[n] for n in wanted}
 
 
 def _outcomes(confirmed: ConfirmedDesign, methods: Sequence[TransferMethod]) -> tuple[MethodOutcome, ...]:
@@ -220,8 +238,8 @@ def _listed(
     return tuple(out)
 
 
-def _confirmation(spec: Spec, sample: int, requested: int, seed: int) -> dict[str, object]:
-    """How the sample was confirmed."""
+def _confirmation(spec: Spec, sample: int, requested: int, seed: int, resumed: int) -> dict[str, object]:
+    """How the sample was confirmed (``resumed``: designs read from a checkpoint)."""
     exp, gen = spec.experiment, spec.genetic
     return {
         "sample": sample,
@@ -237,6 +255,7 @@ def _confirmation(spec: Spec, sample: int, requested: int, seed: int) -> dict[st
         "source_policy": "each source's CMAC Q-learning",
         "offsets": "the genetic search",
         "indicative": exp.trials < PAPER_TRIALS,
+        "resumed": resumed,
     }
 
 
