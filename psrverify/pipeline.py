@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from fractions import Fraction
 from collections.abc import Callable
 from typing import TYPE_CHECKING, TypeVar
 
@@ -31,8 +32,9 @@ from psrverify.psr.discovery.adl import adl
 from psrverify.psr.discovery.closure import DEFAULT_FLOAT_TOLERANCE, discover, discover_float
 from psrverify.psr.equivalence import equivalent
 from psrverify.psr.io import load_psr
+from psrverify.psr.l2distance import DEFAULT_DISCOUNT, l2_distance
 from psrverify.psr.model import FloatPSR, LinearPSR
-from psrverify.results import CheckRun, CheckTransfer, EquivalenceRun, EquivalenceSide, PlanningResult, TaskVerification
+from psrverify.results import CheckRun, CheckTransfer, DistanceRun, EquivalenceRun, EquivalenceSide, PlanningResult, TaskVerification
 from psrverify.spec import Spec, Task
 from psrverify.validation import check_one_of
 
@@ -430,3 +432,23 @@ def run_equivalent(
         return EquivalenceRun(a=side_a, b=side_b, result=search.verdict, seconds=phases.seconds, mapping=search)
     result = phases.run_reporting("proof", lambda tick: equivalent(side_a.model, side_b.model, progress=tick))
     return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)
+
+
+def run_distance(
+    a: str,
+    b: str,
+    *,
+    task_a: str | None = None,
+    task_b: str | None = None,
+    renormalise: bool = False,
+    discount: Fraction = DEFAULT_DISCOUNT,
+    exact: bool | None = None,
+    progress: Progress | None = None,
+) -> DistanceRun:
+    """The discounted L2 distance of two models (:func:`psrverify.psr.l2distance.l2_distance`),
+    each read as ``equivalent`` reads it (:func:`load_equivalence_side`)."""
+    phases = _Phases(progress)
+    side_a = phases.run("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise, option="--task-a"))
+    side_b = phases.run("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise, option="--task-b"))
+    result = phases.run("distance", lambda: l2_distance(side_a.model, side_b.model, discount=discount, exact=exact))
+    return DistanceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)

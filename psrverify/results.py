@@ -25,6 +25,7 @@ from psrverify.params import FITNESS_VARIANTS
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.discovery.closure import Discovery
 from psrverify.psr.equivalence import Equivalence, describe_steps
+from psrverify.psr.l2distance import L2Distance
 from psrverify.psr.mapping import MappingSearch
 from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
@@ -184,6 +185,17 @@ class EquivalenceRun:
     def describe(self, steps: Encoded) -> str:
         """A history or test of the counterexample (indices of model A) in A's names."""
         return describe_steps(steps, self.a.model.actions, self.a.model.observations)
+
+
+@dataclass(frozen=True, eq=False)
+class DistanceRun:
+    """``psrverify distance A B``: both models and their discounted L2 distance
+    (:mod:`psrverify.psr.l2distance`), with where the time went."""
+
+    a: EquivalenceSide
+    b: EquivalenceSide
+    result: L2Distance
+    seconds: Mapping[str, float]
 
 
 # ------------------------------------------------------------ check transfer

@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.pomdp import POMDP
-    from psrverify.results import CheckRun, CheckTransfer, EquivalenceRun, Prediction, Reproduction, TaskVerification
+    from psrverify.results import CheckRun, CheckTransfer, DistanceRun, EquivalenceRun, Prediction, Reproduction, TaskVerification
 
 __all__ = [
     "ProgressCallback",
@@ -52,6 +52,7 @@ __all__ = [
     "render_mappings",
     "render_reproduce",
     "render_equivalence",
+    "render_distance",
     "render_facts",
     "render_designs",
     "render_design_section",
@@ -291,6 +292,36 @@ def render_equivalence(console: Console, run: EquivalenceRun) -> None:
             f"= {short(found.p_a)} in A but {short(found.p_b)} in B "
             f"(a shortest distinguishing sequence: {len(found.history) + len(found.test)} steps)"
         )
+
+
+def render_distance(console: Console, run: DistanceRun) -> None:
+    """``distance A B``: the two models, D and D^2, how it was computed, and each length's share."""
+    from psrverify.numeric import short
+
+    table = Table(title="Models")
+    for column in ("", "argument", "task", "kind", "states / core tests", "actions", "observations"):
+        table.add_column(column, overflow="fold")
+    for label, side in (("A", run.a), ("B", run.b)):
+        model = side.model
+        table.add_row(label, side.argument, side.task, side.kind, str(side.size), str(len(model.actions)), str(len(model.observations)))
+    console.print(table)
+    d = run.result
+    if d.squared is not None:
+        how = f"exact: D^2 = {short(d.squared)}" + (" (zero: the models give every sequence the same probability)" if d.zero else "")
+    elif d.error_bound is not None:
+        how = f"float64, |D^2 error| <= {d.error_bound:.2g} (proven from the residual)"
+    else:
+        how = "float64 (no error bound is proven for a PSR side)"
+    console.print(
+        f"D(A, B) = [bold]{d.value:.6g}[/] at discount λ = {d.discount} (each step λ/|A|; {d.unknowns} unknowns); {how}"
+    )
+    shares = Table(title="Share of D^2 by sequence length")
+    shares.add_column("length", justify="right")
+    shares.add_column("share", justify="right")
+    for k, share in enumerate(d.by_length):
+        shares.add_row(str(k), f"{float(share):.4f}")
+    shares.add_row(f">= {len(d.by_length)}", f"{float(d.tail):.4f}")
+    console.print(shares)
 
 
 def _render_mapping(console: Console, run: EquivalenceRun) -> None:

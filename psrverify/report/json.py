@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     from psrverify.results import (
         CheckRun,
         CheckTransfer,
+        DistanceRun,
         EquivalenceRun,
         PlanningResult,
         Prediction,
@@ -59,6 +60,7 @@ __all__ = [
     "check_json",
     "prediction_json",
     "equivalence_json",
+    "distance_json",
     "reproduction_json",
 ]
 
@@ -317,7 +319,29 @@ def equivalence_json(run: EquivalenceRun) -> dict[str, object]:
     }
 
 
-def _equivalence_sides(run: EquivalenceRun) -> dict[str, object]:
+def distance_json(run: DistanceRun) -> dict[str, object]:
+    """The ``distance --json`` document: D, D^2 (exact text, or null in float64), the error bound,
+    and each sequence length's share of D^2 (``share`` a float, ``exact`` its p/q text or null)."""
+    d = run.result
+
+    def share(x: Fraction | float) -> dict[str, object]:
+        return {"share": float(x), "exact": str(x) if d.exact else None}
+
+    return {
+        **_equivalence_sides(run),
+        "discount": str(d.discount),
+        "distance": d.value,
+        "squared": str(d.squared) if d.squared is not None else None,
+        "exact": d.exact,
+        "error_bound": d.error_bound,
+        "by_length": [{"length": k, **share(x)} for k, x in enumerate(d.by_length)],
+        "tail": share(d.tail),
+        "unknowns": d.unknowns,
+        "seconds": dict(run.seconds),
+    }
+
+
+def _equivalence_sides(run: EquivalenceRun | DistanceRun) -> dict[str, object]:
     return {
         label: {"argument": side.argument, "task": side.task, "kind": side.kind, "size": side.size}
         for label, side in (("a", run.a), ("b", run.b))
