@@ -450,5 +450,15 @@ def run_distance(
     phases = _Phases(progress)
     side_a = phases.run("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise, option="--task-a"))
     side_b = phases.run("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise, option="--task-b"))
+    for what, names_a, names_b in (("actions", side_a.model.actions, side_b.model.actions),
+                                   ("observations", side_a.model.observations, side_b.model.observations)):
+        if sorted(names_a) != sorted(names_b):
+            from psrverify.errors import PsrVerifyError
+
+            raise PsrVerifyError(
+                f"has {what} {sorted(names_b)[:8]}, A has {sorted(names_a)[:8]}: the distance compares models over the "
+                "same action and observation names",
+                where=b,
+            )
     result = phases.run("distance", lambda: l2_distance(side_a.model, side_b.model, discount=discount, exact=exact))
     return DistanceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)
