@@ -34,7 +34,7 @@ from psrverify.psr.equivalence import equivalent
 from psrverify.psr.io import load_psr
 from psrverify.psr.l2distance import DEFAULT_DISCOUNT, l2_distance
 from psrverify.psr.model import FloatPSR, LinearPSR
-from psrverify.results import CheckRun, CheckTransfer, DistanceRun, EquivalenceRun, EquivalenceSide, PlanningResult, TaskVerification
+from psrverify.results import CheckRun, CheckTransfer, DistanceRun, EquivalenceRun, LearnRun, EquivalenceSide, PlanningResult, TaskVerification
 from psrverify.spec import Spec, Task
 from psrverify.validation import check_one_of
 
@@ -394,12 +394,31 @@ def load_equivalence_side(
     if path.lower().endswith(".json"):
         if chosen is not None:
             raise PsrVerifyError("a saved PSR holds one model: it takes no task", where=argument)
+        from psrverify.psr.float_io import is_float_psr_file, load_float_psr
+
+        if is_float_psr_file(path):
+            from psrverify.psr.automaton import automaton_of_float
+
+            fpsr, actions, observations, _ = load_float_psr(path)
+            return EquivalenceSide(argument=argument, task=fpsr.name, model=automaton_of_float(fpsr, actions, observations))
         psr = load_psr(path)
         return EquivalenceSide(argument=argument, task=psr.name, model=psr)
     spec = load_model(path, renormalise=renormalise)
     picked = spec.task(chosen, option=option)
     sensors = None if picked.pocman is None else picked.pocman.sensors
     return EquivalenceSide(argument=argument, task=picked.name, model=picked.pomdp, sensors=sensors)
+
+
+def _decidable(side: EquivalenceSide) -> POMDP | LinearPSR:
+    """The side's model, if ``equivalent`` decides it exactly (not a float PSR)."""
+    if isinstance(side.model, (POMDP, LinearPSR)):
+        return side.model
+    from psrverify.errors import PsrVerifyError
+
+    raise PsrVerifyError(
+        "a float PSR's equality is not decided exactly here: measure how far it is with 'psrverify distance'",
+        where=side.argument,
+    )
 
 
 def run_equivalent(
@@ -422,15 +441,16 @@ def run_equivalent(
     timed = phases.run
     side_a = timed("reading A", lambda: load_equivalence_side(a, task=task_a, renormalise=renormalise, option="--task-a"))
     side_b = timed("reading B", lambda: load_equivalence_side(b, task=task_b, renormalise=renormalise, option="--task-b"))
+    model_a, model_b = _decidable(side_a), _decidable(side_b)
     if mapping == "auto":
         from psrverify.psr.mapping import find_mapping
 
         sensors = None if side_a.sensors is None or side_b.sensors is None else (side_a.sensors, side_b.sensors)
         search = phases.run_reporting(
-            "mapping search", lambda tick: find_mapping(side_a.model, side_b.model, sensors=sensors, progress=tick)
+            "mapping search", lambda tick: find_mapping(model_a, model_b, sensors=sensors, progress=tick)
         )
         return EquivalenceRun(a=side_a, b=side_b, result=search.verdict, seconds=phases.seconds, mapping=search)
-    result = phases.run_reporting("proof", lambda tick: equivalent(side_a.model, side_b.model, progress=tick))
+    result = phases.run_reporting("proof", lambda tick: equivalent(model_a, model_b, progress=tick))
     return EquivalenceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)
 
 
@@ -462,3 +482,42 @@ def run_distance(
             )
     result = phases.run("distance", lambda: l2_distance(side_a.model, side_b.model, discount=discount, exact=exact))
     return DistanceRun(a=side_a, b=side_b, result=result, seconds=phases.seconds)
+
+
+def run_learn(
+    model: str,
+    *,
+    task: str | None = None,
+    renormalise: bool = False,
+    episodes: int,
+    length: int,
+    method: str = "spectral",
+    rank: int | None = None,
+    basis: str = "data",
+    basis_length: int = 2,
+    seed: int = 0,
+    test_length: int = 4,
+    discount: Fraction = DEFAULT_DISCOUNT,
+    progress: Progress | None = None,
+) -> LearnRun:
+    """Sample ``episodes`` trajectories of ``length`` steps from the model (uniform policy,
+    ``seed``), learn a PSR (:func:`psrverify.psr.learning.learn_psr`) and verify it against the
+    model (:func:`psrverify.psr.learning_checks.check_learned`)."""
+    from psrverify.errors import PsrVerifyError
+    from psrverify.psr.discovery.closure import discover
+    from psrverify.psr.learning import learn_psr, sample_trajectories
+    from psrverify.psr.learning_checks import check_learned
+
+    phases = _Phases(progress)
+    side = phases.run("reading the model", lambda: load_equivalence_side(model, task=task, renormalise=renormalise))
+    truth = side.model
+    if not isinstance(truth, POMDP):
+        raise PsrVerifyError("learning samples a POMDP: give a .POMDP file or a spec task", where=model)
+    rng = np.random.default_rng(seed)
+    samples = phases.run("sampling", lambda: sample_trajectories(truth, episodes, length, rng))
+    learned = phases.run("learning", lambda: learn_psr(truth, samples, method=method, rank=rank, basis=basis,
+                                                       basis_length=basis_length))
+    true_rank = phases.run("discovery", lambda: discover(truth).rank)
+    check = phases.run("verification", lambda: check_learned(truth, learned, true_rank=true_rank,
+                                                             max_length=test_length, discount=discount))
+    return LearnRun(side=side, learned=learned, check=check, seed=seed, seconds=phases.seconds)

@@ -25,7 +25,10 @@ from psrverify.params import FITNESS_VARIANTS
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.discovery.closure import Discovery
 from psrverify.psr.equivalence import Equivalence, describe_steps
+from psrverify.psr.automaton import LinearAutomaton
 from psrverify.psr.l2distance import L2Distance
+from psrverify.psr.learning import Learned
+from psrverify.psr.learning_checks import LearnedCheck
 from psrverify.psr.mapping import MappingSearch
 from psrverify.psr.model import LinearPSR
 from psrverify.spec import Spec
@@ -147,17 +150,22 @@ class EquivalenceSide:
 
     argument: str
     task: str
-    model: POMDP | LinearPSR
+    #: A POMDP, an exact PSR, or a float PSR (a learned one) as its automaton.
+    model: POMDP | LinearPSR | LinearAutomaton
     #: A Pocman task's sensor directions (reading-bit order), for ``--map auto``; else None.
     sensors: tuple[str, ...] | None = None
 
     @property
     def kind(self) -> str:
+        if isinstance(self.model, LinearAutomaton):
+            return self.model.kind
         return "POMDP" if isinstance(self.model, POMDP) else "PSR"
 
     @property
     def size(self) -> int:
-        """States of a POMDP, core tests of a PSR."""
+        """States of a POMDP, core tests of a PSR (the rank of a float PSR)."""
+        if isinstance(self.model, LinearAutomaton):
+            return self.model.dimension - 1
         return self.model.n_states if isinstance(self.model, POMDP) else self.model.rank
 
 
@@ -195,6 +203,18 @@ class DistanceRun:
     a: EquivalenceSide
     b: EquivalenceSide
     result: L2Distance
+    seconds: Mapping[str, float]
+
+
+@dataclass(frozen=True, eq=False)
+class LearnRun:
+    """``psrverify learn MODEL``: the model, the PSR learned from its samples, and its
+    verification against the model (:mod:`psrverify.psr.learning_checks`)."""
+
+    side: EquivalenceSide
+    learned: Learned
+    check: LearnedCheck
+    seed: int
     seconds: Mapping[str, float]
 
 

@@ -1,4 +1,4 @@
-"""``python -m psrverify``: check, predict, reproduce, export, equivalent, designs, distance.
+"""``python -m psrverify``: check, predict, reproduce, export, equivalent, designs, distance, learn.
 
 One module per command (``declare`` adds its options, ``execute`` runs it);
 :mod:`psrverify.cli.common` holds what they share.
@@ -29,7 +29,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, NoReturn
 
-from psrverify.cli import check, designs, distance, equivalent, export, predict, reproduce
+from psrverify.cli import check, designs, distance, equivalent, export, learn, predict, reproduce
 from psrverify.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_BROKEN_PIPE,
@@ -63,7 +63,7 @@ __all__ = [
 ]
 
 #: The commands in the order ``--help`` lists them.
-_MODULES = (check, predict, reproduce, export, designs, equivalent, distance)
+_MODULES = (check, predict, reproduce, export, designs, equivalent, distance, learn)
 
 COMMANDS: dict[str, Callable[[argparse.Namespace, Console, Console], int]] = {
     "check": check.execute,
@@ -72,6 +72,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace, Console, Console], int]] = {
     "export": export.execute,
     "equivalent": equivalent.execute,
     "distance": distance.execute,
+    "learn": learn.execute,
     "designs": designs.execute,
 }
 

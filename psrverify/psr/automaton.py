@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
 
+import numpy as np
+
 from psrverify.errors import InvalidArgument
 from psrverify.linalg import (
     ExactMatrix,
@@ -27,9 +29,9 @@ from psrverify.linalg import (
     fraction_of,
 )
 from psrverify.pomdp import POMDP, Encoded
-from psrverify.psr.model import LinearPSR
+from psrverify.psr.model import FloatPSR, LinearPSR
 
-__all__ = ["LinearAutomaton", "automaton_of"]
+__all__ = ["LinearAutomaton", "automaton_of", "automaton_of_float"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,3 +111,36 @@ def automaton_of(model: POMDP | LinearPSR) -> LinearAutomaton:
     _AUTOMATA[model] = built
     return built
 
+
+
+def automaton_of_float(psr: FloatPSR, actions: tuple[str, ...], observations: tuple[str, ...]) -> LinearAutomaton:
+    """A float64 PSR (a learned one, or one from another tool) as a linear automaton whose
+    entries are its floats *exactly* (each float64 is a binary rational), in the PSR form of
+    the module docstring, so an exact distance to a true model is the distance of exactly the
+    numbers the float PSR predicts with."""
+    M, m, b0 = np.asarray(psr.M), np.asarray(psr.m), np.asarray(psr.initial)
+    n_a, n_o, r = M.shape[0], M.shape[1], b0.shape[0]
+    if (n_a, n_o) != (len(actions), len(observations)) or M.shape[2:] != (r, r) or m.shape != (n_a, n_o, r):
+        raise InvalidArgument(f"float PSR shapes M {M.shape}, m {m.shape}, initial {b0.shape} do not match {n_a} actions, {n_o} observations")
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(m)) and np.all(np.isfinite(b0))):
+        raise InvalidArgument(f"float PSR {psr.name!r} has a non-finite parameter")
+    exact = lambda x: Fraction(float(x))  # noqa: E731 - exact: a float is a binary rational
+    m_empty = [sum((exact(m[0, o, i]) for o in range(n_o)), Fraction(0)) for i in range(r)]
+    start = sum((exact(x) * y for x, y in zip(b0, m_empty)), Fraction(0))
+    zero = (Fraction(0),) * (r + 1)
+    letters = tuple(
+        ExactMatrix.numer_denom_of(
+            [tuple(exact(x) for x in M[a, o, i]) + (exact(m[a, o, i]),) for i in range(r)] + [zero], r + 1
+        )
+        for a in range(n_a)
+        for o in range(n_o)
+    )
+    return LinearAutomaton(
+        name=psr.name,
+        kind="float PSR",
+        actions=tuple(actions),
+        observations=tuple(observations),
+        initial=ExactMatrix.from_fractions([[exact(x) for x in b0] + [start]]).rep,
+        integer_steps=letters,
+        final=ExactMatrix.from_fractions([[0]] * r + [[1]]).rep,
+    )

@@ -57,6 +57,7 @@ __all__ = [
     "L2Distance",
     "l2_distance",
     "parse_discount",
+    "DivergentSeries",
 ]
 
 #: The default discount λ of :func:`l2_distance`.
@@ -68,7 +69,7 @@ MAX_EXACT_TERMS = 4_000_000
 #: Word lengths whose share of D^2 is reported one by one (the rest is the tail).
 DEFAULT_LENGTHS = 8
 
-Model = POMDP | LinearPSR
+Model = POMDP | LinearPSR | LinearAutomaton
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,36 @@ def parse_discount(text: object, where: str = "--discount") -> Fraction:
     if not 0 < value < 1:
         raise PsrVerifyError(f"expected 0 < λ < 1, got {value}", where=where)
     return value
+
+
+class DivergentSeries(PsrVerifyError):
+    """The distance's series diverges: a model predicts with growing numbers (a learned PSR
+    that is not a valid one), so D is infinite at this discount."""
+
+
+def _growth(a: LinearAutomaton, c: float, rounds: int = 200) -> float:
+    """An estimate of how fast ``c^k sum_{|x|=k} (i X_x)^T (i X_x)`` grows with k (its norm's
+    geometric ratio over the last half of ``rounds`` steps of the Stein map): the series of
+    ``G(X, X)`` converges when it is below 1."""
+    steps = _float_steps(a)
+    ini = np.array([float(fraction_of(v)) for v in a.initial.entries()])
+    z = np.outer(ini, ini)
+    logs = []
+    for _ in range(rounds):
+        nxt = np.zeros_like(z)
+        for xm in steps:
+            nxt += xm.T @ z @ xm
+        norm = float(np.abs(nxt).max()) * c
+        if norm == 0.0 or not math.isfinite(norm):
+            return 0.0 if norm == 0.0 else math.inf
+        logs.append(math.log(norm))
+        z = nxt * c / norm
+    half = len(logs) // 2
+    return math.exp(sum(logs[half:]) / (len(logs) - half))
+
+
+def _automaton(model: Model) -> LinearAutomaton:
+    return model if isinstance(model, LinearAutomaton) else automaton_of(model)
 
 
 def _aligned(a: LinearAutomaton, b: LinearAutomaton) -> list[int]:
@@ -285,7 +316,7 @@ def l2_distance(
     if not 0 < lam < 1:
         raise InvalidArgument(f"discount must be 0 < λ < 1, got {lam}")
     check_int("lengths", lengths, min_value=0)
-    xa, xb = automaton_of(a), automaton_of(b)
+    xa, xb = _automaton(a), _automaton(b)
     to_b = _aligned(xa, xb)
     identity = list(range(len(xa.integer_steps)))
     to_a = [0] * len(to_b)
@@ -293,6 +324,14 @@ def l2_distance(
         to_a[m] = l
     pairs = (_Pair(xa, xa, tuple(identity)), _Pair(xa, xb, tuple(to_b)), _Pair(xb, xb, tuple(range(len(xb.integer_steps)))))
     c = lam / len(xa.actions)
+    for side in (xa, xb):
+        if side.kind not in ("POMDP", "PSR"):  # POMDPs and their PSRs converge for every λ < 1
+            growth = _growth(side, float(c))
+            if not growth < 0.999:
+                raise DivergentSeries(
+                    f"the series of D diverges for {side.name!r} at λ = {lam}: its predictions grow by ~{growth:.3g} a "
+                    "step (weighted), so it is no valid PSR; the distance is infinite"
+                )
     unknowns = max(p.unknowns for p in pairs)
     if exact is None:
         exact = unknowns <= MAX_EXACT_UNKNOWNS and max(p.terms() for p in pairs) <= MAX_EXACT_TERMS
@@ -322,7 +361,7 @@ def l2_distance(
 def brute_force_squared(a: Model, b: Model, discount: Fraction, length: int) -> Fraction:
     """``sum over words of length <= length of w(x) (f_A(x) - f_B(x))^2``, word by word (for tests:
     the closed form minus this is the tail, at most ``2 λ^(length+1) / (1 - λ)``)."""
-    xa, xb = automaton_of(a), automaton_of(b)
+    xa, xb = _automaton(a), _automaton(b)
     to_b = _aligned(xa, xb)
     c = discount / len(xa.actions)
     letters = len(xa.integer_steps)

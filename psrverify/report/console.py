@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     from psrverify.facts import FactResult
     from psrverify.planning.evaluation import Return
     from psrverify.pomdp import POMDP
-    from psrverify.results import CheckRun, CheckTransfer, DistanceRun, EquivalenceRun, Prediction, Reproduction, TaskVerification
+    from psrverify.results import CheckRun, CheckTransfer, DistanceRun, EquivalenceRun, LearnRun, Prediction, Reproduction, TaskVerification
 
 __all__ = [
     "ProgressCallback",
@@ -53,6 +53,7 @@ __all__ = [
     "render_reproduce",
     "render_equivalence",
     "render_distance",
+    "render_learn",
     "render_facts",
     "render_designs",
     "render_design_section",
@@ -322,6 +323,41 @@ def render_distance(console: Console, run: DistanceRun) -> None:
         shares.add_row(str(k), f"{float(share):.4f}")
     shares.add_row(f">= {len(d.by_length)}", f"{float(d.tail):.4f}")
     console.print(shares)
+
+
+def render_learn(console: Console, run: LearnRun) -> None:
+    """``learn MODEL``: how the PSR was learned, then its verification against the model."""
+    from psrverify.report.text import learned_word
+
+    lr, check = run.learned, run.check
+    table = Table(title=f"PSR learned from {lr.episodes:,} trajectories of {lr.length} steps ({run.side.task})")
+    table.add_column("")
+    table.add_column("", overflow="fold")
+    sv = ", ".join(f"{x:.3g}" for x in lr.singular_values[: min(8, len(lr.singular_values))])
+    for label, value in (
+        ("method", f"{lr.method} (uniform policy, seed {run.seed})"),
+        ("basis", f"{lr.basis}: {lr.histories} histories x {lr.tests} tests"),
+        ("rank", f"{lr.rank} learned ({lr.rank_rule}), {check.true_rank} true"),
+        ("singular values", f"{sv}{' ...' if len(lr.singular_values) > 8 else ''} (noise estimate {lr.noise:.3g})"),
+    ):
+        table.add_row(label, value)
+    console.print(table)
+    d = check.distance
+    if d is None:
+        console.print(f"distance to the model: [bold red]infinite[/] ({check.divergent})")
+    else:
+        how = "exact" if d.exact else ("float64, bound " + (f"{d.error_bound:.2g}" if d.error_bound is not None else "none"))
+        console.print(f"distance to the model: D = [bold]{d.value:.4g}[/] at λ = {d.discount} ({how})")
+    verdict = "[green]valid[/]" if check.valid else "[bold red]not a valid PSR[/]"
+    first = "" if check.first_invalid is None else f": P({learned_word(lr, check.first_invalid)}) = out of [0, 1]"
+    console.print(f"on every test up to {len(check.lengths)} steps: {verdict}{first}")
+    rows = Table(title="Predictions of the tests from the start, learned against the model")
+    for column in ("length", "tests", "max |error|", "at", "min P", "max P", "max |Σ_o P(tao) - P(t)|"):
+        rows.add_column(column, justify="right" if column != "at" else "left", overflow="fold")
+    for row in check.lengths:
+        rows.add_row(str(row.length), f"{row.tests:,}", f"{row.max_error:.3g}", learned_word(lr, row.worst),
+                     f"{row.min_prediction:.3g}", f"{row.max_prediction:.3g}", f"{row.normalisation_gap:.3g}")
+    console.print(rows)
 
 
 def _render_mapping(console: Console, run: EquivalenceRun) -> None:

@@ -10,6 +10,7 @@ from psrverify.stats import wilson_interval
 
 if TYPE_CHECKING:  # types only
     from psrverify.experiments.chosen_tests import ChoiceComparison
+    from psrverify.psr.learning import Learned
 
 __all__ = [
     "rate_text",
@@ -202,3 +203,9 @@ def coverage_lines(coverage: Any) -> list[str]:
         f"under the mappings {len(coverage.mapped)} [{listed(coverage.mapped)}], sources offer "
         f"{' '.join(coverage.offered_mapped) or 'nothing'}",
     ]
+
+
+def learned_word(learned: Learned, letters: Sequence[int]) -> str:
+    """A word of letters ``a·|O| + o`` in the model's names (``a:o a:o ...``; ``ε`` when empty)."""
+    n_o = len(learned.observations)
+    return " ".join(f"{learned.actions[x // n_o]}:{learned.observations[x % n_o]}" for x in letters) or "ε"
