@@ -36,7 +36,19 @@ from psrverify.errors import InvalidArgument, LimitExceeded, NumericalError, Psr
 if typing.TYPE_CHECKING:  # pragma: no cover - typing only
     from _typeshed import DataclassInstance
 
-__all__ = ["NodeReader", "compose", "read_text", "key_path", "kind", "is_null", "nearest_line", "PlainValue"]
+__all__ = [
+    "NodeReader",
+    "compose",
+    "read_text",
+    "key_path",
+    "kind",
+    "is_null",
+    "nearest_line",
+    "check_expansion",
+    "PlainValue",
+    "MAX_SPEC_NODES",
+    "MAX_SPEC_DEPTH",
+]
 
 #: What :meth:`NodeReader.plain` returns: str, int, Fraction, bool, None, tuples and read-only mappings.
 PlainValue = object
@@ -49,6 +61,14 @@ _PLAIN_KEY = re.compile(r"[A-Za-z0-9_*+-]+\Z")
 _TRUE = ("true", "yes", "on")
 _FALSE = ("false", "no", "off")
 _EXACT = "an exact number such as 0.95 or 19/20"
+
+#: YAML nodes one file may expand to, every alias ``*a`` counted as a copy of its anchor's
+#: value (the shipped specs and test specs need at most 255: NOTES-r3.md).  Checked on the
+#: node graph before anything is built, so an alias bomb costs its text, not its expansion.
+MAX_SPEC_NODES = 100_000
+#: Nodes on the longest path from the top of a file to a leaf, through aliases (the shipped
+#: specs need at most 8).
+MAX_SPEC_DEPTH = 64
 
 
 def is_null(node: Node) -> bool:
@@ -90,7 +110,7 @@ def nearest_line(lines: Mapping[str, int], path: str) -> int | None:
 def compose(label: str, text: str) -> Node | None:
     """The YAML node tree of ``text``; syntax errors become :class:`SpecError` at ``label:line``."""
     try:
-        return yaml.compose(text, Loader=yaml.SafeLoader)
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         where = f"{label}:{mark.line + 1}" if mark is not None else label
@@ -100,7 +120,90 @@ def compose(label: str, text: str) -> Node | None:
     except yaml.YAMLError as err:
         raise SpecError(f"YAML error: {str(err).splitlines()[0] if str(err) else type(err).__name__}", where=label) from None
     except RecursionError:
-        raise SpecError("YAML nested too deeply", where=label) from None
+        raise SpecError(f"YAML nested too deeply (more than MAX_SPEC_DEPTH = {MAX_SPEC_DEPTH} levels)", where=label) from None
+    if root is not None:
+        check_expansion(label, root)
+    return root
+
+
+def check_expansion(label: str, root: Node) -> None:
+    """Refuse a node graph that expands past :data:`MAX_SPEC_NODES` or :data:`MAX_SPEC_DEPTH`.
+
+    PyYAML composes an alias as the very node of its anchor, so the tree a reader walks is
+    a graph whose expansion can be exponential in the text (nested aliases) or infinite (an
+    anchor used inside its own value).  One walk of the graph, memoised per node, gives each
+    node's expanded size (1 + its children's) and height without expanding anything; the
+    first node past a limit is blamed at ``file:line: key.path``.
+
+    >>> check_expansion("x.yaml", yaml.compose("a: &a [1, 2]\\nb: [*a, *a]\\n"))
+    >>> check_expansion("x.yaml", yaml.compose("a: &a [1, *a]\\n"))
+    Traceback (most recent call last):
+    ...
+    psrverify.errors.SpecError: x.yaml:1: a[1]: a recursive alias: an anchor's value uses its own alias ('&a [1, *a]')
+    """
+    _Expansion(label).visit(root, "", root.start_mark.line + 1, 1)
+
+
+class _Expansion:
+    """The memoised walk of :func:`check_expansion` (its recursion is bounded by the depth limit)."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.sizes: dict[int, int] = {}
+        self.heights: dict[int, int] = {}
+        self.open: set[int] = set()
+
+    def fail(self, path: str, line: int, what: str) -> SpecError:
+        shown = path if len(path) <= 100 else f"{path[:60]}...{path[-30:]}"
+        return SpecError(what, where=f"{self.label}:{line}: {shown}" if path else f"{self.label}:{line}")
+
+    def visit(self, node: Node, path: str, line: int, depth: int) -> None:
+        key = id(node)
+        if key in self.open:
+            raise self.fail(path, line, "a recursive alias: an anchor's value uses its own alias ('&a [1, *a]')")
+        if key in self.heights:
+            if depth + self.heights[key] - 1 > MAX_SPEC_DEPTH:
+                raise self._too_deep(path, line)
+            return
+        if depth > MAX_SPEC_DEPTH:
+            raise self._too_deep(path, line)
+        self.open.add(key)
+        size, height = 1, 0
+        for child, child_path, child_line in _children(node, path, line):
+            self.visit(child, child_path, child_line, depth + 1)
+            size += self.sizes[id(child)]
+            height = max(height, self.heights[id(child)])
+        self.open.discard(key)
+        if size > MAX_SPEC_NODES:
+            raise self.fail(
+                path,
+                line,
+                ("the file expands" if not path else "expands")
+                + f" to more than MAX_SPEC_NODES = {MAX_SPEC_NODES:,} YAML nodes (every alias '*name' counted as "
+                "a copy of its anchor's value): a spec that large needs fewer aliases or a pomdp_file",
+            )
+        self.sizes[key], self.heights[key] = size, height + 1
+
+    def _too_deep(self, path: str, line: int) -> SpecError:
+        return self.fail(path, line, f"nested more than MAX_SPEC_DEPTH = {MAX_SPEC_DEPTH} levels deep (counting through aliases)")
+
+
+def _children(node: Node, path: str, line: int) -> list[tuple[Node, str, int]]:
+    """A collection's child nodes with their key paths and lines (an alias: its parent's line)."""
+    def line_in(child: Node) -> int:
+        inside = node.start_mark.index <= child.start_mark.index <= node.end_mark.index
+        return child.start_mark.line + 1 if inside else line
+
+    if isinstance(node, SequenceNode):
+        return [(item, key_path(path, i), line_in(item)) for i, item in enumerate(node.value)]
+    if isinstance(node, MappingNode):
+        out: list[tuple[Node, str, int]] = []
+        for key_node, value_node in node.value:
+            name = key_node.value if isinstance(key_node, ScalarNode) else "?"
+            child_path, key_line = key_path(path, str(name)), line_in(key_node)
+            out += [(key_node, child_path, key_line), (value_node, child_path, key_line)]
+        return out
+    return []
 
 
 def read_text(path: Path, label: str) -> str:
