@@ -19,8 +19,17 @@
   as :func:`psrverify.planning.evaluation.run_episodes` draws (so a random agent drawing
   its actions from ``env.unwrapped.np_random`` reproduces its returns exactly).
 
+Gymnasium's order is enforced: :meth:`TaskEnv.step` (and ``render``) before the first
+``reset``, or ``step`` after an episode terminated or was truncated, raises
+:class:`ResetNeeded` (both ``gymnasium.error.ResetNeeded`` and
+:class:`~psrverify.errors.InvalidArgument`) until ``reset`` is called.
+
 :class:`PredictionObservation` replaces the observation by the PSR prediction
 vector P(Q | h) over the core tests (float64 ``Box``, or exact fractions on request).
+The float vector is not Eq. (1) iterated in floats (its rounding errors grow until a
+step has a negative probability): it is ``b U``, the prediction vector of the float
+belief ``b`` (renormalised every step, so always a distribution) through the core
+tests' outcome matrix U, the PSR's exact relation between beliefs and predictions.
 
 :func:`make` builds either from a spec or ``.POMDP`` path; ids such as
 ``psrverify/SET2-target-v0`` are registered for the paper's mazes when this
@@ -32,6 +41,7 @@ interpreter.  The ids need the ``specs/`` folder of a source checkout.
 from __future__ import annotations
 
 import functools
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
@@ -47,19 +57,20 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
     ) from exc
 import numpy as np
 
-from psrverify.errors import InvalidArgument
+from psrverify.errors import InvalidArgument, ModelError
 from psrverify.numeric import to_float
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.build import build_psr
 from psrverify.psr.model import LinearPSR
 from psrverify.rewards import Rewards
 from psrverify.spec import Task
-from psrverify.validation import check_int
+from psrverify.validation import check_bool, check_int, check_type
 
 __all__ = [
     "TaskEnv",
     "PredictionObservation",
     "ExactVector",
+    "ResetNeeded",
     "Dynamics",
     "reward_function",
     "make",
@@ -139,15 +150,23 @@ class Dynamics:
         return bool(self.absorbing[next_state])
 
 
+class ResetNeeded(gymnasium.error.ResetNeeded, InvalidArgument):
+    """``step`` or ``render`` before ``reset``, or ``step`` after the episode ended (Gymnasium's
+    error, as its ``OrderEnforcing`` wrapper raises it, and an :class:`InvalidArgument`)."""
+
+
+_BEFORE_RESET = "before calling env.reset()"
+
+
 class TaskEnv(gymnasium.Env[np.int64, np.int64]):
     """One task as an environment; see the module docstring for observations, rewards and ends."""
 
     metadata = {"render_modes": ["ansi"]}
 
     def __init__(self, task: Task, *, max_steps: int = 100, render_mode: str | None = None) -> None:
+        check_type("task", task, Task, "a psrverify.spec.Task (make() builds one from a path)")
         max_steps = check_int("max_steps", max_steps, min_value=1)
-        if render_mode not in (None, "ansi"):
-            raise InvalidArgument(f"render_mode must be None or 'ansi', got {render_mode!r}")
+        _check_render_mode(render_mode)
         self.task = task
         self.model = task.pomdp
         self.max_steps = max_steps
@@ -160,6 +179,8 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
         self.state = 0
         self.steps = 0
         self._last: tuple[int, int] | None = None
+        #: Why ``step`` must wait for ``reset`` (None while an episode runs).
+        self._needs_reset: str | None = _BEFORE_RESET
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -168,9 +189,12 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
         self.state = self.dynamics.mirror.sample_start(self.np_random)
         self.steps = 0
         self._last = None
+        self._needs_reset = None
         return np.int64(self.no_observation), {"state": self.state}
 
     def step(self, action: Any) -> tuple[np.int64, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._needs_reset is not None:
+            raise ResetNeeded(f"Cannot call env.step() {self._needs_reset}")
         if not self.action_space.contains(action):
             raise InvalidArgument(f"action must be an integer in [0, {self.model.n_actions}), got {action!r}")
         a = int(action)
@@ -181,12 +205,17 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
         self.steps += 1
         truncated = not terminated and self.steps >= self.max_steps
         self._last = (a, observation)
+        if terminated or truncated:
+            ended = "terminated" if terminated else f"was truncated at max_steps={self.max_steps}"
+            self._needs_reset = f"after the episode {ended}: call env.reset() first"
         info = {"state": self.state, "observation_name": self.model.observations[observation]}
         return np.int64(observation), reward, terminated, truncated, info
 
     def render(self) -> str | None:
         if self.render_mode != "ansi":
             return None
+        if self._needs_reset == _BEFORE_RESET:
+            raise ResetNeeded("Cannot call env.render() before calling env.reset()")
         seen = "start" if self._last is None else (
             f"{self.model.actions[self._last[0]]} -> {self.model.observations[self._last[1]]}"
         )
@@ -218,15 +247,27 @@ class ExactVector(spaces.Space[tuple[Fraction, ...]]):
 class PredictionObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64]):
     """Observe the PSR prediction vector P(Q | h) (Eq. 1 keeps it up to date) instead of the index.
 
-    ``exact=False``: a float64 ``Box`` in [0, 1]^rank (rounding clipped);
-    ``exact=True``: a tuple of exact fractions (:class:`ExactVector`).
+    ``exact=False``: a float64 ``Box`` in [0, 1]^rank, ``b U`` for the float belief ``b``
+    (module docstring; rounding clipped); ``exact=True``: a tuple of exact fractions
+    (:class:`ExactVector`), Eq. (1) in exact arithmetic.
     """
 
     def __init__(self, env: TaskEnv, *, exact: bool = False, psr: LinearPSR | None = None) -> None:
+        check_type("env", env, TaskEnv, "a psrverify.gym.TaskEnv")
+        if psr is not None:
+            check_type("psr", psr, LinearPSR, "a LinearPSR")
+            if psr.source_fingerprint not in (None, env.model.fingerprint()):
+                raise InvalidArgument(f"psr {psr.name!r} was built from another model than the task {env.model.name!r}")
         super().__init__(env)
+        self.exact = check_bool("exact", exact)
         self.psr = psr if psr is not None else build_psr(env.model)
-        self.exact = exact
-        self.float_psr = self.psr.to_float()
+        self._name = env.model.name
+        #: U: ``outcomes[s, q]`` = P(q | s), the outcome vector of each core test (n x rank).
+        self.outcomes = np.array(
+            [[to_float(p, what="outcome probability") for p in env.model.outcome_vector(q)] for q in self.psr.core_tests]
+        ).T.reshape(env.model.n_states, self.psr.rank)
+        self._mirror = env.dynamics.mirror
+        self._belief: np.ndarray | None = None
         self._prediction: Any = None
         if exact:
             self.observation_space = ExactVector(self.psr.rank)
@@ -236,14 +277,33 @@ class PredictionObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        self._prediction = self.psr.initial if self.exact else self.float_psr.initial
+        if self.exact:
+            self._prediction = self.psr.initial
+        else:
+            self._belief = self._mirror.start / self._mirror.start.sum()
+            self._prediction = self._belief @ self.outcomes
         return super().reset(seed=seed, options=options)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         index, reward, terminated, truncated, info = self.env.step(action)
-        psr = self.psr if self.exact else self.float_psr
-        self._prediction = psr.update(self._prediction, int(action), int(index))
+        if self.exact:
+            self._prediction = self.psr.update(self._prediction, int(action), int(index))
+        else:
+            self._belief = self._next_belief(int(action), int(index))
+            self._prediction = self._belief @ self.outcomes
         return self.observation(index), reward, terminated, truncated, info
+
+    def _next_belief(self, action: int, observation: int) -> np.ndarray:
+        """b T_ao renormalised: a distribution whatever the rounding."""
+        assert self._belief is not None  # the env's step refused a step before reset
+        after = np.asarray(self._belief @ self._mirror.step(action, observation), dtype=np.float64).ravel()
+        total = float(after.sum())
+        if not total > 0.0:  # the sampled step has probability > 0 exactly: only underflow gets here
+            raise ModelError(
+                f"step ({action}, {observation}) has float probability {total:.3g} from the float belief of "
+                f"{self._name!r} (underflow): use exact=True"
+            )
+        return after / total
 
     def observation(self, observation: Any) -> Any:
         if self.exact:
@@ -271,14 +331,37 @@ def make(
     """An environment for ``task`` of the spec or ``.POMDP`` file ``model``.
 
     ``observation="index"`` gives :class:`TaskEnv`; ``"psr"`` wraps it in
-    :class:`PredictionObservation` (``exact=True`` for fractions).
+    :class:`PredictionObservation` (``exact=True`` for fractions).  Every argument is
+    checked before the model is read (:class:`~psrverify.errors.InvalidArgument`).
     """
-    if observation not in ("index", "psr"):
-        raise InvalidArgument(f"observation must be 'index' or 'psr', got {observation!r}")
+    _check_make(model, task, observation, exact, renormalise)
+    check_int("max_steps", max_steps, min_value=1)
+    _check_render_mode(render_mode)
     env = TaskEnv(_task(model, task, renormalise), max_steps=max_steps, render_mode=render_mode)
     if observation == "psr":
         return PredictionObservation(env, exact=exact)
     return env
+
+
+def _check_make(model: object, task: object, observation: object, exact: object, renormalise: object) -> None:
+    if not isinstance(model, str | os.PathLike) or isinstance(model, bytes):
+        raise InvalidArgument(
+            f"model must be the path of a spec (.yaml) or a .POMDP file (a str or a Path), got {model!r} "
+            f"({type(model).__name__})"
+        )
+    if task is not None:
+        check_type("task", task, str, "a task name of the spec (or None: its target, else its only task)")
+    if not isinstance(observation, str) or observation not in ("index", "psr"):
+        raise InvalidArgument(f"observation must be 'index' or 'psr', got {observation!r}")
+    check_bool("exact", exact)
+    check_bool("renormalise", renormalise)
+    if exact and observation != "psr":
+        raise InvalidArgument("exact=True needs observation='psr' (the index observation is an integer already)")
+
+
+def _check_render_mode(render_mode: object) -> None:
+    if not (render_mode is None or (isinstance(render_mode, str) and render_mode == "ansi")):
+        raise InvalidArgument(f"render_mode must be None or 'ansi', got {render_mode!r}")
 
 
 def register_envs() -> None:
