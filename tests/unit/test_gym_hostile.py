@@ -35,7 +35,9 @@ def test_ten_thousand_float_psr_steps_on_hallway_stay_valid_predictions():
     assert steps == 10_000
 
 
-@pytest.mark.parametrize(("model", "length"), [(HALLWAY, 12), (MAZE, 30), ("specs/set2.yaml", 30), ("data/pomdp-files/tiger.aaai.POMDP", 30)])
+@pytest.mark.parametrize(
+    ("model", "length"), [(HALLWAY, 12), (MAZE, 30), ("specs/set2.yaml", 30), ("data/pomdp-files/tiger.aaai.POMDP", 30)]
+)
 def test_the_float_observation_is_the_exact_prediction_vector_rounded(model, length):
     env = make(model, observation="psr", max_steps=length)
     observation, _ = env.reset(seed=3)
@@ -138,3 +140,31 @@ def test_make_takes_a_path_object_and_task_env_a_task_only():
         TaskEnv(MAZE)  # a path is make's job
     task = load_model(MAZE).tasks[0]
     assert TaskEnv(task).model is task.pomdp
+
+
+def test_a_sparse_mirror_gives_the_same_float_observations():
+    from psrverify.pomdp.model import float_mirror
+
+    dense = make(HALLWAY, observation="psr")
+    sparse = make(HALLWAY, observation="psr")
+    sparse._mirror = float_mirror(sparse.unwrapped.model, sparse=True)  # what a large model's mirror is
+    assert sparse._mirror.is_sparse and not dense._mirror.is_sparse
+    first, _ = dense.reset(seed=4)
+    assert np.array_equal(first, sparse.reset(seed=4)[0])
+    for _ in range(100):
+        action = int(dense.action_space.sample())
+        got, want = sparse.step(action)[0], dense.step(action)[0]
+        assert np.allclose(got, want, atol=1e-12, rtol=0)
+
+
+def test_a_psr_of_another_model_is_refused():
+    from psrverify.gym import PredictionObservation
+    from psrverify.psr.build import build_psr
+
+    tiger = make("data/pomdp-files/tiger.aaai.POMDP")
+    maze = make(MAZE)
+    with pytest.raises(InvalidArgument, match="was built from another model"):
+        PredictionObservation(maze, psr=build_psr(tiger.model))
+    assert PredictionObservation(tiger, psr=build_psr(tiger.model)).psr.rank == 2  # tiger: rank 2
+    with pytest.raises(InvalidArgument, match="exact='no' must be True or False"):
+        PredictionObservation(tiger, exact="no")

@@ -110,7 +110,10 @@ def _one_error_line(result: subprocess.CompletedProcess) -> str:
         ("paper:\n" + _laughs(7), ":9: paper.a4: expands to more than MAX_SPEC_NODES"),
         ("paper:\n  a: &a [1, *a]\n", ":5: paper.a[1]: a recursive alias"),
         # a3 is 11,111 nodes: ten of them in one fact argument are 111,111
-        ("paper:\n" + _laughs(4) + "facts:\n  - sensors: [" + ", ".join(["*a3"] * 10) + "]\n", ":10: facts[0].sensors: expands"),
+        (
+            "paper:\n" + _laughs(4) + "facts:\n  - sensors: [" + ", ".join(["*a3"] * 10) + "]\n",
+            ":10: facts[0].sensors: expands",
+        ),
         ("paper:\n  deep: " + "[" * 70 + "]" * 70 + "\n", ":5: paper.deep[0][0]"),
     ],
     ids=["paper-bomb", "recursive", "fact-argument", "deep"],
