@@ -30,6 +30,7 @@ from typing import TypeGuard
 from psrverify.errors import InvalidArgument, did_you_mean
 
 __all__ = [
+    "shown",
     "SEED_BOUND",
     "check_bool",
     "check_int",
@@ -63,7 +64,8 @@ def is_exact(value: object) -> TypeGuard[int | Fraction]:
     return is_integer(value) or isinstance(value, Fraction)
 
 
-def _shown(value: object) -> str:
+def shown(value: object) -> str:
+    """``repr(value)`` for a message, cut to about 60 characters (a value read from a file may be huge)."""
     text = repr(value)
     return text if len(text) <= 60 else f"{text[:40]}...{text[-8:]} ({len(text)} characters)"
 
@@ -71,13 +73,13 @@ def _shown(value: object) -> str:
 def check_type(name: str, value: object, types: type | tuple[type, ...], expected: str) -> None:
     """``value`` is an instance of ``types`` (``expected`` says so in words)."""
     if not isinstance(value, types):
-        raise InvalidArgument(f"{name}={_shown(value)} must be {expected}, got {type(value).__name__}")
+        raise InvalidArgument(f"{name}={shown(value)} must be {expected}, got {type(value).__name__}")
 
 
 def check_bool(name: str, value: object) -> bool:
     """``value`` is ``True`` or ``False``."""
     if not isinstance(value, bool):
-        raise InvalidArgument(f"{name}={_shown(value)} must be True or False, got {type(value).__name__}")
+        raise InvalidArgument(f"{name}={shown(value)} must be True or False, got {type(value).__name__}")
     return value
 
 
@@ -102,21 +104,21 @@ def _check_bounds(
     interval = f" (in {_interval(min_value, max_value, exclude_min, exclude_max)})" if both else ""
     if min_value is not None:
         if exclude_min and not value > min_value:
-            raise InvalidArgument(f"{name}={_shown(value)} must be greater than {min_value}{interval}")
+            raise InvalidArgument(f"{name}={shown(value)} must be greater than {min_value}{interval}")
         if not exclude_min and not value >= min_value:
-            raise InvalidArgument(f"{name}={_shown(value)} must be at least {min_value}{interval}")
+            raise InvalidArgument(f"{name}={shown(value)} must be at least {min_value}{interval}")
     if max_value is not None:
         if exclude_max and not value < max_value:
-            raise InvalidArgument(f"{name}={_shown(value)} must be less than {max_value}{interval}")
+            raise InvalidArgument(f"{name}={shown(value)} must be less than {max_value}{interval}")
         if not exclude_max and not value <= max_value:
-            raise InvalidArgument(f"{name}={_shown(value)} must be at most {max_value}{interval}")
+            raise InvalidArgument(f"{name}={shown(value)} must be at most {max_value}{interval}")
 
 
 def check_int(name: str, value: object, *, min_value: int | None = None, max_value: int | None = None) -> int:
     """``value`` is an integer (not a bool; a numpy integer is one) in ``[min_value, max_value]``;
     returns it as an ``int``."""
     if not is_integer(value):
-        raise InvalidArgument(f"{name}={_shown(value)} must be an integer, got {type(value).__name__}")
+        raise InvalidArgument(f"{name}={shown(value)} must be an integer, got {type(value).__name__}")
     _check_bounds(name, int(value), min_value, max_value, False, False)
     return int(value)
 
@@ -125,7 +127,7 @@ def check_seed(name: str, value: object) -> int:
     """``value`` is a seed: an integer in ``[0, SEED_BOUND)``; returns it as an ``int``."""
     seed = check_int(name, value, min_value=0)
     if seed >= SEED_BOUND:
-        raise InvalidArgument(f"{name}={_shown(value)} must be below 2**63 (in [0, 2**63))")
+        raise InvalidArgument(f"{name}={shown(value)} must be below 2**63 (in [0, 2**63))")
     return seed
 
 
@@ -145,9 +147,9 @@ def check_float(
     """
     exact_non_integer = isinstance(value, numbers.Rational) and not isinstance(value, numbers.Integral)
     if not is_number(value) or exact_non_integer:
-        raise InvalidArgument(f"{name}={_shown(value)} must be a float or an int, got {type(value).__name__}")
+        raise InvalidArgument(f"{name}={shown(value)} must be a float or an int, got {type(value).__name__}")
     if not math.isfinite(value):
-        raise InvalidArgument(f"{name}={_shown(value)} must be a finite number")
+        raise InvalidArgument(f"{name}={shown(value)} must be a finite number")
     _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)
     return float(value)
 
@@ -165,7 +167,7 @@ def check_fraction(
     returns it as a ``Fraction``."""
     if not is_exact(value):
         raise InvalidArgument(
-            f"{name}={_shown(value)} must be an exact number (int or Fraction, e.g. Fraction('0.95')), "
+            f"{name}={shown(value)} must be an exact number (int or Fraction, e.g. Fraction('0.95')), "
             f"got {type(value).__name__}"
         )
     _check_bounds(name, value, min_value, max_value, exclude_min, exclude_max)
@@ -176,5 +178,5 @@ def check_one_of(name: str, value: object, choices: Collection[str]) -> None:
     """``value`` is one of ``choices`` (with a "did you mean" when it is close to one)."""
     if value not in choices:
         raise InvalidArgument(
-            f"{name}={_shown(value)} must be one of {', '.join(choices)}" + did_you_mean(str(value), choices)
+            f"{name}={shown(value)} must be one of {', '.join(choices)}" + did_you_mean(str(value), choices)
         )

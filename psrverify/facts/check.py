@@ -10,6 +10,7 @@ from psrverify.facts import kinds as _kinds  # noqa: F401 - registers every kind
 from psrverify.facts.context import MazeFacts
 from psrverify.facts.fact import REGISTRY, Fact, FactResult, describe
 from psrverify.spec import FactSpec
+from psrverify.validation import shown
 
 __all__ = ["KINDS", "parse_fact", "compile_fact", "check_fact", "check_facts"]
 
@@ -27,7 +28,7 @@ def parse_fact(obj: object, where: str = "", task: str | None = None) -> FactSpe
         return FactSpec("note", {"text": obj}, where, task)
     if not isinstance(obj, Mapping) or len(obj) != 1:
         raise SpecError(
-            f"a fact is a string (a note) or a mapping with one key, the kind ({', '.join(KINDS)}), got {obj!r}",
+            f"a fact is a string (a note) or a mapping with one key, the kind ({', '.join(KINDS)}), got {shown(obj)}",
             where=where,
         )
     ((kind, args),) = obj.items()

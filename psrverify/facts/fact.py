@@ -14,7 +14,7 @@ from psrverify.notation import Steps, parse_sequence
 from psrverify.numeric import parse_exact
 from psrverify.pocman import DIRECTIONS, is_cell_name
 from psrverify.spec import FactSpec
-from psrverify.validation import is_exact, is_integer
+from psrverify.validation import is_exact, is_integer, shown
 
 __all__ = ["FactResult", "Fact", "FactKind", "REGISTRY", "register", "describe"]
 
@@ -134,19 +134,19 @@ def keys(spec: FactSpec, required: tuple[str, ...], optional: tuple[str, ...] = 
 
 def integer(spec: FactSpec, value: object, low: int) -> int:
     if not is_integer(value) or value < low:
-        raise SpecError(f"{spec.kind}: expected an integer >= {low}, got {value!r}", where=spec.where)
+        raise SpecError(f"{spec.kind}: expected an integer >= {low}, got {shown(value)}", where=spec.where)
     return int(value)
 
 
 def exact(spec: FactSpec, value: object) -> Fraction:
     if isinstance(value, bool):
-        raise SpecError(f"{spec.kind}: expected an exact number, got {value!r}", where=spec.where)
+        raise SpecError(f"{spec.kind}: expected an exact number, got {shown(value)}", where=spec.where)
     if is_exact(value):
         return Fraction(value)
     if isinstance(value, str):
         return parse_exact(value.strip(), where=spec.where, what=f"{spec.kind} value")
     raise SpecError(
-        f"{spec.kind}: expected an exact number (an integer, 0.5 written as text, or 1/2), got {value!r}",
+        f"{spec.kind}: expected an exact number (an integer, 0.5 written as text, or 1/2), got {shown(value)}",
         where=spec.where,
     )
 
@@ -154,7 +154,7 @@ def exact(spec: FactSpec, value: object) -> Fraction:
 def action(spec: FactSpec, value: object, key: str) -> str:
     if value not in DIRECTIONS:
         raise SpecError(
-            f"{spec.kind}: {key} must be one of {', '.join(DIRECTIONS)}, got {value!r}"
+            f"{spec.kind}: {key} must be one of {', '.join(DIRECTIONS)}, got {shown(value)}"
             + did_you_mean(str(value), DIRECTIONS),
             where=spec.where,
         )
@@ -163,7 +163,7 @@ def action(spec: FactSpec, value: object, key: str) -> str:
 
 def steps(spec: FactSpec, value: object, key: str) -> Steps:
     if not isinstance(value, str):
-        raise SpecError(f"{spec.kind}: {key} must be a test in the paper's notation such as '(N0-1)', got {value!r}", where=spec.where)
+        raise SpecError(f"{spec.kind}: {key} must be a test in the paper's notation such as '(N0-1)', got {shown(value)}", where=spec.where)
     try:
         parsed = parse_sequence(value)
     except NotationError as exc:
@@ -180,14 +180,14 @@ def steps(spec: FactSpec, value: object, key: str) -> Steps:
 
 def boolean(spec: FactSpec, value: object, key: str) -> bool:
     if not isinstance(value, bool):
-        raise SpecError(f"{spec.kind}: {key} must be true or false, got {value!r}", where=spec.where)
+        raise SpecError(f"{spec.kind}: {key} must be true or false, got {shown(value)}", where=spec.where)
     return value
 
 
 def place(spec: FactSpec, value: object, key: str, special: tuple[str, ...]) -> str:
     if not isinstance(value, str) or not (value in special or is_cell_name(value)):
         raise SpecError(
-            f"{spec.kind}: {key} must be {' | '.join((*special, 'a cell name such as r3c1'))}, got {value!r}"
+            f"{spec.kind}: {key} must be {' | '.join((*special, 'a cell name such as r3c1'))}, got {shown(value)}"
             + did_you_mean(str(value), special),
             where=spec.where,
         )

@@ -16,6 +16,7 @@ from psrverify.facts.fact import Fact, FactKind, register
 from psrverify.notation import format_paper
 from psrverify.pocman import DIRECTIONS, Cell, cell_name
 from psrverify.spec import FactSpec
+from psrverify.validation import shown
 
 __all__ = [
     "Note",
@@ -121,7 +122,7 @@ class Sensors(FactKind):
         read.keys(spec, ("value",))
         value = spec.args["value"]
         if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value:
-            raise SpecError(f"sensors: expected a list of directions such as [N, W], got {value!r}", where=spec.where)
+            raise SpecError(f"sensors: expected a list of directions such as [N, W], got {shown(value)}", where=spec.where)
         sensors = tuple(read.action(spec, s, "each sensor") for s in value)
         if len(set(sensors)) != len(sensors):
             raise SpecError(f"sensors: {', '.join(sensors)} names a direction twice", where=spec.where)
@@ -218,7 +219,7 @@ class OffsetLeadsTo(FactKind):
         resembles = a.get("resembles")
         if resembles is not None and resembles != "target_start":
             raise SpecError(
-                f"offset_leads_to: resembles must be target_start, got {resembles!r}"
+                f"offset_leads_to: resembles must be target_start, got {shown(resembles)}"
                 + did_you_mean(str(resembles), ("target_start",)),
                 where=spec.where,
             )
@@ -289,7 +290,7 @@ class TestProbability(FactKind):
         a = spec.args
         op = a["op"]
         if op not in _OPS:
-            raise SpecError(f"test_probability: op must be one of {' '.join(_OPS)}, got {op!r}", where=spec.where)
+            raise SpecError(f"test_probability: op must be one of {' '.join(_OPS)}, got {shown(op)}", where=spec.where)
         return replace(
             base,
             steps=read.steps(spec, a["test"], "test"),

@@ -142,3 +142,12 @@ def test_a_hostile_pomdp_comment_is_one_line(tmp_path, prefix, expected):
     model.write_bytes(prefix + TIGER.read_bytes())
     line = _one_error_line(_cli(model))
     assert f"{model}{expected}" in line, line
+
+
+def test_a_large_fact_argument_inside_the_limits_gets_a_short_message(tmp_path):
+    # 12,344 nodes of anchors and 7 copies of a3 (77,777 nodes) in one fact argument: accepted, then wrong
+    spec = tmp_path / "large.yaml"
+    spec.write_text(HEAD + "paper:\n" + _laughs(4) + "facts:\n  - sensors: [" + ", ".join(["*a3"] * 7) + "]\n")
+    line = _one_error_line(_cli(spec))
+    assert f"{spec}:10: facts[0]: sensors: each sensor must be one of N, E, S, W, got ((((" in line, line
+    assert line.endswith("characters)") and len(line) < 300 + len(str(spec)), line
