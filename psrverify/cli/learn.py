@@ -20,7 +20,14 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     learn = common.add_command(sub, "learn", "learn a PSR from trajectories sampled from a model and verify it against the model")
     learn.add_argument("model", metavar="MODEL", help="a .POMDP file, a YAML spec (its target or only task) or SPEC.yaml:TASK")
     learn.add_argument("--task", metavar="NAME", help="the task when MODEL is a spec")
-    learn.add_argument("--episodes", type=common.POSITIVE, required=True, metavar="N", help="trajectories sampled")
+    learn.add_argument("--episodes", type=common.POSITIVE, default=None, metavar="N",
+                       help="trajectories sampled (one learned PSR, verified)")
+    learn.add_argument("--curve", metavar="N1,N2,...", default=None,
+                       help="a learning curve instead: the distance to the truth at each sample size, for the spectral "
+                       "and TPSR learners and, on the same samples, scikit-splearn's (if installed), at the given --rank "
+                       "or the true one; with --out DIR, writes learning_curve.dat, .png, .svg and .json there")
+    learn.add_argument("--out", metavar="DIR", default=None, help="with --curve: the folder of its files (created; its parent must exist)")
+    learn.add_argument("--no-peer", action="store_true", help="with --curve: leave scikit-splearn out")
     learn.add_argument("--length", type=common.POSITIVE, default=6, metavar="L",
                        help="steps per trajectory (at least the basis's longest word + 1; default: 6)")
     learn.add_argument("--method", choices=("spectral", "tpsr"), default="spectral",
@@ -53,6 +60,12 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
 
     common.check_outputs(args)
     discount = parse_discount(args.discount)
+    if (args.episodes is None) == (args.curve is None):
+        raise PsrVerifyError("give --episodes N (one PSR) or --curve N1,N2,... (a learning curve)", where="--episodes")
+    if args.curve is not None:
+        return _curve(args, console, err)
+    if args.out is not None:
+        raise PsrVerifyError("--out is the folder of a learning curve: use -o FILE for the learned PSR", where="--out")
     if args.episodes * args.length > MAX_SAMPLES:
         raise PsrVerifyError(f"{args.episodes} x {args.length} steps is more than {MAX_SAMPLES:,} sampled steps",
                              where="--episodes")
@@ -70,4 +83,48 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
                        flag="-o")
     if args.json:
         report.write_json_atomic(args.json, report.learn_json(run), flag="--json")
+    return common.EXIT_OK
+
+
+def _curve(args: argparse.Namespace, console: Console, err: Console) -> int:
+    """``learn --curve``: the learning curve (:mod:`psrverify.experiments.learning_curve`)."""
+    from pathlib import Path
+
+    from psrverify import report
+    from psrverify.errors import PsrVerifyError
+    from psrverify.experiments.learning_curve import learning_curve, parse_sizes
+    from psrverify.io import make_folder, write_atomic
+    from psrverify.pipeline import load_equivalence_side
+    from psrverify.pomdp import POMDP
+    from psrverify.psr.discovery.closure import discover
+
+    sizes = parse_sizes(args.curve)
+    if max(sizes) * args.length > MAX_SAMPLES:
+        raise PsrVerifyError(f"{max(sizes)} x {args.length} steps is more than {MAX_SAMPLES:,} sampled steps", where="--curve")
+    if args.output is not None:
+        raise PsrVerifyError("a learning curve writes no PSR: use --out DIR for its files", where="-o")
+    if args.out is not None:
+        from psrverify.io import check_folder
+
+        check_folder(args.out, flag="--out")
+    side = load_equivalence_side(args.model, task=args.task, renormalise=args.renormalise)
+    if not isinstance(side.model, POMDP):
+        raise PsrVerifyError("learning samples a POMDP: give a .POMDP file or a spec task", where=args.model)
+    model = side.model
+    with common.progress_bars(err) as progress:
+        curve = learning_curve(model, sizes, true_rank=discover(model).rank, length=args.length,
+                               basis_length=args.basis_length, rank=args.rank, seed=int(args.seed or 0),
+                               peer=not args.no_peer, test_length=args.test_length,
+                               progress=common.stage(progress, "learning curve"))
+    report.render_curve(console, curve)
+    data = report.curve_json(curve)
+    if args.out is not None:
+        folder = Path(args.out)
+        make_folder(folder, flag="--out")
+        write_atomic(folder / "learning_curve.dat", report.curve_dat(curve))
+        for name, blob in report.curve_figure(curve).items():
+            write_atomic(folder / name, blob)
+        report.write_json_atomic(folder / "learning_curve.json", data)
+    if args.json:
+        report.write_json_atomic(args.json, data, flag="--json")
     return common.EXIT_OK

@@ -18,9 +18,10 @@ a POMDP's exact step matrices or a PSR's ``[[M_ao, m_ao], [0, 0]]``), so with ``
 one linear system in ``n_X n_Y`` unknowns, ``(I - c K) vec Z = vec(i_X^T i_Y)`` with
 ``K = sum_σ X_σ^T ⊗ Y_σ^T``.  It is solved exactly over the rationals (python-flint, Dixon's
 p-adic lifting) when the system is small enough (:data:`MAX_EXACT_UNKNOWNS`, :data:`MAX_EXACT_TERMS`),
-else in float64 (scipy's sparse LU) with an a-posteriori bound where one is proven: for two
-POMDPs every step matrix is non-negative and ``c K^T`` has row sums at most ``λ`` on the
-all-ones vector, so ``|G_float - G| <= ||residual||_1 / (1 - λ)`` (:func:`_float_gram`).  The
+else in float64 by the Neumann series of the Stein map, with a bound where one is proven: for
+two POMDPs the words of length k carry at most ``λ^k`` of each ``G``, so the series cut after
+K terms is off by at most ``λ^K / (1 - λ)``, plus the rounding of non-negative products
+(:func:`_float_gram`).  The
 series converges for every pair of valid models (each length's terms sum to at most 2, so
 length ``k`` carries at most ``2 λ^k``); the linear system is the series' value whenever it is
 non-singular (for POMDPs and the PSRs built from them: module proof in :func:`_exact_gram`).
@@ -38,6 +39,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 import flint
 import numpy as np
@@ -235,36 +237,48 @@ def _float_steps(a: LinearAutomaton) -> list[np.ndarray]:
     return [np.array([[int(v) for v in row] for row in m.tolist()], dtype=np.float64) / den for m, den in a.integer_steps]
 
 
-def _float_gram(pair: _Pair, c: float, proven: bool) -> tuple[float, float | None]:
-    """``G(X, Y)`` in float64 (sparse LU) and, when ``proven`` (both POMDPs), the bound
-    ``(||r||_1 + rounding) / (1 - λ)`` on its error, ``r`` the float residual: ``w = (I - c K)^-T
-    (e_X ⊗ e_Y)`` has ``||w||_inf <= 1 / (1 - λ)`` because ``K^T`` is non-negative with row sums
-    ``sum_a sum_o P_X(o|s,a) P_Y(o|t,a) <= |A|`` on ``1 ⊗ 1`` and ``c |A| = λ``."""
-    from scipy import sparse
-    from scipy.sparse.linalg import spsolve
-
-    xs, ys = _float_steps(pair.x), _float_steps(pair.y)
-    nx, ny = pair.x.dimension, pair.y.dimension
-    pieces = [sparse.kron(sparse.coo_matrix(xm.T), sparse.coo_matrix(ys[pair.y_letter[l]].T), format="coo") for l, xm in enumerate(xs)]
-    n = nx * ny
-    data = np.concatenate([np.ones(n)] + [-c * p.data for p in pieces])
-    rows = np.concatenate([np.arange(n)] + [p.row for p in pieces])
-    cols = np.concatenate([np.arange(n)] + [p.col for p in pieces])
-    system = sparse.csc_matrix((data, (rows, cols)), shape=(n, n))  # duplicates are summed
+def _float_gram(pair: _Pair, c: float, lengths: int, proven: bool) -> tuple[float, float | None, list[float]]:
+    """``G(X, Y)`` in float64 by the Neumann series of the Stein map (``Z_{k+1} = c sum_σ
+    X_σ^T Z_k Y_σ``, ``G = sum_k e_X^T Z_k e_Y``) to ``K`` terms, the first ``lengths`` of them
+    (each length's term), and, when ``proven`` (both POMDPs), a bound on the error: for POMDPs
+    the term of length k is at most ``λ^k`` (``sum_{|x| = k} |A|^-k f_X f_Y <= 1``), so the tail
+    is at most ``λ^K / (1 - λ)``; rounding in products and sums of non-negative floats adds at
+    most ``(n + 1) ε`` per factor, ``(n + 1) ε sum_k (k + 1) term_k`` in all (first order)."""
+    lam = c * len(pair.x.actions)
+    K = min(4000, max(lengths, int(math.ceil(math.log(1e-17 * (1.0 - lam)) / math.log(lam))) + 1))
+    xs, ys = _stepper(pair.x), _stepper(pair.y)
+    ys = [ys[l] for l in pair.y_letter]
     ix = np.array([float(fraction_of(v)) for v in pair.x.initial.entries()])
     iy = np.array([float(fraction_of(v)) for v in pair.y.initial.entries()])
-    b = np.kron(ix, iy)
-    z = spsolve(system, b)
     ex = np.array([float(fraction_of(v)) for v in pair.x.final.entries()])
     ey = np.array([float(fraction_of(v)) for v in pair.y.final.entries()])
-    value = float(np.kron(ex, ey) @ z)
+    z = np.outer(ix, iy)
+    terms: list[float] = []
+    for _ in range(K):
+        terms.append(float(ex @ z @ ey))
+        nxt = np.zeros_like(z)
+        for xm, ym in zip(xs, ys):
+            nxt += xm.T @ (z @ ym) if not isinstance(xm, np.ndarray) else xm.T @ z @ ym
+        z = c * np.asarray(nxt)
+        if not np.isfinite(z).all():
+            raise DivergentSeries(f"the series of D overflows for {pair.x.name!r} and {pair.y.name!r}")
+    value = math.fsum(terms)
     if not proven:
-        return value, None
-    residual = b - system @ z
-    eps = np.finfo(np.float64).eps
-    rounding = (nx * ny + 2) * eps * (np.abs(b) + abs(system) @ np.abs(z))
-    lam = c * len(pair.x.actions)
-    return value, float((np.abs(residual).sum() + rounding.sum() + eps * abs(value)) / (1.0 - lam))
+        return value, None, terms[:lengths]
+    eps = float(np.finfo(np.float64).eps)
+    n = max(pair.x.dimension, pair.y.dimension) + 1
+    rounding = n * eps * math.fsum((k + 1) * abs(t) for k, t in enumerate(terms))
+    return value, lam**K / (1.0 - lam) + rounding, terms[:lengths]
+
+
+def _stepper(a: LinearAutomaton) -> list[Any]:
+    """The float steps, dense up to 400 states, else scipy.sparse CSR."""
+    steps = _float_steps(a)
+    if a.dimension <= 400:
+        return steps
+    from scipy import sparse
+
+    return [sparse.csr_matrix(m) for m in steps]
 
 
 def _length_terms(pair: _Pair, c: Fraction, lengths: int) -> list[Fraction]:
@@ -281,23 +295,6 @@ def _length_terms(pair: _Pair, c: Fraction, lengths: int) -> list[Fraction]:
         for l, xm in enumerate(xs):
             nxt += xm.transpose() * z * ys[pair.y_letter[l]]
         z = nxt * cq
-    return out
-
-
-def _float_length_terms(pair: _Pair, c: float, lengths: int) -> list[float]:
-    xs, ys = _float_steps(pair.x), _float_steps(pair.y)
-    ix = np.array([float(fraction_of(v)) for v in pair.x.initial.entries()])
-    iy = np.array([float(fraction_of(v)) for v in pair.y.initial.entries()])
-    ex = np.array([float(fraction_of(v)) for v in pair.x.final.entries()])
-    ey = np.array([float(fraction_of(v)) for v in pair.y.final.entries()])
-    z = np.outer(ix, iy)
-    out = []
-    for _ in range(lengths):
-        out.append(float(ex @ z @ ey))
-        nxt = np.zeros_like(z)
-        for l, xm in enumerate(xs):
-            nxt += xm.T @ z @ ys[pair.y_letter[l]]
-        z = c * nxt
     return out
 
 
@@ -346,11 +343,10 @@ def l2_distance(
         value = math.sqrt(squared) if squared >= 0 else math.nan
         return L2Distance(lam, squared, value, True, 0.0, shares, tail, unknowns, time.perf_counter() - start)
     proven = isinstance(a, POMDP) and isinstance(b, POMDP)
-    floats = [_float_gram(p, float(c), proven) for p in pairs]
-    sq = sum(w * g for w, (g, _) in zip(weights, floats))
-    bound = sum(abs(w) * (e or 0.0) for w, (_, e) in zip(weights, floats)) if proven else None
-    fterms = [_float_length_terms(p, float(c), lengths) for p in pairs]
-    fper = [sum(w * t[k] for w, t in zip(weights, fterms)) for k in range(lengths)]
+    floats = [_float_gram(p, float(c), lengths, proven) for p in pairs]
+    sq = sum(w * g for w, (g, _, _) in zip(weights, floats))
+    bound = sum(abs(w) * (e or 0.0) for w, (_, e, _) in zip(weights, floats)) if proven else None
+    fper = [sum(w * t[k] for w, (_, _, t) in zip(weights, floats)) for k in range(lengths)]
     fshares = tuple(x / sq if sq > 0 else 0.0 for x in fper)
     return L2Distance(
         lam, None, math.sqrt(max(sq, 0.0)), False, bound, fshares, (1.0 - sum(fshares)) if sq > 0 else 0.0, unknowns,

@@ -50,6 +50,12 @@ from psrverify.report.json import (
     trial_summary_json as trial_summary_json,
     write_json_atomic as write_json_atomic,
 )
+from psrverify.report.learning import (
+    curve_dat as curve_dat,
+    curve_figure as curve_figure,
+    curve_json as curve_json,
+    render_curve as render_curve,
+)
 from psrverify.report.markdown import (
     check_markdown as check_markdown,
     design_markdown as design_markdown,
