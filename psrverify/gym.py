@@ -35,7 +35,12 @@ tests' outcome matrix U, the PSR's exact relation between beliefs and prediction
 ``psrverify/SET2-target-v0`` are registered for the paper's mazes when this
 module is imported (Gymnasium 1.x has no plugin entry points), so
 ``gymnasium.make("psrverify.gym:psrverify/SET2-target-v0")`` works in a fresh
-interpreter.  The ids need the ``specs/`` folder of a source checkout.
+interpreter; every other shipped model has ``psrverify/<name>-v0`` (``psrverify/tiger.aaai-v0``,
+``psrverify/hallway-v0``, ...), read from the installed package (:mod:`psrverify.data`).
+
+``observation="belief"`` observes the float belief over the model's states (a ``Box`` in
+[0, 1]^|S|, renormalised every step). ``info`` holds the observation's name; the hidden state
+only with ``reveal_state=True`` (a learner that reads it is no longer solving the POMDP).
 """
 
 from __future__ import annotations
@@ -74,21 +79,36 @@ __all__ = [
     "Dynamics",
     "reward_function",
     "make",
+    "next_belief",
+    "BeliefObservation",
     "register_envs",
     "REGISTERED",
 ]
 
-#: Registered environment ids -> (spec file under specs/, task name).
-REGISTERED: dict[str, tuple[str, str]] = {
-    "psrverify/SET1-target-v0": ("set1.yaml", "target"),
-    "psrverify/SET1-source-1-v0": ("set1.yaml", "source-1"),
-    "psrverify/SET1-source-2-v0": ("set1.yaml", "source-2"),
-    "psrverify/SET2-target-v0": ("set2.yaml", "target"),
-    "psrverify/SET2-source-1-v0": ("set2.yaml", "source-1"),
-    "psrverify/SET2-source-2-v0": ("set2.yaml", "source-2"),
+#: Registered environment ids -> (shipped file under psrverify/data, task name or None): the
+#: paper's mazes by task, and every other shipped spec and ``.POMDP`` file
+#: (``psrverify/<name>-v0``; its target, else its only task), as gym-pomdps does for its collection.
+REGISTERED: dict[str, tuple[str, str | None]] = {
+    "psrverify/SET1-target-v0": ("specs/set1.yaml", "target"),
+    "psrverify/SET1-source-1-v0": ("specs/set1.yaml", "source-1"),
+    "psrverify/SET1-source-2-v0": ("specs/set1.yaml", "source-2"),
+    "psrverify/SET2-target-v0": ("specs/set2.yaml", "target"),
+    "psrverify/SET2-source-1-v0": ("specs/set2.yaml", "source-1"),
+    "psrverify/SET2-source-2-v0": ("specs/set2.yaml", "source-2"),
 }
 
-_SPECS = Path(__file__).resolve().parent.parent / "specs"
+
+def _shipped_ids() -> dict[str, tuple[str, str | None]]:
+    """:data:`REGISTERED` plus one id per other shipped model."""
+    from psrverify.data import root
+
+    out = dict(REGISTERED)
+    base = root()
+    for folder in ("specs", "specs/examples", "pomdp-files"):
+        for entry in sorted((base / folder).glob("*")):
+            if entry.suffix.lower() in (".yaml", ".pomdp") and entry.name not in ("set1.yaml", "set2.yaml"):
+                out.setdefault(f"psrverify/{entry.stem}-v0", (f"{folder}/{entry.name}", None))
+    return out
 
 
 def reward_function(model: POMDP) -> Callable[[int, int, int, int], float]:
@@ -163,8 +183,10 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
 
     metadata = {"render_modes": ["ansi"]}
 
-    def __init__(self, task: Task, *, max_steps: int = 100, render_mode: str | None = None) -> None:
+    def __init__(self, task: Task, *, max_steps: int = 100, render_mode: str | None = None, reveal_state: bool = False) -> None:
         check_type("task", task, Task, "a psrverify.spec.Task (make() builds one from a path)")
+        #: Whether ``info`` carries the hidden state (``"state"``).
+        self.reveal_state = check_bool("reveal_state", reveal_state)
         max_steps = check_int("max_steps", max_steps, min_value=1)
         _check_render_mode(render_mode)
         self.task = task
@@ -190,7 +212,7 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
         self.steps = 0
         self._last = None
         self._needs_reset = None
-        return np.int64(self.no_observation), {"state": self.state}
+        return np.int64(self.no_observation), ({"state": self.state} if self.reveal_state else {})
 
     def step(self, action: Any) -> tuple[np.int64, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._needs_reset is not None:
@@ -208,7 +230,9 @@ class TaskEnv(gymnasium.Env[np.int64, np.int64]):
         if terminated or truncated:
             ended = "terminated" if terminated else f"was truncated at max_steps={self.max_steps}"
             self._needs_reset = f"after the episode {ended}: call env.reset() first"
-        info = {"state": self.state, "observation_name": self.model.observations[observation]}
+        info: dict[str, Any] = {"observation_name": self.model.observations[observation]}
+        if self.reveal_state:
+            info["state"] = self.state
         return np.int64(observation), reward, terminated, truncated, info
 
     def render(self) -> str | None:
@@ -294,21 +318,50 @@ class PredictionObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64
         return self.observation(index), reward, terminated, truncated, info
 
     def _next_belief(self, action: int, observation: int) -> np.ndarray:
-        """b T_ao renormalised: a distribution whatever the rounding."""
         assert self._belief is not None  # the env's step refused a step before reset
-        after = np.asarray(self._belief @ self._mirror.step(action, observation), dtype=np.float64).ravel()
-        total = float(after.sum())
-        if not total > 0.0:  # the sampled step has probability > 0 exactly: only underflow gets here
-            raise ModelError(
-                f"step ({action}, {observation}) has float probability {total:.3g} from the float belief of "
-                f"{self._name!r} (underflow): use exact=True"
-            )
-        return after / total
+        return next_belief(self._mirror, self._belief, action, observation, self._name)
 
     def observation(self, observation: Any) -> Any:
         if self.exact:
             return tuple(self._prediction)
         return np.clip(np.asarray(self._prediction, dtype=np.float64), 0.0, 1.0)
+
+
+def next_belief(mirror: Any, belief: np.ndarray, action: int, observation: int, name: str) -> np.ndarray:
+    """``b T_ao`` renormalised: a distribution whatever the rounding."""
+    after = np.asarray(belief @ mirror.step(action, observation), dtype=np.float64).ravel()
+    total = float(after.sum())
+    if not total > 0.0:  # the sampled step has probability > 0 exactly: only underflow gets here
+        raise ModelError(
+            f"step ({action}, {observation}) has float probability {total:.3g} from the float belief of "
+            f"{name!r} (underflow): use observation='psr' with exact=True"
+        )
+    return after / total
+
+
+class BeliefObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64]):
+    """Observe the float belief over the model's states (``Box`` in [0, 1]^|S|), updated by
+    Bayes' rule and renormalised every step (:func:`next_belief`)."""
+
+    def __init__(self, env: TaskEnv) -> None:
+        check_type("env", env, TaskEnv, "a psrverify.gym.TaskEnv")
+        super().__init__(env)
+        self._mirror = env.dynamics.mirror
+        self._name = env.model.name
+        self._belief = self._mirror.start / self._mirror.start.sum()
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(env.model.n_states,), dtype=np.float64)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        self._belief = self._mirror.start / self._mirror.start.sum()
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        index, reward, terminated, truncated, info = self.env.step(action)
+        self._belief = next_belief(self._mirror, self._belief, int(action), int(index), self._name)
+        return self.observation(index), reward, terminated, truncated, info
+
+    def observation(self, observation: Any) -> Any:
+        return np.clip(self._belief, 0.0, 1.0)
 
 
 def _task(model: str | Path, task: str | None, renormalise: bool) -> Task:
@@ -327,19 +380,25 @@ def make(
     exact: bool = False,
     renormalise: bool = False,
     render_mode: str | None = None,
+    reveal_state: bool = False,
 ) -> gymnasium.Env[Any, np.int64]:
-    """An environment for ``task`` of the spec or ``.POMDP`` file ``model``.
+    """An environment for ``task`` of the spec or ``.POMDP`` file ``model`` (a path, or the
+    name of a shipped model: :mod:`psrverify.data`).
 
     ``observation="index"`` gives :class:`TaskEnv`; ``"psr"`` wraps it in
-    :class:`PredictionObservation` (``exact=True`` for fractions).  Every argument is
-    checked before the model is read (:class:`~psrverify.errors.InvalidArgument`).
+    :class:`PredictionObservation` (``exact=True`` for fractions), ``"belief"`` in
+    :class:`BeliefObservation`; ``reveal_state`` puts the hidden state in ``info``.  Every
+    argument is checked before the model is read (:class:`~psrverify.errors.InvalidArgument`).
     """
     _check_make(model, task, observation, exact, renormalise)
     check_int("max_steps", max_steps, min_value=1)
     _check_render_mode(render_mode)
-    env = TaskEnv(_task(model, task, renormalise), max_steps=max_steps, render_mode=render_mode)
+    check_bool("reveal_state", reveal_state)
+    env = TaskEnv(_task(model, task, renormalise), max_steps=max_steps, render_mode=render_mode, reveal_state=reveal_state)
     if observation == "psr":
         return PredictionObservation(env, exact=exact)
+    if observation == "belief":
+        return BeliefObservation(env)
     return env
 
 
@@ -351,8 +410,8 @@ def _check_make(model: object, task: object, observation: object, exact: object,
         )
     if task is not None:
         check_type("task", task, str, "a task name of the spec (or None: its target, else its only task)")
-    if not isinstance(observation, str) or observation not in ("index", "psr"):
-        raise InvalidArgument(f"observation must be 'index' or 'psr', got {observation!r}")
+    if not isinstance(observation, str) or observation not in ("index", "psr", "belief"):
+        raise InvalidArgument(f"observation must be 'index', 'psr' or 'belief', got {observation!r}")
     check_bool("exact", exact)
     check_bool("renormalise", renormalise)
     if exact and observation != "psr":
@@ -365,9 +424,12 @@ def _check_render_mode(render_mode: object) -> None:
 
 
 def register_envs() -> None:
-    """Register :data:`REGISTERED` with Gymnasium (where the specs folder is present)."""
-    for env_id, (spec_file, task) in REGISTERED.items():
-        path = _SPECS / spec_file
+    """Register every shipped model with Gymnasium (:data:`REGISTERED` and the rest of
+    :mod:`psrverify.data`), from the installed package: no source checkout needed."""
+    from psrverify.data import root
+
+    for env_id, (relative, task) in _shipped_ids().items():
+        path = root() / relative
         if path.is_file() and env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="psrverify.gym:make", kwargs={"model": str(path), "task": task})
 

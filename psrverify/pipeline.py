@@ -373,9 +373,11 @@ def split_model_argument(argument: str) -> tuple[str, str | None]:
     >>> split_model_argument("data/pomdp-files/hallway.POMDP")
     ('data/pomdp-files/hallway.POMDP', None)
     """
+    from psrverify.data import resolve
+
     path, colon, task = argument.rpartition(":")
-    if colon and task and path.lower().endswith((".yaml", ".yml")):
-        return path, task
+    if colon and task and str(resolve(path)).lower().endswith((".yaml", ".yml")):
+        return path, task  # also a shipped spec by name: set2:target
     return argument, None
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from psrverify.data import resolve as resolve_shipped
 from psrverify.errors import PsrVerifyError, SpecError, did_you_mean
 from psrverify.notation import Steps, parse_sequence
 from psrverify.params import ChoiceParams, ExperimentParams, GeneticParams, QLearningParams
@@ -122,7 +123,7 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
     ``pomdp_file`` task that does not say ``renormalise:`` itself.
     """
     check_bool("renormalise", renormalise)
-    path = Path(path)
+    path = resolve_shipped(path)
     label = str(path)
     root = compose(label, read_text(path, label))
     if root is None:
@@ -205,14 +206,18 @@ def load_model(path: str | os.PathLike[str], *, renormalise: bool = False) -> Sp
     ``renormalise`` is passed to :func:`psrverify.cassandra.load`, for a
     ``.POMDP`` file and for the ``pomdp_file`` tasks of a YAML spec.
     """
-    path = Path(path)
+    path = resolve_shipped(path)
     label = str(path)
     suffix = path.suffix.lower()
     if suffix in (".yaml", ".yml"):
         return load_spec(path, renormalise=renormalise)
     if suffix != ".pomdp":
+        from psrverify.data import names
+
+        shipped = did_you_mean(path.name, names()) if os.sep not in label and "/" not in label else ""
         raise SpecError(
-            f"cannot tell what {path.name!r} is from its suffix: expected .yaml, .yml or .POMDP",
+            f"cannot tell what {path.name!r} is from its suffix: expected .yaml, .yml or .POMDP, or the name of a "
+            f"shipped model{shipped or ' (psrverify.data.names())'}",
             where=label,
         )
     try:

@@ -150,11 +150,61 @@ def test_float_prediction_is_a_box_in_unit_interval():
 
 
 def test_bad_arguments_are_invalid_argument():
-    with pytest.raises(InvalidArgument, match="observation must be 'index' or 'psr'"):
-        make("specs/examples/tiny-maze.yaml", observation="belief")
+    with pytest.raises(InvalidArgument, match="observation must be 'index', 'psr' or 'belief'"):
+        make("specs/examples/tiny-maze.yaml", observation="beliefs")
     with pytest.raises(InvalidArgument, match="max_steps"):
         make("specs/examples/tiny-maze.yaml", max_steps=0)
     env = make("specs/examples/tiny-maze.yaml")
     env.reset(seed=0)
     with pytest.raises(InvalidArgument, match="action must be an integer"):
         env.step(99)
+
+
+def test_the_belief_observation_is_the_exact_belief_in_floats():
+    from fractions import Fraction
+
+    env = make("tiger.aaai", observation="belief", reveal_state=True)
+    model = env.unwrapped.model
+    observation, info = env.reset(seed=3)
+    exact = list(model.start)
+    assert np.allclose(observation, [float(x) for x in exact]) and "state" in info
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        action = int(rng.integers(model.n_actions))
+        observation, _, terminated, truncated, info = env.step(action)
+        o = model.observations.index(info["observation_name"])
+        # Independent: Bayes' rule on the exact model, b'(s') = sum_s b(s) T(s'|s,a) O(o|a,s') / P(o).
+        after = [sum((exact[s] * model.transition[action].to_dense()[s][s2] for s in range(model.n_states)), Fraction(0))
+                 * model.observation[action].to_dense()[s2][o] for s2 in range(model.n_states)]
+        exact = [x / sum(after) for x in after]
+        assert np.allclose(observation, [float(x) for x in exact], atol=1e-12)
+        assert env.observation_space.contains(observation)
+        if terminated or truncated:
+            observation, _ = env.reset()
+            exact = list(model.start)
+
+
+def test_the_hidden_state_is_in_info_only_when_asked_for():
+    env = make("tiny-maze")
+    _, info = env.reset(seed=0)
+    _, _, _, _, step_info = env.step(0)
+    assert "state" not in info and "state" not in step_info and "observation_name" in step_info
+    revealing = make("tiny-maze", reveal_state=True)
+    _, info = revealing.reset(seed=0)
+    assert isinstance(info["state"], int)
+
+
+def test_every_shipped_model_is_a_registered_gymnasium_id():
+    import gymnasium
+
+    from psrverify import data
+
+    ids = {i for i in gymnasium.registry if i.startswith("psrverify/")}
+    for name in data.names():
+        if name in ("set1", "set2"):
+            continue
+        assert f"psrverify/{name}-v0" in ids, name
+    assert {"psrverify/SET2-target-v0", "psrverify/tiger.aaai-v0", "psrverify/hallway-v0"} <= ids
+    env = gymnasium.make("psrverify/tiger.aaai-v0")
+    env.reset(seed=0)
+    env.step(0)

@@ -3,4 +3,4 @@ name: tiger-file
 description: The tiger problem read from the shipped tiger.aaai.POMDP file.
 tasks:
   - name: tiger
-    pomdp_file: ../../data/pomdp-files/tiger.aaai.POMDP
+    pomdp_file: ../../pomdp-files/tiger.aaai.POMDP
