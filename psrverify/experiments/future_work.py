@@ -90,7 +90,7 @@ def describe_mapping(choice: MappingChoice) -> str:
     """A chosen mapping in one line (its label, whether it is proved an equivalence, its distance)."""
     if choice.equivalent:
         return f"mapping {choice.label} (equivalent to the target, proved)"
-    return f"mapping {choice.label} (distance {float(choice.distance):.4g})"
+    return f"mapping {choice.label} (L2 distance {choice.distance:.4g})"
 
 
 def run_future_work(

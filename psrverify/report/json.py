@@ -211,23 +211,23 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
 
 def mapping_choice_json(source: str, choice: MappingChoice | None) -> dict[str, object]:
     """One source's mapping into the target's letters: ``label`` (``identity`` when matched by
-    name), ``equivalent`` (proved), ``distance`` d_k (exact text and float, with ``length``
-    k), the mapping's ``actions``/``observations`` (source name -> target name) and every
+    name), ``equivalent`` (proved), ``distance`` D (float) and ``squared`` D^2 (exact text), the
+    discounted L2 distance at ``discount`` λ, the mapping's ``actions``/``observations`` (source name -> target name) and every
     ``candidate`` scored; ``chosen`` is false when the source was matched by name."""
     if choice is None:
         return {"source": source, "chosen": False, "label": "identity", "equivalent": None, "distance": None,
-                "distance_float": None, "length": None, "actions": None, "observations": None, "candidates": []}
+                "squared": None, "discount": None, "actions": None, "observations": None, "candidates": []}
     return {
         "source": source,
         "chosen": True,
         "label": choice.label,
         "equivalent": choice.equivalent,
-        "distance": str(choice.distance),
-        "distance_float": float(choice.distance),
-        "length": choice.length,
+        "distance": choice.distance,
+        "squared": str(choice.squared),
+        "discount": str(choice.discount),
         "actions": dict(choice.mapping.actions),
         "observations": dict(choice.mapping.observations),
-        "candidates": [{"label": m.label, "distance": str(d), "distance_float": float(d)} for m, d in choice.candidates],
+        "candidates": [{"label": m.label, "distance": math.sqrt(d), "squared": str(d)} for m, d in choice.candidates],
     }
 
 

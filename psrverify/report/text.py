@@ -185,7 +185,7 @@ def mapping_rows(mappings: Sequence[tuple[str, Any]]) -> list[list[str]]:
             rows.append([name, "identity (by name)", "-", "-", "-"])
             continue
         moved = ", ".join(f"{x}->{y}" for x, y in choice.mapping.actions if x != y) or "unchanged"
-        distance = f"{choice.distance} ({float(choice.distance):.4g}), k={choice.length}"
+        distance = f"D = {choice.distance:.4g} (λ = {choice.discount})"
         rows.append([name, choice.label, moved, "proved" if choice.equivalent else "no", distance])
     return rows
 

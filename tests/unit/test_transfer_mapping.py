@@ -22,6 +22,7 @@ from psrverify.experiments.setup import prepare, train_all
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import from_arrays
 from psrverify.psr.build import build_psr
+from psrverify.psr.l2distance import l2_distance
 from psrverify.psr.distance import psr_distance
 from psrverify.psr.mapping import relabel
 from psrverify.spec import load_model
@@ -94,7 +95,7 @@ def test_the_distance_is_refused_over_its_bound_and_needs_the_same_names():
 def test_the_rotated_maze_is_chosen_under_the_rotation_and_proved_equivalent():
     source, target = build_psr(pocman(ROTATED, ("E", "N"), "rotated")), build_psr(pocman(TARGET, ("N", "W"), "target"))
     choice = choose_mapping(source, target, sensors=(("E", "N"), ("N", "W")))
-    assert choice.equivalent and choice.distance == 0
+    assert choice.equivalent and choice.squared == 0
     assert dict(choice.mapping.actions) == BY_HAND
     assert all(x == y for x, y in choice.mapping.observations)  # [E, N] reads as [N, W]: same bits
     labels = [m.label for m, _ in choice.candidates]
@@ -111,9 +112,12 @@ def test_without_an_equivalent_mapping_the_closest_is_chosen_identity_first_on_t
         choice = choose_mapping(psrs[name], psrs["target"], sensors=(("N", "W"), ("N", "W")))
         scores = [d for _, d in choice.candidates]
         assert [m.label for m, _ in choice.candidates] == ["identity", "transpose"]
-        assert not choice.equivalent and choice.distance == min(scores) > 0
-        assert choice.mapping.label == "identity"  # the tie goes to the earlier candidate
-        assert choice.distance == psr_distance(psrs[name], psrs["target"]).distance
+        assert not choice.equivalent and choice.squared == min(scores) > 0
+        # Independent: the chosen candidate's D^2 is the L2 distance of the relabelled source.
+        chosen = relabel(psrs[name], choice.mapping)
+        assert choice.squared == l2_distance(chosen, psrs["target"]).squared  # type: ignore[arg-type]
+        if scores[0] == scores[1]:
+            assert choice.mapping.label == "identity"  # a tie goes to the earlier candidate
 
 
 # ------------------------------------------------------------ mapped setups
@@ -165,12 +169,16 @@ def test_a_corridor_the_other_way_covers_nothing_by_name_and_everything_mirrored
     assert choice.mapping.label == "rotate 180" and dict(choice.mapping.actions)["W"] == "E"
 
 
-def test_set2_leaves_the_top_corridor_uncovered():
+def test_set2_leaves_the_top_corridor_uncovered_by_name_and_transposed_covers_it():
     # target r1c2, r1c3 (the dead-end top corridor): only West; source-1 offers S, S, E and
-    # source-2 N, N, E (by hand): nobody offers West.
-    cov = coverage(map_sources(prepare(load_model(str(SET2))), "auto"))
+    # source-2 N, N, E (by hand): by name nobody offers West. Both sources are closest to the
+    # target by L2 under the transpose (N<->W, E<->S): S, S, E -> E, E, S and N, N, E -> W, W, S,
+    # so source-2 then offers West and every target state is covered.
+    mapped = map_sources(prepare(load_model(str(SET2))), "auto")
+    assert [c.label for c in mapped.mappings] == ["transpose", "transpose"]
+    cov = coverage(mapped)
     want = (UncoveredState("r1c2", ("W",)), UncoveredState("r1c3", ("W",)))
-    assert cov.identity == cov.mapped == want and cov.offered_mapped == ("N", "E", "S")
+    assert cov.identity == want and cov.mapped == () and cov.offered_mapped == ("E", "S", "W")
 
 
 def test_the_rotated_source_covers_the_target_only_under_its_mapping():
@@ -241,7 +249,7 @@ def test_check_shows_each_sources_mapping_and_the_coverage(tmp_path, capsys):
     assert main(["check", str(spec), "--quick", "--mapping", "identity", "--json", str(out["identity"])]) == 0
     auto, by_name = (json.loads(out[m].read_text())["transfer"] for m in ("spec", "identity"))
     (mapping,) = auto["mappings"]
-    assert mapping["source"] == "s" and mapping["chosen"] and mapping["equivalent"] and mapping["distance"] == "0"
+    assert mapping["source"] == "s" and mapping["chosen"] and mapping["equivalent"] and mapping["distance"] == 0.0 and mapping["squared"] == "0"
     assert mapping["actions"]["W"] == "E" and mapping["candidates"][0]["label"] == "identity"
     assert by_name["mappings"] == [{**by_name["mappings"][0], "chosen": False, "label": "identity"}]
     # the coverage does not depend on the run's mapping: by name two uncovered, mapped none
