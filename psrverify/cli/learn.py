@@ -114,7 +114,7 @@ def _curve(args: argparse.Namespace, console: Console, err: Console) -> int:
     with common.progress_bars(err) as progress:
         curve = learning_curve(model, sizes, true_rank=discover(model).rank, length=args.length,
                                basis_length=args.basis_length, rank=args.rank, seed=int(args.seed or 0),
-                               peer=not args.no_peer, test_length=args.test_length,
+                               peer=not args.no_peer, test_length=args.test_length, basis=args.basis,
                                progress=common.stage(progress, "learning curve"))
     report.render_curve(console, curve)
     data = report.curve_json(curve)

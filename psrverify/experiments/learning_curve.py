@@ -56,6 +56,7 @@ class LearningCurve:
     learners: tuple[str, ...]
     points: tuple[CurvePoint, ...]
     notes: tuple[str, ...]
+    basis: str = "data"
 
 
 def parse_sizes(text: str) -> tuple[int, ...]:
@@ -84,9 +85,9 @@ def _learners(peer: bool) -> tuple[list[str], list[str]]:
     return names, notes
 
 
-def _learn(model: POMDP, samples: Samples, learner: str, rank: int, basis_length: int) -> Learned:
+def _learn(model: POMDP, samples: Samples, learner: str, rank: int, basis_length: int, basis: str) -> Learned:
     if learner != "splearn":
-        return learn_psr(model, samples, method=learner, rank=rank, basis_length=basis_length)
+        return learn_psr(model, samples, method=learner, rank=rank, basis_length=basis_length, basis=basis)
     from psrverify.psr.peers import splearn_spectral
 
     psr = splearn_spectral(samples, rank, basis_length, name=f"{model.name}-splearn")
@@ -105,9 +106,11 @@ def learning_curve(
     seed: int = 0,
     peer: bool = True,
     test_length: int = 3,
+    basis: str = "data",
     progress: Callable[[int, int], None] | None = None,
 ) -> LearningCurve:
-    """Every learner at every size of ``sizes`` (module docstring)."""
+    """Every learner at every size of ``sizes`` (module docstring); ``basis`` is psrverify's
+    learners' (scikit-splearn's is always its words up to ``basis_length``)."""
     if not sizes:
         raise InvalidArgument("a learning curve needs at least one size")
     check_int("true_rank", true_rank, min_value=1)
@@ -120,7 +123,7 @@ def learning_curve(
         samples = Samples(full.letters[:n], full.n_actions, full.n_observations)
         for learner in names:
             t0 = time.perf_counter()
-            learned = _learn(model, samples, learner, r, basis_length)
+            learned = _learn(model, samples, learner, r, basis_length, basis)
             seconds = time.perf_counter() - t0
             check = check_learned(model, learned, true_rank=true_rank, max_length=test_length, discount=DEFAULT_DISCOUNT)
             d = check.distance
@@ -129,4 +132,4 @@ def learning_curve(
             done += 1
             if progress is not None:
                 progress(done, total)
-    return LearningCurve(model.name, true_rank, length, basis_length, seed, tuple(names), tuple(points), tuple(notes))
+    return LearningCurve(model.name, true_rank, length, basis_length, seed, tuple(names), tuple(points), tuple(notes), basis)

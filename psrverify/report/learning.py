@@ -23,7 +23,7 @@ def _value(x: float | None) -> str:
 
 def render_curve(console: Console, curve: LearningCurve) -> None:
     table = Table(title=f"Distance to the truth against N ({curve.model}, true rank {curve.true_rank}, "
-                        f"trajectories of {curve.length} steps, seed {curve.seed})")
+                        f"trajectories of {curve.length} steps, basis {curve.basis}, seed {curve.seed})")
     table.add_column("N", justify="right")
     for learner in curve.learners:
         table.add_column(f"{learner}: D", justify="right")
@@ -80,7 +80,8 @@ def curve_figure(curve: LearningCurve) -> dict[str, bytes]:
 
 def curve_json(curve: LearningCurve) -> dict[str, object]:
     return {
-        "model": curve.model, "true_rank": curve.true_rank, "length": curve.length, "basis_length": curve.basis_length,
+        "model": curve.model, "true_rank": curve.true_rank, "length": curve.length, "basis": curve.basis,
+        "basis_length": curve.basis_length,
         "seed": curve.seed, "learners": list(curve.learners), "notes": list(curve.notes),
         "points": [
             {"episodes": p.episodes, "learner": p.learner, "rank": p.rank, "distance": p.distance, "exact": p.exact,
