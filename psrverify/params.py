@@ -14,12 +14,84 @@ psrverify.errors.InvalidArgument: QLearningParams.alpha=-5 must be greater than 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from psrverify.errors import InvalidArgument
 from psrverify.validation import check_float, check_int, check_one_of, check_type
 
-__all__ = ["QLearningParams", "GeneticParams", "ExperimentParams", "ChoiceParams", "FITNESS_VARIANTS", "CHOICE_CRITERIA"]
+__all__ = [
+    "QLearningParams",
+    "GeneticParams",
+    "ExperimentParams",
+    "ChoiceParams",
+    "FITNESS_VARIANTS",
+    "CHOICE_CRITERIA",
+    "MAX_TILINGS",
+    "MAX_MEMORY",
+    "MAX_TILE_LOOKUPS",
+    "MAX_UPDATES",
+    "MAX_EVALUATION_STEPS",
+    "MAX_SEARCH_ENTRIES",
+    "MAX_TRIALS",
+    "MAX_EPISODES",
+]
+
+# Upper bounds: a spec may not ask for what cannot run.  Each bound is an estimate of memory or
+# time, far above the paper's values (specs/set1.yaml, specs/set2.yaml), measured on this
+# machine where stated; a spec past one is refused at the key's line, before any work.
+#
+#: Tilings (paper: 8): each tile lookup costs ``tilings`` slots (see :data:`MAX_TILE_LOOKUPS`).
+MAX_TILINGS = 64
+#: Stored tiles (default 2**20): the weights are one float64 array of ``memory`` entries,
+#: allocated at once: 2**24 tiles = 128 MiB per task (a training stores at most
+#: trajectories x (trajectory_length + 1) x actions x tilings tiles: 163,200 for the paper's).
+MAX_MEMORY = 1 << 24
+#: Tile slots a training looks up and holds at once: trajectories x (trajectory_length + 1) x
+#: tilings (per action).  Measured: 404,000 steps x 8 tilings (3.2M) with 4 actions peaked at
+#: 1.06 GB and took 55 s for 3 tasks, about 80 bytes a slot per action; 2**21 (2.1M) is about
+#: 0.7 GB with 4 actions.  The paper's: 100 x 51 x 8 = 40,800 (51x below).
+MAX_TILE_LOOKUPS = 1 << 21
+#: Q-learning updates of a training: epochs x trajectories x trajectory_length (paper: 5,000).
+#: Measured about 40 us an update under load: 10**6 is about 40 s a task and trial.
+MAX_UPDATES = 10**6
+#: Steps of one policy's evaluation: episodes x episode_steps (default 200 x 100 = 20,000);
+#: an episode step is a few Python calls (tens of us): 10**6 is about a minute a policy.
+MAX_EVALUATION_STEPS = 10**6
+#: Entries one lane of the offset search holds (fitness traces, the random histories drawn up
+#: front, as padded rows): (generations + 1) x population + (population + generations x k) x
+#: (max_length + 1), k = round(reinit x population).  A search runs one lane per source and
+#: lockstep episode (``experiment.batch``, 50: 100 lanes for two sources), 8 bytes an entry:
+#: 2**18 entries is 2 MiB a lane, 200 MiB for 100 lanes.  The paper's (50, 30, 10, 0.1):
+#: 1,550 + 200 x 11 = 3,750 (70x below); its Fig. 5 sweep's largest (80): 6,000.
+MAX_SEARCH_ENTRIES = 1 << 18
+#: Trials (paper: 10): each trains every task and runs the offset searches (about a minute
+#: for SET-2): 1,000 trials is more than half a day.
+MAX_TRIALS = 1000
+#: Episodes of one setting (Algorithm 3's, the references', ``check``'s; paper-like: 20-100).
+MAX_EPISODES = 10**5
+#: Episodes run in lockstep, belief points of PBVI, and the longest exhaustive offset length
+#: and check length: enough for any spec, small enough that none asks for the impossible.
+MAX_BATCH = 1000
+MAX_PBVI_POINTS = 10**4
+MAX_EXHAUSTIVE_LENGTH = 8
+MAX_CHECK_LENGTH = 64
+
+
+def _check_budget(obj: object, name: str, factors: tuple[str, ...], total: int, limit: int, what: str) -> None:
+    """Refuse ``total`` (a product of the fields ``factors``) over ``limit``, naming the field
+    furthest above its default (the one most likely to be the typo)."""
+    if total <= limit:
+        return
+    defaults = {f.name: f.default for f in fields(obj)}  # type: ignore[arg-type]
+
+    def above(field: str) -> float:
+        default = defaults[field]
+        return getattr(obj, field) / (default if isinstance(default, int) and default > 0 else 1)
+
+    worst = max(factors, key=above)
+    raise InvalidArgument(
+        f"{name}{worst}={getattr(obj, worst)} asks for too much: {what} = {total:,}, more than {limit:,}"
+    )
 
 #: ``paper``: Eq. (s1) literally, P(h^s) / (chi^S . chi^T); ``product``:
 #: P(h^s) * (chi^S . chi^T), what the text says the offset should maximise;
@@ -64,17 +136,26 @@ class QLearningParams:
 
     def __post_init__(self) -> None:
         name = "QLearningParams."
-        check_int(name + "tilings", self.tilings, min_value=1)
+        check_int(name + "tilings", self.tilings, min_value=1, max_value=MAX_TILINGS)
         if self.levels is not None:
-            check_int(name + "levels", self.levels, min_value=1)
+            check_int(name + "levels", self.levels, min_value=1, max_value=1 << 16)
         if self.offset is not None:
             check_float(name + "offset", self.offset, min_value=0)
         check_float(name + "alpha", self.alpha, min_value=0, max_value=1, exclude_min=True)
         check_float(name + "gamma", self.gamma, min_value=0, max_value=1)
         check_float(name + "init_scale", self.init_scale, min_value=0)
-        for field in ("trajectories", "trajectory_length", "epochs", "memory", "episode_steps"):
+        for field in ("trajectories", "trajectory_length", "epochs", "episode_steps"):
             check_int(name + field, getattr(self, field), min_value=1)
+        check_int(name + "memory", self.memory, min_value=1, max_value=MAX_MEMORY)
         check_int(name + "episodes", self.episodes, min_value=2)  # a confidence interval needs two
+        steps = self.trajectories * (self.trajectory_length + 1)
+        _check_budget(self, name, ("trajectories", "trajectory_length", "tilings"), steps * self.tilings,
+                      MAX_TILE_LOOKUPS, "trajectories x (trajectory_length + 1) x tilings tile slots a training holds")
+        _check_budget(self, name, ("epochs", "trajectories", "trajectory_length"),
+                      self.epochs * self.trajectories * self.trajectory_length, MAX_UPDATES,
+                      "epochs x trajectories x trajectory_length Q-learning updates")
+        _check_budget(self, name, ("episodes", "episode_steps"), self.episodes * self.episode_steps,
+                      MAX_EVALUATION_STEPS, "episodes x episode_steps evaluation steps a policy")
 
 
 @dataclass(frozen=True)
@@ -118,6 +199,11 @@ class GeneticParams:
         check_int(name + "max_length", self.max_length, min_value=0)
         for field in ("crossover", "mutation", "indel", "append", "rejection", "reinit"):
             check_float(name + field, getattr(self, field), min_value=0, max_value=1)
+        P, G = self.population, self.generations
+        entries = (G + 1) * P + (P + G * int(round(self.reinit * P))) * (self.max_length + 1)
+        _check_budget(self, name, ("population", "generations", "max_length"), entries, MAX_SEARCH_ENTRIES,
+                      "(generations + 1) x population + (population + generations x round(reinit x population)) x "
+                      "(max_length + 1) entries an offset search holds per lane")
         check_one_of(name + "fitness", self.fitness, FITNESS_VARIANTS)
         check_float(name + "short_cut_weight", self.short_cut_weight, min_value=0, exclude_min=True)
         check_float(name + "min_probability", self.min_probability, min_value=0, max_value=1, exclude_max=True)
@@ -161,14 +247,14 @@ class ExperimentParams:
 
     def __post_init__(self) -> None:
         name = "ExperimentParams."
-        check_int(name + "trials", self.trials, min_value=1)
+        check_int(name + "trials", self.trials, min_value=1, max_value=MAX_TRIALS)
         for field in ("episodes", "check_episodes", "reference_episodes"):
-            check_int(name + field, getattr(self, field), min_value=2)
-        check_int(name + "pbvi_points", self.pbvi_points, min_value=1)
-        check_int(name + "batch", self.batch, min_value=1)
-        check_int(name + "exhaustive_length", self.exhaustive_length, min_value=0)
+            check_int(name + field, getattr(self, field), min_value=2, max_value=MAX_EPISODES)
+        check_int(name + "pbvi_points", self.pbvi_points, min_value=1, max_value=MAX_PBVI_POINTS)
+        check_int(name + "batch", self.batch, min_value=1, max_value=MAX_BATCH)
+        check_int(name + "exhaustive_length", self.exhaustive_length, min_value=0, max_value=MAX_EXHAUSTIVE_LENGTH)
         if self.check_length is not None:
-            check_int(name + "check_length", self.check_length, min_value=1)
+            check_int(name + "check_length", self.check_length, min_value=1, max_value=MAX_CHECK_LENGTH)
         check_int(name + "seed", self.seed, min_value=0)
         for field, low in (("generations_sweep", 1), ("population_sweep", 2)):
             values = getattr(self, field)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -51,6 +52,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.executor import executor_for
     from psrverify.experiments.designs import DEFAULT_CONFIRM, enumerate_designs
+    from psrverify.experiments.designs.checkpoint import spec_sha256
     from psrverify.experiments.methods import METHODS, PAPER
     from psrverify.spec import load_spec
 
@@ -74,6 +76,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             mapping=common.mapping_mode(args),
             checkpoint=checkpoint,
         )
+    sweep = dataclasses.replace(sweep, spec_sha256=spec_sha256(args.spec))
     data = report.designs_json(sweep)
     report.render_designs(console, sweep)
     if args.json:

@@ -162,6 +162,7 @@ def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | N
     """``reproduce --designs FILE``: the design-sensitivity section from a JSON ``designs --json``
     wrote (checked before the run), or None; also refuses conflicting flags."""
     from psrverify.experiments.design_section import design_section, read_designs
+    from psrverify.experiments.designs.checkpoint import spec_sha256
 
     if args.designs is not None and args.design_box is not None:
         raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
@@ -169,7 +170,8 @@ def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | N
         raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
     if args.designs is None:
         return None
-    return design_section(read_designs(args.designs, spec.name), source=f"`{args.designs}`")
+    data = read_designs(args.designs, spec.name, spec_sha256(args.spec))
+    return design_section(data, source=f"`{args.designs}`")
 
 
 def _design_sweep(

@@ -14,17 +14,20 @@ name, so the claims table can say how representative the spec's design is.
 from __future__ import annotations
 
 import json
+import os
+import stat
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 from psrverify.errors import PsrVerifyError
 from psrverify.experiments.confirm import SCREEN_NAMES
+from psrverify.experiments.designs_schema import DESIGNS, SchemaError, check
 
 __all__ = [
     "REPRODUCE_CONFIRM",
     "QUICK_CONFIRM",
     "MAX_DRAWN",
+    "MAX_BYTES",
     "read_designs",
     "design_section",
 ]
@@ -35,32 +38,85 @@ QUICK_CONFIRM = 1
 #: Designs drawn as mazes in the section, at most.
 MAX_DRAWN = 6
 
-_KEYS = ("spec", "box", "enumerated", "consistent", "eliminated_by", "total_designs", "designs", "summary")
+#: The largest designs JSON read (SET-2's 4x4 sweep with 40 confirmed designs is 0.4 MB).
+MAX_BYTES = 64 << 20
+_FLAG = "--designs"
 
 
-def read_designs(path: str, spec_name: str) -> dict[str, Any]:
-    """The JSON ``designs --json`` wrote, checked: readable, the keys the section needs, and
-    written for the spec called ``spec_name`` (errors name ``--designs``)."""
+def read_designs(path: str, spec_name: str, spec_sha256: str) -> dict[str, Any]:
+    """The JSON ``designs --json`` wrote, checked before use (errors name ``--designs``): a
+    regular file of at most :data:`MAX_BYTES` bytes, UTF-8 JSON, of the shape
+    :data:`~psrverify.experiments.designs_schema.DESIGNS` (the JSON path of the first bad
+    value), written for the spec called ``spec_name`` whose file has the sha256
+    ``spec_sha256`` (a file without ``spec_sha256``, of a release before it, is refused too)."""
+    data = _parse(path, _read(path))
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        raise PsrVerifyError(f"cannot read the designs JSON {path!r}: {err.strerror or err}", where="--designs") from None
-    try:
-        data = json.loads(text)
-    except ValueError as err:
-        raise PsrVerifyError(f"{path!r} is not JSON ({err}); expected what 'designs --json' writes", where="--designs") from None
-    if not isinstance(data, dict):
-        raise PsrVerifyError(f"{path!r} holds a {type(data).__name__}, not the object 'designs --json' writes", where="--designs")
-    missing = [k for k in _KEYS if k not in data]
-    if missing:
-        raise PsrVerifyError(
-            f"{path!r} lacks {', '.join(missing)}: expected the JSON 'designs --json' writes", where="--designs"
-        )
+        check(DESIGNS, data)
+    except SchemaError as err:
+        raise PsrVerifyError(f"{path}: {err}", where=_FLAG) from None
     if data["spec"] != spec_name:
         raise PsrVerifyError(
-            f"{path!r} was written for spec {data['spec']!r}, not {spec_name!r}; run 'designs' on this spec",
-            where="--designs",
+            f"{path!r} was written for spec {_short(data['spec'])}, not {spec_name!r}; run 'designs' on this spec",
+            where=_FLAG,
         )
+    if data.get("spec_sha256") is None:
+        raise PsrVerifyError(
+            f"{path!r} has no spec_sha256 (it was written before designs files named their spec's content), so it "
+            "cannot be told from a file of an edited spec; run 'designs' on this spec again",
+            where=_FLAG,
+        )
+    if data["spec_sha256"] != spec_sha256:
+        raise PsrVerifyError(
+            f"{path!r} was written for another version of spec {spec_name!r} (its spec_sha256 is "
+            f"{data['spec_sha256'][:12]}..., this spec file's is {spec_sha256[:12]}...); run 'designs' on this spec",
+            where=_FLAG,
+        )
+    return data
+
+
+def _short(text: str) -> str:
+    return repr(text) if len(text) <= 60 else repr(text[:57] + "...")
+
+
+def _read(path: str) -> str:
+    """The file's text: a regular file (after symlinks) of at most :data:`MAX_BYTES` bytes,
+    opened without blocking (a FIFO is refused, not waited on), UTF-8."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as err:
+        raise PsrVerifyError(f"cannot read the designs JSON {path!r}: {err.strerror or err}", where=_FLAG) from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise PsrVerifyError(f"{path!r} is not a regular file", where=_FLAG)
+        if info.st_size > MAX_BYTES:
+            raise PsrVerifyError(f"{path!r} has {info.st_size} bytes, more than {MAX_BYTES}", where=_FLAG)
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(MAX_BYTES + 1)
+    except OSError as err:
+        raise PsrVerifyError(f"cannot read the designs JSON {path!r}: {err.strerror or err}", where=_FLAG) from None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_BYTES:
+        raise PsrVerifyError(f"{path!r} grew past {MAX_BYTES} bytes while read", where=_FLAG)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise PsrVerifyError(f"{path!r} is not UTF-8 ({err.reason} at byte {err.start})", where=_FLAG) from None
+
+
+def _parse(path: str, text: str) -> dict[str, Any]:
+    def constant(name: str) -> None:
+        raise PsrVerifyError(f"{path!r} holds {name}, which 'designs --json' never writes", where=_FLAG)
+
+    try:
+        data = json.loads(text, parse_constant=constant)
+    except RecursionError:
+        raise PsrVerifyError(f"{path!r} is nested too deeply for a designs JSON", where=_FLAG) from None
+    except ValueError as err:
+        raise PsrVerifyError(f"{path!r} is not JSON ({err}); expected what 'designs --json' writes", where=_FLAG) from None
+    if not isinstance(data, dict):
+        raise PsrVerifyError(f"{path!r} holds a {type(data).__name__}, not the object 'designs --json' writes", where=_FLAG)
     return data
 
 
@@ -120,6 +176,7 @@ def design_section(data: Mapping[str, Any], *, source: str) -> dict[str, Any]:
     return {
         "source": source,
         "spec": data["spec"],
+        "spec_sha256": data.get("spec_sha256"),
         "box": data["box"],
         "total_designs": data["total_designs"],
         "enumerated": dict(data["enumerated"]),

@@ -435,7 +435,7 @@ def _design_json(d: Design) -> dict[str, object]:
 def designs_json(sweep: DesignSweep) -> dict[str, object]:
     """The JSON contract of ``python -m psrverify designs``.
 
-    Keys: the box, the designs enumerated and consistent per task, eliminations by fact,
+    Keys: the spec's name and its file's sha256 (``spec_sha256``, null when not given), the box, the designs enumerated and consistent per task, eliminations by fact,
     the listed designs with their screened and confirmed claims (and each confirmed method's
     verdict and return), the per-claim summary
     (:meth:`~psrverify.experiments.designs.DesignSweep.summary_rows`), the per-method
@@ -445,6 +445,7 @@ def designs_json(sweep: DesignSweep) -> dict[str, object]:
     own = sweep.spec_design
     return {
         "spec": sweep.spec,
+        "spec_sha256": sweep.spec_sha256,
         "box": f"{sweep.box[0]}x{sweep.box[1]}",
         "enumerated": dict(sweep.enumerated),
         "consistent": dict(sweep.consistent),

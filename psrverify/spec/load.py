@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import types
 from collections.abc import Mapping
@@ -10,7 +11,7 @@ from pathlib import Path
 
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from psrverify.errors import PsrVerifyError, SpecError, did_you_mean
+from psrverify.errors import InvalidArgument, PsrVerifyError, SpecError, did_you_mean
 from psrverify.notation import Steps, parse_sequence
 from psrverify.params import ChoiceParams, ExperimentParams, GeneticParams, QLearningParams
 from psrverify.spec.reader import SpecReader
@@ -153,6 +154,7 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
     experiment = (
         reader.params(top["experiment"][1], ExperimentParams, "experiment") if "experiment" in top else ExperimentParams()
     )
+    _check_sweeps(reader, top, genetic, experiment)
     return Spec(
         name=name,
         path=path,
@@ -169,6 +171,33 @@ def load_spec(path: str | os.PathLike[str], *, renormalise: bool = False) -> Spe
         paper=paper,
         lines=types.MappingProxyType(dict(reader.lines)),
     )
+
+
+def _check_sweeps(
+    reader: SpecReader, top: Mapping[str, tuple[Node, Node]], genetic: GeneticParams, experiment: ExperimentParams
+) -> None:
+    """Every point of Figs. 4-5's sweeps is an offset search ``genetic`` with one value
+    replaced: refuse, at the sweep's entry, one that asks for too much (``GeneticParams``'s
+    bounds), before any work."""
+    for field, key in (("generations_sweep", "generations"), ("population_sweep", "population")):
+        for i, value in enumerate(getattr(experiment, field)):
+            try:
+                dataclasses.replace(genetic, **{key: value})
+            except InvalidArgument as err:
+                path = key_path(key_path("experiment", field), i)
+                node = _sweep_node(reader, top, field, i)
+                raise reader.fail(node, path, f"the sweep's offset search with {key} {value}: {err.what}") from None
+
+
+def _sweep_node(reader: SpecReader, top: Mapping[str, tuple[Node, Node]], field: str, i: int) -> Node:
+    """The YAML node of ``experiment.<field>[i]`` (the nearest that exists: the sweeps may be defaults)."""
+    if "experiment" not in top:
+        return top["genetic"][1] if "genetic" in top else top["tasks"][0]
+    entries = reader.mapping(top["experiment"][1], "experiment", tuple(f.name for f in dataclasses.fields(ExperimentParams)))
+    if field not in entries:
+        return top["experiment"][0]
+    node = entries[field][1]
+    return node.value[i] if isinstance(node, SequenceNode) and i < len(node.value) else node
 
 
 def _paper(reader: SpecReader, node: Node) -> Mapping[str, object]:

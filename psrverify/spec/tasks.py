@@ -9,7 +9,7 @@ from psrverify.errors import NumericalError, PsrVerifyError, SpecError, did_you_
 from psrverify.pocman import Maze, PocmanParams, build_pomdp, observation_rewards
 from psrverify.pomdp import POMDP
 from psrverify.spec.reader import SpecReader
-from psrverify.spec.values import ROLES, Task
+from psrverify.spec.values import ROLES, Task, check_plain_name
 from psrverify.yamlnodes import is_null, key_path
 
 __all__ = ["MAPPINGS", "read_task", "check_roles"]
@@ -25,6 +25,10 @@ def read_task(
 ) -> Task:
     m = reader.mapping(node, path, _TASK, ("name",))
     name = reader.text(m["name"][1], key_path(path, "name"), "a task name")
+    try:  # a task's name becomes part of file names (check --psr-out FILE-<task>.json)
+        check_plain_name(name, what="the task name", use="part of file names")
+    except SpecError as err:
+        raise reader.fail(m["name"][1], key_path(path, "name"), err.what) from None
     role = _read_role(reader, m["role"][1], key_path(path, "role")) if "role" in m else None
     facts = reader.facts(m["facts"][1], key_path(path, "facts"), name) if "facts" in m else ()
     mapping = _read_mapping(reader, m["mapping"][1], key_path(path, "mapping"), role) if "mapping" in m else "identity"

@@ -18,7 +18,7 @@ from psrverify.pocman import Maze, PocmanParams
 from psrverify.pomdp import POMDP
 from psrverify.yamlnodes import nearest_line
 
-__all__ = ["ROLES", "FactSpec", "Spec", "Task", "check_spec_name", "plain_stem", "EMPTY"]
+__all__ = ["ROLES", "FactSpec", "Spec", "Task", "check_spec_name", "check_plain_name", "plain_stem", "EMPTY"]
 
 #: The roles a task can have (``None``: neither, e.g. a lone model to check).
 ROLES = ("source", "target", None)
@@ -34,10 +34,22 @@ def check_spec_name(name: str, *, where: str | None = None) -> str:
     Letters, digits, ``-``, ``_`` and ``.``, at most 100 characters, not starting
     with ``.``: so never absolute, never ``..``, never a path with ``/``.
     """
+    return check_plain_name(name, what="the spec name", use="a folder name", where=where)
+
+
+def check_plain_name(name: str, *, what: str, use: str, where: str | None = None) -> str:
+    """``name`` if it is a plain name (:func:`check_spec_name`'s rule), else a :class:`SpecError`
+    saying ``what`` it is and ``use``, what it becomes (a folder name, part of a file name).
+
+    >>> check_plain_name("../../escape", what="the task name", use="part of file names")
+    Traceback (most recent call last):
+    ...
+    psrverify.errors.SpecError: the task name '../../escape' is not a plain name: use letters, digits, '-', '_' and '.' (at most 100, not starting with '.'; it becomes part of file names, so no '/' or '..')
+    """
     if not _NAME.match(name):
         raise SpecError(
-            f"the spec name {name[:60]!r} is not a plain name: use letters, digits, '-', '_' and '.' "
-            "(at most 100, not starting with '.'; it becomes a folder name, so no '/' or '..')",
+            f"{what} {name[:60]!r} is not a plain name: use letters, digits, '-', '_' and '.' "
+            f"(at most 100, not starting with '.'; it becomes {use}, so no '/' or '..')",
             where=where,
         )
     return name

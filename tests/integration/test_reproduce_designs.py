@@ -64,13 +64,13 @@ def test_read_designs_checks_the_file(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("[1, 2]")
     with pytest.raises(PsrVerifyError, match="holds a list"):
-        read_designs(str(bad), "x")
+        read_designs(str(bad), "x", "0" * 64)
     bad.write_text("{not json")
     with pytest.raises(PsrVerifyError, match="is not JSON"):
-        read_designs(str(bad), "x")
+        read_designs(str(bad), "x", "0" * 64)
     bad.write_text(json.dumps({"spec": "x", "box": "1x1"}))
     with pytest.raises(PsrVerifyError, match="lacks enumerated, consistent"):
-        read_designs(str(bad), "x")
+        read_designs(str(bad), "x", "0" * 64)
 
 
 def test_section_examples_counts_and_representativeness(corridor_spec):

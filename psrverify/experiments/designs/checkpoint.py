@@ -41,7 +41,7 @@ from psrverify.experiments.designs.claims import DesignClaim
 from psrverify.experiments.designs.records import MethodOutcome
 from psrverify.io import write_atomic
 
-__all__ = ["FORMAT", "MAX_BYTES", "Checkpoint", "code_fingerprint", "checkpoint_key", "open_checkpoint"]
+__all__ = ["FORMAT", "MAX_BYTES", "Checkpoint", "code_fingerprint", "checkpoint_key", "spec_sha256", "open_checkpoint"]
 
 FORMAT = "psrverify-confirm-checkpoint/1"
 #: The largest checkpoint read (a design's record is ~2 KB: room for ~30,000 designs).
@@ -68,11 +68,16 @@ def code_fingerprint() -> str:
 def checkpoint_key(spec_path: str | os.PathLike[str], **arguments: object) -> dict[str, object]:
     """The key of a run: the spec file's sha256, ``arguments`` (JSON values: what the command
     was asked, e.g. box, seed, confirm, methods) and :func:`code_fingerprint`."""
+    return {"spec_sha256": spec_sha256(spec_path), **arguments, "code_sha256": code_fingerprint()}
+
+
+def spec_sha256(spec_path: str | os.PathLike[str]) -> str:
+    """sha256 (hex) of the spec file's bytes: what identifies a spec's content (a checkpoint's
+    key, a designs JSON's ``spec_sha256``)."""
     try:
-        spec_sha = hashlib.sha256(Path(spec_path).read_bytes()).hexdigest()
+        return hashlib.sha256(Path(spec_path).read_bytes()).hexdigest()
     except OSError as err:
         raise PsrVerifyError(f"cannot read the spec again: {err.strerror or err}", where=str(spec_path)) from None
-    return {"spec_sha256": spec_sha, **arguments, "code_sha256": code_fingerprint()}
 
 
 def _quote(value: object) -> str:

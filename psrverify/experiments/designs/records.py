@@ -107,6 +107,9 @@ class DesignSweep:
     #: Screened designs with at least one uncovered target state, and screened designs
     #: (None: not screened).
     uncovered_designs: tuple[int, int] | None = None
+    #: sha256 (hex) of the spec file's bytes the sweep was run on (``designs`` sets it; None
+    #: when unknown): ``reproduce --designs`` refuses a file of another spec's content.
+    spec_sha256: str | None = None
 
     def summary_rows(self) -> list[dict[str, object]]:
         """Per claim: the screen over every design (``holds_in`` / ``of``, also as
