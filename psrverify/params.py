@@ -90,7 +90,7 @@ def _check_budget(obj: object, name: str, factors: tuple[str, ...], total: int, 
 
     worst = max(factors, key=above)
     raise InvalidArgument(
-        f"{name}{worst}={getattr(obj, worst)} asks for too much: {what} = {total:,}, more than {limit:,}"
+        f"{name}{worst}={getattr(obj, worst)} asks for too much: {what} is {total:,}, more than {limit:,}"
     )
 
 #: ``paper``: Eq. (s1) literally, P(h^s) / (chi^S . chi^T); ``product``:
@@ -150,12 +150,12 @@ class QLearningParams:
         check_int(name + "episodes", self.episodes, min_value=2)  # a confidence interval needs two
         steps = self.trajectories * (self.trajectory_length + 1)
         _check_budget(self, name, ("trajectories", "trajectory_length", "tilings"), steps * self.tilings,
-                      MAX_TILE_LOOKUPS, "trajectories x (trajectory_length + 1) x tilings tile slots a training holds")
+                      MAX_TILE_LOOKUPS, "trajectories x (trajectory_length + 1) x tilings (tile slots a training holds)")
         _check_budget(self, name, ("epochs", "trajectories", "trajectory_length"),
                       self.epochs * self.trajectories * self.trajectory_length, MAX_UPDATES,
-                      "epochs x trajectories x trajectory_length Q-learning updates")
+                      "epochs x trajectories x trajectory_length (Q-learning updates)")
         _check_budget(self, name, ("episodes", "episode_steps"), self.episodes * self.episode_steps,
-                      MAX_EVALUATION_STEPS, "episodes x episode_steps evaluation steps a policy")
+                      MAX_EVALUATION_STEPS, "episodes x episode_steps (steps of one policy's evaluation)")
 
 
 @dataclass(frozen=True)
@@ -202,8 +202,8 @@ class GeneticParams:
         P, G = self.population, self.generations
         entries = (G + 1) * P + (P + G * int(round(self.reinit * P))) * (self.max_length + 1)
         _check_budget(self, name, ("population", "generations", "max_length"), entries, MAX_SEARCH_ENTRIES,
-                      "(generations + 1) x population + (population + generations x round(reinit x population)) x "
-                      "(max_length + 1) entries an offset search holds per lane")
+                      "(G + 1) P + (P + G round(reinit P)) (max_length + 1) for population P, generations G "
+                      "(what an offset search holds a lane)")
         check_one_of(name + "fitness", self.fitness, FITNESS_VARIANTS)
         check_float(name + "short_cut_weight", self.short_cut_weight, min_value=0, exclude_min=True)
         check_float(name + "min_probability", self.min_probability, min_value=0, max_value=1, exclude_max=True)

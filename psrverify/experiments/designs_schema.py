@@ -314,7 +314,7 @@ _CONFIRMATION = Record(
         "source_policy": _TEXT,
         "offsets": _TEXT,
     },
-    {"requested": COUNT, "reference_episodes": COUNT, "fitness": _TEXT, "indicative": _FLAG},
+    {"requested": COUNT, "reference_episodes": COUNT, "fitness": _TEXT, "indicative": _FLAG, "resumed": COUNT},
 )
 _SCREEN = Record(
     {},

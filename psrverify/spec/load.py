@@ -186,7 +186,7 @@ def _check_sweeps(
             except InvalidArgument as err:
                 path = key_path(key_path("experiment", field), i)
                 node = _sweep_node(reader, top, field, i)
-                raise reader.fail(node, path, f"the sweep's offset search with {key} {value}: {err.what}") from None
+                raise reader.fail(node, path, f"the sweep's offset search with {key} {value}: {err.what.removeprefix('GeneticParams.')}") from None
 
 
 def _sweep_node(reader: SpecReader, top: Mapping[str, tuple[Node, Node]], field: str, i: int) -> Node:

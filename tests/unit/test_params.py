@@ -267,3 +267,48 @@ def test_reading_a_spec_imports_no_algorithm():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+# -- upper bounds: what cannot run is refused, the paper's values pass with a margin
+
+def test_the_papers_values_are_far_below_every_bound():
+    from psrverify import params as P
+
+    q, g, e = QLearningParams(), GeneticParams(), ExperimentParams()  # the paper's values (set1/set2 use them)
+    assert q.trajectories * (q.trajectory_length + 1) * q.tilings * 50 <= P.MAX_TILE_LOOKUPS  # 40,800
+    assert q.epochs * q.trajectories * q.trajectory_length * 100 <= P.MAX_UPDATES  # 5,000
+    assert q.episodes * q.episode_steps * 50 <= P.MAX_EVALUATION_STEPS  # 20,000
+    largest = max(e.population_sweep)  # Fig. 5's 80: 31*80 + (80 + 30*8)*11 = 6,000 entries a lane
+    assert (g.generations + 1) * largest + (largest + g.generations * 8) * (g.max_length + 1) == 6000
+    assert 6000 * 40 <= P.MAX_SEARCH_ENTRIES
+    assert e.trials * 100 <= P.MAX_TRIALS and q.tilings * 8 == P.MAX_TILINGS
+
+
+@pytest.mark.parametrize(
+    "cls, changes, message",
+    [
+        (GeneticParams, {"population": 10**8}, r"GeneticParams.population=100000000 asks for too much: .* is 7,500,000,000, more than 262,144"),  # 31e8 + (1e8 + 30e7) 11
+        (GeneticParams, {"generations": 10**6}, r"GeneticParams.generations=1000000 asks for too much"),
+        (GeneticParams, {"max_length": 10**5, "population": 50}, r"GeneticParams.max_length=100000 asks for too much"),
+        (QLearningParams, {"tilings": 10**6}, r"QLearningParams.tilings=1000000 must be at most 64"),
+        (QLearningParams, {"memory": 10**40}, r"QLearningParams.memory=10+ must be at most 16777216"),
+        (QLearningParams, {"trajectory_length": 10**9}, r"QLearningParams.trajectory_length=1000000000 asks for too much: trajectories x \(trajectory_length \+ 1\) x tilings"),
+        (QLearningParams, {"trajectories": 10**5}, r"QLearningParams.trajectories=100000 asks for too much: trajectories x"),
+        (QLearningParams, {"epochs": 10**4}, r"QLearningParams.epochs=10000 asks for too much: epochs x trajectories x trajectory_length \(Q-learning updates\) is 50,000,000"),
+        (QLearningParams, {"episodes": 10**9}, r"QLearningParams.episodes=1000000000 asks for too much: episodes x episode_steps"),
+        (QLearningParams, {"episode_steps": 10**5}, r"QLearningParams.episode_steps=100000 asks for too much"),
+        (ExperimentParams, {"trials": 10**8}, r"ExperimentParams.trials=100000000 must be at most 1000"),
+        (ExperimentParams, {"episodes": 10**6}, r"ExperimentParams.episodes=1000000 must be at most 100000"),
+        (ExperimentParams, {"batch": 10**6}, r"ExperimentParams.batch=1000000 must be at most 1000"),
+    ],
+)
+def test_parameters_that_ask_for_the_impossible_are_refused_naming_the_field(cls, changes, message):
+    with pytest.raises(InvalidArgument, match=message):
+        cls(**changes)
+
+
+def test_just_under_a_budget_passes_and_just_over_is_refused():
+    # 2**17 trajectories x (1 + 1) steps x 8 tilings = 2**21 tile slots (the bound), one trajectory more is over.
+    QLearningParams(trajectories=2**17, trajectory_length=1, tilings=8, epochs=1)
+    with pytest.raises(InvalidArgument, match="trajectories=131073 asks for too much"):
+        QLearningParams(trajectories=2**17 + 1, trajectory_length=1, tilings=8)
