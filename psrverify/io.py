@@ -28,6 +28,7 @@ psrverify.errors.PsrVerifyError: output path: is empty; expected a file name or 
 from __future__ import annotations
 
 import errno
+import json
 import os
 import re
 import stat
@@ -36,10 +37,26 @@ import tempfile
 
 from psrverify.errors import PsrVerifyError
 
-__all__ = ["write_atomic", "check_output", "check_folder", "make_folder", "current_umask", "STDOUT"]
+__all__ = [
+    "write_atomic",
+    "check_output",
+    "check_folder",
+    "make_folder",
+    "current_umask",
+    "read_bounded",
+    "read_json",
+    "file_kind",
+    "STDOUT",
+    "MAX_JSON_BYTES",
+    "MAX_NPZ_BYTES",
+]
 
 #: The path that means standard output.
 STDOUT = "-"
+#: The largest JSON file psrverify reads (a saved PSR): 64 MiB.
+MAX_JSON_BYTES = 64 << 20
+#: The largest ``.npz`` file psrverify reads (a saved PSR's float arrays): 256 MiB.
+MAX_NPZ_BYTES = 256 << 20
 
 _FD_LINK = re.compile(r"^/(?:proc/(?P<pid>[^/]+)(?:/task/[^/]+)?|dev)/fd/(?P<fd>\d+)$")
 _KERNEL_FILESYSTEMS = ("/proc", "/sys")
@@ -249,6 +266,9 @@ def check_output(path: str | os.PathLike[str], *, flag: str | None = None) -> No
     label = _label(text, flag)
     chain = _chain(text)
     info = _output_stat(text, chain, label)
+    if info is not None and (stat.S_ISFIFO(info.st_mode) or stat.S_ISSOCK(info.st_mode)) and _own_descriptor(chain) is None:
+        raise _refuse(label, f"is {file_kind(info.st_mode)}, which blocks until another process reads it; "
+                      "expected a file name or '-' for standard output (then pipe it: '| ...')")
     if (info is not None and not stat.S_ISREG(info.st_mode)) or any(_FD_LINK.match(p) for p in chain):
         return
     target = chain[-1]
@@ -289,3 +309,101 @@ def make_folder(path: str | os.PathLike[str], *, parents: bool = False, flag: st
         if exc.errno == errno.ENOTDIR:
             _check_parent(target, label)
         raise _refuse(label, f"cannot create the folder: {_reason(exc)}") from None
+
+
+# ----------------------------------------------------------------- reading
+_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def file_kind(mode: int) -> str:
+    """What ``stat``'s ``st_mode`` says a path is, for messages: ``"a FIFO (named pipe)"``...
+
+    >>> file_kind(stat.S_IFCHR)
+    'a character device'
+    """
+    return next((name for test, name in _KINDS if test(mode)), "a regular file" if stat.S_ISREG(mode) else "not a file")
+
+
+def _regular(info: os.stat_result, label: str, limit: int, error: type[PsrVerifyError]) -> None:
+    if not stat.S_ISREG(info.st_mode):
+        raise error(f"is {file_kind(info.st_mode)}; expected a regular file", where=label)
+    if info.st_size > limit:
+        raise error(f"has {info.st_size} bytes, more than the {limit} bytes psrverify reads", where=label)
+
+
+def read_bounded(
+    path: str | os.PathLike[str], *, limit: int, flag: str | None = None, error: type[PsrVerifyError] = PsrVerifyError
+) -> bytes:
+    """The bytes of a regular file (after following symlinks) of at most ``limit`` bytes.
+
+    The path is examined with ``stat`` before it is opened (a device or a FIFO is never
+    opened), opened with ``O_NONBLOCK`` (a FIFO swapped in meanwhile cannot block), examined
+    again on the open descriptor, and read only up to ``limit + 1`` bytes (a file that grows
+    meanwhile is refused).  Every refusal is an ``error`` (a
+    :class:`~psrverify.errors.PsrVerifyError`) naming ``flag`` and the path.
+    """
+    text = os.fspath(path)
+    label = _label(text, flag)
+    if text == "":
+        raise error("is empty; expected a file name", where=flag or "input path")
+    try:
+        _regular(os.stat(text), label, limit, error)
+        fd = os.open(text, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error("cannot read: no such file", where=label) from None
+    except OSError as exc:
+        raise error(f"cannot read: {_reason(exc)}", where=label) from None
+    try:
+        _regular(os.fstat(fd), label, limit, error)
+        chunks, size = [], 0
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as exc:
+        raise error(f"cannot read: {_reason(exc)}", where=label) from None
+    finally:
+        os.close(fd)
+    if size > limit:
+        raise error(f"grew past the {limit} bytes psrverify reads while it was read", where=label)
+    return b"".join(chunks)
+
+
+def _no_constant(name: str) -> object:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def read_json(
+    path: str | os.PathLike[str],
+    *,
+    limit: int = MAX_JSON_BYTES,
+    flag: str | None = None,
+    error: type[PsrVerifyError] = PsrVerifyError,
+) -> object:
+    """The JSON value of a file read by :func:`read_bounded`: UTF-8 text (a BOM is refused, as
+    JSON says), no ``NaN``/``Infinity``; malformed or too deeply nested JSON is a
+    :class:`~psrverify.errors.PsrVerifyError` naming ``flag`` and the path, never a traceback."""
+    label = _label(os.fspath(path), flag)
+    data = read_bounded(path, limit=limit, flag=flag, error=error)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise error(f"is not UTF-8 text ({err.reason} at byte {err.start}); expected JSON", where=label) from None
+    try:
+        return json.loads(text, parse_constant=_no_constant)
+    except RecursionError:
+        raise error("is JSON nested too deeply", where=label) from None
+    except ValueError as err:  # json.JSONDecodeError and the constants refused above
+        raise error(f"is not JSON ({_shorten(str(err), 120)})", where=label) from None
+
+
+def _shorten(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."

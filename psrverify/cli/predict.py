@@ -67,7 +67,7 @@ def _saved_psr(path: str, model: POMDP) -> LinearPSR:
     """A PSR saved by ``check --psr-out``, refused unless it was built from ``model``."""
     from psrverify.psr.io import load_psr
 
-    psr = load_psr(path)
+    psr = load_psr(path, flag="--psr")
     if psr.source_fingerprint is not None and psr.source_fingerprint != model.fingerprint():
         raise PsrVerifyError(
             f"the saved PSR was built from another model (fingerprint {psr.source_fingerprint[:12]}..., "

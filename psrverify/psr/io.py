@@ -13,14 +13,15 @@ from pathlib import Path
 import numpy as np
 
 from psrverify.errors import ModelError, PsrVerifyError
-from psrverify.io import write_atomic  # the package's one atomic writer
+from psrverify.io import MAX_JSON_BYTES, MAX_NPZ_BYTES, read_bounded, read_json, write_atomic
+from psrverify.limits import require
 from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.numeric import parse_exact
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import FloatPSR, LinearPSR, Vector
 from psrverify.validation import is_integer
 
-__all__ = ["PSR_FORMAT", "psr_to_json", "psr_from_json", "save_psr", "load_psr"]
+__all__ = ["PSR_FORMAT", "psr_to_json", "psr_from_json", "save_psr", "load_psr", "load_psr_arrays", "arrays_path"]
 
 #: The ``"format"`` value of a saved PSR (:func:`save_psr`).
 PSR_FORMAT = "psrverify-psr/1"
@@ -37,22 +38,50 @@ def save_psr(
     formed (:class:`~psrverify.errors.NumericalError`; pass ``arrays=False``).
     """
     target = Path(path)
+    npz = arrays_path(target)
+    if arrays and npz == target:
+        raise PsrVerifyError("a saved PSR's JSON cannot be named .npz: its float arrays go to FILE.npz",
+                             where=str(target))
     text = psr_to_json(psr, source=source)
     blob = _npz_bytes(psr.to_float()) if arrays else None
     write_atomic(target, text)
     if blob is not None:
-        write_atomic(target.with_suffix(".npz"), blob)
+        write_atomic(npz, blob)
 
 
-def load_psr(path: str | os.PathLike[str]) -> LinearPSR:
+def arrays_path(path: str | os.PathLike[str]) -> Path:
+    """Where :func:`save_psr` puts the float arrays of the PSR saved at ``path``: ``FILE.npz``
+    for ``FILE.json`` (the suffix replaced, or added to a name without one)."""
+    return Path(path).with_suffix(".npz")
+
+
+def load_psr(path: str | os.PathLike[str], *, flag: str | None = None) -> LinearPSR:
     """Read a PSR written by :func:`save_psr`, validating every key (shapes, names, numbers);
-    a bad file raises :class:`~psrverify.errors.ModelError` naming the file and key."""
-    target = Path(path)
+    a bad file raises :class:`~psrverify.errors.ModelError` naming ``flag``, the file and key.
+
+    The file must be a regular file of at most :data:`~psrverify.io.MAX_JSON_BYTES` bytes
+    (:func:`psrverify.io.read_json`: a device or a FIFO is never read), and its exact entries,
+    counted from its rank and letters before any number is parsed, within ``--max-entries``.
+    """
+    where = f"{flag} {os.fspath(path)}" if flag else os.fspath(path)
+    doc = read_json(path, limit=MAX_JSON_BYTES, flag=flag, error=ModelError)
+    return _psr_from_document(doc, where)
+
+
+def load_psr_arrays(path: str | os.PathLike[str], *, flag: str | None = None) -> dict[str, np.ndarray]:
+    """The float64 arrays ``M``, ``m`` and ``initial`` of a ``.npz`` :func:`save_psr` wrote:
+    a regular file of at most :data:`~psrverify.io.MAX_NPZ_BYTES` bytes, read without pickles."""
+    where = f"{flag} {os.fspath(path)}" if flag else os.fspath(path)
+    blob = read_bounded(path, limit=MAX_NPZ_BYTES, flag=flag, error=ModelError)
     try:
-        text = target.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ModelError(f"cannot read the saved PSR: {err}", where=str(target)) from None
-    return psr_from_json(text, where=str(target))
+        with np.load(io.BytesIO(blob), allow_pickle=False) as archive:
+            arrays = {key: np.asarray(archive[key]) for key in archive.files}
+    except Exception as err:  # noqa: BLE001 - zipfile and numpy raise many kinds on a bad archive
+        raise ModelError(f"not the .npz a saved PSR writes ({type(err).__name__})", where=where) from None
+    missing = [key for key in ("M", "m", "initial") if key not in arrays]
+    if missing or any(a.dtype != np.float64 for a in arrays.values()):
+        raise ModelError(f"expected float64 arrays M, m and initial, missing {missing or 'none'}", where=where)
+    return arrays
 
 
 def _npz_bytes(fpsr: FloatPSR) -> bytes:
@@ -184,11 +213,25 @@ class _Reader:
 
 def psr_from_json(text: str, *, where: str = "<string>") -> LinearPSR:
     """A :class:`LinearPSR` from its saved form (:func:`psr_to_json`), fully validated."""
-    reader = _Reader(where)
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as err:
         raise ModelError(f"not JSON: {err}", where=where) from None
+    except RecursionError:
+        raise ModelError("JSON nested too deeply", where=where) from None
+    return _psr_from_document(doc, where)
+
+
+def _require_entries(rank: int, n_a: int, n_o: int, where: str) -> None:
+    """``--max-entries`` on a saved PSR, from its header: r + |A||O| (r^2 + r) exact numbers."""
+    entries = rank + n_a * n_o * (rank * rank + rank)
+    require("max_entries", entries, f"the saved PSR's {entries} exact entries (rank {rank}, {n_a} actions, "
+            f"{n_o} observations)", where=where)
+
+
+def _psr_from_document(doc: object, where: str) -> LinearPSR:
+    """The PSR of a parsed document (a saved PSR), fully validated."""
+    reader = _Reader(where)
     if not isinstance(doc, dict):
         raise ModelError("expected a JSON object", where=where)
     if doc.get("format") != PSR_FORMAT:
@@ -210,6 +253,7 @@ def psr_from_json(text: str, *, where: str = "<string>") -> LinearPSR:
         raise reader.fail("source.fingerprint", "expected a sha256 as 64 hex digits, or null")
     actions, observations = reader.names(doc, "actions"), reader.names(doc, "observations")
     n_a, n_o = len(actions), len(observations)
+    _require_entries(rank, n_a, n_o, where)
     found: dict[str, tuple[Encoded, ...]] = {}
     for key in ("core_tests", "core_histories"):
         value = reader.get(doc, key, list)
