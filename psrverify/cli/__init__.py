@@ -40,6 +40,7 @@ from psrverify.cli.common import (
     EXIT_TERMINATED,
     internal_error,
     make_consoles,
+    print_error,
     quiet_stdout,
     top_parser,
 )
@@ -138,8 +139,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InvalidArgument as exc:  # an API misuse reached the CLI: a bug here, not the user's input
         return internal_error(exc)
     except PsrVerifyError as exc:
-        # One plain line (no rich wrapping), so scripts and people read the same thing.
-        print(f"psrverify: error: {exc}", file=sys.stderr)
+        # One plain, bounded line (no rich wrapping), so scripts and people read the same thing.
+        print_error(exc)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("psrverify: interrupted", file=sys.stderr)

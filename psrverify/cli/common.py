@@ -69,6 +69,48 @@ exit status:
 """
 
 
+#: The longest error line the command line prints (:func:`error_line`).
+MAX_ERROR_LINE = 300
+#: The longest ``where`` of an error line, before its ``what`` is shortened.
+_MAX_WHERE = 120
+
+
+def _printable(text: str) -> str:
+    """``text`` on one line: newlines, tabs and control characters (a terminal's escape
+    sequences from a hostile file) shown escaped."""
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)
+
+
+def _middle(text: str, size: int) -> str:
+    """``text`` in at most ``size`` characters: its middle replaced by ``...``, keeping both ends."""
+    if len(text) <= size:
+        return text
+    keep = max(size - 3, 2)
+    head = keep * 2 // 5
+    return text[:head] + "..." + text[len(text) - (keep - head):]
+
+
+def error_line(what: str, where: str | None = None, *, label: str = "error") -> str:
+    """The one line the command line prints for a refusal: ``psrverify: error: <where>: <what>``,
+    at most :data:`MAX_ERROR_LINE` characters (a long ``where`` then a long ``what`` is cut in
+    its middle, so the place and the end stay), on one line.
+
+    >>> line = error_line("x" * 10_000 + " the end", "spec.yaml:3: paper.claims")
+    >>> len(line) <= MAX_ERROR_LINE, line.startswith("psrverify: error: spec.yaml:3: paper.claims: xx"), line.endswith(" the end")
+    (True, True, True)
+    """
+    prefix = f"psrverify: {label}: "
+    if where:
+        prefix += _middle(_printable(where), _MAX_WHERE) + ": "
+    return prefix + _middle(_printable(what), MAX_ERROR_LINE - len(prefix))
+
+
+def print_error(exc: BaseException) -> None:
+    """Print a :class:`~psrverify.errors.PsrVerifyError` (or any message) as its one bounded line."""
+    where, what = getattr(exc, "where", None), getattr(exc, "what", None)
+    print(error_line(str(exc)) if what is None else error_line(what, where), file=sys.stderr)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors: ``psrverify: error: <what> (see '<prog> --help')``."""
 
@@ -76,7 +118,7 @@ class _Parser(argparse.ArgumentParser):
         where, what = self.prog, message
         if message.startswith("argument ") and ": " in message:  # "argument --seed: expected ..."
             where, what = message[len("argument "):].split(": ", 1)
-        print(f"psrverify: error: {where}: {what} (see '{self.prog} --help')", file=sys.stderr)
+        print(error_line(f"{what} (see '{self.prog} --help')", where), file=sys.stderr)
         raise SystemExit(EXIT_BAD_INPUT)
 
 
@@ -127,12 +169,25 @@ def _box(text: str) -> tuple[int, int]:
     return int(match[1]), int(match[2])
 
 
+def _box_type(text: str) -> tuple[int, int]:
+    """``--box``/``--design-box``: ``RxC`` of at most the enumeration's cells, refused while parsing."""
+    from psrverify.experiments.designs.sweep import MAX_BOX_CELLS
+
+    box = option_type("ROWSxCOLUMNS such as 4x4", _box)(text)
+    if box[0] * box[1] > MAX_BOX_CELLS:
+        raise argparse.ArgumentTypeError(
+            f"expected a box of at most {MAX_BOX_CELLS} cells (rows x columns), got {box[0]}x{box[1]} "
+            f"({box[0] * box[1]} cells)"
+        )
+    return box
+
+
 POSITIVE = option_type("a positive integer", int, lambda value: check_int("N", value, min_value=1))
 COUNT = option_type("an integer >= 0", int, lambda value: check_int("N", value, min_value=0))
 SEED = option_type("a non-negative integer below 2**63", int, lambda value: check_seed("--seed", value), as_typed=True)
 OUTPUT = option_type("a file name or '-' for standard output", _named)
 FOLDER = option_type("a folder name", _named)
-BOX = option_type("ROWSxCOLUMNS such as 4x4", _box)
+BOX = _box_type
 
 
 # ----------------------------------------------------------------- parser

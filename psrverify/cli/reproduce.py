@@ -145,7 +145,7 @@ def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) ->
         raise InvalidArgument("_write_partial needs a run that stopped early")
     status = {"interrupted": common.EXIT_INTERRUPTED, "terminated": common.EXIT_TERMINATED}.get(stopped.reason, common.EXIT_FAILED)
     if stopped.reason == "failed":
-        print(f"psrverify: error: {stopped.message}", file=sys.stderr)
+        print(common.error_line(stopped.message), file=sys.stderr)
     else:
         print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
               file=sys.stderr)
