@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import os
+import stat
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -30,8 +33,9 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                        help="check every test and history up to length L (default: as long as the budget allows)")
     check.add_argument("--no-planning", action="store_true", help="skip Q-learning, bounds and transfer")
     check.add_argument("--psr-out", metavar="FILE", type=common.OUTPUT, default=None,
-                       help="save each task's exact PSR as JSON (+ .npz floats beside it); a spec with several "
-                       "tasks writes FILE with '-<task>' before the suffix")
+                       help="save each task's exact PSR as JSON in FILE.json (a name ending in .json, or without a "
+                       "suffix) and its float arrays in FILE.npz beside it; a spec with several tasks writes "
+                       "FILE-<task>.json and FILE-<task>.npz")
     common.validating_option(check)
     common.model_options(check)
 
@@ -43,6 +47,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
 
     common.check_outputs(args)
     spec = common.with_validating(args, load_model(args.spec, renormalise=args.renormalise))
+    _check_psr_out(args, [t.name for t in spec.tasks])
     if args.length is not None:
         _check_length_budget(spec, args.length)
     report.render_models(console, [t.pomdp for t in spec.tasks], [t.role for t in spec.tasks])
@@ -84,14 +89,58 @@ def _check_length_budget(spec: Spec, length: int) -> None:
         )
 
 
-def _save_psrs(path: str, run: CheckRun, err: Console) -> None:
-    """``check --psr-out``: one file per task (``FILE`` itself for a single task)."""
-    from psrverify.psr.io import save_psr
+def _psr_paths(path: str, names: Sequence[str]) -> list[tuple[Path, Path]]:
+    """``--psr-out FILE``: each task's (JSON, ``.npz``) pair (``FILE`` itself for a single task)."""
+    from psrverify.psr.io import arrays_path
 
     target = Path(path)
-    if path == "-":
-        raise PsrVerifyError("a saved PSR is a .json file with an .npz beside it; standard output cannot hold both", where="--psr-out")
-    for verified in run.tasks:
-        out = target if len(run.tasks) == 1 else target.with_name(f"{target.stem}-{verified.name}{target.suffix}")
+    pairs = []
+    for name in names:
+        out = target if len(names) == 1 else target.with_name(f"{target.stem}-{name}{target.suffix}")
+        pairs.append((out, arrays_path(out)))
+    return pairs
+
+
+def _check_psr_out(args: argparse.Namespace, names: Sequence[str]) -> None:
+    """Refuse a ``--psr-out`` that would destroy a file or write a device, before the work:
+    a ``.json`` name (or none), regular files or new ones, and no output path shared by two
+    outputs (``--json``, ``--out``'s files, every JSON and ``.npz`` of ``--psr-out``)."""
+    from psrverify.io import check_output, file_kind
+
+    if args.psr_out is None:
+        return
+    flag = "--psr-out"
+    if args.psr_out == "-":
+        raise PsrVerifyError("a saved PSR is a .json file with an .npz beside it; standard output cannot hold both", where=flag)
+    if Path(args.psr_out).suffix not in ("", ".json"):
+        raise PsrVerifyError(f"expected a name ending in .json (its float arrays go to the .npz beside it), "
+                             f"got {args.psr_out!r}", where=flag)
+    taken: dict[str, str] = {}
+    if args.json not in (None, "-"):
+        taken[os.path.realpath(args.json)] = f"--json {args.json}"
+    if args.out is not None:
+        for name in ("results.json", "report.md"):
+            taken[os.path.realpath(os.path.join(args.out, name))] = f"--out {args.out}"
+    label = f"{flag} {args.psr_out}"
+    for path in (p for pair in _psr_paths(args.psr_out, names) for p in pair):
+        try:
+            mode = os.stat(path).st_mode
+        except OSError:
+            mode = None  # a new file; check_output says what else is wrong
+        if mode is not None and not stat.S_ISREG(mode):
+            raise PsrVerifyError(f"{path} is {file_kind(mode)}; a saved PSR is written to regular files (or new ones)",
+                                 where=label)
+        check_output(str(path), flag=flag)
+        real = os.path.realpath(path)
+        if real in taken:
+            raise PsrVerifyError(f"{path} is also written by {taken[real]}; every output needs its own file", where=label)
+        taken[real] = f"{flag} {args.psr_out} ({path})"
+
+
+def _save_psrs(path: str, run: CheckRun, err: Console) -> None:
+    """``check --psr-out``: one JSON and one ``.npz`` per task (checked by :func:`_check_psr_out`)."""
+    from psrverify.psr.io import save_psr
+
+    for verified, (out, npz) in zip(run.tasks, _psr_paths(path, [t.name for t in run.tasks]), strict=True):
         save_psr(verified.psr, out, source=verified.pomdp)
-        err.print(f"saved the PSR of task {verified.name!r} to {out} (+ {out.with_suffix('.npz').name})")
+        err.print(f"saved the PSR of task {verified.name!r} to {out} (+ {npz.name})")
