@@ -130,8 +130,14 @@ class Cursor:
         nxt = self.peek(1) if self.peek() is tok else None
         if tok.kind == "name" and tok.text in STATEMENTS:
             return f"expected ':' after {tok.text!r}, found {show(nxt)}"
+        close = did_you_mean(tok.text, sorted(STATEMENTS)) if len(tok.text) <= 40 else ""
+        if self.pos == 0 and not close:  # perhaps not a .POMDP file at all: never echo its content
+            return (
+                "not a .POMDP file: expected a preamble line such as 'discount:' or 'states:', or a section "
+                f"such as 'T:', first; found {len(tok.text)} other character(s)"
+            )
         if tok.kind == "name" and nxt is not None and nxt.kind == "colon":
-            return f"unknown section {tok.text + ':'!r}" + did_you_mean(tok.text, sorted(STATEMENTS))
+            return f"unknown section {short(tok.text + ':')}" + close
         if after is None and self.pos:
             after = repr(self.toks[self.pos - 1].text)
         return (
