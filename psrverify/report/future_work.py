@@ -68,7 +68,7 @@ _HEADER = ["method", "tests / offsets / mapping", "return on the spec's design",
 
 def future_work_markdown(fw: FutureWork | None) -> list[str]:
     """The section's Markdown lines (a note when it was not run)."""
-    from psrverify.report.markdown import md_table
+    from psrverify.report.markdown import md_source, md_table, md_text
 
     lines = ["## The paper's future work", ""]
     if fw is None:
@@ -85,7 +85,7 @@ def future_work_markdown(fw: FutureWork | None) -> list[str]:
     ]
     if fw.designs_source:
         lines += [
-            f"Over designs: the confirmed sample of the design sweep {fw.designs_source} "
+            f"Over designs: the confirmed sample of the design sweep {md_source(fw.designs_source)} "
             f"({fw.designs_total} designs in all); rates with Wilson 95% intervals (figure `{FIGURE_STEM}.png`).",
             "",
         ]
@@ -94,7 +94,7 @@ def future_work_markdown(fw: FutureWork | None) -> list[str]:
     lines += ["What each method chose on the spec's design:", ""]
     for r in fw.methods:
         for line in r.chosen or (f"not run: {r.error}",):
-            lines.append(f"- {r.method.name}: {line}")
+            lines.append(f"- {md_text(r.method.name)}: {md_text(line)}")
     return lines
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -31,7 +32,73 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.results import CheckRun, Reproduction
 
-__all__ = ["md_table", "check_markdown", "DECISION_HEADER", "reproduce_markdown", "design_markdown"]
+__all__ = [
+    "Markup",
+    "md_text",
+    "md_code",
+    "md_code_block",
+    "md_source",
+    "md_table",
+    "check_markdown",
+    "DECISION_HEADER",
+    "reproduce_markdown",
+    "design_markdown",
+]
+
+
+class Markup(str):
+    """Text already in Markdown (the report's own emphasis): :func:`md_table` keeps it as it is."""
+
+
+_HTML = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
+_SPECIALS = re.compile(r"[&<>|`\\]|\](?=[(\[])|\r\n|[\r\n]")
+
+
+def _escaped(match: re.Match[str]) -> str:
+    text = match.group()
+    if text in _HTML:
+        return _HTML[text]
+    if text in ("\r\n", "\r", "\n"):
+        return " "
+    return "\\" + text
+
+
+def md_text(value: object) -> str:
+    """Text from the input (a name, a claim, a measured value, a message) as literal Markdown:
+    ``<``, ``>`` and ``&`` as HTML entities (no tag, no entity), ``|``, backticks and
+    backslashes escaped (no cell break, no code span), ``](``/``][`` broken (no link), and
+    newlines as spaces (no new block).  Text that is :class:`Markup` is kept as it is.
+
+    >>> md_text('<img src=x onerror=alert(1)> | [a](javascript:x) `b`')
+    '&lt;img src=x onerror=alert(1)&gt; \\\\| [a\\\\](javascript:x) \\\\`b\\\\`'
+    """
+    if isinstance(value, Markup):
+        return str(value)
+    return _SPECIALS.sub(_escaped, str(value))
+
+
+def md_code(value: object) -> str:
+    """``value`` as an inline code span, whatever backticks it holds (a longer fence), on one line."""
+    text = re.sub(r"\r\n|[\r\n]", " ", str(value))
+    fence = "`" * (max((len(run) for run in re.findall("`+", text)), default=0) + 1)
+    pad = " " if text.startswith("`") or text.endswith("`") else ""
+    return f"{fence}{pad}{text}{pad}{fence}"
+
+
+def md_source(value: object) -> str:
+    """Where a section came from (``reproduce``'s ```--designs FILE``` or ```--design-box RxC```):
+    a code span when the text is one, else literal text."""
+    text = str(value)
+    if len(text) >= 2 and text[0] == text[-1] == "`":
+        return md_code(text[1:-1])
+    return md_text(text)
+
+
+def md_code_block(lines: Sequence[str]) -> list[str]:
+    """``lines`` as a fenced code block whose fence no line can close."""
+    longest = max((len(run) for line in lines for run in re.findall("`+", line)), default=0)
+    fence = "`" * max(3, longest + 1)
+    return [fence, *lines, fence]
 
 
 def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
@@ -42,13 +109,13 @@ def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
         + ", ".join(f"{k} {v}" for k, v in deps.items())
         + ".",
         "",
-        f"Regenerate with `{info['command']}` (from the folder it was run in).",
+        f"Regenerate with {md_code(info['command'])} (from the folder it was run in).",
     ]
     if info["reduced"]:
         lines += ["", "**Reduced run** (`--quick`): fewer trials and episodes; verdicts are indicative only."]
     if info["partial"]:
         stopped = info.get("stopped")
-        why = f" ({stopped})" if stopped else ""
+        why = f" ({md_text(stopped)})" if stopped else ""
         lines += ["", f"**Partial results**: the run was interrupted or a sweep failed{why}; only finished parts are here."]
     return lines
 
@@ -62,7 +129,7 @@ def _partial_markdown(result: Reproduction) -> list[str]:
         "",
         "## Partial run",
         "",
-        f"Stopped during {stopped.during}: {stopped.message}."
+        f"Stopped during {md_text(stopped.during)}: {md_text(stopped.message)}."
         + (" The worker's traceback is in `results.json` (`stopped.traceback`)." if stopped.traceback else ""),
         "Each table and figure below covers only what finished; a sweep setting counts once every trial of it "
         "finished, and a figure or `.dat` table is written only when its whole sweep (and, for a figure, "
@@ -70,17 +137,17 @@ def _partial_markdown(result: Reproduction) -> list[str]:
         "",
         "Finished:",
         "",
-        *([f"- {name}" for name in result.finished] or ["- nothing"]),
+        *([f"- {md_text(name)}" for name in result.finished] or ["- nothing"]),
         "",
         "Not finished:",
         "",
-        *[f"- {name}" for name in result.missing],
+        *[f"- {md_text(name)}" for name in result.missing],
     ]
     return lines
 
 
 def _md_cell(value: object) -> str:
-    return str(value).replace("|", "\\|")
+    return md_text(value)
 
 
 def md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
@@ -91,7 +158,7 @@ def md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
 
 def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> str:
     """``report.md`` of ``check --out``."""
-    parts = [f"# psrverify check: {run.source}", "", f"Seed {run.seed}. Verdict: {'PASS' if run.passed else 'FAIL'}.", ""]
+    parts = [f"# psrverify check: {md_text(run.source)}", "", f"Seed {run.seed}. Verdict: {'PASS' if run.passed else 'FAIL'}.", ""]
     parts += [*_provenance_markdown(info or provenance()), ""]
     parts.append(
         md_table(
@@ -131,11 +198,11 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
             parts.append(md_table(list(MAPPING_HEADER), mapping_rows(run.transfer.mappings)))
         if run.transfer.coverage is not None:
             parts += ["", "## Coverage of the target's optimal actions", ""]
-            parts += [f"- {line}" for line in coverage_lines(run.transfer.coverage)]
+            parts += [f"- {md_text(line)}" for line in coverage_lines(run.transfer.coverage)]
         comparison = run.transfer.validating_choice
         if comparison is not None:
             parts += ["", "## Validating tests: chosen, hand-coded, oracle (exact)", ""]
-            parts += [md_table(CHOICE_HEADER, choice_rows(comparison)), "", choice_summary(comparison)]
+            parts += [md_table(CHOICE_HEADER, choice_rows(comparison)), "", md_text(choice_summary(comparison))]
     return "\n".join(parts) + "\n"
 
 
@@ -175,7 +242,7 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
     """``report.md`` of ``reproduce``: the claims table first, then every figure's numbers."""
     sweeps = result.sweeps
     parts = [
-        f"# psrverify reproduce: {result.spec_name}",
+        f"# psrverify reproduce: {md_text(result.spec_name)}",
         "",
         f"Seed {result.seed}; {sweeps.trials} trials x {sweeps.episodes} episodes per setting; "
         f"{sweeps.workers} worker(s); {result.seconds:.0f} s. Fitness variant of the sweeps: "
@@ -225,7 +292,7 @@ def _claims_markdown(result: Reproduction) -> list[str]:
             ["claim", "paper", "measured", "holds", "note", *over],
             [
                 [
-                    c.name, c.paper_value, c.measured, {True: "yes", False: "**no**", None: "-"}[c.holds], c.note,
+                    c.name, c.paper_value, c.measured, {True: "yes", False: Markup("**no**"), None: "-"}[c.holds], c.note,
                     *([representativeness(result.designs, c.name, c.key, c.holds)] if result.designs else []),
                 ]
                 for c in result.claims
@@ -259,7 +326,7 @@ def _returns_markdown(result: Reproduction) -> list[str]:
         "Algorithm 3 decision time: "
         + ("not measured (no trial at the fixed setting finished)." if math.isnan(sweeps.decision_ms) else
            f"{sweeps.decision_ms:.2f} ms per decision (amortised over episodes run in lockstep)."),
-        *(["", *[f"**Warning**: {w}" for w in result.warnings]] if result.warnings else []),
+        *(["", *[f"**Warning**: {md_text(w)}" for w in result.warnings]] if result.warnings else []),
     ]
 
 
@@ -267,11 +334,11 @@ def _decisions_markdown(result: Reproduction) -> list[str]:
     """The decisions at the start and the probe state, then Fig. 3, in every fitness variant."""
     parts: list[str] = []
     for variant, start, probe in result.by_variant:
-        parts += ["", f"Fitness `{variant}`:", ""]
+        parts += ["", f"Fitness {md_code(variant)}:", ""]
         rows = _decision_rows(start) + (_decision_rows(probe) if probe is not None else [])
         parts.append(md_table(DECISION_HEADER, rows))
     for fig3 in result.similarity:
-        parts += ["", f"## Fig. 3: similarity by target state (`{fig3.fitness}` fitness)", ""]
+        parts += ["", f"## Fig. 3: similarity by target state ({md_code(fig3.fitness)} fitness)", ""]
         parts.append(
             md_table(
                 ["state", "cell", *fig3.sources, "chosen", "action"],
@@ -345,23 +412,25 @@ def design_markdown(section: Mapping[str, Any] | None) -> list[str]:
         *_drawn_designs(section),
     ]
     for item in section.get("not_done", ()):
-        lines += ["", f"Not done: {item}."]
+        lines += ["", f"Not done: {md_text(item)}."]
     return lines
 
 
 def _design_summary(section: Mapping[str, Any]) -> str:
-    """One paragraph: how many designs, how they were screened and how confirmed."""
-    conf = section.get("confirmation") or {}
-    screen = section.get("screen") or {}
+    """One paragraph: how many designs, how they were screened and how confirmed (every value
+    read from the designs JSON escaped: it is input)."""
+    conf = {k: md_text(v) for k, v in (section.get("confirmation") or {}).items()}
+    screen = {k: md_text(v) for k, v in (section.get("screen") or {}).items() if v}
     return (
-        f"{section['total_designs']} designs in a {section['box']} box (from {section['source']}). "
+        f"{md_text(section['total_designs'])} designs in a {md_text(section['box'])} box "
+        f"(from {md_source(section['source'])}). "
         f"Screen: {screen.get('offsets') or 'not run'}, {screen.get('source_policy') or ''}"
-        f"{', fitness ' + str(screen['fitness']) if screen.get('fitness') else ''}. "
+        f"{', fitness ' + screen['fitness'] if screen.get('fitness') else ''}. "
         + (
             f"Confirmation: {conf['sample']} design(s) drawn at random ({conf['sampling']}) (seed {conf['seed']}), "
             f"{conf['offsets']} (population {conf['population']}, {conf['generations']} generations), "
             f"{conf['source_policy']}, {conf['trials']} trials x {conf['episodes']} episodes"
-            + (" (indicative: fewer trials than the paper's)" if conf.get("indicative") else "")
+            + (" (indicative: fewer trials than the paper's)" if (section.get("confirmation") or {}).get("indicative") else "")
             + "."
             if conf
             else "No design was confirmed."
@@ -395,9 +464,10 @@ def _drawn_designs(section: Mapping[str, Any]) -> list[str]:
         return []
     lines = ["", "Designs drawn as mazes, where a claim holds and where it fails:", ""]
     for e in section.get("examples", ()):
-        refs = [f"{w} in design {e[w]} (by the {e[w + '_judged_by']})" for w in ("holds", "fails") if e[w] is not None]
-        lines.append(f"- {e['claim']}: {'; '.join(refs)}")
+        refs = [f"{w} in design {md_text(e[w])} (by the {md_text(e[w + '_judged_by'])})"
+                for w in ("holds", "fails") if e[w] is not None]
+        lines.append(f"- {md_text(e['claim'])}: {'; '.join(refs)}")
     for n, d in drawn.items():
-        probe = f"probe state {d['probe_state']}" if d["probe_state"] else "no probe state"
-        lines += ["", f"Design {n} ({probe}):", "", "```", *mazes_side_by_side(d["tasks"]), "```"]
+        probe = f"probe state {md_text(d['probe_state'])}" if d["probe_state"] else "no probe state"
+        lines += ["", f"Design {md_text(n)} ({probe}):", "", *md_code_block(mazes_side_by_side(d["tasks"]))]
     return lines
