@@ -117,10 +117,10 @@ def _check_psr_out(args: argparse.Namespace, names: Sequence[str]) -> None:
                              f"got {args.psr_out!r}", where=flag)
     taken: dict[str, str] = {}
     if args.json not in (None, "-"):
-        taken[os.path.realpath(args.json)] = f"--json {args.json}"
+        taken[os.path.realpath(args.json)] = "--json"
     if args.out is not None:
         for name in ("results.json", "report.md"):
-            taken[os.path.realpath(os.path.join(args.out, name))] = f"--out {args.out}"
+            taken[os.path.realpath(os.path.join(args.out, name))] = f"--out (its {name})"
     label = f"{flag} {args.psr_out}"
     for path in (p for pair in _psr_paths(args.psr_out, names) for p in pair):
         try:
@@ -133,8 +133,8 @@ def _check_psr_out(args: argparse.Namespace, names: Sequence[str]) -> None:
         check_output(str(path), flag=flag)
         real = os.path.realpath(path)
         if real in taken:
-            raise PsrVerifyError(f"{path} is also written by {taken[real]}; every output needs its own file", where=label)
-        taken[real] = f"{flag} {args.psr_out} ({path})"
+            raise PsrVerifyError(f"{path} is also written by {taken[real]}; every output needs its own file", where=flag)
+        taken[real] = f"{flag} (as {path.name})"
 
 
 def _save_psrs(path: str, run: CheckRun, err: Console) -> None:
