@@ -49,6 +49,8 @@ __all__ = [
     "STDOUT",
     "MAX_JSON_BYTES",
     "MAX_NPZ_BYTES",
+    "MAX_POMDP_BYTES",
+    "MAX_SPEC_BYTES",
 ]
 
 #: The path that means standard output.
@@ -57,6 +59,10 @@ STDOUT = "-"
 MAX_JSON_BYTES = 64 << 20
 #: The largest ``.npz`` file psrverify reads (a saved PSR's float arrays): 256 MiB.
 MAX_NPZ_BYTES = 256 << 20
+#: The largest ``.POMDP`` file psrverify reads: 256 MiB (``--max-entries``' 20 million entries fit).
+MAX_POMDP_BYTES = 256 << 20
+#: The largest YAML spec psrverify reads: 16 MiB (the shipped specs are a few KB).
+MAX_SPEC_BYTES = 16 << 20
 
 _FD_LINK = re.compile(r"^/(?:proc/(?P<pid>[^/]+)(?:/task/[^/]+)?|dev)/fd/(?P<fd>\d+)$")
 _KERNEL_FILESYSTEMS = ("/proc", "/sys")

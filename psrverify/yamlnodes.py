@@ -32,6 +32,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from psrverify import numeric
 from psrverify.errors import InvalidArgument, LimitExceeded, NumericalError, PsrVerifyError, SpecError, did_you_mean
+from psrverify.io import MAX_SPEC_BYTES, read_bounded
 
 if typing.TYPE_CHECKING:  # pragma: no cover - typing only
     from _typeshed import DataclassInstance
@@ -104,17 +105,22 @@ def compose(label: str, text: str) -> Node | None:
 
 
 def read_text(path: Path, label: str) -> str:
-    """The UTF-8 text of a file; every failure is a :class:`SpecError` naming ``label``."""
+    """The UTF-8 text of a regular file of at most :data:`~psrverify.io.MAX_SPEC_BYTES` bytes;
+    every failure is a :class:`SpecError` naming ``label``."""
     try:
         if not path.exists():
             raise SpecError("file not found", where=label)
         if not path.is_file():
             raise SpecError("not a file", where=label)
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise SpecError(f"not UTF-8 text ({err.reason} at byte {err.start})", where=label) from None
+        data = read_bounded(path, limit=MAX_SPEC_BYTES)  # bounded, and a FIFO swapped in cannot block
+    except PsrVerifyError as err:
+        raise SpecError(err.what, where=label) from None
     except (OSError, ValueError) as err:
         raise SpecError(f"cannot read the file: {err}", where=label) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SpecError(f"not UTF-8 text ({err.reason} at byte {err.start})", where=label) from None
 
 
 #: A params dataclass that :meth:`Reader.params` builds.

@@ -66,7 +66,8 @@ from pathlib import Path
 from psrverify.cassandra.lexer import tokenize
 from psrverify.cassandra.parser import parse
 from psrverify.cassandra.writer import DEFAULT_DISCOUNT, DENSE_LIMIT, Export, dump, dumps, export, model_rewards
-from psrverify.errors import CassandraError
+from psrverify.errors import CassandraError, PsrVerifyError
+from psrverify.io import MAX_POMDP_BYTES, read_bounded
 from psrverify.validation import check_bool
 from psrverify.pomdp import POMDP
 
@@ -92,9 +93,11 @@ def load(path: str | os.PathLike[str], *, renormalise: bool = False) -> POMDP:
     """Read a ``.POMDP`` file; the task is named after the file's stem (``tiger.aaai``)."""
     file = Path(path)
     try:
-        data = file.read_bytes()
-    except (OSError, ValueError) as exc:
-        raise CassandraError(f"cannot read the file: {getattr(exc, 'strerror', None) or exc}", where=str(path)) from None
+        data = read_bounded(file, limit=MAX_POMDP_BYTES)  # a regular file, bounded, never a FIFO's block
+    except PsrVerifyError as exc:
+        raise CassandraError(f"cannot read the file: {exc.what.removeprefix('cannot read: ')}", where=str(path)) from None
+    except ValueError as exc:  # a NUL in the path
+        raise CassandraError(f"cannot read the file: {exc}", where=str(path)) from None
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

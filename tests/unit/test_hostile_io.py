@@ -202,3 +202,20 @@ def test_design_section_escapes_every_string_from_the_designs_json():
     assert "(from `<x>.json`)" in "\n".join(lines)  # the source stays a code span: literal there
     fences = [line for line in lines if line.startswith("````")]
     assert len(fences) == 2
+
+
+def test_specs_and_pomdp_files_are_read_bounded(tmp_path, monkeypatch, pomdp_files):
+    import psrverify.cassandra as cassandra_module
+    import psrverify.yamlnodes as yamlnodes
+    from psrverify.spec import load_model
+
+    tiger = pomdp_files / "tiger.aaai.POMDP"
+    monkeypatch.setattr(cassandra_module, "MAX_POMDP_BYTES", 100)
+    with pytest.raises(CassandraError, match=r"cannot read the file: has \d+ bytes, more than the 100 bytes"):
+        cassandra.load(tiger)
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f"tasks:\n  - name: t\n    pomdp_file: {tiger}\n")
+    monkeypatch.setattr(yamlnodes, "MAX_SPEC_BYTES", 10)
+    with pytest.raises(PsrVerifyError, match=r"has \d+ bytes, more than the 10 bytes") as err:
+        load_model(spec)
+    assert err.value.where == str(spec)
