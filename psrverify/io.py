@@ -34,6 +34,7 @@ import re
 import stat
 import sys
 import tempfile
+from collections.abc import Callable
 
 from psrverify.errors import PsrVerifyError
 
@@ -393,16 +394,21 @@ def read_json(
     limit: int = MAX_JSON_BYTES,
     flag: str | None = None,
     error: type[PsrVerifyError] = PsrVerifyError,
+    before: Callable[[str], None] | None = None,
 ) -> object:
     """The JSON value of a file read by :func:`read_bounded`: UTF-8 text (a BOM is refused, as
     JSON says), no ``NaN``/``Infinity``; malformed or too deeply nested JSON is a
-    :class:`~psrverify.errors.PsrVerifyError` naming ``flag`` and the path, never a traceback."""
+    :class:`~psrverify.errors.PsrVerifyError` naming ``flag`` and the path, never a traceback.
+    ``before(text)`` runs on the text before it is parsed (a cheap look at a header, which may
+    refuse the file before the whole of it is parsed)."""
     label = _label(os.fspath(path), flag)
     data = read_bounded(path, limit=limit, flag=flag, error=error)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
         raise error(f"is not UTF-8 text ({err.reason} at byte {err.start}); expected JSON", where=label) from None
+    if before is not None:
+        before(text)
     try:
         return json.loads(text, parse_constant=_no_constant)
     except RecursionError:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 from collections.abc import Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -64,8 +65,46 @@ def load_psr(path: str | os.PathLike[str], *, flag: str | None = None) -> Linear
     counted from its rank and letters before any number is parsed, within ``--max-entries``.
     """
     where = f"{flag} {os.fspath(path)}" if flag else os.fspath(path)
-    doc = read_json(path, limit=MAX_JSON_BYTES, flag=flag, error=ModelError)
+    doc = read_json(path, limit=MAX_JSON_BYTES, flag=flag, error=ModelError, before=lambda text: _peek_header(text, where))
     return _psr_from_document(doc, where)
+
+
+_SPACE = re.compile(r"[ \t\n\r]*")
+_HEADER = ("rank", "actions", "observations")
+
+
+def _skip(text: str, at: int) -> int:
+    """The index after the JSON white space at ``at``."""
+    match = _SPACE.match(text, at)
+    return match.end() if match else at
+
+
+def _peek_header(text: str, where: str) -> None:
+    """``--max-entries`` from the header keys that :func:`save_psr` writes before the arrays
+    (``rank``, ``actions``, ``observations``), read one top-level value at a time, so a huge
+    PSR is refused before its arrays are parsed; anything unexpected is left to the full parse."""
+    decoder = json.JSONDecoder()
+    found: dict[str, object] = {}
+    try:
+        at = _skip(text, 0)
+        if text[at:at + 1] != "{":
+            return
+        at += 1
+        while not set(_HEADER) <= found.keys():
+            key, at = decoder.raw_decode(text, _skip(text, at))
+            at = _skip(text, at)
+            if not isinstance(key, str) or text[at:at + 1] != ":" or key in ("M", "m"):
+                return
+            found[key], at = decoder.raw_decode(text, _skip(text, at + 1))
+            at = _skip(text, at)
+            if text[at:at + 1] != ",":
+                return
+            at += 1
+    except (ValueError, RecursionError):
+        return
+    rank, actions, observations = (found[k] for k in _HEADER)
+    if is_integer(rank) and isinstance(actions, list) and isinstance(observations, list):
+        _require_entries(int(rank), len(actions), len(observations), where)
 
 
 def load_psr_arrays(path: str | os.PathLike[str], *, flag: str | None = None) -> dict[str, np.ndarray]:

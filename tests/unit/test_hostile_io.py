@@ -219,3 +219,15 @@ def test_specs_and_pomdp_files_are_read_bounded(tmp_path, monkeypatch, pomdp_fil
     with pytest.raises(PsrVerifyError, match=r"has \d+ bytes, more than the 10 bytes") as err:
         load_model(spec)
     assert err.value.where == str(spec)
+
+
+def test_a_huge_header_is_refused_before_the_arrays_are_parsed(tmp_path):
+    path = tmp_path / "p.json"
+    save_psr(build_psr(_sensor()), path)
+    text = path.read_text().replace('"rank": 2', '"rank": 100000')
+    path.write_text(text[: text.index('"M"') + 10])  # the arrays cut off: the full parse would say "not JSON"
+    with pytest.raises(LimitExceeded, match="the saved PSR's 20000300000 exact entries"):
+        load_psr(path, flag="--psr")
+    path.write_text(text[: text.index('"M"') + 10].replace('"rank": 100000', '"rank": 2'))
+    with pytest.raises(ModelError, match="is not JSON"):
+        load_psr(path, flag="--psr")
