@@ -90,19 +90,31 @@ def _middle(text: str, size: int) -> str:
     return text[:head] + "..." + text[len(text) - (keep - head):]
 
 
+_LONG_WORD = re.compile(r"\S{41,}")
+
+
+def _short_words(text: str) -> str:
+    """Every run of more than 40 characters without a space (a path, a hash) cut to 40 in its middle."""
+    return _LONG_WORD.sub(lambda m: _middle(m.group(), 40), text)
+
+
 def error_line(what: str, where: str | None = None, *, label: str = "error") -> str:
     """The one line the command line prints for a refusal: ``psrverify: error: <where>: <what>``,
-    at most :data:`MAX_ERROR_LINE` characters (a long ``where`` then a long ``what`` is cut in
-    its middle, so the place and the end stay), on one line.
+    at most :data:`MAX_ERROR_LINE` characters, on one line.  A longer line first has each word of
+    more than 40 characters of its ``what`` (a path, a hash) cut to 40, then a long ``where``
+    and a long ``what`` cut in their middle, so the place and the end stay.
 
     >>> line = error_line("x" * 10_000 + " the end", "spec.yaml:3: paper.claims")
     >>> len(line) <= MAX_ERROR_LINE, line.startswith("psrverify: error: spec.yaml:3: paper.claims: xx"), line.endswith(" the end")
     (True, True, True)
     """
-    prefix = f"psrverify: {label}: "
-    if where:
-        prefix += _middle(_printable(where), _MAX_WHERE) + ": "
-    return prefix + _middle(_printable(what), MAX_ERROR_LINE - len(prefix))
+    where, what = _printable(where or ""), _printable(what)
+    line = f"psrverify: {label}: {where}: {what}" if where else f"psrverify: {label}: {what}"
+    if len(line) <= MAX_ERROR_LINE:
+        return line
+    what = _short_words(what)  # first the long paths and hashes, then the middle of the message
+    prefix = f"psrverify: {label}: " + (_middle(where, _MAX_WHERE) + ": " if where else "")
+    return prefix + _middle(what, MAX_ERROR_LINE - len(prefix))
 
 
 def print_error(exc: BaseException) -> None:

@@ -141,10 +141,17 @@ def test_save_psr_never_writes_the_arrays_over_the_json(tmp_path):
 
 # ------------------------------------------------------------- what errors say
 def test_error_line_keeps_the_place_and_the_end_in_300_characters():
-    line = error_line("value " + "x" * 100_000 + " expected a name", "spec.yaml:3: paper.claims[0].note")
+    line = error_line("value " + "xy " * 50_000 + "expected a name", "spec.yaml:3: paper.claims[0].note")
     assert len(line) == MAX_ERROR_LINE
-    assert line.startswith("psrverify: error: spec.yaml:3: paper.claims[0].note: value xxx")
-    assert "..." in line and line.endswith("xx expected a name")
+    assert line.startswith("psrverify: error: spec.yaml:3: paper.claims[0].note: value xy xy")
+    assert "..." in line and line.endswith("xy expected a name")
+
+
+def test_error_line_cuts_long_paths_and_hashes_first_keeping_the_words_between():
+    digest, path = "ab" * 32, "/tmp/" + "deep/" * 30 + "run.json"
+    line = error_line(f"{path!r} was written by another run: its spec_sha256 is {digest}, this run's is {digest}", "--checkpoint")
+    assert len(line) <= MAX_ERROR_LINE and "was written by another run: its spec_sha256 is abab" in line
+    assert "this run's is " + digest[:14] + "..." in line and line.endswith(digest[-20:])
 
 
 def test_error_line_cuts_a_huge_place_and_escapes_control_characters():
