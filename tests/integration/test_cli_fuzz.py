@@ -142,9 +142,10 @@ def test_other_option_types_refuse_in_one_line():
 
     from psrverify.cli.common import BOX, FOLDER, OUTPUT
 
-    assert BOX(" 3x12") == (3, 12) and OUTPUT("-") == "-" and FOLDER("out") == "out"
+    assert BOX(" 3x8") == (3, 8) and BOX("1x25") == (1, 25) and OUTPUT("-") == "-" and FOLDER("out") == "out"
     for option, text, message in [(BOX, "4by4", "expected ROWSxCOLUMNS such as 4x4, got '4by4'"),
                                   (BOX, "0x3", "expected ROWSxCOLUMNS such as 4x4, got '0x3'"),
+                                  (BOX, " 3x12", "expected a box of at most 25 cells (rows x columns), got 3x12 (36 cells)"),
                                   (OUTPUT, "", "expected a file name or '-' for standard output, got ''"),
                                   (FOLDER, "", "expected a folder name, got ''")]:
         with pytest.raises(argparse.ArgumentTypeError) as info:
