@@ -45,6 +45,7 @@ __all__ = [
     "make_folder",
     "current_umask",
     "read_bounded",
+    "check_input",
     "read_json",
     "file_kind",
     "STDOUT",
@@ -342,6 +343,23 @@ def _regular(info: os.stat_result, label: str, limit: int, error: type[PsrVerify
         raise error(f"is {file_kind(info.st_mode)}; expected a regular file", where=label)
     if info.st_size > limit:
         raise error(f"has {info.st_size} bytes, more than the {limit} bytes psrverify reads", where=label)
+
+
+def check_input(
+    path: str | os.PathLike[str], *, limit: int, flag: str | None = None, error: type[PsrVerifyError] = PsrVerifyError
+) -> None:
+    """Refuse an input that :func:`read_bounded` would refuse (not a regular file after symlinks,
+    missing, over ``limit`` bytes), without reading it: for a reader that reads the file itself."""
+    text = os.fspath(path)
+    if text == "":
+        raise error("is empty; expected a file name", where=flag or "input path")
+    label = _label(text, flag)
+    try:
+        _regular(os.stat(text), label, limit, error)
+    except FileNotFoundError:
+        raise error("cannot read: no such file", where=label) from None
+    except OSError as exc:
+        raise error(f"cannot read: {_reason(exc)}", where=label) from None
 
 
 def read_bounded(

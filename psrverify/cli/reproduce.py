@@ -169,6 +169,9 @@ def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | N
         raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
     if args.designs is None:
         return None
+    from psrverify.io import MAX_JSON_BYTES, check_input
+
+    check_input(args.designs, limit=MAX_JSON_BYTES, flag="--designs")  # no device, FIFO or huge file reaches the reader
     return design_section(read_designs(args.designs, spec.name), source=f"`{args.designs}`")
 
 

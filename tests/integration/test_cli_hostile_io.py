@@ -120,6 +120,19 @@ def test_predict_psr_refuses_devices_links_to_them_and_fifos_at_once(tmp_path, k
     assert time.monotonic() - start < 30
 
 
+@pytest.mark.parametrize("kind", ["/dev/zero", "symlink", "fifo"])
+def test_reproduce_designs_refuses_devices_links_to_them_and_fifos_before_the_run(tmp_path, kind):
+    path = {"/dev/zero": "/dev/zero", "symlink": str(tmp_path / "zero.json"), "fifo": str(tmp_path / "pipe.json")}[kind]
+    if kind == "symlink":
+        os.symlink("/dev/zero", path)
+    if kind == "fifo":
+        os.mkfifo(path)
+    out = tmp_path / "report"
+    line = _one_error_line(run("reproduce", SET2, "--quick", "--designs", path, "--out", str(out)))
+    assert line.startswith(f"psrverify: error: --designs {path}: is ") and "expected a regular file" in line
+    assert not out.exists()
+
+
 def test_equivalent_refuses_a_json_symlink_to_dev_zero(tmp_path):
     link = tmp_path / "zero.json"
     link.symlink_to("/dev/zero")
