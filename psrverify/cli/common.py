@@ -368,8 +368,6 @@ def quiet_stdout() -> None:
 def internal_error(exc: BaseException) -> int:
     """Exit 3: one summary line, then the traceback."""
     summary = " ".join(f"{type(exc).__name__}: {exc}".split())
-    if len(summary) > 300:
-        summary = summary[:300] + " ..."
-    print(f"psrverify: internal error (a bug, please report it): {summary}", file=sys.stderr)
+    print(error_line(summary, label="internal error (a bug, please report it)"), file=sys.stderr)
     traceback.print_exception(exc, file=sys.stderr)
     return EXIT_INTERNAL

@@ -238,3 +238,11 @@ def test_a_huge_header_is_refused_before_the_arrays_are_parsed(tmp_path):
     path.write_text(text[: text.index('"M"') + 10].replace('"rank": 100000', '"rank": 2'))
     with pytest.raises(ModelError, match="is not JSON"):
         load_psr(path, flag="--psr")
+
+
+def test_an_internal_error_summary_is_bounded_too(capsys):
+    from psrverify.cli.common import internal_error
+
+    assert internal_error(ValueError("v" * 10_000 + " the end")) == 3
+    first = capsys.readouterr().err.splitlines()[0]
+    assert len(first) <= MAX_ERROR_LINE and first.startswith("psrverify: internal error (a bug, please report it): ValueError")
