@@ -167,6 +167,15 @@ def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | N
         raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
     if args.confirm is not None and args.design_box is None:
         raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
+    if args.design_box is not None:  # a spec the sweep cannot enumerate is refused now, not after the reproduction
+        from psrverify.experiments.designs.combine import spec_facts, task_spaces
+
+        try:
+            task_spaces(spec, spec_facts(spec, None), args.design_box)
+        except PsrVerifyError as err:
+            if err.where is not None:  # a fact's file:line says where already
+                raise
+            raise PsrVerifyError(err.what, where="--design-box") from None
     if args.designs is None:
         return None
     from psrverify.io import MAX_JSON_BYTES, check_input
