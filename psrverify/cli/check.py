@@ -96,6 +96,9 @@ def _psr_paths(path: str, names: Sequence[str]) -> list[tuple[Path, Path]]:
     target = Path(path)
     pairs = []
     for name in names:
+        if len(names) > 1 and ("/" in name or "\0" in name or os.sep in name):
+            raise PsrVerifyError(f"task {name!r} cannot be part of a file name (FILE-<task>.json): it holds a "
+                                 "path separator; rename the task", where="--psr-out")
         out = target if len(names) == 1 else target.with_name(f"{target.stem}-{name}{target.suffix}")
         pairs.append((out, arrays_path(out)))
     return pairs

@@ -7,6 +7,7 @@ import io
 import json
 import os
 import re
+import zipfile
 from collections.abc import Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -113,8 +114,14 @@ def load_psr_arrays(path: str | os.PathLike[str], *, flag: str | None = None) ->
     where = f"{flag} {os.fspath(path)}" if flag else os.fspath(path)
     blob = read_bounded(path, limit=MAX_NPZ_BYTES, flag=flag, error=ModelError)
     try:
+        unpacked = sum(info.file_size for info in zipfile.ZipFile(io.BytesIO(blob)).infolist())
+        if unpacked > MAX_NPZ_BYTES:  # a compressed archive that would unpack past the cap
+            raise ModelError(f"unpacks to {unpacked} bytes, more than the {MAX_NPZ_BYTES} bytes psrverify reads",
+                             where=where)
         with np.load(io.BytesIO(blob), allow_pickle=False) as archive:
             arrays = {key: np.asarray(archive[key]) for key in archive.files}
+    except ModelError:
+        raise
     except Exception as err:  # noqa: BLE001 - zipfile and numpy raise many kinds on a bad archive
         raise ModelError(f"not the .npz a saved PSR writes ({type(err).__name__})", where=where) from None
     missing = [key for key in ("M", "m", "initial") if key not in arrays]

@@ -203,3 +203,13 @@ def test_report_md_escapes_a_hostile_model_name(tmp_path):
     rows = [line for line in text.splitlines() if line.startswith("| &lt;img")]
     assert len(rows) >= 2 and rows[0].count(" | ") == 8  # the task row, then its checks: the name's | adds no column
     assert all(row.count(" | ") == 3 for row in rows[1:])
+
+
+def test_psr_out_refuses_a_task_name_that_is_a_path_before_the_work(tmp_path):
+    (tmp_path / "t.POMDP").write_text(Path(TIGER).read_text())
+    (tmp_path / "spec.yaml").write_text(
+        "tasks:\n  - name: \"a/b\"\n    pomdp_file: t.POMDP\n  - name: c\n    pomdp_file: t.POMDP\n"
+    )
+    line = _one_error_line(run("check", "spec.yaml", "--no-planning", "--psr-out", "o.json", cwd=tmp_path))
+    assert line.startswith("psrverify: error: --psr-out: task 'a/b' cannot be part of a file name")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml", "t.POMDP"]

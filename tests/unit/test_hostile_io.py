@@ -246,3 +246,17 @@ def test_an_internal_error_summary_is_bounded_too(capsys):
     assert internal_error(ValueError("v" * 10_000 + " the end")) == 3
     first = capsys.readouterr().err.splitlines()[0]
     assert len(first) <= MAX_ERROR_LINE and first.startswith("psrverify: internal error (a bug, please report it): ValueError")
+
+
+def test_a_compressed_npz_that_would_unpack_past_the_cap_is_refused_unread(tmp_path):
+    import io as bytes_io
+    import zipfile
+
+    buffer = bytes_io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        with archive.open("M.npy", "w", force_zip64=True) as member:
+            for _ in range(300):
+                member.write(bytes(1 << 20))  # 300 MiB of zeros, a few hundred KB packed
+    (tmp_path / "bomb.npz").write_bytes(buffer.getvalue())
+    with pytest.raises(ModelError, match=r"unpacks to 314572800 bytes, more than the 268435456 bytes"):
+        load_psr_arrays(tmp_path / "bomb.npz")
