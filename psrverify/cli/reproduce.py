@@ -145,7 +145,7 @@ def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) ->
         raise InvalidArgument("_write_partial needs a run that stopped early")
     status = {"interrupted": common.EXIT_INTERRUPTED, "terminated": common.EXIT_TERMINATED}.get(stopped.reason, common.EXIT_FAILED)
     if stopped.reason == "failed":
-        print(f"psrverify: error: {stopped.message}", file=sys.stderr)
+        print(common.error_line(stopped.message), file=sys.stderr)
     else:
         print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
               file=sys.stderr)
@@ -168,6 +168,15 @@ def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | N
         raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
     if args.confirm is not None and args.design_box is None:
         raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
+    if args.design_box is not None:  # a spec the sweep cannot enumerate is refused now, not after the reproduction
+        from psrverify.experiments.designs.combine import spec_facts, task_spaces
+
+        try:
+            task_spaces(spec, spec_facts(spec, None), args.design_box)
+        except PsrVerifyError as err:
+            if err.where is not None:  # a fact's file:line says where already
+                raise
+            raise PsrVerifyError(err.what, where="--design-box") from None
     if args.designs is None:
         return None
     data = read_designs(args.designs, spec.name, spec_sha256(args.spec))
