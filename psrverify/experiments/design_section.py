@@ -49,7 +49,7 @@ def read_designs(path: str, spec_name: str, spec_sha256: str) -> dict[str, Any]:
     :data:`~psrverify.experiments.designs_schema.DESIGNS` (the JSON path of the first bad
     value), written for the spec called ``spec_name`` whose file has the sha256
     ``spec_sha256`` (a file without ``spec_sha256``, of a release before it, is refused too)."""
-    data = _parse(path, _read(path))
+    data = _read_json(path)
     try:
         check(DESIGNS, data)
     except SchemaError as err:
@@ -78,43 +78,13 @@ def _short(text: str) -> str:
     return repr(text) if len(text) <= 60 else repr(text[:57] + "...")
 
 
-def _read(path: str) -> str:
-    """The file's text: a regular file (after symlinks) of at most :data:`MAX_BYTES` bytes,
-    opened without blocking (a FIFO is refused, not waited on), UTF-8."""
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except OSError as err:
-        raise PsrVerifyError(f"cannot read the designs JSON {path!r}: {err.strerror or err}", where=_FLAG) from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise PsrVerifyError(f"{path!r} is not a regular file", where=_FLAG)
-        if info.st_size > MAX_BYTES:
-            raise PsrVerifyError(f"{path!r} has {info.st_size} bytes, more than {MAX_BYTES}", where=_FLAG)
-        with os.fdopen(fd, "rb", closefd=False) as f:
-            data = f.read(MAX_BYTES + 1)
-    except OSError as err:
-        raise PsrVerifyError(f"cannot read the designs JSON {path!r}: {err.strerror or err}", where=_FLAG) from None
-    finally:
-        os.close(fd)
-    if len(data) > MAX_BYTES:
-        raise PsrVerifyError(f"{path!r} grew past {MAX_BYTES} bytes while read", where=_FLAG)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise PsrVerifyError(f"{path!r} is not UTF-8 ({err.reason} at byte {err.start})", where=_FLAG) from None
+def _read_json(path: str) -> dict[str, Any]:
+    """The file's JSON object, read by the package's one bounded reader
+    (:func:`psrverify.io.read_json`: a regular file after symlinks, at most :data:`MAX_BYTES`
+    bytes, never blocking, UTF-8, no NaN/Infinity, nesting bounded)."""
+    from psrverify.io import read_json
 
-
-def _parse(path: str, text: str) -> dict[str, Any]:
-    def constant(name: str) -> None:
-        raise PsrVerifyError(f"{path!r} holds {name}, which 'designs --json' never writes", where=_FLAG)
-
-    try:
-        data = json.loads(text, parse_constant=constant)
-    except RecursionError:
-        raise PsrVerifyError(f"{path!r} is nested too deeply for a designs JSON", where=_FLAG) from None
-    except ValueError as err:
-        raise PsrVerifyError(f"{path!r} is not JSON ({err}); expected what 'designs --json' writes", where=_FLAG) from None
+    data = read_json(path, limit=MAX_BYTES, flag=_FLAG)
     if not isinstance(data, dict):
         raise PsrVerifyError(f"{path!r} holds a {type(data).__name__}, not the object 'designs --json' writes", where=_FLAG)
     return data

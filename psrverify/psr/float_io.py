@@ -15,7 +15,6 @@ From numpy arrays (another tool's PSR): :func:`float_psr_from_arrays`.
 from __future__ import annotations
 
 import json
-import math
 import os
 import stat
 from collections.abc import Mapping, Sequence
@@ -71,21 +70,6 @@ def save_float_psr(path: str | os.PathLike[str], psr: FloatPSR, actions: Sequenc
     write_atomic(path, float_psr_to_json(psr, actions, observations, learned), flag=flag)
 
 
-def _read(path: str) -> str:
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise ModelError("not a regular file", where=path)
-        if info.st_size > MAX_BYTES:
-            raise ModelError(f"{info.st_size} bytes, more than {MAX_BYTES}", where=path)
-        with open(path, "rb") as f:
-            return f.read(MAX_BYTES + 1).decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ModelError(f"not UTF-8 ({err.reason} at byte {err.start})", where=path) from None
-    except OSError as err:
-        raise ModelError(f"cannot read the file: {err.strerror or err}", where=path) from None
-
-
 def is_float_psr_file(path: str) -> bool:
     """Whether ``path`` is a JSON file that declares the float PSR format (cheap: its first bytes)."""
     try:
@@ -123,13 +107,10 @@ def _all_numbers(value: object) -> bool:
 
 def load_float_psr(path: str | os.PathLike[str]) -> tuple[FloatPSR, tuple[str, ...], tuple[str, ...], dict[str, Any] | None]:
     """The float PSR saved at ``path``, its action and observation names, and its provenance."""
+    from psrverify.io import read_json
+
     where = os.fspath(path)
-    try:
-        data = json.loads(_read(where), parse_constant=lambda name: math.nan)
-    except RecursionError:
-        raise ModelError("nested too deeply for a float PSR", where=where) from None
-    except ValueError as err:
-        raise ModelError(f"not JSON ({err})", where=where) from None
+    data = read_json(where, limit=MAX_BYTES, error=ModelError)
     if not isinstance(data, dict) or data.get("format") != FLOAT_PSR_FORMAT:
         raise ModelError(f"not a float PSR (expected format {FLOAT_PSR_FORMAT!r})", where=f"{where}: format")
     names = {}

@@ -1,8 +1,15 @@
-"""The saved form of an exact PSR (format ``psrverify-psr/1``): JSON, and its float64
-arrays as ``.npz`` beside it."""
+"""The saved form of an exact PSR (format ``psrverify-psr/2``): JSON, and its float64
+arrays as ``.npz`` beside it.
+
+Format 2 adds ``checksum``: ``"sha256:<hex>"`` of the document without that key, serialised
+canonically (keys sorted, no spaces, UTF-8), so an entry edited by hand is reported as *edited*
+("the file was changed after it was written"), not as a wrong model. Format 1 files (earlier
+releases, no checksum) are still read.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -23,10 +30,19 @@ from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import FloatPSR, LinearPSR, Vector
 from psrverify.validation import is_integer
 
-__all__ = ["PSR_FORMAT", "psr_to_json", "psr_from_json", "save_psr", "load_psr", "load_psr_arrays", "arrays_path"]
+__all__ = ["PSR_FORMAT", "READ_FORMATS", "content_checksum", "psr_to_json", "psr_from_json", "save_psr", "load_psr", "load_psr_arrays", "arrays_path"]
 
 #: The ``"format"`` value of a saved PSR (:func:`save_psr`).
-PSR_FORMAT = "psrverify-psr/1"
+PSR_FORMAT = "psrverify-psr/2"
+#: Formats read: format 1 (no checksum) from earlier releases.
+READ_FORMATS = ("psrverify-psr/1", PSR_FORMAT)
+
+
+def content_checksum(doc: dict[str, object]) -> str:
+    """``sha256:<hex>`` of ``doc`` without its ``checksum`` key, serialised canonically."""
+    body = {k: v for k, v in doc.items() if k != "checksum"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def save_psr(
@@ -145,7 +161,7 @@ def _uses_paper_notation(psr: LinearPSR) -> bool:
 
 
 def psr_to_json(psr: LinearPSR, *, source: POMDP | None = None) -> str:
-    """The saved form of an exact PSR (format ``psrverify-psr/1``), as JSON text.
+    """The saved form of an exact PSR (format ``psrverify-psr/2``), as JSON text.
 
     Keys: ``format``; ``name``; ``discovery`` ("complete" or "adl"); ``rank``;
     ``source`` {``fingerprint``: sha256 of the model, :meth:`POMDP.fingerprint`, or
@@ -182,6 +198,7 @@ def psr_to_json(psr: LinearPSR, *, source: POMDP | None = None) -> str:
         "M": [[[[_q(x) for x in row] for row in mat] for mat in per_o] for per_o in psr.M],
         "m": [[[_q(x) for x in vec] for vec in per_o] for per_o in psr.m],
     }
+    document["checksum"] = content_checksum(document)
     return json.dumps(document, ensure_ascii=False, indent=1) + "\n"
 
 
@@ -280,8 +297,18 @@ def _psr_from_document(doc: object, where: str) -> LinearPSR:
     reader = _Reader(where)
     if not isinstance(doc, dict):
         raise ModelError("expected a JSON object", where=where)
-    if doc.get("format") != PSR_FORMAT:
-        raise reader.fail("format", f"expected {PSR_FORMAT!r}, got {doc.get('format')!r:.60}")
+    if doc.get("format") not in READ_FORMATS:
+        raise reader.fail("format", f"expected {PSR_FORMAT!r} (or {READ_FORMATS[0]!r}), got {doc.get('format')!r:.60}")
+    if doc["format"] == PSR_FORMAT:
+        stated, actual = doc.get("checksum"), content_checksum(doc)
+        if not isinstance(stated, str):
+            raise reader.fail("checksum", f"missing: format {PSR_FORMAT!r} carries the sha256 of its content")
+        if stated != actual:
+            raise reader.fail(
+                "checksum",
+                f"the file was edited after it was written: its content's sha256 is {actual[7:19]}..., the file says "
+                f"{stated[7:19]:.12}... (save the PSR again with 'check --psr-out', or restore the file)",
+            )
     name = reader.get(doc, "name", str)
     discovery = reader.get(doc, "discovery", str)
     if discovery not in ("complete", "adl"):

@@ -55,7 +55,7 @@ def _reproduce(tmp_path: Path, designs: Path, spec: Path = TINY) -> subprocess.C
 
 def _refused(tmp_path: Path, designs: Path, spec: Path = TINY) -> str:
     line = _one_error_line(_reproduce(tmp_path, designs, spec))
-    assert line.startswith("psrverify: error: --designs: "), line
+    assert line.startswith("psrverify: error: --designs"), line
     assert not (tmp_path / "out").exists(), "refused before any work: no report folder"
     return line
 
@@ -147,7 +147,7 @@ def test_nan_and_infinity_are_refused(tmp_path, designs_file, text, word):
     bad = tmp_path / "bad.json"
     bad.write_text(source.replace('"total_designs": 512', f'"total_designs": {text}', 1))
     assert f'"total_designs": {text}' in bad.read_text()
-    assert f"holds {word}, which 'designs --json' never writes" in _refused(tmp_path, bad)
+    assert f"is not JSON ({word} is not a JSON number)" in _refused(tmp_path, bad)
 
 
 def test_a_number_too_large_for_a_float_is_refused_as_not_finite(tmp_path, designs_file):
@@ -183,7 +183,7 @@ def test_a_fifo_is_refused_without_blocking(tmp_path):
     fifo = tmp_path / "designs.json"
     os.mkfifo(fifo)  # no writer: a blocking open would wait for ever (the timeout fails the test)
     line = _one_error_line(run("reproduce", str(TINY), "--designs", str(fifo), "--out", str(tmp_path / "out"), timeout=60))
-    assert "is not a regular file" in line
+    assert "is a FIFO (named pipe); expected a regular file" in line
 
 
 @pytest.mark.parametrize("make", ["device", "symlink to a device"])
@@ -193,7 +193,7 @@ def test_a_device_is_refused(tmp_path, make):
         path = tmp_path / "designs.json"
         path.symlink_to("/dev/zero")
     line = _one_error_line(run("reproduce", str(TINY), "--designs", str(path), "--out", str(tmp_path / "out"), timeout=60))
-    assert line.startswith("psrverify: error: --designs: ") and "is not a regular file" in line
+    assert line.startswith("psrverify: error: --designs ") and "is a character device; expected a regular file" in line
 
 
 def test_a_file_over_the_size_limit_is_refused_unread(tmp_path):
@@ -201,7 +201,7 @@ def test_a_file_over_the_size_limit_is_refused_unread(tmp_path):
     with open(big, "wb") as f:
         f.truncate((64 << 20) + 1)  # sparse: no disk used
     line = _one_error_line(run("reproduce", str(TINY), "--designs", str(big), "--out", str(tmp_path / "out"), timeout=60))
-    assert f"has {(64 << 20) + 1} bytes, more than {64 << 20}" in line
+    assert f"has {(64 << 20) + 1} bytes, more than the {64 << 20} bytes psrverify reads" in line
 
 
 def test_non_utf8_and_deep_nesting_are_refused(tmp_path):

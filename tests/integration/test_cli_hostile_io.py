@@ -98,7 +98,7 @@ def test_psr_out_without_suffix_saves_file_and_file_npz_both_readable(tmp_path):
     out = tmp_path / "tiger"
     result = run("check", TIGER, "--no-planning", "--psr-out", str(out))
     assert result.returncode == 0, result.stderr
-    assert json.loads(out.read_text())["format"] == "psrverify-psr/1"
+    assert json.loads(out.read_text())["format"] == "psrverify-psr/2"
     assert (tmp_path / "tiger.npz").read_bytes()[:2] == b"PK"  # a zip: numpy's .npz, not the JSON again
     again = run("predict", TIGER, "--test", "listen:tiger-left", "--psr", str(out), "--json", "-")
     assert again.returncode == 0, again.stderr
@@ -211,5 +211,6 @@ def test_psr_out_refuses_a_task_name_that_is_a_path_before_the_work(tmp_path):
         "tasks:\n  - name: \"a/b\"\n    pomdp_file: t.POMDP\n  - name: c\n    pomdp_file: t.POMDP\n"
     )
     line = _one_error_line(run("check", "spec.yaml", "--no-planning", "--psr-out", "o.json", cwd=tmp_path))
-    assert line.startswith("psrverify: error: --psr-out: task 'a/b' cannot be part of a file name")
+    # Refused when the spec is read (task names are plain names), before any work or file.
+    assert line.startswith("psrverify: error: spec.yaml:2: tasks[0].name: the task name 'a/b' is not a plain name")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml", "t.POMDP"]

@@ -141,13 +141,13 @@ def test_a_malformed_checkpoint_is_refused_with_its_place(corridor_spec, full, t
     path.write_text(text(full))
     with pytest.raises(PsrVerifyError, match=message) as err:
         open_checkpoint(path, _key(corridor_spec))
-    assert err.value.where.endswith(where)
+    assert where in err.value.where
 
 
 def test_unreadable_checkpoints_are_refused(corridor_spec, tmp_path):
     (tmp_path / "bytes.json").write_bytes(b"\xff\xfe{")
     os.mkfifo(tmp_path / "pipe.json")
-    for name, message in (("bytes.json", "not UTF-8"), ("pipe.json", "not a regular file"), (".", "not a regular file")):
+    for name, message in (("bytes.json", "not UTF-8"), ("pipe.json", "regular file"), (".", "regular file")):
         with pytest.raises(PsrVerifyError, match=message):
             open_checkpoint(tmp_path / name, _key(corridor_spec))
     with pytest.raises(PsrVerifyError, match="does not exist"):

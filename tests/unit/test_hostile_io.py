@@ -17,7 +17,7 @@ from psrverify.limits import Limits, using
 from psrverify.pomdp import from_arrays
 from psrverify.psr import io as psr_io
 from psrverify.psr.build import build_psr
-from psrverify.psr.io import load_psr, load_psr_arrays, save_psr
+from psrverify.psr.io import content_checksum, load_psr, load_psr_arrays, save_psr
 from psrverify.report.markdown import design_markdown, md_code, md_code_block, md_table, md_text
 
 HOSTILE = '<img src=x onerror=alert(1)> | [link](javascript:alert(1)) `code` &amp;\n# heading'
@@ -107,6 +107,7 @@ def test_max_entries_is_checked_from_the_header_before_any_number(tmp_path):
     save_psr(build_psr(_sensor()), path)
     doc = json.loads(path.read_text())
     doc["M"][0][0][0][0] = "not a number"  # would be refused if the numbers were read first
+    doc["checksum"] = content_checksum(doc)  # consistent, so the entry itself is what is refused
     path.write_text(json.dumps(doc))
     entries = 2 + 1 * 2 * (2 * 2 + 2)
     with using(Limits(max_entries=entries - 1)), pytest.raises(LimitExceeded) as err:

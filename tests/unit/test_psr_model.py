@@ -11,7 +11,7 @@ from psrverify.errors import InvalidArgument, ModelError, NumericalError
 from psrverify.pocman import Maze, PocmanParams, build_pomdp
 from psrverify.pomdp import from_arrays
 from psrverify.psr.build import build_psr
-from psrverify.psr.io import PSR_FORMAT, load_psr, psr_from_json, psr_to_json, save_psr
+from psrverify.psr.io import PSR_FORMAT, content_checksum, load_psr, psr_from_json, psr_to_json, save_psr
 from psrverify.psr.model import LinearPSR
 
 HALF = F(1, 2)
@@ -134,7 +134,7 @@ def _document() -> dict:
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda d: d.update(format="psrverify-psr/0"), "format: expected 'psrverify-psr/1'"),
+        (lambda d: d.update(format="psrverify-psr/0"), "format: expected 'psrverify-psr/2'"),
         (lambda d: d.pop("M"), "M: expected 1 lists"),
         (lambda d: d.update(rank=3), "core_tests: expected 3 entries"),
         (lambda d: d["initial"].__setitem__(0, "1/0"), "initial\\[0\\]: the number '1/0' divides by zero"),
@@ -149,11 +149,31 @@ def _document() -> dict:
 def test_load_names_the_file_and_the_key(tmp_path, edit, message):
     doc = _document()
     edit(doc)
+    doc["checksum"] = content_checksum(doc)  # a consistent file that is wrong: the validation speaks
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(doc))
     with pytest.raises(ModelError, match=message) as err:
         load_psr(path)
     assert str(path) in str(err.value)
+
+
+def test_an_entry_edited_by_hand_is_reported_as_edited_and_format_1_still_reads(tmp_path):
+    doc = _document()
+    doc["M"][0][0][0][0] = "1/3" if doc["M"][0][0][0][0] != "1/3" else "1/2"  # one entry changed, checksum kept
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelError, match="checksum: the file was edited after it was written"):
+        load_psr(path)
+    legacy = _document()
+    legacy.pop("checksum")
+    legacy["format"] = "psrverify-psr/1"
+    path.write_text(json.dumps(legacy))
+    assert load_psr(path).rank == build_psr(_sensor(F(1, 4))).rank
+    unsigned = _document()
+    unsigned.pop("checksum")
+    path.write_text(json.dumps(unsigned))
+    with pytest.raises(ModelError, match="checksum: missing"):
+        load_psr(path)
 
 
 def test_load_refuses_what_is_not_a_saved_psr(tmp_path):

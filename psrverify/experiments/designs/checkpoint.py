@@ -27,7 +27,6 @@ import hashlib
 import json
 import math
 import os
-import stat
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -121,43 +120,18 @@ class Checkpoint:
                 )
 
 
-def _read(path: str) -> str:
-    """The checkpoint's text: a regular file of at most :data:`MAX_BYTES` bytes, UTF-8."""
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise PsrVerifyError(f"{path!r} is not a regular file", where=_FLAG)
-        if info.st_size > MAX_BYTES:
-            raise PsrVerifyError(f"{path!r} has {info.st_size} bytes, more than {MAX_BYTES}", where=_FLAG)
-        with open(path, "rb") as f:
-            data = f.read(MAX_BYTES + 1)
-    except OSError as err:
-        raise PsrVerifyError(f"cannot read {path!r}: {err.strerror or err}", where=_FLAG) from None
-    if len(data) > MAX_BYTES:
-        raise PsrVerifyError(f"{path!r} grew past {MAX_BYTES} bytes while read", where=_FLAG)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise PsrVerifyError(f"{path!r} is not UTF-8 ({err.reason} at byte {err.start})", where=_FLAG) from None
+def _parse(path: str) -> dict[str, Any]:
+    """The checkpoint's JSON (:func:`psrverify.io.read_json`: a regular file of at most
+    :data:`MAX_BYTES` bytes, never blocking, UTF-8, no NaN/Infinity), of its format."""
+    from psrverify.io import read_json
 
-
-def _parse(path: str, text: str) -> dict[str, Any]:
-    try:
-        data = json.loads(text, parse_constant=lambda name: _bad_constant(path, name))
-    except RecursionError:
-        raise PsrVerifyError(f"{path!r} is nested too deeply for a checkpoint", where=_FLAG) from None
-    except ValueError as err:
-        raise PsrVerifyError(f"{path!r} is not JSON ({err})", where=_FLAG) from None
+    data = read_json(path, limit=MAX_BYTES, flag=_FLAG)
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise PsrVerifyError(f"{path!r} is not a confirmation checkpoint (format {_quote(got)}, expected {FORMAT!r})", where=_FLAG)
     if not isinstance(data.get("key"), dict) or not isinstance(data.get("designs"), list):
         raise PsrVerifyError(f"{path!r} needs an object 'key' and a list 'designs'", where=_FLAG)
     return data
-
-
-def _bad_constant(path: str, name: str) -> None:
-    raise PsrVerifyError(f"{path!r} holds {name}, which no checkpoint writes", where=_FLAG)
 
 
 def _check_key(path: str, found: Mapping[str, object], key: Mapping[str, object]) -> None:
@@ -229,6 +203,6 @@ def open_checkpoint(path: str | os.PathLike[str], key: Mapping[str, object]) -> 
         if not os.path.isdir(parent):
             raise PsrVerifyError(f"the folder {parent!r} does not exist", where=_FLAG)
         return Checkpoint(text_path, dict(key))
-    data = _parse(text_path, _read(text_path))
+    data = _parse(text_path)
     _check_key(text_path, data["key"], key)
     return Checkpoint(text_path, dict(key), _records(text_path, data["designs"]))
