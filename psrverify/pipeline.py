@@ -42,10 +42,12 @@ if TYPE_CHECKING:
     from psrverify.planning.bounds import MDPBound, PBVIPolicy
     from psrverify.planning.evaluation import Controller
     from psrverify.planning.qlearning import CMACQ
+    from psrverify.planning.rewardmodel import RewardModel
 
 __all__ = [
     "verify_task",
     "plan_task",
+    "task_reward_model",
     "run_check",
     "quick_spec",
     "quick_reproduce_spec",
@@ -172,10 +174,10 @@ def plan_task(
     from psrverify.planning.evaluation import run_episodes
     from psrverify.planning.qlearning import train_q
 
-    if task.rewards is None or task.terminal is None:
-        raise InvalidArgument(f"plan_task needs a task with rewards (a Pocman task), not {task.name!r}")
-    rewards = np.asarray(task.rewards, dtype=np.float64)
-    terminal = np.asarray(task.terminal, dtype=bool)
+    model = task_reward_model(task)
+    if model is None:
+        raise InvalidArgument(f"plan_task needs a task with rewards (a Pocman task or a .POMDP file's R:), not {task.name!r}")
+    horizon = model.horizon(params.episode_steps)
     fpsr = psr.to_float()
     n_episodes = params.episodes if episodes is None else episodes
 
@@ -183,18 +185,17 @@ def plan_task(
         return None if progress is None else (lambda done, total: progress(f"{task.name}: {label}", done, total))
 
     t0 = time.perf_counter()
-    q = train_q(fpsr, task.pomdp, rewards, terminal, params, rng, progress=bar("Q-learning"))
+    q = train_q(fpsr, task.pomdp, model, None, params, rng, progress=bar("Q-learning"))
     training = time.perf_counter() - t0
-    bound = mdp_bound(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps)
-    belief_policy = pbvi(task.pomdp, rewards=rewards, terminal=terminal, horizon=params.episode_steps, rng=rng)
+    bound = mdp_bound(task.pomdp, rewards=model, horizon=horizon)
+    belief_policy = pbvi(task.pomdp, rewards=model, horizon=horizon, rng=rng)
     returns = {
         name: run_episodes(
             task.pomdp,
             controller,
-            rewards=rewards,
-            terminal=terminal,
+            rewards=model,
             episodes=n_episodes,
-            max_steps=params.episode_steps,
+            max_steps=horizon,
             rng=rng,
             progress=bar(f"evaluating {name}"),
         )
@@ -209,10 +210,42 @@ def plan_task(
             training_seconds=training,
             updates=stats.updates if stats is not None else params.trajectories * params.trajectory_length * params.epochs,
             episodes=n_episodes,
-            max_steps=params.episode_steps,
+            max_steps=horizon,
+            discount=model.discount,
+            tail_bound=model.tail_bound(horizon),
         ),
         q,
     )
+
+
+def _plans(task: Task) -> bool:
+    """``check`` plans on Pocman tasks and on models with rewards whose dense step array
+    ``|A|·|O|·|S|²`` (the planners' float64 mirror) is at most ``DENSE_FLOAT_LIMIT``."""
+    from psrverify.pomdp.model import DENSE_FLOAT_LIMIT
+
+    if task.rewards is not None:
+        return True
+    m = task.pomdp
+    return bool(m.rewards) and m.n_actions * m.n_observations * m.n_states**2 <= DENSE_FLOAT_LIMIT
+
+
+def task_reward_model(task: Task) -> RewardModel | None:
+    """What ``check`` plans on: a Pocman task's per-observation rewards, else the task's
+    ``.POMDP`` rewards ``R(a, s, s', o)`` when it has any (``None``: nothing to plan on)."""
+    from psrverify.planning.rewardmodel import RewardModel
+
+    pomdp = task.pomdp
+    if task.rewards is not None and task.terminal is not None:
+        return RewardModel.from_observations(
+            pomdp.n_actions,
+            pomdp.n_states,
+            pomdp.n_observations,
+            np.asarray(task.rewards, dtype=np.float64),
+            np.asarray(task.terminal, dtype=bool),
+        )
+    if pomdp.rewards:
+        return RewardModel.from_pomdp(pomdp)
+    return None
 
 
 def _policies(pomdp: POMDP, psr: FloatPSR, q: CMACQ, bound: MDPBound, belief_policy: PBVIPolicy) -> dict[str, Controller]:
@@ -315,7 +348,7 @@ def run_check(
             progress("verifying PSRs", i, len(spec.tasks))
         result = _verify(task, np.random.default_rng(check_seeds[i]), spec.experiment.check_length, length, quick, progress)
         verified.append(result)
-        if planning and task.rewards is not None:
+        if planning and _plans(task):
             plans[task.name], q_functions[task.name] = plan_task(
                 task, result.psr, spec.planning, np.random.default_rng(training_seeds[i]), progress=progress
             )

@@ -94,6 +94,9 @@ class PlanningResult:
     ``returns`` maps policy name (random, cmac_q, qmdp, pbvi, mdp) to a
     :class:`~psrverify.planning.evaluation.Return`; ``mdp_expected`` is the MDP
     bound's exact expected return and ``pbvi_bound`` PBVI's value at the start.
+    Every value is over ``max_steps`` steps (the horizon); ``discount`` is the model's
+    (``None``: undiscounted, Pocman) and ``tail_bound`` = ``discount^H · max|R| / (1 - discount)``,
+    how far a discounted H-step value can be from the infinite-horizon one.
     """
 
     returns: dict[str, Return]
@@ -103,6 +106,8 @@ class PlanningResult:
     updates: int
     episodes: int
     max_steps: int
+    discount: float | None = None
+    tail_bound: float | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,11 +1,13 @@
 """Reference policies computed on the exact model, so every return has a floor and a ceiling.
 
 All of them plan for the evaluation criterion of :func:`run_episodes`: the
-undiscounted return of an episode that ends at a terminal observation or after
-``horizon`` steps (``gamma`` may be set below 1 for a discounted variant).  The
-one backup, for a value ``V`` of the next state with one step fewer to go, is
+return (discounted by the model's discount; Pocman: undiscounted) of an episode
+that ends at a terminal observation or state or after ``horizon`` steps.  The
+rewards are a :class:`~psrverify.planning.rewardmodel.RewardModel` (or Pocman's
+per-observation arrays).  The one backup, for a value ``V`` of the next state
+with one step fewer to go, is
 
-    Q(s, a) = Σ_{s', o} steps[a, o, s, s'] · (rewards[o] + gamma · [not terminal[o]] · V(s'))
+    Q(s, a) = Σ_{s', o} steps[a, o, s, s'] · (R[a, s, s', o] + gamma · [not terminal(o, s')] · V(s'))
 
 * :func:`mdp_bound` — value iteration with the state visible: its policy
   (:class:`MDPController`, which opts in to the true state) is an upper bound
@@ -31,7 +33,7 @@ import numpy as np
 
 from psrverify.errors import ModelError, InvalidArgument
 from psrverify.validation import check_float, check_int
-from psrverify.planning.qlearning import task_arrays
+from psrverify.planning.rewardmodel import RewardModel, reward_model
 from psrverify.pomdp import POMDP, FloatPOMDP
 
 __all__ = [
@@ -58,15 +60,9 @@ def _check_gamma(gamma: float) -> float:
     return check_float("gamma", gamma, min_value=0, max_value=1)
 
 
-def _model_terms(
-    fm: FloatPOMDP, rewards: np.ndarray, terminal: np.ndarray, gamma: float
-) -> tuple[np.ndarray, np.ndarray]:
+def _model_terms(fm: FloatPOMDP, model: RewardModel, gamma: float) -> tuple[np.ndarray, np.ndarray]:
     """Expected immediate reward ``R[s, a]`` and continuing dynamics ``C[a, s, s']``."""
-    rew, term = task_arrays(fm.n_observations, rewards, terminal)
-    immediate = np.einsum("aosk,o->sa", fm.steps, rew)
-    carry = gamma * (~term).astype(np.float64)
-    continuing = np.einsum("aosk,o->ask", fm.steps, carry)
-    return immediate, continuing
+    return model.immediate(fm), model.continuing(fm, gamma)
 
 
 def _belief_step(fm: FloatPOMDP, belief: np.ndarray, action: int, observation: int) -> np.ndarray:
@@ -99,16 +95,21 @@ class MDPBound:
 def mdp_bound(
     pomdp: POMDP | FloatPOMDP,
     *,
-    rewards: np.ndarray,
-    terminal: np.ndarray,
+    rewards: np.ndarray | RewardModel,
+    terminal: np.ndarray | None = None,
     horizon: int,
-    gamma: float = 1.0,
+    gamma: float | None = None,
 ) -> MDPBound:
-    """Finite-horizon value iteration with the true state visible (the upper bound)."""
+    """Finite-horizon value iteration with the true state visible (the upper bound).
+
+    ``rewards``: a :class:`~psrverify.planning.rewardmodel.RewardModel` (``terminal=None``)
+    or Pocman's per-observation arrays; ``gamma`` defaults to the model's discount (1 without).
+    """
     fm = _float(pomdp)
     horizon = _check_horizon(horizon)
-    gamma = _check_gamma(gamma)
-    immediate, continuing = _model_terms(fm, rewards, terminal, gamma)
+    model = reward_model(fm, rewards, terminal)
+    gamma = _check_gamma(model.gamma if gamma is None else gamma)
+    immediate, continuing = _model_terms(fm, model, gamma)
     q = np.zeros((horizon + 1, fm.n_states, fm.n_actions))
     value = np.zeros(fm.n_states)
     for h in range(1, horizon + 1):
@@ -251,13 +252,13 @@ class PBVIPolicy:
 def pbvi(
     pomdp: POMDP | FloatPOMDP,
     *,
-    rewards: np.ndarray,
-    terminal: np.ndarray,
+    rewards: np.ndarray | RewardModel,
+    terminal: np.ndarray | None = None,
     horizon: int,
     rng: np.random.Generator | None,
     points: int = 100,
     explore: float = 0.5,
-    gamma: float = 1.0,
+    gamma: float | None = None,
     beliefs: np.ndarray | None = None,
 ) -> PBVIPolicy:
     """Finite-horizon point-based value iteration at ``points`` beliefs (or the given ``beliefs``).
@@ -269,14 +270,16 @@ def pbvi(
     """
     fm = _float(pomdp)
     horizon = _check_horizon(horizon)
-    gamma = _check_gamma(gamma)
-    immediate, _ = _model_terms(fm, rewards, terminal, gamma)
-    _, term = task_arrays(fm.n_observations, rewards, terminal)
+    model = reward_model(fm, rewards, terminal)
+    gamma = _check_gamma(model.gamma if gamma is None else gamma)
+    immediate = model.immediate(fm)
     if beliefs is None:
-        beliefs = _pbvi_points(fm, rewards, terminal, term, horizon, gamma, rng, points, explore)
+        beliefs = _pbvi_points(fm, model, horizon, gamma, rng, points, explore)
     bel = np.asarray(beliefs, dtype=np.float64)
-    live = np.flatnonzero(~term)  # terminal observations contribute no future value
+    live = np.flatnonzero(~model.terminal_observations)  # terminal observations contribute no future value
     steps_live = gamma * fm.steps[:, live]  # [A, O', S, S']
+    if model.terminal_states.any():  # nor do terminal states
+        steps_live = steps_live * (~model.terminal_states)[None, None, None, :]
     n = bel.shape[0]
     alphas: list[np.ndarray] = [np.zeros((1, fm.n_states))]
     actions: list[np.ndarray] = [np.zeros(1, dtype=np.int64)]
@@ -310,9 +313,7 @@ def pbvi(
 
 def _pbvi_points(
     fm: FloatPOMDP,
-    rewards: np.ndarray,
-    terminal: np.ndarray,
-    term: np.ndarray,
+    model: RewardModel,
     horizon: int,
     gamma: float,
     rng: np.random.Generator | None,
@@ -322,8 +323,10 @@ def _pbvi_points(
     """:func:`pbvi`'s belief points: :func:`belief_points` guided by the MDP bound's QMDP actions."""
     if rng is None:
         raise InvalidArgument("pbvi needs an rng to gather belief points (or pass beliefs=)")
-    guide = mdp_bound(fm, rewards=rewards, terminal=terminal, horizon=horizon, gamma=gamma)
-    return belief_points(fm, rng, count=points, max_steps=horizon, terminal=term, guide=guide, explore=explore)
+    guide = mdp_bound(fm, rewards=model, horizon=horizon, gamma=gamma)
+    return belief_points(
+        fm, rng, count=points, max_steps=horizon, terminal=model.terminal_observations, guide=guide, explore=explore
+    )
 
 
 class PBVIController(_BeliefFilter):

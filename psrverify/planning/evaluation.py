@@ -1,9 +1,11 @@
-"""Evaluating a controller in a task: undiscounted episode returns with a 95 % interval.
+"""Evaluating a controller in a task: episode returns with a 95 % interval.
 
 The true state is simulated from the exact model's float mirror.  An episode
 starts from the start distribution and ends at a terminal observation (the
-pellet) or after ``max_steps`` steps; its return is the plain sum of the
-rewards the observations carry.  A controller sees only actions and
+pellet) or state or after ``max_steps`` steps; each step ``(a, s, s', o)`` earns
+``R[a, s, s', o]`` (:class:`~psrverify.planning.rewardmodel.RewardModel`; Pocman:
+the reward its observation carries) and the return is ``Σ_t gamma^t r_t`` with
+the model's discount, the plain sum when it has none (Pocman: undiscounted).  A controller sees only actions and
 observations, unless it opts in to the true state by having an
 ``observe_state(state)`` method (:class:`StateObserver`, used by the MDP bound).
 """
@@ -18,7 +20,8 @@ import numpy as np
 from scipy import stats
 
 from psrverify.errors import InvalidArgument, ModelError
-from psrverify.planning.qlearning import CMACQ, task_arrays
+from psrverify.planning.qlearning import CMACQ
+from psrverify.planning.rewardmodel import RewardModel, reward_model
 from psrverify.pomdp import POMDP, FloatPOMDP
 from psrverify.psr.model import FloatPSR
 from psrverify.validation import check_int
@@ -39,7 +42,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Return:
-    """Mean undiscounted return of ``episodes`` episodes and its 95 % confidence interval.
+    """Mean return (discounted by the model's discount, if any) of ``episodes`` episodes and its 95 % confidence interval.
 
     ``ci95`` is the Student-t interval ``mean ± t(0.975, n-1) · s / sqrt(n)``
     (``s`` the sample standard deviation); it is ``(mean, mean)`` when every
@@ -105,27 +108,45 @@ class Return:
 @dataclass(frozen=True, eq=False)
 class EpisodeRules:
     """The rules every episode runner follows (:func:`run_episodes` and the lockstep
-    runner of Algorithm 3): start from the start distribution; each step's reward is the
-    one its observation carries; an episode *terminates* at a ``terminal`` observation
-    (the pellet) or is *truncated* after ``max_steps`` steps; the next episode starts
-    afresh (the model's own reset after the pellet is never reached inside an episode).
+    runner of Algorithm 3): start from the start distribution; each step ``(a, s, s', o)``
+    earns ``R[a, s, s', o]`` of the :class:`~psrverify.planning.rewardmodel.RewardModel`
+    (Pocman: the reward its observation carries); an episode *terminates* at a terminal
+    observation (the pellet) or state, or is *truncated* after ``max_steps`` steps; the next
+    episode starts afresh (the model's own reset after the pellet is never reached inside an
+    episode).  The return is ``Σ_{t < T} gamma^t r_t`` with the model's discount, the plain
+    sum when it has none (Pocman).
 
     Build it with :meth:`create`, which checks the arguments.
     """
 
     model: FloatPOMDP
-    rewards: np.ndarray
-    terminal: np.ndarray
+    reward_model: RewardModel
     max_steps: int
 
     @classmethod
     def create(
-        cls, pomdp: POMDP | FloatPOMDP, *, rewards: np.ndarray, terminal: np.ndarray, max_steps: int
+        cls,
+        pomdp: POMDP | FloatPOMDP,
+        *,
+        rewards: np.ndarray | RewardModel,
+        terminal: np.ndarray | None = None,
+        max_steps: int,
     ) -> EpisodeRules:
         fm = pomdp.to_float() if isinstance(pomdp, POMDP) else pomdp
-        rew, term = task_arrays(fm.n_observations, rewards, terminal)
+        model = reward_model(fm, rewards, terminal)
         max_steps = check_int("max_steps", max_steps, min_value=1)
-        return cls(model=fm, rewards=rew, terminal=term, max_steps=max_steps)
+        return cls(model=fm, reward_model=model, max_steps=max_steps)
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """Pocman's per-observation rewards (the lockstep transfer runner knows only those)."""
+        if self.reward_model.by_observation is None:
+            raise InvalidArgument("these episode rules have rewards R(a, s, s', o), not per observation")
+        return self.reward_model.by_observation
+
+    @property
+    def terminal(self) -> np.ndarray:
+        return self.reward_model.terminal_observations
 
 
 def check_episodes(episodes: int) -> int:
@@ -202,8 +223,8 @@ def run_episodes(
     pomdp: POMDP | FloatPOMDP,
     controller: Controller,
     *,
-    rewards: np.ndarray,
-    terminal: np.ndarray,
+    rewards: np.ndarray | RewardModel,
+    terminal: np.ndarray | None = None,
     episodes: int,
     max_steps: int,
     rng: np.random.Generator,
@@ -213,7 +234,7 @@ def run_episodes(
     ``progress(done, total)`` after each."""
     rules = EpisodeRules.create(pomdp, rewards=rewards, terminal=terminal, max_steps=max_steps)
     check_episodes(episodes)
-    fm, rew, term = rules.model, rules.rewards, rules.terminal
+    fm, model = rules.model, rules.reward_model
     observer = controller if isinstance(controller, StateObserver) else None
     returns = []
     lengths = []
@@ -223,18 +244,23 @@ def run_episodes(
         state = fm.sample_start(rng)
         if observer is not None:
             observer.observe_state(state)
-        total = 0.0
+        total, weight = 0.0, 1.0
         steps = 0
         terminated = False
         while steps < rules.max_steps and not terminated:
             action = int(controller.act(rng))
+            before = state
             state, obs = fm.sample_step(state, action, rng)
-            total += rew[obs]
+            if model.discount is None:
+                total += model.step_reward(action, before, state, obs)
+            else:
+                total += weight * model.step_reward(action, before, state, obs)
+                weight *= model.discount
             steps += 1
             controller.observe(action, obs)
             if observer is not None:
                 observer.observe_state(state)
-            terminated = bool(term[obs])
+            terminated = bool(model.terminal_observations[obs] or model.terminal_states[state])
         returns.append(total)
         lengths.append(steps)
         ended.append(terminated)
@@ -256,8 +282,8 @@ def run_batched_episodes(
     psr: FloatPSR,
     controllers: Sequence[BatchController],
     *,
-    rewards: np.ndarray,
-    terminal: np.ndarray,
+    rewards: np.ndarray | RewardModel,
+    terminal: np.ndarray | None = None,
     episodes: int,
     max_steps: int,
     rng: np.random.Generator,
@@ -270,12 +296,13 @@ def run_batched_episodes(
     check_episodes(episodes)
     if not controllers:
         raise InvalidArgument("run_batched_episodes needs at least one controller")
-    fm, rew, term = rules.model, rules.rewards, rules.terminal
+    fm, model = rules.model, rules.reward_model
     n = len(controllers) * episodes
     owner = np.repeat(np.arange(len(controllers)), episodes)
     states = fm.sample_start(rng, n)
     prediction = np.tile(np.asarray(psr.initial, dtype=np.float64), (n, 1))
     totals, steps, alive = np.zeros(n), np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool)
+    weight = 1.0
     actions = np.zeros(n, dtype=np.int64)
     for _ in range(rules.max_steps):
         live = np.flatnonzero(alive)
@@ -287,8 +314,13 @@ def run_batched_episodes(
                 actions[rows] = controller.act_batch(prediction[rows], rng)
         act = actions[live]
         nxt, obs = fm.sample_steps(states[live], act, rng)
+        earned = model.step_rewards(act, states[live], nxt, obs)
         states[live] = nxt
-        totals[live] += rew[obs]
+        if model.discount is None:
+            totals[live] += earned
+        else:
+            totals[live] += weight * earned
+            weight *= model.discount
         steps[live] += 1
         step_p = np.einsum("nr,nr->n", prediction[live], psr.m[act, obs])
         if np.any(step_p <= 0.0):
@@ -297,7 +329,7 @@ def run_batched_episodes(
                 f"step ({act[bad]}, {obs[bad]}) has probability {step_p[bad]:.3g} in the float PSR of {psr.name!r}"
             )
         prediction[live] = np.einsum("nr,nrs->ns", prediction[live], psr.M[act, obs]) / step_p[:, None]
-        alive[live[term[obs]]] = False
+        alive[live[model.ends(nxt, obs)]] = False
     return tuple(
         Return.from_returns(totals[owner == t].tolist(), steps=steps[owner == t].tolist(), terminated=(~alive[owner == t]).tolist())
         for t in range(len(controllers))

@@ -14,14 +14,18 @@ itself, the PSR state carried along each by Eq. (1), ``epochs`` passes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Union
 
 import numpy as np
 
 from psrverify.errors import InvalidArgument, ModelError
 from psrverify.params import QLearningParams  # re-exported: the class lives in psrverify.params
+from psrverify.planning.rewardmodel import RewardModel, reward_model
+from psrverify.planning.rewardmodel import observation_arrays as task_arrays  # the old name, re-exported
 from psrverify.planning.tiles import TileCoder
 from psrverify.pomdp import POMDP, Encoded, FloatPOMDP, simulate
 from psrverify.psr.model import FloatPSR
@@ -151,22 +155,8 @@ class CMACQ:
         return delta
 
 
-def task_arrays(
-    n_observations: int, rewards: np.ndarray, terminal: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Check and convert a task's per-observation ``rewards`` and ``terminal`` flags."""
-    r = np.asarray(rewards, dtype=np.float64)
-    t = np.asarray(terminal)
-    if r.shape != (n_observations,):
-        raise InvalidArgument(f"rewards must have one entry per observation ({n_observations}), got shape {r.shape}")
-    if t.shape != (n_observations,) or t.dtype != np.bool_:
-        raise InvalidArgument(
-            f"terminal must be a bool array with one entry per observation ({n_observations}), "
-            f"got shape {t.shape} dtype {t.dtype}"
-        )
-    if not np.all(np.isfinite(r)):
-        raise InvalidArgument("rewards must be finite")
-    return r, t
+#: One training trajectory: its steps, tile slots ``[t, a, tiling]``, rewards and terminal flags.
+_Sample = tuple[Encoded, np.ndarray, Union[np.ndarray, None], Union[np.ndarray, None]]
 
 
 def psr_states(psr: FloatPSR, steps: Encoded) -> np.ndarray:
@@ -183,13 +173,17 @@ def psr_states(psr: FloatPSR, steps: Encoded) -> np.ndarray:
 def train_q(
     psr: FloatPSR,
     pomdp: POMDP | FloatPOMDP,
-    rewards: np.ndarray,
-    terminal: np.ndarray,
+    rewards: np.ndarray | RewardModel,
+    terminal: np.ndarray | None,
     params: QLearningParams,
     rng: np.random.Generator,
     progress: Callable[[int, int], None] | None = None,
 ) -> CMACQ:
     """CMAC Q-learning as in paper sec. 5; the result's ``training`` holds :class:`TrainingStats`.
+
+    ``rewards`` is a :class:`~psrverify.planning.rewardmodel.RewardModel` (``terminal=None``)
+    or Pocman's per-observation arrays.  Each sampled step ``(a, s, s', o)`` earns
+    ``R[a, s, s', o]``; a model with a discount replaces ``params.gamma`` by it.
 
     The trajectories are sampled once (each from the start distribution, actions
     uniform; all in lockstep), then replayed ``epochs`` times with online updates.
@@ -202,14 +196,16 @@ def train_q(
             f"PSR {psr.name!r} has {psr.n_actions} actions and {psr.n_observations} observations, "
             f"the POMDP {fm.n_actions} and {fm.n_observations}"
         )
-    rew, term = task_arrays(fm.n_observations, rewards, terminal)
+    model = reward_model(fm, rewards, terminal)
+    if model.discount is not None:
+        params = dataclasses.replace(params, gamma=model.discount)
     for name in ("trajectories", "trajectory_length", "epochs"):
         check_int(f"QLearningParams.{name}", getattr(params, name), min_value=1)
     # Weights are drawn before any simulation so they do not depend on the trajectories.
     q = CMACQ.from_params(psr.rank, fm.n_actions, params, rng)
-    samples = _replays(q, psr, fm, params, rng)
+    samples = _replays(q, psr, fm, params, rng, model)
     replay = _replay_lists if q.coder.collisions == 0 and q.coder.tilings == 8 else _replay_numpy
-    updates, terminal_updates, mean_abs = replay(q, samples, rew, term, params, progress)
+    updates, terminal_updates, mean_abs = replay(q, samples, None, None, params, progress)
     q.training = TrainingStats(
         updates=updates,
         terminal_updates=terminal_updates,
@@ -222,9 +218,9 @@ def train_q(
 
 def _replay_numpy(
     q: CMACQ,
-    samples: list[tuple[Encoded, np.ndarray]],
-    rew: np.ndarray,
-    term: np.ndarray,
+    samples: list[_Sample],
+    rew: np.ndarray | None,
+    term: np.ndarray | None,
     params: QLearningParams,
     progress: Callable[[int, int], None] | None,
 ) -> tuple[int, int, list[float]]:
@@ -235,13 +231,15 @@ def _replay_numpy(
     mean_abs: list[float] = []
     for _ in range(params.epochs):
         abs_sum = 0.0
-        for steps, idx in samples:
-            for t, (a, o) in enumerate(steps):
-                if term[o]:
-                    delta = q._step(idx[t, a], rew[o], None)
+        for sample in samples:
+            steps, idx = sample[0], sample[1]
+            earned, ends = _step_terms(sample, rew, term)
+            for t, (a, _) in enumerate(steps):
+                if ends[t]:
+                    delta = q._step(idx[t, a], earned[t], None)
                     terminal_updates += 1
                 else:
-                    delta = q._step(idx[t, a], rew[o], idx[t + 1])
+                    delta = q._step(idx[t, a], earned[t], idx[t + 1])
                 abs_sum += abs(delta)
                 updates += 1
             done += 1
@@ -253,9 +251,9 @@ def _replay_numpy(
 
 def _replay_lists(
     q: CMACQ,
-    samples: list[tuple[Encoded, np.ndarray]],
-    rew: np.ndarray,
-    term: np.ndarray,
+    samples: list[_Sample],
+    rew: np.ndarray | None,
+    term: np.ndarray | None,
     params: QLearningParams,
     progress: Callable[[int, int], None] | None,
 ) -> tuple[int, int, list[float]]:
@@ -267,17 +265,16 @@ def _replay_lists(
     w = q.weights[:size].tolist()
     step = q.alpha / q.coder.tilings
     gamma = q.gamma
-    rewards, terminal = rew.tolist(), term.tolist()
-    lists = [(steps, idx.tolist()) for steps, idx in samples]
+    lists = [(x[0], x[1].tolist(), *(y.tolist() for y in _step_terms(x, rew, term))) for x in samples]
     total = params.epochs * params.trajectories
     done = updates = terminal_updates = 0
     mean_abs: list[float] = []
     for _ in range(params.epochs):
         abs_sum = 0.0
-        for steps, idx in lists:
-            for t, (a, o) in enumerate(steps):
-                target = rewards[o]
-                if terminal[o]:
+        for steps, idx, rewards, terminal in lists:
+            for t, (a, _) in enumerate(steps):
+                target = rewards[t]
+                if terminal[t]:
                     terminal_updates += 1
                 else:
                     best = -math.inf
@@ -302,23 +299,47 @@ def _replay_lists(
     return updates, terminal_updates, mean_abs
 
 
+def _step_terms(sample: _Sample, rew: np.ndarray | None, term: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """A trajectory's rewards and terminal flags per step: stored with it, or looked up by
+    observation in Pocman's per-observation ``rew`` and ``term``."""
+    if sample[2] is not None and sample[3] is not None:
+        return sample[2], sample[3]
+    if rew is None or term is None:
+        raise InvalidArgument("a replay without stored rewards needs per-observation rewards and terminal flags")
+    obs = np.array([o for _, o in sample[0]], dtype=np.int64)
+    return rew[obs], term[obs]
+
+
 def _replays(
-    q: CMACQ, psr: FloatPSR, fm: FloatPOMDP, params: QLearningParams, rng: np.random.Generator
-) -> list[tuple[Encoded, np.ndarray]]:
+    q: CMACQ,
+    psr: FloatPSR,
+    fm: FloatPOMDP,
+    params: QLearningParams,
+    rng: np.random.Generator,
+    model: RewardModel | None = None,
+) -> list[_Sample]:
     """:func:`train_q`'s trajectories, sampled once: their steps and tile slots (all actions,
     every step).  All trajectories are sampled in lockstep (the simulation core's batched
     draws), their PSR states carried by Eq. (1) together; tile slots are looked up in one
     call, trajectory after trajectory, so they are stored in the order one-by-one lookups
-    would store them."""
+    would store them.  With a ``model``, each step's reward is ``R[a, s, s', o]`` of its
+    sampled states, and it is terminal where the model's episodes end (without, the replay
+    looks them up by observation)."""
     n, length = params.trajectories, params.trajectory_length
     states = fm.sample_start(rng, n)
+    rewards = np.empty((n, length))
+    ends = np.empty((n, length), dtype=bool)
     actions = np.empty((n, length), dtype=np.int64)
     observations = np.empty((n, length), dtype=np.int64)
     predictions = np.empty((n, length + 1, psr.rank))
     predictions[:, 0] = psr.initial
     for t in range(length):
         actions[:, t] = rng.integers(fm.n_actions, size=n)
+        before = states
         states, observations[:, t] = fm.sample_steps(states, actions[:, t], rng)
+        if model is not None:
+            rewards[:, t] = model.step_rewards(actions[:, t], before, states, observations[:, t])
+            ends[:, t] = model.ends(states, observations[:, t])
         p = predictions[:, t]
         step_p = np.einsum("nr,nr->n", p, psr.m[actions[:, t], observations[:, t]])
         if np.any(step_p <= 0.0):
@@ -330,5 +351,11 @@ def _replays(
         predictions[:, t + 1] = np.einsum("nr,nrs->ns", p, psr.M[actions[:, t], observations[:, t]]) / step_p[:, None]
     idx = q._all_indices(predictions.reshape(n * (length + 1), psr.rank)).reshape(n, length + 1, q.n_actions, -1)
     return [
-        (tuple(zip(actions[i].tolist(), observations[i].tolist())), idx[i]) for i in range(n)
+        (
+            tuple(zip(actions[i].tolist(), observations[i].tolist())),
+            idx[i],
+            None if model is None else rewards[i],
+            None if model is None else ends[i],
+        )
+        for i in range(n)
     ]

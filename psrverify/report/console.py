@@ -27,6 +27,7 @@ from psrverify.report.text import (
     format_return_short,
     mapping_rows,
     mazes_side_by_side,
+    planning_horizon_text,
     rate_text,
     representativeness,
 )
@@ -182,6 +183,9 @@ def render_planning(console: Console, run: CheckRun) -> None:
     table.caption = "episodes and Q-learning training seconds: " + "; ".join(
         f"{name} {plan.episodes}, {plan.training_seconds:.2f} s" for name, plan in run.planning.items()
     )
+    discounted = [planning_horizon_text(name, plan) for name, plan in run.planning.items() if plan.discount is not None]
+    if discounted:
+        table.caption += "\n" + "; ".join(discounted)
     console.print(table)
 
 

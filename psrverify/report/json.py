@@ -155,6 +155,8 @@ def planning_json(plan: PlanningResult) -> dict[str, object]:
         training_seconds=plan.training_seconds,
         updates=plan.updates,
         max_steps=plan.max_steps,
+        discount=plan.discount,
+        tail_bound=plan.tail_bound,
     )
     return out
 

@@ -21,6 +21,7 @@ from psrverify.report.text import (
     count_or_dash,
     coverage_lines,
     format_return,
+    planning_horizon_text,
     mapping_rows,
     mazes_side_by_side,
     representativeness,
@@ -121,6 +122,9 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
                 ],
             )
         )
+        discounted = [planning_horizon_text(n, p) for n, p in run.planning.items() if p.discount is not None]
+        if discounted:
+            parts += ["", "; ".join(discounted) + "."]
     if run.transfer is not None:
         parts += ["", "## Transfer (mean return [95% CI])", ""]
         parts.append(

@@ -13,6 +13,7 @@ if TYPE_CHECKING:  # types only
     from psrverify.psr.learning import Learned
 
 __all__ = [
+    "planning_horizon_text",
     "rate_text",
     "Summary",
     "format_return",
@@ -88,6 +89,15 @@ CONTROL_TITLES = {
     "exhaustive_offsets": "Alg. 3, exhaustive optimum offsets instead of the GA",
     "belief_offsets": "Alg. 3, the optimal source belief instead of a history offset (sec. 6)",
 }
+
+
+def planning_horizon_text(name: str, plan: Any) -> str:
+    """What a discounted task's planning values are: ``tiger.aaai: discount 0.75, 33 steps
+    (values within 0.030 of the infinite-horizon ones)``."""
+    return (
+        f"{name}: discounted returns, discount {plan.discount:g}, {plan.max_steps} steps "
+        f"(values within {plan.tail_bound:.3g} of the infinite-horizon ones)"
+    )
 
 
 def share(k: object, n: object) -> str:
