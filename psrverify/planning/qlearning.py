@@ -265,7 +265,10 @@ def _replay_lists(
     w = q.weights[:size].tolist()
     step = q.alpha / q.coder.tilings
     gamma = q.gamma
-    lists = [(x[0], x[1].tolist(), *(y.tolist() for y in _step_terms(x, rew, term))) for x in samples]
+    lists: list[tuple[Encoded, list[list[list[int]]], list[float], list[bool]]] = []
+    for sample in samples:
+        earned, ends = _step_terms(sample, rew, term)
+        lists.append((sample[0], sample[1].tolist(), earned.tolist(), ends.tolist()))
     total = params.epochs * params.trajectories
     done = updates = terminal_updates = 0
     mean_abs: list[float] = []

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
@@ -31,7 +32,7 @@ FILES = ROOT / "data" / "pomdp-files"
 MODELS = [("tiger.aaai", 4), ("shuttle.95", 3), ("4x3.95", 3), ("cheese.95", 3)]
 
 
-def _exact_solver(pomdp: POMDP):
+def _exact_solver(pomdp: POMDP) -> Callable[[tuple[Fraction, ...], int], Fraction]:
     """V*_h(b) by the Bellman recursion over beliefs, in Fractions, from the file's rules
     (reward rules looked up one (a, s, s', o) at a time, 'cost' negated)."""
     S, A, O = pomdp.n_states, pomdp.n_actions, pomdp.n_observations
@@ -80,7 +81,7 @@ def test_pbvi_below_the_exact_optimum_below_qmdp_below_the_mdp_bound(name: str, 
         assert lower <= optimum + 1e-9, (name, h, lower, optimum)
         assert optimum <= qmdp + 1e-9, (name, h, optimum, qmdp)
         assert qmdp <= bound.expected_return + 1e-9
-        assert bound.gamma == float(pomdp.discount)
+        assert bound.gamma == float(pomdp.discount or 1)
 
 
 def test_the_exact_optimum_is_not_the_bounds_on_tiger() -> None:
@@ -102,7 +103,7 @@ def test_the_planning_horizon_values_are_within_the_tail_bound(name: str, h: int
     # V*_H and V*_h differ by at most gamma^h max|R| / (1 - gamma) for any H > h.
     pomdp = cassandra.load(FILES / f"{name}.POMDP")
     model = RewardModel.from_pomdp(pomdp)
-    gamma = float(pomdp.discount)
+    gamma = float(pomdp.discount or 1)
     big = model.horizon(100)
     assert gamma**big <= HORIZON_TOLERANCE < gamma ** (big - 1)
     assert model.tail_bound(big) == pytest.approx(gamma**big * model.rmax / (1 - gamma))
@@ -123,7 +124,7 @@ def test_tiger_pbvi_reaches_the_converged_value() -> None:
     horizon = model.horizon(100)
     assert horizon == 33 and model.tail_bound(horizon) == pytest.approx(0.0301357, rel=1e-5)
     lower = pbvi(pomdp, rewards=model, horizon=horizon, rng=np.random.default_rng(0)).lower_bound
-    assert 1.93 <= lower <= 1.9334 + model.tail_bound(horizon)
+    assert 1.93 <= lower <= 1.9334 + (model.tail_bound(horizon) or 0.0)
 
 
 COST_FILE = """discount: 0.5
