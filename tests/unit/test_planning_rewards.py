@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[2]
 FILES = ROOT / "data" / "pomdp-files"
 
 # (file, horizon of the exact enumeration): each runs in well under a few seconds.
-MODELS = [("tiger.aaai", 4), ("shuttle.95", 3), ("4x3.95", 3), ("cheese.95", 3)]
+MODELS = [("tiger.aaai", 8), ("shuttle.95", 5), ("4x3.95", 3), ("cheese.95", 5)]
 
 
 def _exact_solver(pomdp: POMDP) -> Callable[[tuple[Fraction, ...], int], Fraction]:
