@@ -23,7 +23,7 @@ from psrverify.checks import (
     check_psr_equals_pomdp_table,
     prediction_table,
 )
-from psrverify.errors import InvalidArgument
+from psrverify.errors import InvalidArgument, ModelError
 from psrverify.facts import check_facts
 from psrverify.params import QLearningParams
 from psrverify.pomdp import POMDP
@@ -342,6 +342,7 @@ def run_check(
     training_seeds = training_root.spawn(len(spec.tasks))
     verified = []
     plans: dict[str, PlanningResult] = {}
+    skipped: dict[str, str] = {}
     q_functions: dict[str, CMACQ] = {}
     for i, task in enumerate(spec.tasks):
         if progress is not None:
@@ -349,9 +350,14 @@ def run_check(
         result = _verify(task, np.random.default_rng(check_seeds[i]), spec.experiment.check_length, length, quick, progress)
         verified.append(result)
         if planning and _plans(task):
-            plans[task.name], q_functions[task.name] = plan_task(
-                task, result.psr, spec.planning, np.random.default_rng(training_seeds[i]), progress=progress
-            )
+            try:
+                plans[task.name], q_functions[task.name] = plan_task(
+                    task, result.psr, spec.planning, np.random.default_rng(training_seeds[i]), progress=progress
+                )
+            except ModelError as exc:  # a file's float PSR that drifts (hallway): say so, plan nothing
+                if task.rewards is not None:
+                    raise
+                skipped[task.name] = str(exc)
     if progress is not None:
         progress("verifying PSRs", len(spec.tasks), len(spec.tasks))
     transfer = None
@@ -366,6 +372,7 @@ def run_check(
         seed=seed,
         tasks=tuple(verified),
         planning=plans,
+        planning_skipped=skipped,
         transfer=transfer,
         q_functions=q_functions,
     )

@@ -124,6 +124,8 @@ class CheckRun:
     q_functions: Mapping[str, CMACQ] = field(default_factory=dict)
     #: The spec's machine-checked facts (:func:`psrverify.facts.check_facts`), each verified exactly.
     facts: tuple[FactResult, ...] = ()
+    #: Tasks with rewards whose planning stopped (a file's float PSR whose Eq. (1) drifts), by name: why.
+    planning_skipped: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:

@@ -168,6 +168,8 @@ def render_prediction(console: Console, prediction: Prediction) -> None:
 
 def render_planning(console: Console, run: CheckRun) -> None:
     """Per task: return of random / CMAC Q-learning / QMDP / PBVI / MDP bound with 95% CIs."""
+    for name, why in run.planning_skipped.items():
+        console.print(f"planning skipped for {name}: {why}")
     if not run.planning:
         return
     table = Table(

@@ -169,6 +169,8 @@ def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = Fal
         entry["facts"] = [fact_json(f) for f in run.facts if f.task == result.name]
         if result.name in run.planning:
             entry["planning"] = planning_json(run.planning[result.name])
+        if result.name in run.planning_skipped:
+            entry["planning_skipped"] = run.planning_skipped[result.name]
         tasks.append(entry)
     data: dict[str, object] = {
         "source": run.source,

@@ -111,6 +111,8 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
             [[r.name, c.name, "PASS" if c.passed else "FAIL", c.detail] for r in run.tasks for c in r.checks],
         )
     )
+    for name, why in run.planning_skipped.items():
+        parts += ["", f"Planning skipped for {name}: {why}"]
     if run.planning:
         parts += ["", "## Planning (mean return [95% CI])", ""]
         parts.append(

@@ -202,3 +202,18 @@ def test_check_plans_on_tiger_and_prints_the_planning_table(tmp_path: Path) -> N
     assert plan["mdp_expected"] == pytest.approx(10 / 0.25 * (1 - 0.75**33))
     assert 1.93 <= plan["pbvi_bound"] <= 1.9334 + plan["tail_bound"]
     assert plan["random"]["mean"] < plan["pbvi"]["ci95"][1]
+
+
+def test_a_file_whose_planning_stops_is_reported_not_fatal(monkeypatch: pytest.MonkeyPatch) -> None:
+    # hallway's float PSR drifts under Eq. (1) (a step of probability -410): check says so and goes on.
+    import psrverify.pipeline as pipeline
+    from psrverify.errors import ModelError
+    from psrverify.spec.load import load_model
+
+    def drifting(*args: object, **kwargs: object) -> None:
+        raise ModelError("step (1, 13) has probability -410 in the float PSR of 'tiger.aaai'")
+
+    monkeypatch.setattr(pipeline, "plan_task", drifting)
+    run = pipeline.run_check(load_model(FILES / "tiger.aaai.POMDP"), quick=True)
+    assert run.planning == {} and "probability -410" in run.planning_skipped["tiger.aaai"]
+    assert run.passed
