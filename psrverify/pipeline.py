@@ -213,6 +213,7 @@ def plan_task(
             max_steps=horizon,
             discount=model.discount,
             tail_bound=model.tail_bound(horizon),
+            qmdp_bound=float((bound.q[horizon].T @ task.pomdp.to_float().start).max()),
         ),
         q,
     )

@@ -96,7 +96,9 @@ class PlanningResult:
     bound's exact expected return and ``pbvi_bound`` PBVI's value at the start.
     Every value is over ``max_steps`` steps (the horizon); ``discount`` is the model's
     (``None``: undiscounted, Pocman) and ``tail_bound`` = ``discount^H · max|R| / (1 - discount)``,
-    how far a discounted H-step value can be from the infinite-horizon one.
+    how far a discounted H-step value can be from the infinite-horizon one.  ``qmdp_bound``
+    is ``max_a b0 · Q_MDP,H(·, a)``, an upper bound on the optimal H-step value at the start
+    (``pbvi_bound`` a lower one).
     """
 
     returns: dict[str, Return]
@@ -108,6 +110,7 @@ class PlanningResult:
     max_steps: int
     discount: float | None = None
     tail_bound: float | None = None
+    qmdp_bound: float | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -157,6 +157,7 @@ def planning_json(plan: PlanningResult) -> dict[str, object]:
         max_steps=plan.max_steps,
         discount=plan.discount,
         tail_bound=plan.tail_bound,
+        qmdp_bound=plan.qmdp_bound,
     )
     return out
 

@@ -92,12 +92,16 @@ CONTROL_TITLES = {
 
 
 def planning_horizon_text(name: str, plan: Any) -> str:
-    """What a discounted task's planning values are: ``tiger.aaai: discount 0.75, 33 steps
-    (values within 0.030 of the infinite-horizon ones)``."""
-    return (
+    """What a discounted task's planning values are: ``tiger.aaai: discounted returns, discount
+    0.75, 33 steps (values within 0.0301 of the infinite-horizon ones), optimum at the start in
+    [1.933, 21.43] (PBVI, QMDP)``."""
+    text = (
         f"{name}: discounted returns, discount {plan.discount:g}, {plan.max_steps} steps "
         f"(values within {plan.tail_bound:.3g} of the infinite-horizon ones)"
     )
+    if plan.qmdp_bound is not None:
+        text += f", optimum at the start in [{plan.pbvi_bound:.4g}, {plan.qmdp_bound:.4g}] (PBVI, QMDP)"
+    return text
 
 
 def share(k: object, n: object) -> str:

@@ -201,6 +201,7 @@ def test_check_plans_on_tiger_and_prints_the_planning_table(tmp_path: Path) -> N
     assert plan["tail_bound"] == pytest.approx(0.0301357, rel=1e-5)
     assert plan["mdp_expected"] == pytest.approx(10 / 0.25 * (1 - 0.75**33))
     assert 1.93 <= plan["pbvi_bound"] <= 1.9334 + plan["tail_bound"]
+    assert 1.9334 - plan["tail_bound"] <= plan["qmdp_bound"] <= plan["mdp_expected"]
     assert plan["random"]["mean"] < plan["pbvi"]["ci95"][1]
 
 
