@@ -219,6 +219,29 @@ def plan_task(
     )
 
 
+def _plan_into(
+    plans: dict[str, PlanningResult],
+    q_functions: dict[str, CMACQ],
+    skipped: dict[str, str],
+    task: Task,
+    psr: LinearPSR,
+    params: QLearningParams,
+    seed: np.random.SeedSequence,
+    progress: Progress | None,
+) -> None:
+    """:func:`plan_task` for ``check``: its result and Q-function stored by task name; a file's
+    task whose float PSR drifts (hallway: a step of negative probability) stored in ``skipped``
+    with the reason, not raised (a Pocman task's error is raised)."""
+    try:
+        plans[task.name], q_functions[task.name] = plan_task(
+            task, psr, params, np.random.default_rng(seed), progress=progress
+        )
+    except ModelError as exc:
+        if task.rewards is not None:
+            raise
+        skipped[task.name] = str(exc)
+
+
 def _plans(task: Task) -> bool:
     """``check`` plans on Pocman tasks and on models with rewards whose dense step array
     ``|A|·|O|·|S|²`` (the planners' float64 mirror) is at most ``DENSE_FLOAT_LIMIT``."""
@@ -351,14 +374,7 @@ def run_check(
         result = _verify(task, np.random.default_rng(check_seeds[i]), spec.experiment.check_length, length, quick, progress)
         verified.append(result)
         if planning and _plans(task):
-            try:
-                plans[task.name], q_functions[task.name] = plan_task(
-                    task, result.psr, spec.planning, np.random.default_rng(training_seeds[i]), progress=progress
-                )
-            except ModelError as exc:  # a file's float PSR that drifts (hallway): say so, plan nothing
-                if task.rewards is not None:
-                    raise
-                skipped[task.name] = str(exc)
+            _plan_into(plans, q_functions, skipped, task, result.psr, spec.planning, training_seeds[i], progress)
     if progress is not None:
         progress("verifying PSRs", len(spec.tasks), len(spec.tasks))
     transfer = None
