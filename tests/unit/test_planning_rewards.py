@@ -218,3 +218,44 @@ def test_a_file_whose_planning_stops_is_reported_not_fatal(monkeypatch: pytest.M
     run = pipeline.run_check(load_model(FILES / "tiger.aaai.POMDP"), quick=True)
     assert run.planning == {} and "probability -410" in run.planning_skipped["tiger.aaai"]
     assert run.passed
+
+
+def _random_policy_value(pomdp: POMDP, horizon: int, discount: Fraction | None = None) -> float:
+    """The uniform random policy's expected discounted H-step return, by propagating the state
+    distribution exactly (Fractions) with the file's rules."""
+    S, A = pomdp.n_states, pomdp.n_actions
+    gamma = Fraction(discount if discount is not None else pomdp.discount or 1)
+    sign = -1 if pomdp.values == "cost" else 1
+    dist, total, weight = list(pomdp.start), Fraction(0), Fraction(1)
+    for _ in range(horizon):
+        nxt = [Fraction(0)] * S
+        for s in range(S):
+            if not dist[s]:
+                continue
+            for a in range(A):
+                for s2, p in pomdp.transition[a].row(s):
+                    nxt[s2] += dist[s] * p / A
+                    for o, q in pomdp.observation_pairs(a, s, s2):
+                        total += weight * dist[s] * p * q / A * sign * pomdp.rewards.reward(a, s, s2, o)
+        dist, weight = nxt, weight * gamma
+    return float(total)
+
+
+@pytest.mark.parametrize("name", ["tiger.aaai", "shuttle.95"])
+def test_both_episode_runners_earn_the_random_policys_exact_discounted_value(name: str) -> None:
+    from psrverify.planning.evaluation import run_batched_episodes
+    from psrverify.psr.build import build_psr
+
+    pomdp = cassandra.load(FILES / f"{name}.POMDP")
+    model = RewardModel.from_pomdp(pomdp)
+    horizon = 20
+    exact = _random_policy_value(pomdp, horizon)
+    one = run_episodes(pomdp, RandomController(pomdp.n_actions), rewards=model, episodes=400, max_steps=horizon,
+                       rng=np.random.default_rng(3))
+    (lockstep,) = run_batched_episodes(pomdp, build_psr(pomdp).to_float(), [RandomController(pomdp.n_actions)],
+                                       rewards=model, episodes=400, max_steps=horizon, rng=np.random.default_rng(4))
+    for ret in (one, lockstep):
+        assert abs(ret.mean - exact) <= 4 * max(ret.half_width, 1e-9), (name, ret.mean, exact)
+        assert set(ret.steps) == {horizon}
+    for ret in (one, lockstep):  # tiger: the undiscounted sum is far off, so the discount is applied
+        assert name != "tiger.aaai" or abs(ret.mean - _random_policy_value(pomdp, horizon, Fraction(1))) > 4 * ret.half_width
