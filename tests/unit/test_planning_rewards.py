@@ -259,3 +259,19 @@ def test_both_episode_runners_earn_the_random_policys_exact_discounted_value(nam
         assert set(ret.steps) == {horizon}
     for ret in (one, lockstep):  # tiger: the undiscounted sum is far off, so the discount is applied
         assert name != "tiger.aaai" or abs(ret.mean - _random_policy_value(pomdp, horizon, Fraction(1))) > 4 * ret.half_width
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cmac_q_learns_from_the_files_rewards_with_its_discount(seed: int) -> None:
+    from psrverify.params import QLearningParams
+    from psrverify.planning.qlearning import train_q
+    from psrverify.psr.build import build_psr
+
+    pomdp = cassandra.load(FILES / "tiger.aaai.POMDP")
+    psr = build_psr(pomdp).to_float()
+    q = train_q(psr, pomdp, RewardModel.from_pomdp(pomdp), None, QLearningParams(), np.random.default_rng(seed))
+    assert q.gamma == 0.75 and q.training is not None and q.training.terminal_updates == 0
+    # At the uniform start, opening a door earns -45 on average and listening -1: listen.
+    values = q.q_all(np.asarray(psr.initial))[0]
+    assert int(np.argmax(values)) == pomdp.actions.index("listen")
+    assert values.min() < -10
