@@ -5,8 +5,8 @@ starts from the start distribution and ends at a terminal observation (the
 pellet) or state or after ``max_steps`` steps; each step ``(a, s, s', o)`` earns
 ``R[a, s, s', o]`` (:class:`~psrverify.planning.rewardmodel.RewardModel`; Pocman:
 the reward its observation carries) and the return is ``Σ_t gamma^t r_t`` with
-the model's discount, the plain sum when it has none (Pocman: undiscounted).  A controller sees only actions and
-observations, unless it opts in to the true state by having an
+the model's discount, the plain sum when it has none (Pocman: undiscounted).
+A controller sees only actions and observations, unless it opts in to the true state by having an
 ``observe_state(state)`` method (:class:`StateObserver`, used by the MDP bound).
 """
 
@@ -42,7 +42,8 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Return:
-    """Mean return (discounted by the model's discount, if any) of ``episodes`` episodes and its 95 % confidence interval.
+    """Mean return (discounted by the model's discount, if any) of ``episodes`` episodes and
+    its 95 % confidence interval.
 
     ``ci95`` is the Student-t interval ``mean ± t(0.975, n-1) · s / sqrt(n)``
     (``s`` the sample standard deviation); it is ``(mean, mean)`` when every

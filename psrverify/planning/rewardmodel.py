@@ -104,9 +104,9 @@ class RewardModel:
         if pomdp.values == "cost":
             table = -table
         discount = None if pomdp.discount is None or pomdp.discount == 1 else float(pomdp.discount)
+        n_actions, n_states = pomdp.n_actions, pomdp.n_states
         absorbing = np.array(
-            [all(dict(pomdp.transition[a].row(s)).get(s) == 1 for a in range(pomdp.n_actions)) for s in range(pomdp.n_states)],
-            dtype=bool,
+            [all(pomdp.transition[a].get(s, s) == 1 for a in range(n_actions)) for s in range(n_states)], dtype=bool
         )
         idle = ~np.any(table[:, np.arange(pomdp.n_states), np.arange(pomdp.n_states), :] != 0, axis=(0, 2))
         return cls(table, np.zeros(pomdp.n_observations, dtype=bool), absorbing & idle, discount)
