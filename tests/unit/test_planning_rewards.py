@@ -7,6 +7,7 @@ For every horizon h:  PBVI's value at the start  <=  V*_h(b0)  <=  QMDP's  <=  t
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -17,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from psrverify import cassandra
 from psrverify.errors import InvalidArgument
@@ -24,6 +27,8 @@ from psrverify.planning.bounds import mdp_bound, pbvi
 from psrverify.planning.evaluation import RandomController, run_episodes
 from psrverify.planning.rewardmodel import HORIZON_TOLERANCE, RewardModel
 from psrverify.pomdp import POMDP
+from psrverify.rewards import Rewards
+from psrverify.strategies import pomdps
 
 ROOT = Path(__file__).resolve().parents[2]
 FILES = ROOT / "data" / "pomdp-files"
@@ -275,3 +280,34 @@ def test_cmac_q_learns_from_the_files_rewards_with_its_discount(seed: int) -> No
     values = q.q_all(np.asarray(psr.initial))[0]
     assert int(np.argmax(values)) == pomdp.actions.index("listen")
     assert values.min() < -10
+
+
+@st.composite
+def _rewarded_pomdps(draw: st.DrawFn) -> POMDP:
+    """A random rational POMDP with a few reward rules (wildcards too) and a discount."""
+    model = draw(pomdps(max_states=3, max_actions=2, max_observations=2, max_denominator=6))
+    index = lambda n: st.one_of(st.none(), st.integers(0, n - 1))  # noqa: E731
+    rules = draw(
+        st.lists(
+            st.tuples(
+                index(model.n_actions), index(model.n_states), index(model.n_states), index(model.n_observations),
+                st.integers(-5, 5).map(Fraction),
+            ),
+            min_size=1,
+            max_size=4,
+        )
+    )
+    discount = draw(st.sampled_from([Fraction(1, 2), Fraction(9, 10), Fraction(1)]))
+    values = draw(st.sampled_from(["reward", "cost"]))
+    return dataclasses.replace(model, rewards=Rewards(tuple(rules)), discount=discount, values=values)
+
+
+@settings(max_examples=40, deadline=None)
+@given(_rewarded_pomdps(), st.integers(1, 3))
+def test_the_bracket_holds_on_random_rewarded_pomdps(pomdp: POMDP, h: int) -> None:
+    model = RewardModel.from_pomdp(pomdp)
+    optimum = float(_exact_solver(pomdp)(tuple(pomdp.start), h))
+    bound = mdp_bound(pomdp, rewards=model, horizon=h)
+    qmdp = float((pomdp.to_float().start @ bound.q[h]).max())
+    lower = pbvi(pomdp, rewards=model, horizon=h, rng=np.random.default_rng(0), points=20).lower_bound
+    assert lower <= optimum + 1e-9 <= qmdp + 2e-9 <= bound.expected_return + 3e-9
