@@ -94,6 +94,11 @@ class PlanningResult:
     ``returns`` maps policy name (random, cmac_q, qmdp, pbvi, mdp) to a
     :class:`~psrverify.planning.evaluation.Return`; ``mdp_expected`` is the MDP
     bound's exact expected return and ``pbvi_bound`` PBVI's value at the start.
+    Every value is over ``max_steps`` steps (the horizon); ``discount`` is the model's
+    (``None``: undiscounted, Pocman) and ``tail_bound`` = ``discount^H · max|R| / (1 - discount)``,
+    how far a discounted H-step value can be from the infinite-horizon one.  ``qmdp_bound``
+    is ``max_a b0 · Q_MDP,H(·, a)``, an upper bound on the optimal H-step value at the start
+    (``pbvi_bound`` a lower one).
     """
 
     returns: dict[str, Return]
@@ -103,6 +108,9 @@ class PlanningResult:
     updates: int
     episodes: int
     max_steps: int
+    discount: float | None = None
+    tail_bound: float | None = None
+    qmdp_bound: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,6 +127,8 @@ class CheckRun:
     q_functions: Mapping[str, CMACQ] = field(default_factory=dict)
     #: The spec's machine-checked facts (:func:`psrverify.facts.check_facts`), each verified exactly.
     facts: tuple[FactResult, ...] = ()
+    #: Tasks with rewards whose planning stopped (a file's float PSR whose Eq. (1) drifts), by name: why.
+    planning_skipped: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:

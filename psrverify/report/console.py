@@ -27,6 +27,7 @@ from psrverify.report.text import (
     format_return_short,
     mapping_rows,
     mazes_side_by_side,
+    planning_horizon_text,
     rate_text,
     representativeness,
 )
@@ -167,6 +168,8 @@ def render_prediction(console: Console, prediction: Prediction) -> None:
 
 def render_planning(console: Console, run: CheckRun) -> None:
     """Per task: return of random / CMAC Q-learning / QMDP / PBVI / MDP bound with 95% CIs."""
+    for name, why in run.planning_skipped.items():
+        console.print(f"planning skipped for {name}: {why}")
     if not run.planning:
         return
     table = Table(
@@ -182,6 +185,9 @@ def render_planning(console: Console, run: CheckRun) -> None:
     table.caption = "episodes and Q-learning training seconds: " + "; ".join(
         f"{name} {plan.episodes}, {plan.training_seconds:.2f} s" for name, plan in run.planning.items()
     )
+    discounted = [planning_horizon_text(name, plan) for name, plan in run.planning.items() if plan.discount is not None]
+    if discounted:
+        table.caption += "\n" + "; ".join(discounted)
     console.print(table)
 
 

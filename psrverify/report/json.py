@@ -155,6 +155,9 @@ def planning_json(plan: PlanningResult) -> dict[str, object]:
         training_seconds=plan.training_seconds,
         updates=plan.updates,
         max_steps=plan.max_steps,
+        discount=plan.discount,
+        tail_bound=plan.tail_bound,
+        qmdp_bound=plan.qmdp_bound,
     )
     return out
 
@@ -167,6 +170,8 @@ def check_json(run: CheckRun, *, command: str | None = None, reduced: bool = Fal
         entry["facts"] = [fact_json(f) for f in run.facts if f.task == result.name]
         if result.name in run.planning:
             entry["planning"] = planning_json(run.planning[result.name])
+        if result.name in run.planning_skipped:
+            entry["planning_skipped"] = run.planning_skipped[result.name]
         tasks.append(entry)
     data: dict[str, object] = {
         "source": run.source,

@@ -22,6 +22,7 @@ from psrverify.report.text import (
     count_or_dash,
     coverage_lines,
     format_return,
+    planning_horizon_text,
     mapping_rows,
     mazes_side_by_side,
     representativeness,
@@ -177,6 +178,8 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
             [[r.name, c.name, "PASS" if c.passed else "FAIL", c.detail] for r in run.tasks for c in r.checks],
         )
     )
+    for name, why in run.planning_skipped.items():
+        parts += ["", f"Planning skipped for {name}: {why}"]
     if run.planning:
         parts += ["", "## Planning (mean return [95% CI])", ""]
         parts.append(
@@ -188,6 +191,9 @@ def check_markdown(run: CheckRun, info: Mapping[str, object] | None = None) -> s
                 ],
             )
         )
+        discounted = [planning_horizon_text(n, p) for n, p in run.planning.items() if p.discount is not None]
+        if discounted:
+            parts += ["", "; ".join(discounted) + "."]
     if run.transfer is not None:
         parts += ["", "## Transfer (mean return [95% CI])", ""]
         parts.append(
