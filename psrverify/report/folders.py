@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING
 
 from psrverify.io import make_folder, write_atomic
 from psrverify.report.dat import reproduce_dat_files
-from psrverify.report.figures import reproduce_figures
+from psrverify.report.figures import FIGURE_STEMS, FORMATS, planned_figures, reproduce_figures
+from psrverify.report.future_work import FIGURE_STEM as FUTURE_WORK_STEM
 from psrverify.report.json import json_text, reproduction_json, write_json_atomic
 from psrverify.report.markdown import check_markdown, reproduce_markdown
 from psrverify.report.provenance import provenance
@@ -39,8 +40,7 @@ def write_check_folder(
 #: run's are removed before a run's files are written, so the folder never mixes two runs.
 REPRODUCE_FILES = (
     "report.md", "results.json", "simi.dat", "simi_*.dat", "popcons.dat", "itercons.dat",
-    "fig3_similarity.png", "fig3_similarity.svg", "fig4_generations.png", "fig4_generations.svg",
-    "fig5_population.png", "fig5_population.svg",
+    *(f"{stem}.{fmt}" for stem in (*FIGURE_STEMS, FUTURE_WORK_STEM) for fmt in FORMATS),
 )
 
 
@@ -52,7 +52,8 @@ def write_reproduce_folder(
     command: str | None = None,
     reduced: bool = False,
 ) -> list[Path]:
-    """Write ``report.md``, ``results.json``, the ``.dat`` tables and the PNG/SVG figures.
+    """Write ``report.md``, ``results.json``, the ``.dat`` tables and the figures (PNG, PDF, SVG),
+    which ``report.md`` embeds.
 
     A partial run (``result.stopped``, or ``partial=True``: an interrupted run, a failed
     sweep) is marked in ``report.md`` and ``results.json``, which name what finished,
@@ -74,13 +75,14 @@ def write_reproduce_folder(
     data["partial"] = is_partial
     texts: list[tuple[str, str | bytes]] = [
         *reproduce_dat_files(result).items(),
-        ("report.md", reproduce_markdown(result, info)),
+        ("report.md", reproduce_markdown(result, info, planned_figures(result))),
         ("results.json", json_text(data)),
     ]
     try:
         pictures = reproduce_figures(result)
-    except KeyboardInterrupt:
-        _replace_report_files(folder, texts)  # the numbers, at least
+    except KeyboardInterrupt:  # the numbers, at least, with a report.md that links no figure
+        texts[-2] = ("report.md", reproduce_markdown(result, info, {}))
+        _replace_report_files(folder, texts)
         raise
     return _replace_report_files(folder, [*texts, *pictures.items()])
 

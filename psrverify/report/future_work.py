@@ -17,7 +17,7 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     from psrverify.experiments.future_work import FutureWork, MethodResult
     from psrverify.experiments.sweeps import TrialSummary
 
-__all__ = ["future_work_markdown", "render_future_work", "future_work_figure", "FIGURE_STEM"]
+__all__ = ["future_work_markdown", "render_future_work", "future_work_has_figure", "future_work_figure", "FIGURE_STEM"]
 
 FIGURE_STEM = "future_work_rates"
 
@@ -110,14 +110,24 @@ def render_future_work(console: Console, fw: FutureWork | None) -> None:
     console.print(table)
 
 
+def _rated(fw: FutureWork | None) -> list[MethodResult]:
+    """The methods judged over designs, with an interval: the figure's points."""
+    if fw is None:
+        return []
+    return [r for r in fw.methods if r.designs is not None and r.designs.judged and r.designs.interval95]
+
+
+def future_work_has_figure(fw: FutureWork | None) -> bool:
+    """Whether :func:`future_work_figure` draws anything (some method was judged over designs)."""
+    return bool(_rated(fw))
+
+
 def future_work_figure(
     fw: FutureWork | None, out: dict[str, bytes], save: Callable[[Figure, str, dict[str, bytes]], None]
 ) -> None:
     """Rate of convergence over the confirmed designs with its Wilson 95% interval, per method
     (skipped when no method has designs)."""
-    if fw is None:
-        return
-    rated = [r for r in fw.methods if r.designs is not None and r.designs.judged and r.designs.interval95]
+    rated = _rated(fw)
     if not rated:
         return
     import matplotlib.pyplot as plt

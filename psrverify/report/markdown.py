@@ -31,7 +31,7 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     from psrverify.experiments.sweeps import TrialSummary
     from psrverify.results import CheckRun, Reproduction
 
-__all__ = ["md_table", "check_markdown", "DECISION_HEADER", "reproduce_markdown", "design_markdown"]
+__all__ = ["md_table", "check_markdown", "DECISION_HEADER", "figure_markdown", "reproduce_markdown", "design_markdown"]
 
 
 def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
@@ -43,6 +43,8 @@ def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
         + ".",
         "",
         f"Regenerate with `{info['command']}` (from the folder it was run in).",
+        "",
+        _git_line(info.get("git")),
     ]
     if info["reduced"]:
         lines += ["", "**Reduced run** (`--quick`): fewer trials and episodes; verdicts are indicative only."]
@@ -51,6 +53,16 @@ def _provenance_markdown(info: Mapping[str, object]) -> list[str]:
         why = f" ({stopped})" if stopped else ""
         lines += ["", f"**Partial results**: the run was interrupted or a sweep failed{why}; only finished parts are here."]
     return lines
+
+
+def _git_line(git: object) -> str:
+    """The source tree's git commit, and whether its tracked files had changes, or why there is none."""
+    if not isinstance(git, Mapping):
+        return "Git commit: not recorded."
+    if git.get("commit") is None:
+        return f"Git commit: none ({git.get('reason') or 'not a git checkout'})."
+    state = "with uncommitted changes to tracked files" if git.get("dirty") else "clean tree"
+    return f"Git commit: `{git['commit']}` ({state})."
 
 
 def _partial_markdown(result: Reproduction) -> list[str]:
@@ -171,8 +183,25 @@ DECISION_HEADER = [
 ]
 
 
-def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None = None) -> str:
-    """``report.md`` of ``reproduce``: the claims table first, then every figure's numbers."""
+def figure_markdown(figures: Mapping[str, str], stem: str) -> list[str]:
+    """The figure ``stem`` embedded (its PNG) with links to its PDF and SVG, if it is in ``figures``
+    (stem to caption); else nothing."""
+    if stem not in figures:
+        return []
+    caption = figures[stem].replace("[", "(").replace("]", ")")
+    return ["", f"![{caption}]({stem}.png)", "", f"Vector versions: [PDF]({stem}.pdf), [SVG]({stem}.svg)."]
+
+
+def reproduce_markdown(
+    result: Reproduction, info: Mapping[str, object] | None = None, figures: Mapping[str, str] | None = None
+) -> str:
+    """``report.md`` of ``reproduce``: the claims table first, then every figure's numbers, each
+    figure embedded beside them; ``figures`` (stem to caption) are those written beside the report
+    (default: all that :func:`~psrverify.report.figures.planned_figures` plans for ``result``)."""
+    from psrverify.report.figures import planned_figures
+    from psrverify.report.future_work import FIGURE_STEM
+
+    drawn = planned_figures(result) if figures is None else figures
     sweeps = result.sweeps
     parts = [
         f"# psrverify reproduce: {result.spec_name}",
@@ -190,19 +219,22 @@ def reproduce_markdown(result: Reproduction, info: Mapping[str, object] | None =
         *design_markdown(result.designs),
         "",
         *future_work_markdown(result.future_work),
+        *figure_markdown(drawn, FIGURE_STEM),
         "",
         *_returns_markdown(result),
         "",
         f"## Fig. 4: return against generations (population {sweeps.fixed_population})",
         "",
         md_table(["generations", "return"], [[p.generations, _summary(p.result)] for p in sweeps.generations]),
+        *figure_markdown(drawn, "fig4_generations"),
         "",
         f"## Fig. 5: return against population ({sweeps.fixed_generations} generations)",
         "",
         md_table(["population", "return"], [[p.population, _summary(p.result)] for p in sweeps.population]),
+        *figure_markdown(drawn, "fig5_population"),
         "",
         "## Decisions at the start and at the probe state (the paper's red dot)",
-        *_decisions_markdown(result),
+        *_decisions_markdown(result, drawn),
         *_diagnostics_markdown(result),
     ]
     return "\n".join(parts) + "\n"
@@ -263,8 +295,9 @@ def _returns_markdown(result: Reproduction) -> list[str]:
     ]
 
 
-def _decisions_markdown(result: Reproduction) -> list[str]:
-    """The decisions at the start and the probe state, then Fig. 3, in every fitness variant."""
+def _decisions_markdown(result: Reproduction, figures: Mapping[str, str]) -> list[str]:
+    """The decisions at the start and the probe state, then Fig. 3, in every fitness variant
+    (the figure, drawn for the first, after its table)."""
     parts: list[str] = []
     for variant, start, probe in result.by_variant:
         parts += ["", f"Fitness `{variant}`:", ""]
@@ -281,6 +314,8 @@ def _decisions_markdown(result: Reproduction) -> list[str]:
                 ],
             )
         )
+        if fig3 is result.similarity[0]:
+            parts += figure_markdown(figures, "fig3_similarity")
     return parts
 
 

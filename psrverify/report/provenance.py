@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import platform
 import sys
+from pathlib import Path
 
-__all__ = ["DEPENDENCIES", "psrverify_version", "provenance"]
+__all__ = ["DEPENDENCIES", "psrverify_version", "git_state", "provenance"]
 
 
 #: The distributions whose versions a report records.
@@ -38,12 +39,47 @@ def provenance(
         "python": platform.python_version(),
         "dependencies": {name: _distribution_version(name) for name in DEPENDENCIES if _distribution_version(name)},
         "command": command if command is not None else _fallback_command(),
+        "git": git_state(),
         "reduced": reduced,
         "partial": partial,
     }
     if partial:
         info["stopped"] = stopped
     return info
+
+
+def git_state(root: Path | None = None) -> dict[str, object]:
+    """The git commit of the psrverify source tree that ran (``git rev-parse HEAD``) and whether
+    its tracked files differ from it (``dirty``), or ``commit`` None and ``reason`` when it is not
+    a git checkout (an installed wheel, or no ``git`` program).
+
+    ``root`` is the folder above the ``psrverify`` package; it counts as a checkout only when it is
+    the top of its work tree, so a package installed inside another project's repository does not
+    report that project's commit.
+    """
+    import subprocess
+
+    if root is None:
+        root = Path(__file__).resolve().parents[2]
+
+    def git(*words: str) -> str:
+        done = subprocess.run(
+            ["git", "-C", str(root), *words], capture_output=True, text=True, timeout=20, check=True,
+            stdin=subprocess.DEVNULL,
+        )
+        return done.stdout.strip()
+
+    try:
+        top = git("rev-parse", "--show-toplevel")
+        if not top or Path(top).resolve() != root.resolve():
+            return {"commit": None, "reason": "not a git checkout"}
+        commit = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+    except FileNotFoundError:
+        return {"commit": None, "reason": "not a git checkout (no git program found)"}
+    except (subprocess.CalledProcessError, subprocess.TimeoutExpired, OSError):
+        return {"commit": None, "reason": "not a git checkout"}
+    return {"commit": commit, "dirty": dirty}
 
 
 def _fallback_command() -> str:

@@ -254,4 +254,5 @@ def test_an_interrupt_while_drawing_the_figures_still_writes_the_numbers(
         report.write_reproduce_folder(out, stopped, command="c")
     names = {p.name for p in out.iterdir()}
     assert "results.json" in names and "report.md" in names and not any(n.endswith((".png", ".svg")) for n in names)
+    assert "![" not in (out / "report.md").read_text()  # it links no figure that was not written
     assert json.loads((out / "results.json").read_text())["partial"] is True

@@ -47,7 +47,8 @@ def test_reproduce_folder_writes_nothing_when_rendering_fails(tmp_path, monkeypa
         raise RuntimeError("matplotlib failed")
 
     monkeypatch.setattr(folders, "reproduction_json", lambda result: {})
-    monkeypatch.setattr(folders, "reproduce_markdown", lambda result, info: "# x\n")
+    monkeypatch.setattr(folders, "reproduce_markdown", lambda result, info, figures=None: "# x\n")
+    monkeypatch.setattr(folders, "planned_figures", lambda result: {})
     monkeypatch.setattr(folders, "reproduce_dat_files", lambda result: {"simi.dat": "S $A$\n"})
     monkeypatch.setattr(folders, "reproduce_figures", boom)
     with pytest.raises(RuntimeError):
