@@ -16,6 +16,7 @@ FILES = {
     "report.md", "results.json", "simi.dat", "popcons.dat", "itercons.dat",
     "fig3_similarity.png", "fig4_generations.png", "fig5_population.png",
     "fig3_similarity.svg", "fig4_generations.svg", "fig5_population.svg",
+    "fig3_similarity.pdf", "fig4_generations.pdf", "fig5_population.pdf",
     "simi_paper.dat", "simi_product.dat", "simi_cosine.dat", "simi_distance.dat",
 }
 
@@ -37,7 +38,11 @@ def test_reproduce_tiny_spec_writes_every_file(tmp_path):
     data = json.loads((out / "results.json").read_text())
     assert data["seed"] == 3 and data["claims"]
     assert (out / "fig4_generations.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "## Claims of the paper against this run" in (out / "report.md").read_text()
+    markdown = (out / "report.md").read_text()
+    assert "## Claims of the paper against this run" in markdown
+    for stem in ("fig3_similarity", "fig4_generations", "fig5_population"):  # each figure embedded, its vectors linked
+        assert f"]({stem}.png)" in markdown and f"]({stem}.pdf)" in markdown and f"]({stem}.svg)" in markdown
+    assert "Git commit: `" in markdown and data["provenance"]["git"]["commit"]  # run from this checkout
 
 
 #: A spec whose sweep jobs each train for a few seconds, so an interrupt lands mid-sweep.
@@ -246,6 +251,8 @@ def _whole(path: Path) -> bool:
         return data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82")
     if path.suffix == ".svg":
         return data.rstrip().endswith(b"</svg>")
+    if path.suffix == ".pdf":
+        return data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF")
     if path.suffix == ".json":
         return isinstance(json.loads(data), dict)
     return data.endswith(b"\n") and len(data.splitlines()) >= 2
