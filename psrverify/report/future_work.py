@@ -139,6 +139,7 @@ def future_work_figure(
     high = [r.designs.interval95[1] - rate for rate, r in zip(rates, rated)]  # type: ignore[union-attr,index]
     ax.errorbar(xs, rates, yerr=[low, high], fmt="o", capsize=4)
     ax.set_xticks(xs, [f"{r.method.name}\n(n={r.designs.judged})" for r in rated], fontsize=8)  # type: ignore[union-attr]
+    ax.set_xlim(-0.5, len(rated) - 0.5)  # categories: keep the end ones off the frame
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("converges to target Q-learning")
     ax.set_title("Algorithm 3 and the paper's remedies over designs (Wilson 95% intervals)", fontsize=9)

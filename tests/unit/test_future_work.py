@@ -13,7 +13,13 @@ from psrverify.experiments.methods import METHODS, PAPER
 from psrverify.experiments.setup import prepare
 from psrverify.facts import parse_fact
 from psrverify.report.figures import _save
-from psrverify.report.future_work import FIGURE_STEM, future_work_figure, future_work_markdown, render_future_work
+from psrverify.report.future_work import (
+    FIGURE_STEM,
+    future_work_figure,
+    future_work_has_figure,
+    future_work_markdown,
+    render_future_work,
+)
 from psrverify.report.json import designs_json
 from psrverify.spec import load_spec
 from psrverify.stats import wilson_interval
@@ -77,7 +83,8 @@ def test_the_section_on_the_spec_design_and_over_designs(spec, sweep):
     assert "belief offsets" in console.export_text()
     figures: dict[str, bytes] = {}
     future_work_figure(rated, figures, _save)
-    assert {f"{FIGURE_STEM}.png", f"{FIGURE_STEM}.svg"} <= set(figures)
+    assert set(figures) == {f"{FIGURE_STEM}.png", f"{FIGURE_STEM}.pdf", f"{FIGURE_STEM}.svg"}
+    assert future_work_has_figure(rated) and not future_work_has_figure(fw) and not future_work_has_figure(None)
     assert future_work_markdown(None)[-1].startswith("Not run")
     unrated: dict[str, bytes] = {}
     future_work_figure(fw, unrated, _save)
