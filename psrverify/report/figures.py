@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -114,11 +115,14 @@ def _draw_sweep(
 
 def zoom_range(sweeps: Sweeps, low: float, high: float) -> tuple[float, float] | None:
     """The y range of the upper panel: target Q-learning's and PBVI's intervals and the paper's
-    1.9, padded; None when they already take a fifth or more of the full range ``low..high``."""
+    1.9, padded; None when they already take a fifth or more of the full range ``low..high``, or
+    when a value is not finite."""
     values = [PAPER_Q_LEARNING]
     for key in _ZOOMED:
         ref: TrialSummary = getattr(sweeps, key)
         values += [ref.mean, *ref.ci95]
+    if not all(math.isfinite(v) for v in (*values, low, high)):
+        return None
     lo, hi = min(values), max(values)
     pad = max(0.15 * (hi - lo), 0.25)
     if (hi - lo + 2 * pad) >= 0.2 * (high - low):

@@ -143,6 +143,11 @@ def test_zoom_range_covers_the_good_references_and_the_paper_value() -> None:
     assert low < 1.9 < 3.75 and 5.07 < high < 6
     assert figures.zoom_range(Sweeps(), -1.0, 6.0) is None  # they already fill the axis  # type: ignore[arg-type]
 
+    class Unfinished(Sweeps):
+        pbvi = _summary(float("nan"), float("nan"), float("nan"))
+
+    assert figures.zoom_range(Unfinished(), -105.0, 10.0) is None  # type: ignore[arg-type]
+
 
 @pytest.mark.slow
 def test_report_md_embeds_every_figure_written_and_records_the_commit(tiny: Any, tmp_path: Path) -> None:
