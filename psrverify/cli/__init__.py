@@ -132,6 +132,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exit_:  # --help, --version (0) and argument errors (2)
             return exit_.code if isinstance(exit_.code, int) else EXIT_BAD_INPUT
         args.command_line = _command_line(arguments)
+        args.arguments = arguments  # the JSON documents' "command"
         console, err = make_consoles(getattr(args, "json", None) == "-" or getattr(args, "output", None) == "-")
         with _limits_from(args):
             status = COMMANDS[args.command](args, console, err)

@@ -59,7 +59,8 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     report.render_check_run(console, run)
     if args.psr_out:
         _save_psrs(args.psr_out, run, err)
-    data = report.check_json(run, command=args.command_line, reduced=args.quick)
+    data = report.stamped("check", report.check_json(run, command=args.command_line, reduced=args.quick),
+                          command=args.arguments)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")
     if args.out:

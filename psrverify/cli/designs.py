@@ -74,7 +74,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             mapping=common.mapping_mode(args),
             checkpoint=checkpoint,
         )
-    data = report.designs_json(sweep)
+    data = report.stamped("designs", report.designs_json(sweep), command=args.arguments)
     report.render_designs(console, sweep)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")

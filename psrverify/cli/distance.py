@@ -43,5 +43,6 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
                            discount=discount, exact=exact, progress=progress)
     report.render_distance(console, run)
     if args.json:
-        report.write_json_atomic(args.json, report.distance_json(run), flag="--json")
+        report.write_json_atomic(args.json, report.stamped("distance", report.distance_json(run), command=args.arguments),
+                                 flag="--json")
     return common.EXIT_OK

@@ -37,5 +37,6 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
                              renormalise=args.renormalise, mapping=args.map, progress=progress)
     report.render_equivalence(console, run)
     if args.json:
-        report.write_json_atomic(args.json, report.equivalence_json(run), flag="--json")
+        report.write_json_atomic(args.json, report.stamped("equivalent", report.equivalence_json(run), command=args.arguments),
+                                 flag="--json")
     return common.EXIT_OK if run.passed else common.EXIT_FAILED

@@ -82,7 +82,8 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
         save_float_psr(args.output, learned.psr, learned.actions, learned.observations, report.learned_provenance(run),
                        flag="-o")
     if args.json:
-        report.write_json_atomic(args.json, report.learn_json(run), flag="--json")
+        report.write_json_atomic(args.json, report.stamped("learn", report.learn_json(run), command=args.arguments),
+                                 flag="--json")
     return common.EXIT_OK
 
 
@@ -117,7 +118,7 @@ def _curve(args: argparse.Namespace, console: Console, err: Console) -> int:
                                peer=not args.no_peer, test_length=args.test_length, basis=args.basis,
                                progress=common.stage(progress, "learning curve"))
     report.render_curve(console, curve)
-    data = report.curve_json(curve)
+    data = report.stamped("learning-curve", report.curve_json(curve), command=args.arguments)
     if args.out is not None:
         folder = Path(args.out)
         make_folder(folder, flag="--out")

@@ -59,7 +59,8 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     )
     report.render_prediction(console, prediction)
     if args.json:
-        report.write_json_atomic(args.json, report.prediction_json(prediction), flag="--json")
+        report.write_json_atomic(args.json, report.stamped("predict", report.prediction_json(prediction),
+                                                           command=args.arguments), flag="--json")
     return common.EXIT_OK if prediction.equal else common.EXIT_FAILED
 
 

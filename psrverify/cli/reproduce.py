@@ -122,7 +122,8 @@ def _write_report(out: Path, result: Reproduction, args: argparse.Namespace, whe
 
     try:
         try:
-            report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick)
+            report.write_reproduce_folder(out, result, command=args.command_line, reduced=args.quick,
+                                             arguments=args.arguments)
         except Exception as error:  # an interrupt inside an import can come out as another error
             interrupt = interrupt_behind(error)
             if interrupt is None:

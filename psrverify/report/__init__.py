@@ -45,6 +45,8 @@ from psrverify.report.json import (
     prediction_json as prediction_json,
     reproduction_json as reproduction_json,
     return_json as return_json,
+    stamped as stamped,
+    STAMP_KEYS as STAMP_KEYS,
     task_json as task_json,
     transfer_json as transfer_json,
     trial_summary_json as trial_summary_json,

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from psrverify.io import make_folder, write_atomic
 from psrverify.report.dat import reproduce_dat_files
 from psrverify.report.figures import reproduce_figures
-from psrverify.report.json import json_text, reproduction_json, write_json_atomic
+from psrverify.report.json import json_text, reproduction_json, stamped, write_json_atomic
 from psrverify.report.markdown import check_markdown, reproduce_markdown
 from psrverify.report.provenance import provenance
 
@@ -51,6 +51,7 @@ def write_reproduce_folder(
     partial: bool | None = None,
     command: str | None = None,
     reduced: bool = False,
+    arguments: Sequence[str] | None = None,
 ) -> list[Path]:
     """Write ``report.md``, ``results.json``, the ``.dat`` tables and the PNG/SVG figures.
 
@@ -58,7 +59,8 @@ def write_reproduce_folder(
     sweep) is marked in ``report.md`` and ``results.json``, which name what finished,
     what did not and what stopped it; a table or figure whose sweep did not finish is
     not written.  ``command`` is the command line that made the run (``cli`` passes
-    it), ``reduced`` whether it was ``--quick``.
+    it), ``reduced`` whether it was ``--quick``; ``arguments`` the command line as a list
+    (``results.json``'s ``command``, :func:`~psrverify.report.json.stamped`).
 
     Everything is rendered in memory first (a failure writes nothing), then the folder
     is created (its parent must exist), the report files of an earlier run are removed
@@ -70,7 +72,7 @@ def write_reproduce_folder(
     is_partial = bool(result.stopped is not None if partial is None else partial)
     stopped = result.stopped.message if result.stopped is not None else None
     info = provenance(command=command, reduced=reduced, partial=is_partial, stopped=stopped)
-    data = {**reproduction_json(result), "provenance": info}
+    data = stamped("reproduce", {**reproduction_json(result), "provenance": info}, command=arguments)
     data["partial"] = is_partial
     texts: list[tuple[str, str | bytes]] = [
         *reproduce_dat_files(result).items(),

@@ -11,13 +11,15 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+import sys
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import fields, is_dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from psrverify.io import write_atomic
-from psrverify.report.provenance import provenance
+from psrverify.report.provenance import provenance, psrverify_version
+from psrverify.schemas import schema_version
 from psrverify.report.text import POLICIES
 
 if TYPE_CHECKING:  # types only: reading a result must not load the code that computes one
@@ -44,6 +46,8 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
     )
 
 __all__ = [
+    "STAMP_KEYS",
+    "stamped",
     "json_text",
     "write_json_atomic",
     "check_result_json",
@@ -88,6 +92,25 @@ def json_text(data: Mapping[str, object]) -> str:
 def write_json_atomic(path: str | os.PathLike[str], data: Mapping[str, object], *, flag: str | None = None) -> None:
     """Write ``data`` as JSON to ``path`` atomically (``-`` is standard output)."""
     write_atomic(path, json_text(data), flag=flag)
+
+
+#: The keys :func:`stamped` puts first in every document.
+STAMP_KEYS = ("schema_version", "psrverify", "command")
+
+
+def stamped(name: str, data: Mapping[str, object], *, command: Sequence[str] | None = None) -> dict[str, object]:
+    """``data`` as the document of schema ``name`` (:mod:`psrverify.schemas`): first its
+    ``schema_version`` (e.g. ``"psrverify-check/1"``), the ``psrverify`` version and the
+    ``command`` line as the CLI received it (a list of strings, the arguments after
+    ``psrverify``; by default this process's ``sys.argv[1:]``), then every key of ``data``."""
+    arguments = list(sys.argv[1:] if command is None else command)
+    head: dict[str, object] = {"schema_version": schema_version(name), "psrverify": psrverify_version(), "command": arguments}
+    clash = [k for k in STAMP_KEYS if k in data]
+    if clash:
+        from psrverify.errors import InvalidArgument
+
+        raise InvalidArgument(f"data: already has {', '.join(clash)}")
+    return {**head, **data}
 
 
 def prediction_json(prediction: Prediction) -> dict[str, object]:
