@@ -3,7 +3,9 @@
 ``check --json`` (DESIGN.md's contract, plus figures and ``provenance``), ``predict --json``,
 ``equivalent --json`` and ``reproduce``'s ``results.json``.  (The facts' entries and the
 ``designs --json`` document are still shaped by ``FactResult.to_dict`` and
-``DesignSweep.to_json``.)
+``DesignSweep.to_json``.)  The CLI writes each through :func:`stamped`, which puts the
+document's ``schema_version``, the ``psrverify`` version and the ``command`` first; the JSON
+Schema of each is shipped in :mod:`psrverify.schemas`.
 """
 
 from __future__ import annotations

@@ -347,7 +347,8 @@ def test_json_dash_is_pure_json_on_stdout():
     result = run("predict", TIGER, "--history", "listen:tiger-left", "--test", "listen:tiger-left", "--json", "-")
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert set(data) == {"model", "task", "history", "test", "pomdp", "psr", "equal"}
+    assert set(data) == {"schema_version", "psrverify", "command", "model", "task", "history", "test", "pomdp", "psr", "equal"}
+    assert data["schema_version"] == "psrverify-predict/1" and data["command"][-2:] == ["--json", "-"]
     assert data["pomdp"] == {"exact": "149/200", "float": 0.745}
     assert data["psr"] == {"exact": "149/200", "float": 0.745, "rank": 2} and data["equal"] is True
     assert "Prediction" in result.stderr  # the table went to stderr

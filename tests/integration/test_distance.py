@@ -67,7 +67,7 @@ def test_the_cli_prints_the_distance_and_writes_its_json(tmp_path):
     done = run("distance", "specs/set2.yaml:source-1", "specs/set2.yaml:source-2", "--discount", "0.9", "--json", "-")
     assert done.returncode == 0, done.stderr
     data = json.loads(done.stdout)
-    assert set(data) == {"a", "b", "discount", "distance", "squared", "exact", "error_bound", "by_length", "tail",
+    assert set(data) == {"schema_version", "psrverify", "command", "a", "b", "discount", "distance", "squared", "exact", "error_bound", "by_length", "tail",
                          "unknowns", "seconds"}
     assert data["discount"] == "9/10" and data["exact"] is True and data["squared"] != "0"
     assert abs(float(F(data["squared"])) - data["distance"] ** 2) < 1e-12

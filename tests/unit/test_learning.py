@@ -135,7 +135,7 @@ def test_the_learn_command_writes_a_psr_that_distance_reads(tmp_path):
                           timeout=300)
     assert done.returncode == 0, done.stderr
     data = json.loads(doc.read_text())
-    assert set(data) == {"learned", "true_rank", "distance", "divergent", "valid", "first_invalid", "lengths", "seconds"}
+    assert set(data) == {"schema_version", "psrverify", "command", "learned", "true_rank", "distance", "divergent", "valid", "first_invalid", "lengths", "seconds"}
     assert data["true_rank"] == 2 and data["learned"]["episodes"] == 20000 and data["learned"]["seed"] == 3
     dist = subprocess.run([sys.executable, "-m", "psrverify", "distance", "data/pomdp-files/tiger.aaai.POMDP", str(out), "--json", "-"],
                           cwd=ROOT, capture_output=True, text=True, env=env, timeout=300)
