@@ -86,3 +86,22 @@ def test_every_shipped_model_is_a_gymnasium_id_from_the_wheel(installed):
     assert done.returncode == 0, done.stderr
     count, missing = done.stdout.split(" ", 1)
     assert int(count) >= 6 + 13 and missing.strip() == "[]"
+
+
+def test_the_json_schemas_ship_in_the_wheel_and_its_output_validates(installed):
+    code = ("import psrverify.schemas as s; print(s.__file__); "
+            "print(sorted(n for n in s.NAMES if s.schema(n)['$id'].endswith(n + '.schema.json')) == sorted(s.NAMES))")
+    done = _run(installed, code=code)
+    assert done.returncode == 0, done.stderr
+    where, every = done.stdout.split()
+    assert where.startswith(str(installed[0])) and every == "True"
+    pytest.importorskip("jsonschema")
+    import json
+
+    from psrverify.schemas import validate
+
+    done = _run(installed, "predict", "tiger.aaai", "--test", "listen:tiger-left", "--json", "-")
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    validate("predict", data)
+    assert data["command"] == ["predict", "tiger.aaai", "--test", "listen:tiger-left", "--json", "-"]

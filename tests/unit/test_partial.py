@@ -26,6 +26,7 @@ from psrverify.experiments.stopping import Stopped, Terminated, sigterm_as_inter
 from psrverify.experiments.sweeps import CONTROLS, _settings, run_sweeps, sweep_jobs, unstarted_sweeps
 from psrverify.pipeline import quick_reproduce_spec
 from psrverify.report.json import trial_summary_json
+from psrverify.schemas import validate
 from psrverify.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -215,6 +216,7 @@ def test_reproduce_stopped_in_the_analyses_keeps_what_finished(setup: Any, monke
     data = json.loads((out / "results.json").read_text())
     assert data["partial"] is True and data["provenance"]["partial"] is True
     assert data["stopped"]["reason"] == "interrupted" and data["missing"] == list(result.missing)
+    validate("reproduce", data)  # a partial results.json is still a reproduce document
     markdown = (out / "report.md").read_text()
     assert "## Partial run" in markdown and "Stopped during the analyses" in markdown
     monkeypatch.setattr(reproduce_module, "similarity_by_state", second_call_interrupted)
@@ -226,7 +228,9 @@ def test_reproduce_stopped_in_the_analyses_keeps_what_finished(setup: Any, monke
 def test_a_partial_folder_replaces_an_earlier_runs_files(setup: Any, tmp_path: Path) -> None:
     out = tmp_path / "r"
     complete = run_reproduce(None, setup=setup, seed=SEED, executor=InProcessExecutor())
-    report.write_reproduce_folder(out, complete, command="c")
+    report.write_reproduce_folder(out, complete, command="c", arguments=["reproduce", "x.yaml"])
+    validate("reproduce", first := json.loads((out / "results.json").read_text()))
+    assert first["command"] == ["reproduce", "x.yaml"] and first["schema_version"] == "psrverify-reproduce/1"
     (out / "notes.txt").write_text("mine")
     assert (out / "popcons.dat").exists() and (out / "fig5_population.svg").exists()
     stopped = run_reproduce(None, setup=setup, seed=SEED, executor=StopAfter(4, KeyboardInterrupt()), keep_partial=True)
@@ -236,6 +240,7 @@ def test_a_partial_folder_replaces_an_earlier_runs_files(setup: Any, tmp_path: P
     assert {"notes.txt", "report.md", "results.json", "simi.dat", "fig3_similarity.png"} <= names
     data = json.loads((out / "results.json").read_text())
     assert data["partial"] is True and len(data["sweeps"]["generations"]) == 1  # G=1 finished, G=3 not
+    validate("reproduce", data)
     assert data["sweeps"]["generations"][0]["result"] == trial_summary_json(complete.sweeps.generations[0].result)
     assert (out / "notes.txt").read_text() == "mine"
 
