@@ -146,7 +146,7 @@ def _write_partial(out: Path, result: Reproduction, args: argparse.Namespace) ->
         raise InvalidArgument("_write_partial needs a run that stopped early")
     status = {"interrupted": common.EXIT_INTERRUPTED, "terminated": common.EXIT_TERMINATED}.get(stopped.reason, common.EXIT_FAILED)
     if stopped.reason == "failed":
-        print(f"psrverify: error: {stopped.message}", file=sys.stderr)
+        print(common.error_line(stopped.message), file=sys.stderr)
     else:
         print(f"psrverify: {stopped.message}; writing what finished to {out}/ (Ctrl-C again stops at once)",
               file=sys.stderr)
@@ -163,14 +163,25 @@ def _designs_file(args: argparse.Namespace, spec: Spec) -> dict[str, object] | N
     """``reproduce --designs FILE``: the design-sensitivity section from a JSON ``designs --json``
     wrote (checked before the run), or None; also refuses conflicting flags."""
     from psrverify.experiments.design_section import design_section, read_designs
+    from psrverify.experiments.designs.checkpoint import spec_sha256
 
     if args.designs is not None and args.design_box is not None:
         raise PsrVerifyError("give --designs FILE or --design-box RxC, not both", where="--designs")
     if args.confirm is not None and args.design_box is None:
         raise PsrVerifyError("--confirm needs --design-box (a designs JSON was confirmed when it was written)", where="--confirm")
+    if args.design_box is not None:  # a spec the sweep cannot enumerate is refused now, not after the reproduction
+        from psrverify.experiments.designs.combine import spec_facts, task_spaces
+
+        try:
+            task_spaces(spec, spec_facts(spec, None), args.design_box)
+        except PsrVerifyError as err:
+            if err.where is not None:  # a fact's file:line says where already
+                raise
+            raise PsrVerifyError(err.what, where="--design-box") from None
     if args.designs is None:
         return None
-    return design_section(read_designs(args.designs, spec.name), source=f"`{args.designs}`")
+    data = read_designs(args.designs, spec.name, spec_sha256(args.spec))
+    return design_section(data, source=f"`{args.designs}`")
 
 
 def _design_sweep(

@@ -149,9 +149,13 @@ def test_designs_json_validates_and_reproduce_reads_it(tmp_path):
     assert done.returncode == 0, done.stderr
     data = _document(out, "designs", args)
     assert data["box"] == "2x2" and set(data["enumerated"]) == {"source-1", "source-2", "target"}
+    import hashlib
+
     from psrverify.experiments.design_section import read_designs
 
-    assert read_designs(str(out), "set2")["spec"] == "set2"  # the stamp keeps the file readable by reproduce --designs
+    sha = hashlib.sha256((ROOT / SET2).read_bytes()).hexdigest()
+    assert data["spec_sha256"] == sha
+    assert read_designs(str(out), "set2", sha)["spec"] == "set2"  # the stamp keeps the file readable by reproduce --designs
 
 
 @pytest.mark.slow
