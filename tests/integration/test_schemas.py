@@ -59,7 +59,7 @@ def _document(path: Path, name: str, args: tuple[str, ...]) -> dict:
 def test_every_schema_is_a_valid_draft_2020_12_schema_with_its_version(name):
     document = schemas.schema(name)
     jsonschema.Draft202012Validator.check_schema(document)
-    assert document["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    assert document["$schema"] == "https://json-schema.org/draft/2020-12/schema" and document["$id"] == f"urn:psrverify:schema:{name}"
     assert document["additionalProperties"] is False and document["type"] == "object"
     key = "format" if name in ("psr", "float-psr") else "schema_version"
     assert document["properties"][key]["const"] == schemas.VERSIONS[name] and key in document["required"]

@@ -90,7 +90,7 @@ def test_every_shipped_model_is_a_gymnasium_id_from_the_wheel(installed):
 
 def test_the_json_schemas_ship_in_the_wheel_and_its_output_validates(installed):
     code = ("import psrverify.schemas as s; print(s.__file__); "
-            "print(sorted(n for n in s.NAMES if s.schema(n)['$id'].endswith(n + '.schema.json')) == sorted(s.NAMES))")
+            "print(sorted(n for n in s.NAMES if s.schema(n)['$id'] == 'urn:psrverify:schema:' + n) == sorted(s.NAMES))")
     done = _run(installed, code=code)
     assert done.returncode == 0, done.stderr
     where, every = done.stdout.split()
