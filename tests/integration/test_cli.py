@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from psrverify.schemas import validate
+
 pytestmark = pytest.mark.slow  # every test here runs the CLI as a subprocess (deselect: -m "not slow")
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -35,6 +37,7 @@ def test_check_set2_json_has_the_contract_and_the_designed_ranks(tmp_path):
     result = run("check", "specs/set2.yaml", "--json", str(out), "--quick")
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
+    validate("check", data)  # facts, planning, transfer with its mappings: psrverify/schemas/check.schema.json
     assert data["source"] == "specs/set2.yaml" and data["passed"] is True
     ranks = {t["name"]: t["rank"] for t in data["tasks"]}
     assert ranks == {"source-1": 4, "source-2": 4, "target": 8}  # paper: sources 4, target 8
@@ -482,6 +485,7 @@ def test_designs_writes_the_json_contract_and_refuses_a_bad_scheduler():
     done = run("designs", "specs/set2.yaml", "--box", "2x2", "--workers", "1", "--json", "-")
     assert done.returncode == 0, done.stderr
     data = json.loads(done.stdout)
+    validate("designs", data)  # confirmed designs and their methods included
     assert {"spec", "box", "enumerated", "consistent", "designs", "summary"} <= set(data)
     assert set(data["enumerated"]) == {"source-1", "source-2", "target"}
     line = _one_error_line(run("designs", "specs/set2.yaml", "--box", "2x2", "--scheduler", "nonsense"))

@@ -16,6 +16,7 @@ from psrverify.pipeline import quick_reproduce_spec
 from psrverify.report import design_markdown, render_design_section, representativeness
 from psrverify.spec import load_spec
 from psrverify.report.json import designs_json
+from psrverify.schemas import validate
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ROOT / "specs" / "examples" / "tiny-maze.yaml"
@@ -39,7 +40,9 @@ def test_quick_reproduce_with_a_design_sweep_writes_the_section(tmp_path):
     report = (out / "report.md").read_text()
     assert "## Design sensitivity: each claim over every design the spec's facts allow" in report
     assert "Which fact eliminated how many candidates" in report
-    section = json.loads((out / "results.json").read_text())["designs"]
+    results = json.loads((out / "results.json").read_text())
+    validate("reproduce", results)
+    section = results["designs"]
     # The same sweep in this process (reproduce --quick uses the quick spec): the same section.
     spec = quick_reproduce_spec(load_spec(TINY))
     sweep = designs_json(enumerate_designs(spec, box=(1, 3), confirm=1, seed=3))
