@@ -236,3 +236,13 @@ def test_the_saved_psr_schema_refuses_a_float_where_an_exact_number_belongs():
     assert err.value.where == "psrverify-psr/1 .M[0][0][0][0]"
     with pytest.raises(SchemaViolation):
         validate("psr", _planted(doc, lambda d: d.__setitem__("format", "psrverify-float-psr/1")))
+
+
+def test_the_check_schema_enums_are_the_codes_names():
+    """The schema's closed vocabularies follow the code's (a new role or fitness variant must reach the schema)."""
+    from psrverify.params import FITNESS_VARIANTS
+    from psrverify.spec import ROLES
+
+    defs = schemas.schema("check")["$defs"]
+    assert defs["task"]["properties"]["role"]["enum"] == list(ROLES)
+    assert defs["transfer"]["properties"]["fitness"]["enum"] == list(FITNESS_VARIANTS)
