@@ -77,7 +77,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             checkpoint=checkpoint,
         )
     sweep = dataclasses.replace(sweep, spec_sha256=spec_sha256(args.spec))
-    data = report.designs_json(sweep)
+    data = report.stamped("designs", report.designs_json(sweep), command=args.arguments)
     report.render_designs(console, sweep)
     if args.json:
         report.write_json_atomic(args.json, data, flag="--json")

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from psrverify.schemas import validate
+
 pytestmark = pytest.mark.slow  # every test here runs the CLI as a subprocess (deselect: -m "not slow")
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -35,6 +37,7 @@ def test_check_set2_json_has_the_contract_and_the_designed_ranks(tmp_path):
     result = run("check", "specs/set2.yaml", "--json", str(out), "--quick")
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
+    validate("check", data)  # facts, planning, transfer with its mappings: psrverify/schemas/check.schema.json
     assert data["source"] == "specs/set2.yaml" and data["passed"] is True
     ranks = {t["name"]: t["rank"] for t in data["tasks"]}
     assert ranks == {"source-1": 4, "source-2": 4, "target": 8}  # paper: sources 4, target 8
@@ -347,7 +350,8 @@ def test_json_dash_is_pure_json_on_stdout():
     result = run("predict", TIGER, "--history", "listen:tiger-left", "--test", "listen:tiger-left", "--json", "-")
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert set(data) == {"model", "task", "history", "test", "pomdp", "psr", "equal"}
+    assert set(data) == {"schema_version", "psrverify", "command", "model", "task", "history", "test", "pomdp", "psr", "equal"}
+    assert data["schema_version"] == "psrverify-predict/1" and data["command"][-2:] == ["--json", "-"]
     assert data["pomdp"] == {"exact": "149/200", "float": 0.745}
     assert data["psr"] == {"exact": "149/200", "float": 0.745, "rank": 2} and data["equal"] is True
     assert "Prediction" in result.stderr  # the table went to stderr
@@ -481,6 +485,7 @@ def test_designs_writes_the_json_contract_and_refuses_a_bad_scheduler():
     done = run("designs", "specs/set2.yaml", "--box", "2x2", "--workers", "1", "--json", "-")
     assert done.returncode == 0, done.stderr
     data = json.loads(done.stdout)
+    validate("designs", data)  # confirmed designs and their methods included
     assert {"spec", "box", "enumerated", "consistent", "designs", "summary"} <= set(data)
     assert set(data["enumerated"]) == {"source-1", "source-2", "target"}
     line = _one_error_line(run("designs", "specs/set2.yaml", "--box", "2x2", "--scheduler", "nonsense"))
