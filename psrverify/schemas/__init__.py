@@ -2,7 +2,7 @@
 
 Each ``--json`` document (and ``check``'s and ``reproduce``'s ``results.json``, ``learn
 --curve``'s ``learning_curve.json``) names its schema in its ``schema_version`` key, e.g.
-``"psrverify-check/1"``; a saved PSR names it in its ``format`` key (``psrverify-psr/1``,
+``"psrverify-check/1"``; a saved PSR names it in its ``format`` key (``psrverify-psr/2``,
 ``psrverify-float-psr/1``).  :func:`schema` reads one; :func:`validate` checks a document
 against it with the third-party ``jsonschema`` library (a test extra, not a dependency).
 """
@@ -30,7 +30,7 @@ VERSIONS: dict[str, str] = {
     "learning-curve": "psrverify-learning-curve/1",
     "designs": "psrverify-designs/1",
     "reproduce": "psrverify-reproduce/1",
-    "psr": "psrverify-psr/1",
+    "psr": "psrverify-psr/2",
     "float-psr": "psrverify-float-psr/1",
 }
 

@@ -109,7 +109,7 @@ def test_check_json_and_its_saved_psr_validate(tmp_path):
     assert data["tasks"][0]["rank"] == 2 and data["provenance"]["command"].startswith("python -m psrverify check")
     saved = json.loads(psr.read_text(encoding="utf-8"))
     validate("psr", saved)
-    assert saved["format"] == "psrverify-psr/1" and saved["rank"] == 2
+    assert saved["format"] == "psrverify-psr/2" and saved["rank"] == 2 and saved["checksum"].startswith("sha256:")
 
 
 @pytest.mark.slow
@@ -227,13 +227,13 @@ def test_the_check_schema_refuses_a_task_without_its_rank_and_a_return_without_e
 
 
 def test_the_saved_psr_schema_refuses_a_float_where_an_exact_number_belongs():
-    doc = {"format": "psrverify-psr/1", "name": "t", "discovery": "complete", "rank": 1, "source": {"fingerprint": None},
+    doc = {"format": "psrverify-psr/2", "name": "t", "discovery": "complete", "rank": 1, "source": {"fingerprint": None},
            "actions": ["a"], "observations": ["o"], "core_tests": [[["a", "o"]]], "core_histories": [[]],
-           "initial": ["1"], "M": [[[["1"]]]], "m": [[["1"]]]}
+           "initial": ["1"], "M": [[[["1"]]]], "m": [[["1"]]], "checksum": "sha256:" + "0" * 64}
     validate("psr", doc)
     with pytest.raises(SchemaViolation) as err:
         validate("psr", _planted(doc, lambda d: d["M"][0][0][0].__setitem__(0, 1.0)))
-    assert err.value.where == "psrverify-psr/1 .M[0][0][0][0]"
+    assert err.value.where == "psrverify-psr/2 .M[0][0][0][0]"
     with pytest.raises(SchemaViolation):
         validate("psr", _planted(doc, lambda d: d.__setitem__("format", "psrverify-float-psr/1")))
 

@@ -124,9 +124,10 @@ def tree_mutations(draw: st.DrawFn) -> tuple[str, str]:
 
 @pytest.fixture(scope="module")
 def place(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A copy of the specs folder layout, beside a link to the real data, so relative paths resolve."""
+    """A copy of the specs folder layout (psrverify/data: specs/ beside pomdp-files/), with a link
+    to the real .POMDP files, so relative paths resolve."""
     root = tmp_path_factory.mktemp("mutated")
-    (root / "data").symlink_to(ROOT / "data", target_is_directory=True)
+    (root / "pomdp-files").symlink_to(ROOT / "psrverify" / "data" / "pomdp-files", target_is_directory=True)
     return root / "specs"
 
 
