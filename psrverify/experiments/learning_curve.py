@@ -72,16 +72,20 @@ def parse_sizes(text: str) -> tuple[int, ...]:
     return sizes
 
 
-def _learners(peer: bool) -> tuple[list[str], list[str]]:
+def _learners(peer: bool, letters: int, basis_length: int) -> tuple[list[str], list[str]]:
     names, notes = ["spectral", "tpsr"], []
     if peer:
-        from psrverify.psr.peers import SPLEARN_NOTE, splearn_available
+        from psrverify.psr.peers import MAX_PEER_BYTES, SPLEARN_NOTE, splearn_available, splearn_bytes
 
-        if splearn_available():
+        need = splearn_bytes(letters, basis_length)
+        if not splearn_available():
+            notes.append("scikit-splearn is not installed (pip install 'psrverify[peers]'): its curve is left out")
+        elif need > MAX_PEER_BYTES:
+            notes.append(f"scikit-splearn left out: its dense Hankel blocks would take {need / 2**30:.1f} GiB for "
+                         f"{letters} letters at basis length {basis_length} (at most {MAX_PEER_BYTES >> 30} GiB is run)")
+        else:
             names.append("splearn")
             notes.append(SPLEARN_NOTE)
-        else:
-            notes.append("scikit-splearn is not installed (pip install 'psrverify[peers]'): its curve is left out")
     return names, notes
 
 
@@ -115,7 +119,7 @@ def learning_curve(
         raise InvalidArgument("a learning curve needs at least one size")
     check_int("true_rank", true_rank, min_value=1)
     r = rank if rank is not None else true_rank
-    names, notes = _learners(peer)
+    names, notes = _learners(peer, len(model.actions) * len(model.observations), basis_length)
     full = sample_trajectories(model, max(sizes), length, np.random.default_rng(seed))
     points: list[CurvePoint] = []
     total, done = len(sizes) * len(names), 0

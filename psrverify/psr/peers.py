@@ -26,7 +26,11 @@ from psrverify.errors import PsrVerifyError
 from psrverify.psr.learning import Samples
 from psrverify.psr.model import FloatPSR
 
-__all__ = ["SPLEARN_NOTE", "splearn_available", "splearn_spectral"]
+__all__ = ["SPLEARN_NOTE", "MAX_PEER_BYTES", "splearn_available", "splearn_bytes", "splearn_spectral"]
+
+#: The most memory scikit-splearn's dense Hankel blocks may take (a larger one is not run: its
+#: sparse mode uses ARPACK with a random start vector, so its results would not repeat).
+MAX_PEER_BYTES = 1 << 30
 
 SPLEARN_NOTE = "scikit-splearn 1.2.1 needs numpy.float_ (removed in NumPy 2.0): the alias numpy.float64 is added before import"
 
@@ -49,6 +53,13 @@ def splearn_available() -> bool:
     return True
 
 
+def splearn_bytes(letters: int, basis_length: int) -> int:
+    """Memory of scikit-splearn's dense Hankel blocks: |Σ| + 1 blocks of (words up to the basis
+    length)^2 float64 entries (its partial Hankel keeps every word of those lengths)."""
+    words = sum(letters**k for k in range(basis_length + 1))
+    return (letters + 1) * words * words * 8
+
+
 def splearn_spectral(samples: Samples, rank: int, basis_length: int, name: str = "splearn") -> FloatPSR:
     """scikit-splearn's spectral learner (prefix Hankel, rows and columns the words of length
     ``<= basis_length``, full SVD) on ``samples``, as a float PSR of ``f``."""
@@ -58,6 +69,13 @@ def splearn_spectral(samples: Samples, rank: int, basis_length: int, name: str =
         raise PsrVerifyError(
             "the scikit-splearn peer is not installed: pip install 'psrverify[peers]' (scikit-splearn 1.2.1)", where="--peer"
         ) from None
+    need = splearn_bytes(samples.n_actions * samples.n_observations, basis_length)
+    if need > MAX_PEER_BYTES:
+        raise PsrVerifyError(
+            f"scikit-splearn's dense Hankel blocks would take {need / 2**30:.1f} GiB (more than {MAX_PEER_BYTES >> 30} GiB) "
+            "for this alphabet and basis length",
+            where="--peer",
+        )
     letters = samples.letters
     with tempfile.TemporaryDirectory(prefix="psrverify-splearn-") as folder:
         path = os.path.join(folder, "sample.txt")  # its reader takes a file (PAutomaC format)
