@@ -23,7 +23,8 @@ __all__ = ["declare", "execute"]
 
 def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     check = common.add_command(sub, "check", "build every task's PSR exactly and run every check")
-    check.add_argument("spec", help="a YAML spec or a Cassandra .POMDP file")
+    check.add_argument("spec", help="a YAML spec, a Cassandra .POMDP file, a shipped model's name, or a saved PSR (.json) "
+                       "checked on its own")
     check.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write all results as JSON ('-': standard output)")
     check.add_argument("--out", metavar="DIR", type=common.FOLDER, help="also write results.json and report.md in this folder")
     common.seed_option(check)
@@ -46,6 +47,10 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.spec import load_model
 
     common.check_outputs(args)
+    from psrverify.cli.standalone import check_psr_file, is_psr_file
+
+    if is_psr_file(args.spec):
+        return check_psr_file(args, console)
     spec = common.with_validating(args, load_model(args.spec, renormalise=args.renormalise))
     _check_psr_out(args, [t.name for t in spec.tasks])
     if args.length is not None:

@@ -19,7 +19,7 @@ __all__ = ["declare", "execute"]
 
 def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     predict = common.add_command(sub, "predict", "P(test | history) exactly, from the POMDP and from the PSR")
-    predict.add_argument("model", help="a YAML spec or a .POMDP file")
+    predict.add_argument("model", help="a YAML spec, a .POMDP file, a shipped model's name, or a saved PSR (.json) used on its own")
     predict.add_argument("--task", help="the task of a spec (default: the target, else the only task)")
     predict.add_argument("--history", default="", help="e.g. '(S2-1)^2' or 'listen:tiger-left' (default: empty)")
     predict.add_argument("--test", required=True, help="e.g. '(E1-1)' or 'listen:tiger-left'")
@@ -36,6 +36,10 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.spec import load_model, pick_task
 
     common.check_outputs(args)
+    from psrverify.cli.standalone import is_psr_file, predict_psr_file
+
+    if is_psr_file(args.model):
+        return predict_psr_file(args, console)
     spec = load_model(args.model, renormalise=args.renormalise)
     task = pick_task(spec, args.task)
     model = task.pomdp

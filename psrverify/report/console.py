@@ -55,6 +55,8 @@ __all__ = [
     "render_equivalence",
     "render_distance",
     "render_learn",
+    "render_standalone",
+    "render_psr_prediction",
     "render_facts",
     "render_designs",
     "render_design_section",
@@ -364,6 +366,42 @@ def render_learn(console: Console, run: LearnRun) -> None:
         rows.add_row(str(row.length), f"{row.tests:,}", f"{row.max_error:.3g}", learned_word(lr, row.worst),
                      f"{row.min_prediction:.3g}", f"{row.max_prediction:.3g}", f"{row.normalisation_gap:.3g}")
     console.print(rows)
+
+
+def render_standalone(console: Console, path: str, psr: Any, actions: Sequence[str], observations: Sequence[str], result: Any) -> None:
+    """``check PSR.json``: the PSR alone on every test up to a length."""
+    from psrverify.psr.equivalence import describe_steps
+
+    kind = "exact" if result.exact else "float64"
+    table = Table(title=f"{path}: {'an' if kind == 'exact' else 'a'} {kind} PSR of rank {psr.rank} checked on its own ({len(actions)} actions, {len(observations)} observations)")
+    table.add_column("check")
+    table.add_column("verdict")
+    table.add_column("detail", overflow="fold")
+    pairs = lambda letters: tuple(divmod(x, len(observations)) for x in letters)  # noqa: E731
+    valid = "passed" if result.first_invalid is None else "[bold red]FAILED[/]"
+    detail = f"{result.tests:,} tests up to {result.length} steps; predictions in [{result.min_prediction:.6g}, {result.max_prediction:.6g}]"
+    if result.first_invalid is not None:
+        detail += f"; the shortest out of [0, 1]: {describe_steps(pairs(result.first_invalid), actions, observations)}"
+    table.add_row("every prediction in [0, 1]", valid, detail)
+    balanced = "passed" if result.first_unbalanced is None else "[bold red]FAILED[/]"
+    gap = "0 exactly" if result.exact and result.max_gap == 0 else f"largest gap {result.max_gap:.3g}"
+    detail = f"sum_o P(t a o) = P(t) for every test t shorter than {result.length} and action a: {gap}"
+    if result.first_unbalanced is not None:
+        t, a = result.first_unbalanced
+        detail += f"; first at t = {describe_steps(pairs(t), actions, observations)}, a = {actions[a]}"
+    table.add_row("observations add up", balanced, detail)
+    console.print(table)
+
+
+def render_psr_prediction(console: Console, path: str, actions: Sequence[str], observations: Sequence[str],
+                          history: Any, test: Any, value: Any) -> None:
+    """``predict PSR.json``: the PSR's own prediction."""
+    from psrverify.numeric import short
+    from psrverify.psr.equivalence import describe_steps
+
+    shown = short(value) if isinstance(value, Fraction) else f"{value:.12g}"
+    console.print(f"P({describe_steps(test, actions, observations)} | {describe_steps(history, actions, observations)}) = "
+                  f"[bold]{shown}[/] from the PSR {path} alone (no model to compare with)")
 
 
 def _render_mapping(console: Console, run: EquivalenceRun) -> None:

@@ -17,7 +17,7 @@ import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import fields, is_dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from psrverify.io import write_atomic
 from psrverify.report.provenance import provenance, psrverify_version
@@ -69,6 +69,8 @@ __all__ = [
     "equivalence_json",
     "distance_json",
     "learn_json",
+    "standalone_json",
+    "psr_prediction_json",
     "learned_provenance",
     "reproduction_json",
 ]
@@ -371,6 +373,33 @@ def distance_json(run: DistanceRun) -> dict[str, object]:
         "tail": share(d.tail),
         "unknowns": d.unknowns,
         "seconds": dict(run.seconds),
+    }
+
+
+def standalone_json(path: str, psr: Any, actions: Sequence[str], observations: Sequence[str], result: Any) -> dict[str, object]:
+    """``check PSR.json --json``: the PSR alone on every test up to ``length`` steps."""
+    from psrverify.psr.equivalence import describe_steps
+
+    pairs = lambda letters: tuple(divmod(x, len(observations)) for x in letters)  # noqa: E731
+    unbalanced = result.first_unbalanced
+    return {
+        "psr": path, "exact": result.exact, "rank": psr.rank, "length": result.length, "tests": result.tests,
+        "passed": result.passed, "min_prediction": result.min_prediction, "max_prediction": result.max_prediction,
+        "max_gap": result.max_gap,
+        "first_invalid": None if result.first_invalid is None else describe_steps(pairs(result.first_invalid), actions, observations),
+        "first_unbalanced": None if unbalanced is None else {
+            "test": describe_steps(pairs(unbalanced[0]), actions, observations), "action": actions[unbalanced[1]]},
+    }
+
+
+def psr_prediction_json(path: str, actions: Sequence[str], observations: Sequence[str], history: Any, test: Any,
+                        value: Any) -> dict[str, object]:
+    """``predict PSR.json --json``: the PSR's own prediction (``exact``: p/q text, or null for a float PSR)."""
+    from psrverify.psr.equivalence import describe_steps
+
+    return {
+        "psr": path, "history": describe_steps(history, actions, observations), "test": describe_steps(test, actions, observations),
+        "prediction": float(value), "exact": str(value) if isinstance(value, Fraction) else None,
     }
 
 

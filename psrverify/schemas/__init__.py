@@ -30,6 +30,8 @@ VERSIONS: dict[str, str] = {
     "learning-curve": "psrverify-learning-curve/1",
     "designs": "psrverify-designs/1",
     "reproduce": "psrverify-reproduce/1",
+    "psr-check": "psrverify-psr-check/1",
+    "psr-predict": "psrverify-psr-predict/1",
     "psr": "psrverify-psr/2",
     "float-psr": "psrverify-float-psr/1",
 }
