@@ -22,32 +22,44 @@ terminal sends it to the whole process group) and the parent, on the
 period) and joins them before re-raising; nothing waits on a worker that will
 never answer.  On a Dask cluster the sweep's futures are cancelled and the
 client is closed.  A worker process that dies without answering (killed, out of
-memory) is reported as :class:`JobFailed` instead of a hang.
+memory) is reported as :class:`WorkerDied` (a :class:`JobFailed`) instead of a hang.
+
+Workers die with their parent: a parent killed outright (SIGKILL) or stopped by a
+signal it does not handle leaves no worker behind.  On Linux the kernel kills each
+worker when its parent dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)``); everywhere a
+thread in each worker watches ``os.getppid()`` and ends the worker within
+:data:`POLL_SECONDS` of its parent's death, also while the worker is blocked on a
+queue or busy with a job.  At most :func:`max_workers` local workers run at once.
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import queue
 import signal
 import sys
-import re
+import threading
+import time
 import traceback
 from collections.abc import Callable, Generator, Sequence
 from contextlib import closing
 from typing import Any, Protocol, TypeVar
 
 from psrverify.errors import InvalidArgument, PsrVerifyError
+from psrverify.scheduler import API_SCHEMES, CONNECT_SECONDS, probe_scheduler, scheduler_address
 from psrverify.validation import check_int
 
 __all__ = [
     "JobFailed",
+    "WorkerDied",
     "Executor",
     "InProcessExecutor",
     "LocalExecutor",
     "DaskExecutor",
     "executor_for",
+    "max_workers",
     "run_jobs",
 ]
 
@@ -61,6 +73,21 @@ Progress = Callable[[int, int], None]
 TERMINATE_GRACE = 2.0
 #: How often (seconds) the parent checks that its local workers are still alive.
 POLL_SECONDS = 0.2
+#: Local worker processes allowed per core (:func:`max_workers`).
+WORKERS_PER_CORE = 4
+#: The most characters of a job's ``repr`` a :class:`JobFailed` message quotes.
+JOB_REPR_CHARS = 200
+
+
+def max_workers() -> int:
+    """The most local worker processes one sweep may start: :data:`WORKERS_PER_CORE` per core."""
+    return WORKERS_PER_CORE * (os.cpu_count() or 1)
+
+
+def _job_text(job: object) -> str:
+    """The job's ``repr`` on one line, cut at :data:`JOB_REPR_CHARS` (a chunk of designs is long)."""
+    text = " ".join(repr(job).split())
+    return text if len(text) <= JOB_REPR_CHARS else text[:JOB_REPR_CHARS] + " ..."
 
 
 class JobFailed(RuntimeError):
@@ -70,10 +97,14 @@ class JobFailed(RuntimeError):
         self.index = index
         self.job = job
         self.worker_traceback = worker_traceback
-        text = f"sweep job {index} ({job!r}) failed: {message}"
+        text = f"sweep job {index} ({_job_text(job)}) failed: {message}"
         if worker_traceback:
             text += "\n--- traceback in the worker ---\n" + worker_traceback.rstrip()
         super().__init__(text)
+
+
+class WorkerDied(JobFailed):
+    """The local worker process running a job died without answering (killed, out of memory)."""
 
 
 class Executor(Protocol):
@@ -103,6 +134,28 @@ class InProcessExecutor:
 
 
 # ------------------------------------------------------------------- local
+#: ``prctl`` option: the signal a process gets when its parent dies (linux/prctl.h).
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this worker when ``parent`` (the pid that started it) dies, whatever it is doing."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl in this libc: the watcher below still works
+            pass
+    if os.getppid() != parent:  # the parent died before the worker got here
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(POLL_SECONDS)
+        os._exit(1)  # from a thread: the whole process ends now, not after the job or a blocked put
+
+    threading.Thread(target=watch, name="psrverify-parent-watch", daemon=True).start()
+
+
 def _worker_main(
     fn: Callable[[Any, Any], Any],
     setup: Any,
@@ -110,13 +163,12 @@ def _worker_main(
     results: Any,
     current: Any,
     slot: int,
+    parent: int,
 ) -> None:
     # The terminal's Ctrl-C reaches the whole process group: the parent decides.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid()
+    _die_with_parent(parent)
     while True:
-        if os.getppid() != parent:  # the parent was killed outright: do not work on alone
-            return
         item = tasks.get()
         if item is None:
             return
@@ -139,7 +191,7 @@ class LocalExecutor:
     """``workers`` local processes fed from one queue; each gets the setup once at start."""
 
     def __init__(self, workers: int) -> None:
-        self.workers = check_int("workers", workers, min_value=1)
+        self.workers = check_int("workers", workers, min_value=1, max_value=max_workers())
 
     def stream(self, fn: Callable[[S, J], R], setup: S, jobs: Sequence[J]) -> Generator[tuple[int, R], None, None]:
         if not jobs:
@@ -156,7 +208,7 @@ class LocalExecutor:
         processes = [
             ctx.Process(
                 target=_worker_main,
-                args=(fn, setup, tasks, results, current, i),
+                args=(fn, setup, tasks, results, current, i, os.getpid()),
                 daemon=True,
                 name=f"psrverify-worker-{i}",
             )
@@ -174,7 +226,7 @@ class LocalExecutor:
                     if dead:
                         worker = processes[dead[0]]
                         lost = current[dead[0]] if current[dead[0]] >= 0 else min(pending)
-                        raise JobFailed(
+                        raise WorkerDied(
                             lost, jobs[lost], f"its worker {worker.name} died (exit code {worker.exitcode})"
                         ) from None
                     continue
@@ -203,12 +255,6 @@ def _stop(processes: Sequence[Any], tasks: Any, results: Any) -> None:
 
 
 # -------------------------------------------------------------------- dask
-#: A Dask scheduler address: ``[protocol://]host:port`` (``inproc://`` addresses have no port).
-_ADDRESS = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?[^\s/:]+:[0-9]{1,5}|inproc://\S+")
-#: How long to wait for a Dask scheduler before saying it cannot be reached.
-CONNECT_TIMEOUT = "10s"
-
-
 class DaskExecutor:
     """Jobs as futures on a Dask ``distributed`` cluster (``address``: its scheduler, or a ``client``)."""
 
@@ -217,12 +263,7 @@ class DaskExecutor:
             raise InvalidArgument("DaskExecutor needs exactly one of a scheduler address or a client")
         if address is not None and (not isinstance(address, str) or not address.strip()):
             raise InvalidArgument(f"scheduler address must be a non-empty string like tcp://host:8786, got {address!r}")
-        if address is not None and not _ADDRESS.fullmatch(address.strip()):
-            raise PsrVerifyError(
-                f"{address!r} is not a scheduler address; expected what 'dask scheduler' prints, such as tcp://HOST:8786",
-                where="--scheduler",
-            )
-        self.address = address
+        self.address = None if address is None else scheduler_address(address, schemes=API_SCHEMES)
         self.client = client
         self.workers = 0
 
@@ -239,12 +280,16 @@ class DaskExecutor:
         own = self.client is None
         client = self.client
         if own:
+            # Probed first, in a thread with its own deadline: a distributed.Client that fails
+            # retries on its own clock and prints "Exception ignored in Client.__del__".
+            if str(self.address).startswith("tcp://"):  # inproc:// is this process's own
+                probe_scheduler(str(self.address), CONNECT_SECONDS)
             try:
-                client = distributed.Client(self.address, set_as_default=False, timeout=CONNECT_TIMEOUT)
-            except (OSError, TimeoutError, ValueError) as err:  # unreachable, refused, or not an address
+                client = distributed.Client(self.address, set_as_default=False, timeout=f"{CONNECT_SECONDS:g}s")
+            except Exception as err:  # noqa: BLE001 - it answered the probe a moment ago: say so, in one line
                 raise PsrVerifyError(
-                    f"cannot reach the Dask scheduler at {self.address!r} within {CONNECT_TIMEOUT}: {err}; "
-                    "expected the address 'dask scheduler' prints, such as tcp://HOST:8786",
+                    f"the Dask scheduler at {self.address} answered, then the client could not connect: "
+                    + " ".join(f"{type(err).__name__}: {err}".split())[:200],
                     where="--scheduler",
                 ) from None
         futures: list[Any] = []

@@ -13,9 +13,10 @@ Exit status (the contract scripts rely on):
 - 3 an internal error, a bug: one line ``psrverify: internal error (a bug,
   please report it): <summary>``, then the traceback;
 - 130 interrupted (Ctrl-C); 141 standard output closed early (``| head``), quietly;
-- ``reproduce`` only: 143 terminated (SIGTERM); on 130, 143, or 1 for a sweep job that
-  failed (one line naming the job and its error), it first writes the report folder
-  with what finished, marked partial.
+- 143 terminated (SIGTERM): one line ``psrverify: terminated (SIGTERM)``, every worker stopped;
+- 1 also when a local worker process died (killed, out of memory): one line naming its job;
+- ``reproduce``: on 130, 143, or 1 for a sweep job that failed (one line naming the job
+  and its error), it first writes the report folder with what finished, marked partial.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from psrverify.cli.common import (
     top_parser,
 )
 from psrverify.errors import InvalidArgument, PsrVerifyError
+from psrverify.interrupts import Terminated, interrupt_behind, sigterm_as_interrupt
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -131,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exit_.code if isinstance(exit_.code, int) else EXIT_BAD_INPUT
         args.command_line = _command_line(arguments)
         console, err = make_consoles(getattr(args, "json", None) == "-" or getattr(args, "output", None) == "-")
-        with _limits_from(args):
+        with sigterm_as_interrupt(), _limits_from(args):
             status = COMMANDS[args.command](args, console, err)
         sys.stdout.flush()
         return status
@@ -141,20 +143,40 @@ def main(argv: Sequence[str] | None = None) -> int:
         # One plain line (no rich wrapping), so scripts and people read the same thing.
         print(f"psrverify: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("psrverify: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
     except BrokenPipeError:
         quiet_stdout()
         return EXIT_BROKEN_PIPE
     except Exception as exc:  # noqa: BLE001 - the contract: every other exception is a bug, exit 3
-        return internal_error(exc)
+        return _other_error(exc)
+
+
+def _other_error(exc: Exception) -> int:
+    """A local worker that died (killed, out of memory; nothing of psrverify's to trace): one line,
+    exit 1; an interrupt that came out of an import as another error; else a bug, exit 3."""
+    from psrverify.executor import WorkerDied  # imported already if a sweep ran
+
+    if isinstance(exc, WorkerDied):
+        print(f"psrverify: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_FAILED
+    interrupt = interrupt_behind(exc)
+    return internal_error(exc) if interrupt is None else _interrupted(interrupt)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    """Ctrl-C (130) or SIGTERM (143): one line, no traceback; the workers are already stopped."""
+    if isinstance(exc, Terminated):
+        print("psrverify: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
+    print("psrverify: interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def run() -> NoReturn:
     """The ``psrverify`` script and ``python -m psrverify``: :func:`main`, then exit with its status.
 
-    After Ctrl-C (or ``reproduce``'s SIGTERM) the process ends with ``os._exit(130)``
+    After Ctrl-C (or SIGTERM) the process ends with ``os._exit(130)``
     (``143``): a Ctrl-C that lands while a
     C extension runs Python code during its import (``PyRun_String``) leaves
     CPython's "unhandled KeyboardInterrupt" flag set, and the interpreter would

@@ -127,12 +127,42 @@ def _box(text: str) -> tuple[int, int]:
     return int(match[1]), int(match[2])
 
 
+def _workers(text: str) -> int:
+    """``--workers N``: 1 <= N <= :func:`psrverify.executor.max_workers` (4 per core)."""
+    from psrverify.executor import WORKERS_PER_CORE, max_workers
+
+    bound = max_workers()
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if not 1 <= value <= bound:
+        raise argparse.ArgumentTypeError(
+            f"expected from 1 to {bound} worker processes ({WORKERS_PER_CORE} per core, {os.cpu_count() or 1} "
+            f"core(s) here), got {value}"
+        )
+    return value
+
+
+def _scheduler(text: str) -> str:
+    """``--scheduler ADDRESS``: ``[tcp://]HOST:PORT`` (:func:`psrverify.scheduler.scheduler_address`)."""
+    from psrverify.errors import PsrVerifyError
+    from psrverify.scheduler import scheduler_address
+
+    try:
+        return scheduler_address(text)
+    except PsrVerifyError as err:
+        raise argparse.ArgumentTypeError(err.what) from None
+
+
 POSITIVE = option_type("a positive integer", int, lambda value: check_int("N", value, min_value=1))
 COUNT = option_type("an integer >= 0", int, lambda value: check_int("N", value, min_value=0))
 SEED = option_type("a non-negative integer below 2**63", int, lambda value: check_seed("--seed", value), as_typed=True)
 OUTPUT = option_type("a file name or '-' for standard output", _named)
 FOLDER = option_type("a folder name", _named)
 BOX = option_type("ROWSxCOLUMNS such as 4x4", _box)
+WORKERS = _workers
+SCHEDULER = _scheduler
 
 
 # ----------------------------------------------------------------- parser
@@ -244,9 +274,26 @@ def parse_steps(text: str, where: str) -> Steps:
     return parse_sequence(text, where=where)
 
 
+def executor_options(p: argparse.ArgumentParser, what: str) -> None:
+    """``--workers N`` (at most 4 per core) and ``--scheduler ADDRESS`` (``[tcp://]HOST:PORT``)."""
+    p.add_argument("--workers", type=WORKERS, default=None, metavar="N",
+                   help=f"local worker processes for {what}, at most 4 per core (default: the number of cores)")
+    p.add_argument("--scheduler", type=SCHEDULER, metavar="ADDRESS", default=None,
+                   help=f"run {what} on a Dask cluster at ADDRESS, tcp://HOST:PORT (an IPv6 host in brackets), "
+                        "instead of locally; a scheduler that does not answer within 10 s is refused")
+
+
 def workers(args: argparse.Namespace) -> int:
     """``--workers N``, or one worker per core when it is not given."""
     return int(args.workers or os.cpu_count() or 1)
+
+
+def check_scheduler(args: argparse.Namespace) -> None:
+    """``--scheduler ADDRESS``: refuse it (one line) before any work unless a Dask scheduler answers there."""
+    if getattr(args, "scheduler", None) is not None:
+        from psrverify.scheduler import probe_scheduler
+
+        probe_scheduler(args.scheduler)
 
 
 def check_outputs(args: argparse.Namespace) -> None:

@@ -26,10 +26,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                          help="the bounding box of every maze, rows x columns (default: 4x4)")
     common.mapping_option(designs)
     designs.add_argument("--json", metavar="FILE", type=common.OUTPUT, help="write the design space as JSON ('-': standard output)")
-    designs.add_argument("--workers", type=common.POSITIVE, default=None, metavar="N",
-                         help="local worker processes (default: the number of cores)")
-    designs.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                         help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
+    common.executor_options(designs, "the sweep")
     designs.add_argument("--max-listed", type=common.POSITIVE, default=100, metavar="N",
                          help="designs listed one by one in the JSON (the summary counts all; default: 100)")
     designs.add_argument("--confirm", type=common.COUNT, default=None, metavar="N",
@@ -55,6 +52,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify.spec import load_spec
 
     common.check_outputs(args)
+    common.check_scheduler(args)
     spec = common.with_validating(args, load_spec(args.spec, renormalise=args.renormalise))
     confirm = DEFAULT_CONFIRM if args.confirm is None else args.confirm
     methods = METHODS if args.methods == "all" else (PAPER,)

@@ -33,10 +33,7 @@ def declare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     reproduce.add_argument("--out", metavar="DIR", type=common.FOLDER,
                            help="report folder (default: reports/<spec name>; its parent must exist)")
     common.seed_option(reproduce)
-    reproduce.add_argument("--workers", type=common.POSITIVE, default=None, metavar="N",
-                           help="processes for the trials (default: the number of cores)")
-    reproduce.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                           help="run the trials on a Dask cluster at ADDRESS (e.g. tcp://host:8786) instead of locally")
+    common.executor_options(reproduce, "the trials")
     common.mapping_option(reproduce)
     reproduce.add_argument("--quick", action="store_true", help="tiny sweeps for smoke tests (verdicts only indicative)")
     reproduce.add_argument("--designs", metavar="FILE", default=None,
@@ -53,11 +50,12 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
     from psrverify import report
     from psrverify.experiments import run_reproduce
     from psrverify.experiments.future_work import with_design_rates
-    from psrverify.experiments.stopping import Stopped, sigterm_as_interrupt
+    from psrverify.experiments.stopping import STOPS, Stopped, sigterm_as_interrupt
     from psrverify.io import check_folder
     from psrverify.pipeline import quick_reproduce_spec
     from psrverify.spec import load_spec
 
+    common.check_scheduler(args)
     spec = common.with_validating(args, load_spec(args.spec))
     if args.quick:
         spec = quick_reproduce_spec(spec)
@@ -80,7 +78,7 @@ def execute(args: argparse.Namespace, console: Console, err: Console) -> int:
             if result.stopped is None and args.design_box is not None:
                 try:
                     sensitivity = _design_sweep(args, spec, workers, progress)
-                except KeyboardInterrupt as exc:  # keep the reproduction: only the design section is missing
+                except STOPS as exc:  # keep the reproduction (interrupt, failed job, dead worker): the section is missing
                     result = dataclasses.replace(result, stopped=Stopped.of(exc, during="design sweep"))
         if sensitivity is not None:
             result = dataclasses.replace(
