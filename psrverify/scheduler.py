@@ -44,7 +44,8 @@ _UNSUPPORTED = {
     "ucx": "it needs the UCX extra (ucx-py) on every machine",
     "inproc": "such an address exists only inside the process that made it",
 }
-_HOSTNAME = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)(?:\.(?!-)[A-Za-z0-9-]{1,63}(?<!-))*\.?")
+#: Host names: dot-separated labels of letters, digits, '-' (not at either end) and '_' (Docker's service names).
+_HOSTNAME = re.compile(r"(?!-)[A-Za-z0-9_-]{1,63}(?<!-)(?:\.(?!-)[A-Za-z0-9_-]{1,63}(?<!-))*\.?")
 _EXPECTED = "expected tcp://HOST:PORT, such as tcp://10.0.0.5:8786 or tcp://[::1]:8786 (what 'dask scheduler' prints)"
 
 

@@ -4,7 +4,11 @@ failing jobs named; an interrupt stops every worker."""
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +19,9 @@ from psrverify.executor import (
     InProcessExecutor,
     JobFailed,
     LocalExecutor,
+    WorkerDied,
     executor_for,
+    max_workers,
     run_jobs,
 )
 
@@ -74,9 +80,80 @@ def die_on_two(setup: object, job: int) -> int:
 
 def test_a_dead_worker_is_reported_not_waited_for():
     t0 = time.perf_counter()
-    with pytest.raises(JobFailed, match=r"sweep job 2 \(2\) failed: its worker .* died \(exit code 7\)"):
+    with pytest.raises(WorkerDied, match=r"sweep job 2 \(2\) failed: its worker .* died \(exit code 7\)"):
         run_jobs(die_on_two, None, list(range(5)), workers=2)
     assert time.perf_counter() - t0 < 10
+
+
+def test_local_workers_are_bounded_at_four_per_core():
+    assert max_workers() == 4 * (os.cpu_count() or 1)
+    assert LocalExecutor(max_workers()).workers == max_workers()
+    for make in (LocalExecutor, executor_for):
+        with pytest.raises(InvalidArgument, match=f"workers={max_workers() + 1}"):
+            make(max_workers() + 1)
+
+
+def test_a_failed_job_is_named_in_one_short_line():
+    job = {"rows": list(range(10_000))}  # a chunk of designs is this long
+    text = str(JobFailed(4, job, "its worker died"))
+    assert text.startswith("sweep job 4 ({'rows': [0, 1, 2,") and text.endswith(" ...) failed: its worker died")
+    assert len(text) < 300 and "\n" not in text
+    assert str(JobFailed(1, "trial 1, product P=6 G=3", "x")) == "sweep job 1 ('trial 1, product P=6 G=3') failed: x"
+
+
+_ORPHAN = """\
+import sys, time
+import psrverify.executor as executor
+if sys.argv[1] == "watcher":
+    executor._PR_SET_PDEATHSIG = 0  # prctl(0, ...) is refused: only the getppid watcher is left
+def nap(setup, job):
+    time.sleep(120)
+    return job
+executor.run_jobs(nap, None, [0, 1], workers=2)
+"""
+
+
+def _live_children(pid: int) -> list[int]:
+    found = []
+    for entry in os.listdir("/proc"):
+        try:
+            state, ppid = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()[:2]
+        except (OSError, ValueError):
+            continue
+        if int(ppid) == pid and state != "Z":
+            found.append(int(entry))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="finds processes through /proc")
+@pytest.mark.parametrize("guard", ["pdeathsig", "watcher"])
+def test_workers_die_with_a_parent_killed_outright(guard):
+    parent = subprocess.Popen([sys.executable, "-c", _ORPHAN, guard],
+                              env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[2])})
+    try:
+        deadline = time.monotonic() + 60
+        while len(_live_children(parent.pid)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        workers = _live_children(parent.pid)
+        assert len(workers) == 2, "the two workers did not start"
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(10)
+        deadline = time.monotonic() + 5
+        while any(map(_alive, workers)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        left = [pid for pid in workers if _alive(pid)]
+    finally:
+        parent.kill()
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert left == [], "workers outlived their parent by 5 s"
 
 
 def _children() -> set[int]:
