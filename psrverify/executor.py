@@ -26,7 +26,9 @@ memory) is reported as :class:`WorkerDied` (a :class:`JobFailed`) instead of a h
 
 Workers die with their parent: a parent killed outright (SIGKILL) or stopped by a
 signal it does not handle leaves no worker behind.  On Linux the kernel kills each
-worker when its parent dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)``); everywhere a
+worker when its parent dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)``; strictly, when the
+parent's thread that started it ends, and :meth:`LocalExecutor.stream` stops its workers
+before it returns, so that thread outlives them); everywhere a
 thread in each worker watches ``os.getppid()`` and ends the worker within
 :data:`POLL_SECONDS` of its parent's death, also while the worker is blocked on a
 queue or busy with a job.  At most :func:`max_workers` local workers run at once.

@@ -126,17 +126,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # commands do lazily): the sweeps run a process per core, and a multithreaded
         # OpenBLAS on a busy 2-core machine was measured 70x slower.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-        arguments = list(sys.argv[1:] if argv is None else argv)
-        try:
-            args = build_parser().parse_args(arguments)
-        except SystemExit as exit_:  # --help, --version (0) and argument errors (2)
-            return exit_.code if isinstance(exit_.code, int) else EXIT_BAD_INPUT
-        args.command_line = _command_line(arguments)
-        console, err = make_consoles(getattr(args, "json", None) == "-" or getattr(args, "output", None) == "-")
-        with sigterm_as_interrupt(), _limits_from(args):
-            status = COMMANDS[args.command](args, console, err)
-        sys.stdout.flush()
-        return status
+        with sigterm_as_interrupt():  # SIGTERM stops every command as Ctrl-C does (exit 143, one line)
+            return _run_command(list(sys.argv[1:] if argv is None else argv))
     except InvalidArgument as exc:  # an API misuse reached the CLI: a bug here, not the user's input
         return internal_error(exc)
     except PsrVerifyError as exc:
@@ -150,6 +141,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BROKEN_PIPE
     except Exception as exc:  # noqa: BLE001 - the contract: every other exception is a bug, exit 3
         return _other_error(exc)
+
+
+def _run_command(arguments: list[str]) -> int:
+    try:
+        args = build_parser().parse_args(arguments)
+    except SystemExit as exit_:  # --help, --version (0) and argument errors (2)
+        return exit_.code if isinstance(exit_.code, int) else EXIT_BAD_INPUT
+    args.command_line = _command_line(arguments)
+    console, err = make_consoles(getattr(args, "json", None) == "-" or getattr(args, "output", None) == "-")
+    with _limits_from(args):
+        status = COMMANDS[args.command](args, console, err)
+    sys.stdout.flush()
+    return status
 
 
 def _other_error(exc: Exception) -> int:

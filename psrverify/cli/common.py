@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 130, 141
-#: ``reproduce`` stopped by SIGTERM (128 + 15, as the shell reports it), after writing what finished.
+#: Stopped by SIGTERM (128 + 15, as the shell reports it); ``reproduce`` writes what finished first.
 EXIT_TERMINATED = 143
 
 #: Console width when standard output is not a terminal and ``COLUMNS`` is unset.
@@ -63,9 +63,9 @@ exit status:
   3    internal error: a bug, reported with its traceback
   130  interrupted (Ctrl-C)
   141  standard output closed early (e.g. piped into head)
-  143  terminated (SIGTERM; reproduce only)
+  143  terminated (SIGTERM); local workers die with psrverify, however it ends
   reproduce, stopped by Ctrl-C, SIGTERM or a failed sweep job (exit 1), first writes what
-  finished to its folder, marked partial
+  finished to its folder, marked partial; elsewhere a worker that died is exit 1, one line
 """
 
 
