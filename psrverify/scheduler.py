@@ -24,6 +24,7 @@ import ipaddress
 import re
 import socket
 import threading
+import time
 from typing import Any
 
 from psrverify.errors import PsrVerifyError
@@ -105,23 +106,36 @@ async def _identity(address: str, seconds: float) -> dict[str, Any]:  # asyncio:
     from distributed.comm import connect
     from distributed.core import send_recv
 
-    comm = await connect(address, timeout=seconds)
+    try:
+        comm = await connect(address, timeout=seconds)  # with Dask's handshake
+    except (OSError, TimeoutError):
+        raise
+    except Exception as err:  # noqa: BLE001 - whatever a stranger's port sends back
+        raise _NotDask(_one_line(err)) from None
     try:
         reply = await send_recv(comm, op="identity", reply=True)
-    except Exception as err:  # noqa: BLE001 - whatever a stranger's port sends back
-        raise _NotDask(" ".join(f"{type(err).__name__}: {err}".split())[:120]) from None
+    except Exception as err:  # noqa: BLE001 - the same
+        raise _NotDask(_one_line(err)) from None
     finally:
         comm.abort()
     return reply if isinstance(reply, dict) else {}
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(f"{type(err).__name__}: {err}".split())[:120]
 
 
 class _NotDask(Exception):
     """Something answered at the address, but not in Dask's protocol."""
 
 
-def _resolve(address: str) -> None:
+def _reach(address: str, seconds: float) -> None:
+    """A plain TCP connection first: an unknown host or a closed port is refused at once (Dask's
+    own connect retries a refused port until its deadline)."""
     host, _, port = address[len("tcp://"):].rpartition(":")
     socket.getaddrinfo(host.strip("[]"), int(port), type=socket.SOCK_STREAM)
+    with socket.create_connection((host.strip("[]"), int(port)), timeout=seconds):
+        pass
 
 
 def probe_scheduler(address: str, seconds: float = CONNECT_SECONDS) -> None:
@@ -130,19 +144,25 @@ def probe_scheduler(address: str, seconds: float = CONNECT_SECONDS) -> None:
     import asyncio  # only when a scheduler is used: the command line stays quick to start
 
     outcome: dict[str, Any] = {}
+    deadline = time.monotonic() + seconds
 
     def ask() -> None:
         try:
-            _resolve(address)
-            outcome["reply"] = asyncio.run(asyncio.wait_for(_identity(address, seconds), seconds))
+            _reach(address, seconds)
+            left = max(0.5, deadline - time.monotonic())
+            outcome["reply"] = asyncio.run(asyncio.wait_for(_identity(address, left), left))
         except socket.gaierror as err:
             outcome["error"] = f"its host name is not known ({err.strerror})"
-        except (asyncio.TimeoutError, TimeoutError):
+        except ConnectionRefusedError:
+            outcome["error"] = "the connection was refused (nothing listens on that port)"
+        except (asyncio.TimeoutError, TimeoutError):  # socket.timeout is TimeoutError too
             outcome["error"] = f"no answer within {seconds:g} s"
+        except OSError as err:
+            outcome["error"] = f"cannot connect ({err.strerror or err})"
         except _NotDask as err:
             outcome["error"] = f"what answered there is not a Dask scheduler ({err})"
         except Exception as err:  # noqa: BLE001 - a refused or failed connection, whatever its type
-            outcome["error"] = " ".join(f"{type(err).__name__}: {err}".split())[:200]
+            outcome["error"] = _one_line(err)
 
     thread = threading.Thread(target=ask, name="psrverify-scheduler-probe", daemon=True)
     thread.start()
@@ -153,5 +173,5 @@ def probe_scheduler(address: str, seconds: float = CONNECT_SECONDS) -> None:
     if error is None and outcome.get("reply", {}).get("type") != "Scheduler":
         error = "what answered there is not a Dask scheduler"
     if error is not None:
-        raise PsrVerifyError(f"cannot reach a Dask scheduler at {address}: {error} (waited at most {seconds:g} s); "
+        raise PsrVerifyError(f"cannot reach a Dask scheduler at {address}: {error}; "
                              "start one with 'dask scheduler' and pass the address it prints", where="--scheduler")

@@ -239,8 +239,8 @@ def test_workers_beyond_four_per_core_are_refused_at_once(command):
         ("tcp://no such host:8786", "'no such host' is not a host name"),
         ("nonsense", "has no HOST:PORT"),
         # well formed, but nothing answers there
-        ("tcp://[::1]:1", "cannot reach a Dask scheduler at tcp://[::1]:1"),
-        ("tcp://127.0.0.1:1", "cannot reach a Dask scheduler at tcp://127.0.0.1:1"),
+        ("tcp://[::1]:1", "cannot reach a Dask scheduler at tcp://[::1]:1: "),  # IPv6 is an address
+        ("tcp://127.0.0.1:1", "cannot reach a Dask scheduler at tcp://127.0.0.1:1: the connection was refused"),
         ("tcp://no-such-host.invalid:8786", "cannot reach a Dask scheduler at tcp://no-such-host.invalid:8786"),
     ],
 )
@@ -285,4 +285,4 @@ def test_a_port_that_is_not_a_dask_scheduler_is_refused(not_a_scheduler):
     line = _one_error_line(_run("designs", "specs/set2.yaml", "--box", "2x2",
                                 "--scheduler", f"127.0.0.1:{not_a_scheduler}", timeout=60))
     assert time.monotonic() - start < 15
-    assert f"cannot reach a Dask scheduler at tcp://127.0.0.1:{not_a_scheduler}" in line, line
+    assert f"cannot reach a Dask scheduler at tcp://127.0.0.1:{not_a_scheduler}: what answered there is not a Dask scheduler" in line, line
