@@ -146,7 +146,7 @@ def _without_timings(data):
         return {
             k: _without_timings(v)
             for k, v in data.items()
-            if k not in ("seconds", "training_seconds", "decision_ms", "provenance")
+            if k not in ("seconds", "training_seconds", "decision_ms", "provenance", "command")  # command: names the output
         }
     if isinstance(data, list):
         return [_without_timings(v) for v in data]
