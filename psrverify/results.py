@@ -253,6 +253,8 @@ class CheckTransfer:
             under the mappings (:mod:`psrverify.experiments.coverage`), or None (not mazes).
         validating_choice: the validating tests chosen automatically beside the hand-coded ones
             (None: a task has no maze, so no exactly solved policy).
+        source_distances: each source's exact L2 distance to the target; the control
+            ``closest_source`` runs Algorithm 3 with the closest one only.
     """
 
     target_q_learning: Return
@@ -268,6 +270,9 @@ class CheckTransfer:
     mappings: tuple[tuple[str, MappingChoice | None], ...] = ()
     coverage: Coverage | None = None
     validating_choice: ChoiceComparison | None = None
+    #: Per source (name, D: its exact discounted L2 distance to the target, as transfer sees it:
+    #: after its mapping), :func:`psrverify.experiments.check_run.source_distances`.
+    source_distances: tuple[tuple[str, float], ...] = ()
 
     @property
     def warnings(self) -> tuple[str, ...]:

@@ -15,6 +15,7 @@ about 12 s on 2 cores), ``QLearningParams.episodes`` for the cheap references, a
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -33,6 +34,22 @@ if TYPE_CHECKING:
     from psrverify.spec import Spec
 
 __all__ = ["control_episodes", "run_check_transfer"]
+
+
+def source_distances(setup: TransferSetup) -> tuple[tuple[str, float], ...]:
+    """Each source's exact discounted L2 distance to the target (:mod:`psrverify.psr.l2distance`,
+    λ = 1/2), on the sources as transfer sees them (relabelled by their mappings); () when a
+    source's letters differ from the target's."""
+    from psrverify.psr.l2distance import l2_distance
+
+    target = setup.target.exact_psr
+    out = []
+    for source in setup.sources:
+        psr = source.exact_psr
+        if sorted(psr.actions) != sorted(target.actions) or sorted(psr.observations) != sorted(target.observations):
+            return ()
+        out.append((source.name, l2_distance(psr, target, lengths=0).value))
+    return tuple(out)
 
 
 def control_episodes(check_episodes: int) -> int:
@@ -82,6 +99,11 @@ def run_check_transfer(
     validating = setup.run_validating(q, slow, rng, progress=tick(3 * cheap))
     base = 3 * cheap + slow
     control_runs = _controls(setup, q, extra, rng, tick(base), tick(base + extra)) if controls else {}
+    distances = source_distances(setup)
+    if controls and len(distances) > 1:  # a distance-based source choice (issue 19): after the others, which it leaves unchanged
+        closest = min(range(len(distances)), key=lambda i: (distances[i][1], i))
+        only = replace(setup, sources=(setup.sources[closest],), mappings=setup.mappings[closest : closest + 1])
+        control_runs["closest_source"] = only.run_validating(q, extra, rng).result
     return CheckTransfer(
         target_q_learning=target_q,
         core_test_projection=core,
@@ -96,6 +118,7 @@ def run_check_transfer(
         mappings=tuple(zip((s.name for s in setup.sources), setup.mappings or (None,) * len(setup.sources))),
         coverage=coverage(setup) if all(t.maze is not None and t.pocman is not None for t in setup.tasks) else None,
         validating_choice=compare_choice(setup),
+        source_distances=distances,
     )
 
 

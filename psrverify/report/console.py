@@ -242,6 +242,9 @@ def render_mappings(console: Console, transfer: CheckTransfer) -> None:
     if transfer.coverage is not None:
         for line in coverage_lines(transfer.coverage):
             console.print(f"coverage: {line}", markup=False)
+    if transfer.source_distances:
+        ranked = ", ".join(f"{name} {d:.4g}" for name, d in sorted(transfer.source_distances, key=lambda x: x[1]))
+        console.print(f"sources by their exact L2 distance to the target (λ = 1/2, as mapped): {ranked}", markup=False)
 
 
 def render_validating_choice(console: Console, comparison: ChoiceComparison) -> None:

@@ -238,6 +238,7 @@ def transfer_json(transfer: CheckTransfer) -> dict[str, object]:
         "mappings": [mapping_choice_json(name, choice) for name, choice in transfer.mappings],
         "coverage": None if transfer.coverage is None else coverage_json(transfer.coverage),
         "validating_choice": None if transfer.validating_choice is None else validating_choice_json(transfer.validating_choice),
+        "source_distances": [{"source": name, "distance": d} for name, d in transfer.source_distances],
     }
 
 

@@ -88,6 +88,7 @@ CONTROL_TITLES = {
     "qmdp_source": "Alg. 3, QMDP on the source instead of its Q-learning",
     "exhaustive_offsets": "Alg. 3, exhaustive optimum offsets instead of the GA",
     "belief_offsets": "Alg. 3, the optimal source belief instead of a history offset (sec. 6)",
+    "closest_source": "Alg. 3 with only the source closest to the target by the exact L2 distance",
 }
 
 

@@ -98,3 +98,16 @@ def test_the_cli_refuses_bad_arguments_with_one_line(args, message):
 def test_models_over_different_names_are_refused():
     done = run("distance", "data/pomdp-files/tiger.aaai.POMDP", "data/pomdp-files/network.POMDP")
     assert done.returncode == 2 and "same actions and observations" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_check_ranks_the_sources_by_distance_and_runs_the_closest_alone(tmp_path):
+    done = run("check", "specs/set2.yaml", "--quick", "--json", str(tmp_path / "c.json"))
+    assert done.returncode == 0, done.stderr
+    transfer = json.loads((tmp_path / "c.json").read_text())["transfer"]
+    spec = load_model(ROOT / "specs" / "set2.yaml")
+    models = {t.name: t.pomdp for t in spec.tasks}
+    # Independent: the distance of each source's POMDP to the target's (identity mapping here).
+    want = {name: l2_distance(models[name], models["target"]).value for name in ("source-1", "source-2")}
+    got = {row["source"]: row["distance"] for row in transfer["source_distances"]}
+    assert got.keys() == want.keys() and all(abs(got[k] - want[k]) < 1e-12 for k in want)
+    assert "closest_source" in transfer["controls"] and "by their exact L2 distance" in done.stdout
