@@ -67,6 +67,8 @@ def test_the_readme_python_example_runs_from_the_wheel(installed):
         (("equivalent", "set2:target", "set2:target"), "equivalent"),
         (("distance", "tiger.aaai", "tiger.aaai"), "D(A, B) = 0"),
         (("predict", "tiger.aaai", "--test", "listen:tiger-left"), "1/2"),
+        (("check", "tiger.aaai", "--quick"), "discounted returns"),  # a shipped .POMDP file plans
+        (("learn", "tiger.aaai", "--curve", "100,1000", "--no-peer"), "Distance to the truth against N"),
     ],
 )
 def test_the_commands_take_shipped_models_by_name_from_any_folder(installed, args, expected):
