@@ -271,13 +271,11 @@ def render_reproduce(console: Console, result: Reproduction, folder: Path) -> No
     if result.designs:
         render_design_section(console, result.designs)
     render_future_work(console, result.future_work)
-    console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG and SVG figures)")
+    console.print(f"wrote {folder}/ (report.md, results.json, .dat tables, PNG, PDF and SVG figures)")
 
 
-def render_equivalence(console: Console, run: EquivalenceRun) -> None:
-    """``equivalent A B``: the two models, then the verdict of the proof or the distinguishing pair."""
-    from psrverify.numeric import short
-
+def _render_sides(console: Console, run: EquivalenceRun | DistanceRun) -> None:
+    """The two models of ``equivalent`` or ``distance`` as a table."""
     table = Table(title="Models")
     for column in ("", "argument", "task", "kind", "states / core tests", "actions", "observations"):
         table.add_column(column, overflow="fold")
@@ -285,6 +283,13 @@ def render_equivalence(console: Console, run: EquivalenceRun) -> None:
         model = side.model
         table.add_row(label, side.argument, side.task, side.kind, str(side.size), str(len(model.actions)), str(len(model.observations)))
     console.print(table)
+
+
+def render_equivalence(console: Console, run: EquivalenceRun) -> None:
+    """``equivalent A B``: the two models, then the verdict of the proof or the distinguishing pair."""
+    from psrverify.numeric import short
+
+    _render_sides(console, run)
     result = run.result
     if run.mapping is not None:
         _render_mapping(console, run)
@@ -310,13 +315,7 @@ def render_distance(console: Console, run: DistanceRun) -> None:
     """``distance A B``: the two models, D and D^2, how it was computed, and each length's share."""
     from psrverify.numeric import short
 
-    table = Table(title="Models")
-    for column in ("", "argument", "task", "kind", "states / core tests", "actions", "observations"):
-        table.add_column(column, overflow="fold")
-    for label, side in (("A", run.a), ("B", run.b)):
-        model = side.model
-        table.add_row(label, side.argument, side.task, side.kind, str(side.size), str(len(model.actions)), str(len(model.observations)))
-    console.print(table)
+    _render_sides(console, run)
     d = run.result
     if d.squared is not None:
         how = f"exact: D^2 = {short(d.squared)}" + (" (zero: the models give every sequence the same probability)" if d.zero else "")
