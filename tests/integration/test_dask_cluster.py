@@ -90,6 +90,7 @@ def _designs(spec: Path, out: Path, *extra: str) -> dict[str, object]:
     assert done.returncode == 0, done.stderr
     data = json.loads(out.read_text())
     data.pop("seconds")
+    data.pop("command")  # the command line: it names the output file and the executor, which differ
     return data
 
 

@@ -97,7 +97,7 @@ def test_the_cli_refuses_bad_arguments_with_one_line(args, message):
 
 def test_models_over_different_names_are_refused():
     done = run("distance", "data/pomdp-files/tiger.aaai.POMDP", "data/pomdp-files/network.POMDP")
-    assert done.returncode == 2 and "same actions and observations" in done.stderr and "Traceback" not in done.stderr
+    assert done.returncode == 2 and "the same action and observation names" in done.stderr and "Traceback" not in done.stderr
 
 
 def test_check_ranks_the_sources_by_distance_and_runs_the_closest_alone(tmp_path):

@@ -212,7 +212,7 @@ def test_reproduce_stopped_in_the_analyses_keeps_what_finished(setup: Any, monke
     report.write_reproduce_folder(out, result, command="c")
     names = {p.name for p in out.iterdir()}
     assert names == {"report.md", "results.json", "simi.dat", f"simi_{setup.genetic.fitness}.dat",
-                     "fig3_similarity.png", "fig3_similarity.svg"}
+                     "fig3_similarity.png", "fig3_similarity.pdf", "fig3_similarity.svg"}
     data = json.loads((out / "results.json").read_text())
     assert data["partial"] is True and data["provenance"]["partial"] is True
     assert data["stopped"]["reason"] == "interrupted" and data["missing"] == list(result.missing)
