@@ -73,7 +73,7 @@ Progress = Callable[[int, int], None]
 
 #: Seconds a terminated local worker gets before it is killed.
 TERMINATE_GRACE = 2.0
-#: How often (seconds) the parent checks that its local workers are still alive.
+#: How often (seconds) the parent checks that its local workers are still alive, and each worker its parent.
 POLL_SECONDS = 0.2
 #: Local worker processes allowed per core (:func:`max_workers`).
 WORKERS_PER_CORE = 4

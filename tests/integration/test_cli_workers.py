@@ -26,8 +26,9 @@ pytestmark = [
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1", "COLUMNS": "200", "PYTHONPATH": str(ROOT)}
-#: A design sweep that runs for minutes on two workers (enumeration, then confirmation).
-LONG_DESIGNS = ("designs", "specs/set2.yaml", "--box", "3x3", "--confirm", "2", "--workers", "2")
+#: A design sweep that runs for minutes on two workers: enumeration and screen in short chunks,
+#: then six designs confirmed, each one job of 15-30 s.
+LONG_DESIGNS = ("designs", "specs/set2.yaml", "--box", "3x3", "--confirm", "6", "--workers", "2")
 
 
 def _cmdline(pid: int) -> str:
@@ -115,8 +116,10 @@ def test_a_stopped_designs_run_leaves_no_process(tmp_path, signum):
     checkpoint = tmp_path / "checkpoint.json"
     process = _start(*LONG_DESIGNS, "--json", marker, "--checkpoint", str(checkpoint))
     try:
-        assert _wait_for(lambda: len(_children(process.pid, marker)) == 2, 120), "the two workers did not start"
-        time.sleep(1.0)  # the workers are busy with jobs now
+        # The first confirmed design is in the checkpoint: both workers are busy with long jobs now
+        # (killed there, the parent of the previous release left a worker behind for minutes).
+        assert _wait_for(checkpoint.exists, 300, step=0.2), "no design was confirmed"
+        assert len(_children(process.pid, marker)) == 2
         process.send_signal(signum)
         _, stderr = process.communicate(timeout=15)
         gone = _wait_for(lambda: not _with_marker(marker), 5.0)
@@ -132,9 +135,9 @@ def test_a_stopped_designs_run_leaves_no_process(tmp_path, signum):
         assert process.returncode == -signal.SIGKILL
     # No half-written file: the JSON is written at the end only, the checkpoint atomically.
     assert not Path(marker).exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) in ([], ["checkpoint.json"])
-    if checkpoint.exists():
-        assert json.loads(checkpoint.read_text())["format"] == "psrverify-confirm-checkpoint/1"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.json"]
+    kept = json.loads(checkpoint.read_text())
+    assert kept["format"] == "psrverify-confirm-checkpoint/1" and 1 <= len(kept["designs"]) < 6
 
 
 def test_sigterm_of_check_is_one_line_and_exit_143():
