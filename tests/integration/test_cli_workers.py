@@ -121,12 +121,13 @@ def test_a_stopped_designs_run_leaves_no_process(tmp_path, signum):
         assert _wait_for(checkpoint.exists, 300, step=0.2), "no design was confirmed"
         assert len(_children(process.pid, marker)) == 2
         process.send_signal(signum)
-        _, stderr = process.communicate(timeout=15)
+        process.wait(timeout=15)
         gone = _wait_for(lambda: not _with_marker(marker), 5.0)
         left = _with_marker(marker)
     finally:
         process.kill()
         _kill_left(marker)
+    _, stderr = process.communicate(timeout=15)  # a worker left behind would hold the pipe open
     assert gone, f"psrverify processes left 5 s after {signum.name} of their parent: {left}"
     if signum == signal.SIGTERM:
         assert process.returncode == 143, stderr
