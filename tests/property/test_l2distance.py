@@ -13,9 +13,9 @@ from psrverify.pomdp import POMDP, from_arrays
 from psrverify.psr.build import build_psr
 from psrverify.psr.equivalence import equivalent
 from psrverify.psr.l2distance import brute_force_squared, l2_distance, parse_discount
-from psrverify.strategies import pomdps
+from psrverify.pomdp.sparse import SparseRows
+from psrverify.strategies import distributions
 
-SMALL = dict(max_states=3, max_actions=2, max_observations=2, max_denominator=6)
 
 
 def coin(p, name="coin"):
@@ -34,11 +34,26 @@ def test_a_coin_pair_matches_the_closed_form_derived_by_hand():
     assert got.by_length[0] == 0 and got.by_length[1] == F(1, 3) * (p - q) ** 2 * 2 / expected
 
 
-def _same_alphabet(a: POMDP, b: POMDP) -> bool:
-    return a.actions == b.actions and a.observations == b.observations
+@st.composite
+def same_alphabet(draw: st.DrawFn, count: int) -> tuple[POMDP, ...]:
+    """``count`` random rational POMDPs over one set of action and observation names (drawn
+    by construction, not filtered: each its own states, T, O and start)."""
+    n_a, n_o = draw(st.integers(1, 2)), draw(st.integers(1, 2))
+    out = []
+    for k in range(count):
+        n_s = draw(st.integers(1, 3))
+        dist = lambda n: distributions(n, max_denominator=6)  # noqa: E731
+        out.append(POMDP(
+            name=f"m{k}", states=tuple(f"s{i}" for i in range(n_s)), actions=tuple(f"a{i}" for i in range(n_a)),
+            observations=tuple(f"o{i}" for i in range(n_o)),
+            transition=tuple(SparseRows.from_dense([draw(dist(n_s)) for _ in range(n_s)]) for _ in range(n_a)),
+            observation=tuple(SparseRows.from_dense([draw(dist(n_o)) for _ in range(n_s)]) for _ in range(n_a)),
+            start=draw(dist(n_s)),
+        ))
+    return tuple(out)
 
 
-pairs = st.tuples(pomdps(**SMALL), pomdps(**SMALL)).filter(lambda ab: _same_alphabet(*ab))
+pairs = same_alphabet(2)
 
 
 @settings(max_examples=25, deadline=None)
@@ -73,7 +88,7 @@ def _sqrt_le_sum(x, y, z):
 
 
 @settings(max_examples=20, deadline=None)
-@given(st.tuples(pomdps(**SMALL), pomdps(**SMALL), pomdps(**SMALL)).filter(lambda t: _same_alphabet(t[0], t[1]) and _same_alphabet(t[1], t[2])))
+@given(same_alphabet(3))
 def test_the_triangle_inequality_holds_exactly(abc):
     a, b, c = abc
     ab, bc, ac = (l2_distance(x, y).squared for x, y in ((a, b), (b, c), (a, c)))
