@@ -1,4 +1,4 @@
-"""Installed, not checked out: the built wheel, installed into a folder outside the checkout,
+"""Installed, not checked out: the built wheel, installed into a fresh venv outside the checkout,
 runs the README's Python example and the commands on the shipped models by name from another
 folder, and registers every shipped model as a gymnasium id (issue 20)."""
 
@@ -19,27 +19,41 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
-    """(site folder holding only the installed wheel, a working folder outside the checkout)."""
+    """(a fresh venv with only the built wheel installed in it, a working folder outside the
+    checkout). The venv reaches the third-party dependencies through a ``.pth`` line naming this
+    environment's site-packages (after its own, so its psrverify is the wheel's): installing
+    numpy, scipy, numba ... again from the network would test pip, not psrverify."""
+    import site as site_module
+    import sysconfig
+
     base = tmp_path_factory.mktemp("wheel")
     wheels = base / "wheels"
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(ROOT)],
                            capture_output=True, text=True, timeout=600)
     assert built.returncode == 0, built.stderr
     wheel = next(wheels.glob("psrverify-*.whl"))
-    site = base / "site"
+    venv = base / "venv"
+    made = subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], capture_output=True, text=True,
+                          timeout=300)
+    assert made.returncode == 0, made.stderr
+    python = venv / "bin" / "python"
+    site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, timeout=60, env={"PATH": "/usr/bin:/bin"}).stdout.strip())
+    outer = {*site_module.getsitepackages(), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    (site / "zz-dependencies.pth").write_text("\n".join(sorted(p for p in outer if Path(p).is_dir())) + "\n")
     done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     work = base / "elsewhere"
     work.mkdir()
-    return site, work
+    return python, site, work
 
 
 def _run(installed, *args, code=None):
-    site, work = installed
-    env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "PYTHONPATH": str(site), "OPENBLAS_NUM_THREADS": "1",
+    python, _, work = installed
+    env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "OPENBLAS_NUM_THREADS": "1",
            "COLUMNS": "200", "HOME": str(work), "NUMBA_CACHE_DIR": str(work / "numba")}
-    command = [sys.executable, "-c", code] if code is not None else [sys.executable, "-m", "psrverify", *args]
+    command = [str(python), "-c", code] if code is not None else [str(python), "-m", "psrverify", *args]
     return subprocess.run(command, cwd=work, capture_output=True, text=True, timeout=600, env=env)
 
 
@@ -47,8 +61,8 @@ def test_the_installed_package_is_the_wheel_not_the_checkout(installed):
     done = _run(installed, code="import psrverify, psrverify.data as d; print(psrverify.__file__); print(d.path('tiger.aaai'))")
     assert done.returncode == 0, done.stderr
     package, tiger = done.stdout.split()
-    assert package.startswith(str(installed[0])) and not package.startswith(str(ROOT))
-    assert tiger.startswith(str(installed[0])) and Path(tiger).is_file()
+    assert package.startswith(str(installed[1])) and not package.startswith(str(ROOT))  # the venv's own copy
+    assert tiger.startswith(str(installed[1])) and Path(tiger).is_file()
 
 
 def test_the_readme_python_example_runs_from_the_wheel(installed):
@@ -96,7 +110,7 @@ def test_the_json_schemas_ship_in_the_wheel_and_its_output_validates(installed):
     done = _run(installed, code=code)
     assert done.returncode == 0, done.stderr
     where, every = done.stdout.split()
-    assert where.startswith(str(installed[0])) and every == "True"
+    assert where.startswith(str(installed[1])) and every == "True"
     pytest.importorskip("jsonschema")
     import json
 
