@@ -52,6 +52,17 @@ def source_distances(setup: TransferSetup) -> tuple[tuple[str, float], ...]:
     return tuple(out)
 
 
+def _closest_source(
+    setup: TransferSetup, distances: tuple[tuple[str, float], ...], q: Mapping[str, CMACQ], episodes: int,
+    rng: np.random.Generator,
+) -> Return:
+    """A distance-based source choice: Algorithm 3 with only the source closest to the target
+    (the first of the closest on ties)."""
+    closest = min(range(len(distances)), key=lambda i: (distances[i][1], i))
+    only = replace(setup, sources=(setup.sources[closest],), mappings=setup.mappings[closest : closest + 1])
+    return only.run_validating(q, episodes, rng).result
+
+
 def control_episodes(check_episodes: int) -> int:
     """Episodes of each control in ``check``: a fifth of Algorithm 3's, at least 2."""
     return max(2, check_episodes // 5)
@@ -100,10 +111,8 @@ def run_check_transfer(
     base = 3 * cheap + slow
     control_runs = _controls(setup, q, extra, rng, tick(base), tick(base + extra)) if controls else {}
     distances = source_distances(setup)
-    if controls and len(distances) > 1:  # a distance-based source choice (issue 19): after the others, which it leaves unchanged
-        closest = min(range(len(distances)), key=lambda i: (distances[i][1], i))
-        only = replace(setup, sources=(setup.sources[closest],), mappings=setup.mappings[closest : closest + 1])
-        control_runs["closest_source"] = only.run_validating(q, extra, rng).result
+    if controls and len(distances) > 1:  # after the others, which it leaves unchanged
+        control_runs["closest_source"] = _closest_source(setup, distances, q, extra, rng)
     return CheckTransfer(
         target_q_learning=target_q,
         core_test_projection=core,

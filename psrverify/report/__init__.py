@@ -38,10 +38,8 @@ from psrverify.report.json import (
     check_result_json as check_result_json,
     designs_json as designs_json,
     distance_json as distance_json,
-    learn_json as learn_json,
     psr_prediction_json as psr_prediction_json,
     standalone_json as standalone_json,
-    learned_provenance as learned_provenance,
     equivalence_json as equivalence_json,
     fact_json as fact_json,
     json_text as json_text,
@@ -60,6 +58,8 @@ from psrverify.report.learning import (
     curve_dat as curve_dat,
     curve_figure as curve_figure,
     curve_json as curve_json,
+    learn_json as learn_json,
+    learned_provenance as learned_provenance,
     render_curve as render_curve,
 )
 from psrverify.report.markdown import (

@@ -39,7 +39,6 @@ if TYPE_CHECKING:  # types only: reading a result must not load the code that co
         CheckRun,
         CheckTransfer,
         DistanceRun,
-        LearnRun,
         EquivalenceRun,
         PlanningResult,
         Prediction,
@@ -68,10 +67,8 @@ __all__ = [
     "prediction_json",
     "equivalence_json",
     "distance_json",
-    "learn_json",
     "standalone_json",
     "psr_prediction_json",
-    "learned_provenance",
     "reproduction_json",
 ]
 
@@ -401,44 +398,6 @@ def psr_prediction_json(path: str, actions: Sequence[str], observations: Sequenc
     return {
         "psr": path, "history": describe_steps(history, actions, observations), "test": describe_steps(test, actions, observations),
         "prediction": float(value), "exact": str(value) if isinstance(value, Fraction) else None,
-    }
-
-
-def learned_provenance(run: LearnRun) -> dict[str, object]:
-    """How a learned PSR was made, kept in its file (``learned``)."""
-    from psrverify.report.provenance import psrverify_version
-
-    lr = run.learned
-    return {
-        "model": run.side.argument, "task": run.side.task, "method": lr.method, "policy": "uniform",
-        "episodes": lr.episodes, "length": lr.length, "seed": run.seed, "basis": lr.basis, "histories": lr.histories,
-        "tests": lr.tests, "rank": lr.rank, "rank_rule": lr.rank_rule, "singular_values": list(lr.singular_values),
-        "noise": lr.noise, "psrverify": psrverify_version(),
-    }
-
-
-def learn_json(run: LearnRun) -> dict[str, object]:
-    """The ``learn --json`` document: how the PSR was learned and its verification."""
-    from psrverify.report.text import learned_word
-
-    check, d = run.check, run.check.distance
-    return {
-        "learned": learned_provenance(run),
-        "true_rank": check.true_rank,
-        "distance": None if d is None else {
-            "discount": str(d.discount), "value": d.value, "squared": str(d.squared) if d.squared is not None else None,
-            "exact": d.exact, "error_bound": d.error_bound,
-        },
-        "divergent": check.divergent,
-        "valid": check.valid,
-        "first_invalid": None if check.first_invalid is None else learned_word(run.learned, check.first_invalid),
-        "lengths": [
-            {"length": r.length, "tests": r.tests, "max_error": r.max_error, "at": learned_word(run.learned, r.worst),
-             "min_prediction": r.min_prediction, "max_prediction": r.max_prediction,
-             "normalisation_gap": r.normalisation_gap}
-            for r in check.lengths
-        ],
-        "seconds": dict(run.seconds),
     }
 
 

@@ -13,8 +13,9 @@ if TYPE_CHECKING:  # types only
     from rich.console import Console
 
     from psrverify.experiments.learning_curve import LearningCurve
+    from psrverify.results import LearnRun
 
-__all__ = ["render_curve", "curve_dat", "curve_figure", "curve_json"]
+__all__ = ["render_curve", "curve_dat", "curve_figure", "curve_json", "learned_provenance", "learn_json"]
 
 
 def _value(x: float | None) -> str:
@@ -88,4 +89,42 @@ def curve_json(curve: LearningCurve) -> dict[str, object]:
              "max_error": p.max_error, "valid": p.valid, "seconds": p.seconds}
             for p in curve.points
         ],
+    }
+
+
+def learned_provenance(run: LearnRun) -> dict[str, object]:
+    """How a learned PSR was made, kept in its file (``learned``)."""
+    from psrverify.report.provenance import psrverify_version
+
+    lr = run.learned
+    return {
+        "model": run.side.argument, "task": run.side.task, "method": lr.method, "policy": "uniform",
+        "episodes": lr.episodes, "length": lr.length, "seed": run.seed, "basis": lr.basis, "histories": lr.histories,
+        "tests": lr.tests, "rank": lr.rank, "rank_rule": lr.rank_rule, "singular_values": list(lr.singular_values),
+        "noise": lr.noise, "psrverify": psrverify_version(),
+    }
+
+
+def learn_json(run: LearnRun) -> dict[str, object]:
+    """The ``learn --json`` document: how the PSR was learned and its verification."""
+    from psrverify.report.text import learned_word
+
+    check, d = run.check, run.check.distance
+    return {
+        "learned": learned_provenance(run),
+        "true_rank": check.true_rank,
+        "distance": None if d is None else {
+            "discount": str(d.discount), "value": d.value, "squared": str(d.squared) if d.squared is not None else None,
+            "exact": d.exact, "error_bound": d.error_bound,
+        },
+        "divergent": check.divergent,
+        "valid": check.valid,
+        "first_invalid": None if check.first_invalid is None else learned_word(run.learned, check.first_invalid),
+        "lengths": [
+            {"length": r.length, "tests": r.tests, "max_error": r.max_error, "at": learned_word(run.learned, r.worst),
+             "min_prediction": r.min_prediction, "max_prediction": r.max_prediction,
+             "normalisation_gap": r.normalisation_gap}
+            for r in check.lengths
+        ],
+        "seconds": dict(run.seconds),
     }
