@@ -292,6 +292,19 @@ def _require_entries(rank: int, n_a: int, n_o: int, where: str) -> None:
             f"{n_o} observations)", where=where)
 
 
+def _check_checksum(reader: _Reader, doc: dict[str, object]) -> None:
+    """Format 2's ``checksum``: present, and the sha256 of the content (else *edited*)."""
+    stated, actual = doc.get("checksum"), content_checksum(doc)
+    if not isinstance(stated, str):
+        raise reader.fail("checksum", f"missing: format {PSR_FORMAT!r} carries the sha256 of its content")
+    if stated != actual:
+        raise reader.fail(
+            "checksum",
+            f"the file was edited after it was written: its content's sha256 is {actual[7:19]}..., the file says "
+            f"{stated[7:19]:.12}... (save the PSR again with 'check --psr-out', or restore the file)",
+        )
+
+
 def _psr_from_document(doc: object, where: str) -> LinearPSR:
     """The PSR of a parsed document (a saved PSR), fully validated."""
     reader = _Reader(where)
@@ -300,15 +313,7 @@ def _psr_from_document(doc: object, where: str) -> LinearPSR:
     if doc.get("format") not in READ_FORMATS:
         raise reader.fail("format", f"expected {PSR_FORMAT!r} (or {READ_FORMATS[0]!r}), got {doc.get('format')!r:.60}")
     if doc["format"] == PSR_FORMAT:
-        stated, actual = doc.get("checksum"), content_checksum(doc)
-        if not isinstance(stated, str):
-            raise reader.fail("checksum", f"missing: format {PSR_FORMAT!r} carries the sha256 of its content")
-        if stated != actual:
-            raise reader.fail(
-                "checksum",
-                f"the file was edited after it was written: its content's sha256 is {actual[7:19]}..., the file says "
-                f"{stated[7:19]:.12}... (save the PSR again with 'check --psr-out', or restore the file)",
-            )
+        _check_checksum(reader, doc)
     name = reader.get(doc, "name", str)
     discovery = reader.get(doc, "discovery", str)
     if discovery not in ("complete", "adl"):
