@@ -453,14 +453,15 @@ def load_equivalence_side(
     if path.lower().endswith(".json"):
         if chosen is not None:
             raise PsrVerifyError("a saved PSR holds one model: it takes no task", where=argument)
-        from psrverify.psr.float_io import is_float_psr_file, load_float_psr
+        from psrverify.psr.io import load_any_psr
 
-        if is_float_psr_file(path):
+        saved = load_any_psr(path)
+        if not isinstance(saved, LinearPSR):
             from psrverify.psr.automaton import automaton_of_float
 
-            fpsr, actions, observations, _ = load_float_psr(path)
+            fpsr, actions, observations, _ = saved
             return EquivalenceSide(argument=argument, task=fpsr.name, model=automaton_of_float(fpsr, actions, observations))
-        psr = load_psr(path)
+        psr = saved
         return EquivalenceSide(argument=argument, task=psr.name, model=psr)
     spec = load_model(path, renormalise=renormalise)
     picked = spec.task(chosen, option=option)

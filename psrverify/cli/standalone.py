@@ -27,14 +27,14 @@ def is_psr_file(path: str) -> bool:
 
 def load_any_psr(path: str, flag: str | None = None) -> tuple[LinearPSR | FloatPSR, tuple[str, ...], tuple[str, ...]]:
     """The PSR saved at ``path`` (exact or float) with its action and observation names."""
-    from psrverify.psr.float_io import is_float_psr_file, load_float_psr
-    from psrverify.psr.io import load_psr
+    from psrverify.psr.io import load_any_psr
+    from psrverify.psr.model import LinearPSR
 
-    if is_float_psr_file(path):
-        fpsr, actions, observations, _ = load_float_psr(path)
-        return fpsr, actions, observations
-    psr = load_psr(path, flag=flag)
-    return psr, psr.actions, psr.observations
+    saved = load_any_psr(path, flag=flag)
+    if isinstance(saved, LinearPSR):
+        return saved, saved.actions, saved.observations
+    fpsr, actions, observations, _ = saved
+    return fpsr, actions, observations
 
 
 def _encode(steps: object, actions: tuple[str, ...], observations: tuple[str, ...], where: str) -> tuple[tuple[int, int], ...]:
@@ -83,8 +83,6 @@ def check_psr_file(args: argparse.Namespace, console: Console) -> int:
 def predict_psr_file(args: argparse.Namespace, console: Console) -> int:
     """``predict PSR.json --test T [--history H]``: the PSR's own prediction (exact for an exact
     PSR), with nothing to compare it with."""
-    import numpy as np
-
     from psrverify import report
     from psrverify.errors import PsrVerifyError
     from psrverify.limits import require
@@ -97,19 +95,9 @@ def predict_psr_file(args: argparse.Namespace, console: Console) -> int:
     test = _encode(common.parse_steps(args.test, "--test"), actions, observations, "--test")
     require("max_length", len(history), f"a history of {len(history)} steps", where="--history")
     require("max_length", len(test), f"a test of {len(test)} steps", where="--test")
-    if isinstance(psr, LinearPSR):
-        if psr.predict(history) == 0:
-            raise PsrVerifyError("the history has probability 0 in this PSR", where="--history")
-        value: object = psr.predict(test, history)
-    else:
-        state = psr.initial
-        for a, o in history:
-            state = psr.update(state, a, o)
-        vector = psr.m[test[-1]] if test else None
-        for a, o in reversed(test[:-1]):
-            vector = psr.M[a, o] @ vector
-        value = float(state @ vector) if vector is not None else 1.0
-        value = float(np.float64(value))
+    if isinstance(psr, LinearPSR) and psr.predict(history) == 0:
+        raise PsrVerifyError("the history has probability 0 in this PSR", where="--history")
+    value: object = psr.predict(test, history)  # exact for an exact PSR; a float PSR's own Eq. (2)
     report.render_psr_prediction(console, args.model, actions, observations, history, test, value)
     if args.json:
         data = report.psr_prediction_json(args.model, actions, observations, history, test, value)

@@ -26,7 +26,7 @@ from psrverify.errors import InvalidArgument, ModelError
 from psrverify.io import write_atomic
 from psrverify.psr.model import FloatPSR
 
-__all__ = ["FLOAT_PSR_FORMAT", "MAX_BYTES", "float_psr_from_arrays", "float_psr_to_json", "save_float_psr", "load_float_psr", "is_float_psr_file"]
+__all__ = ["FLOAT_PSR_FORMAT", "MAX_BYTES", "float_psr_from_arrays", "float_psr_to_json", "save_float_psr", "load_float_psr", "float_psr_from_document"]
 
 FLOAT_PSR_FORMAT = "psrverify-float-psr/1"
 MAX_BYTES = 64 << 20
@@ -70,16 +70,6 @@ def save_float_psr(path: str | os.PathLike[str], psr: FloatPSR, actions: Sequenc
     write_atomic(path, float_psr_to_json(psr, actions, observations, learned), flag=flag)
 
 
-def is_float_psr_file(path: str) -> bool:
-    """Whether ``path`` is a JSON file that declares the float PSR format (cheap: its first bytes)."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(200)
-    except OSError:
-        return False
-    return FLOAT_PSR_FORMAT.encode() in head
-
-
 def _floats(value: object, shape: tuple[int, ...], where: str) -> np.ndarray:
     try:
         numbers = _all_numbers(value)
@@ -105,12 +95,19 @@ def _all_numbers(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def load_float_psr(path: str | os.PathLike[str]) -> tuple[FloatPSR, tuple[str, ...], tuple[str, ...], dict[str, Any] | None]:
+FloatNamed = tuple[FloatPSR, tuple[str, ...], tuple[str, ...], dict[str, Any] | None]
+
+
+def load_float_psr(path: str | os.PathLike[str]) -> FloatNamed:
     """The float PSR saved at ``path``, its action and observation names, and its provenance."""
     from psrverify.io import read_json
 
     where = os.fspath(path)
-    data = read_json(where, limit=MAX_BYTES, error=ModelError)
+    return float_psr_from_document(read_json(where, limit=MAX_BYTES, error=ModelError), where)
+
+
+def float_psr_from_document(data: object, where: str) -> FloatNamed:
+    """:func:`load_float_psr` of an already parsed document (every key checked)."""
     if not isinstance(data, dict) or data.get("format") != FLOAT_PSR_FORMAT:
         raise ModelError(f"not a float PSR (expected format {FLOAT_PSR_FORMAT!r})", where=f"{where}: format")
     names = {}

@@ -18,6 +18,7 @@ import zipfile
 from collections.abc import Sequence
 from fractions import Fraction
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,9 +29,12 @@ from psrverify.notation import format_pairs, format_paper, is_paper_label
 from psrverify.numeric import parse_exact
 from psrverify.pomdp import POMDP, Encoded
 from psrverify.psr.model import FloatPSR, LinearPSR, Vector
+
+if TYPE_CHECKING:
+    from psrverify.psr.float_io import FloatNamed
 from psrverify.validation import is_integer
 
-__all__ = ["PSR_FORMAT", "READ_FORMATS", "content_checksum", "psr_to_json", "psr_from_json", "save_psr", "load_psr", "load_psr_arrays", "arrays_path"]
+__all__ = ["PSR_FORMAT", "READ_FORMATS", "content_checksum", "load_any_psr", "psr_to_json", "psr_from_json", "save_psr", "load_psr", "load_psr_arrays", "arrays_path"]
 
 #: The ``"format"`` value of a saved PSR (:func:`save_psr`).
 PSR_FORMAT = "psrverify-psr/2"
@@ -71,6 +75,19 @@ def arrays_path(path: str | os.PathLike[str]) -> Path:
     """Where :func:`save_psr` puts the float arrays of the PSR saved at ``path``: ``FILE.npz``
     for ``FILE.json`` (the suffix replaced, or added to a name without one)."""
     return Path(path).with_suffix(".npz")
+
+
+def load_any_psr(path: str | os.PathLike[str], *, flag: str | None = None) -> LinearPSR | FloatNamed:
+    """A saved PSR of either format, read once (:func:`psrverify.io.read_json`) and parsed by its
+    ``format``: the exact :class:`LinearPSR` of :func:`load_psr`, or a float PSR with its names and
+    provenance (:func:`psrverify.psr.float_io.load_float_psr`)."""
+    from psrverify.psr.float_io import FLOAT_PSR_FORMAT, float_psr_from_document
+
+    where = f"{flag} {os.fspath(path)}" if flag else os.fspath(path)
+    doc = read_json(path, limit=MAX_JSON_BYTES, flag=flag, error=ModelError, before=lambda text: _peek_header(text, where))
+    if isinstance(doc, dict) and doc.get("format") == FLOAT_PSR_FORMAT:
+        return float_psr_from_document(doc, where)
+    return _psr_from_document(doc, where)
 
 
 def load_psr(path: str | os.PathLike[str], *, flag: str | None = None) -> LinearPSR:

@@ -113,6 +113,14 @@ class DivergentSeries(PsrVerifyError):
     that is not a valid one), so D is infinite at this discount."""
 
 
+def _stein(z: np.ndarray, xs: Sequence[Any], ys: Sequence[Any]) -> np.ndarray:
+    """One step of the Stein map without its factor: ``sum_σ X_σ^T Z Y_σ`` (dense or sparse steps)."""
+    out = np.zeros_like(z)
+    for xm, ym in zip(xs, ys):
+        out += np.asarray(xm.T @ (z @ ym))
+    return out
+
+
 def _growth(a: LinearAutomaton, c: float, rounds: int = 200) -> float:
     """An estimate of how fast ``c^k sum_{|x|=k} (i X_x)^T (i X_x)`` grows with k (its norm's
     geometric ratio over the last half of ``rounds`` steps of the Stein map): the series of
@@ -122,9 +130,7 @@ def _growth(a: LinearAutomaton, c: float, rounds: int = 200) -> float:
     z = np.outer(ini, ini)
     logs = []
     for _ in range(rounds):
-        nxt = np.zeros_like(z)
-        for xm in steps:
-            nxt += xm.T @ z @ xm
+        nxt = _stein(z, steps, steps)
         norm = float(np.abs(nxt).max()) * c
         if norm == 0.0 or not math.isfinite(norm):
             return 0.0 if norm == 0.0 else math.inf
@@ -256,10 +262,7 @@ def _float_gram(pair: _Pair, c: float, lengths: int, proven: bool) -> tuple[floa
     terms: list[float] = []
     for _ in range(K):
         terms.append(float(ex @ z @ ey))
-        nxt = np.zeros_like(z)
-        for xm, ym in zip(xs, ys):
-            nxt += xm.T @ (z @ ym) if not isinstance(xm, np.ndarray) else xm.T @ z @ ym
-        z = c * np.asarray(nxt)
+        z = c * _stein(z, xs, ys)
         if not np.isfinite(z).all():
             raise DivergentSeries(f"the series of D overflows for {pair.x.name!r} and {pair.y.name!r}")
     value = math.fsum(terms)

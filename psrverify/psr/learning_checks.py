@@ -16,14 +16,15 @@ from psrverify.pomdp import POMDP
 from psrverify.psr.automaton import automaton_of_float
 from psrverify.psr.l2distance import DEFAULT_DISCOUNT, DivergentSeries, L2Distance, l2_distance
 from psrverify.psr.learning import Learned
+from psrverify.psr.standalone import FLOAT_TOLERANCE, word_of
 from psrverify.validation import check_int
 
 __all__ = ["MAX_WORDS", "LengthErrors", "LearnedCheck", "check_learned"]
 
 #: Most tests of one length enumerated (longer lengths are left out, and said so).
 MAX_WORDS = 100_000
-#: Slack of the validity check: a prediction below -tol or above 1 + tol is invalid.
-VALID_TOLERANCE = 1e-9
+#: Slack of the validity check (a float PSR's, as when it is checked on its own).
+VALID_TOLERANCE = FLOAT_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -80,21 +81,13 @@ def _length_rows(truth: POMDP, learned: Learned, max_length: int) -> tuple[list[
         gap = float(np.max(np.abs(sums - previous[:, None])))
         bad = np.flatnonzero((learned_p < -VALID_TOLERANCE) | (learned_p > 1 + VALID_TOLERANCE))
         if first_invalid is None and bad.size:
-            first_invalid = _word(int(bad[0]), k, letters)
+            first_invalid = word_of(int(bad[0]), k, letters)
         rows.append(
-            LengthErrors(k, int(true_p.size), float(error[worst]), _word(worst, k, letters), float(learned_p.min()),
+            LengthErrors(k, int(true_p.size), float(error[worst]), word_of(worst, k, letters), float(learned_p.min()),
                          float(learned_p.max()), gap)
         )
         previous = learned_p
     return rows, first_invalid
-
-
-def _word(index: int, length: int, letters: int) -> tuple[int, ...]:
-    out = []
-    for _ in range(length):
-        index, letter = divmod(index, letters)
-        out.append(letter)
-    return tuple(reversed(out))
 
 
 def check_learned(

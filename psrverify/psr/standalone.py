@@ -20,7 +20,7 @@ from psrverify.errors import LimitExceeded
 from psrverify.psr.model import FloatPSR, LinearPSR
 from psrverify.validation import check_int
 
-__all__ = ["FLOAT_TOLERANCE", "MAX_TESTS", "StandaloneCheck", "check_standalone"]
+__all__ = ["FLOAT_TOLERANCE", "MAX_TESTS", "word_of", "StandaloneCheck", "check_standalone"]
 
 #: A float PSR's prediction may leave [0, 1], or its observations' sum miss, by this much.
 FLOAT_TOLERANCE = 1e-9
@@ -49,7 +49,8 @@ class StandaloneCheck:
         return self.first_invalid is None and self.first_unbalanced is None
 
 
-def _word(index: int, length: int, letters: int) -> tuple[int, ...]:
+def word_of(index: int, length: int, letters: int) -> tuple[int, ...]:
+    """The word of ``length`` letters numbered ``index`` in enumeration order (first letter most significant)."""
     out = []
     for _ in range(length):
         index, letter = divmod(index, letters)
@@ -133,10 +134,10 @@ def _float(psr: FloatPSR, length: int) -> StandaloneCheck:
         gap = max(gap, float(gaps.max()))
         if invalid is None:
             bad = np.flatnonzero((flat < -FLOAT_TOLERANCE) | (flat > 1 + FLOAT_TOLERANCE))
-            invalid = _word(int(bad[0]), k, letters) if bad.size else None
+            invalid = word_of(int(bad[0]), k, letters) if bad.size else None
         if unbalanced is None:
             w = np.argwhere(gaps > FLOAT_TOLERANCE)
-            unbalanced = (_word(int(w[0][0]), k - 1, letters), int(w[0][1])) if w.size else None
+            unbalanced = (word_of(int(w[0][0]), k - 1, letters), int(w[0][1])) if w.size else None
         previous = flat
         if k < length:
             states = np.einsum("wr,lrs->wls", states, M).reshape(-1, r)

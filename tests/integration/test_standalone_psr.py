@@ -3,6 +3,7 @@ POMDP and names the shortest failing test, ``predict PSR.json`` predicts from it
 entry edited by hand is refused as edited (exit 2, one line)."""
 
 import json
+import os
 import subprocess
 import sys
 from fractions import Fraction as F
@@ -75,3 +76,14 @@ def test_a_psr_whose_predictions_leave_the_unit_interval_fails_at_its_shortest_t
     data = json.loads((tmp_path / "b.json").read_text())
     assert not data["passed"] and data["first_invalid"] == "listen:tiger-left"
     assert data["first_unbalanced"] == {"test": "ε", "action": "listen"}
+
+
+def test_a_fifo_named_like_a_saved_psr_is_refused_without_blocking(tmp_path):
+    # Each command reads a saved PSR once, through the bounded reader: a FIFO is never opened
+    # (an earlier peek at its first bytes opened it and waited for a writer).
+    pipe = tmp_path / "pipe.json"
+    os.mkfifo(pipe)
+    for args in (("check", str(pipe)), ("predict", str(pipe), "--test", "listen:tiger-left"),
+                 ("distance", "tiger.aaai", str(pipe))):
+        line = _one_error_line(run(*args))
+        assert "FIFO" in line and "expected a regular file" in line
