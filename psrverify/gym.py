@@ -328,15 +328,12 @@ class PredictionObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64
 
 
 def next_belief(mirror: Any, belief: np.ndarray, action: int, observation: int, name: str) -> np.ndarray:
-    """``b T_ao`` renormalised: a distribution whatever the rounding."""
-    after = np.asarray(belief @ mirror.step(action, observation), dtype=np.float64).ravel()
-    total = float(after.sum())
-    if not total > 0.0:  # the sampled step has probability > 0 exactly: only underflow gets here
-        raise ModelError(
-            f"step ({action}, {observation}) has float probability {total:.3g} from the float belief of "
-            f"{name!r} (underflow): use observation='psr' with exact=True"
-        )
-    return after / total
+    """``b T_ao`` renormalised (:meth:`psrverify.pomdp.floats.FloatPOMDP.updated_belief`), the
+    sampled step's zero probability (only underflow gets there) named with the way out."""
+    try:
+        return mirror.updated_belief(belief, action, observation)
+    except ModelError as err:
+        raise ModelError(f"{err.what} of {name!r} (underflow): use observation='psr' with exact=True") from None
 
 
 class BeliefObservation(gymnasium.ObservationWrapper[Any, np.int64, np.int64]):

@@ -65,14 +65,6 @@ def _model_terms(fm: FloatPOMDP, model: RewardModel, gamma: float) -> tuple[np.n
     return model.immediate(fm), model.continuing(fm, gamma)
 
 
-def _belief_step(fm: FloatPOMDP, belief: np.ndarray, action: int, observation: int) -> np.ndarray:
-    nxt = belief @ fm.steps[action, observation]
-    total = nxt.sum()
-    if total <= 0.0:
-        raise ModelError(f"observation {observation} after action {action} has belief probability 0")
-    return nxt / total
-
-
 @dataclass(frozen=True, eq=False)
 class MDPBound:
     """Finite-horizon values with the state visible.
@@ -162,7 +154,7 @@ class _BeliefFilter:
         self.elapsed = 0
 
     def observe(self, action: int, observation: int) -> None:
-        self.belief = _belief_step(self.model, self.belief, action, observation)
+        self.belief = self.model.updated_belief(self.belief, action, observation)
         self.elapsed += 1
 
 
@@ -226,7 +218,7 @@ def belief_points(
                 h = _steps_to_go(guide.horizon, t)
                 action = int(np.argmax(belief @ guide.q[h]))
             state, obs = fm.sample_step(state, action, rng)
-            belief = _belief_step(fm, belief, action, obs)
+            belief = fm.updated_belief(belief, action, obs)
             add(belief)
             budget -= 1
             if ends[obs] or len(points) >= count or budget <= 0:

@@ -78,6 +78,16 @@ class FloatPOMDP:
         assert self._dense is not None
         return self._dense[action, observation]
 
+    def updated_belief(self, belief: np.ndarray, action: int, observation: int) -> np.ndarray:
+        """Bayes' rule: ``b T_ao`` renormalised (the step in its stored form, dense or sparse), so
+        the result is a distribution whatever the rounding; a step of float probability 0 (never
+        possible, or underflowed) is a :class:`~psrverify.errors.ModelError`."""
+        after = np.asarray(np.asarray(belief, dtype=np.float64) @ self.step(action, observation), dtype=np.float64).ravel()
+        total = float(after.sum())
+        if not total > 0.0:
+            raise ModelError(f"step ({action}, {observation}) has float probability {total:.3g} from the belief")
+        return after / total
+
     def advance(self, belief: np.ndarray, steps: Encoded) -> np.ndarray:
         vector = np.asarray(belief, dtype=np.float64)
         for a, o in steps:
