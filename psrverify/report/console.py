@@ -320,7 +320,7 @@ def render_distance(console: Console, run: DistanceRun) -> None:
     if d.squared is not None:
         how = f"exact: D^2 = {short(d.squared)}" + (" (zero: the models give every sequence the same probability)" if d.zero else "")
     elif d.error_bound is not None:
-        how = f"float64, |D^2 error| <= {d.error_bound:.2g} (proven from the residual)"
+        how = f"float64, |D^2 error| <= {d.error_bound:.2g} (proven: the series' tail and its rounding)"
     else:
         how = "float64 (no error bound is proven for a PSR side)"
     console.print(

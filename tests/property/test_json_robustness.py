@@ -7,7 +7,6 @@ dropped or added) and of the text (cut, bytes inserted, non-UTF-8)."""
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any, Callable
 
@@ -125,7 +124,6 @@ def test_a_mutated_json_input_is_read_or_refused_with_one_error(name, tmp_path_f
 
 def test_the_bases_themselves_are_read():
     for name, (base, read) in BASES.items():
-        assert not (isinstance(base, float) and math.isnan(base))
         folder = Path(__import__("tempfile").mkdtemp())
         path = folder / "base.json"
         path.write_text(json.dumps(base))
